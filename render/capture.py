@@ -1,0 +1,106 @@
+"""Mitsuba 3 captures: path-traced RGB of a specular object, and exact mask / depth / normals.
+
+The scene is plain data (:func:`scene_dict`). RGB is path traced; mask, depth and normals come
+from one ray per pixel through the pixel centre intersected with :meth:`Scene.ray_intersect`, so
+they are exact (not averaged over the pixel footprint).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+from render import camera
+from render.backend import mitsuba
+
+BACKGROUND_DEPTH = 0.0  # depth value written where the pixel's centre ray misses the object
+
+
+@dataclass(frozen=True)
+class CaptureConfig:
+    resolution: int = 128
+    spp: int = 16
+    max_depth: int = 2                # direct light incl. specular reflection of lights and sky; 3+ adds interreflections at ~1.4x cost
+    roughness: float = 0.08           # GGX alpha of the rough-plastic coating (specular)
+    diffuse: tuple = (0.22, 0.28, 0.40)
+    environment: float = 1.0          # constant white environment: the white background
+    sun_irradiance: float = 3.0
+    sun_direction: tuple = (-0.4, -0.3, -1.0)
+
+
+def scene_dict(mesh_ply: str, cfg: CaptureConfig, c2w: np.ndarray | None = None) -> dict:
+    """Mitsuba scene description: the object, a specular material, fixed lights, one camera."""
+    mi = mitsuba()
+    c2w = camera.look_at(torch.tensor([camera.RADIUS, 0.0, 0.0], dtype=torch.float64)).numpy() if c2w is None else c2w
+    return {
+        "type": "scene",
+        "integrator": {"type": "path", "max_depth": cfg.max_depth},
+        "sensor": {
+            "type": "perspective", "fov": camera.FOV_DEG, "fov_axis": "x",
+            "near_clip": 0.01, "far_clip": 10.0,
+            "to_world": mi.ScalarTransform4f(camera.opengl_to_mitsuba(c2w).tolist()),
+            "film": {"type": "hdrfilm", "width": cfg.resolution, "height": cfg.resolution,
+                     "pixel_format": "rgb", "rfilter": {"type": "box"}},
+            "sampler": {"type": "independent", "sample_count": cfg.spp},
+        },
+        "object": {
+            "type": "ply", "filename": mesh_ply, "face_normals": True,
+            "bsdf": {"type": "roughplastic", "distribution": "ggx", "alpha": cfg.roughness,
+                     "diffuse_reflectance": {"type": "rgb", "value": list(cfg.diffuse)}},
+        },
+        "environment": {"type": "constant", "radiance": {"type": "rgb", "value": cfg.environment}},
+        "sun": {"type": "directional", "direction": list(cfg.sun_direction),
+                "irradiance": {"type": "rgb", "value": cfg.sun_irradiance}},
+    }
+
+
+def linear_to_srgb8(rgb: np.ndarray) -> np.ndarray:
+    """(H, W, 3) linear radiance -> uint8 sRGB (clipped)."""
+    x = np.clip(rgb, 0.0, 1.0)
+    s = np.where(x <= 0.0031308, 12.92 * x, 1.055 * np.power(x, 1 / 2.4) - 0.055)
+    return np.round(s * 255).astype(np.uint8)
+
+
+class Capturer:
+    """Renders views of one object; the scene is loaded once and only the camera moves."""
+
+    def __init__(self, mesh_ply: str, cfg: CaptureConfig = CaptureConfig()):
+        self.mi = mitsuba()
+        self.cfg = cfg
+        self.scene = self.mi.load_dict(scene_dict(mesh_ply, cfg))
+        self.params = self.mi.traverse(self.scene)
+
+    def rgb(self, c2w: np.ndarray, seed: int) -> np.ndarray:
+        """(R, R, 3) float32 linear RGB for an OpenGL camera-to-world."""
+        self.params["sensor.to_world"] = self.mi.Transform4f(camera.opengl_to_mitsuba(c2w).tolist())
+        self.params.update()
+        img = self.mi.render(self.scene, spp=self.cfg.spp, seed=seed % (2 ** 31))
+        return np.asarray(img, dtype=np.float32)[..., :3]
+
+    def geometry(self, c2ws: np.ndarray) -> dict[str, np.ndarray]:
+        """Exact per-pixel geometry of V cameras from their pixel-centre rays.
+
+        Args:
+            c2ws: (V, 4, 4) OpenGL camera-to-world.
+        Returns:
+            mask (V, R, R) bool, depth (V, R, R) float32 z-depth (BACKGROUND_DEPTH off the object),
+            normal (V, R, R, 3) float32 world-space geometric normals (0 off the object).
+        """
+        R = self.cfg.resolution
+        rays = [camera.camera_rays(torch.as_tensor(c, dtype=torch.float64), R) for c in c2ws]
+        o = torch.cat([r[0] for r in rays]).numpy()
+        d = torch.cat([r[1] for r in rays]).numpy()
+        z_per_t = torch.cat([r[2] for r in rays]).numpy()
+        return self.cast(o, d, z_per_t, (len(c2ws), R, R))
+
+    def cast(self, o: np.ndarray, d: np.ndarray, z_per_t: np.ndarray, shape: tuple) -> dict[str, np.ndarray]:
+        mi = self.mi
+        ray = mi.Ray3f(mi.Point3f(*o.T.astype(np.float32)), mi.Vector3f(*d.T.astype(np.float32)))
+        si = self.scene.ray_intersect(ray)
+        hit = np.asarray(si.is_valid(), dtype=bool)
+        t = np.where(hit, np.asarray(si.t, dtype=np.float64), 0.0)
+        depth = np.where(hit, t * z_per_t, BACKGROUND_DEPTH).astype(np.float32)
+        n = np.stack([np.asarray(c) for c in (si.n.x, si.n.y, si.n.z)], -1) * hit[:, None]
+        return {"mask": hit.reshape(shape), "depth": depth.reshape(shape),
+                "normal": n.astype(np.float32).reshape(*shape, 3)}

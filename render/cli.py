@@ -1,0 +1,46 @@
+"""Small helpers shared by every command-line tool: one-line errors and argument types."""
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from pathlib import Path
+
+
+def fail(message: str, code: int = 2):
+    """Print ``error: message`` (one line, no traceback) and exit."""
+    print(f"error: {message}", file=sys.stderr)
+    raise SystemExit(code)
+
+
+def positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"'{text}' is not an integer") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"{value} must be >= 1")
+    return value
+
+
+def shard_arg(text: str) -> tuple[int, int]:
+    """'I/N' with 0 <= I < N."""
+    try:
+        i, n = (int(x) for x in text.split("/"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"'{text}' is not of the form I/N") from None
+    if n < 1 or not 0 <= i < n:
+        raise argparse.ArgumentTypeError(f"'{text}': need 0 <= I < N")
+    return i, n
+
+
+def check_writable_dir(path: Path, flag: str) -> None:
+    """Create ``path`` if needed; exit with a one-line error when it cannot be written."""
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        fail(f"{flag} {path}: cannot create folder ({exc.strerror})")
+    if not path.is_dir():
+        fail(f"{flag} {path}: not a folder")
+    if not os.access(path, os.W_OK | os.X_OK):
+        fail(f"{flag} {path}: folder is not writable")

@@ -1,0 +1,181 @@
+"""The dataset layout, building one object atomically, and reading objects back.
+
+Layout of a dataset folder::
+
+    manifest.json                 build configuration, versions, counts, per-object checksums
+    rejects.log                   one line per rejected source mesh: "<id>\t<reason>"
+    objects/<id>/mesh.ply         watertight mesh normalised into [-0.4, 0.4]^3
+    objects/<id>/occupancy.npz    128^3 bit-packed GT occupancy (see render.occupancy)
+    objects/<id>/transforms.json  nerfstudio cameras (OpenGL camera-to-world) and file paths
+    objects/<id>/rgb/NNN.png      path-traced sRGB, white background
+    objects/<id>/mask/NNN.png     exact mask of the pixel-centre ray (255 = object)
+    objects/<id>/depth/NNN.exr    float32 z-depth, channel "Z"; 0 where the ray misses
+    objects/<id>/normal/NNN.exr   float32 world-space normal, channels "N.R/G/B"; 0 off the object
+    objects/<id>/meta.json        id, split, source, repair, checksums (written last)
+
+An object is built in ``.partial/<id>`` and renamed into ``objects/`` only when complete.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import shutil
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from render import camera
+from render.capture import CaptureConfig, Capturer, linear_to_srgb8
+from render.imageio import read_exr, read_png, write_exr, write_png
+from render.meshes import MeshRejected, load_mesh, make_watertight, normalise
+from render.occupancy import occupancy_grid, save_occupancy, load_occupancy
+from render.shapes import make_part
+
+SPLITS = ("train", "val", "test")
+
+
+@dataclass(frozen=True)
+class ObjectSpec:
+    """What to build: a procedural part (``seed``) or a source mesh (``path``)."""
+    object_id: str
+    seed: int | None = None
+    path: str | None = None
+
+
+def split_of(object_id: str) -> str:
+    """Deterministic split from the id: 80% train, 10% val, 10% test."""
+    k = camera.stable_seed(object_id, "split") % 10
+    return "train" if k < 8 else ("val" if k == 8 else "test")
+
+
+def view_positions(object_id: str, views: int) -> np.ndarray:
+    """(V, 3) camera positions on the sphere, deterministic per object id."""
+    return camera.sphere_positions(views, camera.stable_seed(object_id, "views"))
+
+
+def sha256(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def source_mesh(spec: ObjectSpec):
+    """(normalised watertight trimesh, provenance dict) for a spec; raises MeshRejected."""
+    if spec.path is not None:
+        mesh = load_mesh(Path(spec.path))
+        mesh, repair = make_watertight(mesh, spec.path)
+        info = {"source": spec.path, "repair": repair}
+    else:
+        mesh, family = make_part(int(spec.seed))
+        info = {"source": "procedural", "family": family, "seed": int(spec.seed), "repair": "as-is"}
+    return normalise(mesh, spec.path or spec.object_id), info
+
+
+def build_object(spec: ObjectSpec, root: Path, views: int, cfg: CaptureConfig) -> dict:
+    """Build one object into ``root/objects/<id>`` atomically; returns its meta dict.
+
+    Raises MeshRejected for unusable input (nothing is left behind).
+    """
+    final = root / "objects" / spec.object_id
+    tmp = root / ".partial" / spec.object_id
+    shutil.rmtree(tmp, ignore_errors=True)
+    tmp.mkdir(parents=True)
+    try:
+        mesh, info = source_mesh(spec)
+        mesh.export(tmp / "mesh.ply", encoding="binary")
+        cap = Capturer(str(tmp / "mesh.ply"), cfg)
+        positions = view_positions(spec.object_id, views)
+        c2ws = camera.look_at(torch.as_tensor(positions)).numpy()
+        geo = cap.geometry(c2ws)
+        for sub in ("rgb", "mask", "depth", "normal"):
+            (tmp / sub).mkdir()
+        frames = []
+        for i, c2w in enumerate(c2ws):
+            rgb = cap.rgb(c2w, camera.stable_seed(spec.object_id, "rgb", i))
+            write_png(tmp / f"rgb/{i:03d}.png", linear_to_srgb8(rgb))
+            write_png(tmp / f"mask/{i:03d}.png", geo["mask"][i].astype(np.uint8) * 255)
+            write_exr(tmp / f"depth/{i:03d}.exr", geo["depth"][i], "Z")
+            write_exr(tmp / f"normal/{i:03d}.exr", geo["normal"][i], "N")
+            frames.append({"file_path": f"rgb/{i:03d}.png", "mask_path": f"mask/{i:03d}.png",
+                           "depth_file_path": f"depth/{i:03d}.exr", "normal_file_path": f"normal/{i:03d}.exr",
+                           "transform_matrix": c2w.tolist()})
+        transforms = {"camera_model": "OPENCV", **camera.intrinsics(cfg.resolution),
+                      "k1": 0.0, "k2": 0.0, "p1": 0.0, "p2": 0.0,
+                      "depth_unit_scale_factor": 1.0, "background_depth": 0.0,
+                      "convention": "OpenGL camera-to-world; z-depth; pixel centres at +0.5",
+                      "frames": frames}
+        (tmp / "transforms.json").write_text(json.dumps(transforms, indent=1))
+        save_occupancy(tmp / "occupancy.npz", occupancy_grid(cap.scene))
+        del cap
+        files = sorted(p for p in tmp.rglob("*") if p.is_file())
+        meta = {"id": spec.object_id, "split": split_of(spec.object_id), **info,
+                "views": views, "resolution": cfg.resolution, "volume": float(mesh.volume),
+                "checksums": {str(p.relative_to(tmp)): sha256(p) for p in files}}
+        (tmp / "meta.json").write_text(json.dumps(meta, indent=1))
+        final.parent.mkdir(parents=True, exist_ok=True)
+        os.replace(tmp, final)
+        return meta
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+
+
+def is_complete(root: Path, object_id: str) -> bool:
+    return (root / "objects" / object_id / "meta.json").is_file()
+
+
+def object_checksum(meta: dict) -> str:
+    """One digest of all of an object's file checksums."""
+    return hashlib.sha256(json.dumps(meta["checksums"], sort_keys=True).encode()).hexdigest()
+
+
+# ----------------------------------------------------------------------------- reading
+
+def read_manifest(root: Path) -> dict:
+    path = Path(root) / "manifest.json"
+    if not path.is_file():
+        raise FileNotFoundError(f"{root}: no manifest.json (build it with python -m render.build_abc)")
+    return json.loads(path.read_text())
+
+
+def object_ids(root: Path, split: str) -> list[str]:
+    """Ids of complete objects in a split ('train', 'val', 'test' or 'all'), sorted."""
+    if split not in (*SPLITS, "all"):
+        raise ValueError(f"--split {split}: expected one of train, val, test, all")
+    objects = read_manifest(root)["objects"]
+    ids = sorted(k for k, v in objects.items() if split == "all" or v["split"] == split)
+    if not ids:
+        raise ValueError(f"{root}: the dataset has no objects in split '{split}'")
+    return ids
+
+
+def load_views(obj_dir: Path) -> dict[str, np.ndarray]:
+    """All captures of one object.
+
+    Returns:
+        rgb (V, R, R, 3) uint8, mask (V, R, R) bool, depth (V, R, R) float32, c2w (V, 4, 4) float32.
+    """
+    t = json.loads((obj_dir / "transforms.json").read_text())
+    fr = t["frames"]
+    return {"rgb": np.stack([read_png(obj_dir / f["file_path"]) for f in fr]),
+            "mask": np.stack([read_png(obj_dir / f["mask_path"]) > 127 for f in fr]),
+            "depth": np.stack([read_exr(obj_dir / f["depth_file_path"])["Z"] for f in fr]),
+            "c2w": np.array([f["transform_matrix"] for f in fr], dtype=np.float32)}
+
+
+def load_object_occupancy(obj_dir: Path) -> np.ndarray:
+    return load_occupancy(obj_dir / "occupancy.npz")
+
+
+def capture_config_of(root: Path) -> CaptureConfig:
+    return CaptureConfig(**{k: tuple(v) if isinstance(v, list) else v
+                            for k, v in read_manifest(root)["config"]["capture"].items()})
+
+
+def config_dict(cfg: CaptureConfig) -> dict:
+    return asdict(cfg)

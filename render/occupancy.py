@@ -1,0 +1,78 @@
+"""Exact ground-truth occupancy of a watertight mesh on the 128^3 grid over the cube.
+
+A grid point is inside iff a ray from it crosses the surface an odd number of times. We cast one
+ray per grid column along an axis (Mitsuba's intersector), collect every crossing, and count the
+crossings below each grid point: one ray decides a whole column. Doing so along x, y and z and
+taking the majority makes the result robust to a ray grazing an edge or a vertex exactly.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from render.camera import CUBE_HALF
+
+GRID = 128
+MAX_CROSSINGS = 64
+_STEP = 1e-6
+
+
+def grid_coords(n: int = GRID) -> np.ndarray:
+    """(n,) coordinates of grid cells: k / (n-1) * 0.8 - 0.4."""
+    return np.linspace(-CUBE_HALF, CUBE_HALF, n)
+
+
+def _crossings(scene, mi, axis: int, n: int) -> np.ndarray:
+    """(n, n, MAX_CROSSINGS) sorted crossing coordinates along ``axis`` per column (inf padding)."""
+    c = grid_coords(n)
+    a, b = np.meshgrid(c, c, indexing="ij")
+    other = [k for k in range(3) if k != axis]
+    origin = np.zeros((n * n, 3))
+    origin[:, other[0]], origin[:, other[1]] = a.ravel(), b.ravel()
+    origin[:, axis] = -1.0
+    direction = np.zeros(3)
+    direction[axis] = 1.0
+    hits = np.full((MAX_CROSSINGS, n * n), np.inf)
+    pos = origin[:, axis].copy()
+    active = np.ones(n * n, dtype=bool)
+    for k in range(MAX_CROSSINGS):
+        o = origin.copy()
+        o[:, axis] = pos
+        ray = mi.Ray3f(mi.Point3f(*o.T.astype(np.float32)), mi.Vector3f(*np.tile(direction, (n * n, 1)).T.astype(np.float32)))
+        si = scene.ray_intersect(ray)
+        valid = np.asarray(si.is_valid(), dtype=bool) & active
+        if not valid.any():
+            break
+        t = np.asarray(si.t, dtype=np.float64)
+        hit_pos = pos + t
+        hits[k, valid] = hit_pos[valid]
+        pos = np.where(valid, hit_pos + _STEP, pos)
+        active = valid
+    return hits.T.reshape(n, n, MAX_CROSSINGS)
+
+
+def occupancy_grid(scene, n: int = GRID) -> np.ndarray:
+    """(n, n, n) bool occupancy indexed [ix, iy, iz] at :func:`grid_coords`, for a Mitsuba scene
+    whose only shape is the watertight object."""
+    from render.backend import mitsuba
+    mi = mitsuba()
+    c = grid_coords(n)
+    votes = np.zeros((n, n, n), dtype=np.uint8)
+    for axis in range(3):
+        hits = _crossings(scene, mi, axis, n)                       # (n, n, H): columns x other axes
+        count = (hits[:, :, None, :] < c[None, None, :, None]).sum(-1)  # (n, n, n): crossings below
+        inside = (count % 2 == 1)
+        votes += np.moveaxis(inside, 2, axis).astype(np.uint8)      # put the ray axis back in place
+    return votes >= 2
+
+
+def save_occupancy(path, occ: np.ndarray) -> None:
+    """Bit-packed, compressed .npz with the grid's shape and bounds."""
+    np.savez_compressed(path, bits=np.packbits(occ.ravel()), shape=np.array(occ.shape),
+                        bounds=np.array([-CUBE_HALF, CUBE_HALF]))
+
+
+def load_occupancy(path) -> np.ndarray:
+    """(n, n, n) bool grid written by :func:`save_occupancy`."""
+    with np.load(path) as z:
+        shape = tuple(int(s) for s in z["shape"])
+        return np.unpackbits(z["bits"], count=int(np.prod(shape))).reshape(shape).astype(bool)
