@@ -1,0 +1,77 @@
+"""Training data: objects of a dataset split held in memory, and batch sampling.
+
+Query points are grid points of the GT occupancy grid (so labels are exact): a share drawn
+uniformly over the grid and the rest from cells on the surface (a cell whose 6-neighbourhood
+contains both labels), where the decision boundary is learnt.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+from scipy import ndimage
+from tqdm import tqdm
+
+from render.dataset import load_object_occupancy, load_views, object_ids
+from render.occupancy import grid_coords
+
+
+@dataclass
+class ObjectData:
+    object_id: str
+    rgb: np.ndarray          # (V, R, R, 3) uint8
+    mask: np.ndarray         # (V, R, R) bool
+    c2w: np.ndarray          # (V, 4, 4) float32
+    occupancy: np.ndarray    # (G, G, G) bool
+    surface: np.ndarray      # (S,) flat indices of surface cells
+
+
+def surface_cells(occ: np.ndarray) -> np.ndarray:
+    """Flat indices of grid cells with a label change in their 6-neighbourhood."""
+    boundary = ndimage.binary_dilation(occ) & ~ndimage.binary_erosion(occ)
+    return np.flatnonzero(boundary)
+
+
+def load_split(root: Path, split: str, limit: int | None = None, progress: bool = True) -> list[ObjectData]:
+    ids = object_ids(root, split)[:limit]
+    out = []
+    for oid in tqdm(ids, desc=f"loading {split}", disable=not progress, leave=False):
+        d = Path(root) / "objects" / oid
+        views = load_views(d)
+        occ = load_object_occupancy(d)
+        out.append(ObjectData(oid, views["rgb"], views["mask"], views["c2w"], occ, surface_cells(occ)))
+    return out
+
+
+def grid_points(flat: np.ndarray, n: int) -> np.ndarray:
+    """(M,) flat grid indices -> (M, 3) float32 coordinates."""
+    c = grid_coords(n)
+    ix, iy, iz = np.unravel_index(flat, (n, n, n))
+    return np.stack([c[ix], c[iy], c[iz]], -1).astype(np.float32)
+
+
+def sample_batch(objects: list[ObjectData], rng: np.random.Generator, batch: int, points: int,
+                 surface_fraction: float, views: int) -> dict[str, torch.Tensor]:
+    """A batch of ``batch`` objects, each with ``views`` random input views and ``points`` queries.
+
+    Returns:
+        images (B, K, R, R, 3) uint8, c2w (B, K, 4, 4), points (B, N, 3), labels (B, N) float.
+    """
+    idx = rng.choice(len(objects), size=batch, replace=len(objects) < batch)
+    imgs, cams, pts, labels = [], [], [], []
+    for i in idx:
+        o = objects[i]
+        v = rng.choice(len(o.c2w), size=views, replace=False)
+        n = o.occupancy.shape[0]
+        n_surf = int(points * surface_fraction) if len(o.surface) else 0
+        flat = np.concatenate([rng.integers(0, n ** 3, size=points - n_surf),
+                               o.surface[rng.integers(0, len(o.surface), size=n_surf)] if n_surf else
+                               np.zeros(0, dtype=np.int64)])
+        imgs.append(o.rgb[v])
+        cams.append(o.c2w[v])
+        pts.append(grid_points(flat, n))
+        labels.append(o.occupancy.reshape(-1)[flat])
+    return {"images": torch.from_numpy(np.stack(imgs)), "c2w": torch.from_numpy(np.stack(cams)),
+            "points": torch.from_numpy(np.stack(pts)), "labels": torch.from_numpy(np.stack(labels)).float()}

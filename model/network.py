@@ -1,0 +1,158 @@
+"""The occupancy network conditioned on K posed images (the paper's 3D-supervised model).
+
+Shapes: B objects, K views, N query points, R image resolution.
+"""
+from __future__ import annotations
+
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from model.config import DecoderConfig, EncoderConfig, ModelConfig
+from render.camera import project_points
+
+
+def positional_encoding(x: torch.Tensor, frequencies: int) -> torch.Tensor:
+    """NeRF encoding: (..., D) -> (..., D * (1 + 2F)) = [x, sin(2^k x), cos(2^k x)]_k."""
+    scales = 2.0 ** torch.arange(frequencies, dtype=x.dtype, device=x.device)
+    xs = x[..., None, :] * scales[:, None]                      # (..., F, D)
+    return torch.cat([x, torch.sin(xs).flatten(-2), torch.cos(xs).flatten(-2)], dim=-1)
+
+
+def rotation_to_quaternion(R: torch.Tensor) -> torch.Tensor:
+    """(..., 3, 3) rotations -> (..., 4) unit quaternions (w, x, y, z) with w >= 0."""
+    w = torch.sqrt((1 + R[..., 0, 0] + R[..., 1, 1] + R[..., 2, 2]).clamp_min(1e-8)) / 2
+    x = torch.sqrt((1 + R[..., 0, 0] - R[..., 1, 1] - R[..., 2, 2]).clamp_min(0)) / 2
+    y = torch.sqrt((1 - R[..., 0, 0] + R[..., 1, 1] - R[..., 2, 2]).clamp_min(0)) / 2
+    z = torch.sqrt((1 - R[..., 0, 0] - R[..., 1, 1] + R[..., 2, 2]).clamp_min(0)) / 2
+    x = torch.copysign(x, R[..., 2, 1] - R[..., 1, 2])
+    y = torch.copysign(y, R[..., 0, 2] - R[..., 2, 0])
+    z = torch.copysign(z, R[..., 1, 0] - R[..., 0, 1])
+    q = torch.stack([w, x, y, z], dim=-1)
+    return q / q.norm(dim=-1, keepdim=True)
+
+
+def camera_code(c2w: torch.Tensor) -> torch.Tensor:
+    """(..., 4, 4) camera-to-world -> (..., 7) position + quaternion."""
+    return torch.cat([c2w[..., :3, 3], rotation_to_quaternion(c2w[..., :3, :3])], dim=-1)
+
+
+class ImageEncoder(nn.Module):
+    """VGG-like CNN; returns the feature map at the end of each of its 4 stages."""
+
+    def __init__(self, cfg: EncoderConfig):
+        super().__init__()
+        stages, c_in = [], 3
+        for c in cfg.channels:
+            layers = []
+            for i in range(cfg.layers_per_stage):
+                layers += [nn.Conv2d(c_in if i == 0 else c, c, 3, stride=2 if i == 0 else 1, padding=1, bias=False),
+                           nn.BatchNorm2d(c), nn.ReLU(inplace=True)]
+            stages.append(nn.Sequential(*layers))
+            c_in = c
+        self.stages = nn.ModuleList(stages)
+        self.project = nn.Linear(sum(cfg.channels), cfg.feature_dim)
+
+    def forward(self, images: torch.Tensor) -> list[torch.Tensor]:
+        """(M, 3, R, R) images in [0, 1] -> list of 4 maps (M, C_s, R/2^s, R/2^s)."""
+        x, maps = images * 2 - 1, []
+        for stage in self.stages:
+            x = stage(x)
+            maps.append(x)
+        return maps
+
+
+def pool_features(maps: list[torch.Tensor], uv: torch.Tensor, resolution: int) -> torch.Tensor:
+    """Perceptual pooling: bilinear samples of every stage at pixel coordinates.
+
+    Args:
+        maps: stage maps (M, C_s, H_s, W_s); uv: (M, N, 2) pixel coordinates (column, row).
+    Returns:
+        (M, N, sum C_s); zero where the projection falls outside the image.
+    """
+    grid = (uv / resolution * 2 - 1)[:, :, None, :]             # (M, N, 1, 2), align_corners=False
+    feats = [F.grid_sample(m, grid, mode="bilinear", padding_mode="zeros", align_corners=False)
+             for m in maps]
+    return torch.cat(feats, dim=1)[..., 0].transpose(1, 2)
+
+
+class ResnetBlockFC(nn.Module):
+    def __init__(self, width: int):
+        super().__init__()
+        self.fc0, self.fc1 = nn.Linear(width, width), nn.Linear(width, width)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return x + self.fc1(F.relu(self.fc0(F.relu(x))))
+
+
+class DeepSetLayer(nn.Module):
+    """h_k <- relu(W [h_k, max_j h_j]): permutation-equivariant over the view axis."""
+
+    def __init__(self, width: int):
+        super().__init__()
+        self.fc = nn.Linear(2 * width, width)
+
+    def forward(self, h: torch.Tensor) -> torch.Tensor:
+        """(B, K, N, W) -> (B, K, N, W)."""
+        pooled = h.max(dim=1, keepdim=True).values.expand_as(h)
+        return F.relu(self.fc(torch.cat([h, pooled], dim=-1)))
+
+
+class OccupancyNetwork(nn.Module):
+    """o(x | K posed images): any K >= 1, invariant to the order of the views."""
+
+    def __init__(self, cfg: ModelConfig = ModelConfig()):
+        super().__init__()
+        self.cfg = cfg
+        d: DecoderConfig = cfg.decoder
+        self.encoder = ImageEncoder(cfg.encoder)
+        point_dim = 3 * (1 + 2 * d.point_frequencies)
+        cam_dim = 7 * (1 + 2 * d.camera_frequencies)
+        # +1: the "visible" flag (point in front of the camera and inside its image)
+        self.input = nn.Linear(cfg.encoder.feature_dim + point_dim + cam_dim + 1, d.hidden)
+        self.blocks = nn.Sequential(*[ResnetBlockFC(d.hidden) for _ in range(d.resnet_blocks)])
+        self.deepset = nn.Sequential(*[DeepSetLayer(d.hidden) for _ in range(d.deepset_layers)])
+        self.head = nn.Linear(d.hidden, 1)
+
+    def encode_views(self, images: torch.Tensor) -> list[torch.Tensor]:
+        """(B, K, R, R, 3) uint8 or float images -> stage maps over B*K images (cacheable)."""
+        B, K = images.shape[:2]
+        x = images.reshape(B * K, *images.shape[2:]).permute(0, 3, 1, 2)
+        x = x.float() / 255 if images.dtype == torch.uint8 else x.float()
+        return self.encoder(x)
+
+    def view_features(self, maps: list[torch.Tensor], c2w: torch.Tensor, points: torch.Tensor) -> torch.Tensor:
+        """Per-view hidden features before pooling.
+
+        Args:
+            maps: from :meth:`encode_views` for (B, K) views; c2w: (B, K, 4, 4); points: (B, N, 3).
+        Returns:
+            (B, K, N, hidden).
+        """
+        B, K = c2w.shape[:2]
+        N = points.shape[1]
+        R = self.cfg.resolution
+        pts = points[:, None].expand(B, K, N, 3).reshape(B * K, N, 3)
+        uv, z = project_points(pts, c2w.reshape(B * K, 4, 4), R)
+        # Points behind the camera or outside its image get zero features and visible = 0, so
+        # the network knows the view says nothing about them (never sampled from a wrong place).
+        visible = (z > 1e-3) & (uv >= 0).all(-1) & (uv <= R).all(-1)
+        uv = torch.where(visible[..., None], uv, torch.full_like(uv, -10.0 * R))
+        feats = self.encoder.project(pool_features(maps, uv, R))  # (B*K, N, feature_dim)
+        feats = feats * visible[..., None]
+        d = self.cfg.decoder
+        pe_point = positional_encoding(pts, d.point_frequencies)
+        pe_cam = positional_encoding(camera_code(c2w.reshape(B * K, 4, 4)), d.camera_frequencies)
+        pe_cam = pe_cam[:, None].expand(B * K, N, pe_cam.shape[-1])
+        x = torch.cat([feats, pe_point, pe_cam, visible[..., None].float()], dim=-1)
+        h = self.blocks(self.input(x))
+        return h.reshape(B, K, N, -1)
+
+    def occupancy_logits(self, maps, c2w: torch.Tensor, points: torch.Tensor) -> torch.Tensor:
+        """(B, N) logits; sigmoid gives occupancy probability."""
+        h = self.deepset(self.view_features(maps, c2w, points))
+        return self.head(h.max(dim=1).values)[..., 0]
+
+    def forward(self, images: torch.Tensor, c2w: torch.Tensor, points: torch.Tensor) -> torch.Tensor:
+        """images (B, K, R, R, 3), c2w (B, K, 4, 4), points (B, N, 3) -> occupancy (B, N) in (0, 1)."""
+        return torch.sigmoid(self.occupancy_logits(self.encode_views(images), c2w, points))

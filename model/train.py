@@ -1,0 +1,240 @@
+"""Train the occupancy network: ``python -m model.train --data DIR --supervision 3d --profile cpu --out RUN``.
+
+Writes RUN/best.pt (best mean validation IoU over K = 1..5), RUN/last.pt (resumable: optimizer and
+RNG state), RUN/curve.csv, RUN/tb (TensorBoard) and RUN/train.json (command, dataset checksum).
+Under ``torchrun --nproc_per_node N`` it trains with DistributedDataParallel (gloo on CPU, nccl
+on GPUs); each rank draws its own batches, gradients are averaged.
+"""
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+import os
+import sys
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import torch
+import torch.distributed as dist
+import torch.nn.functional as F
+
+from model.checkpoint import CheckpointError, read_checkpoint, save_checkpoint
+from model.config import PROFILES, config_to_dict
+from model.data import grid_points, load_split, sample_batch
+from model.inference import iou, predict_occupancy
+from model.network import OccupancyNetwork
+from render.camera import stable_seed
+from render.cli import check_writable_dir, fail, positive_int
+
+
+def parse_args(argv=None):
+    p = argparse.ArgumentParser(prog="python -m model.train", description=__doc__.splitlines()[0])
+    p.add_argument("--data", type=Path, required=True)
+    p.add_argument("--supervision", choices=("3d", "2d"), default="3d")
+    p.add_argument("--profile", choices=sorted(PROFILES), default="cpu")
+    p.add_argument("--out", type=Path, required=True)
+    p.add_argument("--resume", action="store_true", help="continue from OUT/last.pt")
+    p.add_argument("--steps", type=positive_int, help="override the profile's max_steps")
+    p.add_argument("--max-minutes", type=float, help="override the profile's wall-clock limit")
+    p.add_argument("--train-objects", type=positive_int, help="use only the first N training objects")
+    p.add_argument("--val-split", default="val", help="split used for validation (default val)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--threads", type=positive_int, help="torch CPU threads")
+    p.add_argument("--no-progress", action="store_true")
+    return p.parse_args(argv)
+
+
+def soft_iou_loss(prob: torch.Tensor, label: torch.Tensor) -> torch.Tensor:
+    """1 - soft IoU per object, averaged. prob, label: (B, N)."""
+    inter = (prob * label).sum(-1)
+    union = (prob + label - prob * label).sum(-1).clamp_min(1e-6)
+    return (1 - inter / union).mean()
+
+
+def occupancy_loss(logits: torch.Tensor, labels: torch.Tensor, bce_weight: float, iou_weight: float) -> torch.Tensor:
+    return (bce_weight * F.binary_cross_entropy_with_logits(logits, labels)
+            + iou_weight * soft_iou_loss(torch.sigmoid(logits), labels))
+
+
+class LogitsModule(torch.nn.Module):
+    """forward() = occupancy logits, so DistributedDataParallel hooks the training computation."""
+
+    def __init__(self, net: OccupancyNetwork):
+        super().__init__()
+        self.net = net
+
+    def forward(self, images, c2w, points):
+        return self.net.occupancy_logits(self.net.encode_views(images), c2w, points)
+
+
+class Validator:
+    """Fixed validation problems (views and grid points seeded per object) for IoU at K = 1..5."""
+
+    def __init__(self, objects, n_points: int, max_views: int):
+        self.items = []
+        for o in objects:
+            rng = np.random.default_rng(stable_seed(o.object_id, "validation"))
+            flat = rng.integers(0, o.occupancy.size, size=n_points)
+            views = rng.permutation(len(o.c2w))[:max_views]
+            self.items.append((o, views, grid_points(flat, o.occupancy.shape[0]), o.occupancy.reshape(-1)[flat]))
+        self.max_views = max_views
+
+    def __call__(self, model) -> dict[int, float]:
+        was_training = model.training
+        model.eval()
+        out = {}
+        for k in range(1, self.max_views + 1):
+            scores = [iou(predict_occupancy(model, o.rgb[v[:k]], o.c2w[v[:k]], pts) > 0.5, lab)
+                      for o, v, pts, lab in self.items]
+            out[k] = float(np.mean(scores))
+        model.train(was_training)
+        return out
+
+
+def setup_distributed() -> tuple[int, int]:
+    world = int(os.environ.get("WORLD_SIZE", "1"))
+    if world > 1 and not dist.is_initialized():
+        dist.init_process_group("nccl" if torch.cuda.is_available() else "gloo")
+    return (dist.get_rank(), world) if world > 1 else (0, 1)
+
+
+def main(argv=None) -> int:
+    args = parse_args(argv)
+    if args.supervision == "2d":
+        fail("--supervision 2d: the colour/2D setting is not implemented in this version (issue 6)")
+    rank, world = setup_distributed()
+    if args.threads:
+        torch.set_num_threads(args.threads)
+    model_cfg, train_cfg = PROFILES[args.profile]
+    if args.steps:
+        train_cfg = replace(train_cfg, max_steps=args.steps)
+    if args.max_minutes:
+        train_cfg = replace(train_cfg, max_minutes=args.max_minutes)
+    if rank == 0:
+        check_writable_dir(args.out, "--out")
+    try:
+        from render.dataset import read_manifest
+        manifest = read_manifest(args.data)
+        train_objs = load_split(args.data, "train", args.train_objects, progress=rank == 0 and not args.no_progress)
+        val_objs = load_split(args.data, args.val_split, train_cfg.val_objects, progress=False) if rank == 0 else []
+    except (FileNotFoundError, ValueError) as exc:
+        fail(str(exc))
+    model_cfg = replace(model_cfg, resolution=int(train_objs[0].rgb.shape[1]))
+
+    torch.manual_seed(args.seed)
+    model = OccupancyNetwork(model_cfg)
+    opt = torch.optim.Adam(model.parameters(), lr=train_cfg.lr)
+    rng = np.random.default_rng(stable_seed("train", args.seed, rank))
+    step, best, stale, history = 0, -1.0, 0, []
+    last_path, best_path = args.out / "last.pt", args.out / "best.pt"
+    if args.resume:
+        try:
+            state = read_checkpoint(last_path)
+        except CheckpointError as exc:
+            fail(f"--resume: {exc}")
+        model.load_state_dict(state["state_dict"])
+        opt.load_state_dict(state["optimizer"])
+        rng.bit_generator.state = json.loads(state["rng"])[rank]
+        torch.set_rng_state(state["torch_rng"])
+        step, best, stale, history = state["step"], state["best"], state["stale"], json.loads(state["history"])
+    ddp = LogitsModule(model)
+    if world > 1:
+        ddp = torch.nn.parallel.DistributedDataParallel(ddp)
+    validator = Validator(val_objs, train_cfg.val_points, train_cfg.max_views) if rank == 0 else None
+    writer = None
+    if rank == 0:
+        from torch.utils.tensorboard import SummaryWriter
+        writer = SummaryWriter(str(args.out / "tb"))
+        (args.out / "train.json").write_text(json.dumps({
+            "command": "python -m model.train " + " ".join(sys.argv[1:] if argv is None else argv),
+            "world_size": world, "profile": args.profile, "dataset": str(args.data),
+            "dataset_checksum": manifest["checksum"], "train_objects": len(train_objs),
+            "model_config": config_to_dict(model_cfg), "train_config": config_to_dict(train_cfg)}, indent=1))
+
+    def checkpoint(path, with_state: bool):
+        extra = {"supervision": "3d", "profile": args.profile, "step": step, "best": best,
+                 "dataset_checksum": manifest["checksum"], "history": json.dumps(history)}
+        if with_state:
+            rng_states = [rng.bit_generator.state] * world
+            if world > 1:
+                dist.all_gather_object(rng_states, rng.bit_generator.state)
+            extra.update(optimizer=opt.state_dict(), rng=json.dumps(rng_states), torch_rng=torch.get_rng_state(),
+                         stale=stale)
+        if rank == 0:
+            save_checkpoint(path, model, **extra)
+
+    from tqdm import tqdm
+    bar = tqdm(total=train_cfg.max_steps, initial=step, desc="train", unit="step", dynamic_ncols=True,
+               disable=rank != 0 or args.no_progress)
+    start, seen, loss_ema = time.time(), 0, None
+    stop_reason = "max steps"
+    ddp.train()
+    while step < train_cfg.max_steps:
+        k = int(rng.integers(1, train_cfg.max_views + 1))
+        batch = sample_batch(train_objs, rng, train_cfg.batch_objects, train_cfg.points_per_object,
+                             train_cfg.surface_fraction, k)
+        logits = ddp(batch["images"], batch["c2w"], batch["points"])
+        loss = occupancy_loss(logits, batch["labels"], train_cfg.bce_weight, train_cfg.iou_weight)
+        if not torch.isfinite(loss):
+            bar.close()
+            fail(f"loss became {loss.item()} at step {step}; stopped, {last_path} keeps the last good state", code=3)
+        opt.zero_grad(set_to_none=True)
+        loss.backward()
+        opt.step()
+        step += 1
+        seen += batch["points"].numel() // 3 * k * world
+        loss_ema = loss.item() if loss_ema is None else 0.98 * loss_ema + 0.02 * loss.item()
+        bar.update(1)
+        bar.set_postfix(loss=f"{loss_ema:.4f}", pv_s=f"{seen / (time.time() - start):.0f}")
+        if writer:
+            writer.add_scalar("train/loss", loss.item(), step)
+        minutes = (time.time() - start) / 60
+        out_of_time = minutes > train_cfg.max_minutes
+        if step % train_cfg.val_every == 0 or step == train_cfg.max_steps or out_of_time:
+            if rank == 0:
+                scores = validator(model)
+                mean = float(np.mean(list(scores.values())))
+                history.append({"step": step, "loss": loss_ema, "val_iou_mean": mean,
+                                **{f"val_iou_k{k}": v for k, v in scores.items()}, "minutes": minutes})
+                for kk, v in scores.items():
+                    writer.add_scalar(f"val/iou_k{kk}", v, step)
+                tqdm.write(f"step {step}: loss {loss_ema:.4f}, val IoU " + " ".join(f"K{kk}={v:.3f}" for kk, v in scores.items()))
+                if mean > best:
+                    best, stale = mean, 0
+                    checkpoint(best_path, with_state=False)
+                else:
+                    stale += 1
+                _write_curve(args.out / "curve.csv", history)
+            checkpoint(last_path, with_state=True)
+            flags = torch.tensor([stale >= train_cfg.patience, out_of_time], dtype=torch.int32)
+            if world > 1:
+                dist.broadcast(flags, 0)
+            if flags[0]:
+                stop_reason = f"early stopping (no improvement in {train_cfg.patience} validations)"
+                break
+            if flags[1]:
+                stop_reason = f"time limit ({train_cfg.max_minutes:.0f} min)"
+                break
+    bar.close()
+    if rank == 0:
+        writer.close()
+        print(f"done: {step} steps, {stop_reason}; best mean val IoU {best:.4f} -> {best_path}")
+    if world > 1:
+        dist.destroy_process_group()
+    return 0
+
+
+def _write_curve(path: Path, history: list[dict]) -> None:
+    keys = list(history[0].keys())
+    with open(path, "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=keys)
+        w.writeheader()
+        w.writerows(history)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
