@@ -36,6 +36,8 @@ def shard_arg(text: str) -> tuple[int, int]:
 
 def check_writable_dir(path: Path, flag: str) -> None:
     """Create ``path`` if needed; exit with a one-line error when it cannot be written."""
+    if path.exists() and not path.is_dir():
+        fail(f"{flag} {path}: not a folder")
     try:
         path.mkdir(parents=True, exist_ok=True)
     except OSError as exc:

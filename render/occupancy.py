@@ -22,7 +22,7 @@ def grid_coords(n: int = GRID) -> np.ndarray:
 
 
 def _crossings(scene, mi, axis: int, n: int) -> np.ndarray:
-    """(n, n, MAX_CROSSINGS) sorted crossing coordinates along ``axis`` per column (inf padding)."""
+    """(n, n, H) sorted crossing coordinates along ``axis`` per column (inf padding), H <= MAX_CROSSINGS."""
     c = grid_coords(n)
     a, b = np.meshgrid(c, c, indexing="ij")
     other = [k for k in range(3) if k != axis]
@@ -47,7 +47,8 @@ def _crossings(scene, mi, axis: int, n: int) -> np.ndarray:
         hits[k, valid] = hit_pos[valid]
         pos = np.where(valid, hit_pos + _STEP, pos)
         active = valid
-    return hits.T.reshape(n, n, MAX_CROSSINGS)
+    used = max(1, int(np.isfinite(hits).any(axis=1).sum()))  # rows that saw any crossing
+    return hits[:used].T.reshape(n, n, used)
 
 
 def occupancy_grid(scene, n: int = GRID) -> np.ndarray:

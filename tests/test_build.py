@@ -1,0 +1,129 @@
+"""render.build_abc end to end: determinism, SIGKILL + resume, sharding, bad input."""
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import trimesh
+
+from conftest import ROOT, SMALL_BUILD, run_module
+
+
+def manifest(path: Path) -> dict:
+    return json.loads((path / "manifest.json").read_text())
+
+
+def test_build_is_deterministic(small_dataset, tmp_path):
+    out = tmp_path / "again"
+    proc = run_module("render.build_abc", "--out", str(out), *SMALL_BUILD)
+    assert proc.returncode == 0, proc.stderr
+    a, b = manifest(small_dataset), manifest(out)
+    assert a["checksum"] == b["checksum"]
+    assert a["counts"]["objects"] == 3
+    assert "built 3" in proc.stdout
+
+
+def test_rerun_skips_complete_objects(small_dataset):
+    proc = run_module("render.build_abc", "--out", str(small_dataset), *SMALL_BUILD)
+    assert proc.returncode == 0, proc.stderr
+    assert "built 0, skipped 3" in proc.stdout
+
+
+def test_sigkill_then_resume_gives_same_dataset(small_dataset, tmp_path):
+    out = tmp_path / "killed"
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    proc = subprocess.Popen([sys.executable, "-m", "render.build_abc", "--out", str(out), *SMALL_BUILD],
+                            cwd=ROOT, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.time() + 120
+    while time.time() < deadline and not list((out / "objects").glob("*/meta.json")):
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    assert not (out / "manifest.json").exists() or len(list((out / "objects").glob("*"))) < 3
+    done_before = len(list((out / "objects").glob("*/meta.json")))
+    assert 1 <= done_before < 3, "the kill should land mid-build"
+    resumed = run_module("render.build_abc", "--out", str(out), *SMALL_BUILD)
+    assert resumed.returncode == 0, resumed.stderr
+    assert f"skipped {done_before}" in resumed.stdout
+    assert manifest(out)["checksum"] == manifest(small_dataset)["checksum"]
+
+
+def test_shards_merge_into_the_same_dataset(small_dataset, tmp_path):
+    out = tmp_path / "sharded"
+    for shard in ("0/2", "1/2"):
+        proc = run_module("render.build_abc", "--out", str(out), *SMALL_BUILD, "--shard", shard, "--workers", "2")
+        assert proc.returncode == 0, proc.stderr
+    assert manifest(out)["checksum"] == manifest(small_dataset)["checksum"]
+
+
+def one_line_error(proc: subprocess.CompletedProcess) -> str:
+    assert proc.returncode != 0
+    assert "Traceback" not in proc.stderr, proc.stderr
+    lines = [l for l in proc.stderr.strip().splitlines() if l.strip()]
+    assert lines, "no error message"
+    return lines[-1]
+
+
+@pytest.mark.parametrize("args, needle", [
+    (["--views", "0"], "--views"),
+    (["--resolution", "4"], "--resolution"),
+    (["--spp", "x"], "--spp"),
+    (["--shard", "2/2"], "--shard"),
+    (["--objects", "-3"], "--objects"),
+])
+def test_bad_arguments(tmp_path, args, needle):
+    msg = one_line_error(run_module("render.build_abc", "--out", str(tmp_path / "o"), *args))
+    assert needle in msg
+
+
+def test_missing_and_empty_source(tmp_path):
+    assert "does not exist" in one_line_error(run_module("render.build_abc", "--out", str(tmp_path / "o"),
+                                                         "--source", str(tmp_path / "nope")))
+    (tmp_path / "empty").mkdir()
+    assert "no mesh files" in one_line_error(run_module("render.build_abc", "--out", str(tmp_path / "o"),
+                                                        "--source", str(tmp_path / "empty")))
+
+
+def test_unwritable_output(tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    assert "--out" in one_line_error(run_module("render.build_abc", "--out", str(blocker / "sub")))
+    assert "not a folder" in one_line_error(run_module("render.build_abc", "--out", str(blocker)))
+
+
+def test_changed_settings_are_refused(small_dataset):
+    msg = one_line_error(run_module("render.build_abc", "--out", str(small_dataset), *SMALL_BUILD[:-1], "8"))
+    assert "other settings" in msg
+
+
+def test_source_meshes_good_and_bad(tmp_path):
+    src = tmp_path / "src" / "objects"
+    src.mkdir(parents=True)
+    trimesh.creation.box([1.0, 0.5, 0.3]).export(src / "good_box.obj")
+    holey = trimesh.creation.icosphere(3)
+    holey.update_faces(np.arange(len(holey.faces)) != 0)  # one missing triangle: repairable
+    holey.export(src / "holey.stl")
+    (src / "corrupt.ply").write_bytes(b"ply\nformat binary_little_endian 1.0\nelement vertex 99\n\x00\x01")
+    (src / "empty.obj").write_text("# nothing\n")
+    (src / "nan.obj").write_text("v 0 0 0\nv 1 0 0\nv nan 1 0\nv 0 0 1\nf 1 2 3\nf 1 2 4\nf 1 3 4\nf 2 3 4\n")
+    (src / "flat.obj").write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nv 1 1 0\nf 1 2 3\nf 2 4 3\n")
+    out = tmp_path / "out"
+    proc = run_module("render.build_abc", "--out", str(out), "--source", str(tmp_path / "src"),
+                      "--views", "2", "--resolution", "32", "--spp", "2")
+    assert proc.returncode == 0, proc.stderr
+    m = manifest(out)
+    assert sorted(m["objects"]) == ["good_box", "holey"]
+    assert m["objects"]["holey"]["repair"] in ("cleaned", "remeshed")
+    rejects = dict(l.split("\t") for l in (out / "rejects.log").read_text().splitlines())
+    assert sorted(rejects) == ["corrupt", "empty", "flat", "nan"]
+    assert "NaN" in rejects["nan"] and "empty" in rejects["empty"]
+    for oid in m["objects"]:
+        mesh = trimesh.load(out / "objects" / oid / "mesh.ply", force="mesh")
+        assert mesh.is_watertight and mesh.volume > 0
+        assert np.abs(mesh.bounds).max() <= 0.4 + 1e-9
+    assert not list((out / ".partial").glob("*")), "no half-written object may remain"
