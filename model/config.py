@@ -36,7 +36,7 @@ class TrainConfig:
     points_per_object: int = 512
     surface_fraction: float = 0.5  # share of points drawn from cells next to the surface
     max_views: int = 5
-    lr: float = 5e-4
+    lr: float = 1e-3
     bce_weight: float = 1.0
     iou_weight: float = 0.1
     max_steps: int = 20000
@@ -44,7 +44,7 @@ class TrainConfig:
     val_objects: int = 21
     val_points: int = 20000
     patience: int = 6              # validations without improvement before early stopping
-    max_minutes: float = 80.0
+    max_minutes: float = 75.0
 
 
 PROFILES: dict[str, tuple[ModelConfig, TrainConfig]] = {

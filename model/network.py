@@ -86,16 +86,20 @@ class ResnetBlockFC(nn.Module):
 
 
 class DeepSetLayer(nn.Module):
-    """h_k <- relu(W [h_k, max_j h_j]): permutation-equivariant over the view axis."""
+    """h_k <- relu(W [h_k, max_j h_j]): permutation-equivariant over the view axis.
+
+    W is split as W_self h_k + W_pool max_j h_j so the pooled term is computed once per point.
+    """
 
     def __init__(self, width: int):
         super().__init__()
-        self.fc = nn.Linear(2 * width, width)
+        self.fc_self = nn.Linear(width, width)
+        self.fc_pool = nn.Linear(width, width, bias=False)
 
     def forward(self, h: torch.Tensor) -> torch.Tensor:
         """(B, K, N, W) -> (B, K, N, W)."""
-        pooled = h.max(dim=1, keepdim=True).values.expand_as(h)
-        return F.relu(self.fc(torch.cat([h, pooled], dim=-1)))
+        pooled = h.max(dim=1, keepdim=True).values
+        return F.relu(self.fc_self(h) + self.fc_pool(pooled))
 
 
 class OccupancyNetwork(nn.Module):
@@ -108,8 +112,12 @@ class OccupancyNetwork(nn.Module):
         self.encoder = ImageEncoder(cfg.encoder)
         point_dim = 3 * (1 + 2 * d.point_frequencies)
         cam_dim = 7 * (1 + 2 * d.camera_frequencies)
-        # +1: the "visible" flag (point in front of the camera and inside its image)
-        self.input = nn.Linear(cfg.encoder.feature_dim + point_dim + cam_dim + 1, d.hidden)
+        # The first layer is one linear map of [features, PE(point), PE(camera), visible], split by
+        # input so the point term is computed once per point and the camera term once per view.
+        self.in_feat = nn.Linear(cfg.encoder.feature_dim, d.hidden)
+        self.in_point = nn.Linear(point_dim, d.hidden, bias=False)
+        self.in_cam = nn.Linear(cam_dim, d.hidden, bias=False)
+        self.in_visible = nn.Parameter(torch.zeros(d.hidden))
         self.blocks = nn.Sequential(*[ResnetBlockFC(d.hidden) for _ in range(d.resnet_blocks)])
         self.deepset = nn.Sequential(*[DeepSetLayer(d.hidden) for _ in range(d.deepset_layers)])
         self.head = nn.Linear(d.hidden, 1)
@@ -141,12 +149,11 @@ class OccupancyNetwork(nn.Module):
         feats = self.encoder.project(pool_features(maps, uv, R))  # (B*K, N, feature_dim)
         feats = feats * visible[..., None]
         d = self.cfg.decoder
-        pe_point = positional_encoding(pts, d.point_frequencies)
-        pe_cam = positional_encoding(camera_code(c2w.reshape(B * K, 4, 4)), d.camera_frequencies)
-        pe_cam = pe_cam[:, None].expand(B * K, N, pe_cam.shape[-1])
-        x = torch.cat([feats, pe_point, pe_cam, visible[..., None].float()], dim=-1)
-        h = self.blocks(self.input(x))
-        return h.reshape(B, K, N, -1)
+        H = d.hidden
+        x_point = self.in_point(positional_encoding(points, d.point_frequencies))[:, None]       # (B, 1, N, H)
+        x_cam = self.in_cam(positional_encoding(camera_code(c2w), d.camera_frequencies))[:, :, None]  # (B, K, 1, H)
+        x = (self.in_feat(feats) + visible[..., None].float() * self.in_visible).reshape(B, K, N, H)
+        return self.blocks(x + x_point + x_cam)
 
     def occupancy_logits(self, maps, c2w: torch.Tensor, points: torch.Tensor) -> torch.Tensor:
         """(B, N) logits; sigmoid gives occupancy probability."""

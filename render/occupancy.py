@@ -21,34 +21,51 @@ def grid_coords(n: int = GRID) -> np.ndarray:
     return np.linspace(-CUBE_HALF, CUBE_HALF, n)
 
 
+def _ray_hits(scene, mi, origins: np.ndarray, axis: int) -> np.ndarray:
+    """(M, H) coordinates along ``axis`` of every surface crossing of rays from ``origins`` in the
+    +axis direction (inf padding), H <= MAX_CROSSINGS."""
+    m = len(origins)
+    direction = np.zeros((3, m), dtype=np.float32)
+    direction[axis] = 1.0
+    d = mi.Vector3f(*direction)
+    hits = np.full((MAX_CROSSINGS, m), np.inf)
+    pos = origins[:, axis].astype(np.float64).copy()
+    o = origins.astype(np.float64).copy()
+    active = np.ones(m, dtype=bool)
+    for k in range(MAX_CROSSINGS):
+        o[:, axis] = pos
+        si = scene.ray_intersect(mi.Ray3f(mi.Point3f(*o.T.astype(np.float32)), d))
+        valid = np.asarray(si.is_valid(), dtype=bool) & active
+        if not valid.any():
+            break
+        hit_pos = pos + np.asarray(si.t, dtype=np.float64)
+        hits[k, valid] = hit_pos[valid]
+        pos = np.where(valid, hit_pos + _STEP, pos)
+        active = valid
+    used = max(1, int(np.isfinite(hits).any(axis=1).sum()))  # rows that saw any crossing
+    return hits[:used].T
+
+
 def _crossings(scene, mi, axis: int, n: int) -> np.ndarray:
-    """(n, n, H) sorted crossing coordinates along ``axis`` per column (inf padding), H <= MAX_CROSSINGS."""
+    """(n, n, H) crossing coordinates along ``axis`` for the grid columns parallel to it."""
     c = grid_coords(n)
     a, b = np.meshgrid(c, c, indexing="ij")
     other = [k for k in range(3) if k != axis]
     origin = np.zeros((n * n, 3))
     origin[:, other[0]], origin[:, other[1]] = a.ravel(), b.ravel()
     origin[:, axis] = -1.0
-    direction = np.zeros(3)
-    direction[axis] = 1.0
-    hits = np.full((MAX_CROSSINGS, n * n), np.inf)
-    pos = origin[:, axis].copy()
-    active = np.ones(n * n, dtype=bool)
-    for k in range(MAX_CROSSINGS):
-        o = origin.copy()
-        o[:, axis] = pos
-        ray = mi.Ray3f(mi.Point3f(*o.T.astype(np.float32)), mi.Vector3f(*np.tile(direction, (n * n, 1)).T.astype(np.float32)))
-        si = scene.ray_intersect(ray)
-        valid = np.asarray(si.is_valid(), dtype=bool) & active
-        if not valid.any():
-            break
-        t = np.asarray(si.t, dtype=np.float64)
-        hit_pos = pos + t
-        hits[k, valid] = hit_pos[valid]
-        pos = np.where(valid, hit_pos + _STEP, pos)
-        active = valid
-    used = max(1, int(np.isfinite(hits).any(axis=1).sum()))  # rows that saw any crossing
-    return hits[:used].T.reshape(n, n, used)
+    hits = _ray_hits(scene, mi, origin, axis)
+    return hits.reshape(n, n, hits.shape[1])
+
+
+def points_inside(scene, points: np.ndarray) -> np.ndarray:
+    """(M,) bool exact inside test of arbitrary points: parity of the crossings of rays from each
+    point along +x, +y and +z, majority vote."""
+    from render.backend import mitsuba
+    mi = mitsuba()
+    votes = sum((np.isfinite(_ray_hits(scene, mi, points, axis)).sum(1) % 2 == 1).astype(np.uint8)
+                for axis in range(3))
+    return votes >= 2
 
 
 def occupancy_grid(scene, n: int = GRID) -> np.ndarray:

@@ -1,0 +1,204 @@
+"""Reconstruction from K = 1..5 views: ``python -m eval.recon --data DIR --checkpoint CKPT --split test --out DIR``.
+
+For each object of the split and each K: IoU on uniform points in the cube (seeded per object,
+labels from an exact inside test against the watertight GT mesh, threshold 0.5), Chamfer-L1 and
+F-score between marching-cubes meshes and the GT mesh, for the model and for the visual hull of the
+same K exact masks. Writes recon.json, recon.csv, iou_vs_k.png, a few meshes and grid.png; the
+output folder appears only when complete.
+"""
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import os
+import shutil
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from render.cli import check_writable_dir, fail, positive_int
+
+METHODS = ("model", "visual_hull")
+
+
+def parse_args(argv=None):
+    p = argparse.ArgumentParser(prog="python -m eval.recon", description=__doc__.splitlines()[0])
+    p.add_argument("--data", type=Path, required=True)
+    p.add_argument("--checkpoint", type=Path, required=True)
+    p.add_argument("--split", default="test", choices=("train", "val", "test", "all"))
+    p.add_argument("--out", type=Path, required=True)
+    p.add_argument("--points", type=positive_int, default=100000)
+    p.add_argument("--max-views", type=positive_int, default=5)
+    p.add_argument("--objects", type=positive_int, help="only the first N objects of the split")
+    p.add_argument("--mc-resolution", type=positive_int, default=64, help="marching-cubes grid for meshes")
+    p.add_argument("--meshes", type=int, default=3, help="objects whose meshes and images are saved")
+    return p.parse_args(argv)
+
+
+def view_order(object_id: str, n_views: int) -> np.ndarray:
+    """The input views used for K = 1..n, seeded per object: K views are the first K."""
+    from render.camera import stable_seed
+    return np.random.default_rng(stable_seed(object_id, "recon-views")).permutation(n_views)
+
+
+def evaluate_object(model, obj_dir: Path, args) -> tuple[list[dict], dict]:
+    """Rows (one per method and K) and the meshes {(method, K): mesh} of one object."""
+    import trimesh
+
+    from eval.metrics import grid_points, occupancy_to_mesh, surface_distances, uniform_points, visual_hull
+    from model.inference import iou, predict_occupancy
+    from render.capture import Capturer
+    from render.dataset import load_views
+    from render.occupancy import points_inside
+
+    oid = obj_dir.name
+    views = load_views(obj_dir)
+    gt_mesh = trimesh.load(obj_dir / "mesh.ply", force="mesh")
+    pts = uniform_points(oid, args.points)
+    labels = points_inside(Capturer(str(obj_dir / "mesh.ply")).scene, pts)
+    grid = grid_points(args.mc_resolution)
+    order = view_order(oid, len(views["c2w"]))
+    rows, meshes = [], {}
+    for k in range(1, args.max_views + 1):
+        v = order[:k]
+        for method in METHODS:
+            if method == "model":
+                occ = predict_occupancy(model, views["rgb"][v], views["c2w"][v], pts)
+                occ_grid = predict_occupancy(model, views["rgb"][v], views["c2w"][v], grid)
+            else:
+                occ = visual_hull(views["mask"][v], views["c2w"][v], pts)
+                occ_grid = visual_hull(views["mask"][v], views["c2w"][v], grid)
+            mesh = occupancy_to_mesh(occ_grid.reshape((args.mc_resolution,) * 3))
+            meshes[(method, k)] = mesh
+            rows.append({"object": oid, "method": method, "k": k, "iou": iou(occ > 0.5, labels),
+                         **surface_distances(mesh, gt_mesh)})
+    return rows, meshes
+
+
+def summarise(rows: list[dict], max_views: int) -> dict:
+    out = {}
+    for method in METHODS:
+        out[method] = {}
+        for k in range(1, max_views + 1):
+            sel = [r for r in rows if r["method"] == method and r["k"] == k]
+            ious = np.array([r["iou"] for r in sel])
+            out[method][str(k)] = {"iou_mean": float(ious.mean()), "iou_worst": float(ious.min()), "n": len(sel),
+                                   "chamfer_l1_mean": float(np.nanmean([r["chamfer_l1"] for r in sel])),
+                                   "fscore_mean": float(np.mean([r["fscore"] for r in sel]))}
+    return out
+
+
+def print_table(summary: dict, max_views: int) -> str:
+    lines = [f"{'method':<12}{'K':>3}{'IoU mean':>10}{'IoU worst':>11}{'Chamfer-L1':>12}{'F@1%':>8}{'n':>5}"]
+    for method in METHODS:
+        for k in range(1, max_views + 1):
+            s = summary[method][str(k)]
+            lines.append(f"{method:<12}{k:>3}{s['iou_mean']:>10.4f}{s['iou_worst']:>11.4f}"
+                         f"{s['chamfer_l1_mean']:>12.4f}{s['fscore_mean']:>8.3f}{s['n']:>5}")
+    text = "\n".join(lines)
+    print(text)
+    return text
+
+
+def plot_iou(summary: dict, max_views: int, path: Path) -> None:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    ks = list(range(1, max_views + 1))
+    fig, ax = plt.subplots(figsize=(4.5, 3.2))
+    for method in METHODS:
+        ax.plot(ks, [summary[method][str(k)]["iou_mean"] for k in ks], "o-", label=f"{method} (mean)")
+        ax.plot(ks, [summary[method][str(k)]["iou_worst"] for k in ks], "x--", alpha=0.6, label=f"{method} (worst)")
+    ax.set_xlabel("input views K")
+    ax.set_ylabel("IoU")
+    ax.set_xticks(ks)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=150)
+    plt.close(fig)
+
+
+def image_grid(saved: list[tuple[Path, dict]], max_views: int, path: Path) -> None:
+    """Rows: first input view, GT mesh, model meshes for K = 1, 3, max (Mitsuba renders)."""
+    import torch
+
+    from render import camera
+    from render.capture import CaptureConfig, Capturer, linear_to_srgb8
+    from render.dataset import load_views
+    from render.imageio import write_png
+    c2w = camera.look_at(torch.tensor([0.45, -0.5, 0.45], dtype=torch.float64) * 0.8 / 0.806).numpy()
+    cfg = CaptureConfig(resolution=128, spp=16)
+    white = np.full((128, 128, 3), 255, np.uint8)
+    ks = sorted({1, min(3, max_views), max_views})
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for obj_dir, meshes in saved:
+            views = load_views(obj_dir)
+            first = views["rgb"][view_order(obj_dir.name, len(views["c2w"]))[0]]
+            tiles = [first, linear_to_srgb8(Capturer(str(obj_dir / "mesh.ply"), cfg).rgb(c2w, 0))]
+            for k in ks:
+                m = meshes[("model", k)]
+                if m is None:
+                    tiles.append(white)
+                    continue
+                ply = os.path.join(tmp, f"{obj_dir.name}_{k}.ply")
+                m.export(ply)
+                tiles.append(linear_to_srgb8(Capturer(ply, cfg).rgb(c2w, 0)))
+            rows.append(np.concatenate(tiles, 1))
+    write_png(path, np.concatenate(rows, 0))
+
+
+def main(argv=None) -> int:
+    args = parse_args(argv)
+    from model.checkpoint import CheckpointError, load_model
+    from render.dataset import object_ids, read_manifest
+    try:
+        model, state = load_model(args.checkpoint)
+        ids = object_ids(args.data, args.split)[: args.objects]
+        manifest = read_manifest(args.data)
+    except (CheckpointError, FileNotFoundError, ValueError) as exc:
+        fail(str(exc))
+    check_writable_dir(args.out.parent if args.out.parent != Path("") else Path("."), "--out")
+    from tqdm import tqdm
+    tmp = Path(tempfile.mkdtemp(prefix=args.out.name + ".partial-", dir=args.out.parent))
+    try:
+        rows, saved = [], []
+        for i, oid in enumerate(tqdm(ids, desc="objects", unit="obj", dynamic_ncols=True)):
+            obj_rows, meshes = evaluate_object(model, args.data / "objects" / oid, args)
+            rows += obj_rows
+            if i < args.meshes:
+                (tmp / "meshes").mkdir(exist_ok=True)
+                for (method, k), m in meshes.items():
+                    if m is not None and method == "model":
+                        m.export(tmp / "meshes" / f"{oid}_model_k{k}.ply")
+                shutil.copy(args.data / "objects" / oid / "mesh.ply", tmp / "meshes" / f"{oid}_gt.ply")
+                saved.append((args.data / "objects" / oid, meshes))
+        summary = summarise(rows, args.max_views)
+        table = print_table(summary, args.max_views)
+        result = {**summary, "split": args.split, "objects": len(ids), "points": args.points,
+                  "checkpoint": str(args.checkpoint), "checkpoint_step": state.get("step"),
+                  "dataset_checksum": manifest["checksum"], "table": table}
+        (tmp / "recon.json").write_text(json.dumps(result, indent=1))
+        with open(tmp / "recon.csv", "w", newline="") as f:
+            w = csv.DictWriter(f, fieldnames=list(rows[0]))
+            w.writeheader()
+            w.writerows(rows)
+        plot_iou(summary, args.max_views, tmp / "iou_vs_k.png")
+        if saved:
+            image_grid(saved, args.max_views, tmp / "grid.png")
+        if args.out.exists():
+            shutil.rmtree(args.out)
+        os.replace(tmp, args.out)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    print(f"wrote {args.out}/recon.json")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
