@@ -1,0 +1,137 @@
+"""The field interface between next-best-view and reconstructions.
+
+A field answers "occupancy probability at these points, given the views acquired so far". The
+learned model, the visual hull, an oracle built from the GT grid and analytic test fields all
+implement it, so the same uncertainty renderer and policies work with any of them.
+"""
+from __future__ import annotations
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+
+from render.camera import CUBE_HALF
+
+
+class Field:
+    """Base class. Subclasses implement :meth:`_occupancy`; views arrive through :meth:`add_view`."""
+
+    def __init__(self):
+        self.views: list[dict] = []
+
+    def reset(self) -> None:
+        self.views = []
+
+    def add_view(self, rgb: np.ndarray, mask: np.ndarray, c2w: np.ndarray) -> None:
+        """rgb (R, R, 3) uint8, mask (R, R) bool, c2w (4, 4) OpenGL camera-to-world."""
+        self.views.append({"rgb": rgb, "mask": mask, "c2w": np.asarray(c2w, np.float32)})
+
+    def occupancy(self, points: torch.Tensor) -> torch.Tensor:
+        """(..., 3) points -> (...) probabilities in [0, 1]; 0 outside the cube (protocol)."""
+        shape = points.shape[:-1]
+        flat = points.reshape(-1, 3)
+        occ = self._occupancy(flat.float())
+        inside = (flat.abs() <= CUBE_HALF).all(-1)
+        return torch.where(inside, occ, torch.zeros_like(occ)).reshape(shape)
+
+    def _occupancy(self, points: torch.Tensor) -> torch.Tensor:  # (N, 3) -> (N,)
+        raise NotImplementedError
+
+
+def _sample_grid(volume: torch.Tensor, points: torch.Tensor) -> torch.Tensor:
+    """Trilinear lookup of an (n, n, n) grid indexed [ix, iy, iz] over the cube at (N, 3) points."""
+    vol = volume.permute(2, 1, 0)[None, None]                       # (1, 1, D=z, H=y, W=x)
+    g = (points / CUBE_HALF)[None, None, None]                      # align_corners=True: grid ends at +-0.4
+    return F.grid_sample(vol, g.to(vol.dtype), mode="bilinear", align_corners=True, padding_mode="zeros")[0, 0, 0, 0]
+
+
+class ModelField(Field):
+    """The occupancy network; per-view encoder features are computed once when a view arrives."""
+
+    def __init__(self, model, chunk: int = 65536):
+        super().__init__()
+        self.model, self.chunk = model.eval(), chunk
+        self._maps: list[list[torch.Tensor]] = []
+
+    def reset(self) -> None:
+        super().reset()
+        self._maps = []
+
+    def add_view(self, rgb, mask, c2w) -> None:
+        super().add_view(rgb, mask, c2w)
+        with torch.no_grad():
+            self._maps.append(self.model.encode_views(torch.as_tensor(rgb)[None, None]))
+
+    def _occupancy(self, points: torch.Tensor) -> torch.Tensor:
+        if not self.views:
+            raise RuntimeError("ModelField: no view acquired yet")
+        maps = [torch.cat([m[s] for m in self._maps], 0) for s in range(len(self._maps[0]))]
+        c2w = torch.as_tensor(np.stack([v["c2w"] for v in self.views]))[None]
+        with torch.set_grad_enabled(points.requires_grad):
+            out = [torch.sigmoid(self.model.occupancy_logits(maps, c2w, points[i:i + self.chunk][None]))[0]
+                   for i in range(0, len(points), self.chunk)]
+        return torch.cat(out)
+
+
+class VisualHullField(Field):
+    """Visual hull of the exact masks acquired so far (1 inside every view that sees the point)."""
+
+    def _occupancy(self, points: torch.Tensor) -> torch.Tensor:
+        from eval.metrics import visual_hull
+        masks = np.stack([v["mask"] for v in self.views])
+        c2w = np.stack([v["c2w"] for v in self.views])
+        return torch.as_tensor(visual_hull(masks, c2w, points.detach().numpy()))
+
+
+class GridField(Field):
+    """A fixed occupancy grid over the cube, trilinearly interpolated (the oracle: the GT grid)."""
+
+    def __init__(self, grid: np.ndarray):
+        super().__init__()
+        self.grid = torch.as_tensor(np.asarray(grid, np.float32))
+
+    def _occupancy(self, points: torch.Tensor) -> torch.Tensor:
+        return _sample_grid(self.grid, points)
+
+
+class CachedField(Field):
+    """Fast path: evaluate a field once per decision on a G^3 grid over the cube, then answer every
+    ray sample by trilinear interpolation (differentiable with respect to the points).
+
+    The predicted occupancy does not depend on the candidate view, so this replaces
+    (candidates x rays x samples) network queries by G^3 of them.
+    """
+
+    def __init__(self, field: Field, resolution: int = 64):
+        super().__init__()
+        self.field, self.resolution = field, resolution
+        self._grid: torch.Tensor | None = None
+        self._version = -1
+
+    @property
+    def views(self):
+        return self.field.views
+
+    @views.setter
+    def views(self, value):  # Field.__init__ assigns; the wrapped field owns the views
+        pass
+
+    def reset(self) -> None:
+        self.field.reset()
+        self._grid, self._version = None, -1
+
+    def add_view(self, rgb, mask, c2w) -> None:
+        self.field.add_view(rgb, mask, c2w)
+
+    def grid(self) -> torch.Tensor:
+        if self._grid is None or self._version != len(self.field.views):
+            n = self.resolution
+            c = torch.linspace(-CUBE_HALF, CUBE_HALF, n)
+            pts = torch.stack(torch.meshgrid(c, c, c, indexing="ij"), -1).reshape(-1, 3)
+            with torch.no_grad():
+                self._grid = self.field.occupancy(pts).reshape(n, n, n)
+            self._version = len(self.field.views)
+        return self._grid
+
+    def _occupancy(self, points: torch.Tensor) -> torch.Tensor:
+        return _sample_grid(self.grid(), points)

@@ -1,0 +1,138 @@
+"""View uncertainty rendered through a predicted occupancy field (paper section 3.2).
+
+One function per term, each a pure function over tensors. Shapes: M rays, S samples per ray.
+Every term can be switched off or replaced through :class:`UncertaintyConfig` for the ablations.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import torch
+
+from render import camera
+
+_EPS = 1e-12  # |x|^p is evaluated as max(|x|, eps)^p: finite gradients at x = 0 when p < 1
+
+
+@dataclass(frozen=True)
+class UncertaintyConfig:
+    lambda_s: float = 2.0          # silhouette exponent
+    lambda_u: float = 2.0          # point-uncertainty exponent
+    lambda_t: float = 4.0          # uncertainty-transmittance exponent
+    lambda_d: float | tuple = 0.5  # rate-of-change exponent (a tuple: one value per selection)
+    lam: float = 1.0               # lambda: keeps depth uncertainty where silhouette uncertainty is 0
+    lambda_D: float = 0.05         # gradient policy: distance-to-acquired weight
+    lambda_S: float = 4.0          # gradient policy: search-space (sphere) penalty weight
+    use_silhouette: bool = True
+    use_depth: bool = True
+    uncertainty_transmittance: bool = True   # False: the standard transmittance T
+    rate_of_change: bool = True
+    depth_weight_t2: bool = False  # the authors' code also weights by t^2 / t_max^2
+    samples: int = 128
+    resolution: int = 32           # rays per side for the candidate policy (16 for the gradient one)
+
+    def for_selection(self, selection: int) -> "UncertaintyConfig":
+        """Resolve a per-selection lambda_d (selection = 1 for the first chosen view)."""
+        if isinstance(self.lambda_d, (tuple, list)):
+            values = tuple(self.lambda_d)
+            return replace(self, lambda_d=float(values[min(selection, len(values)) - 1]))
+        return self
+
+
+PRESETS: dict[str, UncertaintyConfig] = {
+    "paper-3d": UncertaintyConfig(),
+    "code-3d": UncertaintyConfig(lambda_u=6.0, lambda_D=0.01, depth_weight_t2=True),
+    "paper-2d": UncertaintyConfig(lambda_s=0.5, lambda_u=4.0, lambda_d=(10.0, 2.0, 0.5, 0.2), lam=0.0),
+    "code-2d": UncertaintyConfig(lambda_s=0.5, lambda_u=1.0, lambda_d=(10.0, 2.0, 0.5, 0.2), lam=0.0,
+                                 depth_weight_t2=True),
+}
+
+
+def _pow(x: torch.Tensor, p: float) -> torch.Tensor:
+    return x.abs().clamp_min(_EPS) ** p
+
+
+def rays_from_position(position: torch.Tensor, resolution: int) -> tuple[torch.Tensor, torch.Tensor]:
+    """Rays of the look-at camera at ``position`` (3,), differentiable with respect to it.
+
+    Returns:
+        origins (R*R, 3), unit directions (R*R, 3).
+    """
+    c2w = camera.look_at(position)
+    o, d, _ = camera.camera_rays(c2w, resolution)
+    return o, d
+
+
+def sample_points(origins: torch.Tensor, directions: torch.Tensor, samples: int,
+                  near: float = camera.NEAR, far: float = camera.FAR) -> tuple[torch.Tensor, torch.Tensor]:
+    """Evenly spaced samples between near and far. Returns points (M, S, 3) and t (S,)."""
+    t = torch.linspace(near, far, samples, dtype=origins.dtype, device=origins.device)
+    return origins[:, None] + t[None, :, None] * directions[:, None], t
+
+
+def inside_cube(points: torch.Tensor) -> torch.Tensor:
+    """(..., 3) -> (...) bool: samples outside the cube have occupancy 0 by protocol."""
+    return (points.abs() <= camera.CUBE_HALF).all(-1)
+
+
+def occupancy_uncertainty(o: torch.Tensor, beta: float) -> torch.Tensor:
+    """u(o) = 1 - (2|o - 0.5|)^beta (the calibration exponent beta)."""
+    return 1 - _pow(2 * (o - 0.5), beta)
+
+
+def transmittance(o: torch.Tensor) -> torch.Tensor:
+    """Standard exclusive transmittance with alpha = o: T_k = prod_{j<k} (1 - o_j). (M, S) -> (M, S)."""
+    ones = torch.ones_like(o[..., :1])
+    return torch.cumprod(torch.cat([ones, 1 - o[..., :-1]], -1), -1)
+
+
+def silhouette(o: torch.Tensor) -> torch.Tensor:
+    """s(r) = 1 - T(t_n): one minus the transmittance through the whole ray. (M, S) -> (M,)."""
+    return 1 - torch.prod(1 - o, dim=-1)
+
+
+def silhouette_uncertainty(s: torch.Tensor, lambda_s: float) -> torch.Tensor:
+    """u_sil = 1 - (2|s - 0.5|)^lambda_s."""
+    return occupancy_uncertainty(s, lambda_s)
+
+
+def point_uncertainty(o: torch.Tensor, lambda_u: float) -> torch.Tensor:
+    """u_p = 1 - (2|o - 0.5|)^lambda_u."""
+    return occupancy_uncertainty(o, lambda_u)
+
+
+def uncertainty_transmittance(o: torch.Tensor, lambda_t: float) -> torch.Tensor:
+    """T_u,k = prod_{j<k} (1 - relu(2 o_j - 1)^lambda_t): accumulates only confident occupancy."""
+    a = _pow(torch.relu(2 * o - 1), lambda_t)
+    ones = torch.ones_like(o[..., :1])
+    return torch.cumprod(torch.cat([ones, 1 - a[..., :-1]], -1), -1)
+
+
+def rate_of_change(o: torch.Tensor, lambda_d: float) -> torch.Tensor:
+    """d_k = 1 - |o_{k+1} - o_{k-1}|^lambda_d (ends padded by repetition). (M, S) -> (M, S)."""
+    padded = torch.cat([o[..., :1], o, o[..., -1:]], -1)
+    return 1 - _pow(padded[..., 2:] - padded[..., :-2], lambda_d)
+
+
+def depth_uncertainty(o: torch.Tensor, t: torch.Tensor, cfg: UncertaintyConfig) -> torch.Tensor:
+    """u_depth = sum_k T_u(t_k) d(t_k) u_p(t_k) (optionally * t^2 / t_max^2). (M, S) -> (M,)."""
+    T = uncertainty_transmittance(o, cfg.lambda_t) if cfg.uncertainty_transmittance else transmittance(o)
+    u = T * point_uncertainty(o, cfg.lambda_u)
+    if cfg.rate_of_change:
+        u = u * rate_of_change(o, float(cfg.lambda_d))
+    if cfg.depth_weight_t2:
+        u = u * (t / t[-1]) ** 2
+    return u.sum(-1)
+
+
+def ray_uncertainty(o: torch.Tensor, t: torch.Tensor, cfg: UncertaintyConfig) -> dict[str, torch.Tensor]:
+    """Per-ray terms: ``silhouette`` (M,), ``u_sil`` (M,), ``u_depth`` (M,), ``u`` (M,) = (u_sil + lam) u_depth."""
+    s = silhouette(o)
+    u_sil = silhouette_uncertainty(s, cfg.lambda_s) if cfg.use_silhouette else torch.zeros_like(s)
+    u_depth = depth_uncertainty(o, t, cfg) if cfg.use_depth else torch.ones_like(s)
+    return {"silhouette": s, "u_sil": u_sil, "u_depth": u_depth, "u": (u_sil + cfg.lam) * u_depth}
+
+
+def view_uncertainty(o: torch.Tensor, t: torch.Tensor, cfg: UncertaintyConfig) -> torch.Tensor:
+    """u(v) = mean over rays of (u_sil + lambda) * u_depth. o: (M, S) occupancy along the view's rays."""
+    return ray_uncertainty(o, t, cfg)["u"].mean()

@@ -1,0 +1,175 @@
+"""Occupancy network: shapes, permutation invariance, overfitting, checkpoints, training CLI."""
+import csv
+import json
+import os
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from conftest import run_module
+from model.checkpoint import CheckpointError, load_model, save_checkpoint
+from model.config import PROFILES
+from model.data import grid_points, load_split, sample_batch
+from model.inference import iou, predict_occupancy
+from model.network import OccupancyNetwork, rotation_to_quaternion
+from model.train import occupancy_loss
+from render import camera
+
+TINY = replace(PROFILES["tiny"][0], resolution=64)
+
+
+def random_inputs(B=2, K=3, N=50, R=64, seed=0):
+    g = torch.Generator().manual_seed(seed)
+    images = torch.randint(0, 256, (B, K, R, R, 3), dtype=torch.uint8, generator=g)
+    eye = torch.tensor(camera.sphere_positions(B * K, seed), dtype=torch.float32)
+    c2w = camera.look_at(eye).reshape(B, K, 4, 4)
+    points = (torch.rand(B, N, 3, generator=g) - 0.5) * 0.8
+    return images, c2w, points
+
+
+def test_output_shape_and_range():
+    model = OccupancyNetwork(TINY).eval()
+    images, c2w, points = random_inputs()
+    with torch.no_grad():
+        occ = model(images, c2w, points)
+    assert occ.shape == (2, 50)
+    assert ((occ > 0) & (occ < 1)).all()
+
+
+@pytest.mark.parametrize("K", [1, 2, 5])
+def test_any_number_of_views(K):
+    model = OccupancyNetwork(TINY).eval()
+    images, c2w, points = random_inputs(K=K)
+    with torch.no_grad():
+        assert model(images, c2w, points).shape == (2, 50)
+
+
+def test_permutation_invariance():
+    model = OccupancyNetwork(TINY).eval()
+    images, c2w, points = random_inputs(K=4)
+    perm = torch.tensor([2, 0, 3, 1])
+    with torch.no_grad():
+        a = model(images, c2w, points)
+        b = model(images[:, perm], c2w[:, perm], points)
+    assert torch.allclose(a, b, atol=1e-6)
+    assert not torch.allclose(a, model(images[:, :3], c2w[:, :3], points), atol=1e-6)  # views matter
+
+
+def test_quaternion_matches_rotation():
+    from scipy.spatial.transform import Rotation
+    R = camera.look_at(torch.tensor(camera.sphere_positions(20, 1)))[:, :3, :3]
+    q = rotation_to_quaternion(R)
+    ref = Rotation.from_matrix(R.numpy()).as_quat()[:, [3, 0, 1, 2]]
+    ref *= np.sign(ref[:, :1])
+    assert np.allclose(q.numpy(), ref, atol=1e-6)
+
+
+def test_tiny_model_overfits_one_object(small_dataset):
+    torch.manual_seed(0)
+    objs = load_split(small_dataset, "all", 1, progress=False)
+    model = OccupancyNetwork(TINY)
+    opt = torch.optim.Adam(model.parameters(), lr=3e-3)
+    rng = np.random.default_rng(0)
+    for _ in range(400):
+        b = sample_batch(objs, rng, 1, 4096, 0.3, int(rng.integers(1, 4)))
+        logits = model.occupancy_logits(model.encode_views(b["images"]), b["c2w"], b["points"])
+        loss = occupancy_loss(logits, b["labels"], 1.0, 0.1)
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+    o = objs[0]
+    flat = np.random.default_rng(1).integers(0, o.occupancy.size, 30000)
+    pred = predict_occupancy(model.eval(), o.rgb[:3], o.c2w[:3], grid_points(flat, o.occupancy.shape[0]))
+    score = iou(pred > 0.5, o.occupancy.reshape(-1)[flat])
+    assert score > 0.9, score
+
+
+def test_checkpoint_round_trip(tmp_path):
+    model = OccupancyNetwork(TINY).eval()
+    save_checkpoint(tmp_path / "c.pt", model, step=7)
+    loaded, state = load_model(tmp_path / "c.pt")
+    assert state["step"] == 7 and loaded.cfg == model.cfg
+    images, c2w, points = random_inputs()
+    with torch.no_grad():
+        assert torch.equal(model(images, c2w, points), loaded(images, c2w, points))
+    raw = torch.load(tmp_path / "c.pt", weights_only=True)  # plain tensors and primitives only
+    assert raw["format_version"] == 1
+
+
+def test_bad_checkpoints(tmp_path):
+    with pytest.raises(CheckpointError, match="not found"):
+        load_model(tmp_path / "missing.pt")
+    (tmp_path / "garbage.pt").write_bytes(b"not a checkpoint")
+    with pytest.raises(CheckpointError, match="not a readable checkpoint"):
+        load_model(tmp_path / "garbage.pt")
+    torch.save({"hello": 1}, tmp_path / "other.pt")
+    with pytest.raises(CheckpointError, match="format_version"):
+        load_model(tmp_path / "other.pt")
+    model = OccupancyNetwork(TINY)
+    save_checkpoint(tmp_path / "future.pt", model)
+    state = torch.load(tmp_path / "future.pt", weights_only=True)
+    state["format_version"] = 99
+    torch.save(state, tmp_path / "future.pt")
+    with pytest.raises(CheckpointError, match="format 99"):
+        load_model(tmp_path / "future.pt")
+    state["format_version"] = 1
+    state["state_dict"].pop(next(iter(state["state_dict"])))
+    torch.save(state, tmp_path / "mismatch.pt")
+    with pytest.raises(CheckpointError, match="do not match"):
+        load_model(tmp_path / "mismatch.pt")
+
+
+def read_curve(run: Path) -> list[dict]:
+    with open(run / "curve.csv") as f:
+        return list(csv.DictReader(f))
+
+
+TRAIN = ["--profile", "tiny", "--val-split", "all", "--no-progress", "--threads", "1"]
+
+
+def test_train_resume_continues_exactly(small_dataset, tmp_path):
+    full, part = tmp_path / "full", tmp_path / "part"
+    a = run_module("model.train", "--data", str(small_dataset), "--out", str(full), "--steps", "40", *TRAIN)
+    assert a.returncode == 0, a.stderr
+    b = run_module("model.train", "--data", str(small_dataset), "--out", str(part), "--steps", "20", *TRAIN)
+    assert b.returncode == 0, b.stderr
+    c = run_module("model.train", "--data", str(small_dataset), "--out", str(part), "--steps", "40", "--resume", *TRAIN)
+    assert c.returncode == 0, c.stderr
+    sa, sc = torch.load(full / "last.pt", weights_only=True), torch.load(part / "last.pt", weights_only=True)
+    assert sa["step"] == sc["step"] == 40
+    for k in sa["state_dict"]:
+        assert torch.allclose(sa["state_dict"][k].float(), sc["state_dict"][k].float(), atol=1e-5), k
+    info = json.loads((full / "train.json").read_text())
+    assert info["dataset_checksum"] == json.loads((small_dataset / "manifest.json").read_text())["checksum"]
+
+
+def test_train_bad_input(small_dataset, tmp_path):
+    r = run_module("model.train", "--data", str(tmp_path / "nope"), "--out", str(tmp_path / "o"), *TRAIN)
+    assert r.returncode != 0 and "no manifest.json" in r.stderr and "Traceback" not in r.stderr
+    r = run_module("model.train", "--data", str(small_dataset), "--out", str(tmp_path / "o2"), "--resume", *TRAIN)
+    assert r.returncode != 0 and "--resume" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_torchrun_two_processes(small_dataset, tmp_path):
+    """DDP with gloo on 2 CPU processes trains and its loss falls like the single-process run."""
+    import subprocess
+    import sys
+    from conftest import ROOT
+    out = tmp_path / "ddp"
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "OMP_NUM_THREADS": "1"}
+    r = subprocess.run([sys.executable, "-m", "torch.distributed.run", "--nproc_per_node", "2", "--master_port", "29533",
+                        "-m", "model.train", "--data", str(small_dataset), "--out", str(out), "--steps", "60", *TRAIN],
+                       cwd=ROOT, env=env, capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr[-2000:]
+    single = tmp_path / "single"
+    s = run_module("model.train", "--data", str(small_dataset), "--out", str(single), "--steps", "60", *TRAIN)
+    assert s.returncode == 0, s.stderr
+    info = json.loads((out / "train.json").read_text())
+    assert info["world_size"] == 2
+    for run in (out, single):
+        hist = json.loads(torch.load(run / "last.pt", weights_only=True)["history"])
+        losses = [h["loss"] for h in hist]
+        assert losses[-1] < losses[0], (run, losses)

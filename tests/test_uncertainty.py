@@ -1,0 +1,81 @@
+"""The uncertainty terms against rays computed by hand, and the ablation switches."""
+import math
+from dataclasses import replace
+
+import pytest
+import torch
+
+from nbv import uncertainty as U
+
+O = torch.tensor([[0.1, 0.6, 0.9, 0.3]], dtype=torch.float64)
+T = torch.tensor([0.1, 0.2, 0.3, 0.4], dtype=torch.float64)
+CFG = U.PRESETS["paper-3d"]  # lambda_s=2, lambda_u=2, lambda_t=4, lambda_d=0.5, lambda=1
+
+# by hand (see the derivation in the comments)
+S = 1 - 0.9 * 0.4 * 0.1 * 0.7                                   # silhouette = 0.9748
+U_SIL = 1 - (2 * (S - 0.5)) ** 2                                 # 0.098263
+U_P = [1 - 0.8 ** 2, 1 - 0.2 ** 2, 1 - 0.8 ** 2, 1 - 0.4 ** 2]   # 0.36 0.96 0.36 0.84
+T_U = [1.0, 1.0, 1 - 0.2 ** 4, (1 - 0.2 ** 4) * (1 - 0.8 ** 4)]  # only o > 0.5 attenuates
+D = [1 - math.sqrt(0.5), 1 - math.sqrt(0.8), 1 - math.sqrt(0.3), 1 - math.sqrt(0.6)]  # |o_{k+1} - o_{k-1}|
+U_DEPTH = sum(a * b * c for a, b, c in zip(T_U, D, U_P))          # 0.480955
+
+
+def close(a, b, tol=1e-5):
+    return abs(float(a) - float(b)) < tol
+
+
+def test_silhouette_terms():
+    assert close(U.silhouette(O)[0], S)
+    assert close(U.silhouette_uncertainty(U.silhouette(O), 2.0)[0], U_SIL)
+
+
+def test_point_and_transmittance_terms():
+    assert torch.allclose(U.point_uncertainty(O, 2.0)[0], torch.tensor(U_P, dtype=O.dtype), atol=1e-5)
+    assert torch.allclose(U.uncertainty_transmittance(O, 4.0)[0], torch.tensor(T_U, dtype=O.dtype), atol=1e-5)
+    assert torch.allclose(U.rate_of_change(O, 0.5)[0], torch.tensor(D, dtype=O.dtype), atol=1e-5)
+    assert torch.allclose(U.transmittance(O)[0], torch.tensor([1, 0.9, 0.9 * 0.4, 0.9 * 0.4 * 0.1], dtype=O.dtype))
+
+
+def test_depth_and_view_uncertainty():
+    assert close(U.depth_uncertainty(O, T, CFG)[0], U_DEPTH)
+    assert close(U.view_uncertainty(O, T, CFG), (U_SIL + 1) * U_DEPTH)
+    two = torch.cat([O, torch.full_like(O, 0.0)])  # an empty ray: certain, no uncertainty
+    assert close(U.ray_uncertainty(two, T, CFG)["u"][1], 0.0)
+    assert close(U.view_uncertainty(two, T, CFG), (U_SIL + 1) * U_DEPTH / 2)
+
+
+def test_ablations():
+    no_sil = replace(CFG, use_silhouette=False)
+    assert close(U.view_uncertainty(O, T, no_sil), 1.0 * U_DEPTH)
+    no_depth = replace(CFG, use_depth=False)
+    assert close(U.view_uncertainty(O, T, no_depth), U_SIL + 1)
+    std_T = replace(CFG, uncertainty_transmittance=False)
+    T_std = [1, 0.9, 0.36, 0.036]
+    assert close(U.depth_uncertainty(O, T, std_T)[0], sum(a * b * c for a, b, c in zip(T_std, D, U_P)))
+    no_d = replace(CFG, rate_of_change=False)
+    assert close(U.depth_uncertainty(O, T, no_d)[0], sum(a * c for a, c in zip(T_U, U_P)))
+    t2 = replace(CFG, depth_weight_t2=True)
+    w = [(t / 0.4) ** 2 for t in (0.1, 0.2, 0.3, 0.4)]
+    assert close(U.depth_uncertainty(O, T, t2)[0], sum(a * b * c * e for a, b, c, e in zip(T_U, D, U_P, w)))
+
+
+def test_per_selection_lambda_d():
+    cfg = U.PRESETS["paper-2d"]
+    assert cfg.for_selection(1).lambda_d == 10.0 and cfg.for_selection(4).lambda_d == 0.2
+    assert cfg.for_selection(9).lambda_d == 0.2
+
+
+def test_confident_rays_have_low_uncertainty():
+    certain = torch.tensor([[0.0, 0.0, 1.0, 1.0]], dtype=torch.float64)
+    unsure = torch.tensor([[0.5, 0.5, 0.5, 0.5]], dtype=torch.float64)
+    assert U.view_uncertainty(certain, T, CFG) < 1e-3 < U.view_uncertainty(unsure, T, CFG)
+
+
+def test_rays_are_finite_and_differentiable_at_poles():
+    for pos in ([0.0, 0.0, 0.8], [0.3, -0.4, 0.5]):
+        p = torch.tensor(pos, dtype=torch.float64, requires_grad=True)
+        o, d = U.rays_from_position(p, 8)
+        pts, t = U.sample_points(o, d, 16)
+        assert pts.shape == (64, 16, 3) and torch.isfinite(pts).all()
+        pts.sum().backward()
+        assert torch.isfinite(p.grad).all()
