@@ -26,6 +26,10 @@ class Field:
         """rgb (R, R, 3) uint8, mask (R, R) bool, c2w (4, 4) OpenGL camera-to-world."""
         self.views.append({"rgb": rgb, "mask": mask, "c2w": np.asarray(c2w, np.float32)})
 
+    def pop_view(self) -> None:
+        """Forget the most recent view (the oracle tries candidates on the current reconstruction)."""
+        self.views.pop()
+
     def occupancy(self, points: torch.Tensor) -> torch.Tensor:
         """(..., 3) points -> (...) probabilities in [0, 1]; 0 outside the cube (protocol)."""
         shape = points.shape[:-1]
@@ -61,6 +65,10 @@ class ModelField(Field):
         super().add_view(rgb, mask, c2w)
         with torch.no_grad():
             self._maps.append(self.model.encode_views(torch.as_tensor(rgb)[None, None]))
+
+    def pop_view(self) -> None:
+        super().pop_view()
+        self._maps.pop()
 
     def _occupancy(self, points: torch.Tensor) -> torch.Tensor:
         if not self.views:
@@ -106,7 +114,8 @@ class CachedField(Field):
         super().__init__()
         self.field, self.resolution = field, resolution
         self._grid: torch.Tensor | None = None
-        self._version = -1
+        self._changes = 0      # bumped by every add/pop/reset: the grid is stale when it differs
+        self._grid_at = -1
 
     @property
     def views(self):
@@ -118,19 +127,24 @@ class CachedField(Field):
 
     def reset(self) -> None:
         self.field.reset()
-        self._grid, self._version = None, -1
+        self._changes += 1
 
     def add_view(self, rgb, mask, c2w) -> None:
         self.field.add_view(rgb, mask, c2w)
+        self._changes += 1
+
+    def pop_view(self) -> None:
+        self.field.pop_view()
+        self._changes += 1
 
     def grid(self) -> torch.Tensor:
-        if self._grid is None or self._version != len(self.field.views):
+        if self._grid is None or self._grid_at != self._changes:
             n = self.resolution
             c = torch.linspace(-CUBE_HALF, CUBE_HALF, n)
             pts = torch.stack(torch.meshgrid(c, c, c, indexing="ij"), -1).reshape(-1, 3)
             with torch.no_grad():
                 self._grid = self.field.occupancy(pts).reshape(n, n, n)
-            self._version = len(self.field.views)
+            self._grid_at = self._changes
         return self._grid
 
     def _occupancy(self, points: torch.Tensor) -> torch.Tensor:

@@ -1,0 +1,145 @@
+"""Next-best-view policies: candidate, gradient, random, even, odd and the oracle.
+
+Positions are camera positions on the sphere of radius 0.8 (look-at origin, z up). Distances
+between views are Euclidean distances between camera positions; "admissible" means a squared
+distance above ``min_sq_dist`` (0.7, i.e. about 63 degrees apart) to every acquired view, the bound
+lowered by 0.1 while fewer than the needed number of the 1000 drawn points survive (as in the
+authors' code).
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import torch
+
+from nbv.fields import Field
+from nbv.uncertainty import UncertaintyConfig, rays_from_position, sample_points, view_uncertainty
+from render.camera import RADIUS, project_to_sphere, sphere_positions
+
+POLICIES = ("candidate", "gradient", "random", "even", "odd", "oracle")
+DRAWS = 1000
+MIN_SQ_DIST = 0.7
+
+
+@dataclass
+class Decision:
+    position: np.ndarray                 # (3,) chosen camera position
+    uncertainty: float                   # view uncertainty of the chosen view (nan when not computed)
+    candidates: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))   # (N, 3) considered
+    candidate_uncertainty: np.ndarray = field(default_factory=lambda: np.zeros(0))  # (N,)
+    seconds: float = 0.0
+
+
+def admissible_positions(rng: np.random.Generator, acquired: np.ndarray, n: int,
+                         min_sq_dist: float = MIN_SQ_DIST) -> np.ndarray:
+    """(n, 3) random sphere positions at squared distance > bound from every acquired one."""
+    pts = sphere_positions(DRAWS, int(rng.integers(2 ** 62)))
+    bound = min_sq_dist
+    while True:
+        if len(acquired):
+            d2 = ((pts[:, None] - acquired[None]) ** 2).sum(-1).min(1)
+            keep = pts[d2 > bound]
+        else:
+            keep = pts
+        if len(keep) >= n:
+            return keep[:n]
+        bound -= 0.1
+
+
+def position_uncertainty(field_: Field, position: torch.Tensor, cfg: UncertaintyConfig,
+                         resolution: int | None = None) -> torch.Tensor:
+    """Scalar view uncertainty of the camera at ``position`` (differentiable when the field is)."""
+    o, d = rays_from_position(position, resolution or cfg.resolution)
+    pts, t = sample_points(o, d, cfg.samples)
+    occ = field_.occupancy(pts.float())
+    return view_uncertainty(occ.double(), t, cfg)
+
+
+def candidate_policy(field_, acquired, rng, cfg: UncertaintyConfig, n: int = 20) -> Decision:
+    cands = admissible_positions(rng, acquired, n)
+    with torch.no_grad():
+        u = np.array([float(position_uncertainty(field_, torch.as_tensor(c), cfg)) for c in cands])
+    best = int(np.argmax(u))
+    return Decision(cands[best], float(u[best]), cands, u)
+
+
+def gradient_policy(field_, acquired, rng, cfg: UncertaintyConfig, steps: int = 5, lr: float = 0.5,
+                    resolution: int = 16) -> Decision:
+    """m Adam steps on the position maximising u - lambda_D * min dist + lambda_S penalty; best seen kept."""
+    start = admissible_positions(rng, acquired, 1)[0]
+    x = torch.tensor(start, dtype=torch.float64, requires_grad=True)
+    opt = torch.optim.Adam([x], lr=lr)
+    acq = torch.as_tensor(acquired, dtype=torch.float64)
+    seen_pos, seen_u = [], []
+    for step in range(steps + 1):
+        u = position_uncertainty(field_, x, cfg, resolution)
+        with torch.no_grad():  # score the projected position (the one that would be acquired)
+            p = project_to_sphere(x.detach())
+            seen_pos.append(p.numpy().copy())
+            seen_u.append(float(u) if torch.allclose(p, x.detach()) else
+                          float(position_uncertainty(field_, p, cfg, resolution)))
+        if step == steps:
+            break
+        dist = (x[None] - acq).norm(dim=-1).min() if len(acquired) else torch.zeros((), dtype=x.dtype)
+        loss = -u - cfg.lambda_D * dist + cfg.lambda_S * (x.norm() - RADIUS).abs()
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+        with torch.no_grad():
+            x.copy_(project_to_sphere(x))
+    best = int(np.argmax(seen_u))
+    return Decision(seen_pos[best], seen_u[best], np.array(seen_pos), np.array(seen_u))
+
+
+def random_policy(field_, acquired, rng, cfg=None) -> Decision:
+    return Decision(admissible_positions(rng, acquired, 1)[0], float("nan"))
+
+
+def _farthest(acquired: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    pts = sphere_positions(DRAWS, int(rng.integers(2 ** 62)))
+    d = np.linalg.norm(pts[:, None] - acquired[None], axis=-1).min(1)
+    return pts[int(np.argmax(d))]
+
+
+def even_policy(field_, acquired, rng, cfg=None) -> Decision:
+    """Maximise the minimum distance to the acquired views over 1000 random points."""
+    return Decision(_farthest(acquired, rng), float("nan"))
+
+
+def odd_policy(field_, acquired, rng, cfg=None) -> Decision:
+    """Every second pick of the even policy: simulate one even pick, then take the next one."""
+    skipped = _farthest(acquired, rng)
+    return Decision(_farthest(np.vstack([acquired, skipped[None]]), rng), float("nan"))
+
+
+def oracle_policy(field_, acquired, rng, cfg, score_fn, n: int = 20) -> Decision:
+    """The candidate (same pool as ``candidate``) whose acquisition gives the highest true IoU.
+
+    ``score_fn(position) -> IoU`` acquires the view on a copy of the reconstruction (uses GT).
+    """
+    cands = admissible_positions(rng, acquired, n)
+    scores = np.array([score_fn(c) for c in cands])
+    best = int(np.argmax(scores))
+    return Decision(cands[best], float("nan"), cands, scores)
+
+
+def decide(name: str, field_, acquired: np.ndarray, rng, cfg, score_fn=None, gradient_steps: int = 5) -> Decision:
+    t0 = time.perf_counter()
+    if name == "candidate":
+        d = candidate_policy(field_, acquired, rng, cfg)
+    elif name == "gradient":
+        d = gradient_policy(field_, acquired, rng, cfg, steps=gradient_steps)
+    elif name == "random":
+        d = random_policy(field_, acquired, rng)
+    elif name == "even":
+        d = even_policy(field_, acquired, rng)
+    elif name == "odd":
+        d = odd_policy(field_, acquired, rng)
+    elif name == "oracle":
+        d = oracle_policy(field_, acquired, rng, cfg, score_fn)
+    else:
+        raise ValueError(f"unknown policy {name!r}; expected one of {', '.join(POLICIES)}")
+    d.seconds = time.perf_counter() - t0
+    return d

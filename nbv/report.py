@@ -1,0 +1,131 @@
+"""Tables, paired bootstrap intervals and plots of an ``nbv.run`` result folder."""
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+
+import numpy as np
+
+BOOTSTRAP = 2000
+
+
+def load_rows(out: Path) -> list[dict]:
+    with open(out / "episodes.csv", newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def iou_table(rows: list[dict]) -> tuple[dict[str, np.ndarray], list[str], list[str], int]:
+    """{policy: (objects, inits, steps) IoU array}, object ids, policies, steps (nan where missing)."""
+    objects = sorted({r["object"] for r in rows})
+    policies = list(dict.fromkeys(r["policy"] for r in rows))
+    inits = sorted({int(r["init"]) for r in rows})
+    steps = max(int(r["step"]) for r in rows)
+    oi, ii = {o: k for k, o in enumerate(objects)}, {i: k for k, i in enumerate(inits)}
+    arr = {p: np.full((len(objects), len(inits), steps), np.nan) for p in policies}
+    for r in rows:
+        arr[r["policy"]][oi[r["object"]], ii[int(r["init"])], int(r["step"]) - 1] = float(r["iou"])
+    return arr, objects, policies, steps
+
+
+def paired_bootstrap(diff: np.ndarray, seed: int = 0) -> tuple[float, float, float]:
+    """Mean and 95% interval of (objects, inits) paired differences, resampling objects."""
+    per_object = np.nanmean(diff, axis=1)
+    per_object = per_object[np.isfinite(per_object)]
+    if len(per_object) == 0:
+        return float("nan"), float("nan"), float("nan")
+    rng = np.random.default_rng(seed)
+    boots = rng.choice(per_object, size=(BOOTSTRAP, len(per_object)), replace=True).mean(1)
+    return float(per_object.mean()), float(np.percentile(boots, 2.5)), float(np.percentile(boots, 97.5))
+
+
+def summarise_run(out: Path, budget: int | None = None) -> dict:
+    rows = load_rows(out)
+    arr, objects, policies, steps = iou_table(rows)
+    summary = {"objects": len(objects), "inits": int(next(iter(arr.values())).shape[1]), "policies": {},
+               "vs_random": {}}
+    for p in policies:
+        a = arr[p]
+        summary["policies"][p] = {str(s + 1): {"iou_mean": float(np.nanmean(a[:, :, s])),
+                                               "iou_worst": float(np.nanmean(np.nanmin(a[:, :, s], axis=1))),
+                                               "iou_std": float(np.nanmean(np.nanstd(a[:, :, s], axis=1)))}
+                                  for s in range(steps)}
+        sec = [float(r["seconds"]) for r in rows if r["policy"] == p and int(r["step"]) > 1]
+        summary["policies"][p]["seconds_per_decision"] = float(np.mean(sec)) if sec else 0.0
+    if "random" in arr:
+        for p in policies:
+            if p == "random":
+                continue
+            summary["vs_random"][p] = {}
+            for s in range(steps):
+                m, lo, hi = paired_bootstrap(arr[p][:, :, s] - arr["random"][:, :, s])
+                summary["vs_random"][p][str(s + 1)] = {"diff_mean": m, "ci_low": lo, "ci_high": hi}
+    if "oracle" in arr and "random" in arr and "candidate" in arr:
+        gap = {}
+        for s in range(1, steps):
+            r_, c_, o_ = (summary["policies"][k][str(s + 1)]["iou_mean"] for k in ("random", "candidate", "oracle"))
+            gap[str(s + 1)] = float((c_ - r_) / (o_ - r_)) if o_ - r_ > 1e-9 else float("nan")
+        summary["candidate_gap_closed"] = gap
+    summary["tables"] = format_tables(summary, policies, steps)
+    (out / "summary.json").write_text(json.dumps(summary, indent=1))
+    (out / "tables.txt").write_text(summary["tables"] + "\n")
+    plot(out, summary, policies, steps)
+    return summary
+
+
+def format_tables(summary: dict, policies: list[str], steps: int) -> str:
+    head = f"{'policy':<11}" + "".join(f"{'step ' + str(s):>10}" for s in range(1, steps + 1))
+    out = []
+    for key, title in (("iou_mean", "mean IoU"), ("iou_worst", "worst case over inits (mean over objects)"),
+                       ("iou_std", "std over inits (mean over objects)")):
+        out += [f"\n{title} ({summary['objects']} objects x {summary['inits']} inits)", head]
+        for p in policies:
+            out.append(f"{p:<11}" + "".join(f"{summary['policies'][p][str(s)][key]:>10.4f}" for s in range(1, steps + 1)))
+    if summary["vs_random"]:
+        out += ["\ndifference to random, mean [paired bootstrap 95% interval over objects]",
+                f"{'policy':<11}" + "".join(f"{'step ' + str(s):>26}" for s in range(2, steps + 1))]
+        for p, d in summary["vs_random"].items():
+            out.append(f"{p:<11}" + "".join(
+                f"{d[str(s)]['diff_mean']:>+9.4f} [{d[str(s)]['ci_low']:+.4f},{d[str(s)]['ci_high']:+.4f}]"
+                for s in range(2, steps + 1)))
+    if "candidate_gap_closed" in summary:
+        out.append("\nshare of the random-to-oracle gap closed by candidate: " +
+                   ", ".join(f"step {k}: {v:.0%}" for k, v in summary["candidate_gap_closed"].items()))
+    out.append("\nseconds per decision: " + ", ".join(
+        f"{p} {summary['policies'][p]['seconds_per_decision']:.2f}" for p in policies))
+    return "\n".join(out)
+
+
+def plot(out: Path, summary: dict, policies: list[str], steps: int) -> None:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    xs = list(range(1, steps + 1))
+    fig, ax = plt.subplots(figsize=(5, 3.4))
+    for p in policies:
+        ax.plot(xs, [summary["policies"][p][str(s)]["iou_mean"] for s in xs], "o-", label=p)
+    ax.set_xlabel("views acquired")
+    ax.set_ylabel("mean IoU")
+    ax.set_xticks(xs)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(out / "iou_vs_views.png", dpi=150)
+    plt.close(fig)
+    if summary["vs_random"]:
+        fig, ax = plt.subplots(figsize=(5, 3.4))
+        xs2 = xs[1:]
+        for p, d in summary["vs_random"].items():
+            m = np.array([d[str(s)]["diff_mean"] for s in xs2])
+            lo = np.array([d[str(s)]["ci_low"] for s in xs2])
+            hi = np.array([d[str(s)]["ci_high"] for s in xs2])
+            ax.errorbar(xs2, m, yerr=[m - lo, hi - m], marker="o", capsize=3, label=p)
+        ax.axhline(0, color="k", lw=0.8)
+        ax.set_xlabel("views acquired")
+        ax.set_ylabel("IoU minus random (95% CI)")
+        ax.set_xticks(xs2)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+        fig.tight_layout()
+        fig.savefig(out / "improvement_over_random.png", dpi=150)
+        plt.close(fig)

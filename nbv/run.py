@@ -1,0 +1,215 @@
+"""Next-best-view benchmark: ``python -m nbv.run --data DIR --checkpoint CKPT --out RESULTS``.
+
+For every object of the split and every initialisation, each policy starts from the same random
+first view and acquires views up to the budget; every acquisition is a new Mitsuba capture at the
+chosen pose (RGB + exact mask), the reconstruction is updated and its IoU measured (uniform points
+seeded per object, labels from the exact inside test of the GT mesh). Finished episodes are
+appended to episodes.csv atomically, so a re-run after a kill skips them.
+"""
+from __future__ import annotations
+
+import argparse
+import csv
+import io
+import json
+import os
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from nbv.policies import POLICIES
+from render.cli import check_writable_dir, fail, positive_int, shard_arg
+
+FIELDS = ["object", "init", "policy", "step", "iou", "seconds", "x", "y", "z", "uncertainty",
+          "candidate_uncertainty"]
+MAX_BUDGET = 40  # the candidate pool (20 of 1000 draws, spaced) stays meaningful well below this
+
+
+def parse_args(argv=None):
+    p = argparse.ArgumentParser(prog="python -m nbv.run", description=__doc__.splitlines()[0])
+    p.add_argument("--data", type=Path, default=Path("data/abc"))
+    p.add_argument("--checkpoint", type=Path, default=Path("checkpoints/cpu3d.pt"))
+    p.add_argument("--split", default="test", choices=("train", "val", "test", "all"))
+    p.add_argument("--policies", default="candidate,gradient,random,even,odd,oracle")
+    p.add_argument("--inits", type=positive_int, default=10)
+    p.add_argument("--budget", type=positive_int, default=5)
+    p.add_argument("--out", type=Path, default=Path("results/nbv"))
+    p.add_argument("--objects", type=positive_int)
+    p.add_argument("--workers", type=positive_int, default=1, help="accepted for launchers; episodes run in this process")
+    p.add_argument("--shard", type=shard_arg, default=(0, 1))
+    p.add_argument("--preset", default=None, help="uncertainty preset (default: paper-3d)")
+    p.add_argument("--grid", type=positive_int, default=32, help="fast-path grid resolution")
+    p.add_argument("--direct", action="store_true", help="query the network at every ray sample (slow path)")
+    p.add_argument("--iou-points", type=positive_int, default=100000)
+    p.add_argument("--oracle-points", type=positive_int, default=20000)
+    p.add_argument("--gradient-steps", type=positive_int, default=5)
+    p.add_argument("--seed", type=int, default=0)
+    args = p.parse_args(argv)
+    args.policy_list = [s.strip() for s in args.policies.split(",") if s.strip()]
+    unknown = [s for s in args.policy_list if s not in POLICIES]
+    if unknown or not args.policy_list:
+        p.error(f"--policies: unknown {', '.join(unknown) or '(empty)'}; choose from {', '.join(POLICIES)}")
+    if args.budget > MAX_BUDGET:
+        p.error(f"--budget {args.budget}: at most {MAX_BUDGET} (20 candidates spaced apart among 1000 draws)")
+    return args
+
+
+class Episode:
+    """Ground truth and capture of one object, shared by all its episodes."""
+
+    def __init__(self, obj_dir: Path, iou_points: int):
+        from eval.metrics import uniform_points
+        from render.capture import Capturer
+        from render.dataset import capture_config_of
+        from render.occupancy import points_inside
+        self.object_id = obj_dir.name
+        cfg = capture_config_of(obj_dir.parent.parent)
+        self.capturer = Capturer(str(obj_dir / "mesh.ply"), cfg)
+        self.points = torch.as_tensor(uniform_points(self.object_id, iou_points), dtype=torch.float32)
+        self.labels = points_inside(self.capturer.scene, self.points.numpy().astype(np.float64))
+
+    def capture(self, position: np.ndarray, seed: int):
+        """(rgb uint8, mask bool, c2w) of a new Mitsuba capture at ``position``."""
+        from render import camera
+        from render.capture import linear_to_srgb8
+        c2w = camera.look_at(torch.as_tensor(position, dtype=torch.float64)).numpy()
+        rgb = linear_to_srgb8(self.capturer.rgb(c2w, seed))
+        mask = self.capturer.geometry(c2w[None])["mask"][0]
+        return rgb, mask, c2w.astype(np.float32)
+
+    def iou(self, field_, n: int | None = None) -> float:
+        from model.inference import iou
+        pts = self.points[:n] if n else self.points
+        with torch.no_grad():
+            pred = field_.occupancy(pts).numpy() > 0.5
+        return iou(pred, self.labels[: len(pts)])
+
+
+def run_episode(ep: Episode, init: int, policy: str, base_field, decision_field, cfg, args) -> list[dict]:
+    from nbv.policies import decide
+    from render.camera import sphere_positions, stable_seed
+    rng = np.random.default_rng(stable_seed(ep.object_id, init, policy, "policy", args.seed))
+    first = sphere_positions(1, stable_seed(ep.object_id, init, "first-view", args.seed))[0]
+    decision_field.reset()
+    acquired, rows = [], []
+
+    def acquire(pos):
+        rgb, mask, c2w = ep.capture(pos, stable_seed(ep.object_id, init, "capture", *np.round(pos, 6)))
+        decision_field.add_view(rgb, mask, c2w)
+        acquired.append(np.asarray(pos, dtype=np.float64))
+
+    def oracle_score(pos):
+        acquire(pos)
+        score = ep.iou(base_field, args.oracle_points)
+        decision_field.pop_view()
+        acquired.pop()
+        return score
+
+    acquire(first)
+    rows.append(_row(ep, init, policy, 1, ep.iou(base_field), 0.0, first, float("nan"), []))
+    for step in range(2, args.budget + 1):
+        d = decide(policy, decision_field, np.array(acquired), rng, cfg.for_selection(step - 1),
+                   score_fn=oracle_score, gradient_steps=args.gradient_steps)
+        acquire(d.position)
+        rows.append(_row(ep, init, policy, step, ep.iou(base_field), d.seconds, d.position, d.uncertainty,
+                         d.candidate_uncertainty.tolist()))
+    return rows
+
+
+def _row(ep, init, policy, step, iou, seconds, pos, u, cand_u) -> dict:
+    return {"object": ep.object_id, "init": init, "policy": policy, "step": step, "iou": round(iou, 6),
+            "seconds": round(seconds, 4), "x": float(pos[0]), "y": float(pos[1]), "z": float(pos[2]),
+            "uncertainty": u, "candidate_uncertainty": json.dumps([round(float(v), 6) for v in cand_u])}
+
+
+def read_episodes(path: Path, budget: int) -> list[dict]:
+    """Rows of complete episodes only (a torn last write is dropped); the file is rewritten clean."""
+    if not path.is_file():
+        return []
+    with open(path, newline="") as f:
+        rows = [r for r in csv.DictReader(f) if r.get("candidate_uncertainty") is not None and r["step"]]
+    groups: dict[tuple, list[dict]] = {}
+    for r in rows:
+        groups.setdefault((r["object"], r["init"], r["policy"]), []).append(r)
+    complete = [r for g in groups.values() if sorted(int(x["step"]) for x in g) == list(range(1, budget + 1)) for r in g]
+    if len(complete) != len(rows):
+        write_rows_atomic(path, complete)
+    return complete
+
+
+def write_rows_atomic(path: Path, rows: list[dict]) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    with open(tmp, "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=FIELDS)
+        w.writeheader()
+        w.writerows(rows)
+    os.replace(tmp, path)
+
+
+def append_rows(path: Path, rows: list[dict]) -> None:
+    """One write per episode, flushed and synced: an episode is on disk whole or not at all."""
+    new = not path.exists()
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=FIELDS)
+    if new:
+        w.writeheader()
+    w.writerows(rows)
+    with open(path, "a", newline="") as f:
+        f.write(buf.getvalue())
+        f.flush()
+        os.fsync(f.fileno())
+
+
+def main(argv=None) -> int:
+    args = parse_args(argv)
+    from model.checkpoint import CheckpointError, load_model
+    from nbv.fields import CachedField, ModelField
+    from nbv.uncertainty import PRESETS
+    from render.dataset import object_ids, read_manifest
+    try:
+        model, state = load_model(args.checkpoint)
+        ids = object_ids(args.data, args.split)[: args.objects]
+        manifest = read_manifest(args.data)
+    except (CheckpointError, FileNotFoundError, ValueError) as exc:
+        fail(str(exc))
+    if state.get("supervision", "3d") != "3d":
+        fail(f"{args.checkpoint}: a {state.get('supervision')} checkpoint; this version runs 3D-supervised models")
+    preset = args.preset or "paper-3d"
+    if preset not in PRESETS:
+        fail(f"--preset {preset}: unknown; choose from {', '.join(PRESETS)}")
+    cfg = PRESETS[preset]
+    check_writable_dir(args.out, "--out")
+    shard_i, shard_n = args.shard
+    ids = [oid for k, oid in enumerate(ids) if k % shard_n == shard_i]
+    episodes_path = args.out / "episodes.csv"
+    done = {(r["object"], int(r["init"]), r["policy"]) for r in read_episodes(episodes_path, args.budget)}
+    todo = [(oid, i, p) for oid in ids for i in range(args.inits) for p in args.policy_list if (oid, i, p) not in done]
+    (args.out / "config.json").write_text(json.dumps({
+        "data": str(args.data), "dataset_checksum": manifest["checksum"], "checkpoint": str(args.checkpoint),
+        "split": args.split, "policies": args.policy_list, "inits": args.inits, "budget": args.budget,
+        "preset": preset, "uncertainty": {k: v for k, v in vars(cfg).items()}, "grid": args.grid,
+        "direct": args.direct, "iou_points": args.iou_points, "seed": args.seed}, indent=1, default=str))
+    from tqdm import tqdm
+    bar = tqdm(total=len(todo), desc="episodes", unit="ep", dynamic_ncols=True)
+    base = ModelField(model)
+    decision_field = base if args.direct else CachedField(base, args.grid)
+    current = None
+    start = time.time()
+    for oid, init, policy in todo:
+        if current is None or current.object_id != oid:
+            current = Episode(args.data / "objects" / oid, args.iou_points)
+        append_rows(episodes_path, run_episode(current, init, policy, base, decision_field, cfg, args))
+        bar.update(1)
+    bar.close()
+    from nbv.report import summarise_run
+    summary = summarise_run(args.out, args.budget)
+    print(summary["tables"])
+    print(f"{len(todo)} episodes in {time.time() - start:.0f} s ({len(done)} already done); results in {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
