@@ -34,9 +34,9 @@ class Field:
         """(..., 3) points -> (...) probabilities in [0, 1]; 0 outside the cube (protocol)."""
         shape = points.shape[:-1]
         flat = points.reshape(-1, 3)
-        occ = self._occupancy(flat.float())
+        occ = self._occupancy(flat)
         inside = (flat.abs() <= CUBE_HALF).all(-1)
-        return torch.where(inside, occ, torch.zeros_like(occ)).reshape(shape)
+        return torch.where(inside, occ.to(points.dtype), torch.zeros_like(points[..., 0].reshape(-1))).reshape(shape)
 
     def _occupancy(self, points: torch.Tensor) -> torch.Tensor:  # (N, 3) -> (N,)
         raise NotImplementedError
@@ -75,6 +75,7 @@ class ModelField(Field):
             raise RuntimeError("ModelField: no view acquired yet")
         maps = [torch.cat([m[s] for m in self._maps], 0) for s in range(len(self._maps[0]))]
         c2w = torch.as_tensor(np.stack([v["c2w"] for v in self.views]))[None]
+        points = points.float()  # the network runs in float32
         with torch.set_grad_enabled(points.requires_grad):
             out = [torch.sigmoid(self.model.occupancy_logits(maps, c2w, points[i:i + self.chunk][None]))[0]
                    for i in range(0, len(points), self.chunk)]

@@ -53,8 +53,8 @@ def position_uncertainty(field_: Field, position: torch.Tensor, cfg: Uncertainty
     """Scalar view uncertainty of the camera at ``position`` (differentiable when the field is)."""
     o, d = rays_from_position(position, resolution or cfg.resolution)
     pts, t = sample_points(o, d, cfg.samples)
-    occ = field_.occupancy(pts.float())
-    return view_uncertainty(occ.double(), t, cfg)
+    occ = field_.occupancy(pts)
+    return view_uncertainty(occ.to(t.dtype), t, cfg)
 
 
 def candidate_policy(field_, acquired, rng, cfg: UncertaintyConfig, n: int = 20) -> Decision:

@@ -1,0 +1,68 @@
+"""Model benchmark: ``python -m model.bench [--profiles cpu,paper]``.
+
+For each profile, on random inputs of the dataset's size: training throughput (point-view pairs
+per second, forward + backward + Adam step, K = 3) and occupancy queries per second for K = 5
+(forward only, per-view features cached as in next-best-view), with peak memory.
+"""
+from __future__ import annotations
+
+import argparse
+import resource
+import time
+
+import torch
+
+
+def _peak_mib() -> float:
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(prog="python -m model.bench")
+    p.add_argument("--profiles", default="cpu,paper")
+    p.add_argument("--repeats", type=int, default=3)
+    args = p.parse_args(argv)
+    from model.config import PROFILES
+    from model.network import OccupancyNetwork
+    from model.train import occupancy_loss
+    from render import camera
+    rows = []
+    for name in args.profiles.split(","):
+        mcfg, tcfg = PROFILES[name]
+        model = OccupancyNetwork(mcfg)
+        opt = torch.optim.Adam(model.parameters(), lr=1e-4)
+        B, K, N, R = tcfg.batch_objects, 3, tcfg.points_per_object, mcfg.resolution
+        images = torch.randint(0, 256, (B, K, R, R, 3), dtype=torch.uint8)
+        c2w = camera.look_at(torch.tensor(camera.sphere_positions(B * K, 0), dtype=torch.float32)).reshape(B, K, 4, 4)
+        pts = (torch.rand(B, N, 3) - 0.5) * 0.8
+        labels = (torch.rand(B, N) > 0.8).float()
+        times = []
+        for r in range(args.repeats + 1):
+            t0 = time.perf_counter()
+            loss = occupancy_loss(model.occupancy_logits(model.encode_views(images), c2w, pts), labels, 1.0, 0.1)
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+            if r:
+                times.append(time.perf_counter() - t0)
+        train_pv = B * K * N / (sum(times) / len(times))
+        model.eval()
+        q = torch.rand(1, 50000, 3) * 0.8 - 0.4
+        cams = camera.look_at(torch.tensor(camera.sphere_positions(5, 1), dtype=torch.float32))[None]
+        with torch.no_grad():
+            maps = model.encode_views(torch.randint(0, 256, (1, 5, R, R, 3), dtype=torch.uint8))
+            model.occupancy_logits(maps, cams, q[:, :1000])
+            t0 = time.perf_counter()
+            model.occupancy_logits(maps, cams, q)
+            qps = q.shape[1] / (time.perf_counter() - t0)
+        params = sum(p.numel() for p in model.parameters())
+        rows.append((name, params, train_pv, qps, _peak_mib()))
+    print(f"\ntorch {torch.__version__}, {torch.get_num_threads()} threads")
+    print(f"{'profile':<8}{'params':>11}{'train point-views/s':>21}{'queries/s (K=5)':>17}{'peak MiB':>10}")
+    for r in rows:
+        print(f"{r[0]:<8}{r[1]:>11,}{r[2]:>21,.0f}{r[3]:>17,.0f}{r[4]:>10.0f}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

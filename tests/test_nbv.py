@@ -1,0 +1,178 @@
+"""Next best view: fast path vs direct path, gradients, policies, and the nbv.run CLI."""
+import csv
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from dataclasses import replace
+
+import numpy as np
+import pytest
+import torch
+
+from conftest import ROOT, run_module
+from nbv.fields import CachedField, Field, GridField
+from nbv.policies import admissible_positions, candidate_policy, decide, gradient_policy
+from nbv.uncertainty import PRESETS
+from nbv.policies import position_uncertainty
+
+CFG = replace(PRESETS["paper-3d"], resolution=16, samples=64)
+
+
+class SoftBoxField(Field):
+    """Analytic, view-independent field: a soft box, uncertain near its faces."""
+
+    def __init__(self, half=(0.25, 0.15, 0.1), width=0.03):
+        super().__init__()
+        self.half, self.width = torch.tensor(half), width
+
+    def _occupancy(self, points):
+        d = (points.abs() - self.half.to(points.dtype)).max(dim=-1).values
+        return torch.sigmoid(-d / self.width)
+
+
+def test_fast_path_matches_direct_path():
+    direct = SoftBoxField()
+    cached = CachedField(SoftBoxField(), resolution=64)
+    rng = np.random.default_rng(0)
+    same = 0
+    for k in range(10):
+        acquired = admissible_positions(rng, np.zeros((0, 3)), 1)
+        seed = int(rng.integers(1 << 30))
+        a = candidate_policy(direct, acquired, np.random.default_rng(seed), CFG)
+        b = candidate_policy(cached, acquired, np.random.default_rng(seed), CFG)
+        assert np.allclose(a.candidates, b.candidates)
+        assert np.allclose(a.candidate_uncertainty, b.candidate_uncertainty, rtol=0.05, atol=1e-3)
+        same += int(np.allclose(a.position, b.position))
+    assert same >= 9
+
+
+class SoftSphereField(Field):
+    def _occupancy(self, points):
+        return torch.sigmoid((0.25 - points.norm(dim=-1)) / 0.03)
+
+
+@pytest.mark.parametrize("field", [SoftSphereField(), SoftBoxField()], ids=["sphere", "box"])
+def test_uncertainty_gradient_matches_finite_differences(field):
+    """Float64 analytic fields; eps = 1e-4 (the rate-of-change term |do|^0.5 is steep near 0)."""
+    p = torch.tensor([0.5, 0.35, 0.5], dtype=torch.float64)
+    p = (0.8 * p / p.norm()).requires_grad_(True)
+    u = position_uncertainty(field, p, CFG)
+    u.backward()
+    fd = torch.zeros(3, dtype=torch.float64)
+    eps = 1e-4
+    with torch.no_grad():
+        for k in range(3):
+            e = torch.zeros(3, dtype=torch.float64)
+            e[k] = eps
+            fd[k] = (position_uncertainty(field, p + e, CFG) - position_uncertainty(field, p - e, CFG)) / (2 * eps)
+    assert p.grad.norm() > 1e-4
+    assert (p.grad - fd).norm() / fd.norm() <= 0.05, (p.grad, fd)
+
+
+def test_admissible_views_keep_their_distance():
+    rng = np.random.default_rng(1)
+    acquired = admissible_positions(rng, np.zeros((0, 3)), 1)
+    for _ in range(3):
+        c = admissible_positions(rng, acquired, 20)
+        assert len(c) == 20
+        d2 = ((c[:, None] - acquired[None]) ** 2).sum(-1).min(1)
+        assert (d2 > 0.7).all()
+        acquired = np.vstack([acquired, c[:1]])
+    assert np.allclose(np.linalg.norm(c, axis=1), 0.8)
+
+
+def test_gradient_policy_climbs_uncertainty():
+    field = SoftBoxField()
+    acquired = np.array([[0.0, 0.0, 0.8]])
+    d = gradient_policy(field, acquired, np.random.default_rng(3), CFG, steps=5)
+    assert np.isclose(np.linalg.norm(d.position), 0.8)
+    assert d.uncertainty >= d.candidate_uncertainty[0]  # best seen >= the start
+
+
+def test_oracle_grid_field_is_certain_where_gt_is_known():
+    grid = np.zeros((32, 32, 32), np.float32)
+    grid[8:24, 8:24, 8:24] = 1
+    f = GridField(grid)
+    pts = torch.tensor([[0.0, 0.0, 0.0], [0.39, 0.39, 0.39], [0.5, 0, 0]])
+    assert torch.allclose(f.occupancy(pts), torch.tensor([1.0, 0.0, 0.0]))
+
+
+@pytest.fixture(scope="module")
+def tiny_checkpoint(tmp_path_factory):
+    from model.checkpoint import save_checkpoint
+    from model.config import PROFILES
+    from model.network import OccupancyNetwork
+    torch.manual_seed(0)
+    model = OccupancyNetwork(replace(PROFILES["tiny"][0], resolution=64))
+    path = tmp_path_factory.mktemp("ckpt") / "tiny.pt"
+    save_checkpoint(path, model, supervision="3d", step=0)
+    return path
+
+
+RUN = ["--split", "all", "--objects", "2", "--inits", "2", "--budget", "3", "--iou-points", "4000",
+       "--oracle-points", "1000", "--grid", "16"]
+
+
+def read_csv(path):
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def test_run_and_resume_after_kill(small_dataset, tiny_checkpoint, tmp_path):
+    full = tmp_path / "full"
+    args = ["--data", str(small_dataset), "--checkpoint", str(tiny_checkpoint), *RUN,
+            "--policies", "candidate,random,even,odd,gradient,oracle"]
+    r = run_module("nbv.run", *args, "--out", str(full))
+    assert r.returncode == 0, r.stderr[-3000:]
+    rows = read_csv(full / "episodes.csv")
+    assert len(rows) == 2 * 2 * 6 * 3
+    first = {}
+    for row in rows:
+        if row["step"] == "1":
+            first.setdefault((row["object"], row["init"]), set()).add((row["x"], row["y"], row["z"]))
+    assert all(len(v) == 1 for v in first.values()), "first view differs between policies"
+    assert len({next(iter(v)) for v in first.values()}) == 4, "first views collide across objects/inits"
+    summary = json.loads((full / "summary.json").read_text())
+    for key in ("iou_mean", "iou_worst", "iou_std"):
+        assert key in summary["policies"]["candidate"]["2"]
+    assert {"diff_mean", "ci_low", "ci_high"} <= set(summary["vs_random"]["candidate"]["2"])
+    assert (full / "iou_vs_views.png").is_file() and (full / "improvement_over_random.png").is_file()
+
+    killed = tmp_path / "killed"
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    proc = subprocess.Popen([sys.executable, "-m", "nbv.run", *args, "--out", str(killed)], cwd=ROOT, env=env,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.time() + 300
+    while time.time() < deadline:
+        if (killed / "episodes.csv").is_file() and len(read_csv(killed / "episodes.csv")) >= 9:
+            break
+        time.sleep(0.1)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    r = run_module("nbv.run", *args, "--out", str(killed))
+    assert r.returncode == 0, r.stderr[-3000:]
+    key = lambda row: (row["object"], row["init"], row["policy"], int(row["step"]))
+    assert sorted(map(key, read_csv(killed / "episodes.csv"))) == sorted(map(key, rows))
+    a = {key(x): x["iou"] for x in rows}
+    b = {key(x): x["iou"] for x in read_csv(killed / "episodes.csv")}
+    assert a == b
+
+
+@pytest.mark.parametrize("extra, needle", [
+    (["--policies", "candidate,bogus"], "bogus"),
+    (["--budget", "99"], "--budget"),
+    (["--checkpoint", "/nonexistent.pt"], "not found"),
+    (["--split", "test", "--data", "EMPTY"], "split 'test'"),
+])
+def test_run_bad_input(small_dataset, tiny_checkpoint, tmp_path, extra, needle):
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    manifest = json.loads((small_dataset / "manifest.json").read_text())
+    (empty / "manifest.json").write_text(json.dumps({**manifest, "objects": {}}))
+    extra = [str(empty) if x == "EMPTY" else x for x in extra]
+    args = ["--data", str(small_dataset), "--checkpoint", str(tiny_checkpoint), "--out", str(tmp_path / "o"), *extra]
+    r = run_module("nbv.run", *args)
+    assert r.returncode != 0 and needle in r.stderr and "Traceback" not in r.stderr, r.stderr[-2000:]
