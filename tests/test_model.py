@@ -67,19 +67,35 @@ def test_quaternion_matches_rotation():
     assert np.allclose(q.numpy(), ref, atol=1e-6)
 
 
-def test_tiny_model_overfits_one_object(small_dataset):
+@pytest.fixture(scope="module")
+def hex_nut(tmp_path_factory):
+    """One procedural part (part00012 of the default dataset, a hex nut) at 64 px, 6 views."""
+    from render.capture import CaptureConfig
+    from render.dataset import ObjectSpec, build_object
+    root = tmp_path_factory.mktemp("nut")
+    meta = build_object(ObjectSpec("part00012", seed=camera.stable_seed("part", 0, 12)), root, 6,
+                        CaptureConfig(resolution=64, spp=4))
+    assert meta["family"] == "hex_nut"
+    (root / "manifest.json").write_text(json.dumps({"objects": {"part00012": {"split": "train"}}, "checksum": "-"}))
+    return root
+
+
+def test_tiny_model_overfits_one_object(hex_nut):
     torch.manual_seed(0)
-    objs = load_split(small_dataset, "all", 1, progress=False)
+    objs = load_split(hex_nut, "train", progress=False)
     model = OccupancyNetwork(TINY)
+    steps = 800
     opt = torch.optim.Adam(model.parameters(), lr=3e-3)
+    schedule = torch.optim.lr_scheduler.CosineAnnealingLR(opt, steps)
     rng = np.random.default_rng(0)
-    for _ in range(400):
-        b = sample_batch(objs, rng, 1, 4096, 0.3, int(rng.integers(1, 4)))
+    for _ in range(steps):
+        b = sample_batch(objs, rng, 1, 2048, 0.3, int(rng.integers(1, 4)))
         logits = model.occupancy_logits(model.encode_views(b["images"]), b["c2w"], b["points"])
         loss = occupancy_loss(logits, b["labels"], 1.0, 0.1)
         opt.zero_grad()
         loss.backward()
         opt.step()
+        schedule.step()
     o = objs[0]
     flat = np.random.default_rng(1).integers(0, o.occupancy.size, 30000)
     pred = predict_occupancy(model.eval(), o.rgb[:3], o.c2w[:3], grid_points(flat, o.occupancy.shape[0]))
