@@ -40,6 +40,7 @@ def parse_args(argv=None):
     p.add_argument("--resume", action="store_true", help="continue from OUT/last.pt")
     p.add_argument("--steps", type=positive_int, help="override the profile's max_steps")
     p.add_argument("--max-minutes", type=float, help="override the profile's wall-clock limit")
+    p.add_argument("--val-every", type=positive_int, help="override the profile's validation interval")
     p.add_argument("--train-objects", type=positive_int, help="use only the first N training objects")
     p.add_argument("--val-split", default="val", help="split used for validation (default val)")
     p.add_argument("--seed", type=int, default=0)
@@ -114,6 +115,8 @@ def main(argv=None) -> int:
         train_cfg = replace(train_cfg, max_steps=args.steps)
     if args.max_minutes:
         train_cfg = replace(train_cfg, max_minutes=args.max_minutes)
+    if args.val_every:
+        train_cfg = replace(train_cfg, val_every=args.val_every)
     if rank == 0:
         check_writable_dir(args.out, "--out")
     try:

@@ -177,15 +177,16 @@ def test_torchrun_two_processes(small_dataset, tmp_path):
     out = tmp_path / "ddp"
     env = {**os.environ, "PYTHONPATH": str(ROOT), "OMP_NUM_THREADS": "1"}
     r = subprocess.run([sys.executable, "-m", "torch.distributed.run", "--nproc_per_node", "2", "--master_port", "29533",
-                        "-m", "model.train", "--data", str(small_dataset), "--out", str(out), "--steps", "60", *TRAIN],
+                        "-m", "model.train", "--data", str(small_dataset), "--out", str(out), "--steps", "60", "--val-every", "20", *TRAIN],
                        cwd=ROOT, env=env, capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stderr[-2000:]
     single = tmp_path / "single"
-    s = run_module("model.train", "--data", str(small_dataset), "--out", str(single), "--steps", "60", *TRAIN)
+    s = run_module("model.train", "--data", str(small_dataset), "--out", str(single), "--steps", "60", "--val-every", "20",
+                   *TRAIN)
     assert s.returncode == 0, s.stderr
     info = json.loads((out / "train.json").read_text())
     assert info["world_size"] == 2
     for run in (out, single):
         hist = json.loads(torch.load(run / "last.pt", weights_only=True)["history"])
         losses = [h["loss"] for h in hist]
-        assert losses[-1] < losses[0], (run, losses)
+        assert len(losses) == 3 and losses[-1] < losses[0], (run, losses)
