@@ -48,11 +48,12 @@ def evaluate_object(model, obj_dir: Path, args) -> tuple[list[dict], dict]:
     """Rows (one per method and K) and the meshes {(method, K): mesh} of one object."""
     import trimesh
 
-    from eval.metrics import grid_points, occupancy_to_mesh, surface_distances, uniform_points, visual_hull
+    from eval.metrics import grid_points, occupancy_to_mesh, surface_distances
+    from model.visual_hull import visual_hull
     from model.inference import iou, predict_occupancy
     from render.capture import Capturer
     from render.dataset import load_views
-    from render.occupancy import points_inside
+    from render.occupancy import points_inside, uniform_points
 
     oid = obj_dir.name
     views = load_views(obj_dir)
@@ -154,14 +155,8 @@ def image_grid(saved: list[tuple[Path, dict]], max_views: int, path: Path) -> No
 
 def main(argv=None) -> int:
     args = parse_args(argv)
-    from model.checkpoint import CheckpointError, load_model
-    from render.dataset import object_ids, read_manifest
-    try:
-        model, state = load_model(args.checkpoint)
-        ids = object_ids(args.data, args.split)[: args.objects]
-        manifest = read_manifest(args.data)
-    except (CheckpointError, FileNotFoundError, ValueError) as exc:
-        fail(str(exc))
+    from model.cli import open_checkpoint_and_split
+    model, state, ids, manifest = open_checkpoint_and_split(args.checkpoint, args.data, args.split, args.objects)
     check_writable_dir(args.out.parent if args.out.parent != Path("") else Path("."), "--out")
     from tqdm import tqdm
     tmp = Path(tempfile.mkdtemp(prefix=args.out.name + ".partial-", dir=args.out.parent))

@@ -86,7 +86,7 @@ class VisualHullField(Field):
     """Visual hull of the exact masks acquired so far (1 inside every view that sees the point)."""
 
     def _occupancy(self, points: torch.Tensor) -> torch.Tensor:
-        from eval.metrics import visual_hull
+        from model.visual_hull import visual_hull
         masks = np.stack([v["mask"] for v in self.views])
         c2w = np.stack([v["c2w"] for v in self.views])
         return torch.as_tensor(visual_hull(masks, c2w, points.detach().numpy()))

@@ -61,10 +61,9 @@ class Episode:
     """Ground truth and capture of one object, shared by all its episodes."""
 
     def __init__(self, obj_dir: Path, iou_points: int):
-        from eval.metrics import uniform_points
         from render.capture import Capturer
         from render.dataset import capture_config_of
-        from render.occupancy import points_inside
+        from render.occupancy import points_inside, uniform_points
         self.object_id = obj_dir.name
         cfg = capture_config_of(obj_dir.parent.parent)
         self.capturer = Capturer(str(obj_dir / "mesh.ply"), cfg)
@@ -165,16 +164,10 @@ def append_rows(path: Path, rows: list[dict]) -> None:
 
 def main(argv=None) -> int:
     args = parse_args(argv)
-    from model.checkpoint import CheckpointError, load_model
     from nbv.fields import CachedField, ModelField
     from nbv.uncertainty import PRESETS
-    from render.dataset import object_ids, read_manifest
-    try:
-        model, state = load_model(args.checkpoint)
-        ids = object_ids(args.data, args.split)[: args.objects]
-        manifest = read_manifest(args.data)
-    except (CheckpointError, FileNotFoundError, ValueError) as exc:
-        fail(str(exc))
+    from model.cli import open_checkpoint_and_split
+    model, state, ids, manifest = open_checkpoint_and_split(args.checkpoint, args.data, args.split, args.objects)
     if state.get("supervision", "3d") != "3d":
         fail(f"{args.checkpoint}: a {state.get('supervision')} checkpoint; this version runs 3D-supervised models")
     preset = args.preset or "paper-3d"

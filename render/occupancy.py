@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from render.camera import CUBE_HALF
+from render.camera import CUBE_HALF, stable_seed
 
 GRID = 128
 MAX_CROSSINGS = 64
@@ -81,6 +81,12 @@ def occupancy_grid(scene, n: int = GRID) -> np.ndarray:
         inside = (count % 2 == 1)
         votes += np.moveaxis(inside, 2, axis).astype(np.uint8)      # put the ray axis back in place
     return votes >= 2
+
+
+def uniform_points(object_id: str, n: int) -> np.ndarray:
+    """(n, 3) uniform points in the cube, seeded per object (the same for every method)."""
+    rng = np.random.default_rng(stable_seed(object_id, "iou-points"))
+    return rng.uniform(-CUBE_HALF, CUBE_HALF, size=(n, 3))
 
 
 def save_occupancy(path, occ: np.ndarray) -> None:
