@@ -129,3 +129,32 @@ def plot(out: Path, summary: dict, policies: list[str], steps: int) -> None:
         fig.tight_layout()
         fig.savefig(out / "improvement_over_random.png", dpi=150)
         plt.close(fig)
+
+
+def chosen_views_grid(out: Path, data: Path, rows: list[dict] | None = None) -> Path:
+    """chosen_views.png: for the first object and init, one row per policy with the views it
+    acquired, re-captured with Mitsuba at the recorded poses (step and IoU in the file name order)."""
+    import torch
+
+    from render import camera
+    from render.capture import Capturer, linear_to_srgb8
+    from render.dataset import capture_config_of
+    from render.imageio import write_png
+    rows = rows or load_rows(out)
+    first = (rows[0]["object"], rows[0]["init"])
+    sel = [r for r in rows if (r["object"], r["init"]) == first]
+    policies = list(dict.fromkeys(r["policy"] for r in sel))
+    steps = max(int(r["step"]) for r in sel)
+    cap = Capturer(str(data / "objects" / first[0] / "mesh.ply"), capture_config_of(data))
+    R = cap.cfg.resolution
+    grid = np.full((len(policies) * R, steps * R, 3), 255, np.uint8)
+    for i, p in enumerate(policies):
+        for r in (x for x in sel if x["policy"] == p):
+            c2w = camera.look_at(torch.tensor([float(r["x"]), float(r["y"]), float(r["z"])], dtype=torch.float64)).numpy()
+            s = int(r["step"]) - 1
+            grid[i * R:(i + 1) * R, s * R:(s + 1) * R] = linear_to_srgb8(cap.rgb(c2w, 0))
+    path = out / "chosen_views.png"
+    write_png(path, grid)
+    (out / "chosen_views.txt").write_text(f"object {first[0]}, init {first[1]}; rows: {', '.join(policies)}; "
+                                          f"columns: steps 1..{steps}\n")
+    return path

@@ -197,8 +197,9 @@ def main(argv=None) -> int:
         append_rows(episodes_path, run_episode(current, init, policy, base, decision_field, cfg, args))
         bar.update(1)
     bar.close()
-    from nbv.report import summarise_run
+    from nbv.report import chosen_views_grid, summarise_run
     summary = summarise_run(args.out, args.budget)
+    chosen_views_grid(args.out, args.data)
     print(summary["tables"])
     print(f"{len(todo)} episodes in {time.time() - start:.0f} s ({len(done)} already done); results in {args.out}")
     return 0
