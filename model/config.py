@@ -36,7 +36,7 @@ class TrainConfig:
     points_per_object: int = 512
     surface_fraction: float = 0.5  # share of points drawn from cells next to the surface
     max_views: int = 5
-    lr: float = 3e-4
+    lr: float = 1e-3
     bce_weight: float = 1.0
     iou_weight: float = 0.1
     max_steps: int = 20000
