@@ -105,22 +105,13 @@ def print_table(summary: dict, max_views: int) -> str:
 
 
 def plot_iou(summary: dict, max_views: int, path: Path) -> None:
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from nbv.report import new_axes, save_axes
     ks = list(range(1, max_views + 1))
-    fig, ax = plt.subplots(figsize=(4.5, 3.2))
+    fig, ax = new_axes((4.5, 3.2))
     for method in METHODS:
         ax.plot(ks, [summary[method][str(k)]["iou_mean"] for k in ks], "o-", label=f"{method} (mean)")
         ax.plot(ks, [summary[method][str(k)]["iou_worst"] for k in ks], "x--", alpha=0.6, label=f"{method} (worst)")
-    ax.set_xlabel("input views K")
-    ax.set_ylabel("IoU")
-    ax.set_xticks(ks)
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(path, dpi=150)
-    plt.close(fig)
+    save_axes(fig, ax, "input views K", "IoU", ks, path)
 
 
 def image_grid(saved: list[tuple[Path, dict]], max_views: int, path: Path) -> None:
@@ -131,15 +122,17 @@ def image_grid(saved: list[tuple[Path, dict]], max_views: int, path: Path) -> No
     from render.capture import CaptureConfig, Capturer, linear_to_srgb8
     from render.dataset import load_views
     from render.imageio import write_png
-    c2w = camera.look_at(torch.tensor([0.45, -0.5, 0.45], dtype=torch.float64) * 0.8 / 0.806).numpy()
-    cfg = CaptureConfig(resolution=128, spp=16)
-    white = np.full((128, 128, 3), 255, np.uint8)
+    c2w = camera.look_at(camera.project_to_sphere(torch.tensor([0.45, -0.5, 0.45], dtype=torch.float64))).numpy()
+    white = cfg = None
     ks = sorted({1, min(3, max_views), max_views})
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         for obj_dir, meshes in saved:
             views = load_views(obj_dir)
             first = views["rgb"][view_order(obj_dir.name, len(views["c2w"]))[0]]
+            if cfg is None:  # tiles at the dataset's resolution, so they line up with the input view
+                cfg = CaptureConfig(resolution=first.shape[0], spp=16)
+                white = np.full_like(first, 255)
             tiles = [first, linear_to_srgb8(Capturer(str(obj_dir / "mesh.ply"), cfg).rgb(c2w, 0))]
             for k in ks:
                 m = meshes[("model", k)]

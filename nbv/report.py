@@ -96,24 +96,35 @@ def format_tables(summary: dict, policies: list[str], steps: int) -> str:
     return "\n".join(out)
 
 
-def plot(out: Path, summary: dict, policies: list[str], steps: int) -> None:
+def new_axes(size=(5, 3.4)):
+    """A (figure, axes) pair on the non-interactive backend."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    xs = list(range(1, steps + 1))
-    fig, ax = plt.subplots(figsize=(5, 3.4))
-    for p in policies:
-        ax.plot(xs, [summary["policies"][p][str(s)]["iou_mean"] for s in xs], "o-", label=p)
-    ax.set_xlabel("views acquired")
-    ax.set_ylabel("mean IoU")
-    ax.set_xticks(xs)
+    return plt.subplots(figsize=size)
+
+
+def save_axes(fig, ax, xlabel: str, ylabel: str, xticks: list[int], path: Path) -> None:
+    """Label, grid, legend, save at 150 dpi and close."""
+    import matplotlib.pyplot as plt
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.set_xticks(xticks)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7)
     fig.tight_layout()
-    fig.savefig(out / "iou_vs_views.png", dpi=150)
+    fig.savefig(path, dpi=150)
     plt.close(fig)
+
+
+def plot(out: Path, summary: dict, policies: list[str], steps: int) -> None:
+    xs = list(range(1, steps + 1))
+    fig, ax = new_axes()
+    for p in policies:
+        ax.plot(xs, [summary["policies"][p][str(s)]["iou_mean"] for s in xs], "o-", label=p)
+    save_axes(fig, ax, "views acquired", "mean IoU", xs, out / "iou_vs_views.png")
     if summary["vs_random"]:
-        fig, ax = plt.subplots(figsize=(5, 3.4))
+        fig, ax = new_axes()
         xs2 = xs[1:]
         for p, d in summary["vs_random"].items():
             m = np.array([d[str(s)]["diff_mean"] for s in xs2])
@@ -121,19 +132,12 @@ def plot(out: Path, summary: dict, policies: list[str], steps: int) -> None:
             hi = np.array([d[str(s)]["ci_high"] for s in xs2])
             ax.errorbar(xs2, m, yerr=[m - lo, hi - m], marker="o", capsize=3, label=p)
         ax.axhline(0, color="k", lw=0.8)
-        ax.set_xlabel("views acquired")
-        ax.set_ylabel("IoU minus random (95% CI)")
-        ax.set_xticks(xs2)
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=7)
-        fig.tight_layout()
-        fig.savefig(out / "improvement_over_random.png", dpi=150)
-        plt.close(fig)
+        save_axes(fig, ax, "views acquired", "IoU minus random (95% CI)", xs2, out / "improvement_over_random.png")
 
 
 def chosen_views_grid(out: Path, data: Path, rows: list[dict] | None = None) -> Path:
     """chosen_views.png: for the first object and init, one row per policy with the views it
-    acquired, re-captured with Mitsuba at the recorded poses (step and IoU in the file name order)."""
+    acquired (columns = steps), re-captured with Mitsuba at the recorded poses."""
     import torch
 
     from render import camera

@@ -1,0 +1,32 @@
+"""eval.recon end to end on the small dataset with an untrained tiny checkpoint."""
+import json
+from dataclasses import replace
+
+import torch
+
+from conftest import run_module
+
+
+def test_recon_writes_complete_results(small_dataset, tmp_path):
+    from model.checkpoint import save_checkpoint
+    from model.config import PROFILES
+    from model.network import OccupancyNetwork
+    torch.manual_seed(0)
+    ckpt = tmp_path / "tiny.pt"
+    save_checkpoint(ckpt, OccupancyNetwork(replace(PROFILES["tiny"][0], resolution=64)), step=0)
+    out = tmp_path / "recon"
+    r = run_module("eval.recon", "--data", str(small_dataset), "--checkpoint", str(ckpt), "--split", "all",
+                   "--out", str(out), "--points", "3000", "--max-views", "3", "--mc-resolution", "16", "--meshes", "1")
+    assert r.returncode == 0, r.stderr[-2000:]
+    res = json.loads((out / "recon.json").read_text())
+    for method in ("model", "visual_hull"):
+        for k in ("1", "2", "3"):
+            assert res[method][k]["n"] == 3 and 0 <= res[method][k]["iou_worst"] <= res[method][k]["iou_mean"] <= 1
+    # the visual hull only carves: more masks never add volume, so its IoU here must be > 0
+    assert res["visual_hull"]["3"]["iou_mean"] > 0
+    for name in ("recon.csv", "iou_vs_k.png", "grid.png"):
+        assert (out / name).is_file()
+    assert not list(tmp_path.glob("recon.partial-*")), "no half-written output may remain"
+    bad = run_module("eval.recon", "--data", str(small_dataset), "--checkpoint", str(tmp_path / "nope.pt"),
+                     "--out", str(tmp_path / "r2"))
+    assert bad.returncode != 0 and "not found" in bad.stderr and "Traceback" not in bad.stderr
