@@ -9,7 +9,7 @@ import torch
 from model.config import config_to_dict, model_config_from_dict
 from model.network import OccupancyNetwork
 
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2   # 2: GroupNorm encoder, pooled image, view-frame encoding
 
 
 class CheckpointError(ValueError):

@@ -6,10 +6,12 @@ from dataclasses import asdict, dataclass, field, fields
 
 @dataclass(frozen=True)
 class EncoderConfig:
-    """VGG-like CNN: 4 stages, stride 2 at the start of each, BN + ReLU + 3x3 conv."""
+    """VGG-like CNN: 4 stages, stride 2 at the start of each, 3x3 conv + norm + ReLU."""
     channels: tuple = (16, 32, 64, 128)
     layers_per_stage: int = 2
     feature_dim: int = 64          # pooled multi-stage features are projected to this size
+    norm: str = "group"            # "group" (GroupNorm, per image: same in train and eval), "batch", "none"
+    pool_image: bool = True        # also pool the input image itself (full-resolution colour at the pixel)
 
 
 @dataclass(frozen=True)
@@ -18,8 +20,9 @@ class DecoderConfig:
     hidden: int = 128
     resnet_blocks: int = 3
     deepset_layers: int = 3
-    point_frequencies: int = 10    # NeRF encoding: raw + sin/cos at 2^0..2^(F-1)
-    camera_frequencies: int = 10
+    point_frequencies: int = 6     # NeRF encoding: raw + sin/cos at 2^0..2^(F-1)
+    camera_frequencies: int = 4
+    view_frequencies: int = 6      # PE of the point in each camera's frame (0 = off)
 
 
 @dataclass(frozen=True)
@@ -34,7 +37,7 @@ class ModelConfig:
 class TrainConfig:
     batch_objects: int = 8
     points_per_object: int = 512
-    surface_fraction: float = 0.5  # share of points drawn from cells next to the surface
+    surface_fraction: float = 0.3  # share of points drawn from cells next to the surface
     max_views: int = 5
     lr: float = 1e-3
     bce_weight: float = 1.0
@@ -56,7 +59,7 @@ PROFILES: dict[str, tuple[ModelConfig, TrainConfig]] = {
     # for tests: trains in seconds
     "tiny": (ModelConfig(EncoderConfig(channels=(8, 16, 16, 32), layers_per_stage=1, feature_dim=32),
                          DecoderConfig(hidden=64, resnet_blocks=2, deepset_layers=2, point_frequencies=6,
-                                       camera_frequencies=4)),
+                                       camera_frequencies=4, view_frequencies=4)),
              TrainConfig(batch_objects=1, points_per_object=2048, lr=2e-3, max_steps=300, val_every=100,
                          val_objects=1, val_points=5000, max_minutes=5)),
 }

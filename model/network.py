@@ -9,7 +9,7 @@ import torch.nn.functional as F
 from torch import nn
 
 from model.config import DecoderConfig, EncoderConfig, ModelConfig
-from render.camera import project_points
+from render.camera import RADIUS, camera_to_pixels, world_to_camera
 
 
 def positional_encoding(x: torch.Tensor, frequencies: int) -> torch.Tensor:
@@ -46,20 +46,34 @@ class ImageEncoder(nn.Module):
         for c in cfg.channels:
             layers = []
             for i in range(cfg.layers_per_stage):
-                layers += [nn.Conv2d(c_in if i == 0 else c, c, 3, stride=2 if i == 0 else 1, padding=1, bias=False),
-                           nn.BatchNorm2d(c), nn.ReLU(inplace=True)]
+                layers += [nn.Conv2d(c_in if i == 0 else c, c, 3, stride=2 if i == 0 else 1, padding=1,
+                                     bias=cfg.norm == "none"),
+                           *_norm(cfg.norm, c), nn.ReLU(inplace=True)]
             stages.append(nn.Sequential(*layers))
             c_in = c
         self.stages = nn.ModuleList(stages)
-        self.project = nn.Linear(sum(cfg.channels), cfg.feature_dim)
+        self.pool_image = cfg.pool_image
+        self.project = nn.Linear(sum(cfg.channels) + 3 * cfg.pool_image, cfg.feature_dim)
 
     def forward(self, images: torch.Tensor) -> list[torch.Tensor]:
-        """(M, 3, R, R) images in [0, 1] -> list of 4 maps (M, C_s, R/2^s, R/2^s)."""
-        x, maps = images * 2 - 1, []
+        """(M, 3, R, R) images in [0, 1] -> maps (M, C_s, R/2^s, R/2^s) of the 4 stages, after the
+        image itself (M, 3, R, R) when ``pool_image``."""
+        x = images * 2 - 1
+        maps = [x] if self.pool_image else []
         for stage in self.stages:
             x = stage(x)
             maps.append(x)
         return maps
+
+
+def _norm(kind: str, channels: int) -> list[nn.Module]:
+    if kind == "batch":
+        return [nn.BatchNorm2d(channels)]
+    if kind == "group":
+        return [nn.GroupNorm(min(8, channels // 4), channels)]
+    if kind == "none":
+        return []
+    raise ValueError(f"unknown encoder norm {kind!r} (batch, group, none)")
 
 
 def pool_features(maps: list[torch.Tensor], uv: torch.Tensor, resolution: int) -> torch.Tensor:
@@ -112,11 +126,13 @@ class OccupancyNetwork(nn.Module):
         self.encoder = ImageEncoder(cfg.encoder)
         point_dim = 3 * (1 + 2 * d.point_frequencies)
         cam_dim = 7 * (1 + 2 * d.camera_frequencies)
+        view_dim = 3 * (1 + 2 * d.view_frequencies) if d.view_frequencies else 0
         # The first layer is one linear map of [features, PE(point), PE(camera), visible], split by
         # input so the point term is computed once per point and the camera term once per view.
         self.in_feat = nn.Linear(cfg.encoder.feature_dim, d.hidden)
         self.in_point = nn.Linear(point_dim, d.hidden, bias=False)
         self.in_cam = nn.Linear(cam_dim, d.hidden, bias=False)
+        self.in_view = nn.Linear(view_dim, d.hidden, bias=False) if view_dim else None
         self.in_visible = nn.Parameter(torch.zeros(d.hidden))
         self.blocks = nn.Sequential(*[ResnetBlockFC(d.hidden) for _ in range(d.resnet_blocks)])
         self.deepset = nn.Sequential(*[DeepSetLayer(d.hidden) for _ in range(d.deepset_layers)])
@@ -141,7 +157,8 @@ class OccupancyNetwork(nn.Module):
         N = points.shape[1]
         R = self.cfg.resolution
         pts = points[:, None].expand(B, K, N, 3).reshape(B * K, N, 3)
-        uv, z = project_points(pts, c2w.reshape(B * K, 4, 4), R)
+        p_cam = world_to_camera(pts, c2w.reshape(B * K, 4, 4))       # (B*K, N, 3)
+        uv, z = camera_to_pixels(p_cam, R)
         # Points behind the camera or outside its image get zero features and visible = 0, so
         # the network knows the view says nothing about them (never sampled from a wrong place).
         visible = (z > 1e-3) & (uv >= 0).all(-1) & (uv <= R).all(-1)
@@ -152,7 +169,13 @@ class OccupancyNetwork(nn.Module):
         H = d.hidden
         x_point = self.in_point(positional_encoding(points, d.point_frequencies))[:, None]       # (B, 1, N, H)
         x_cam = self.in_cam(positional_encoding(camera_code(c2w), d.camera_frequencies))[:, :, None]  # (B, K, 1, H)
-        x = (self.in_feat(feats) + visible[..., None].float() * self.in_visible).reshape(B, K, N, H)
+        x = self.in_feat(feats) + visible[..., None].float() * self.in_visible
+        if self.in_view is not None:
+            # The point in the view's own frame (depth centred on the sphere radius): what the view
+            # sees at the pixel is then a function of where along the ray the point lies.
+            p_view = p_cam + torch.tensor([0.0, 0.0, RADIUS], dtype=p_cam.dtype, device=p_cam.device)
+            x = x + self.in_view(positional_encoding(p_view, d.view_frequencies))
+        x = x.reshape(B, K, N, H)
         return self.blocks(x + x_point + x_cam)
 
     def occupancy_logits(self, maps, c2w: torch.Tensor, points: torch.Tensor) -> torch.Tensor:

@@ -87,32 +87,49 @@ class Episode:
         return iou(pred, self.labels[: len(pts)])
 
 
+def policy_rng(object_id: str, init: int, policy: str, seed: int) -> np.random.Generator:
+    """The random stream of one episode's policy (distinct for every object, init and policy)."""
+    from render.camera import stable_seed
+    return np.random.default_rng(stable_seed(object_id, init, policy, "policy", seed))
+
+
+def first_position(object_id: str, init: int, seed: int) -> np.ndarray:
+    """(3,) the random first view of (object, init), shared by every policy."""
+    from render.camera import sphere_positions, stable_seed
+    return sphere_positions(1, stable_seed(object_id, init, "first-view", seed))[0]
+
+
+def acquire(ep: "Episode", field_, init: int, position) -> None:
+    """Capture the view at ``position`` with Mitsuba (seeded by object, init and pose) into the field."""
+    from render.camera import stable_seed
+    rgb, mask, c2w = ep.capture(position, stable_seed(ep.object_id, init, "capture", *np.round(position, 6)))
+    field_.add_view(rgb, mask, c2w)
+
+
 def run_episode(ep: Episode, init: int, policy: str, base_field, decision_field, cfg, args) -> list[dict]:
     from nbv.policies import decide
-    from render.camera import sphere_positions, stable_seed
-    rng = np.random.default_rng(stable_seed(ep.object_id, init, policy, "policy", args.seed))
-    first = sphere_positions(1, stable_seed(ep.object_id, init, "first-view", args.seed))[0]
+    rng = policy_rng(ep.object_id, init, policy, args.seed)
+    first = first_position(ep.object_id, init, args.seed)
     decision_field.reset()
     acquired, rows = [], []
 
-    def acquire(pos):
-        rgb, mask, c2w = ep.capture(pos, stable_seed(ep.object_id, init, "capture", *np.round(pos, 6)))
-        decision_field.add_view(rgb, mask, c2w)
+    def acquire_here(pos):
+        acquire(ep, decision_field, init, pos)
         acquired.append(np.asarray(pos, dtype=np.float64))
 
     def oracle_score(pos):
-        acquire(pos)
+        acquire_here(pos)
         score = ep.iou(base_field, args.oracle_points)
         decision_field.pop_view()
         acquired.pop()
         return score
 
-    acquire(first)
+    acquire_here(first)
     rows.append(_row(ep, init, policy, 1, ep.iou(base_field), 0.0, first, float("nan"), []))
     for step in range(2, args.budget + 1):
         d = decide(policy, decision_field, np.array(acquired), rng, cfg.for_selection(step - 1),
                    score_fn=oracle_score, gradient_steps=args.gradient_steps)
-        acquire(d.position)
+        acquire_here(d.position)
         rows.append(_row(ep, init, policy, step, ep.iou(base_field), d.seconds, d.position, d.uncertainty,
                          d.candidate_uncertainty.tolist()))
     return rows
@@ -139,20 +156,20 @@ def read_episodes(path: Path, budget: int) -> list[dict]:
     return complete
 
 
-def write_rows_atomic(path: Path, rows: list[dict]) -> None:
+def write_rows_atomic(path: Path, rows: list[dict], fields: list[str] = FIELDS) -> None:
     tmp = path.with_name(path.name + ".tmp")
     with open(tmp, "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=FIELDS)
+        w = csv.DictWriter(f, fieldnames=fields)
         w.writeheader()
         w.writerows(rows)
     os.replace(tmp, path)
 
 
-def append_rows(path: Path, rows: list[dict]) -> None:
+def append_rows(path: Path, rows: list[dict], fields: list[str] = FIELDS) -> None:
     """One write per episode, flushed and synced: an episode is on disk whole or not at all."""
     new = not path.exists()
     buf = io.StringIO()
-    w = csv.DictWriter(buf, fieldnames=FIELDS)
+    w = csv.DictWriter(buf, fieldnames=fields)
     if new:
         w.writeheader()
     w.writerows(rows)

@@ -115,6 +115,23 @@ def camera_rays(c2w: torch.Tensor, resolution: int, fov_deg: float = FOV_DEG
     return origins, d_world, 1.0 / norm
 
 
+def world_to_camera(points: torch.Tensor, c2w: torch.Tensor) -> torch.Tensor:
+    """(..., N, 3) world points -> (..., N, 3) in the camera frame (OpenGL: looking down -z)."""
+    w2c = torch.linalg.inv(c2w)
+    return points @ w2c[..., :3, :3].transpose(-1, -2) + w2c[..., None, :3, 3]
+
+
+def camera_to_pixels(p: torch.Tensor, resolution: int, fov_deg: float = FOV_DEG
+                     ) -> tuple[torch.Tensor, torch.Tensor]:
+    """(..., N, 3) camera-frame points -> uv (..., N, 2) (column, row) and z-depth (..., N)."""
+    z = -p[..., 2]
+    f = focal_length(resolution, fov_deg)
+    zs = z.clamp_min(1e-6)
+    u = f * p[..., 0] / zs + resolution / 2
+    v = -f * p[..., 1] / zs + resolution / 2
+    return torch.stack([u, v], dim=-1), z
+
+
 def project_points(points: torch.Tensor, c2w: torch.Tensor, resolution: int,
                    fov_deg: float = FOV_DEG) -> tuple[torch.Tensor, torch.Tensor]:
     """Project world points into a camera.
@@ -125,14 +142,7 @@ def project_points(points: torch.Tensor, c2w: torch.Tensor, resolution: int,
         uv (..., N, 2) pixel coordinates (column, row; pixel centres at +0.5) and
         z (..., N) z-depth (positive in front of the camera).
     """
-    w2c = torch.linalg.inv(c2w)
-    p = points @ w2c[..., :3, :3].transpose(-1, -2) + w2c[..., None, :3, 3]
-    z = -p[..., 2]
-    f = focal_length(resolution, fov_deg)
-    zs = z.clamp_min(1e-6)
-    u = f * p[..., 0] / zs + resolution / 2
-    v = -f * p[..., 1] / zs + resolution / 2
-    return torch.stack([u, v], dim=-1), z
+    return camera_to_pixels(world_to_camera(points, c2w), resolution, fov_deg)
 
 
 def opengl_to_mitsuba(c2w: np.ndarray) -> np.ndarray:

@@ -25,3 +25,19 @@ def small_dataset(tmp_path_factory) -> Path:
     proc = run_module("render.build_abc", "--out", str(out), *SMALL_BUILD)
     assert proc.returncode == 0, proc.stderr
     return out
+
+
+@pytest.fixture(scope="session")
+def tiny_checkpoint(tmp_path_factory) -> Path:
+    """An untrained tiny 3D model at 64 px (the pipeline's plumbing, not its quality)."""
+    import torch
+    from dataclasses import replace
+
+    from model.checkpoint import save_checkpoint
+    from model.config import PROFILES
+    from model.network import OccupancyNetwork
+    torch.manual_seed(0)
+    model = OccupancyNetwork(replace(PROFILES["tiny"][0], resolution=64))
+    path = tmp_path_factory.mktemp("ckpt") / "tiny.pt"
+    save_checkpoint(path, model, supervision="3d", step=0)
+    return path

@@ -10,7 +10,7 @@ import pytest
 import torch
 
 from conftest import run_module
-from model.checkpoint import CheckpointError, load_model, save_checkpoint
+from model.checkpoint import FORMAT_VERSION, CheckpointError, load_model, save_checkpoint
 from model.config import PROFILES
 from model.data import grid_points, load_split, sample_batch
 from model.inference import iou, predict_occupancy
@@ -112,7 +112,7 @@ def test_checkpoint_round_trip(tmp_path):
     with torch.no_grad():
         assert torch.equal(model(images, c2w, points), loaded(images, c2w, points))
     raw = torch.load(tmp_path / "c.pt", weights_only=True)  # plain tensors and primitives only
-    assert raw["format_version"] == 1
+    assert raw["format_version"] == FORMAT_VERSION
 
 
 def test_bad_checkpoints(tmp_path):
@@ -131,7 +131,7 @@ def test_bad_checkpoints(tmp_path):
     torch.save(state, tmp_path / "future.pt")
     with pytest.raises(CheckpointError, match="format 99"):
         load_model(tmp_path / "future.pt")
-    state["format_version"] = 1
+    state["format_version"] = FORMAT_VERSION
     state["state_dict"].pop(next(iter(state["state_dict"])))
     torch.save(state, tmp_path / "mismatch.pt")
     with pytest.raises(CheckpointError, match="do not match"):

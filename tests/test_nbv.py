@@ -100,18 +100,6 @@ def test_oracle_grid_field_is_certain_where_gt_is_known():
     assert torch.allclose(f.occupancy(pts), torch.tensor([1.0, 0.0, 0.0]))
 
 
-@pytest.fixture(scope="module")
-def tiny_checkpoint(tmp_path_factory):
-    from model.checkpoint import save_checkpoint
-    from model.config import PROFILES
-    from model.network import OccupancyNetwork
-    torch.manual_seed(0)
-    model = OccupancyNetwork(replace(PROFILES["tiny"][0], resolution=64))
-    path = tmp_path_factory.mktemp("ckpt") / "tiny.pt"
-    save_checkpoint(path, model, supervision="3d", step=0)
-    return path
-
-
 RUN = ["--split", "all", "--objects", "2", "--inits", "2", "--budget", "3", "--iou-points", "4000",
        "--oracle-points", "1000", "--grid", "16"]
 

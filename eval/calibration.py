@@ -1,0 +1,95 @@
+"""Calibration of predicted occupancy and the paper's exponent re-calibration.
+
+The paper's appendix re-calibrates probabilities with the exponent beta of u(o) = 1 - (2|o - 0.5|)^beta:
+the confidence 2|o - 0.5| becomes (2|o - 0.5|)^beta on the same side of 0.5, i.e.
+
+    o_beta = 0.5 + sign(o - 0.5) (2|o - 0.5|)^beta / 2
+
+(the appendix's printed cases are swapped; this is the form that keeps the decision at 0.5).
+Average calibration error (ACE) = mean over non-empty bins of |accuracy - confidence|, with 20
+equal-width bins of o_beta, accuracy = share of occupied points in the bin and confidence = mean
+o_beta in the bin (the paper's choice over ECE because bins are very unevenly filled).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+BETAS = tuple(round(0.5 + 0.1 * i, 1) for i in range(10))   # 0.5 .. 1.4, the paper's table
+
+
+def recalibrate(prob: np.ndarray, beta: float) -> np.ndarray:
+    """o_beta = 0.5 + sign(o - 0.5) (2|o - 0.5|)^beta / 2, elementwise."""
+    prob = np.asarray(prob, np.float64)
+    return 0.5 + np.sign(prob - 0.5) * np.abs(2 * prob - 1) ** beta / 2
+
+
+def reliability(prob: np.ndarray, label: np.ndarray, bins: int = 20) -> dict[str, np.ndarray]:
+    """Per-bin ``count``, ``confidence`` (mean prob) and ``accuracy`` (mean label); nan in empty bins."""
+    prob, label = np.asarray(prob, np.float64).ravel(), np.asarray(label, np.float64).ravel()
+    idx = np.clip((prob * bins).astype(int), 0, bins - 1)
+    count = np.bincount(idx, minlength=bins).astype(np.float64)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        conf = np.bincount(idx, prob, bins) / count
+        acc = np.bincount(idx, label, bins) / count
+    return {"count": count, "confidence": conf, "accuracy": acc, "edges": np.linspace(0, 1, bins + 1)}
+
+
+def average_calibration_error(prob: np.ndarray, label: np.ndarray, bins: int = 20) -> float:
+    r = reliability(prob, label, bins)
+    full = r["count"] > 0
+    return float(np.abs(r["accuracy"][full] - r["confidence"][full]).mean())
+
+
+def beta_table(prob: np.ndarray, label: np.ndarray, betas=BETAS, bins: int = 20) -> dict[float, float]:
+    """ACE after re-calibration with each beta."""
+    return {float(b): average_calibration_error(recalibrate(prob, b), label, bins) for b in betas}
+
+
+def collect(model, data_root, object_ids: list[str], points: int, max_views: int = 5, progress: bool = True
+            ) -> tuple[np.ndarray, np.ndarray]:
+    """Predicted occupancy and exact labels pooled over objects and K = 1..max_views.
+
+    Per object: ``points`` uniform points (seeded by id) labelled by the exact inside test of the
+    watertight mesh; the input views are eval.recon's seeded view order (K views = the first K).
+    Returns (prob (M,), label (M,) bool).
+    """
+    from pathlib import Path
+
+    from tqdm import tqdm
+
+    from eval.recon import view_order
+    from model.inference import predict_occupancy
+    from render.capture import Capturer
+    from render.dataset import load_views
+    from render.occupancy import points_inside, uniform_points
+    probs, labels = [], []
+    for oid in tqdm(object_ids, desc="calibration", unit="obj", disable=not progress, leave=False):
+        d = Path(data_root) / "objects" / oid
+        views = load_views(d)
+        pts = uniform_points(oid, points)
+        lab = points_inside(Capturer(str(d / "mesh.ply")).scene, pts)
+        order = view_order(oid, len(views["c2w"]))
+        for k in range(1, max_views + 1):
+            v = order[:k]
+            probs.append(predict_occupancy(model, views["rgb"][v], views["c2w"][v], pts))
+            labels.append(lab)
+    return np.concatenate(probs), np.concatenate(labels)
+
+
+def calibration_study(model, data_root, val_ids: list[str], test_ids: list[str], points: int,
+                      progress: bool = True) -> dict:
+    """The paper's appendix study: ACE per beta on validation, the chosen beta, test before/after,
+    with the reliability diagrams (bins) of validation and of test before and after."""
+    pv, lv = collect(model, data_root, val_ids, points, progress=progress)
+    table = beta_table(pv, lv)
+    beta = min(table, key=table.get)
+    pt, lt = collect(model, data_root, test_ids, points, progress=progress)
+
+    def bins(p, lab):
+        return {k: v.tolist() for k, v in reliability(p, lab).items()}
+    return {"beta_table": table, "beta": beta, "val_ace_beta1": table[1.0], "val_ace_best": table[beta],
+            "test_ace_before": average_calibration_error(pt, lt),
+            "test_ace_after": average_calibration_error(recalibrate(pt, beta), lt),
+            "reliability": {"val": bins(pv, lv), "test_before": bins(pt, lt),
+                            "test_after": bins(recalibrate(pt, beta), lt)},
+            "points_per_object": points, "val_objects": len(val_ids), "test_objects": len(test_ids)}

@@ -1,0 +1,130 @@
+"""One self-contained HTML report of an nbv.run and its analysis: ``python -m eval.report RESULTS``.
+
+Reads RESULTS/summary.json, tables.txt and the plots of nbv.run, and RESULTS/analysis/ of
+eval.analyse when present; writes RESULTS/report.html (images embedded, readable offline) and
+RESULTS/report.json (the same numbers). Missing analysis is stated on the page, not hidden.
+"""
+from __future__ import annotations
+
+import argparse
+import base64
+import html
+import json
+import sys
+from pathlib import Path
+
+from render.cli import fail
+
+RUN_PLOTS = [("iou_vs_views.png", "Mean IoU against views acquired"),
+             ("improvement_over_random.png", "IoU minus random, paired bootstrap 95% interval"),
+             ("chosen_views.png", "Views chosen by each policy (rows) for the first object and init")]
+ANALYSIS_PLOTS = [("spearman.png", "Spearman rank correlation per decision between view uncertainty and "
+                                   "true view error / IoU gain, over the 20 candidates"),
+                  ("ause.png", "Per-view AUSE of the uncertainty image against the true error image"),
+                  ("error_images.png", "Chosen views: Mitsuba mask, predicted silhouette, true error, uncertainty"),
+                  ("gradient_cosine.png", "Cosine between the ascent directions of uncertainty and of true error"),
+                  ("reliability.png", "Reliability diagrams (20 bins)")]
+
+
+def _img(path: Path, caption: str) -> str:
+    if not path.is_file():
+        return f"<p class='missing'>{html.escape(path.name)}: not produced</p>"
+    data = base64.b64encode(path.read_bytes()).decode()
+    return (f"<figure><img src='data:image/png;base64,{data}' alt='{html.escape(caption)}'>"
+            f"<figcaption>{html.escape(caption)}</figcaption></figure>")
+
+
+def _table(header: list[str], rows: list[list]) -> str:
+    def cell(v):
+        return f"{v:.4f}" if isinstance(v, float) else html.escape(str(v))
+    head = "".join(f"<th>{html.escape(h)}</th>" for h in header)
+    body = "".join("<tr>" + "".join(f"<td>{cell(v)}</td>" for v in r) + "</tr>" for r in rows)
+    return f"<table><tr>{head}</tr>{body}</table>"
+
+
+def _load(path: Path, what: str):
+    try:
+        return json.loads(path.read_text())
+    except json.JSONDecodeError as exc:
+        fail(f"{path}: {what} is not valid JSON ({exc.msg})")
+
+
+def build_report(results: Path) -> tuple[str, dict]:
+    summary_path = results / "summary.json"
+    if not summary_path.is_file():
+        fail(f"{summary_path}: missing; RESULTS must be a folder written by python -m nbv.run")
+    summary = _load(summary_path, "the run summary")
+    config = _load(results / "config.json", "the run config") if (results / "config.json").is_file() else {}
+    analysis_path = results / "analysis" / "analysis.json"
+    analysis = _load(analysis_path, "the analysis") if analysis_path.is_file() else None
+    parts = [f"<h1>Next-best-view report: {html.escape(str(results))}</h1>",
+             f"<p>{summary['objects']} objects x {summary['inits']} initialisations; checkpoint "
+             f"{html.escape(str(config.get('checkpoint', '?')))}, split {html.escape(str(config.get('split', '?')))}, "
+             f"preset {html.escape(str(config.get('preset', '?')))}.</p>",
+             "<h2>Policies</h2>", f"<pre>{html.escape(summary['tables'])}</pre>"]
+    if "candidate_gap_closed" in summary:
+        parts.append("<p>Share of the random-to-oracle gap closed by candidate: " + ", ".join(
+            f"step {k}: {100 * v:.0f}%" for k, v in summary["candidate_gap_closed"].items()) + "</p>")
+    parts += [_img(results / name, cap) for name, cap in RUN_PLOTS]
+    report = {"run": {k: v for k, v in summary.items() if k != "tables"}, "config": config}
+    parts.append("<h2>Does uncertainty predict error?</h2>")
+    if analysis is None:
+        parts.append(f"<p class='missing'>No analysis: run <code>python -m eval.analyse {html.escape(str(results))}</code>.</p>")
+    else:
+        report["analysis"] = analysis
+        d = analysis["decisions"]
+        rows = []
+        for step in d["spearman_uncertainty_error"]:
+            rows.append([step] + [d[k][step].get(stat, float("nan"))
+                                  for k in ("spearman_uncertainty_error", "spearman_uncertainty_error_surface",
+                                            "spearman_uncertainty_gain") for stat in ("mean", "median")]
+                        + [d["spearman_uncertainty_error"][step]["n"]])
+        parts.append(f"<p>{d['decisions']} decisions, {d['candidates']} candidates replayed (replayed uncertainty "
+                     f"matches the recorded one to {d['replay_max_abs_diff']:.1e}).</p>")
+        parts.append(_table(["step", "u~error mean", "u~error median", "u~surface error mean",
+                             "u~surface error median", "u~IoU gain mean", "u~IoU gain median", "decisions"], rows))
+        a = d["ause"]
+        parts.append(f"<p>AUSE (lower is better): uncertainty {a['uncertainty_mean']:.4f}, random "
+                     f"{a['random_mean']:.4f}; the uncertainty ordering beats random on "
+                     f"{100 * a['share_below_random']:.0f}% of {a['views']} views.</p>")
+        g = analysis.get("gradients", {})
+        if g.get("n"):
+            parts.append(f"<p>Gradient policy: cosine between the uncertainty and true-error ascent directions on "
+                         f"the sphere, mean {g['cosine_mean']:+.3f}, median {g['cosine_median']:+.3f}, positive at "
+                         f"{100 * g['share_positive']:.0f}% of {g['n']} positions. True-error gradient (Mitsuba AD + "
+                         f"PyTorch) against central finite differences: median relative error "
+                         f"{g['fd_rel_error_median']:.3f} over {g['fd_checks']} checks.</p>")
+        c = analysis.get("calibration")
+        if c:
+            parts.append("<h3>Calibration</h3>")
+            parts.append(_table(["beta"] + [str(b) for b in c["beta_table"]],
+                                [["validation ACE"] + list(c["beta_table"].values())]))
+            parts.append(f"<p>Chosen beta {c['beta']}; test ACE {c['test_ace_before']:.4f} before, "
+                         f"{c['test_ace_after']:.4f} after (paper: 0.064 -> 0.017).</p>")
+        parts += [_img(results / "analysis" / name, cap) for name, cap in ANALYSIS_PLOTS]
+    style = ("body{font-family:sans-serif;max-width:1100px;margin:2em auto}img{max-width:100%}"
+             "table{border-collapse:collapse}td,th{border:1px solid #ccc;padding:3px 6px;font-size:90%}"
+             ".missing{color:#a00}pre{background:#f6f6f6;padding:8px}")
+    page = (f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>NBV report</title><style>{style}</style>"
+            f"</head><body>{''.join(parts)}</body></html>")
+    return page, report
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(prog="python -m eval.report", description=__doc__.splitlines()[0])
+    p.add_argument("results", type=Path, help="an nbv.run output folder")
+    args = p.parse_args(argv)
+    if not args.results.is_dir():
+        fail(f"{args.results}: not a folder")
+    page, report = build_report(args.results)
+    from eval.decisions import write_json_atomic
+    tmp = args.results / "report.html.tmp"
+    tmp.write_text(page)
+    tmp.replace(args.results / "report.html")
+    write_json_atomic(args.results / "report.json", report)
+    print(f"report: {(args.results / 'report.html').resolve()}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
