@@ -35,6 +35,9 @@ def parse_args(argv=None):
     p.add_argument("--objects", type=positive_int, help="only the first N objects of the split")
     p.add_argument("--mc-resolution", type=positive_int, default=64, help="marching-cubes grid for meshes")
     p.add_argument("--meshes", type=int, default=3, help="objects whose meshes and images are saved")
+    p.add_argument("--psnr-views", type=positive_int, default=20, help="2D models: target views per object")
+    p.add_argument("--psnr-pixels", type=positive_int, default=200, help="2D models: random pixels per target view")
+    p.add_argument("--psnr-samples", type=positive_int, default=128, help="2D models: samples per ray")
     return p.parse_args(argv)
 
 
@@ -44,8 +47,22 @@ def view_order(object_id: str, n_views: int) -> np.ndarray:
     return np.random.default_rng(stable_seed(object_id, "recon-views")).permutation(n_views)
 
 
+def psnr_targets(object_id: str, order: np.ndarray, max_views: int, n_views: int, pixels: int, resolution: int):
+    """Target views (never among the first ``max_views`` inputs of ``order``) and their pixels, seeded per object."""
+    from render.camera import stable_seed
+    rng = np.random.default_rng(stable_seed(object_id, "psnr-targets"))
+    pool = order[max_views:]
+    targets = rng.permutation(pool)[:n_views]
+    return [(int(t), rng.integers(0, resolution * resolution, size=pixels)) for t in targets]
+
+
 def evaluate_object(model, obj_dir: Path, args) -> tuple[list[dict], dict]:
-    """Rows (one per method and K) and the meshes {(method, K): mesh} of one object."""
+    """Rows (one per method and K) and the meshes {(method, K): mesh} of one object.
+
+    For a 2D model (colour head) the model rows also hold ``psnr``: over ``--psnr-views`` dataset
+    views that are never inputs (the views after the first ``--max-views`` of the seeded order; all
+    of them when the dataset has fewer) x ``--psnr-pixels`` random pixels each, seeded per object.
+    """
     import trimesh
 
     from eval.metrics import grid_points, occupancy_to_mesh, surface_distances
@@ -62,6 +79,9 @@ def evaluate_object(model, obj_dir: Path, args) -> tuple[list[dict], dict]:
     labels = points_inside(Capturer(str(obj_dir / "mesh.ply")).scene, pts)
     grid = grid_points(args.mc_resolution)
     order = view_order(oid, len(views["c2w"]))
+    two_d = model.cfg.colour_head
+    targets = psnr_targets(oid, order, args.max_views, args.psnr_views, args.psnr_pixels,
+                           views["rgb"].shape[1]) if two_d else []
     rows, meshes = [], {}
     for k in range(1, args.max_views + 1):
         v = order[:k]
@@ -74,9 +94,22 @@ def evaluate_object(model, obj_dir: Path, args) -> tuple[list[dict], dict]:
                 occ_grid = visual_hull(views["mask"][v], views["c2w"][v], grid)
             mesh = occupancy_to_mesh(occ_grid.reshape((args.mc_resolution,) * 3))
             meshes[(method, k)] = mesh
-            rows.append({"object": oid, "method": method, "k": k, "iou": iou(occ > 0.5, labels),
-                         **surface_distances(mesh, gt_mesh)})
+            row = {"object": oid, "method": method, "k": k, "iou": iou(occ > 0.5, labels),
+                   **surface_distances(mesh, gt_mesh)}
+            if two_d:
+                row["psnr"] = object_psnr(model, views, v, targets, args.psnr_samples) if method == "model" else float("nan")
+            rows.append(row)
     return rows, meshes
+
+
+def object_psnr(model, views: dict, inputs: np.ndarray, targets, samples: int) -> float:
+    """PSNR (dB) over all target pixels of one object, pooled (one MSE)."""
+    from model.inference import render_pixels
+    from model.render2d import psnr
+    pred = [render_pixels(model, views["rgb"][inputs], views["c2w"][inputs], views["c2w"][t], pix, samples)
+            for t, pix in targets]
+    gt = [views["rgb"][t].reshape(-1, 3)[pix] / 255.0 for t, pix in targets]
+    return psnr(np.concatenate(pred), np.concatenate(gt))
 
 
 def summarise(rows: list[dict], max_views: int) -> dict:
@@ -89,16 +122,19 @@ def summarise(rows: list[dict], max_views: int) -> dict:
             out[method][str(k)] = {"iou_mean": float(ious.mean()), "iou_worst": float(ious.min()), "n": len(sel),
                                    "chamfer_l1_mean": float(np.nanmean([r["chamfer_l1"] for r in sel])),
                                    "fscore_mean": float(np.mean([r["fscore"] for r in sel]))}
+            if method == "model" and sel and "psnr" in sel[0]:
+                out[method][str(k)]["psnr_mean"] = float(np.mean([r["psnr"] for r in sel]))
     return out
 
 
 def print_table(summary: dict, max_views: int) -> str:
-    lines = [f"{'method':<12}{'K':>3}{'IoU mean':>10}{'IoU worst':>11}{'Chamfer-L1':>12}{'F@1%':>8}{'n':>5}"]
+    lines = [f"{'method':<12}{'K':>3}{'IoU mean':>10}{'IoU worst':>11}{'Chamfer-L1':>12}{'F@1%':>8}{'PSNR':>8}{'n':>5}"]
     for method in METHODS:
         for k in range(1, max_views + 1):
             s = summary[method][str(k)]
+            p = f"{s['psnr_mean']:>8.2f}" if "psnr_mean" in s else f"{'-':>8}"
             lines.append(f"{method:<12}{k:>3}{s['iou_mean']:>10.4f}{s['iou_worst']:>11.4f}"
-                         f"{s['chamfer_l1_mean']:>12.4f}{s['fscore_mean']:>8.3f}{s['n']:>5}")
+                         f"{s['chamfer_l1_mean']:>12.4f}{s['fscore_mean']:>8.3f}{p}{s['n']:>5}")
     text = "\n".join(lines)
     print(text)
     return text
@@ -146,6 +182,27 @@ def image_grid(saved: list[tuple[Path, dict]], max_views: int, path: Path) -> No
     write_png(path, np.concatenate(rows, 0))
 
 
+def render_grid(model, obj_dirs: list[Path], args, path: Path) -> None:
+    """2D models: per object, a target view's Mitsuba capture then the model's renderings from K = 1, 3, max."""
+    from model.inference import render_pixels
+    from render.dataset import load_views
+    from render.imageio import write_png
+    ks = sorted({1, min(3, args.max_views), args.max_views})
+    rows = []
+    for d in obj_dirs:
+        views = load_views(d)
+        order = view_order(d.name, len(views["c2w"]))
+        R = views["rgb"].shape[1]
+        t = psnr_targets(d.name, order, args.max_views, 1, 1, R)[0][0]
+        tiles = [views["rgb"][t]]
+        for k in ks:
+            img = render_pixels(model, views["rgb"][order[:k]], views["c2w"][order[:k]], views["c2w"][t], None,
+                                args.psnr_samples)
+            tiles.append(np.round(np.clip(img, 0, 1) * 255).astype(np.uint8).reshape(R, R, 3))
+        rows.append(np.concatenate(tiles, 1))
+    write_png(path, np.concatenate(rows, 0))
+
+
 def main(argv=None) -> int:
     args = parse_args(argv)
     from model.cli import open_checkpoint_and_split
@@ -178,6 +235,8 @@ def main(argv=None) -> int:
         plot_iou(summary, args.max_views, tmp / "iou_vs_k.png")
         if saved:
             image_grid(saved, args.max_views, tmp / "grid.png")
+            if model.cfg.colour_head:
+                render_grid(model, [d for d, _ in saved], args, tmp / "renders.png")
         if args.out.exists():
             shutil.rmtree(args.out)
         os.replace(tmp, args.out)

@@ -24,8 +24,9 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from nbv.uncertainty import UncertaintyConfig, ray_uncertainty, sample_points
+from nbv.uncertainty import UncertaintyConfig, ray_uncertainty
 from render import camera
+from render.volume import composite, sample_points
 
 CUBE_SIZE = 2 * camera.CUBE_HALF
 
@@ -51,10 +52,8 @@ def render_prediction(field_, position, cfg: UncertaintyConfig, resolution: int 
     pts, t = sample_points(o, d, cfg.samples)
     occ = field_.occupancy(pts).to(t.dtype)                            # (M, S)
     terms = ray_uncertainty(occ, t, cfg)
-    T = torch.cumprod(torch.cat([torch.ones_like(occ[:, :1]), 1 - occ[:, :-1]], -1), -1)
-    w = T * occ
-    s = w.sum(-1)                                                      # = 1 - prod(1 - o)
-    depth_t = (w * t).sum(-1) / s.clamp_min(1e-9)
+    rendered = composite(occ, t=t)
+    s, depth_t = rendered["silhouette"], rendered["depth"]
     above = occ.detach() > 0.5
     hit = above.any(-1)
     first = torch.where(hit, t[above.to(torch.int8).argmax(-1)], torch.zeros_like(s.detach()))

@@ -23,6 +23,7 @@ class DecoderConfig:
     point_frequencies: int = 6     # NeRF encoding: raw + sin/cos at 2^0..2^(F-1)
     camera_frequencies: int = 4
     view_frequencies: int = 6      # PE of the point in each camera's frame (0 = off)
+    direction_frequencies: int = 4 # colour head: PE of the viewing direction
 
 
 @dataclass(frozen=True)
@@ -48,6 +49,10 @@ class TrainConfig:
     val_points: int = 20000
     patience: int = 6              # validations without improvement before early stopping
     max_minutes: float = 75.0
+    # 2D supervision (issue 6): rays through random pixels of a separate target view
+    rays_per_object: int = 64
+    ray_samples: int = 48
+    mask_weight: float = 0.0       # optional BCE of the rendered silhouette to the exact mask (off: pure 2D)
 
 
 PROFILES: dict[str, tuple[ModelConfig, TrainConfig]] = {
@@ -62,6 +67,14 @@ PROFILES: dict[str, tuple[ModelConfig, TrainConfig]] = {
                                        camera_frequencies=4, view_frequencies=4)),
              TrainConfig(batch_objects=1, points_per_object=2048, lr=2e-3, max_steps=300, val_every=100,
                          val_objects=1, val_points=5000, max_minutes=5)),
+}
+
+
+# --supervision 2d: the colour head is switched on and these TrainConfig fields replace the profile's
+TRAIN_2D: dict[str, dict] = {
+    "cpu": {"batch_objects": 4, "lr": 5e-4, "val_objects": 10, "val_points": 5000},
+    "paper": {"rays_per_object": 32, "ray_samples": 128, "lr": 1e-4},
+    "tiny": {"batch_objects": 1, "rays_per_object": 256, "ray_samples": 32, "lr": 2e-3},
 }
 
 

@@ -75,3 +75,35 @@ def sample_batch(objects: list[ObjectData], rng: np.random.Generator, batch: int
         labels.append(o.occupancy.reshape(-1)[flat])
     return {"images": torch.from_numpy(np.stack(imgs)), "c2w": torch.from_numpy(np.stack(cams)),
             "points": torch.from_numpy(np.stack(pts)), "labels": torch.from_numpy(np.stack(labels)).float()}
+
+
+def sample_ray_batch(objects: list[ObjectData], rng: np.random.Generator, batch: int, rays: int,
+                     views: int) -> dict[str, torch.Tensor]:
+    """2D supervision: ``views`` input views, one other target view and ``rays`` random target pixels.
+
+    Returns:
+        images (B, K, R, R, 3) uint8, c2w (B, K, 4, 4), target_c2w (B, 4, 4), origins and
+        directions (B, M, 3) of the target pixels' centre rays, colour (B, M, 3) in [0, 1] and
+        mask (B, M) float (the exact mask, for the optional mask term).
+    """
+    from render.camera import camera_rays
+    idx = rng.choice(len(objects), size=batch, replace=len(objects) < batch)
+    imgs, cams, tcams, origins, dirs, colours, masks = [], [], [], [], [], [], []
+    for i in idx:
+        o = objects[i]
+        v = rng.choice(len(o.c2w), size=views + 1, replace=False)
+        inputs, target = v[:views], v[views]
+        R = o.rgb.shape[1]
+        pix = rng.integers(0, R * R, size=rays)
+        ray_o, ray_d, _ = camera_rays(torch.from_numpy(o.c2w[target]), R)
+        imgs.append(o.rgb[inputs])
+        cams.append(o.c2w[inputs])
+        tcams.append(o.c2w[target])
+        origins.append(ray_o[pix])
+        dirs.append(ray_d[pix])
+        colours.append(o.rgb[target].reshape(-1, 3)[pix].astype(np.float32) / 255)
+        masks.append(o.mask[target].reshape(-1)[pix].astype(np.float32))
+    return {"images": torch.from_numpy(np.stack(imgs)), "c2w": torch.from_numpy(np.stack(cams)),
+            "target_c2w": torch.from_numpy(np.stack(tcams)), "origins": torch.stack(origins).float(),
+            "directions": torch.stack(dirs).float(), "colour": torch.from_numpy(np.stack(colours)),
+            "mask": torch.from_numpy(np.stack(masks))}

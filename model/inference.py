@@ -29,3 +29,28 @@ def iou(pred: np.ndarray, label: np.ndarray) -> float:
     """IoU of two boolean arrays (1.0 when both are empty)."""
     union = np.logical_or(pred, label).sum()
     return float(np.logical_and(pred, label).sum() / union) if union else 1.0
+
+
+@torch.no_grad()
+def render_pixels(model: OccupancyNetwork, images: np.ndarray, c2w: np.ndarray, target_c2w: np.ndarray,
+                  pixels: np.ndarray | None, samples: int = 128, chunk: int = 256) -> np.ndarray:
+    """Colours of a 2D model at pixels of a target camera.
+
+    Args:
+        images: (K, R, R, 3) uint8 inputs; c2w: (K, 4, 4); target_c2w: (4, 4);
+        pixels: (P,) flat pixel indices (row * R + column), or None for the whole image.
+    Returns:
+        (P, 3) float32 colours in [0, 1] ((R*R, 3) for the whole image).
+    """
+    from model.render2d import render_rays
+    from render.camera import camera_rays
+    R = images.shape[1]
+    maps = model.encode_views(torch.as_tensor(images)[None])
+    cams = torch.as_tensor(c2w, dtype=torch.float32)[None]
+    target = torch.as_tensor(target_c2w, dtype=torch.float32)
+    o, d, _ = camera_rays(target, R)
+    if pixels is not None:
+        o, d = o[torch.as_tensor(pixels)], d[torch.as_tensor(pixels)]
+    out = [render_rays(model, maps, cams, o[i:i + chunk][None], d[i:i + chunk][None], target[None], samples)["colour"][0]
+           for i in range(0, len(o), chunk)]
+    return torch.cat(out).numpy()

@@ -137,6 +137,12 @@ class OccupancyNetwork(nn.Module):
         self.blocks = nn.Sequential(*[ResnetBlockFC(d.hidden) for _ in range(d.resnet_blocks)])
         self.deepset = nn.Sequential(*[DeepSetLayer(d.hidden) for _ in range(d.deepset_layers)])
         self.head = nn.Linear(d.hidden, 1)
+        if cfg.colour_head:
+            # the paper's colour head: pooled features, occupancy, point, viewing direction, target camera
+            colour_in = d.hidden + 1 + point_dim + 3 * (1 + 2 * d.direction_frequencies) + cam_dim
+            self.colour_head = nn.Sequential(nn.Linear(colour_in, d.hidden), nn.ReLU(inplace=True),
+                                             nn.Linear(d.hidden, d.hidden), nn.ReLU(inplace=True),
+                                             nn.Linear(d.hidden, 3))
 
     def encode_views(self, images: torch.Tensor) -> list[torch.Tensor]:
         """(B, K, R, R, 3) uint8 or float images -> stage maps over B*K images (cacheable)."""
@@ -178,10 +184,26 @@ class OccupancyNetwork(nn.Module):
         x = x.reshape(B, K, N, H)
         return self.blocks(x + x_point + x_cam)
 
+    def pooled_features(self, maps, c2w: torch.Tensor, points: torch.Tensor) -> torch.Tensor:
+        """(B, N, hidden): deep-set layers, then max over the views."""
+        return self.deepset(self.view_features(maps, c2w, points)).max(dim=1).values
+
     def occupancy_logits(self, maps, c2w: torch.Tensor, points: torch.Tensor) -> torch.Tensor:
         """(B, N) logits; sigmoid gives occupancy probability."""
-        h = self.deepset(self.view_features(maps, c2w, points))
-        return self.head(h.max(dim=1).values)[..., 0]
+        return self.head(self.pooled_features(maps, c2w, points))[..., 0]
+
+    def occupancy_and_colour(self, maps, c2w: torch.Tensor, points: torch.Tensor, directions: torch.Tensor,
+                             target_c2w: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Occupancy logits (B, N) and colour (B, N, 3) in (0, 1) of points seen along ``directions``
+        (B, N, 3, unit) by the target camera ``target_c2w`` (B, 4, 4). Needs ``colour_head``."""
+        d = self.cfg.decoder
+        h = self.pooled_features(maps, c2w, points)
+        logits = self.head(h)
+        N = points.shape[1]
+        cam = positional_encoding(camera_code(target_c2w), d.camera_frequencies)[:, None].expand(-1, N, -1)
+        x = torch.cat([h, logits, positional_encoding(points, d.point_frequencies),
+                       positional_encoding(directions, d.direction_frequencies), cam], -1)
+        return logits[..., 0], torch.sigmoid(self.colour_head(x))
 
     def forward(self, images: torch.Tensor, c2w: torch.Tensor, points: torch.Tensor) -> torch.Tensor:
         """images (B, K, R, R, 3), c2w (B, K, 4, 4), points (B, N, 3) -> occupancy (B, N) in (0, 1)."""

@@ -1,6 +1,11 @@
 """Train the occupancy network: ``python -m model.train --data DIR --supervision 3d --profile cpu --out RUN``.
 
-Writes RUN/best.pt (best mean validation IoU over K = 1..5), RUN/last.pt (resumable: optimizer and
+``--supervision 3d`` trains occupancy from the GT grid (BCE + soft IoU); ``--supervision 2d`` trains
+occupancy and colour from renderings only: rays through random pixels of a separate target view,
+rendered with alpha = occupancy over a white background, MSE to the Mitsuba capture (``--mask-loss``
+adds a BCE term of the rendered silhouette to the exact mask; off by default).
+
+Writes RUN/best.pt (best mean validation IoU over K = 1..5; mean PSNR for 2D), RUN/last.pt (resumable: optimizer and
 RNG state), RUN/curve.csv, RUN/tb (TensorBoard) and RUN/train.json (command, dataset checksum).
 Under ``torchrun --nproc_per_node N`` it trains with DistributedDataParallel (gloo on CPU, nccl
 on GPUs); each rank draws its own batches, gradients are averaged.
@@ -23,8 +28,8 @@ import torch.distributed as dist
 import torch.nn.functional as F
 
 from model.checkpoint import CheckpointError, read_checkpoint, save_checkpoint
-from model.config import PROFILES, config_to_dict
-from model.data import grid_points, load_split, sample_batch
+from model.config import PROFILES, TRAIN_2D, config_to_dict
+from model.data import grid_points, load_split, sample_batch, sample_ray_batch
 from model.inference import iou, predict_occupancy
 from model.network import OccupancyNetwork
 from render.camera import stable_seed
@@ -45,6 +50,8 @@ def parse_args(argv=None):
     p.add_argument("--val-split", default="val", help="split used for validation (default val)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--threads", type=positive_int, help="torch CPU threads")
+    p.add_argument("--mask-loss", type=float, nargs="?", const=0.1, default=None, metavar="W",
+                   help="2D only: add W * BCE(rendered silhouette, exact mask) (default W 0.1; off unless given)")
     p.add_argument("--no-progress", action="store_true")
     return p.parse_args(argv)
 
@@ -72,26 +79,56 @@ class LogitsModule(torch.nn.Module):
         return self.net.occupancy_logits(self.net.encode_views(images), c2w, points)
 
 
+class RenderModule(torch.nn.Module):
+    """forward() = rendered colour and silhouette of target rays (2D supervision), for DDP."""
+
+    def __init__(self, net: OccupancyNetwork, samples: int):
+        super().__init__()
+        self.net, self.samples = net, samples
+
+    def forward(self, images, c2w, origins, directions, target_c2w):
+        from model.render2d import render_rays
+        out = render_rays(self.net, self.net.encode_views(images), c2w, origins, directions, target_c2w, self.samples)
+        return out["colour"], out["silhouette"]
+
+
+def rendering_loss(colour, silhouette, batch, mask_weight: float) -> torch.Tensor:
+    loss = F.mse_loss(colour, batch["colour"])
+    if mask_weight:
+        loss = loss + mask_weight * F.binary_cross_entropy(silhouette.clamp(1e-6, 1 - 1e-6), batch["mask"])
+    return loss
+
+
 class Validator:
     """Fixed validation problems (views and grid points seeded per object) for IoU at K = 1..5."""
 
-    def __init__(self, objects, n_points: int, max_views: int):
+    def __init__(self, objects, n_points: int, max_views: int, samples: int | None = None, pixels: int = 400):
+        """``samples``: also measure PSNR (2D models) on ``pixels`` pixels of a view not among the inputs."""
         self.items = []
         for o in objects:
             rng = np.random.default_rng(stable_seed(o.object_id, "validation"))
             flat = rng.integers(0, o.occupancy.size, size=n_points)
-            views = rng.permutation(len(o.c2w))[:max_views]
-            self.items.append((o, views, grid_points(flat, o.occupancy.shape[0]), o.occupancy.reshape(-1)[flat]))
-        self.max_views = max_views
+            order = rng.permutation(len(o.c2w))
+            pix = rng.integers(0, o.rgb.shape[1] ** 2, size=pixels)
+            self.items.append((o, order[:max_views], grid_points(flat, o.occupancy.shape[0]),
+                               o.occupancy.reshape(-1)[flat], order[max_views], pix))
+        self.max_views, self.samples = max_views, samples
 
-    def __call__(self, model) -> dict[int, float]:
+    def __call__(self, model) -> dict[str, float]:
+        """``iou_k{K}`` (and ``psnr_k{K}`` for 2D) for K = 1..max_views."""
         was_training = model.training
         model.eval()
         out = {}
         for k in range(1, self.max_views + 1):
             scores = [iou(predict_occupancy(model, o.rgb[v[:k]], o.c2w[v[:k]], pts) > 0.5, lab)
-                      for o, v, pts, lab in self.items]
-            out[k] = float(np.mean(scores))
+                      for o, v, pts, lab, _, _ in self.items]
+            out[f"iou_k{k}"] = float(np.mean(scores))
+            if self.samples:
+                from model.inference import render_pixels
+                from model.render2d import psnr
+                out[f"psnr_k{k}"] = float(np.mean([
+                    psnr(render_pixels(model, o.rgb[v[:k]], o.c2w[v[:k]], o.c2w[t], pix, self.samples),
+                         o.rgb[t].reshape(-1, 3)[pix] / 255.0) for o, v, _, _, t, pix in self.items]))
         model.train(was_training)
         return out
 
@@ -105,12 +142,18 @@ def setup_distributed() -> tuple[int, int]:
 
 def main(argv=None) -> int:
     args = parse_args(argv)
-    if args.supervision == "2d":
-        fail("--supervision 2d: the colour/2D setting is not implemented in this version (issue 6)")
+    two_d = args.supervision == "2d"
+    if args.mask_loss is not None and not two_d:
+        fail("--mask-loss: only with --supervision 2d")
     rank, world = setup_distributed()
     if args.threads:
         torch.set_num_threads(args.threads)
     model_cfg, train_cfg = PROFILES[args.profile]
+    if two_d:
+        model_cfg = replace(model_cfg, colour_head=True)
+        train_cfg = replace(train_cfg, **TRAIN_2D[args.profile])
+        if args.mask_loss is not None:
+            train_cfg = replace(train_cfg, mask_weight=args.mask_loss)
     if args.steps:
         train_cfg = replace(train_cfg, max_steps=args.steps)
     if args.max_minutes:
@@ -144,22 +187,23 @@ def main(argv=None) -> int:
         rng.bit_generator.state = json.loads(state["rng"])[rank]
         torch.set_rng_state(state["torch_rng"])
         step, best, stale, history = state["step"], state["best"], state["stale"], json.loads(state["history"])
-    ddp = LogitsModule(model)
+    ddp = RenderModule(model, train_cfg.ray_samples) if two_d else LogitsModule(model)
     if world > 1:
         ddp = torch.nn.parallel.DistributedDataParallel(ddp)
-    validator = Validator(val_objs, train_cfg.val_points, train_cfg.max_views) if rank == 0 else None
+    validator = (Validator(val_objs, train_cfg.val_points, train_cfg.max_views,
+                           samples=train_cfg.ray_samples if two_d else None, pixels=200) if rank == 0 else None)
     writer = None
     if rank == 0:
         from torch.utils.tensorboard import SummaryWriter
         writer = SummaryWriter(str(args.out / "tb"))
         (args.out / "train.json").write_text(json.dumps({
             "command": "python -m model.train " + " ".join(sys.argv[1:] if argv is None else argv),
-            "world_size": world, "profile": args.profile, "dataset": str(args.data),
+            "world_size": world, "profile": args.profile, "supervision": args.supervision, "dataset": str(args.data),
             "dataset_checksum": manifest["checksum"], "train_objects": len(train_objs),
             "model_config": config_to_dict(model_cfg), "train_config": config_to_dict(train_cfg)}, indent=1))
 
     def checkpoint(path, with_state: bool):
-        extra = {"supervision": "3d", "profile": args.profile, "step": step, "best": best,
+        extra = {"supervision": args.supervision, "profile": args.profile, "step": step, "best": best,
                  "dataset_checksum": manifest["checksum"], "history": json.dumps(history)}
         if with_state:
             rng_states = [rng.bit_generator.state] * world
@@ -178,10 +222,17 @@ def main(argv=None) -> int:
     ddp.train()
     while step < train_cfg.max_steps:
         k = int(rng.integers(1, train_cfg.max_views + 1))
-        batch = sample_batch(train_objs, rng, train_cfg.batch_objects, train_cfg.points_per_object,
-                             train_cfg.surface_fraction, k)
-        logits = ddp(batch["images"], batch["c2w"], batch["points"])
-        loss = occupancy_loss(logits, batch["labels"], train_cfg.bce_weight, train_cfg.iou_weight)
+        if two_d:
+            batch = sample_ray_batch(train_objs, rng, train_cfg.batch_objects, train_cfg.rays_per_object, k)
+            colour, sil = ddp(batch["images"], batch["c2w"], batch["origins"], batch["directions"], batch["target_c2w"])
+            loss = rendering_loss(colour, sil, batch, train_cfg.mask_weight)
+            units = batch["origins"].shape[0] * batch["origins"].shape[1] * world   # rays
+        else:
+            batch = sample_batch(train_objs, rng, train_cfg.batch_objects, train_cfg.points_per_object,
+                                 train_cfg.surface_fraction, k)
+            logits = ddp(batch["images"], batch["c2w"], batch["points"])
+            loss = occupancy_loss(logits, batch["labels"], train_cfg.bce_weight, train_cfg.iou_weight)
+            units = batch["points"].numel() // 3 * k * world                         # point-view pairs
         if not torch.isfinite(loss):
             bar.close()
             fail(f"loss became {loss.item()} at step {step}; stopped, {last_path} keeps the last good state", code=3)
@@ -189,10 +240,10 @@ def main(argv=None) -> int:
         loss.backward()
         opt.step()
         step += 1
-        seen += batch["points"].numel() // 3 * k * world
+        seen += units
         loss_ema = loss.item() if loss_ema is None else 0.98 * loss_ema + 0.02 * loss.item()
         bar.update(1)
-        bar.set_postfix(loss=f"{loss_ema:.4f}", pv_s=f"{seen / (time.time() - start):.0f}")
+        bar.set_postfix({"loss": f"{loss_ema:.4f}", "rays_s" if two_d else "pv_s": f"{seen / (time.time() - start):.0f}"})
         if writer:
             writer.add_scalar("train/loss", loss.item(), step)
         minutes = (time.time() - start) / 60
@@ -200,12 +251,17 @@ def main(argv=None) -> int:
         if step % train_cfg.val_every == 0 or step == train_cfg.max_steps or out_of_time:
             if rank == 0:
                 scores = validator(model)
-                mean = float(np.mean(list(scores.values())))
-                history.append({"step": step, "loss": loss_ema, "val_iou_mean": mean,
-                                **{f"val_iou_k{k}": v for k, v in scores.items()}, "minutes": minutes})
+                mean_iou = float(np.mean([v for kk, v in scores.items() if kk.startswith("iou")]))
+                entry = {"step": step, "loss": loss_ema, "val_iou_mean": mean_iou}
+                if two_d:
+                    entry["val_psnr_mean"] = float(np.mean([v for kk, v in scores.items() if kk.startswith("psnr")]))
+                entry.update({f"val_{kk}": v for kk, v in scores.items()}, minutes=minutes)
+                history.append(entry)
+                # 2D models are selected on PSNR (what they are trained for), 3D ones on IoU
+                mean = entry["val_psnr_mean"] if two_d else mean_iou
                 for kk, v in scores.items():
-                    writer.add_scalar(f"val/iou_k{kk}", v, step)
-                tqdm.write(f"step {step}: loss {loss_ema:.4f}, val IoU " + " ".join(f"K{kk}={v:.3f}" for kk, v in scores.items()))
+                    writer.add_scalar(f"val/{kk}", v, step)
+                tqdm.write(f"step {step}: loss {loss_ema:.4f}, val " + " ".join(f"{kk}={v:.3f}" for kk, v in scores.items()))
                 if mean > best:
                     best, stale = mean, 0
                     checkpoint(best_path, with_state=False)
@@ -225,7 +281,7 @@ def main(argv=None) -> int:
     bar.close()
     if rank == 0:
         writer.close()
-        print(f"done: {step} steps, {stop_reason}; best mean val IoU {best:.4f} -> {best_path}")
+        print(f"done: {step} steps, {stop_reason}; best mean val {'PSNR' if two_d else 'IoU'} {best:.4f} -> {best_path}")
     if world > 1:
         dist.destroy_process_group()
     return 0

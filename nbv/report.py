@@ -15,8 +15,13 @@ def load_rows(out: Path) -> list[dict]:
         return list(csv.DictReader(f))
 
 
-def iou_table(rows: list[dict]) -> tuple[dict[str, np.ndarray], list[str], list[str], int]:
-    """{policy: (objects, inits, steps) IoU array}, object ids, policies, steps (nan where missing)."""
+def metrics_of(rows: list[dict]) -> list[str]:
+    """``iou``, and ``psnr`` when the run measured it (2D models)."""
+    return ["iou"] + (["psnr"] if rows and rows[0].get("psnr") not in (None, "", "nan") else [])
+
+
+def iou_table(rows: list[dict], metric: str = "iou") -> tuple[dict[str, np.ndarray], list[str], list[str], int]:
+    """{policy: (objects, inits, steps) array of ``metric``}, object ids, policies, steps (nan where missing)."""
     objects = sorted({r["object"] for r in rows})
     policies = list(dict.fromkeys(r["policy"] for r in rows))
     inits = sorted({int(r["init"]) for r in rows})
@@ -24,7 +29,7 @@ def iou_table(rows: list[dict]) -> tuple[dict[str, np.ndarray], list[str], list[
     oi, ii = {o: k for k, o in enumerate(objects)}, {i: k for k, i in enumerate(inits)}
     arr = {p: np.full((len(objects), len(inits), steps), np.nan) for p in policies}
     for r in rows:
-        arr[r["policy"]][oi[r["object"]], ii[int(r["init"])], int(r["step"]) - 1] = float(r["iou"])
+        arr[r["policy"]][oi[r["object"]], ii[int(r["init"])], int(r["step"]) - 1] = float(r[metric])
     return arr, objects, policies, steps
 
 
@@ -40,27 +45,35 @@ def paired_bootstrap(diff: np.ndarray, seed: int = 0) -> tuple[float, float, flo
 
 
 def summarise_run(out: Path, budget: int | None = None) -> dict:
+    """summary.json: per policy and step ``{m}_mean``, ``{m}_worst``, ``{m}_std`` for m = iou (and psnr);
+    per policy against random ``diff_mean``, ``ci_low``, ``ci_high`` (IoU; ``vs_random_psnr`` for PSNR)."""
     rows = load_rows(out)
+    metrics = metrics_of(rows)
     arr, objects, policies, steps = iou_table(rows)
-    summary = {"objects": len(objects), "inits": int(next(iter(arr.values())).shape[1]), "policies": {},
-               "vs_random": {}}
+    summary = {"objects": len(objects), "inits": int(next(iter(arr.values())).shape[1]), "metrics": metrics,
+               "policies": {p: {str(s + 1): {} for s in range(steps)} for p in policies}}
+    for m in metrics:
+        arr = iou_table(rows, m)[0]
+        for p in policies:
+            a = arr[p]
+            for s in range(steps):
+                summary["policies"][p][str(s + 1)].update({
+                    f"{m}_mean": float(np.nanmean(a[:, :, s])),
+                    f"{m}_worst": float(np.nanmean(np.nanmin(a[:, :, s], axis=1))),
+                    f"{m}_std": float(np.nanmean(np.nanstd(a[:, :, s], axis=1)))})
+        vs = {}
+        if "random" in arr:
+            for p in policies:
+                if p != "random":
+                    vs[p] = {}
+                    for s in range(steps):
+                        d, lo, hi = paired_bootstrap(arr[p][:, :, s] - arr["random"][:, :, s])
+                        vs[p][str(s + 1)] = {"diff_mean": d, "ci_low": lo, "ci_high": hi}
+        summary["vs_random" if m == "iou" else f"vs_random_{m}"] = vs
     for p in policies:
-        a = arr[p]
-        summary["policies"][p] = {str(s + 1): {"iou_mean": float(np.nanmean(a[:, :, s])),
-                                               "iou_worst": float(np.nanmean(np.nanmin(a[:, :, s], axis=1))),
-                                               "iou_std": float(np.nanmean(np.nanstd(a[:, :, s], axis=1)))}
-                                  for s in range(steps)}
         sec = [float(r["seconds"]) for r in rows if r["policy"] == p and int(r["step"]) > 1]
         summary["policies"][p]["seconds_per_decision"] = float(np.mean(sec)) if sec else 0.0
-    if "random" in arr:
-        for p in policies:
-            if p == "random":
-                continue
-            summary["vs_random"][p] = {}
-            for s in range(steps):
-                m, lo, hi = paired_bootstrap(arr[p][:, :, s] - arr["random"][:, :, s])
-                summary["vs_random"][p][str(s + 1)] = {"diff_mean": m, "ci_low": lo, "ci_high": hi}
-    if "oracle" in arr and "random" in arr and "candidate" in arr:
+    if "oracle" in policies and "random" in policies and "candidate" in policies:
         gap = {}
         for s in range(1, steps):
             r_, c_, o_ = (summary["policies"][k][str(s + 1)]["iou_mean"] for k in ("random", "candidate", "oracle"))
@@ -76,18 +89,21 @@ def summarise_run(out: Path, budget: int | None = None) -> dict:
 def format_tables(summary: dict, policies: list[str], steps: int) -> str:
     head = f"{'policy':<11}" + "".join(f"{'step ' + str(s):>10}" for s in range(1, steps + 1))
     out = []
-    for key, title in (("iou_mean", "mean IoU"), ("iou_worst", "worst case over inits (mean over objects)"),
-                       ("iou_std", "std over inits (mean over objects)")):
-        out += [f"\n{title} ({summary['objects']} objects x {summary['inits']} inits)", head]
-        for p in policies:
-            out.append(f"{p:<11}" + "".join(f"{summary['policies'][p][str(s)][key]:>10.4f}" for s in range(1, steps + 1)))
-    if summary["vs_random"]:
-        out += ["\ndifference to random, mean [paired bootstrap 95% interval over objects]",
-                f"{'policy':<11}" + "".join(f"{'step ' + str(s):>26}" for s in range(2, steps + 1))]
-        for p, d in summary["vs_random"].items():
-            out.append(f"{p:<11}" + "".join(
-                f"{d[str(s)]['diff_mean']:>+9.4f} [{d[str(s)]['ci_low']:+.4f},{d[str(s)]['ci_high']:+.4f}]"
-                for s in range(2, steps + 1)))
+    for m in summary.get("metrics", ["iou"]):
+        name = m.upper() if m == "psnr" else "IoU"
+        for key, title in ((f"{m}_mean", f"mean {name}"), (f"{m}_worst", f"{name}: worst case over inits (mean over objects)"),
+                           (f"{m}_std", f"{name}: std over inits (mean over objects)")):
+            out += [f"\n{title} ({summary['objects']} objects x {summary['inits']} inits)", head]
+            for p in policies:
+                out.append(f"{p:<11}" + "".join(f"{summary['policies'][p][str(s)][key]:>10.4f}" for s in range(1, steps + 1)))
+        vs = summary.get("vs_random" if m == "iou" else f"vs_random_{m}")
+        if vs:
+            out += [f"\n{name} difference to random, mean [paired bootstrap 95% interval over objects]",
+                    f"{'policy':<11}" + "".join(f"{'step ' + str(s):>26}" for s in range(2, steps + 1))]
+            for p, d in vs.items():
+                out.append(f"{p:<11}" + "".join(
+                    f"{d[str(s)]['diff_mean']:>+9.4f} [{d[str(s)]['ci_low']:+.4f},{d[str(s)]['ci_high']:+.4f}]"
+                    for s in range(2, steps + 1)))
     if "candidate_gap_closed" in summary:
         out.append("\nshare of the random-to-oracle gap closed by candidate: " +
                    ", ".join(f"step {k}: {v:.0%}" for k, v in summary["candidate_gap_closed"].items()))
@@ -118,21 +134,26 @@ def save_axes(fig, ax, xlabel: str, ylabel: str, xticks: list[int], path: Path) 
 
 
 def plot(out: Path, summary: dict, policies: list[str], steps: int) -> None:
+    """iou_vs_views.png and improvement_over_random.png (psnr_* too when the run measured PSNR)."""
     xs = list(range(1, steps + 1))
-    fig, ax = new_axes()
-    for p in policies:
-        ax.plot(xs, [summary["policies"][p][str(s)]["iou_mean"] for s in xs], "o-", label=p)
-    save_axes(fig, ax, "views acquired", "mean IoU", xs, out / "iou_vs_views.png")
-    if summary["vs_random"]:
+    for m in summary.get("metrics", ["iou"]):
+        name, prefix = ("PSNR (dB)", "psnr_") if m == "psnr" else ("IoU", "")
         fig, ax = new_axes()
-        xs2 = xs[1:]
-        for p, d in summary["vs_random"].items():
-            m = np.array([d[str(s)]["diff_mean"] for s in xs2])
-            lo = np.array([d[str(s)]["ci_low"] for s in xs2])
-            hi = np.array([d[str(s)]["ci_high"] for s in xs2])
-            ax.errorbar(xs2, m, yerr=[m - lo, hi - m], marker="o", capsize=3, label=p)
-        ax.axhline(0, color="k", lw=0.8)
-        save_axes(fig, ax, "views acquired", "IoU minus random (95% CI)", xs2, out / "improvement_over_random.png")
+        for p in policies:
+            ax.plot(xs, [summary["policies"][p][str(s)][f"{m}_mean"] for s in xs], "o-", label=p)
+        save_axes(fig, ax, "views acquired", f"mean {name}", xs, out / f"{m}_vs_views.png")
+        vs = summary.get("vs_random" if m == "iou" else f"vs_random_{m}")
+        if vs:
+            fig, ax = new_axes()
+            xs2 = xs[1:]
+            for p, d in vs.items():
+                mean = np.array([d[str(s)]["diff_mean"] for s in xs2])
+                lo = np.array([d[str(s)]["ci_low"] for s in xs2])
+                hi = np.array([d[str(s)]["ci_high"] for s in xs2])
+                ax.errorbar(xs2, mean, yerr=[mean - lo, hi - mean], marker="o", capsize=3, label=p)
+            ax.axhline(0, color="k", lw=0.8)
+            save_axes(fig, ax, "views acquired", f"{name} minus random (95% CI)", xs2,
+                      out / f"{prefix}improvement_over_random.png")
 
 
 def chosen_views_grid(out: Path, data: Path, rows: list[dict] | None = None) -> Path:

@@ -24,7 +24,7 @@ from nbv.policies import POLICIES
 from render.cli import check_writable_dir, fail, positive_int, shard_arg
 
 FIELDS = ["object", "init", "policy", "step", "iou", "seconds", "x", "y", "z", "uncertainty",
-          "candidate_uncertainty"]
+          "candidate_uncertainty", "psnr"]   # psnr: 2D models only (empty for 3D)
 MAX_BUDGET = 40  # the candidate pool (20 of 1000 draws, spaced) stays meaningful well below this
 
 
@@ -40,12 +40,14 @@ def parse_args(argv=None):
     p.add_argument("--objects", type=positive_int)
     p.add_argument("--workers", type=positive_int, default=1, help="accepted for launchers; episodes run in this process")
     p.add_argument("--shard", type=shard_arg, default=(0, 1))
-    p.add_argument("--preset", default=None, help="uncertainty preset (default: paper-3d)")
+    p.add_argument("--preset", default=None, help="uncertainty preset (default: paper-3d, or paper-2d for a 2D checkpoint)")
     p.add_argument("--grid", type=positive_int, default=32, help="fast-path grid resolution")
     p.add_argument("--direct", action="store_true", help="query the network at every ray sample (slow path)")
     p.add_argument("--iou-points", type=positive_int, default=100000)
     p.add_argument("--oracle-points", type=positive_int, default=20000)
     p.add_argument("--gradient-steps", type=positive_int, default=5)
+    p.add_argument("--psnr-views", type=positive_int, default=5, help="2D models: dataset views rendered for PSNR")
+    p.add_argument("--psnr-pixels", type=positive_int, default=200, help="2D models: random pixels per PSNR view")
     p.add_argument("--seed", type=int, default=0)
     args = p.parse_args(argv)
     args.policy_list = [s.strip() for s in args.policies.split(",") if s.strip()]
@@ -60,7 +62,7 @@ def parse_args(argv=None):
 class Episode:
     """Ground truth and capture of one object, shared by all its episodes."""
 
-    def __init__(self, obj_dir: Path, iou_points: int):
+    def __init__(self, obj_dir: Path, iou_points: int, psnr_views: int = 0, psnr_pixels: int = 200):
         from render.capture import Capturer
         from render.dataset import capture_config_of
         from render.occupancy import points_inside, uniform_points
@@ -69,6 +71,16 @@ class Episode:
         self.capturer = Capturer(str(obj_dir / "mesh.ply"), cfg)
         self.points = torch.as_tensor(uniform_points(self.object_id, iou_points), dtype=torch.float32)
         self.labels = points_inside(self.capturer.scene, self.points.numpy().astype(np.float64))
+        self.psnr_targets = []
+        if psnr_views:  # 2D models: seeded dataset views (exact Mitsuba captures) and pixels
+            from render.camera import stable_seed
+            from render.dataset import load_views
+            views = load_views(obj_dir)
+            rng = np.random.default_rng(stable_seed(self.object_id, "nbv-psnr"))
+            R = views["rgb"].shape[1]
+            for t in rng.permutation(len(views["c2w"]))[:psnr_views]:
+                pix = rng.integers(0, R * R, size=psnr_pixels)
+                self.psnr_targets.append((views["c2w"][t], pix, views["rgb"][t].reshape(-1, 3)[pix] / 255.0))
 
     def capture(self, position: np.ndarray, seed: int):
         """(rgb uint8, mask bool, c2w) of a new Mitsuba capture at ``position``."""
@@ -78,6 +90,17 @@ class Episode:
         rgb = linear_to_srgb8(self.capturer.rgb(c2w, seed))
         mask = self.capturer.geometry(c2w[None])["mask"][0]
         return rgb, mask, c2w.astype(np.float32)
+
+    def psnr(self, field_) -> float | str:
+        """PSNR of the 2D model conditioned on the field's views over the target pixels ("" for 3D)."""
+        if not self.psnr_targets:
+            return ""
+        from model.inference import render_pixels
+        from model.render2d import psnr
+        rgb = np.stack([v["rgb"] for v in field_.views])
+        c2w = np.stack([v["c2w"] for v in field_.views])
+        pred = [render_pixels(field_.model, rgb, c2w, t, pix) for t, pix, _ in self.psnr_targets]
+        return round(psnr(np.concatenate(pred), np.concatenate([g for _, _, g in self.psnr_targets])), 4)
 
     def iou(self, field_, n: int | None = None) -> float:
         from model.inference import iou
@@ -125,33 +148,36 @@ def run_episode(ep: Episode, init: int, policy: str, base_field, decision_field,
         return score
 
     acquire_here(first)
-    rows.append(_row(ep, init, policy, 1, ep.iou(base_field), 0.0, first, float("nan"), []))
+    rows.append(_row(ep, init, policy, 1, ep.iou(base_field), 0.0, first, float("nan"), [], ep.psnr(base_field)))
     for step in range(2, args.budget + 1):
         d = decide(policy, decision_field, np.array(acquired), rng, cfg.for_selection(step - 1),
                    score_fn=oracle_score, gradient_steps=args.gradient_steps)
         acquire_here(d.position)
         rows.append(_row(ep, init, policy, step, ep.iou(base_field), d.seconds, d.position, d.uncertainty,
-                         d.candidate_uncertainty.tolist()))
+                         d.candidate_uncertainty.tolist(), ep.psnr(base_field)))
     return rows
 
 
-def _row(ep, init, policy, step, iou, seconds, pos, u, cand_u) -> dict:
+def _row(ep, init, policy, step, iou, seconds, pos, u, cand_u, psnr) -> dict:
     return {"object": ep.object_id, "init": init, "policy": policy, "step": step, "iou": round(iou, 6),
             "seconds": round(seconds, 4), "x": float(pos[0]), "y": float(pos[1]), "z": float(pos[2]),
-            "uncertainty": u, "candidate_uncertainty": json.dumps([round(float(v), 6) for v in cand_u])}
+            "uncertainty": u, "candidate_uncertainty": json.dumps([round(float(v), 6) for v in cand_u]), "psnr": psnr}
 
 
 def read_episodes(path: Path, budget: int) -> list[dict]:
     """Rows of complete episodes only (a torn last write is dropped); the file is rewritten clean."""
     if not path.is_file():
         return []
-    with open(path, newline="") as f:
-        rows = [r for r in csv.DictReader(f) if r.get("candidate_uncertainty") is not None and r["step"]]
+    text = path.read_text()
+    torn = not text.endswith("\n")  # a write cut short: its last line is incomplete
+    if torn:
+        text = text[: text.rfind("\n") + 1]
+    rows = [r for r in csv.DictReader(io.StringIO(text, newline="")) if r.get("psnr") is not None and r["step"]]
     groups: dict[tuple, list[dict]] = {}
     for r in rows:
         groups.setdefault((r["object"], r["init"], r["policy"]), []).append(r)
     complete = [r for g in groups.values() if sorted(int(x["step"]) for x in g) == list(range(1, budget + 1)) for r in g]
-    if len(complete) != len(rows):
+    if torn or len(complete) != len(rows):
         write_rows_atomic(path, complete)
     return complete
 
@@ -185,9 +211,8 @@ def main(argv=None) -> int:
     from nbv.uncertainty import PRESETS
     from model.cli import open_checkpoint_and_split
     model, state, ids, manifest = open_checkpoint_and_split(args.checkpoint, args.data, args.split, args.objects)
-    if state.get("supervision", "3d") != "3d":
-        fail(f"{args.checkpoint}: a {state.get('supervision')} checkpoint; this version runs 3D-supervised models")
-    preset = args.preset or "paper-3d"
+    two_d = state.get("supervision", "3d") == "2d"
+    preset = args.preset or ("paper-2d" if two_d else "paper-3d")
     if preset not in PRESETS:
         fail(f"--preset {preset}: unknown; choose from {', '.join(PRESETS)}")
     cfg = PRESETS[preset]
@@ -201,7 +226,8 @@ def main(argv=None) -> int:
         "data": str(args.data), "dataset_checksum": manifest["checksum"], "checkpoint": str(args.checkpoint),
         "split": args.split, "policies": args.policy_list, "inits": args.inits, "budget": args.budget,
         "preset": preset, "uncertainty": {k: v for k, v in vars(cfg).items()}, "grid": args.grid,
-        "direct": args.direct, "iou_points": args.iou_points, "seed": args.seed}, indent=1, default=str))
+        "direct": args.direct, "iou_points": args.iou_points, "seed": args.seed, "supervision": "2d" if two_d else "3d",
+        "gradient_steps": args.gradient_steps, "psnr_views": args.psnr_views if two_d else 0}, indent=1, default=str))
     from tqdm import tqdm
     bar = tqdm(total=len(todo), desc="episodes", unit="ep", dynamic_ncols=True)
     base = ModelField(model)
@@ -210,7 +236,8 @@ def main(argv=None) -> int:
     start = time.time()
     for oid, init, policy in todo:
         if current is None or current.object_id != oid:
-            current = Episode(args.data / "objects" / oid, args.iou_points)
+            current = Episode(args.data / "objects" / oid, args.iou_points, args.psnr_views if two_d else 0,
+                              args.psnr_pixels)
         append_rows(episodes_path, run_episode(current, init, policy, base, decision_field, cfg, args))
         bar.update(1)
     bar.close()

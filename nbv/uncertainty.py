@@ -10,6 +10,7 @@ from dataclasses import dataclass, replace
 import torch
 
 from render import camera
+from render.volume import sample_points, transmittance  # noqa: F401  (part of this module's API)
 
 _EPS = 1e-12  # |x|^p is evaluated as max(|x|, eps)^p: finite gradients at x = 0 when p < 1
 
@@ -63,13 +64,6 @@ def rays_from_position(position: torch.Tensor, resolution: int) -> tuple[torch.T
     return o, d
 
 
-def sample_points(origins: torch.Tensor, directions: torch.Tensor, samples: int,
-                  near: float = camera.NEAR, far: float = camera.FAR) -> tuple[torch.Tensor, torch.Tensor]:
-    """Evenly spaced samples between near and far. Returns points (M, S, 3) and t (S,)."""
-    t = torch.linspace(near, far, samples, dtype=origins.dtype, device=origins.device)
-    return origins[:, None] + t[None, :, None] * directions[:, None], t
-
-
 def inside_cube(points: torch.Tensor) -> torch.Tensor:
     """(..., 3) -> (...) bool: samples outside the cube have occupancy 0 by protocol."""
     return (points.abs() <= camera.CUBE_HALF).all(-1)
@@ -78,12 +72,6 @@ def inside_cube(points: torch.Tensor) -> torch.Tensor:
 def occupancy_uncertainty(o: torch.Tensor, beta: float) -> torch.Tensor:
     """u(o) = 1 - (2|o - 0.5|)^beta (the calibration exponent beta)."""
     return 1 - _pow(2 * (o - 0.5), beta)
-
-
-def transmittance(o: torch.Tensor) -> torch.Tensor:
-    """Standard exclusive transmittance with alpha = o: T_k = prod_{j<k} (1 - o_j). (M, S) -> (M, S)."""
-    ones = torch.ones_like(o[..., :1])
-    return torch.cumprod(torch.cat([ones, 1 - o[..., :-1]], -1), -1)
 
 
 def silhouette(o: torch.Tensor) -> torch.Tensor:

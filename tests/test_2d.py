@@ -1,0 +1,95 @@
+"""The 2D-supervision setting: compositing by hand, the colour head, training, recon PSNR, nbv.run."""
+import json
+from dataclasses import replace
+
+import numpy as np
+import pytest
+import torch
+
+from conftest import run_module
+from model.config import PROFILES
+from model.network import OccupancyNetwork
+from model.render2d import psnr, render_rays
+from render.volume import composite
+
+
+def test_composite_by_hand():
+    o = torch.tensor([[0.5, 0.0, 1.0]])
+    c = torch.tensor([[[1.0, 0, 0], [0, 1.0, 0], [0, 0, 1.0]]])
+    out = composite(o, c, t=torch.tensor([1.0, 2.0, 3.0]))
+    # weights: 0.5, 0.5 * 1 * 0, 0.5 * 1 * 1 -> 0.5, 0, 0.5; nothing left for the white background
+    assert torch.allclose(out["weights"], torch.tensor([[0.5, 0.0, 0.5]]))
+    assert torch.allclose(out["colour"], torch.tensor([[0.5, 0.0, 0.5]]))
+    assert torch.allclose(out["depth"], torch.tensor([2.0]))
+    empty = composite(torch.zeros(1, 3), c)
+    assert torch.allclose(empty["colour"], torch.ones(1, 3))            # white background
+    half = composite(torch.tensor([[0.5, 0.0, 0.0]]), c)
+    assert torch.allclose(half["colour"], torch.tensor([[1.0, 0.5, 0.5]]))  # 0.5 red + 0.5 white
+
+
+def test_psnr():
+    assert psnr(np.zeros(10), np.full(10, 0.1)) == pytest.approx(20.0)
+
+
+TINY2D = replace(PROFILES["tiny"][0], resolution=32, colour_head=True)
+
+
+def test_colour_head_shapes_and_view_permutation_invariance():
+    torch.manual_seed(0)
+    model = OccupancyNetwork(TINY2D).eval()
+    images = torch.randint(0, 255, (1, 3, 32, 32, 3), dtype=torch.uint8)
+    from render.camera import camera_rays, look_at
+    cams = torch.stack([look_at(torch.tensor(p)) for p in ([0.8, 0, 0], [0, 0.8, 0], [0, 0, 0.8])]).float()[None]
+    target = look_at(torch.tensor([0.0, -0.8, 0.0])).float()
+    o, d, _ = camera_rays(target, 32)
+    with torch.no_grad():
+        a = render_rays(model, model.encode_views(images), cams, o[None, :50], d[None, :50], target[None], 16)
+        perm = [2, 0, 1]
+        b = render_rays(model, model.encode_views(images[:, perm]), cams[:, perm], o[None, :50], d[None, :50],
+                        target[None], 16)
+    assert a["colour"].shape == (1, 50, 3) and a["occupancy"].shape == (1, 50, 16)
+    assert torch.allclose(a["colour"], b["colour"], atol=1e-5)
+    assert ((a["colour"] >= 0) & (a["colour"] <= 1)).all()
+    # the inference fast path (only in-cube samples) equals the batched path
+    with torch.enable_grad():
+        c = render_rays(model, model.encode_views(images), cams, o[None, :50], d[None, :50], target[None], 16)
+    assert torch.allclose(a["colour"], c["colour"].detach(), atol=1e-5)
+
+
+@pytest.fixture(scope="module")
+def run2d(small_dataset, tmp_path_factory):
+    out = tmp_path_factory.mktemp("run2d")
+    r = run_module("model.train", "--data", str(small_dataset), "--supervision", "2d", "--profile", "tiny",
+                   "--out", str(out), "--steps", "40", "--val-every", "20", "--val-split", "train", "--no-progress")
+    assert r.returncode == 0, r.stderr[-3000:]
+    return out
+
+
+def test_train_2d_writes_a_2d_checkpoint_with_psnr(run2d):
+    from model.checkpoint import load_model
+    model, state = load_model(run2d / "best.pt")
+    assert state["supervision"] == "2d" and model.cfg.colour_head
+    curve = (run2d / "curve.csv").read_text().splitlines()
+    assert "val_psnr_mean" in curve[0] and len(curve) == 3
+    first, last = (float(x) for x in (curve[1].split(",")[1], curve[2].split(",")[1]))
+    assert np.isfinite(first) and np.isfinite(last)
+
+
+def test_recon_and_nbv_with_a_2d_checkpoint(run2d, small_dataset, tmp_path):
+    r = run_module("eval.recon", "--data", str(small_dataset), "--checkpoint", str(run2d / "best.pt"), "--split", "all",
+                   "--objects", "1", "--points", "2000", "--meshes", "1", "--psnr-views", "2", "--psnr-pixels", "50",
+                   "--psnr-samples", "32", "--max-views", "3", "--out", str(tmp_path / "recon"))
+    assert r.returncode == 0, r.stderr[-3000:]
+    recon = json.loads((tmp_path / "recon" / "recon.json").read_text())
+    assert all(np.isfinite(recon["model"][str(k)]["psnr_mean"]) for k in (1, 2, 3))
+    assert (tmp_path / "recon" / "renders.png").is_file()
+    r = run_module("nbv.run", "--data", str(small_dataset), "--checkpoint", str(run2d / "best.pt"), "--split", "all",
+                   "--objects", "1", "--inits", "1", "--budget", "2", "--iou-points", "1000", "--grid", "16",
+                   "--psnr-views", "1", "--psnr-pixels", "50", "--policies", "candidate,random", "--out", str(tmp_path / "nbv"))
+    assert r.returncode == 0, r.stderr[-3000:]
+    summary = json.loads((tmp_path / "nbv" / "summary.json").read_text())
+    assert summary["metrics"] == ["iou", "psnr"]
+    assert np.isfinite(summary["policies"]["candidate"]["2"]["psnr_mean"])
+    assert "candidate" in summary["vs_random_psnr"]
+    assert json.loads((tmp_path / "nbv" / "config.json").read_text())["preset"] == "paper-2d"
+    assert (tmp_path / "nbv" / "psnr_vs_views.png").is_file()
