@@ -143,8 +143,11 @@ def main(argv=None) -> int:
     from eval.error_gradients import TrueErrorGradient
     from nbv.fields import CachedField, ModelField
     from nbv.run import Episode
-    from nbv.uncertainty import PRESETS
-    cfg = PRESETS[run_cfg["preset"]]
+    from nbv.uncertainty import load_preset
+    try:
+        cfg = load_preset(run_cfg["preset"])
+    except ValueError as exc:
+        fail(str(exc))
     out = args.results / "analysis"
     (out / "episodes").mkdir(parents=True, exist_ok=True)
     base = ModelField(model)

@@ -62,7 +62,7 @@ def replay_episode(ep, init: int, episode_rows: list[dict], base_field, decision
         episode_rows: the episode's rows from episodes.csv (steps 1..budget, policy candidate).
     """
     from nbv.policies import decide
-    from nbv.run import acquire, first_position, policy_rng
+    from nbv.run import acquire, first_position, iou_after_each, policy_rng
     rows_by_step = {int(r["step"]): r for r in episode_rows}
     rng = policy_rng(ep.object_id, init, "candidate", run_cfg["seed"])
     first = first_position(ep.object_id, init, run_cfg["seed"])
@@ -79,10 +79,8 @@ def replay_episode(ep, init: int, episode_rows: list[dict], base_field, decision
         # all error renderings first: they share the decision's cached occupancy grid, which the
         # trial acquisitions below invalidate
         evaluated = [evaluate_candidate(ep, decision_field, pos, cfg, resolution) for pos in d.candidates]
-        for j, (pos, (scalars, images)) in enumerate(zip(d.candidates, evaluated)):
-            acquire(ep, decision_field, init, pos)
-            iou_after = ep.iou(base_field, iou_points)
-            decision_field.pop_view()
+        after = iou_after_each(ep, decision_field, base_field, init, d.candidates, iou_points)
+        for j, (pos, (scalars, images), iou_after) in enumerate(zip(d.candidates, evaluated, after)):
             chosen = bool(np.allclose(pos, d.position))
             out.append({"object": ep.object_id, "init": init, "step": step, "candidate": j,
                         "x": float(pos[0]), "y": float(pos[1]), "z": float(pos[2]), "chosen": int(chosen),

@@ -129,6 +129,17 @@ def acquire(ep: "Episode", field_, init: int, position) -> None:
     field_.add_view(rgb, mask, c2w)
 
 
+def iou_after_each(ep: "Episode", field_, base_field, init: int, positions, n_points: int) -> list[float]:
+    """True IoU after acquiring each position in turn on the current reconstruction (each acquisition
+    is undone before the next): the oracle's score and the IoU gain of candidates."""
+    out = []
+    for pos in positions:
+        acquire(ep, field_, init, pos)
+        out.append(ep.iou(base_field, n_points))
+        field_.pop_view()
+    return out
+
+
 def run_episode(ep: Episode, init: int, policy: str, base_field, decision_field, cfg, args) -> list[dict]:
     from nbv.policies import decide
     rng = policy_rng(ep.object_id, init, policy, args.seed)
@@ -141,11 +152,7 @@ def run_episode(ep: Episode, init: int, policy: str, base_field, decision_field,
         acquired.append(np.asarray(pos, dtype=np.float64))
 
     def oracle_score(pos):
-        acquire_here(pos)
-        score = ep.iou(base_field, args.oracle_points)
-        decision_field.pop_view()
-        acquired.pop()
-        return score
+        return iou_after_each(ep, decision_field, base_field, init, [pos], args.oracle_points)[0]
 
     acquire_here(first)
     rows.append(_row(ep, init, policy, 1, ep.iou(base_field), 0.0, first, float("nan"), [], ep.psnr(base_field)))
@@ -208,14 +215,15 @@ def append_rows(path: Path, rows: list[dict], fields: list[str] = FIELDS) -> Non
 def main(argv=None) -> int:
     args = parse_args(argv)
     from nbv.fields import CachedField, ModelField
-    from nbv.uncertainty import PRESETS
+    from nbv.uncertainty import load_preset
     from model.cli import open_checkpoint_and_split
     model, state, ids, manifest = open_checkpoint_and_split(args.checkpoint, args.data, args.split, args.objects)
     two_d = state.get("supervision", "3d") == "2d"
     preset = args.preset or ("paper-2d" if two_d else "paper-3d")
-    if preset not in PRESETS:
-        fail(f"--preset {preset}: unknown; choose from {', '.join(PRESETS)}")
-    cfg = PRESETS[preset]
+    try:
+        cfg = load_preset(preset)
+    except ValueError as exc:
+        fail(str(exc))
     check_writable_dir(args.out, "--out")
     shard_i, shard_n = args.shard
     ids = [oid for k, oid in enumerate(ids) if k % shard_n == shard_i]

@@ -124,3 +124,32 @@ def ray_uncertainty(o: torch.Tensor, t: torch.Tensor, cfg: UncertaintyConfig) ->
 def view_uncertainty(o: torch.Tensor, t: torch.Tensor, cfg: UncertaintyConfig) -> torch.Tensor:
     """u(v) = mean over rays of (u_sil + lambda) * u_depth. o: (M, S) occupancy along the view's rays."""
     return ray_uncertainty(o, t, cfg)["u"].mean()
+
+
+def load_preset(name_or_path: str) -> UncertaintyConfig:
+    """A named preset, or a JSON file written by ``python -m nbv.tune`` ({"base": preset, "values": {...}}).
+
+    Raises ValueError with a one-line reason.
+    """
+    import json
+    from dataclasses import fields
+    from pathlib import Path
+    if name_or_path in PRESETS:
+        return PRESETS[name_or_path]
+    path = Path(name_or_path)
+    if not path.suffix == ".json":
+        raise ValueError(f"--preset {name_or_path}: unknown; choose from {', '.join(PRESETS)} or a preset .json file")
+    try:
+        data = json.loads(path.read_text())
+        base = PRESETS[data.get("base", "paper-3d")]
+        names = {f.name for f in fields(UncertaintyConfig)}
+        values = data["values"]
+        bad = set(values) - names
+        if bad:
+            raise ValueError(f"unknown fields {sorted(bad)}")
+        values = {k: tuple(v) if isinstance(v, list) else v for k, v in values.items()}
+        return replace(base, **values)
+    except FileNotFoundError:
+        raise ValueError(f"{path}: preset file not found") from None
+    except (json.JSONDecodeError, KeyError, TypeError, ValueError) as exc:
+        raise ValueError(f"{path}: not a preset file ({exc})") from None

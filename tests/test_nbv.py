@@ -164,3 +164,26 @@ def test_run_bad_input(small_dataset, tiny_checkpoint, tmp_path, extra, needle):
     args = ["--data", str(small_dataset), "--checkpoint", str(tiny_checkpoint), "--out", str(tmp_path / "o"), *extra]
     r = run_module("nbv.run", *args)
     assert r.returncode != 0 and needle in r.stderr and "Traceback" not in r.stderr, r.stderr[-2000:]
+
+
+def test_tune_score_picks_by_uncertainty():
+    from nbv.tune import score
+    decisions = [{"gains": [0.1, 0.5, 0.0], "uncertainty": [[1, 2, 0], [3, 0, 0]]},
+                 {"gains": [0.2, 0.0, 0.4], "uncertainty": [[0, 0, 1], [0, 5, 0]]}]
+    s = score(decisions, 2)
+    assert np.allclose(s["setting_gain"], [(0.5 + 0.4) / 2, (0.1 + 0.0) / 2])
+    assert np.isclose(s["oracle_gain"], 0.45) and np.isclose(s["random_gain"], 1.2 / 6)
+
+
+def test_tune_cli_writes_a_usable_preset(small_dataset, tiny_checkpoint, tmp_path):
+    from nbv.uncertainty import load_preset
+    r = run_module("nbv.tune", "--data", str(small_dataset), "--checkpoint", str(tiny_checkpoint), "--split", "all",
+                   "--objects", "1", "--budget", "2", "--iou-points", "1000", "--grid", "16", "--out", str(tmp_path / "t"))
+    assert r.returncode == 0, r.stderr[-3000:]
+    result = json.loads((tmp_path / "t" / "tune.json").read_text())
+    assert result["decisions"] == 1 and len(result["table"]) == 384
+    assert result["oracle_gain"] >= result["best_gain"] >= min(row["mean_gain"] for row in result["table"])
+    cfg = load_preset(str(tmp_path / "t" / "preset.json"))
+    assert all(getattr(cfg, k) == v for k, v in result["best"].items())
+    with pytest.raises(ValueError, match="unknown"):
+        load_preset("no-such-preset")

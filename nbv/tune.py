@@ -1,0 +1,153 @@
+"""Grid search of the uncertainty hyper-parameters on the validation split: ``python -m nbv.tune``.
+
+The paper grid-searches its exponents on validation. Running full episodes for every setting is
+too expensive here, so the search scores one-step decisions, which is exact for what a setting
+changes: at every decision of random-policy trajectories (the same for every setting), the 20
+admissible candidates are drawn, each candidate's true IoU gain is measured once (a Mitsuba capture
+and the exact IoU), and each setting's view uncertainties are computed from the same cached
+occupancy samples along the candidates' rays. A setting's score is the mean IoU gain of the
+candidate it would pick; the random pick (mean gain) and the oracle pick (max gain) bound it.
+
+Writes OUT/tune.json (every setting's score, the bounds, the best), OUT/preset.json (usable as
+``nbv.run --preset OUT/preset.json``) and OUT/episodes/ (per-episode state: the search resumes).
+"""
+from __future__ import annotations
+
+import argparse
+import itertools
+import json
+import sys
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from render.cli import check_writable_dir, fail, positive_int
+
+GRID = {"lambda_s": (0.5, 1.0, 2.0, 4.0), "lambda_u": (1.0, 2.0, 4.0, 6.0), "lambda_t": (2.0, 4.0, 8.0),
+        "lambda_d": (0.2, 0.5, 2.0, 10.0), "lam": (0.0, 1.0)}
+
+
+def parse_args(argv=None):
+    p = argparse.ArgumentParser(prog="python -m nbv.tune", description=__doc__.splitlines()[0])
+    p.add_argument("--data", type=Path, default=Path("data/abc"))
+    p.add_argument("--checkpoint", type=Path, default=Path("checkpoints/cpu3d.pt"))
+    p.add_argument("--split", default="val", choices=("train", "val", "test", "all"))
+    p.add_argument("--objects", type=positive_int, default=5)
+    p.add_argument("--inits", type=positive_int, default=1)
+    p.add_argument("--budget", type=positive_int, default=4, help="decisions per trajectory = budget - 1")
+    p.add_argument("--grid", type=positive_int, default=32, help="fast-path grid resolution")
+    p.add_argument("--iou-points", type=positive_int, default=20000)
+    p.add_argument("--base", default=None, help="preset the grid modifies (default paper-3d / paper-2d)")
+    p.add_argument("--out", type=Path, default=Path("results/tune"))
+    p.add_argument("--seed", type=int, default=0)
+    return p.parse_args(argv)
+
+
+def settings() -> list[dict]:
+    keys = list(GRID)
+    return [dict(zip(keys, values)) for values in itertools.product(*(GRID[k] for k in keys))]
+
+
+def candidate_samples(field_, positions, cfg) -> tuple[list[torch.Tensor], torch.Tensor]:
+    """Occupancy along every candidate's rays, (M, S) each, and the sample distances t (S,)."""
+    from nbv.uncertainty import rays_from_position, sample_points
+    out = []
+    with torch.no_grad():
+        for pos in positions:
+            o, d = rays_from_position(torch.as_tensor(pos, dtype=torch.float64), cfg.resolution)
+            pts, t = sample_points(o, d, cfg.samples)
+            out.append(field_.occupancy(pts).to(t.dtype))
+    return out, t
+
+
+def tune_episode(ep, init: int, base_field, decision_field, base_cfg, grid: list[dict], args) -> list[dict]:
+    """Decisions of one random trajectory: gains (20,) and every setting's uncertainties (G, 20)."""
+    from nbv.policies import admissible_positions
+    from nbv.run import acquire, first_position, iou_after_each, policy_rng
+    from nbv.uncertainty import view_uncertainty
+    rng = policy_rng(ep.object_id, init, "tune", args.seed)
+    decision_field.reset()
+    first = first_position(ep.object_id, init, args.seed)
+    acquire(ep, decision_field, init, first)
+    acquired, out = [first], []
+    for step in range(2, args.budget + 1):
+        cands = admissible_positions(rng, np.array(acquired), 20)
+        occ, t = candidate_samples(decision_field, cands, base_cfg)
+        u = [[float(view_uncertainty(o, t, replace(base_cfg, **g))) for o in occ] for g in grid]
+        before = ep.iou(base_field, args.iou_points)
+        gains = [a - before for a in iou_after_each(ep, decision_field, base_field, init, cands, args.iou_points)]
+        out.append({"object": ep.object_id, "init": init, "step": step, "gains": gains, "uncertainty": u})
+        pick = cands[int(rng.integers(len(cands)))]            # the trajectory goes on at random
+        acquire(ep, decision_field, init, pick)
+        acquired.append(pick)
+    return out
+
+
+def score(decisions: list[dict], n_settings: int) -> dict:
+    gains = np.array([d["gains"] for d in decisions])                  # (D, 20)
+    u = np.array([d["uncertainty"] for d in decisions])                # (D, G, 20)
+    picks = u.argmax(-1)                                               # (D, G)
+    chosen = np.take_along_axis(gains[:, None, :].repeat(n_settings, 1), picks[..., None], -1)[..., 0]
+    return {"setting_gain": chosen.mean(0).tolist(), "random_gain": float(gains.mean()),
+            "oracle_gain": float(gains.max(-1).mean()), "decisions": int(len(decisions))}
+
+
+def main(argv=None) -> int:
+    args = parse_args(argv)
+    from model.cli import open_checkpoint_and_split
+    from nbv.fields import CachedField, ModelField
+    from nbv.run import Episode
+    from nbv.uncertainty import load_preset
+    model, state, ids, manifest = open_checkpoint_and_split(args.checkpoint, args.data, args.split, args.objects)
+    if not ids:
+        fail(f"{args.data}: no objects in split '{args.split}'")
+    two_d = state.get("supervision", "3d") == "2d"
+    base_name = args.base or ("paper-2d" if two_d else "paper-3d")
+    try:
+        base_cfg = load_preset(base_name)
+    except ValueError as exc:
+        fail(str(exc))
+    base_cfg = replace(base_cfg, lambda_d=float(base_cfg.for_selection(1).lambda_d))  # searched as one value
+    check_writable_dir(args.out, "--out")
+    (args.out / "episodes").mkdir(parents=True, exist_ok=True)
+    grid = settings()
+    from tqdm import tqdm
+
+    from eval.decisions import write_json_atomic
+    base = ModelField(model)
+    field_ = CachedField(base, args.grid)
+    decisions = []
+    for oid, init in tqdm([(o, i) for o in ids for i in range(args.inits)], desc="tune episodes", unit="ep"):
+        path = args.out / "episodes" / f"{oid}-{init}.json"
+        saved = json.loads(path.read_text()) if path.is_file() else None
+        if saved is None or saved.get("grid") != GRID or saved.get("budget") != args.budget:
+            ep = Episode(args.data / "objects" / oid, args.iou_points)
+            saved = {"grid": GRID, "budget": args.budget,
+                     "decisions": tune_episode(ep, init, base, field_, base_cfg, grid, args)}
+            write_json_atomic(path, saved)
+        decisions += saved["decisions"]
+    s = score(decisions, len(grid))
+    order = np.argsort(s["setting_gain"])[::-1]
+    best = grid[int(order[0])]
+    table = [{**grid[int(i)], "mean_gain": s["setting_gain"][int(i)]} for i in order]
+    base_index = next((i for i, g in enumerate(grid) if all(getattr(base_cfg, k) == v for k, v in g.items())), None)
+    result = {"base": base_name, "checkpoint": str(args.checkpoint), "split": args.split, "objects": len(ids),
+              "inits": args.inits, "decisions": s["decisions"], "random_gain": s["random_gain"],
+              "oracle_gain": s["oracle_gain"], "best": best, "best_gain": table[0]["mean_gain"],
+              "base_gain": s["setting_gain"][base_index] if base_index is not None else None, "table": table}
+    write_json_atomic(args.out / "tune.json", result)
+    write_json_atomic(args.out / "preset.json", {"base": base_name, "values": best})
+    print(f"{s['decisions']} decisions; mean IoU gain of the pick: random {s['random_gain']:+.4f}, "
+          f"oracle {s['oracle_gain']:+.4f}, {base_name} "
+          f"{result['base_gain'] if result['base_gain'] is None else format(result['base_gain'], '+.4f')}")
+    print("best settings:")
+    for row in table[:5]:
+        print("  " + ", ".join(f"{k}={row[k]}" for k in GRID) + f": {row['mean_gain']:+.4f}")
+    print(f"preset: {args.out / 'preset.json'} (nbv.run --preset {args.out / 'preset.json'})")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
