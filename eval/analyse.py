@@ -196,9 +196,10 @@ def main(argv=None) -> int:
         if cal_path.is_file():
             cal = json.loads(cal_path.read_text())
         else:
-            ids = {s: object_ids(data, s)[: args.calibration_objects] for s in ("val", "test")}
-            if not ids["val"] or not ids["test"]:
-                fail(f"{data}: calibration needs objects in the val and test splits")
+            try:
+                ids = {s: object_ids(data, s)[: args.calibration_objects] for s in ("val", "test")}
+            except ValueError as exc:
+                fail(f"{exc} (calibration uses the val and test splits; --skip-calibration skips it)")
             cal = calibration_study(model, data, ids["val"], ids["test"], args.calibration_points)
             write_json_atomic(cal_path, cal)
         summary["calibration"] = {k: v for k, v in cal.items() if k != "reliability"}

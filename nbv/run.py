@@ -215,13 +215,12 @@ def append_rows(path: Path, rows: list[dict], fields: list[str] = FIELDS) -> Non
 def main(argv=None) -> int:
     args = parse_args(argv)
     from nbv.fields import CachedField, ModelField
-    from nbv.uncertainty import load_preset
+    from nbv.uncertainty import resolve_preset
     from model.cli import open_checkpoint_and_split
     model, state, ids, manifest = open_checkpoint_and_split(args.checkpoint, args.data, args.split, args.objects)
     two_d = state.get("supervision", "3d") == "2d"
-    preset = args.preset or ("paper-2d" if two_d else "paper-3d")
     try:
-        cfg = load_preset(preset)
+        preset, cfg = resolve_preset(args.preset, state)
     except ValueError as exc:
         fail(str(exc))
     check_writable_dir(args.out, "--out")

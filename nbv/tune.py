@@ -99,14 +99,10 @@ def main(argv=None) -> int:
     from model.cli import open_checkpoint_and_split
     from nbv.fields import CachedField, ModelField
     from nbv.run import Episode
-    from nbv.uncertainty import load_preset
+    from nbv.uncertainty import resolve_preset
     model, state, ids, manifest = open_checkpoint_and_split(args.checkpoint, args.data, args.split, args.objects)
-    if not ids:
-        fail(f"{args.data}: no objects in split '{args.split}'")
-    two_d = state.get("supervision", "3d") == "2d"
-    base_name = args.base or ("paper-2d" if two_d else "paper-3d")
     try:
-        base_cfg = load_preset(base_name)
+        base_name, base_cfg = resolve_preset(args.base, state)
     except ValueError as exc:
         fail(str(exc))
     base_cfg = replace(base_cfg, lambda_d=float(base_cfg.for_selection(1).lambda_d))  # searched as one value

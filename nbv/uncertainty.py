@@ -153,3 +153,10 @@ def load_preset(name_or_path: str) -> UncertaintyConfig:
         raise ValueError(f"{path}: preset file not found") from None
     except (json.JSONDecodeError, KeyError, TypeError, ValueError) as exc:
         raise ValueError(f"{path}: not a preset file ({exc})") from None
+
+
+def resolve_preset(requested: str | None, checkpoint_state: dict) -> tuple[str, UncertaintyConfig]:
+    """(name, config): the requested preset, else paper-2d for a 2D checkpoint and paper-3d otherwise.
+    Raises ValueError with a one-line reason."""
+    name = requested or ("paper-2d" if checkpoint_state.get("supervision", "3d") == "2d" else "paper-3d")
+    return name, load_preset(name)

@@ -1,14 +1,37 @@
 #!/usr/bin/env bash
-# Post-training measurements recorded in docs/RESULTS.md (logs in results/logs/).
+# Measurements recorded in docs/RESULTS.md; logs in results/logs/. Each argument names one step
+# (default: all, in this order): bench recon3d nbv3d analyse3d tune3d recon2d nbv2d
 set -uo pipefail
 cd "$(dirname "$0")/.."
 mkdir -p results/logs
-python3 -m render.bench --objects 4 > results/logs/render_bench.txt 2>&1
-python3 -m model.bench > results/logs/model_bench.txt 2>&1
-python3 -m nbv.bench --decisions 3 > results/logs/nbv_bench.txt 2>&1
-OMP_NUM_THREADS=1 python3 -m eval.recon --data data/abc --checkpoint checkpoints/cpu3d.pt --split test \
-  --out results/recon --mc-resolution 32 > results/logs/recon.txt 2>&1 &
-OMP_NUM_THREADS=1 python3 -m nbv.run --data data/abc --checkpoint checkpoints/cpu3d.pt --split test \
-  --policies candidate,gradient,random,even,odd,oracle --objects 6 --inits 2 --budget 5 \
-  --iou-points 20000 --oracle-points 5000 --out results/nbv-6x2 > results/logs/nbv_run.txt 2>&1 &
-wait
+steps=("$@"); [ ${#steps[@]} -eq 0 ] && steps=(bench recon3d nbv3d analyse3d tune3d recon2d nbv2d)
+for s in "${steps[@]}"; do
+  case "$s" in
+    bench)
+      python3 -m render.bench --objects 4 > results/logs/render_bench.txt 2>&1
+      python3 -m model.bench > results/logs/model_bench.txt 2>&1
+      python3 -m nbv.bench --decisions 3 > results/logs/nbv_bench.txt 2>&1 ;;
+    recon3d)
+      python3 -m eval.recon --data data/abc --checkpoint checkpoints/cpu3d.pt --split test \
+        --out results/recon --mc-resolution 32 > results/logs/recon.txt 2>&1 ;;
+    nbv3d)
+      python3 -m nbv.run --data data/abc --checkpoint checkpoints/cpu3d.pt --split test \
+        --policies candidate,gradient,random,even,odd,oracle --objects 6 --inits 2 --budget 5 \
+        --iou-points 20000 --oracle-points 5000 --out results/nbv-6x2 > results/logs/nbv_run.txt 2>&1 ;;
+    analyse3d)
+      python3 -m eval.analyse results/nbv-6x2 --episodes 6 --gradient-episodes 2 > results/logs/analyse.txt 2>&1
+      python3 -m eval.report results/nbv-6x2 >> results/logs/analyse.txt 2>&1 ;;
+    tune3d)
+      python3 -m nbv.tune --data data/abc --checkpoint checkpoints/cpu3d.pt --objects 5 --budget 3 \
+        --out results/tune > results/logs/tune.txt 2>&1 ;;
+    recon2d)
+      python3 -m eval.recon --data data/abc --checkpoint checkpoints/cpu2d.pt --split test --objects 5 \
+        --out results/recon2d --mc-resolution 32 --meshes 2 > results/logs/recon2d.txt 2>&1 ;;
+    nbv2d)
+      python3 -m nbv.run --data data/abc --checkpoint checkpoints/cpu2d.pt --split test \
+        --policies candidate,random,even,odd --objects 4 --inits 1 --budget 4 \
+        --iou-points 20000 --out results/nbv2d > results/logs/nbv2d.txt 2>&1 ;;
+    *) echo "unknown step $s" >&2; exit 2 ;;
+  esac
+  echo "$s done ($(date +%T))"
+done

@@ -136,11 +136,8 @@ ANALYSE = ["--episodes", "1", "--gradient-episodes", "1", "--iou-points", "1000"
 
 
 def test_analyse_and_report_end_to_end_and_deterministic(nbv_results, small_dataset, tmp_path):
-    from render.dataset import object_ids
-    if not object_ids(small_dataset, "val") or not object_ids(small_dataset, "test"):
-        extra = ["--skip-calibration"]
-    else:
-        extra = []
+    splits = {v["split"] for v in json.loads((small_dataset / "manifest.json").read_text())["objects"].values()}
+    extra = [] if {"val", "test"} <= splits else ["--skip-calibration"]
     copy = tmp_path / "copy"
     shutil.copytree(nbv_results, copy)
     for folder in (nbv_results, copy):
