@@ -176,6 +176,9 @@ def read_episodes(path: Path, budget: int) -> list[dict]:
     if not path.is_file():
         return []
     text = path.read_text()
+    header = text.split("\n", 1)[0].strip()
+    if header != ",".join(FIELDS):
+        raise ValueError(f"{path}: written by another version of nbv.run (columns differ); use a new --out folder")
     torn = not text.endswith("\n")  # a write cut short: its last line is incomplete
     if torn:
         text = text[: text.rfind("\n") + 1]
@@ -212,11 +215,30 @@ def append_rows(path: Path, rows: list[dict], fields: list[str] = FIELDS) -> Non
         os.fsync(f.fileno())
 
 
+RESUME_KEYS = ("dataset_checksum", "checkpoint_sha256", "preset", "uncertainty", "grid", "direct",
+               "iou_points", "seed", "gradient_steps", "psnr_views", "budget")
+
+
+def _check_same_run(path: Path, new: dict) -> None:
+    """A folder is resumed only by the same run: settings that change results must match."""
+    if not path.is_file():
+        return
+    try:
+        old = json.loads(path.read_text())
+    except json.JSONDecodeError:
+        return  # never written whole; nothing to protect
+    new_json = json.loads(json.dumps(new, default=str))
+    differ = [k for k in RESUME_KEYS if old.get(k) != new_json.get(k)]
+    if differ:
+        fail(f"{path.parent}: holds a run with different {', '.join(differ)}; use a new --out folder")
+
+
 def main(argv=None) -> int:
     args = parse_args(argv)
     from nbv.fields import CachedField, ModelField
     from nbv.uncertainty import resolve_preset
     from model.cli import open_checkpoint_and_split
+    from render.dataset import sha256
     model, state, ids, manifest = open_checkpoint_and_split(args.checkpoint, args.data, args.split, args.objects)
     two_d = state.get("supervision", "3d") == "2d"
     try:
@@ -227,14 +249,19 @@ def main(argv=None) -> int:
     shard_i, shard_n = args.shard
     ids = [oid for k, oid in enumerate(ids) if k % shard_n == shard_i]
     episodes_path = args.out / "episodes.csv"
-    done = {(r["object"], int(r["init"]), r["policy"]) for r in read_episodes(episodes_path, args.budget)}
-    todo = [(oid, i, p) for oid in ids for i in range(args.inits) for p in args.policy_list if (oid, i, p) not in done]
-    (args.out / "config.json").write_text(json.dumps({
+    run_config = {
         "data": str(args.data), "dataset_checksum": manifest["checksum"], "checkpoint": str(args.checkpoint),
-        "split": args.split, "policies": args.policy_list, "inits": args.inits, "budget": args.budget,
-        "preset": preset, "uncertainty": {k: v for k, v in vars(cfg).items()}, "grid": args.grid,
+        "checkpoint_sha256": sha256(args.checkpoint), "split": args.split, "policies": args.policy_list, "inits": args.inits,
+        "budget": args.budget, "preset": preset, "uncertainty": {k: v for k, v in vars(cfg).items()}, "grid": args.grid,
         "direct": args.direct, "iou_points": args.iou_points, "seed": args.seed, "supervision": "2d" if two_d else "3d",
-        "gradient_steps": args.gradient_steps, "psnr_views": args.psnr_views if two_d else 0}, indent=1, default=str))
+        "gradient_steps": args.gradient_steps, "psnr_views": args.psnr_views if two_d else 0}
+    _check_same_run(args.out / "config.json", run_config)
+    try:
+        done = {(r["object"], int(r["init"]), r["policy"]) for r in read_episodes(episodes_path, args.budget)}
+    except ValueError as exc:
+        fail(str(exc))
+    todo = [(oid, i, p) for oid in ids for i in range(args.inits) for p in args.policy_list if (oid, i, p) not in done]
+    (args.out / "config.json").write_text(json.dumps(run_config, indent=1, default=str))
     from tqdm import tqdm
     bar = tqdm(total=len(todo), desc="episodes", unit="ep", dynamic_ncols=True)
     base = ModelField(model)

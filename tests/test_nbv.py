@@ -187,3 +187,16 @@ def test_tune_cli_writes_a_usable_preset(small_dataset, tiny_checkpoint, tmp_pat
     assert all(getattr(cfg, k) == v for k, v in result["best"].items())
     with pytest.raises(ValueError, match="unknown"):
         load_preset("no-such-preset")
+
+
+@pytest.mark.parametrize("write, needle", [
+    (lambda out: (out / "config.json").write_text(json.dumps({"grid": 99})), "holds a run with different"),
+    (lambda out: (out / "episodes.csv").write_text("object,init,policy,step,iou\n"), "another version"),
+])
+def test_run_refuses_to_mix_with_another_run(small_dataset, tiny_checkpoint, tmp_path, write, needle):
+    out = tmp_path / "o"
+    out.mkdir()
+    write(out)
+    r = run_module("nbv.run", "--data", str(small_dataset), "--checkpoint", str(tiny_checkpoint), "--out", str(out),
+                   *RUN)
+    assert r.returncode != 0 and needle in r.stderr and "Traceback" not in r.stderr, r.stderr[-2000:]
