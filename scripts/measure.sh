@@ -19,14 +19,14 @@ for s in "${steps[@]}"; do
         --policies candidate,gradient,random,even,odd,oracle --objects 6 --inits 2 --budget 5 \
         --iou-points 20000 --oracle-points 5000 --out results/nbv-6x2 > results/logs/nbv_run.txt 2>&1 ;;
     analyse3d)
-      python3 -m eval.analyse results/nbv-6x2 --episodes 6 --gradient-episodes 2 > results/logs/analyse.txt 2>&1
+      python3 -m eval.analyse results/nbv-6x2 --episodes 4 --gradient-episodes 1 > results/logs/analyse.txt 2>&1
       python3 -m eval.report results/nbv-6x2 >> results/logs/analyse.txt 2>&1 ;;
     tune3d)
-      python3 -m nbv.tune --data data/abc --checkpoint checkpoints/cpu3d.pt --objects 5 --budget 3 \
+      python3 -m nbv.tune --data data/abc --checkpoint checkpoints/cpu3d.pt --objects 3 --budget 3 \
         --out results/tune > results/logs/tune.txt 2>&1 ;;
     recon2d)
-      python3 -m eval.recon --data data/abc --checkpoint checkpoints/cpu2d.pt --split test --objects 5 \
-        --out results/recon2d --mc-resolution 32 --meshes 2 > results/logs/recon2d.txt 2>&1 ;;
+      python3 -m eval.recon --data data/abc --checkpoint checkpoints/cpu2d.pt --split test --objects 3 \
+        --out results/recon2d --mc-resolution 32 --meshes 2 --points 20000 --psnr-views 10 > results/logs/recon2d.txt 2>&1 ;;
     nbv2d)
       python3 -m nbv.run --data data/abc --checkpoint checkpoints/cpu2d.pt --split test \
         --policies candidate,random,even,odd --objects 4 --inits 1 --budget 4 \
