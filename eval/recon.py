@@ -112,6 +112,12 @@ def object_psnr(model, views: dict, inputs: np.ndarray, targets, samples: int) -
     return psnr(np.concatenate(pred), np.concatenate(gt))
 
 
+def _finite_mean(values) -> float:
+    """Mean over the finite values (Chamfer is nan where marching cubes found no surface); nan if none."""
+    v = [x for x in values if np.isfinite(x)]
+    return float(np.mean(v)) if v else float("nan")
+
+
 def summarise(rows: list[dict], max_views: int) -> dict:
     out = {}
     for method in METHODS:
@@ -120,7 +126,7 @@ def summarise(rows: list[dict], max_views: int) -> dict:
             sel = [r for r in rows if r["method"] == method and r["k"] == k]
             ious = np.array([r["iou"] for r in sel])
             out[method][str(k)] = {"iou_mean": float(ious.mean()), "iou_worst": float(ious.min()), "n": len(sel),
-                                   "chamfer_l1_mean": float(np.nanmean([r["chamfer_l1"] for r in sel])),
+                                   "chamfer_l1_mean": _finite_mean([r["chamfer_l1"] for r in sel]),
                                    "fscore_mean": float(np.mean([r["fscore"] for r in sel]))}
             if method == "model" and sel and "psnr" in sel[0]:
                 out[method][str(k)]["psnr_mean"] = float(np.mean([r["psnr"] for r in sel]))

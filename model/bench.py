@@ -2,7 +2,9 @@
 
 For each profile, on random inputs of the dataset's size: training throughput (point-view pairs
 per second, forward + backward + Adam step, K = 3) and occupancy queries per second for K = 5
-(forward only, per-view features cached as in next-best-view), with peak memory.
+(forward only, per-view features cached as in next-best-view), with peak memory; with
+``--two-d``, also the 2D-supervision training throughput (rendered rays per second, K = 3, the
+profile's rays and samples per object).
 """
 from __future__ import annotations
 
@@ -21,12 +23,13 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="python -m model.bench")
     p.add_argument("--profiles", default="cpu,paper")
     p.add_argument("--repeats", type=int, default=3)
+    p.add_argument("--two-d", action="store_true", help="also measure 2D training (rays/s)")
     args = p.parse_args(argv)
     from model.config import PROFILES
     from model.network import OccupancyNetwork
     from model.train import occupancy_loss
     from render import camera
-    rows = []
+    rows, rays = [], []
     for name in args.profiles.split(","):
         mcfg, tcfg = PROFILES[name]
         model = OccupancyNetwork(mcfg)
@@ -57,11 +60,49 @@ def main(argv=None) -> int:
             qps = q.shape[1] / (time.perf_counter() - t0)
         params = sum(p.numel() for p in model.parameters())
         rows.append((name, params, train_pv, qps, _peak_mib()))
+        if args.two_d:
+            rays.append((name, *_rays_per_second(name, args.repeats)))
     print(f"\ntorch {torch.__version__}, {torch.get_num_threads()} threads")
     print(f"{'profile':<8}{'params':>11}{'train point-views/s':>21}{'queries/s (K=5)':>17}{'peak MiB':>10}")
     for r in rows:
         print(f"{r[0]:<8}{r[1]:>11,}{r[2]:>21,.0f}{r[3]:>17,.0f}{r[4]:>10.0f}")
+    if rays:
+        print(f"\n2D supervision: {'profile':<8}{'rays/step':>10}{'samples':>9}{'train rays/s':>14}")
+        for name, per_step, samples, rps in rays:
+            print(f"                {name:<8}{per_step:>10}{samples:>9}{rps:>14,.0f}")
     return 0
+
+
+def _rays_per_second(name: str, repeats: int) -> tuple[int, int, float]:
+    """(rays per step, samples per ray, rays/s) of 2D training steps on random inputs (K = 3)."""
+    from dataclasses import replace
+
+    from model.config import PROFILES, TRAIN_2D
+    from model.network import OccupancyNetwork
+    from model.train import RenderModule, rendering_loss
+    from render import camera
+    mcfg, tcfg = PROFILES[name]
+    mcfg, tcfg = replace(mcfg, colour_head=True), replace(tcfg, **TRAIN_2D[name])
+    net = OccupancyNetwork(mcfg)
+    module = RenderModule(net, tcfg.ray_samples)
+    opt = torch.optim.Adam(net.parameters(), lr=1e-4)
+    B, K, M, R = tcfg.batch_objects, 3, tcfg.rays_per_object, mcfg.resolution
+    images = torch.randint(0, 256, (B, K, R, R, 3), dtype=torch.uint8)
+    c2w = camera.look_at(torch.tensor(camera.sphere_positions(B * K, 0), dtype=torch.float32)).reshape(B, K, 4, 4)
+    target = camera.look_at(torch.tensor(camera.sphere_positions(B, 2), dtype=torch.float32))
+    o, d, _ = camera.camera_rays(target[0], R)
+    batch = {"colour": torch.rand(B, M, 3), "mask": torch.zeros(B, M)}
+    times = []
+    for r in range(repeats + 1):
+        t0 = time.perf_counter()
+        colour, sil = module(images, c2w, o[None, :M].expand(B, M, 3), d[None, :M].expand(B, M, 3), target)
+        loss = rendering_loss(colour, sil, batch, 0.0)
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+        if r:
+            times.append(time.perf_counter() - t0)
+    return B * M, tcfg.ray_samples, B * M / (sum(times) / len(times))
 
 
 if __name__ == "__main__":
