@@ -18,13 +18,11 @@ analysis resumes where it stopped.
 from __future__ import annotations
 
 import argparse
-import csv
 import json
 import sys
 from pathlib import Path
 
 import numpy as np
-import torch
 
 from render.cli import fail, positive_int
 

@@ -117,4 +117,6 @@ def ause(error: np.ndarray, uncertainty: np.ndarray, steps: int = 20) -> dict[st
     oracle = sparsification(error, error, fr)
     curves = {"uncertainty": sparsification(error, uncertainty, fr), "random": np.full(steps, error.mean()),
               "oracle": oracle}
-    return {k: float(np.trapezoid(c - oracle, fr)) for k, c in curves.items()}
+    def area(y):  # trapezoid rule (np.trapezoid needs numpy >= 2; the project allows 1.26)
+        return float(((y[1:] + y[:-1]) / 2 * np.diff(fr)).sum())
+    return {k: area(c - oracle) for k, c in curves.items()}
