@@ -184,9 +184,13 @@ class OccupancyNetwork(nn.Module):
         x = x.reshape(B, K, N, H)
         return self.blocks(x + x_point + x_cam)
 
+    def pool_views(self, view_feats: torch.Tensor) -> torch.Tensor:
+        """(B, K, N, hidden) per-view features -> (B, N, hidden): deep-set layers, then max over views."""
+        return self.deepset(view_feats).max(dim=1).values
+
     def pooled_features(self, maps, c2w: torch.Tensor, points: torch.Tensor) -> torch.Tensor:
         """(B, N, hidden): deep-set layers, then max over the views."""
-        return self.deepset(self.view_features(maps, c2w, points)).max(dim=1).values
+        return self.pool_views(self.view_features(maps, c2w, points))
 
     def occupancy_logits(self, maps, c2w: torch.Tensor, points: torch.Tensor) -> torch.Tensor:
         """(B, N) logits; sigmoid gives occupancy probability."""

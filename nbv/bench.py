@@ -1,9 +1,15 @@
-"""Candidate-decision benchmark: ``python -m nbv.bench --data DIR --checkpoint CKPT [--decisions N]``.
+"""Candidate-decision benchmark: ``python -m nbv.bench --data DIR --checkpoint CKPT [--episodes E]``.
 
-Times one ``candidate`` decision (20 candidates, 32x32 rays, 128 samples) on the fast path (the
-field evaluated once on a grid and interpolated) and on the direct path (the network queried at
-every ray sample), on the same decisions in the same run, and reports how often both choose the
-same view, plus peak memory.
+Replays the start of E episodes (test objects, dataset views added one at a time) and times each
+``candidate`` decision (20 candidates, 32x32 rays, 128 samples) three ways on the same decision:
+
+* ``fast``: the field on a G^3 grid, updated incrementally (each view's decoder features at the
+  grid points are kept, so a new view costs one view plus the cross-view layers) — what nbv.run uses;
+* ``regrid``: the same grid recomputed from scratch for every decision (the cache's baseline);
+* ``direct``: the network queried at every ray sample (candidates x rays x samples x K views).
+
+Reports the speed-ups, how often fast and direct choose the same view, the direct-path uncertainty
+of the fast pick relative to the direct pick (1 = as good), and peak memory.
 """
 from __future__ import annotations
 
@@ -19,13 +25,15 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="python -m nbv.bench")
     p.add_argument("--data", type=Path, default=Path("data/abc"))
     p.add_argument("--checkpoint", type=Path, default=Path("checkpoints/cpu3d.pt"))
-    p.add_argument("--decisions", type=int, default=6)
+    p.add_argument("--episodes", type=int, default=2)
+    p.add_argument("--budget", type=int, default=4, help="decisions per episode = budget - 1 (K = 1..budget-1)")
     p.add_argument("--grid", type=int, default=32)
     p.add_argument("--skip-direct", action="store_true")
     args = p.parse_args(argv)
+    import torch
     from model.checkpoint import load_model
     from nbv.fields import CachedField, ModelField
-    from nbv.policies import admissible_positions, candidate_policy
+    from nbv.policies import candidate_policy
     from nbv.uncertainty import PRESETS
     from render.camera import stable_seed
     from render.dataset import load_views, object_ids
@@ -34,35 +42,47 @@ def main(argv=None) -> int:
     cfg = PRESETS["paper-3d"]
     ids = object_ids(args.data, "test")
     rows = []
-    for k in range(args.decisions):
-        oid = ids[k % len(ids)]
+    for e in range(args.episodes):
+        oid = ids[e % len(ids)]
         views = load_views(args.data / "objects" / oid)
-        n_views = 1 + k % 3
         base = ModelField(model)
-        for i in range(n_views):
-            base.add_view(views["rgb"][i], views["mask"][i], views["c2w"][i])
-        acquired = views["c2w"][:n_views, :3, 3].astype(np.float64)
-        seed = stable_seed("bench", k)
-        cached = CachedField(base, args.grid)
-        t0 = time.perf_counter()
-        fast = candidate_policy(cached, acquired, np.random.default_rng(seed), cfg)
-        t_fast = time.perf_counter() - t0
-        if args.skip_direct:
-            rows.append((oid, n_views, t_fast, float("nan"), float("nan")))
-            continue
-        t0 = time.perf_counter()
-        slow = candidate_policy(base, acquired, np.random.default_rng(seed), cfg)
-        t_direct = time.perf_counter() - t0
-        rows.append((oid, n_views, t_fast, t_direct, float(np.allclose(fast.position, slow.position))))
-        print(f"decision {k}: fast {t_fast:.2f} s, direct {t_direct:.2f} s, same view {bool(rows[-1][4])}", flush=True)
+        fast_field = CachedField(base, args.grid)
+        for k in range(1, args.budget):
+            fast_field.add_view(views["rgb"][k - 1], views["mask"][k - 1], views["c2w"][k - 1])
+            acquired = views["c2w"][:k, :3, 3].astype(np.float64)
+            seed = stable_seed("bench", e, k)
+
+            def timed(field_):
+                t0 = time.perf_counter()
+                d = candidate_policy(field_, acquired, np.random.default_rng(seed), cfg)
+                return d, time.perf_counter() - t0
+
+            fast, t_fast = timed(fast_field)
+            regrid, t_regrid = timed(CachedField(base, args.grid, reuse_view_features=False))
+            if not np.allclose(fast.candidate_uncertainty, regrid.candidate_uncertainty, rtol=1e-4, atol=1e-6):
+                raise SystemExit("nbv.bench: the incremental grid disagrees with the recomputed one")
+            same = quality = float("nan")
+            t_direct = float("nan")
+            if not args.skip_direct:
+                with torch.no_grad():
+                    direct, t_direct = timed(base)
+                same = float(np.allclose(fast.position, direct.position))
+                u = direct.candidate_uncertainty
+                quality = float(u[int(np.argmax(fast.candidate_uncertainty))] / u.max())
+            rows.append((oid, k, t_fast, t_regrid, t_direct, same, quality))
+            print(f"{oid} K={k}: fast {t_fast:.2f} s, regrid {t_regrid:.2f} s, direct {t_direct:.2f} s, "
+                  f"same view {same}, pick quality {quality:.3f}", flush=True)
     a = np.array([r[2:] for r in rows])
     print(f"\ncandidate decision: 20 candidates x {cfg.resolution}x{cfg.resolution} rays x {cfg.samples} samples, "
-          f"fast path grid {args.grid}^3")
-    print(f"{'object':<12}{'K':>3}{'fast s':>9}{'direct s':>10}{'speed-up':>10}{'same':>6}")
+          f"grid {args.grid}^3, torch threads {torch.get_num_threads()}")
+    print(f"{'object':<12}{'K':>3}{'fast s':>9}{'regrid s':>10}{'direct s':>10}{'vs regrid':>11}{'vs direct':>11}"
+          f"{'same':>6}{'quality':>9}")
     for r in rows:
-        print(f"{r[0]:<12}{r[1]:>3}{r[2]:>9.2f}{r[3]:>10.2f}{r[3] / r[2]:>9.1f}x{int(r[4]) if r[4] == r[4] else '-':>6}")
-    print(f"{'mean':<12}{'':>3}{a[:, 0].mean():>9.2f}{np.nanmean(a[:, 1]):>10.2f}"
-          f"{np.nanmean(a[:, 1]) / a[:, 0].mean():>9.1f}x{np.nanmean(a[:, 2]):>6.0%}")
+        print(f"{r[0]:<12}{r[1]:>3}{r[2]:>9.2f}{r[3]:>10.2f}{r[4]:>10.2f}{r[3] / r[2]:>10.1f}x{r[4] / r[2]:>10.1f}x"
+              f"{'-' if r[5] != r[5] else int(r[5]):>6}{r[6]:>9.3f}")
+    m = np.nanmean(a, 0) if np.isfinite(a[:, 2]).any() else np.r_[a[:, :2].mean(0), np.nan, np.nan, np.nan]
+    print(f"{'mean':<12}{'':>3}{m[0]:>9.2f}{m[1]:>10.2f}{m[2]:>10.2f}{m[1] / m[0]:>10.1f}x{m[2] / m[0]:>10.1f}x"
+          f"{m[3]:>6.0%}{m[4]:>9.3f}")
     print(f"peak memory (max RSS): {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MiB")
     return 0
 

@@ -38,6 +38,12 @@ class Field:
         inside = (flat.abs() <= CUBE_HALF).all(-1)
         return torch.where(inside, occ.to(points.dtype), torch.zeros_like(points[..., 0].reshape(-1))).reshape(shape)
 
+    def occupancy_fixed(self, key: str, points: torch.Tensor) -> torch.Tensor:
+        """:meth:`occupancy` of a point set that recurs while views arrive (the fast-path grid, the IoU
+        points), named by ``key``. Fields that can reuse per-view work across calls override this;
+        the answer is the same as :meth:`occupancy` (tested)."""
+        return self.occupancy(points)
+
     def _occupancy(self, points: torch.Tensor) -> torch.Tensor:  # (N, 3) -> (N,)
         raise NotImplementedError
 
@@ -50,16 +56,23 @@ def _sample_grid(volume: torch.Tensor, points: torch.Tensor) -> torch.Tensor:
 
 
 class ModelField(Field):
-    """The occupancy network; per-view encoder features are computed once when a view arrives."""
+    """The occupancy network; per-view encoder features are computed once when a view arrives.
+
+    For recurring point sets (:meth:`occupancy_fixed`) the per-view decoder features (the network up
+    to the deep-set layers, which is independent for each view) are also kept: acquiring a view
+    then costs one view's features plus the cross-view layers, not K views' worth.
+    """
 
     def __init__(self, model, chunk: int = 65536):
         super().__init__()
         self.model, self.chunk = model.eval(), chunk
         self._maps: list[list[torch.Tensor]] = []
+        self._fixed: dict[str, tuple[torch.Tensor, list[torch.Tensor]]] = {}  # key -> (points, [(N, H) per view])
 
     def reset(self) -> None:
         super().reset()
         self._maps = []
+        self._fixed = {}
 
     def add_view(self, rgb, mask, c2w) -> None:
         super().add_view(rgb, mask, c2w)
@@ -69,6 +82,31 @@ class ModelField(Field):
     def pop_view(self) -> None:
         super().pop_view()
         self._maps.pop()
+        for _, feats in self._fixed.values():
+            del feats[len(self.views):]
+
+    def occupancy_fixed(self, key: str, points: torch.Tensor) -> torch.Tensor:
+        if not self.views:
+            raise RuntimeError("ModelField: no view acquired yet")
+        if points.requires_grad:
+            return self.occupancy(points)
+        flat = points.reshape(-1, 3).float()
+        entry = self._fixed.get(key)
+        if entry is None or entry[0].shape != flat.shape or not torch.equal(entry[0], flat):
+            entry = self._fixed[key] = (flat.clone(), [])
+        feats = entry[1]
+        with torch.no_grad():
+            for i in range(len(feats), len(self.views)):
+                c2w = torch.as_tensor(self.views[i]["c2w"])[None, None]
+                feats.append(torch.cat([self.model.view_features(self._maps[i], c2w, flat[j:j + self.chunk][None])[0, 0]
+                                        for j in range(0, len(flat), self.chunk)]))
+            out = []
+            for j in range(0, len(flat), self.chunk):
+                x = torch.stack([f[j:j + self.chunk] for f in feats])[None]      # (1, K, n, H)
+                out.append(torch.sigmoid(self.model.head(self.model.pool_views(x))[0, :, 0]))
+        occ = torch.cat(out)
+        inside = (flat.abs() <= CUBE_HALF).all(-1)
+        return torch.where(inside, occ, torch.zeros_like(occ)).to(points.dtype).reshape(points.shape[:-1])
 
     def _occupancy(self, points: torch.Tensor) -> torch.Tensor:
         if not self.views:
@@ -111,9 +149,10 @@ class CachedField(Field):
     (candidates x rays x samples) network queries by G^3 of them.
     """
 
-    def __init__(self, field: Field, resolution: int = 64):
+    def __init__(self, field: Field, resolution: int = 64, reuse_view_features: bool = True):
         super().__init__()
         self.field, self.resolution = field, resolution
+        self.reuse_view_features = reuse_view_features  # False: the whole grid recomputed (benchmark baseline)
         self._grid: torch.Tensor | None = None
         self._changes = 0      # bumped by every add/pop/reset: the grid is stale when it differs
         self._grid_at = -1
@@ -144,7 +183,8 @@ class CachedField(Field):
             c = torch.linspace(-CUBE_HALF, CUBE_HALF, n)
             pts = torch.stack(torch.meshgrid(c, c, c, indexing="ij"), -1).reshape(-1, 3)
             with torch.no_grad():
-                self._grid = self.field.occupancy(pts).reshape(n, n, n)
+                occ = self.field.occupancy_fixed("cached-grid", pts) if self.reuse_view_features else self.field.occupancy(pts)
+                self._grid = occ.reshape(n, n, n)
             self._grid_at = self._changes
         return self._grid
 

@@ -106,7 +106,7 @@ class Episode:
         from model.inference import iou
         pts = self.points[:n] if n else self.points
         with torch.no_grad():
-            pred = field_.occupancy(pts).numpy() > 0.5
+            pred = field_.occupancy_fixed(f"iou-{len(pts)}", pts).numpy() > 0.5
         return iou(pred, self.labels[: len(pts)])
 
 

@@ -1,8 +1,9 @@
 """Ground-truth benchmark: ``python -m render.bench [--objects N] [--resolution R] [--spp S]``.
 
-Prints a table: views/s for RGB + exact mask + depth (+ normals), seconds per object for the
-128^3 occupancy by ray parity next to ``trimesh.Trimesh.contains`` on the same grid (ratio measured
-in the same run, and the fraction of cells where they disagree), and peak memory.
+Prints a table: views/s for RGB + exact mask + depth (+ normals) with each RGB integrator
+(``direct``, and Mitsuba's ``path`` as the reference, same run, same views), seconds per object for
+the 128^3 occupancy by ray parity next to ``trimesh.Trimesh.contains`` on the same grid (ratio
+measured in the same run, and the fraction of cells where they disagree), and peak memory.
 """
 from __future__ import annotations
 
@@ -29,7 +30,9 @@ def main(argv=None) -> int:
     from render.occupancy import grid_coords, occupancy_grid
     from render.shapes import make_part
 
+    from dataclasses import replace
     cfg = CaptureConfig(resolution=args.resolution, spp=args.spp)
+    integrators = ("direct", "path")
     c = grid_coords()
     grid = np.stack(np.meshgrid(c, c, c, indexing="ij"), -1).reshape(-1, 3)
     rows = []
@@ -39,33 +42,45 @@ def main(argv=None) -> int:
             mesh = normalise(mesh)
             ply = str(Path(tmp) / f"{k}.ply")
             mesh.export(ply)
-            cap = Capturer(ply, cfg)
             c2ws = camera.look_at(torch.as_tensor(camera.sphere_positions(args.views, k))).numpy()
-            cap.rgb(c2ws[0], 0)  # compile the kernels once
+            t_rgb = {}
+            for name in integrators:
+                cap = Capturer(ply, replace(cfg, integrator=name))
+                cap.rgb(c2ws[0], 0)  # compile the kernels once
+                t0 = time.perf_counter()
+                for i, c2w in enumerate(c2ws):
+                    cap.rgb(c2w, i)
+                t_rgb[name] = (time.perf_counter() - t0) / args.views
             cap.geometry(c2ws[:1])
             t0 = time.perf_counter()
-            for i, c2w in enumerate(c2ws):
-                cap.rgb(c2w, i)
-            t_rgb = time.perf_counter() - t0
-            t0 = time.perf_counter()
             cap.geometry(c2ws)
-            t_geo = time.perf_counter() - t0
+            t_geo = (time.perf_counter() - t0) / args.views
             t0 = time.perf_counter()
             occ = occupancy_grid(cap.scene)
             t_occ = time.perf_counter() - t0
             t0 = time.perf_counter()
             ref = mesh.contains(grid).reshape(occ.shape)
             t_contains = time.perf_counter() - t0
-            rows.append((family, args.views / (t_rgb + t_geo), t_rgb / args.views * 1e3, t_geo / args.views * 1e3,
-                         t_occ, t_contains, float((ref != occ).mean())))
+            rows.append((family, 1 / (t_rgb["direct"] + t_geo), 1 / (t_rgb["path"] + t_geo), t_rgb["direct"] * 1e3,
+                         t_rgb["path"] * 1e3, t_geo * 1e3, t_occ, t_contains, float((ref != occ).mean())))
     print(f"\nMitsuba {args.resolution}x{args.resolution}, {args.spp} spp, {args.views} views/object, "
-          f"torch threads {torch.get_num_threads()}")
-    print(f"{'object':<18}{'views/s':>9}{'rgb ms':>9}{'geo ms':>9}{'occ s':>8}{'contains s':>12}{'speed-up':>10}{'disagree':>10}")
+          f"torch threads {torch.get_num_threads()}; views/s = RGB + exact mask + depth + normals")
+    head = ("object", "views/s", "(path)", "direct ms", "path ms", "geo ms", "occ s", "contains s", "speed-up", "disagree")
+    print(f"{head[0]:<18}{head[1]:>9}{head[2]:>8}{head[3]:>11}{head[4]:>9}{head[5]:>8}{head[6]:>7}{head[7]:>12}"
+          f"{head[8]:>10}{head[9]:>10}")
+
+    def line(name, r):
+        print(f"{name:<18}{r[0]:>9.1f}{r[1]:>8.1f}{r[2]:>11.1f}{r[3]:>9.1f}{r[4]:>8.2f}{r[5]:>7.2f}{r[6]:>12.2f}"
+              f"{r[6] / r[5]:>9.1f}x{r[7]:>10.1e}")
+
     for r in rows:
-        print(f"{r[0]:<18}{r[1]:>9.1f}{r[2]:>9.1f}{r[3]:>9.2f}{r[4]:>8.2f}{r[5]:>12.2f}{r[5] / r[4]:>9.1f}x{r[6]:>10.1e}")
+        line(r[0], r[1:])
     a = np.array([r[1:] for r in rows])
-    print(f"{'mean':<18}{a[:, 0].mean():>9.1f}{a[:, 1].mean():>9.1f}{a[:, 2].mean():>9.2f}{a[:, 3].mean():>8.2f}"
-          f"{a[:, 4].mean():>12.2f}{a[:, 4].mean() / a[:, 3].mean():>9.1f}x{a[:, 5].mean():>10.1e}")
+    mean = a.mean(0)
+    mean[0] = 1 / (a[:, 2] + a[:, 4]).mean() * 1e3  # views/s of the mean time per view, not the mean rate
+    mean[1] = 1 / (a[:, 3] + a[:, 4]).mean() * 1e3
+    line("mean", mean)
+    print(f"direct integrator vs Mitsuba path: {a[:, 3].mean() / a[:, 2].mean():.2f}x faster RGB")
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     print(f"peak memory (max RSS): {peak:.0f} MiB")
     return 0

@@ -31,6 +31,9 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--views", type=positive_int, default=25)
     p.add_argument("--resolution", type=positive_int, default=128)
     p.add_argument("--spp", type=positive_int, default=16)
+    p.add_argument("--integrator", choices=("path", "direct"), default="path",
+                   help="RGB integrator: Mitsuba's path tracer, or the same light transport as one faster "
+                        "kernel (render/capture.py); the shipped checkpoints were trained on 'path'")
     p.add_argument("--workers", type=positive_int, default=1)
     p.add_argument("--shard", type=shard_arg, default=(0, 1), help="I/N: build only objects with index %% N == I")
     p.add_argument("--seed", type=int, default=0, help="seed of the procedural generator")
@@ -60,7 +63,8 @@ def object_specs(args):
 def build_config(args) -> dict:
     from render.capture import CaptureConfig
     from render.dataset import config_dict
-    config = {"capture": config_dict(CaptureConfig(resolution=args.resolution, spp=args.spp)),
+    config = {"capture": config_dict(CaptureConfig(resolution=args.resolution, spp=args.spp,
+                                                   integrator=args.integrator)),
               "views": args.views, "seed": args.seed,
               "source": str(args.source.resolve()) if args.source else "procedural"}
     return json.loads(json.dumps(config))  # the form it takes in manifest.json (tuples -> lists)
@@ -123,7 +127,8 @@ def main(argv=None) -> int:
     config = build_config(args)
     old = args.out / "manifest.json"
     if old.is_file():
-        previous = json.loads(old.read_text()).get("config")
+        from render.dataset import with_legacy_defaults
+        previous = with_legacy_defaults(json.loads(old.read_text()).get("config"))
         if previous != config:
             fail(f"--out {args.out}: holds a dataset built with other settings ({_diff(previous, config)}); use a new folder")
     from tqdm import tqdm

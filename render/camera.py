@@ -100,19 +100,19 @@ def pixel_directions_camera(resolution: int, fov_deg: float = FOV_DEG,
 
 def camera_rays(c2w: torch.Tensor, resolution: int, fov_deg: float = FOV_DEG
                 ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-    """World-space rays through the pixel centres of one camera.
+    """World-space rays through the pixel centres of one camera or a batch of cameras.
 
     Args:
-        c2w: (4, 4) OpenGL camera-to-world.
+        c2w: (..., 4, 4) OpenGL camera-to-world.
     Returns:
-        origins (R*R, 3), unit directions (R*R, 3), and ``z_per_t`` (R*R,): the z-depth reached per
-        unit of distance along each ray (so z-depth = t * z_per_t).
+        origins (..., R*R, 3), unit directions (..., R*R, 3), and ``z_per_t`` (..., R*R): the z-depth
+        reached per unit of distance along each ray (so z-depth = t * z_per_t).
     """
     d_cam = pixel_directions_camera(resolution, fov_deg, c2w.dtype).reshape(-1, 3)
     norm = d_cam.norm(dim=-1)
-    d_world = (d_cam / norm[:, None]) @ c2w[:3, :3].T
-    origins = c2w[:3, 3].expand_as(d_world)
-    return origins, d_world, 1.0 / norm
+    d_world = (d_cam / norm[:, None]) @ c2w[..., :3, :3].transpose(-1, -2)
+    origins = c2w[..., None, :3, 3].expand_as(d_world)
+    return origins, d_world, (1.0 / norm).expand(d_world.shape[:-1])
 
 
 def world_to_camera(points: torch.Tensor, c2w: torch.Tensor) -> torch.Tensor:

@@ -1,8 +1,18 @@
 """Mitsuba 3 captures: path-traced RGB of a specular object, and exact mask / depth / normals.
 
-The scene is plain data (:func:`scene_dict`). RGB is path traced; mask, depth and normals come
-from one ray per pixel through the pixel centre intersected with :meth:`Scene.ray_intersect`, so
-they are exact (not averaged over the pixel footprint).
+The scene is plain data (:func:`scene_dict`). RGB is path traced, by one of two integrators with
+the same expected image (checked against each other in the tests):
+
+* ``path``: Mitsuba's ``path`` integrator through :func:`mitsuba.render` (max depth 2: direct light
+  of the sun and the sky, multiple importance sampled, one emitter chosen per sample);
+* ``direct``: the same light transport written as one Dr.Jit kernel over Mitsuba's scene, sensor
+  and BSDF — every sample sends a shadow ray to the (delta) sun and samples the BSDF towards the
+  constant sky, which a shadow test then accepts or rejects; pixels are box-filtered sample means.
+  No MIS and no emitter choice are needed for these two lights, so it does less work per sample
+  and has less noise.
+
+Mask, depth and normals come from one ray per pixel through the pixel centre intersected with
+:meth:`Scene.ray_intersect`, so they are exact (not averaged over the pixel footprint).
 """
 from __future__ import annotations
 
@@ -27,6 +37,7 @@ class CaptureConfig:
     environment: float = 1.0          # constant white environment: the white background
     sun_irradiance: float = 3.0
     sun_direction: tuple = (-0.4, -0.3, -1.0)
+    integrator: str = "path"          # "path" (mitsuba.render) or "direct" (same expectation, faster); see module doc
 
 
 def scene_dict(mesh_ply: str, cfg: CaptureConfig, c2w: np.ndarray | None = None) -> dict:
@@ -75,8 +86,43 @@ class Capturer:
         """(R, R, 3) float32 linear RGB for an OpenGL camera-to-world."""
         self.params["sensor.to_world"] = self.mi.Transform4f(camera.opengl_to_mitsuba(c2w).tolist())
         self.params.update()
+        if self.cfg.integrator == "direct":
+            return self._direct(seed % (2 ** 31))
+        if self.cfg.integrator != "path":
+            raise ValueError(f"integrator {self.cfg.integrator!r}: expected 'path' or 'direct'")
         img = self.mi.render(self.scene, spp=self.cfg.spp, seed=seed % (2 ** 31))
         return np.asarray(img, dtype=np.float32)[..., :3]
+
+    def _direct(self, seed: int) -> np.ndarray:
+        """The ``direct`` integrator (module doc): (R, R, 3) float32 linear RGB of the current sensor."""
+        mi, cfg = self.mi, self.cfg
+        import drjit as dr
+        R, spp = cfg.resolution, cfg.spp
+        sensor = self.scene.sensors()[0]
+        n = R * R * spp
+        pixel = dr.arange(mi.UInt32, n) // spp                  # spp consecutive samples per pixel
+        sampler = sensor.sampler().clone()
+        sampler.seed(seed, n)
+        film_pos = mi.Point2f((mi.Float(pixel % R) + sampler.next_1d()) / R,
+                              (mi.Float(pixel // R) + sampler.next_1d()) / R)
+        ray, _ = sensor.sample_ray(0.0, 0.5, film_pos, mi.Point2f(0.5))  # pinhole: the aperture sample is unused
+        si = self.scene.ray_intersect(ray)
+        hit = si.is_valid()
+        bsdf, ctx = si.bsdf(ray), mi.BSDFContext()
+        sun = np.asarray(cfg.sun_direction, np.float64)
+        to_sun = mi.Vector3f(*[float(v) for v in -sun / np.linalg.norm(sun)])
+        sun_f = bsdf.eval(ctx, si, si.to_local(to_sun), hit)     # BSDF x cosine
+        facing = hit & dr.any(sun_f > 0)                         # no shadow ray where the BSDF is 0 anyway
+        sunlit = facing & ~self.scene.ray_test(si.spawn_ray(to_sun), facing)
+        radiance = dr.select(sunlit, sun_f * cfg.sun_irradiance, 0.0)
+        bs, weight = bsdf.sample(ctx, si, sampler.next_1d(), sampler.next_2d(), hit)  # BSDF x cosine / pdf
+        towards = hit & dr.any(weight > 0)
+        sky = towards & ~self.scene.ray_test(si.spawn_ray(si.to_world(bs.wo)), towards)
+        radiance += dr.select(sky, weight * cfg.environment, 0.0)
+        radiance = dr.select(hit, radiance, mi.Color3f(cfg.environment))
+        dr.eval(radiance)                                        # one kernel for all three channels
+        img = np.stack([np.asarray(dr.block_sum(c, spp)) for c in (radiance.x, radiance.y, radiance.z)], -1) / spp
+        return img.reshape(R, R, 3).astype(np.float32)
 
     def geometry(self, c2ws: np.ndarray) -> dict[str, np.ndarray]:
         """Exact per-pixel geometry of V cameras from their pixel-centre rays.
@@ -88,17 +134,18 @@ class Capturer:
             normal (V, R, R, 3) float32 world-space geometric normals (0 off the object).
         """
         R = self.cfg.resolution
-        rays = [camera.camera_rays(torch.as_tensor(c, dtype=torch.float64), R) for c in c2ws]
-        o = torch.cat([r[0] for r in rays]).numpy()
-        d = torch.cat([r[1] for r in rays]).numpy()
-        z_per_t = torch.cat([r[2] for r in rays]).numpy()
-        return self.cast(o, d, z_per_t, (len(c2ws), R, R))
+        o, d, z_per_t = camera.camera_rays(torch.as_tensor(np.asarray(c2ws), dtype=torch.float64), R)
+        return self.cast(o.reshape(-1, 3).numpy(), d.reshape(-1, 3).numpy(), z_per_t.reshape(-1).numpy(),
+                         (len(c2ws), R, R))
 
     def cast(self, o: np.ndarray, d: np.ndarray, z_per_t: np.ndarray, shape: tuple) -> dict[str, np.ndarray]:
         mi = self.mi
         ray = mi.Ray3f(mi.Point3f(*o.T.astype(np.float32)), mi.Vector3f(*d.T.astype(np.float32)))
-        si = self.scene.ray_intersect(ray)
-        hit = np.asarray(si.is_valid(), dtype=bool)
+        import drjit as dr
+        si = self.scene.ray_intersect(ray, mi.RayFlags.Minimal, False)  # t, position, geometric normal
+        valid = si.is_valid()
+        dr.eval(valid, si.t, si.n)                               # one intersection kernel, not one per output
+        hit = np.asarray(valid, dtype=bool)
         t = np.where(hit, np.asarray(si.t, dtype=np.float64), 0.0)
         depth = np.where(hit, t * z_per_t, BACKGROUND_DEPTH).astype(np.float32)
         n = np.stack([np.asarray(c) for c in (si.n.x, si.n.y, si.n.z)], -1) * hit[:, None]

@@ -172,9 +172,20 @@ def load_object_occupancy(obj_dir: Path) -> np.ndarray:
     return load_occupancy(obj_dir / "occupancy.npz")
 
 
+# Capture settings added after datasets were built without them, with the value those builds used.
+LEGACY_CAPTURE = {"integrator": "path"}
+
+
+def with_legacy_defaults(config: dict | None) -> dict | None:
+    """A manifest's build configuration with capture keys it predates filled in as they were then."""
+    if not isinstance(config, dict) or not isinstance(config.get("capture"), dict):
+        return config
+    return {**config, "capture": {**LEGACY_CAPTURE, **config["capture"]}}
+
+
 def capture_config_of(root: Path) -> CaptureConfig:
-    return CaptureConfig(**{k: tuple(v) if isinstance(v, list) else v
-                            for k, v in read_manifest(root)["config"]["capture"].items()})
+    capture = with_legacy_defaults(read_manifest(root)["config"])["capture"]
+    return CaptureConfig(**{k: tuple(v) if isinstance(v, list) else v for k, v in capture.items()})
 
 
 def config_dict(cfg: CaptureConfig) -> dict:

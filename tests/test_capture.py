@@ -80,3 +80,30 @@ def test_normals_are_unit_on_object(objects):
     mask = read_png(objects[0] / "mask/000.png") > 127
     assert np.allclose(np.linalg.norm(n[mask], axis=-1), 1, atol=1e-4)
     assert (n[~mask] == 0).all()
+
+
+def test_direct_integrator_has_the_expectation_of_mitsuba_path(objects):
+    """The one-kernel ``direct`` RGB integrator against Mitsuba's ``path`` (max depth 2) at 512 spp:
+    the same image up to Monte Carlo noise, no bias in the image mean or per channel."""
+    import torch
+    from dataclasses import replace
+    from render import camera
+    from render.capture import CaptureConfig, Capturer
+    c2w = camera.look_at(torch.tensor([0.45, -0.5, 0.4], dtype=torch.float64)).numpy()
+    cfg = CaptureConfig(resolution=32, spp=512)
+    images = {name: Capturer(str(objects[0] / "mesh.ply"), replace(cfg, integrator=name)).rgb(c2w, 3)
+              for name in ("path", "direct")}
+    diff = images["direct"] - images["path"]
+    on_object = images["path"].mean(-1) < 0.99
+    assert on_object.mean() > 0.1                              # the view sees the part
+    assert np.abs(diff.reshape(-1, 3).mean(0)).max() < 3e-3, diff.reshape(-1, 3).mean(0)
+    assert np.abs(diff[on_object]).mean() < 0.015, np.abs(diff[on_object]).mean()
+    assert (images["direct"][~on_object] == images["path"][~on_object]).mean() > 0.9   # exact white background
+
+
+def test_legacy_datasets_read_as_built_with_path(small_dataset):
+    from render.dataset import capture_config_of, with_legacy_defaults
+    old = {"capture": {"spp": 16}, "views": 25}
+    assert with_legacy_defaults(old)["capture"] == {"spp": 16, "integrator": "path"}
+    assert with_legacy_defaults(old)["views"] == 25
+    assert capture_config_of(small_dataset).integrator in ("path", "direct")

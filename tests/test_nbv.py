@@ -49,6 +49,41 @@ def test_fast_path_matches_direct_path():
     assert same >= 9
 
 
+def test_model_field_feature_cache_matches_direct_queries(tiny_checkpoint):
+    """occupancy_fixed reuses per-view features across acquisitions and undos: same answers."""
+    from model.checkpoint import load_model
+    from nbv.fields import ModelField
+    from render import camera
+    model, _ = load_model(tiny_checkpoint)
+    field = ModelField(model, chunk=700)          # several chunks, a ragged last one
+    rng = np.random.default_rng(3)
+    pts = torch.as_tensor(rng.uniform(-0.4, 0.4, (2000, 3)), dtype=torch.float32)
+    other = torch.as_tensor(rng.uniform(-0.4, 0.4, (500, 3)), dtype=torch.float32)
+    R = model.cfg.resolution
+
+    def view(k):
+        c2w = camera.look_at(torch.as_tensor(camera.sphere_positions(1, k)[0])).numpy()
+        return rng.integers(0, 256, (R, R, 3), dtype=np.uint8), np.zeros((R, R), bool), c2w
+
+    def check():
+        for key, p in (("a", pts), ("b", other), ("a", pts)):
+            fast, slow = field.occupancy_fixed(key, p), field.occupancy(p)
+            assert fast.shape == slow.shape
+            assert torch.allclose(fast, slow, atol=1e-5), (len(field.views), (fast - slow).abs().max())
+
+    for k in range(3):
+        field.add_view(*view(k))
+        check()
+    field.pop_view()
+    check()
+    field.add_view(*view(7))
+    check()
+    assert len(field._fixed["a"][1]) == 3            # one cached feature block per current view
+    field.reset()
+    field.add_view(*view(9))
+    check()
+
+
 class SoftSphereField(Field):
     def _occupancy(self, points):
         return torch.sigmoid((0.25 - points.norm(dim=-1)) / 0.03)
