@@ -17,12 +17,23 @@ import numpy as np
 import torch
 
 
+def median_seconds(fn, repeats: int) -> float:
+    """Median wall time of ``repeats`` calls of ``fn``."""
+    times = []
+    for _ in range(max(1, repeats)):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return float(np.median(times))
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="python -m render.bench")
     p.add_argument("--objects", type=int, default=4)
     p.add_argument("--views", type=int, default=25)
     p.add_argument("--resolution", type=int, default=128)
     p.add_argument("--spp", type=int, default=16)
+    p.add_argument("--repeats", type=int, default=3, help="each timing is the median of this many runs")
     args = p.parse_args(argv)
     from render import camera
     from render.capture import CaptureConfig, Capturer
@@ -47,14 +58,9 @@ def main(argv=None) -> int:
             for name in integrators:
                 cap = Capturer(ply, replace(cfg, integrator=name))
                 cap.rgb(c2ws[0], 0)  # compile the kernels once
-                t0 = time.perf_counter()
-                for i, c2w in enumerate(c2ws):
-                    cap.rgb(c2w, i)
-                t_rgb[name] = (time.perf_counter() - t0) / args.views
+                t_rgb[name] = median_seconds(lambda: [cap.rgb(c2w, i) for i, c2w in enumerate(c2ws)], args.repeats) / args.views
             cap.geometry(c2ws[:1])
-            t0 = time.perf_counter()
-            cap.geometry(c2ws)
-            t_geo = (time.perf_counter() - t0) / args.views
+            t_geo = median_seconds(lambda: cap.geometry(c2ws), args.repeats) / args.views
             t0 = time.perf_counter()
             occ = occupancy_grid(cap.scene)
             t_occ = time.perf_counter() - t0
@@ -64,7 +70,8 @@ def main(argv=None) -> int:
             rows.append((family, 1 / (t_rgb["direct"] + t_geo), 1 / (t_rgb["path"] + t_geo), t_rgb["direct"] * 1e3,
                          t_rgb["path"] * 1e3, t_geo * 1e3, t_occ, t_contains, float((ref != occ).mean())))
     print(f"\nMitsuba {args.resolution}x{args.resolution}, {args.spp} spp, {args.views} views/object, "
-          f"torch threads {torch.get_num_threads()}; views/s = RGB + exact mask + depth + normals")
+          f"torch threads {torch.get_num_threads()}, median of {args.repeats} runs; "
+          f"views/s = RGB + exact mask + depth + normals")
     head = ("object", "views/s", "(path)", "direct ms", "path ms", "geo ms", "occ s", "contains s", "speed-up", "disagree")
     print(f"{head[0]:<18}{head[1]:>9}{head[2]:>8}{head[3]:>11}{head[4]:>9}{head[5]:>8}{head[6]:>7}{head[7]:>12}"
           f"{head[8]:>10}{head[9]:>10}")
