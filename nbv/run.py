@@ -38,7 +38,11 @@ def parse_args(argv=None):
     p.add_argument("--budget", type=positive_int, default=5)
     p.add_argument("--out", type=Path, default=Path("results/nbv"))
     p.add_argument("--objects", type=positive_int)
-    p.add_argument("--workers", type=positive_int, default=1, help="accepted for launchers; episodes run in this process")
+    p.add_argument("--workers", type=positive_int, default=1,
+                   help="worker processes (cores shared between them); results are identical for any W")
+    p.add_argument("--threads", type=positive_int,
+                   help="torch and Dr.Jit threads per process (default: cores / workers); runs with equal "
+                        "threads per process give identical episodes for any --workers")
     p.add_argument("--shard", type=shard_arg, default=(0, 1))
     p.add_argument("--preset", default=None, help="uncertainty preset (default: paper-3d, or paper-2d for a 2D checkpoint)")
     p.add_argument("--grid", type=positive_int, default=32, help="fast-path grid resolution")
@@ -165,6 +169,57 @@ def run_episode(ep: Episode, init: int, policy: str, base_field, decision_field,
     return rows
 
 
+class EpisodeRunner:
+    """Runs (object, init, policy) episodes, keeping the last object's Episode (GT, capturer)."""
+
+    def __init__(self, args, cfg, two_d: bool, model):
+        from nbv.fields import CachedField, ModelField
+        self.args, self.cfg, self.two_d = args, cfg, two_d
+        self.base = ModelField(model)
+        self.decision_field = self.base if args.direct else CachedField(self.base, args.grid)
+        self.current: Episode | None = None
+
+    def __call__(self, task: tuple[str, int, str]) -> list[dict]:
+        oid, init, policy = task
+        a = self.args
+        if self.current is None or self.current.object_id != oid:
+            self.current = Episode(a.data / "objects" / oid, a.iou_points, a.psnr_views if self.two_d else 0,
+                                   a.psnr_pixels)
+        return run_episode(self.current, init, policy, self.base, self.decision_field, self.cfg, a)
+
+
+_WORKER: EpisodeRunner | None = None
+
+
+def set_threads(n: int) -> None:
+    """Threads of this process for torch and Dr.Jit. (Gradient-policy iterates amplify float
+    rounding, which depends on the thread count; other policies do not notice.)"""
+    torch.set_num_threads(n)
+    from render.backend import mitsuba
+    mitsuba()
+    import drjit as dr
+    dr.set_thread_count(n)
+
+
+def _init_worker(args, cfg, two_d: bool, threads: int) -> None:
+    """Pool initialiser: die with the parent, share the cores, load the model once."""
+    global _WORKER
+    try:  # Linux: a SIGKILLed parent takes its workers with it (PR_SET_PDEATHSIG)
+        import ctypes
+        import signal
+        ctypes.CDLL("libc.so.6").prctl(1, signal.SIGTERM)
+    except OSError:
+        pass
+    set_threads(threads)
+    from model.checkpoint import load_model
+    model, _ = load_model(args.checkpoint)
+    _WORKER = EpisodeRunner(args, cfg, two_d, model)
+
+
+def _run_in_worker(task):
+    return _WORKER(task)
+
+
 def _row(ep, init, policy, step, iou, seconds, pos, u, cand_u, psnr) -> dict:
     return {"object": ep.object_id, "init": init, "policy": policy, "step": step, "iou": round(iou, 6),
             "seconds": round(seconds, 4), "x": float(pos[0]), "y": float(pos[1]), "z": float(pos[2]),
@@ -235,7 +290,6 @@ def _check_same_run(path: Path, new: dict) -> None:
 
 def main(argv=None) -> int:
     args = parse_args(argv)
-    from nbv.fields import CachedField, ModelField
     from nbv.uncertainty import resolve_preset
     from model.cli import open_checkpoint_and_split
     from render.dataset import sha256
@@ -264,16 +318,21 @@ def main(argv=None) -> int:
     (args.out / "config.json").write_text(json.dumps(run_config, indent=1, default=str))
     from tqdm import tqdm
     bar = tqdm(total=len(todo), desc="episodes", unit="ep", dynamic_ncols=True)
-    base = ModelField(model)
-    decision_field = base if args.direct else CachedField(base, args.grid)
-    current = None
     start = time.time()
-    for oid, init, policy in todo:
-        if current is None or current.object_id != oid:
-            current = Episode(args.data / "objects" / oid, args.iou_points, args.psnr_views if two_d else 0,
-                              args.psnr_pixels)
-        append_rows(episodes_path, run_episode(current, init, policy, base, decision_field, cfg, args))
-        bar.update(1)
+    threads = args.threads or max(1, (os.cpu_count() or 1) // args.workers)
+    if args.workers == 1:
+        set_threads(threads)
+        runner = EpisodeRunner(args, cfg, two_d, model)
+        for task in todo:
+            append_rows(episodes_path, runner(task))
+            bar.update(1)
+    elif todo:
+        import multiprocessing as mp
+        with mp.get_context("spawn").Pool(args.workers, _init_worker, (args, cfg, two_d, threads)) as pool:
+            # tasks stay in object order, so a worker mostly keeps its Episode between tasks
+            for rows in pool.imap_unordered(_run_in_worker, todo):
+                append_rows(episodes_path, rows)     # one writer: the parent
+                bar.update(1)
     bar.close()
     from nbv.report import chosen_views_grid, summarise_run
     summary = summarise_run(args.out, args.budget)

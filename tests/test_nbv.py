@@ -147,7 +147,7 @@ def read_csv(path):
 def test_run_and_resume_after_kill(small_dataset, tiny_checkpoint, tmp_path):
     full = tmp_path / "full"
     args = ["--data", str(small_dataset), "--checkpoint", str(tiny_checkpoint), *RUN,
-            "--policies", "candidate,random,even,odd,gradient,oracle"]
+            "--policies", "candidate,random,even,odd,gradient,oracle", "--threads", "1"]
     r = run_module("nbv.run", *args, "--out", str(full))
     assert r.returncode == 0, r.stderr[-3000:]
     rows = read_csv(full / "episodes.csv")
@@ -164,7 +164,9 @@ def test_run_and_resume_after_kill(small_dataset, tiny_checkpoint, tmp_path):
     assert {"diff_mean", "ci_low", "ci_high"} <= set(summary["vs_random"]["candidate"]["2"])
     assert (full / "iou_vs_views.png").is_file() and (full / "improvement_over_random.png").is_file()
 
+    # the killed run uses two worker processes (the parent is killed; its workers die with it)
     killed = tmp_path / "killed"
+    args = [*args, "--workers", "2"]
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     proc = subprocess.Popen([sys.executable, "-m", "nbv.run", *args, "--out", str(killed)], cwd=ROOT, env=env,
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
@@ -179,9 +181,9 @@ def test_run_and_resume_after_kill(small_dataset, tiny_checkpoint, tmp_path):
     assert r.returncode == 0, r.stderr[-3000:]
     key = lambda row: (row["object"], row["init"], row["policy"], int(row["step"]))
     assert sorted(map(key, read_csv(killed / "episodes.csv"))) == sorted(map(key, rows))
-    a = {key(x): x["iou"] for x in rows}
-    b = {key(x): x["iou"] for x in read_csv(killed / "episodes.csv")}
-    assert a == b
+    a = {key(x): (x["iou"], x["x"], x["y"], x["z"]) for x in rows}
+    b = {key(x): (x["iou"], x["x"], x["y"], x["z"]) for x in read_csv(killed / "episodes.csv")}
+    assert a == b, "one process and two workers (with a kill between) disagree"
 
 
 @pytest.mark.parametrize("extra, needle", [
