@@ -39,7 +39,7 @@ def parse_args(argv=None):
     p.add_argument("--out", type=Path, default=Path("results/nbv"))
     p.add_argument("--objects", type=positive_int)
     p.add_argument("--workers", type=positive_int, default=1,
-                   help="worker processes (cores shared between them); results are identical for any W")
+                   help="worker processes sharing the cores; identical episodes for any W at equal --threads")
     p.add_argument("--threads", type=positive_int,
                    help="torch and Dr.Jit threads per process (default: cores / workers); runs with equal "
                         "threads per process give identical episodes for any --workers")
