@@ -77,6 +77,10 @@ class Capturer:
     """Renders views of one object; the scene is loaded once and only the camera moves."""
 
     def __init__(self, mesh_ply: str, cfg: CaptureConfig = CaptureConfig()):
+        if cfg.integrator not in ("path", "direct"):
+            raise ValueError(f"integrator {cfg.integrator!r}: expected 'path' or 'direct'")
+        if cfg.integrator == "direct" and cfg.max_depth != 2:
+            raise ValueError(f"integrator 'direct' is the max_depth=2 light transport; max_depth={cfg.max_depth} needs 'path'")
         self.mi = mitsuba()
         self.cfg = cfg
         self.scene = self.mi.load_dict(scene_dict(mesh_ply, cfg))
@@ -88,8 +92,6 @@ class Capturer:
         self.params.update()
         if self.cfg.integrator == "direct":
             return self._direct(seed % (2 ** 31))
-        if self.cfg.integrator != "path":
-            raise ValueError(f"integrator {self.cfg.integrator!r}: expected 'path' or 'direct'")
         img = self.mi.render(self.scene, spp=self.cfg.spp, seed=seed % (2 ** 31))
         return np.asarray(img, dtype=np.float32)[..., :3]
 
