@@ -288,6 +288,15 @@ def _check_same_run(path: Path, new: dict) -> None:
         fail(f"{path.parent}: holds a run with different {', '.join(differ)}; use a new --out folder")
 
 
+def _policies_so_far(path: Path, policies: list[str]) -> list[str]:
+    """The folder's policies after this run: those of earlier runs into it, then the new ones."""
+    try:
+        old = json.loads(path.read_text()).get("policies", []) if path.is_file() else []
+    except json.JSONDecodeError:
+        old = []
+    return list(dict.fromkeys([*old, *policies]))
+
+
 def main(argv=None) -> int:
     args = parse_args(argv)
     from nbv.uncertainty import resolve_preset
@@ -310,6 +319,7 @@ def main(argv=None) -> int:
         "direct": args.direct, "iou_points": args.iou_points, "seed": args.seed, "supervision": "2d" if two_d else "3d",
         "gradient_steps": args.gradient_steps, "psnr_views": args.psnr_views if two_d else 0}
     _check_same_run(args.out / "config.json", run_config)
+    run_config["policies"] = _policies_so_far(args.out / "config.json", args.policy_list)
     try:
         done = {(r["object"], int(r["init"]), r["policy"]) for r in read_episodes(episodes_path, args.budget)}
     except ValueError as exc:

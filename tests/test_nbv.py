@@ -237,3 +237,11 @@ def test_run_refuses_to_mix_with_another_run(small_dataset, tiny_checkpoint, tmp
     r = run_module("nbv.run", "--data", str(small_dataset), "--checkpoint", str(tiny_checkpoint), "--out", str(out),
                    *RUN)
     assert r.returncode != 0 and needle in r.stderr and "Traceback" not in r.stderr, r.stderr[-2000:]
+
+
+def test_config_lists_the_policies_of_every_run_into_a_folder(tmp_path):
+    from nbv.run import _policies_so_far
+    cfg = tmp_path / "config.json"
+    assert _policies_so_far(cfg, ["candidate", "random"]) == ["candidate", "random"]
+    cfg.write_text(json.dumps({"policies": ["candidate", "random"]}))
+    assert _policies_so_far(cfg, ["oracle", "random"]) == ["candidate", "random", "oracle"]
