@@ -112,7 +112,7 @@ class DeepSetLayer(nn.Module):
 
     def forward(self, h: torch.Tensor) -> torch.Tensor:
         """(B, K, N, W) -> (B, K, N, W)."""
-        pooled = h.amax(dim=1, keepdim=True)  # amax: 6x faster than max(dim).values on CPU (no indices)
+        pooled = h.amax(dim=1, keepdim=True)  # amax, not max(dim).values: no indices to compute
         return F.relu(self.fc_self(h) + self.fc_pool(pooled))
 
 

@@ -32,11 +32,8 @@ class Field:
 
     def occupancy(self, points: torch.Tensor) -> torch.Tensor:
         """(..., 3) points -> (...) probabilities in [0, 1]; 0 outside the cube (protocol)."""
-        shape = points.shape[:-1]
         flat = points.reshape(-1, 3)
-        occ = self._occupancy(flat)
-        inside = (flat.abs() <= CUBE_HALF).all(-1)
-        return torch.where(inside, occ.to(points.dtype), torch.zeros_like(points[..., 0].reshape(-1))).reshape(shape)
+        return _zero_outside_cube(flat, self._occupancy(flat)).to(points.dtype).reshape(points.shape[:-1])
 
     def occupancy_fixed(self, key: str, points: torch.Tensor) -> torch.Tensor:
         """:meth:`occupancy` of a point set that recurs while views arrive (the fast-path grid, the IoU
@@ -46,6 +43,11 @@ class Field:
 
     def _occupancy(self, points: torch.Tensor) -> torch.Tensor:  # (N, 3) -> (N,)
         raise NotImplementedError
+
+
+def _zero_outside_cube(flat: torch.Tensor, occ: torch.Tensor) -> torch.Tensor:
+    """(N,) occupancy of (N, 3) points, set to 0 outside the cube (protocol)."""
+    return torch.where((flat.abs() <= CUBE_HALF).all(-1), occ, torch.zeros_like(occ))
 
 
 def _sample_grid(volume: torch.Tensor, points: torch.Tensor) -> torch.Tensor:
@@ -104,9 +106,7 @@ class ModelField(Field):
             for j in range(0, len(flat), self.chunk):
                 x = torch.stack([f[j:j + self.chunk] for f in feats])[None]      # (1, K, n, H)
                 out.append(torch.sigmoid(self.model.head(self.model.pool_views(x))[0, :, 0]))
-        occ = torch.cat(out)
-        inside = (flat.abs() <= CUBE_HALF).all(-1)
-        return torch.where(inside, occ, torch.zeros_like(occ)).to(points.dtype).reshape(points.shape[:-1])
+        return _zero_outside_cube(flat, torch.cat(out)).to(points.dtype).reshape(points.shape[:-1])
 
     def _occupancy(self, points: torch.Tensor) -> torch.Tensor:
         if not self.views:

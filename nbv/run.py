@@ -41,7 +41,7 @@ def parse_args(argv=None):
     p.add_argument("--workers", type=positive_int, default=1,
                    help="worker processes sharing the cores; identical episodes for any W at equal --threads")
     p.add_argument("--threads", type=positive_int,
-                   help="torch and Dr.Jit threads per process (default: cores / workers); runs with equal "
+                   help="torch and Dr.Jit threads per process (default: torch's thread count / workers); runs with equal "
                         "threads per process give identical episodes for any --workers")
     p.add_argument("--shard", type=shard_arg, default=(0, 1))
     p.add_argument("--preset", default=None, help="uncertainty preset (default: paper-3d, or paper-2d for a 2D checkpoint)")
@@ -329,7 +329,7 @@ def main(argv=None) -> int:
     from tqdm import tqdm
     bar = tqdm(total=len(todo), desc="episodes", unit="ep", dynamic_ncols=True)
     start = time.time()
-    threads = args.threads or max(1, (os.cpu_count() or 1) // args.workers)
+    threads = args.threads or max(1, torch.get_num_threads() // args.workers)  # honours OMP_NUM_THREADS
     if args.workers == 1:
         set_threads(threads)
         runner = EpisodeRunner(args, cfg, two_d, model)

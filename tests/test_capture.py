@@ -106,4 +106,4 @@ def test_legacy_datasets_read_as_built_with_path(small_dataset):
     old = {"capture": {"spp": 16}, "views": 25}
     assert with_legacy_defaults(old)["capture"] == {"spp": 16, "integrator": "path"}
     assert with_legacy_defaults(old)["views"] == 25
-    assert capture_config_of(small_dataset).integrator in ("path", "direct")
+    assert capture_config_of(small_dataset).integrator == "path"     # built with the default
