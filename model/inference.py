@@ -6,10 +6,14 @@ import torch
 
 from model.network import OccupancyNetwork
 
+# Points per network call: (K, chunk, hidden) activations of ~4 MB per view stay in cache and in the
+# allocator's free lists; 8192 was 1.45x faster than 65536 for 100k points (docs/RESULTS.md).
+POINT_CHUNK = 8192
+
 
 @torch.no_grad()
 def predict_occupancy(model: OccupancyNetwork, images: np.ndarray, c2w: np.ndarray, points: np.ndarray,
-                      chunk: int = 20000) -> np.ndarray:
+                      chunk: int = POINT_CHUNK) -> np.ndarray:
     """Occupancy probabilities of one object from K views.
 
     Args:

@@ -113,7 +113,10 @@ class DeepSetLayer(nn.Module):
     def forward(self, h: torch.Tensor) -> torch.Tensor:
         """(B, K, N, W) -> (B, K, N, W)."""
         pooled = h.amax(dim=1, keepdim=True)  # amax, not max(dim).values: no indices to compute
-        return F.relu(self.fc_self(h) + self.fc_pool(pooled))
+        per_point = F.linear(pooled, self.fc_pool.weight, self.fc_self.bias)   # (B, 1, N, W)
+        # in place on the fresh matmul output: one pass less over (B, K, N, W) per op (autograd-safe:
+        # the matmul's backward needs its inputs, relu's its output)
+        return torch.matmul(h, self.fc_self.weight.t()).add_(per_point).relu_()
 
 
 class OccupancyNetwork(nn.Module):

@@ -65,9 +65,10 @@ class ModelField(Field):
     then costs one view's features plus the cross-view layers, not K views' worth.
     """
 
-    def __init__(self, model, chunk: int = 65536):
+    def __init__(self, model, chunk: int | None = None):
+        from model.inference import POINT_CHUNK
         super().__init__()
-        self.model, self.chunk = model.eval(), chunk
+        self.model, self.chunk = model.eval(), chunk or POINT_CHUNK
         self._maps: list[list[torch.Tensor]] = []
         self._fixed: dict[str, tuple[torch.Tensor, list[torch.Tensor]]] = {}  # key -> (points, [(N, H) per view])
 

@@ -75,6 +75,7 @@ class Episode:
         self.capturer = Capturer(str(obj_dir / "mesh.ply"), cfg)
         self.points = torch.as_tensor(uniform_points(self.object_id, iou_points), dtype=torch.float32)
         self.labels = points_inside(self.capturer.scene, self.points.numpy().astype(np.float64))
+        self.first_step: dict[int, tuple] = {}  # init -> (IoU, PSNR) after the shared first view
         self.psnr_targets = []
         if psnr_views:  # 2D models: seeded dataset views (exact Mitsuba captures) and pixels
             from render.camera import stable_seed
@@ -159,7 +160,10 @@ def run_episode(ep: Episode, init: int, policy: str, base_field, decision_field,
         return iou_after_each(ep, decision_field, base_field, init, [pos], args.oracle_points)[0]
 
     acquire_here(first)
-    rows.append(_row(ep, init, policy, 1, ep.iou(base_field), 0.0, first, float("nan"), [], ep.psnr(base_field)))
+    if init not in ep.first_step:  # every policy of (object, init) starts from the same capture
+        ep.first_step[init] = (ep.iou(base_field), ep.psnr(base_field))
+    iou1, psnr1 = ep.first_step[init]
+    rows.append(_row(ep, init, policy, 1, iou1, 0.0, first, float("nan"), [], psnr1))
     for step in range(2, args.budget + 1):
         d = decide(policy, decision_field, np.array(acquired), rng, cfg.for_selection(step - 1),
                    score_fn=oracle_score, gradient_steps=args.gradient_steps)
@@ -271,7 +275,8 @@ def append_rows(path: Path, rows: list[dict], fields: list[str] = FIELDS) -> Non
 
 
 RESUME_KEYS = ("dataset_checksum", "checkpoint_sha256", "preset", "uncertainty", "grid", "direct",
-               "iou_points", "seed", "gradient_steps", "psnr_views", "budget")
+               "iou_points", "oracle_points", "seed", "gradient_steps", "psnr_views", "budget")
+LEGACY_RUN = {"oracle_points": 20000}  # settings that config.json files of older runs do not record
 
 
 def _check_same_run(path: Path, new: dict) -> None:
@@ -282,6 +287,7 @@ def _check_same_run(path: Path, new: dict) -> None:
         old = json.loads(path.read_text())
     except json.JSONDecodeError:
         return  # never written whole; nothing to protect
+    old = {**LEGACY_RUN, **old}
     new_json = json.loads(json.dumps(new, default=str))
     differ = [k for k in RESUME_KEYS if old.get(k) != new_json.get(k)]
     if differ:
@@ -316,7 +322,7 @@ def main(argv=None) -> int:
         "data": str(args.data), "dataset_checksum": manifest["checksum"], "checkpoint": str(args.checkpoint),
         "checkpoint_sha256": sha256(args.checkpoint), "split": args.split, "policies": args.policy_list, "inits": args.inits,
         "budget": args.budget, "preset": preset, "uncertainty": {k: v for k, v in vars(cfg).items()}, "grid": args.grid,
-        "direct": args.direct, "iou_points": args.iou_points, "seed": args.seed, "supervision": "2d" if two_d else "3d",
+        "direct": args.direct, "iou_points": args.iou_points, "oracle_points": args.oracle_points, "seed": args.seed, "supervision": "2d" if two_d else "3d",
         "gradient_steps": args.gradient_steps, "psnr_views": args.psnr_views if two_d else 0}
     _check_same_run(args.out / "config.json", run_config)
     run_config["policies"] = _policies_so_far(args.out / "config.json", args.policy_list)

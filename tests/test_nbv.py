@@ -245,3 +245,14 @@ def test_config_lists_the_policies_of_every_run_into_a_folder(tmp_path):
     assert _policies_so_far(cfg, ["candidate", "random"]) == ["candidate", "random"]
     cfg.write_text(json.dumps({"policies": ["candidate", "random"]}))
     assert _policies_so_far(cfg, ["oracle", "random"]) == ["candidate", "random", "oracle"]
+
+
+def test_resume_check_reads_old_configs_and_refuses_other_oracle_points(tmp_path, capsys):
+    from nbv.run import RESUME_KEYS, _check_same_run
+    new = {k: 1 for k in RESUME_KEYS} | {"oracle_points": 20000}
+    cfg = tmp_path / "config.json"
+    cfg.write_text(json.dumps({k: v for k, v in new.items() if k != "oracle_points"}))  # before it was recorded
+    _check_same_run(cfg, new)                                       # the old default: same run
+    with pytest.raises(SystemExit):
+        _check_same_run(cfg, new | {"oracle_points": 5000})
+    assert "oracle_points" in capsys.readouterr().err
