@@ -4,7 +4,9 @@ For each profile, on random inputs of the dataset's size: training throughput (p
 per second, forward + backward + Adam step, K = 3) and occupancy queries per second for K = 5
 (forward only, per-view features cached as in next-best-view), with peak memory; with
 ``--two-d``, also the 2D-supervision training throughput (rendered rays per second, K = 3, the
-profile's rays and samples per object).
+profile's rays and samples per object); with ``--iou-chunks``, the next-best-view IoU evaluation
+(100k points, views arriving one at a time, per-view decoder features kept) for several
+point-chunk sizes, each against the first (the old default), with the largest output difference.
 """
 from __future__ import annotations
 
@@ -24,6 +26,8 @@ def main(argv=None) -> int:
     p.add_argument("--profiles", default="cpu,paper")
     p.add_argument("--repeats", type=int, default=3)
     p.add_argument("--two-d", action="store_true", help="also measure 2D training (rays/s)")
+    p.add_argument("--iou-chunks", default="", help="e.g. 65536,8192: time nbv's IoU evaluation per chunk size")
+    p.add_argument("--iou-points", type=int, default=100000)
     args = p.parse_args(argv)
     from model.config import PROFILES
     from model.network import OccupancyNetwork
@@ -66,11 +70,44 @@ def main(argv=None) -> int:
     print(f"{'profile':<8}{'params':>11}{'train point-views/s':>21}{'queries/s (K=5)':>17}{'peak MiB':>10}")
     for r in rows:
         print(f"{r[0]:<8}{r[1]:>11,}{r[2]:>21,.0f}{r[3]:>17,.0f}{r[4]:>10.0f}")
+    if args.iou_chunks:
+        _print_iou_chunks([int(c) for c in args.iou_chunks.split(",")], args.iou_points)
     if rays:
         print(f"\n2D supervision: {'profile':<8}{'rays/step':>10}{'samples':>9}{'train rays/s':>14}")
         for name, per_step, samples, rps in rays:
             print(f"                {name:<8}{per_step:>10}{samples:>9}{rps:>14,.0f}")
     return 0
+
+
+def _print_iou_chunks(chunks: list[int], n_points: int, views: int = 5) -> None:
+    """Seconds of ModelField.occupancy_fixed on n_points after each of 1..views arriving views
+    (cpu profile, random weights and images), per chunk size; ratio against the first chunk."""
+    from model.config import PROFILES
+    from model.network import OccupancyNetwork
+    from nbv.fields import ModelField
+    from render import camera
+    torch.manual_seed(0)
+    mcfg, _ = PROFILES["cpu"]
+    model = OccupancyNetwork(mcfg).eval()
+    R = mcfg.resolution
+    images = torch.randint(0, 256, (views, R, R, 3), dtype=torch.uint8).numpy()
+    c2w = camera.look_at(torch.tensor(camera.sphere_positions(views, 1), dtype=torch.float32)).numpy()
+    points = torch.rand(n_points, 3) * 0.8 - 0.4
+    results = {}
+    for chunk in chunks:
+        field, seconds = ModelField(model, chunk=chunk), []
+        for k in range(views):
+            field.add_view(images[k], None, c2w[k])
+            t0 = time.perf_counter()
+            out = field.occupancy_fixed("iou", points)
+            seconds.append(time.perf_counter() - t0)
+        results[chunk] = (seconds, out)
+    base_s, base_out = results[chunks[0]]
+    print(f"\nIoU evaluation, {n_points:,} points, cpu profile (seconds after each arriving view)")
+    print(f"{'chunk':>7}" + "".join(f"{'K=' + str(k + 1):>8}" for k in range(views)) + f"{'total':>8}{'speed-up':>10}{'max |diff|':>12}")
+    for chunk, (sec, out) in results.items():
+        print(f"{chunk:>7}" + "".join(f"{t:>8.2f}" for t in sec) + f"{sum(sec):>8.2f}{sum(base_s) / sum(sec):>9.2f}x"
+              f"{(out - base_out).abs().max().item():>12.1e}")
 
 
 def _rays_per_second(name: str, repeats: int) -> tuple[int, int, float]:
