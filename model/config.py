@@ -41,6 +41,9 @@ class TrainConfig:
     surface_fraction: float = 0.3  # share of points drawn from cells next to the surface
     max_views: int = 5
     lr: float = 1e-3
+    lr_decay_start: int = 0        # cosine decay of the learning rate from lr at this step ...
+    lr_decay_end: int = 0          # ... to lr * lr_final at this one, constant after (end 0: no decay)
+    lr_final: float = 0.05
     bce_weight: float = 1.0
     iou_weight: float = 0.1
     max_steps: int = 20000

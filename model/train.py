@@ -52,8 +52,29 @@ def parse_args(argv=None):
     p.add_argument("--threads", type=positive_int, help="torch CPU threads")
     p.add_argument("--mask-loss", type=float, nargs="?", const=0.1, default=None, metavar="W",
                    help="2D only: add W * BCE(rendered silhouette, exact mask) (default W 0.1; off unless given)")
+    p.add_argument("--lr-decay", type=decay_window, metavar="START:END",
+                   help="cosine decay of the learning rate to 5%% between these steps (also when resuming a run)")
     p.add_argument("--no-progress", action="store_true")
     return p.parse_args(argv)
+
+
+def decay_window(text: str) -> tuple[int, int]:
+    try:
+        start, end = (int(v) for v in text.split(":"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected START:END steps, e.g. 4000:6000") from None
+    if not 0 <= start < end:
+        raise argparse.ArgumentTypeError(f"{text!r}: need 0 <= START < END")
+    return start, end
+
+
+def learning_rate(cfg, step: int) -> float:
+    """The learning rate of optimizer step ``step`` (0-based): cfg.lr, cosine-decayed to
+    cfg.lr * cfg.lr_final over [lr_decay_start, lr_decay_end] when lr_decay_end > 0."""
+    if cfg.lr_decay_end <= 0 or step <= cfg.lr_decay_start:
+        return cfg.lr
+    x = min(1.0, (step - cfg.lr_decay_start) / (cfg.lr_decay_end - cfg.lr_decay_start))
+    return cfg.lr * (cfg.lr_final + (1 - cfg.lr_final) * 0.5 * (1 + math.cos(math.pi * x)))
 
 
 def soft_iou_loss(prob: torch.Tensor, label: torch.Tensor) -> torch.Tensor:
@@ -160,6 +181,8 @@ def main(argv=None) -> int:
         train_cfg = replace(train_cfg, max_minutes=args.max_minutes)
     if args.val_every:
         train_cfg = replace(train_cfg, val_every=args.val_every)
+    if args.lr_decay:
+        train_cfg = replace(train_cfg, lr_decay_start=args.lr_decay[0], lr_decay_end=args.lr_decay[1])
     if rank == 0:
         check_writable_dir(args.out, "--out")
     try:
@@ -238,6 +261,9 @@ def main(argv=None) -> int:
             fail(f"loss became {loss.item()} at step {step}; stopped, {last_path} keeps the last good state", code=3)
         opt.zero_grad(set_to_none=True)
         loss.backward()
+        lr = learning_rate(train_cfg, step)
+        for group in opt.param_groups:
+            group["lr"] = lr
         opt.step()
         step += 1
         seen += units
@@ -246,13 +272,14 @@ def main(argv=None) -> int:
         bar.set_postfix({"loss": f"{loss_ema:.4f}", "rays_s" if two_d else "pv_s": f"{seen / (time.time() - start):.0f}"})
         if writer:
             writer.add_scalar("train/loss", loss.item(), step)
+            writer.add_scalar("train/lr", lr, step)
         minutes = (time.time() - start) / 60
         out_of_time = minutes > train_cfg.max_minutes
         if step % train_cfg.val_every == 0 or step == train_cfg.max_steps or out_of_time:
             if rank == 0:
                 scores = validator(model)
                 mean_iou = float(np.mean([v for kk, v in scores.items() if kk.startswith("iou")]))
-                entry = {"step": step, "loss": loss_ema, "val_iou_mean": mean_iou}
+                entry = {"step": step, "loss": loss_ema, "lr": lr, "val_iou_mean": mean_iou}
                 if two_d:
                     entry["val_psnr_mean"] = float(np.mean([v for kk, v in scores.items() if kk.startswith("psnr")]))
                 entry.update({f"val_{kk}": v for kk, v in scores.items()}, minutes=minutes)
@@ -288,9 +315,9 @@ def main(argv=None) -> int:
 
 
 def _write_curve(path: Path, history: list[dict]) -> None:
-    keys = list(history[0].keys())
+    keys = list(dict.fromkeys(k for entry in history for k in entry))  # a resumed older run lacks newer columns
     with open(path, "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=keys)
+        w = csv.DictWriter(f, fieldnames=keys, restval="")
         w.writeheader()
         w.writerows(history)
 

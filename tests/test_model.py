@@ -190,3 +190,33 @@ def test_torchrun_two_processes(small_dataset, tmp_path):
         hist = json.loads(torch.load(run / "last.pt", weights_only=True)["history"])
         losses = [h["loss"] for h in hist]
         assert len(losses) == 3 and losses[-1] < losses[0], (run, losses)
+
+
+def test_learning_rate_decay_window():
+    from model.config import TrainConfig
+    from model.train import learning_rate
+    cfg = TrainConfig(lr=1e-3, lr_decay_start=100, lr_decay_end=200, lr_final=0.05)
+    lrs = [learning_rate(cfg, s) for s in range(0, 260)]
+    assert lrs[0] == lrs[100] == 1e-3 and lrs[200] == lrs[259] == pytest.approx(5e-5)
+    assert lrs[150] == pytest.approx(1e-3 * (0.05 + 0.95 * 0.5))        # half way down the cosine
+    assert all(a >= b for a, b in zip(lrs, lrs[1:]))
+    assert learning_rate(TrainConfig(lr=1e-3), 10 ** 6) == 1e-3         # no window: constant
+
+
+def test_train_lr_decay_resumes_exactly_and_is_logged(small_dataset, tmp_path):
+    full, part = tmp_path / "full", tmp_path / "part"
+    decay = ["--lr-decay", "10:30", "--val-every", "10"]
+    a = run_module("model.train", "--data", str(small_dataset), "--out", str(full), "--steps", "40", *decay, *TRAIN)
+    assert a.returncode == 0, a.stderr
+    b = run_module("model.train", "--data", str(small_dataset), "--out", str(part), "--steps", "20", *decay, *TRAIN)
+    c = run_module("model.train", "--data", str(small_dataset), "--out", str(part), "--steps", "40", "--resume", *decay,
+                   *TRAIN)
+    assert b.returncode == 0 and c.returncode == 0, b.stderr + c.stderr
+    sa, sc = torch.load(full / "last.pt", weights_only=True), torch.load(part / "last.pt", weights_only=True)
+    for k in sa["state_dict"]:
+        assert torch.allclose(sa["state_dict"][k].float(), sc["state_dict"][k].float(), atol=1e-5), k
+    lr = json.loads((full / "train.json").read_text())["train_config"]["lr"]
+    lrs = [float(r["lr"]) for r in read_curve(full)]                  # steps 10, 20, 30, 40
+    assert lrs[0] == pytest.approx(lr) and lrs[3] == pytest.approx(0.05 * lr) and lrs[0] > lrs[1] > lrs[2] > lrs[3]
+    r = run_module("model.train", "--data", str(small_dataset), "--out", str(tmp_path / "x"), "--lr-decay", "9:3", *TRAIN)
+    assert r.returncode != 0 and "--lr-decay" in r.stderr and "Traceback" not in r.stderr
