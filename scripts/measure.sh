@@ -1,15 +1,15 @@
 #!/usr/bin/env bash
 # Measurements recorded in docs/RESULTS.md; logs in results/logs/. Each argument names one step
-# (default: all, in this order): bench recon3d nbv3d analyse3d tune3d tune3d-12 nbv3d-tuned recon2d nbv2d
+# (default: all, in this order): bench recon3d nbv3d analyse3d tune3d tune3d-12 nbv3d-tuned nbv3d-10 recon2d nbv2d
 set -uo pipefail
 cd "$(dirname "$0")/.."
 mkdir -p results/logs
-steps=("$@"); [ ${#steps[@]} -eq 0 ] && steps=(bench recon3d nbv3d analyse3d tune3d tune3d-12 nbv3d-tuned recon2d nbv2d)
+steps=("$@"); [ ${#steps[@]} -eq 0 ] && steps=(bench recon3d nbv3d analyse3d tune3d tune3d-12 nbv3d-tuned nbv3d-10 recon2d nbv2d)
 for s in "${steps[@]}"; do
   case "$s" in
     bench)
       python3 -m render.bench --objects 4 > results/logs/render_bench.txt 2>&1
-      python3 -m model.bench > results/logs/model_bench.txt 2>&1
+      python3 -m model.bench --iou-chunks 65536,16384,8192,4096 > results/logs/model_bench.txt 2>&1
       python3 -m nbv.bench --episodes 4 --budget 4 > results/logs/nbv_bench.txt 2>&1 ;;
     recon3d)
       python3 -m eval.recon --data data/abc --checkpoint checkpoints/cpu3d.pt --split test \
@@ -31,6 +31,10 @@ for s in "${steps[@]}"; do
       python3 -m nbv.run --data data/abc --checkpoint checkpoints/cpu3d.pt --split test \
         --policies candidate,gradient,random,even,odd,oracle --inits 2 --budget 5 --iou-points 20000 \
         --preset tuned-3d --out results/nbv-20x2-tuned > results/logs/nbv-20x2-tuned.txt 2>&1 ;;
+    nbv3d-10)  # the default protocol (10 inits, 100k IoU points) for the policies that fit a session
+      python3 -m nbv.run --data data/abc --checkpoint checkpoints/cpu3d.pt --split test \
+        --policies candidate,random,even,odd --inits 10 --budget 5 --preset tuned-3d \
+        --out results/nbv-20x10-tuned > results/logs/nbv-20x10-tuned.log 2>&1 ;;
     recon2d)
       python3 -m eval.recon --data data/abc --checkpoint checkpoints/cpu2d.pt --split test --objects 3 \
         --out results/recon2d --mc-resolution 32 --meshes 2 --points 20000 --psnr-views 10 > results/logs/recon2d.txt 2>&1 ;;
