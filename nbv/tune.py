@@ -94,6 +94,22 @@ def score(decisions: list[dict], n_settings: int) -> dict:
             "oracle_gain": float(gains.max(-1).mean()), "decisions": int(len(decisions))}
 
 
+def per_selection(decisions: list[dict], grid: list[dict], chosen: int) -> list[dict]:
+    """Per step: the bounds, the chosen setting's gain and the best setting's at that step alone, and
+    how well view uncertainty ranks the candidates by IoU gain (Spearman per decision, averaged):
+    the chosen setting's and the best any setting reaches at that step."""
+    from eval.decisions import spearman
+    rows = []
+    for step in sorted({d["step"] for d in decisions}):
+        ds = [d for d in decisions if d["step"] == step]
+        s = score(ds, len(grid))
+        rho = np.nanmean([[spearman(d["uncertainty"][g], d["gains"]) for d in ds] for g in range(len(grid))], 1)
+        rows.append({"step": step, "decisions": len(ds), "random_gain": s["random_gain"], "oracle_gain": s["oracle_gain"],
+                     "chosen_gain": s["setting_gain"][chosen], "best_gain_here": max(s["setting_gain"]),
+                     "chosen_spearman": float(rho[chosen]), "best_spearman_here": float(np.nanmax(rho))})
+    return rows
+
+
 def main(argv=None) -> int:
     args = parse_args(argv)
     from model.cli import open_checkpoint_and_split
@@ -118,7 +134,7 @@ def main(argv=None) -> int:
     for oid, init in tqdm([(o, i) for o in ids for i in range(args.inits)], desc="tune episodes", unit="ep"):
         path = args.out / "episodes" / f"{oid}-{init}.json"
         saved = json.loads(path.read_text()) if path.is_file() else None
-        if saved is None or saved.get("grid") != GRID or saved.get("budget") != args.budget:
+        if saved is None or saved.get("grid") != json.loads(json.dumps(GRID)) or saved.get("budget") != args.budget:
             ep = Episode(args.data / "objects" / oid, args.iou_points)
             saved = {"grid": GRID, "budget": args.budget,
                      "decisions": tune_episode(ep, init, base, field_, base_cfg, grid, args)}
@@ -132,7 +148,8 @@ def main(argv=None) -> int:
     result = {"base": base_name, "checkpoint": str(args.checkpoint), "split": args.split, "objects": len(ids),
               "inits": args.inits, "decisions": s["decisions"], "random_gain": s["random_gain"],
               "oracle_gain": s["oracle_gain"], "best": best, "best_gain": table[0]["mean_gain"],
-              "base_gain": s["setting_gain"][base_index] if base_index is not None else None, "table": table}
+              "base_gain": s["setting_gain"][base_index] if base_index is not None else None,
+              "per_selection": per_selection(decisions, grid, int(order[0])), "table": table}
     write_json_atomic(args.out / "tune.json", result)
     write_json_atomic(args.out / "preset.json", {"base": base_name, "values": best})
     print(f"{s['decisions']} decisions; mean IoU gain of the pick: random {s['random_gain']:+.4f}, "
@@ -141,6 +158,11 @@ def main(argv=None) -> int:
     print("best settings:")
     for row in table[:5]:
         print("  " + ", ".join(f"{k}={row[k]}" for k in GRID) + f": {row['mean_gain']:+.4f}")
+    print("per selection (gain = mean IoU gain of the pick; rho = Spearman of uncertainty and gain per decision, mean):")
+    print(f"{'step':>5}{'n':>4}{'random':>9}{'best':>9}{'best@step':>11}{'oracle':>9}{'rho best':>10}{'max rho@step':>14}")
+    for r in result["per_selection"]:
+        print(f"{r['step']:>5}{r['decisions']:>4}{r['random_gain']:>+9.4f}{r['chosen_gain']:>+9.4f}{r['best_gain_here']:>+11.4f}"
+              f"{r['oracle_gain']:>+9.4f}{r['chosen_spearman']:>+10.3f}{r['best_spearman_here']:>+14.3f}")
     print(f"preset: {args.out / 'preset.json'} (nbv.run --preset {args.out / 'preset.json'})")
     return 0
 

@@ -212,12 +212,30 @@ def test_tune_score_picks_by_uncertainty():
     assert np.isclose(s["oracle_gain"], 0.45) and np.isclose(s["random_gain"], 1.2 / 6)
 
 
+def test_tune_per_selection_table_by_hand():
+    from nbv.tune import per_selection
+    decisions = [{"step": 2, "gains": [0.1, 0.5, 0.0], "uncertainty": [[1, 2, 0], [3, 0, 1]]},   # rho +1, -0.5
+                 {"step": 3, "gains": [0.2, 0.0, 0.4], "uncertainty": [[0, 1, 2], [0, 5, 1]]}]   # rho +0.5, -0.5
+    two, three = per_selection(decisions, [{}, {}], chosen=1)
+    assert (two["step"], two["decisions"]) == (2, 1) and np.isclose(two["random_gain"], 0.2)
+    assert np.isclose(two["oracle_gain"], 0.5) and np.isclose(two["chosen_gain"], 0.1) and np.isclose(two["best_gain_here"], 0.5)
+    assert np.isclose(two["chosen_spearman"], -0.5) and np.isclose(two["best_spearman_here"], 1.0)
+    assert np.isclose(three["chosen_gain"], 0.0) and np.isclose(three["best_gain_here"], 0.4)
+    assert np.isclose(three["chosen_spearman"], -0.5) and np.isclose(three["best_spearman_here"], 0.5)
+
+
 def test_tune_cli_writes_a_usable_preset(small_dataset, tiny_checkpoint, tmp_path):
     from nbv.uncertainty import load_preset
-    r = run_module("nbv.tune", "--data", str(small_dataset), "--checkpoint", str(tiny_checkpoint), "--split", "all",
-                   "--objects", "1", "--budget", "2", "--iou-points", "1000", "--grid", "16", "--out", str(tmp_path / "t"))
+    args = ["--data", str(small_dataset), "--checkpoint", str(tiny_checkpoint), "--split", "all",
+            "--objects", "1", "--budget", "2", "--iou-points", "1000", "--grid", "16", "--out", str(tmp_path / "t")]
+    r = run_module("nbv.tune", *args)
     assert r.returncode == 0, r.stderr[-3000:]
     result = json.loads((tmp_path / "t" / "tune.json").read_text())
+    (episode,) = (tmp_path / "t" / "episodes").glob("*.json")
+    written = episode.stat().st_mtime_ns
+    r = run_module("nbv.tune", *args)                      # resumes: the saved episode is reused, not recomputed
+    assert r.returncode == 0 and episode.stat().st_mtime_ns == written, r.stderr[-3000:]
+    assert json.loads((tmp_path / "t" / "tune.json").read_text()) == result
     assert result["decisions"] == 1 and len(result["table"]) == 384
     assert result["oracle_gain"] >= result["best_gain"] >= min(row["mean_gain"] for row in result["table"])
     cfg = load_preset(str(tmp_path / "t" / "preset.json"))
