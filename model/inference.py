@@ -7,7 +7,8 @@ import torch
 from model.network import OccupancyNetwork
 
 # Points per network call: (K, chunk, hidden) activations of ~4 MB per view stay in cache and in the
-# allocator's free lists; 8192 was 1.45x faster than 65536 for 100k points (docs/RESULTS.md).
+# allocator's free lists; 8192 was 1.49x faster than 65536 for 100k points
+# (`python -m model.bench --iou-chunks 65536,8192`, docs/RESULTS.md).
 POINT_CHUNK = 8192
 
 

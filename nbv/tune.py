@@ -27,6 +27,7 @@ from render.cli import check_writable_dir, fail, positive_int
 
 GRID = {"lambda_s": (0.5, 1.0, 2.0, 4.0), "lambda_u": (1.0, 2.0, 4.0, 6.0), "lambda_t": (2.0, 4.0, 8.0),
         "lambda_d": (0.2, 0.5, 2.0, 10.0), "lam": (0.0, 1.0)}
+SAVED_GRID = json.loads(json.dumps(GRID))  # GRID as an episode file holds it (lists), to recognise saved work
 
 
 def parse_args(argv=None):
@@ -134,7 +135,7 @@ def main(argv=None) -> int:
     for oid, init in tqdm([(o, i) for o in ids for i in range(args.inits)], desc="tune episodes", unit="ep"):
         path = args.out / "episodes" / f"{oid}-{init}.json"
         saved = json.loads(path.read_text()) if path.is_file() else None
-        if saved is None or saved.get("grid") != json.loads(json.dumps(GRID)) or saved.get("budget") != args.budget:
+        if saved is None or saved.get("grid") != SAVED_GRID or saved.get("budget") != args.budget:
             ep = Episode(args.data / "objects" / oid, args.iou_points)
             saved = {"grid": GRID, "budget": args.budget,
                      "decisions": tune_episode(ep, init, base, field_, base_cfg, grid, args)}
