@@ -34,7 +34,7 @@ for s in "${steps[@]}"; do
     nbv3d-10)  # the default protocol (10 inits, 100k IoU points) for the policies that fit a session
       python3 -m nbv.run --data data/abc --checkpoint checkpoints/cpu3d.pt --split test \
         --policies candidate,random,even,odd --inits 10 --budget 5 --preset tuned-3d \
-        --out results/nbv-20x10-tuned > results/logs/nbv-20x10-tuned.log 2>&1 ;;
+        --out results/nbv-20x10-v3 > results/logs/nbv-20x10-v3.log 2>&1 ;;
     recon2d)
       python3 -m eval.recon --data data/abc --checkpoint checkpoints/cpu2d.pt --split test --objects 3 \
         --out results/recon2d --mc-resolution 32 --meshes 2 --points 20000 --psnr-views 10 > results/logs/recon2d.txt 2>&1 ;;
