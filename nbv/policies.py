@@ -5,6 +5,12 @@ between views are Euclidean distances between camera positions; "admissible" mea
 distance above ``min_sq_dist`` (0.7, i.e. about 63 degrees apart) to every acquired view, the bound
 lowered by 0.1 while fewer than the needed number of the 1000 drawn points survive (as in the
 authors' code).
+
+``candidate_antipodal`` (not in the paper) treats the antipode -p of every acquired position p as
+acquired too. Seen from -p an object's silhouette is the mirror image of its silhouette from p
+(exactly so for an orthographic camera, nearly so for this one), so a view near an antipode adds
+little silhouette information, yet it looks at the side the reconstruction knows least and so
+tends to have the highest uncertainty (docs/RESULTS.md, "Why step 2 fails").
 """
 from __future__ import annotations
 
@@ -18,7 +24,7 @@ from nbv.fields import Field
 from nbv.uncertainty import UncertaintyConfig, rays_from_position, sample_points, view_uncertainty
 from render.camera import RADIUS, project_to_sphere, sphere_positions
 
-POLICIES = ("candidate", "gradient", "random", "even", "odd", "oracle")
+POLICIES = ("candidate", "candidate_antipodal", "gradient", "random", "even", "odd", "oracle")
 DRAWS = 1000
 MIN_SQ_DIST = 0.7
 
@@ -57,8 +63,16 @@ def position_uncertainty(field_: Field, position: torch.Tensor, cfg: Uncertainty
     return view_uncertainty(occ.to(t.dtype), t, cfg)
 
 
-def candidate_policy(field_, acquired, rng, cfg: UncertaintyConfig, n: int = 20) -> Decision:
-    cands = admissible_positions(rng, acquired, n)
+def with_antipodes(acquired: np.ndarray) -> np.ndarray:
+    """(2M, 3): the acquired positions (M, 3) followed by their antipodes."""
+    return np.vstack([acquired, -acquired]) if len(acquired) else acquired
+
+
+def candidate_policy(field_, acquired, rng, cfg: UncertaintyConfig, n: int = 20,
+                     avoid_antipodes: bool = False) -> Decision:
+    """The most uncertain of n admissible random views (antipodes of acquired views count as
+    acquired with ``avoid_antipodes``)."""
+    cands = admissible_positions(rng, with_antipodes(acquired) if avoid_antipodes else acquired, n)
     with torch.no_grad():
         u = np.array([float(position_uncertainty(field_, torch.as_tensor(c), cfg)) for c in cands])
     best = int(np.argmax(u))
@@ -129,6 +143,8 @@ def decide(name: str, field_, acquired: np.ndarray, rng, cfg, score_fn=None, gra
     t0 = time.perf_counter()
     if name == "candidate":
         d = candidate_policy(field_, acquired, rng, cfg)
+    elif name == "candidate_antipodal":
+        d = candidate_policy(field_, acquired, rng, cfg, avoid_antipodes=True)
     elif name == "gradient":
         d = gradient_policy(field_, acquired, rng, cfg, steps=gradient_steps)
     elif name == "random":

@@ -87,7 +87,8 @@ def summarise_run(out: Path, budget: int | None = None) -> dict:
 
 
 def format_tables(summary: dict, policies: list[str], steps: int) -> str:
-    head = f"{'policy':<11}" + "".join(f"{'step ' + str(s):>10}" for s in range(1, steps + 1))
+    w = max(11, max(len(p) for p in policies) + 1)  # width of the policy column
+    head = f"{'policy':<{w}}" + "".join(f"{'step ' + str(s):>10}" for s in range(1, steps + 1))
     out = []
     for m in summary.get("metrics", ["iou"]):
         name = m.upper() if m == "psnr" else "IoU"
@@ -95,13 +96,13 @@ def format_tables(summary: dict, policies: list[str], steps: int) -> str:
                            (f"{m}_std", f"{name}: std over inits (mean over objects)")):
             out += [f"\n{title} ({summary['objects']} objects x {summary['inits']} inits)", head]
             for p in policies:
-                out.append(f"{p:<11}" + "".join(f"{summary['policies'][p][str(s)][key]:>10.4f}" for s in range(1, steps + 1)))
+                out.append(f"{p:<{w}}" + "".join(f"{summary['policies'][p][str(s)][key]:>10.4f}" for s in range(1, steps + 1)))
         vs = summary.get("vs_random" if m == "iou" else f"vs_random_{m}")
         if vs:
             out += [f"\n{name} difference to random, mean [paired bootstrap 95% interval over objects]",
-                    f"{'policy':<11}" + "".join(f"{'step ' + str(s):>26}" for s in range(2, steps + 1))]
+                    f"{'policy':<{w}}" + "".join(f"{'step ' + str(s):>26}" for s in range(2, steps + 1))]
             for p, d in vs.items():
-                out.append(f"{p:<11}" + "".join(
+                out.append(f"{p:<{w}}" + "".join(
                     f"{d[str(s)]['diff_mean']:>+9.4f} [{d[str(s)]['ci_low']:+.4f},{d[str(s)]['ci_high']:+.4f}]"
                     for s in range(2, steps + 1)))
     if "candidate_gap_closed" in summary:

@@ -119,6 +119,18 @@ def test_admissible_views_keep_their_distance():
     assert np.allclose(np.linalg.norm(c, axis=1), 0.8)
 
 
+def test_candidate_antipodal_keeps_away_from_acquired_views_and_their_antipodes():
+    top = np.array([[0.0, 0.0, 0.8]])
+    plain = admissible_positions(np.random.default_rng(5), top, 200)
+    near_antipode = ((plain + top) ** 2).sum(-1) <= 0.7
+    assert near_antipode.any()  # the plain pool does reach the antipode's cap
+    d = decide("candidate_antipodal", SoftBoxField(), top, np.random.default_rng(4), CFG)
+    assert len(d.candidates) == 20
+    for a in (top[0], -top[0]):
+        assert (((d.candidates - a) ** 2).sum(-1) > 0.7).all()
+    assert np.array_equal(d.position, d.candidates[int(np.argmax(d.candidate_uncertainty))])
+
+
 def test_gradient_policy_climbs_uncertainty():
     field = SoftBoxField()
     acquired = np.array([[0.0, 0.0, 0.8]])
