@@ -33,6 +33,17 @@ def iou_table(rows: list[dict], metric: str = "iou") -> tuple[dict[str, np.ndarr
     return arr, objects, policies, steps
 
 
+def complete_objects(rows: list[dict]) -> tuple[list[dict], list[str]]:
+    """The rows of the objects every policy finished for every init and step, and the ids left out,
+    so that every mean and every policy-to-policy comparison is over the same episodes (a folder
+    can hold policies run on different numbers of objects). All rows when no object is complete."""
+    arr, objects, policies, _ = iou_table(rows)
+    keep = {o for k, o in enumerate(objects) if all(np.isfinite(arr[p][k]).all() for p in policies)}
+    if not keep:
+        return rows, []
+    return [r for r in rows if r["object"] in keep], sorted(set(objects) - keep)
+
+
 def paired_bootstrap(diff: np.ndarray, seed: int = 0) -> tuple[float, float, float]:
     """Mean and 95% interval of (objects, inits) paired differences, resampling objects."""
     per_object = np.nanmean(diff, axis=1)
@@ -47,10 +58,11 @@ def paired_bootstrap(diff: np.ndarray, seed: int = 0) -> tuple[float, float, flo
 def summarise_run(out: Path, budget: int | None = None) -> dict:
     """summary.json: per policy and step ``{m}_mean``, ``{m}_worst``, ``{m}_std`` for m = iou (and psnr);
     per policy against random ``diff_mean``, ``ci_low``, ``ci_high`` (IoU; ``vs_random_psnr`` for PSNR)."""
-    rows = load_rows(out)
+    rows, left_out = complete_objects(load_rows(out))
     metrics = metrics_of(rows)
     arr, objects, policies, steps = iou_table(rows)
-    summary = {"objects": len(objects), "inits": int(next(iter(arr.values())).shape[1]), "metrics": metrics,
+    summary = {"objects": len(objects), "objects_left_out": left_out,
+               "inits": int(next(iter(arr.values())).shape[1]), "metrics": metrics,
                "policies": {p: {str(s + 1): {} for s in range(steps)} for p in policies}}
     for m in metrics:
         arr = iou_table(rows, m)[0]
@@ -90,6 +102,8 @@ def format_tables(summary: dict, policies: list[str], steps: int) -> str:
     w = max(11, max(len(p) for p in policies) + 1)  # width of the policy column
     head = f"{'policy':<{w}}" + "".join(f"{'step ' + str(s):>10}" for s in range(1, steps + 1))
     out = []
+    if summary.get("objects_left_out"):
+        out.append(f"({len(summary['objects_left_out'])} objects left out: not every policy finished them)")
     for m in summary.get("metrics", ["iou"]):
         name = m.upper() if m == "psnr" else "IoU"
         for key, title in ((f"{m}_mean", f"mean {name}"), (f"{m}_worst", f"{name}: worst case over inits (mean over objects)"),

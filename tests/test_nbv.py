@@ -286,3 +286,23 @@ def test_resume_check_reads_old_configs_and_refuses_other_oracle_points(tmp_path
     with pytest.raises(SystemExit):
         _check_same_run(cfg, new | {"oracle_points": 5000})
     assert "oracle_points" in capsys.readouterr().err
+
+
+def test_summary_compares_policies_on_the_objects_all_of_them_finished(tmp_path):
+    from nbv.report import summarise_run
+    from nbv.run import FIELDS
+    with (tmp_path / "episodes.csv").open("w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=FIELDS)
+        w.writeheader()
+        for obj, policies in (("a", ("candidate", "random", "oracle")), ("b", ("candidate", "random"))):
+            for p in policies:
+                for s in (1, 2):
+                    iou = {"a": 0.2, "b": 0.8}[obj] + 0.1 * (s - 1) * (p != "random")
+                    w.writerow({"object": obj, "init": 0, "policy": p, "step": s, "iou": iou, "seconds": 0.1,
+                                "x": 0, "y": 0, "z": 0.8, "uncertainty": "nan", "candidate_uncertainty": "[]",
+                                "psnr": ""})
+    summary = summarise_run(tmp_path, 2)
+    assert summary["objects"] == 1 and summary["objects_left_out"] == ["b"]
+    assert summary["policies"]["random"]["2"]["iou_mean"] == pytest.approx(0.2)  # object b not mixed in
+    assert summary["candidate_gap_closed"]["2"] == pytest.approx(1.0)
+    assert "1 objects left out" in summary["tables"]
