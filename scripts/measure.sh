@@ -1,10 +1,10 @@
 #!/usr/bin/env bash
 # Measurements recorded in docs/RESULTS.md; logs in results/logs/. Each argument names one step
-# (default: all, in this order): bench recon3d nbv3d analyse3d tune3d tune3d-12 nbv3d-tuned nbv3d-10 nbv3d-val-antipodal recon2d nbv2d
+# (default: all, in this order): bench recon3d nbv3d analyse3d tune3d tune3d-12 nbv3d-tuned nbv3d-10 nbv3d-oracle3 nbv3d-val-antipodal recon2d nbv2d
 set -uo pipefail
 cd "$(dirname "$0")/.."
 mkdir -p results/logs
-steps=("$@"); [ ${#steps[@]} -eq 0 ] && steps=(bench recon3d nbv3d analyse3d tune3d tune3d-12 nbv3d-tuned nbv3d-10 nbv3d-val-antipodal recon2d nbv2d)
+steps=("$@"); [ ${#steps[@]} -eq 0 ] && steps=(bench recon3d nbv3d analyse3d tune3d tune3d-12 nbv3d-tuned nbv3d-10 nbv3d-oracle3 nbv3d-val-antipodal recon2d nbv2d)
 for s in "${steps[@]}"; do
   case "$s" in
     bench)
@@ -36,6 +36,10 @@ for s in "${steps[@]}"; do
         --policies candidate,random,even,odd --inits 10 --budget 5 --preset tuned-3d \
         --out results/nbv-20x10-v3 > results/logs/nbv-20x10-v3.log 2>&1
       python3 -m eval.view_angles results/nbv-20x10-v3 > results/logs/view_angles-20x10-v3.txt 2>&1 ;;
+    nbv3d-oracle3)  # the oracle on the first 3 objects of the nbv3d-10 folder (gap share)
+      python3 -m nbv.run --data data/abc --checkpoint checkpoints/cpu3d.pt --split test \
+        --policies oracle --objects 3 --inits 10 --budget 5 --preset tuned-3d \
+        --out results/nbv-20x10-v3 > results/logs/nbv-20x10-v3-oracle3.log 2>&1 ;;
     nbv3d-val-antipodal)  # the antipode hypothesis, on validation (docs/RESULTS.md)
       python3 -m nbv.run --data data/abc --checkpoint checkpoints/cpu3d.pt --split val \
         --policies candidate,candidate_antipodal,random --inits 2 --budget 5 --preset tuned-3d \
