@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from nbv.policies import MIN_SQ_DIST
+from nbv.report import policy_width
 from render.camera import RADIUS
 from render.cli import fail
 
@@ -115,7 +116,7 @@ def main(argv=None) -> int:
     if not any(r["step"] == args.step for r in records):
         fail(f"--step {args.step}: no complete episode of {path} reaches it")
     rows = summarise(records)
-    w = max(11, max(len(r["policy"]) for r in rows) + 1)
+    w = policy_width(r["policy"] for r in rows)
     print(f"picks against acquired views (angles in degrees; cap = within {CAP_DEG:.0f} deg of an antipode)")
     print(f"{'step':>4} {'policy':<{w}}{'n':>5}{'to acq':>8}{'to anti':>8}{'in cap':>8}{'gain':>9}"
           f"{'in cap':>9}{'outside':>9}")

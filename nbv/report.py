@@ -98,8 +98,13 @@ def summarise_run(out: Path, budget: int | None = None) -> dict:
     return summary
 
 
+def policy_width(policies) -> int:
+    """Width of a table's policy column: 11, or wider for long policy names."""
+    return max(11, max(len(p) for p in policies) + 1)
+
+
 def format_tables(summary: dict, policies: list[str], steps: int) -> str:
-    w = max(11, max(len(p) for p in policies) + 1)  # width of the policy column
+    w = policy_width(policies)
     head = f"{'policy':<{w}}" + "".join(f"{'step ' + str(s):>10}" for s in range(1, steps + 1))
     out = []
     if summary.get("objects_left_out"):
