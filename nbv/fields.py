@@ -6,6 +6,8 @@ implement it, so the same uncertainty renderer and policies work with any of the
 """
 from __future__ import annotations
 
+import time
+
 import numpy as np
 import torch
 import torch.nn.functional as F
@@ -157,6 +159,8 @@ class CachedField(Field):
         self._grid: torch.Tensor | None = None
         self._changes = 0      # bumped by every add/pop/reset: the grid is stale when it differs
         self._grid_at = -1
+        self.build_seconds = 0.0  # time of building the current grid
+        self.reads = 0            # occupancy queries answered from the grid (by policies)
 
     @property
     def views(self):
@@ -178,8 +182,13 @@ class CachedField(Field):
         self.field.pop_view()
         self._changes += 1
 
+    def is_fresh(self) -> bool:
+        """Whether the grid of the current views is built already."""
+        return self._grid is not None and self._grid_at == self._changes
+
     def grid(self) -> torch.Tensor:
-        if self._grid is None or self._grid_at != self._changes:
+        if not self.is_fresh():
+            t0 = time.perf_counter()
             n = self.resolution
             c = torch.linspace(-CUBE_HALF, CUBE_HALF, n)
             pts = torch.stack(torch.meshgrid(c, c, c, indexing="ij"), -1).reshape(-1, 3)
@@ -187,7 +196,34 @@ class CachedField(Field):
                 occ = self.field.occupancy_fixed("cached-grid", pts) if self.reuse_view_features else self.field.occupancy(pts)
                 self._grid = occ.reshape(n, n, n)
             self._grid_at = self._changes
+            self.build_seconds = time.perf_counter() - t0
         return self._grid
 
     def _occupancy(self, points: torch.Tensor) -> torch.Tensor:
+        self.reads += 1
         return _sample_grid(self.grid(), points)
+
+    def occupied(self, points: torch.Tensor, margin: float) -> tuple[torch.Tensor, int]:
+        """Whether the *wrapped* field's occupancy exceeds 0.5 at (N, 3) points, asking it only near
+        the surface: a point is decided by the grid when all 8 corners of its grid cell lie on the
+        same side of 0.5 by more than ``margin``; every other point goes to the wrapped field.
+
+        Returns ((N,) bool, how many points the wrapped field answered). ``margin >= 0.5`` asks it
+        for every point (the exact answer); how often a smaller margin differs from it is measured
+        by ``python -m nbv.bench_iou``.
+        """
+        flat = points.reshape(-1, 3)
+        inside_cube = (flat.abs() <= CUBE_HALF).all(-1)
+        n = self.resolution
+        g = self.grid()[None, None]
+        cell_hi = F.max_pool3d(g, 2, stride=1)[0, 0]          # (n-1)^3: max over each cell's 8 corners
+        cell_lo = -F.max_pool3d(-g, 2, stride=1)[0, 0]
+        ijk = ((flat / CUBE_HALF + 1) / 2 * (n - 1)).floor().long().clamp(0, n - 2)
+        hi, lo = (c[ijk[:, 0], ijk[:, 1], ijk[:, 2]] for c in (cell_hi, cell_lo))
+        sure_in = inside_cube & (lo > 0.5 + margin)
+        ask = inside_cube & ~sure_in & ~(hi < 0.5 - margin)   # outside the cube: 0 by the protocol
+        out = sure_in.clone()
+        if ask.any():
+            with torch.no_grad():
+                out[ask] = self.field.occupancy(flat[ask]) > 0.5
+        return out.reshape(points.shape[:-1]), int(ask.sum())

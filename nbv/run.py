@@ -23,6 +23,17 @@ import torch
 from nbv.policies import POLICIES
 from render.cli import check_writable_dir, fail, positive_int, shard_arg
 
+
+def margin_arg(text: str) -> float:
+    """argparse type: a number in [0, 0.5]."""
+    try:
+        value = float(text)
+    except ValueError:
+        value = -1.0
+    if not 0.0 <= value <= 0.5:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number in [0, 0.5]")
+    return value
+
 FIELDS = ["object", "init", "policy", "step", "iou", "seconds", "x", "y", "z", "uncertainty",
           "candidate_uncertainty", "psnr"]   # psnr: 2D models only (empty for 3D)
 MAX_BUDGET = 40  # the candidate pool (20 of 1000 draws, spaced) stays meaningful well below this
@@ -48,6 +59,9 @@ def parse_args(argv=None):
     p.add_argument("--grid", type=positive_int, default=32, help="fast-path grid resolution")
     p.add_argument("--direct", action="store_true", help="query the network at every ray sample (slow path)")
     p.add_argument("--iou-points", type=positive_int, default=100000)
+    p.add_argument("--iou-margin", type=margin_arg, default=0.3,
+                   help="the decision grid labels IoU points whose grid cell is on one side of 0.5 by more than this; "
+                        "the network the rest (0.5: the network at every point; python -m nbv.bench_iou measures the difference)")
     p.add_argument("--oracle-points", type=positive_int, default=20000)
     p.add_argument("--gradient-steps", type=positive_int, default=5)
     p.add_argument("--psnr-views", type=positive_int, default=5, help="2D models: dataset views rendered for PSNR")
@@ -107,11 +121,16 @@ class Episode:
         pred = [render_pixels(field_.model, rgb, c2w, t, pix) for t, pix, _ in self.psnr_targets]
         return round(psnr(np.concatenate(pred), np.concatenate([g for _, _, g in self.psnr_targets])), 4)
 
-    def iou(self, field_, n: int | None = None) -> float:
+    def iou(self, field_, n: int | None = None, grid_field=None, margin: float = 0.5) -> float:
+        """IoU of ``field_`` > 0.5 on the first ``n`` points; with ``grid_field`` (a CachedField
+        wrapping ``field_``) and ``margin`` < 0.5 only points near the surface go to the network."""
         from model.inference import iou
         pts = self.points[:n] if n else self.points
-        with torch.no_grad():
-            pred = field_.occupancy_fixed(f"iou-{len(pts)}", pts).numpy() > 0.5
+        if grid_field is not None and margin < 0.5:
+            pred = grid_field.occupied(pts, margin)[0].numpy()
+        else:
+            with torch.no_grad():
+                pred = field_.occupancy_fixed(f"iou-{len(pts)}", pts).numpy() > 0.5
         return iou(pred, self.labels[: len(pts)])
 
 
@@ -146,6 +165,7 @@ def iou_after_each(ep: "Episode", field_, base_field, init: int, positions, n_po
 
 
 def run_episode(ep: Episode, init: int, policy: str, base_field, decision_field, cfg, args) -> list[dict]:
+    from nbv.fields import CachedField
     from nbv.policies import decide
     rng = policy_rng(ep.object_id, init, policy, args.seed)
     first = first_position(ep.object_id, init, args.seed)
@@ -159,16 +179,26 @@ def run_episode(ep: Episode, init: int, policy: str, base_field, decision_field,
     def oracle_score(pos):
         return iou_after_each(ep, decision_field, base_field, init, [pos], args.oracle_points)[0]
 
+    grid_field = decision_field if isinstance(decision_field, CachedField) else None
+
+    def measured_iou():  # the grid it builds is the one the next decision uses
+        return ep.iou(base_field, grid_field=grid_field, margin=args.iou_margin)
+
     acquire_here(first)
     if init not in ep.first_step:  # every policy of (object, init) starts from the same capture
-        ep.first_step[init] = (ep.iou(base_field), ep.psnr(base_field))
+        ep.first_step[init] = (measured_iou(), ep.psnr(base_field))
     iou1, psnr1 = ep.first_step[init]
     rows.append(_row(ep, init, policy, 1, iou1, 0.0, first, float("nan"), [], psnr1))
     for step in range(2, args.budget + 1):
+        prebuilt = grid_field is not None and grid_field.is_fresh()  # built for the IoU just measured
+        reads = grid_field.reads if grid_field is not None else 0
         d = decide(policy, decision_field, np.array(acquired), rng, cfg.for_selection(step - 1),
                    score_fn=oracle_score, gradient_steps=args.gradient_steps)
+        seconds = d.seconds
+        if prebuilt and grid_field.reads > reads:  # the decision used that grid: its cost is the decision's
+            seconds += grid_field.build_seconds
         acquire_here(d.position)
-        rows.append(_row(ep, init, policy, step, ep.iou(base_field), d.seconds, d.position, d.uncertainty,
+        rows.append(_row(ep, init, policy, step, measured_iou(), seconds, d.position, d.uncertainty,
                          d.candidate_uncertainty.tolist(), ep.psnr(base_field)))
     return rows
 
@@ -275,8 +305,8 @@ def append_rows(path: Path, rows: list[dict], fields: list[str] = FIELDS) -> Non
 
 
 RESUME_KEYS = ("dataset_checksum", "checkpoint_sha256", "preset", "uncertainty", "grid", "direct",
-               "iou_points", "oracle_points", "seed", "gradient_steps", "psnr_views", "budget")
-LEGACY_RUN = {"oracle_points": 20000}  # settings that config.json files of older runs do not record
+               "iou_points", "iou_margin", "oracle_points", "seed", "gradient_steps", "psnr_views", "budget")
+LEGACY_RUN = {"oracle_points": 20000, "iou_margin": 0.5}  # settings that config.json files of older runs do not record
 
 
 def _check_same_run(path: Path, new: dict) -> None:
@@ -322,7 +352,7 @@ def main(argv=None) -> int:
         "data": str(args.data), "dataset_checksum": manifest["checksum"], "checkpoint": str(args.checkpoint),
         "checkpoint_sha256": sha256(args.checkpoint), "split": args.split, "policies": args.policy_list, "inits": args.inits,
         "budget": args.budget, "preset": preset, "uncertainty": {k: v for k, v in vars(cfg).items()}, "grid": args.grid,
-        "direct": args.direct, "iou_points": args.iou_points, "oracle_points": args.oracle_points, "seed": args.seed, "supervision": "2d" if two_d else "3d",
+        "direct": args.direct, "iou_points": args.iou_points, "iou_margin": args.iou_margin, "oracle_points": args.oracle_points, "seed": args.seed, "supervision": "2d" if two_d else "3d",
         "gradient_steps": args.gradient_steps, "psnr_views": args.psnr_views if two_d else 0}
     _check_same_run(args.out / "config.json", run_config)
     run_config["policies"] = _policies_so_far(args.out / "config.json", args.policy_list)

@@ -49,6 +49,40 @@ def test_fast_path_matches_direct_path():
     assert same >= 9
 
 
+class SlabField(Field):
+    """A thin occupied slab |x - x0| < half, sharp: thinner than a 32^3 grid cell (0.026)."""
+
+    def __init__(self, x0=0.8 / 31, half=0.004):  # midway between the grid planes x = 0.4/31 and 3 * 0.4/31
+        super().__init__()
+        self.x0, self.half = x0, half
+
+    def _occupancy(self, points):
+        return torch.sigmoid((self.half - (points[:, 0] - self.x0).abs()) / 0.0005)
+
+
+def test_banded_iou_labels_agree_with_the_field_on_a_smooth_shape():
+    field = SoftBoxField()
+    pts = torch.as_tensor(np.random.default_rng(0).uniform(-0.4, 0.4, (20000, 3)), dtype=torch.float32)
+    exact = field.occupancy(pts) > 0.5
+    for margin in (0.5, 0.3, 0.1):
+        labels, asked = CachedField(field, resolution=32).occupied(pts, margin)
+        assert torch.equal(labels, exact), margin
+        if margin == 0.5:
+            assert asked == len(pts)
+        else:
+            assert asked < 0.4 * len(pts), (margin, asked)   # only the band around the faces
+
+
+def test_banded_iou_misses_a_feature_thinner_than_a_grid_cell_unless_exact():
+    field = SlabField()     # between two grid planes: every grid node reads ~0
+    pts = torch.as_tensor(np.random.default_rng(1).uniform(-0.4, 0.4, (20000, 3)), dtype=torch.float32)
+    exact = field.occupancy(pts) > 0.5
+    assert exact.sum() > 100
+    banded, _ = CachedField(field, resolution=32).occupied(pts, 0.3)
+    assert banded.sum() == 0                                   # the approximation can be wrong ...
+    assert torch.equal(CachedField(field, resolution=32).occupied(pts, 0.5)[0], exact)   # ... margin 0.5 is not
+
+
 def test_model_field_feature_cache_matches_direct_queries(tiny_checkpoint):
     """occupancy_fixed reuses per-view features across acquisitions and undos: same answers."""
     from model.checkpoint import load_model
@@ -201,6 +235,7 @@ def test_run_and_resume_after_kill(small_dataset, tiny_checkpoint, tmp_path):
 @pytest.mark.parametrize("extra, needle", [
     (["--policies", "candidate,bogus"], "bogus"),
     (["--budget", "99"], "--budget"),
+    (["--iou-margin", "0.7"], "--iou-margin"),
     (["--checkpoint", "/nonexistent.pt"], "not found"),
     (["--split", "test", "--data", "EMPTY"], "split 'test'"),
 ])
