@@ -1,16 +1,17 @@
 #!/usr/bin/env bash
 # Measurements recorded in docs/RESULTS.md; logs in results/logs/. Each argument names one step
-# (default: all, in this order): bench recon3d nbv3d analyse3d tune3d tune3d-12 nbv3d-tuned nbv3d-10 nbv3d-oracle3 nbv3d-val-antipodal recon2d nbv2d
+# (default: all, in this order): bench recon3d nbv3d analyse3d tune3d tune3d-12 nbv3d-tuned nbv3d-10 nbv3d-oracle3 nbv3d-val-antipodal xcheck nbv3d-full recon2d nbv2d
 set -uo pipefail
 cd "$(dirname "$0")/.."
 mkdir -p results/logs
-steps=("$@"); [ ${#steps[@]} -eq 0 ] && steps=(bench recon3d nbv3d analyse3d tune3d tune3d-12 nbv3d-tuned nbv3d-10 nbv3d-oracle3 nbv3d-val-antipodal recon2d nbv2d)
+steps=("$@"); [ ${#steps[@]} -eq 0 ] && steps=(bench recon3d nbv3d analyse3d tune3d tune3d-12 nbv3d-tuned nbv3d-10 nbv3d-oracle3 nbv3d-val-antipodal xcheck nbv3d-full recon2d nbv2d)
 for s in "${steps[@]}"; do
   case "$s" in
     bench)
       python3 -m render.bench --objects 4 > results/logs/render_bench.txt 2>&1
       python3 -m model.bench --iou-chunks 65536,16384,8192,4096 > results/logs/model_bench.txt 2>&1
-      python3 -m nbv.bench --episodes 4 --budget 4 > results/logs/nbv_bench.txt 2>&1 ;;
+      python3 -m nbv.bench --episodes 4 --budget 4 > results/logs/nbv_bench.txt 2>&1
+      python3 -m nbv.bench_iou --episodes 4 --margins 0.05,0.1,0.2,0.3 > results/logs/bench_iou.txt 2>&1 ;;
     recon3d)
       python3 -m eval.recon --data data/abc --checkpoint checkpoints/cpu3d.pt --split test \
         --out results/recon --mc-resolution 32 > results/logs/recon.txt 2>&1 ;;
@@ -45,6 +46,16 @@ for s in "${steps[@]}"; do
         --policies candidate,candidate_antipodal,random --inits 2 --budget 5 --preset tuned-3d \
         --out results/nbv-val-21x2-antipodal > results/logs/nbv-val-21x2-antipodal.log 2>&1
       python3 -m eval.view_angles results/nbv-val-21x2-antipodal > results/logs/view_angles-val-21x2.txt 2>&1 ;;
+    xcheck)  # session 5's random episodes (other machine, exact IoU) rerun here, exact and banded IoU
+      python3 -m nbv.run --policies random --objects 3 --inits 10 --preset tuned-3d --iou-margin 0.5 \
+        --out results/nbv-xcheck-exact > results/logs/nbv-xcheck-exact.log 2>&1
+      python3 -m nbv.run --policies random --objects 3 --inits 10 --preset tuned-3d \
+        --out results/nbv-xcheck-banded > results/logs/nbv-xcheck-banded.log 2>&1
+      { python3 -m nbv.compare docs/results/nbv-20x10-v3 results/nbv-xcheck-exact
+        python3 -m nbv.compare results/nbv-xcheck-exact results/nbv-xcheck-banded; } > results/logs/xcheck.txt 2>&1 ;;
+    nbv3d-full)  # the whole default benchmark: nbv.run's defaults (six policies, 20 x 10) with the tuned preset
+      /usr/bin/time -f "wall %e s, max RSS %M KiB" python3 -m nbv.run --preset tuned-3d \
+        --out results/nbv-default-s6 > results/logs/nbv-default-s6.log 2>&1 ;;
     recon2d)
       python3 -m eval.recon --data data/abc --checkpoint checkpoints/cpu2d.pt --split test --objects 3 \
         --out results/recon2d --mc-resolution 32 --meshes 2 --points 20000 --psnr-views 10 > results/logs/recon2d.txt 2>&1 ;;

@@ -341,3 +341,17 @@ def test_summary_compares_policies_on_the_objects_all_of_them_finished(tmp_path)
     assert summary["policies"]["random"]["2"]["iou_mean"] == pytest.approx(0.2)  # object b not mixed in
     assert summary["candidate_gap_closed"]["2"] == pytest.approx(1.0)
     assert "1 objects left out" in summary["tables"]
+
+
+def test_compare_reports_iou_and_pose_differences_per_step():
+    from nbv.compare import compare
+
+    def row(iou, x=0.0):
+        return {"iou": str(iou), "x": str(x), "y": "0", "z": "1"}
+    a = {("o", "0", "random", 1): row(0.5), ("o", "0", "random", 2): row(0.6), ("o", "1", "random", 2): row(0.7),
+         ("p", "0", "random", 2): row(0.1)}                          # not in b: left out
+    b = {("o", "0", "random", 1): row(0.5), ("o", "0", "random", 2): row(0.61, x=0.25), ("o", "1", "random", 2): row(0.7)}
+    one, two = compare(a, b)
+    assert (one["step"], one["n"], one["max_abs"], one["equal"], one["max_pose"]) == (1, 1, 0.0, 1.0, 0.0)
+    assert two["n"] == 2 and np.isclose(two["max_abs"], 0.01) and np.isclose(two["mean_abs"], 0.005)
+    assert two["equal"] == 0.5 and two["max_pose"] == 0.25 and np.isclose(two["mean_diff"], 0.005)
