@@ -11,14 +11,11 @@ point-chunk sizes, each against the first (the old default), with the largest ou
 from __future__ import annotations
 
 import argparse
-import resource
 import time
 
 import torch
 
-
-def _peak_mib() -> float:
-    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+from render.cli import peak_memory_mib
 
 
 def main(argv=None) -> int:
@@ -63,7 +60,7 @@ def main(argv=None) -> int:
             model.occupancy_logits(maps, cams, q)
             qps = q.shape[1] / (time.perf_counter() - t0)
         params = sum(p.numel() for p in model.parameters())
-        rows.append((name, params, train_pv, qps, _peak_mib()))
+        rows.append((name, params, train_pv, qps, peak_memory_mib()))
         if args.two_d:
             rays.append((name, *_rays_per_second(name, args.repeats)))
     print(f"\ntorch {torch.__version__}, {torch.get_num_threads()} threads")

@@ -14,11 +14,12 @@ of the fast pick relative to the direct pick (1 = as good), and peak memory.
 from __future__ import annotations
 
 import argparse
-import resource
 import time
 from pathlib import Path
 
 import numpy as np
+
+from render.cli import peak_memory_mib
 
 
 def main(argv=None) -> int:
@@ -83,7 +84,7 @@ def main(argv=None) -> int:
     m = np.nanmean(a, 0) if np.isfinite(a[:, 2]).any() else np.r_[a[:, :2].mean(0), np.nan, np.nan, np.nan]
     print(f"{'mean':<12}{'':>3}{m[0]:>9.2f}{m[1]:>10.2f}{m[2]:>10.2f}{m[1] / m[0]:>10.1f}x{m[2] / m[0]:>10.1f}x"
           f"{m[3]:>6.0%}{m[4]:>9.3f}")
-    print(f"peak memory (max RSS): {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MiB")
+    print(f"peak memory (max RSS): {peak_memory_mib():.0f} MiB")
     return 0
 
 

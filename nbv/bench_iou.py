@@ -15,11 +15,12 @@ and the seconds of each way (banded with and without the grid, which the next de
 from __future__ import annotations
 
 import argparse
-import resource
 import time
 from pathlib import Path
 
 import numpy as np
+
+from render.cli import peak_memory_mib
 
 
 def main(argv=None) -> int:
@@ -83,7 +84,7 @@ def main(argv=None) -> int:
         t = np.mean([r[5][j][3] for r in rows])
         print(f"{m:>7.2f}{asked:>8.1%}{max(differ):>11d}{sum(differ):>11d}{d_iou:>11.5f}{t:>9.2f}{t + t_grid:>9.2f}"
               f"{t_exact / t:>8.1f}x{t_exact / (t + t_grid):>7.1f}x")
-    print(f"peak memory (max RSS): {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MiB")
+    print(f"peak memory (max RSS): {peak_memory_mib():.0f} MiB")
     return 0
 
 

@@ -8,13 +8,14 @@ measured in the same run, and the fraction of cells where they disagree), and pe
 from __future__ import annotations
 
 import argparse
-import resource
 import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 import torch
+
+from render.cli import peak_memory_mib
 
 
 def median_seconds(fn, repeats: int) -> float:
@@ -88,8 +89,7 @@ def main(argv=None) -> int:
     mean[1] = 1 / (a[:, 3] + a[:, 4]).mean() * 1e3
     line("mean", mean)
     print(f"direct integrator vs Mitsuba path: {a[:, 3].mean() / a[:, 2].mean():.2f}x faster RGB")
-    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-    print(f"peak memory (max RSS): {peak:.0f} MiB")
+    print(f"peak memory (max RSS): {peak_memory_mib():.0f} MiB")
     return 0
 
 

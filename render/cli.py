@@ -46,3 +46,9 @@ def check_writable_dir(path: Path, flag: str) -> None:
         fail(f"{flag} {path}: not a folder")
     if not os.access(path, os.W_OK | os.X_OK):
         fail(f"{flag} {path}: folder is not writable")
+
+
+def peak_memory_mib() -> float:
+    """Peak resident memory of this process so far (max RSS), MiB — what the benchmarks report."""
+    import resource
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
