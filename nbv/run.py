@@ -21,18 +21,7 @@ import numpy as np
 import torch
 
 from nbv.policies import POLICIES
-from render.cli import check_writable_dir, fail, positive_int, shard_arg
-
-
-def margin_arg(text: str) -> float:
-    """argparse type: a number in [0, 0.5]."""
-    try:
-        value = float(text)
-    except ValueError:
-        value = -1.0
-    if not 0.0 <= value <= 0.5:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number in [0, 0.5]")
-    return value
+from render.cli import check_writable_dir, fail, margin_arg, positive_int, shard_arg
 
 FIELDS = ["object", "init", "policy", "step", "iou", "seconds", "x", "y", "z", "uncertainty",
           "candidate_uncertainty", "psnr"]   # psnr: 2D models only (empty for 3D)

@@ -23,6 +23,17 @@ def positive_int(text: str) -> int:
     return value
 
 
+def margin_arg(text: str) -> float:
+    """A number in [0, 0.5] (a distance from the 0.5 occupancy threshold)."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"'{text}' is not a number in [0, 0.5]") from None
+    if not 0.0 <= value <= 0.5:
+        raise argparse.ArgumentTypeError(f"'{text}' is not a number in [0, 0.5]")
+    return value
+
+
 def shard_arg(text: str) -> tuple[int, int]:
     """'I/N' with 0 <= I < N."""
     try:
