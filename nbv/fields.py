@@ -37,11 +37,14 @@ class Field:
         flat = points.reshape(-1, 3)
         return _zero_outside_cube(flat, self._occupancy(flat)).to(points.dtype).reshape(points.shape[:-1])
 
-    def occupancy_fixed(self, key: str, points: torch.Tensor) -> torch.Tensor:
+    def occupancy_fixed(self, key: str, points: torch.Tensor, index: torch.Tensor | None = None) -> torch.Tensor:
         """:meth:`occupancy` of a point set that recurs while views arrive (the fast-path grid, the IoU
-        points), named by ``key``. Fields that can reuse per-view work across calls override this;
+        points), named by ``key``; with ``index`` (M,) only ``points.reshape(-1, 3)[index]`` are
+        asked and (M,) comes back. Fields that can reuse per-view work across calls override this;
         the answer is the same as :meth:`occupancy` (tested)."""
-        return self.occupancy(points)
+        if index is None:
+            return self.occupancy(points)
+        return self.occupancy(points.reshape(-1, 3)[index])
 
     def _occupancy(self, points: torch.Tensor) -> torch.Tensor:  # (N, 3) -> (N,)
         raise NotImplementedError
@@ -63,8 +66,9 @@ class ModelField(Field):
     """The occupancy network; per-view encoder features are computed once when a view arrives.
 
     For recurring point sets (:meth:`occupancy_fixed`) the per-view decoder features (the network up
-    to the deep-set layers, which is independent for each view) are also kept: acquiring a view
-    then costs one view's features plus the cross-view layers, not K views' worth.
+    to the deep-set layers, which is independent for each view) are also kept, for the points of
+    the set asked so far (all of them, or a subset by index: the IoU points near the surface):
+    acquiring a view then costs one view's features plus the cross-view layers, not K views' worth.
     """
 
     def __init__(self, model, chunk: int | None = None):
@@ -72,7 +76,8 @@ class ModelField(Field):
         super().__init__()
         self.model, self.chunk = model.eval(), chunk or POINT_CHUNK
         self._maps: list[list[torch.Tensor]] = []
-        self._fixed: dict[str, tuple[torch.Tensor, list[torch.Tensor]]] = {}  # key -> (points, [(N, H) per view])
+        # key -> (points (N, 3), [(N, H) features per view], [(N,) bool: which rows are computed, per view])
+        self._fixed: dict[str, tuple[torch.Tensor, list[torch.Tensor], list[torch.Tensor]]] = {}
 
     def reset(self) -> None:
         super().reset()
@@ -87,29 +92,39 @@ class ModelField(Field):
     def pop_view(self) -> None:
         super().pop_view()
         self._maps.pop()
-        for _, feats in self._fixed.values():
-            del feats[len(self.views):]
+        for _, feats, have in self._fixed.values():
+            del feats[len(self.views):], have[len(self.views):]
 
-    def occupancy_fixed(self, key: str, points: torch.Tensor) -> torch.Tensor:
+    def occupancy_fixed(self, key: str, points: torch.Tensor, index: torch.Tensor | None = None) -> torch.Tensor:
         if not self.views:
             raise RuntimeError("ModelField: no view acquired yet")
         if points.requires_grad:
-            return self.occupancy(points)
+            return Field.occupancy_fixed(self, key, points, index)
         flat = points.reshape(-1, 3).float()
         entry = self._fixed.get(key)
         if entry is None or entry[0].shape != flat.shape or not torch.equal(entry[0], flat):
-            entry = self._fixed[key] = (flat.clone(), [])
-        feats = entry[1]
+            entry = self._fixed[key] = (flat.clone(), [], [])
+        _, feats, have = entry
+        idx = torch.arange(len(flat)) if index is None else index.reshape(-1).long()
         with torch.no_grad():
-            for i in range(len(feats), len(self.views)):
-                c2w = torch.as_tensor(self.views[i]["c2w"])[None, None]
-                feats.append(torch.cat([self.model.view_features(self._maps[i], c2w, flat[j:j + self.chunk][None])[0, 0]
-                                        for j in range(0, len(flat), self.chunk)]))
+            for i in range(len(self.views)):
+                if i == len(feats):  # filled lazily: only the points asked so far
+                    feats.append(torch.empty(len(flat), self.model.cfg.decoder.hidden))
+                    have.append(torch.zeros(len(flat), dtype=torch.bool))
+                missing = idx[~have[i][idx]]
+                if len(missing):
+                    c2w = torch.as_tensor(self.views[i]["c2w"])[None, None]
+                    p = flat[missing]
+                    feats[i][missing] = torch.cat([self.model.view_features(self._maps[i], c2w, p[j:j + self.chunk][None])[0, 0]
+                                                   for j in range(0, len(p), self.chunk)])
+                    have[i][missing] = True
             out = []
-            for j in range(0, len(flat), self.chunk):
-                x = torch.stack([f[j:j + self.chunk] for f in feats])[None]      # (1, K, n, H)
+            for j in range(0, len(idx), self.chunk):
+                sel = slice(j, j + self.chunk) if index is None else idx[j:j + self.chunk]
+                x = torch.stack([f[sel] for f in feats])[None]      # (1, K, n, H)
                 out.append(torch.sigmoid(self.model.head(self.model.pool_views(x))[0, :, 0]))
-        return _zero_outside_cube(flat, torch.cat(out)).to(points.dtype).reshape(points.shape[:-1])
+        occ = _zero_outside_cube(flat[idx], torch.cat(out))
+        return occ.to(points.dtype).reshape(points.shape[:-1]) if index is None else occ.to(points.dtype)
 
     def _occupancy(self, points: torch.Tensor) -> torch.Tensor:
         if not self.views:
@@ -203,14 +218,15 @@ class CachedField(Field):
         self.reads += 1
         return _sample_grid(self.grid(), points)
 
-    def occupied(self, points: torch.Tensor, margin: float) -> tuple[torch.Tensor, int]:
+    def occupied(self, points: torch.Tensor, margin: float, key: str | None = None) -> tuple[torch.Tensor, int]:
         """Whether the *wrapped* field's occupancy exceeds 0.5 at (N, 3) points, asking it only near
         the surface: a point is decided by the grid when all 8 corners of its grid cell lie on the
         same side of 0.5 by more than ``margin``; every other point goes to the wrapped field.
 
         Returns ((N,) bool, how many points the wrapped field answered). ``margin >= 0.5`` asks it
         for every point (the exact answer); how often a smaller margin differs from it is measured
-        by ``python -m nbv.bench_iou``.
+        by ``python -m nbv.bench_iou``. With ``key`` the points are a recurring set (the IoU points)
+        and the wrapped field may keep per-view work for the points it was asked (:meth:`occupancy_fixed`).
         """
         flat = points.reshape(-1, 3)
         inside_cube = (flat.abs() <= CUBE_HALF).all(-1)
@@ -225,5 +241,7 @@ class CachedField(Field):
         out = sure_in.clone()
         if ask.any():
             with torch.no_grad():
-                out[ask] = self.field.occupancy(flat[ask]) > 0.5
+                occ = self.field.occupancy(flat[ask]) if key is None else \
+                    self.field.occupancy_fixed(key, flat, ask.nonzero()[:, 0])
+                out[ask] = occ > 0.5
         return out.reshape(points.shape[:-1]), int(ask.sum())

@@ -116,7 +116,7 @@ class Episode:
         from model.inference import iou
         pts = self.points[:n] if n else self.points
         if grid_field is not None and margin < 0.5:
-            pred = grid_field.occupied(pts, margin)[0].numpy()
+            pred = grid_field.occupied(pts, margin, key=f"iou-{len(pts)}")[0].numpy()
         else:
             with torch.no_grad():
                 pred = field_.occupancy_fixed(f"iou-{len(pts)}", pts).numpy() > 0.5

@@ -104,6 +104,11 @@ def test_model_field_feature_cache_matches_direct_queries(tiny_checkpoint):
             fast, slow = field.occupancy_fixed(key, p), field.occupancy(p)
             assert fast.shape == slow.shape
             assert torch.allclose(fast, slow, atol=1e-5), (len(field.views), (fast - slow).abs().max())
+        # subsets by index, overlapping from call to call: the features of each view are filled lazily
+        for index in (torch.as_tensor(rng.choice(len(pts), 900, replace=False)), torch.arange(0, 2000, 3)):
+            fast, slow = field.occupancy_fixed("c", pts, index), field.occupancy(pts[index])
+            assert fast.shape == (len(index),)
+            assert torch.allclose(fast, slow, atol=1e-5), (len(field.views), (fast - slow).abs().max())
 
     for k in range(3):
         field.add_view(*view(k))
