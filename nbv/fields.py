@@ -218,6 +218,27 @@ class CachedField(Field):
         self.reads += 1
         return _sample_grid(self.grid(), points)
 
+    def _band(self, flat: torch.Tensor, margin: float) -> tuple[torch.Tensor, torch.Tensor]:
+        """(N,) bools for (N, 3) points: sure inside by the grid, and to be asked (the band)."""
+        inside_cube = (flat.abs() <= CUBE_HALF).all(-1)
+        n = self.resolution
+        g = self.grid()[None, None]
+        cell_hi = F.max_pool3d(g, 2, stride=1)[0, 0]          # (n-1)^3: max over each cell's 8 corners
+        cell_lo = -F.max_pool3d(-g, 2, stride=1)[0, 0]
+        ijk = ((flat / CUBE_HALF + 1) / 2 * (n - 1)).floor().long().clamp(0, n - 2)
+        hi, lo = (c[ijk[:, 0], ijk[:, 1], ijk[:, 2]] for c in (cell_hi, cell_lo))
+        sure_in = inside_cube & (lo > 0.5 + margin)
+        ask = inside_cube & ~sure_in & ~(hi < 0.5 - margin)   # outside the cube: 0 by the protocol
+        return sure_in, ask
+
+    def band(self, points: torch.Tensor, margin: float) -> tuple[torch.Tensor, torch.Tensor]:
+        """For a policy (counted in :attr:`reads`): which (N, 3) points the grid of the current views
+        says are inside by more than ``margin`` (N,) bool, and the indices (M,) of those it cannot
+        decide: the band around the surface where one more view can change the answer most."""
+        self.reads += 1
+        sure_in, ask = self._band(points.reshape(-1, 3), margin)
+        return sure_in, ask.nonzero()[:, 0]
+
     def occupied(self, points: torch.Tensor, margin: float, key: str | None = None) -> tuple[torch.Tensor, int]:
         """Whether the *wrapped* field's occupancy exceeds 0.5 at (N, 3) points, asking it only near
         the surface: a point is decided by the grid when all 8 corners of its grid cell lie on the
@@ -229,15 +250,7 @@ class CachedField(Field):
         and the wrapped field may keep per-view work for the points it was asked (:meth:`occupancy_fixed`).
         """
         flat = points.reshape(-1, 3)
-        inside_cube = (flat.abs() <= CUBE_HALF).all(-1)
-        n = self.resolution
-        g = self.grid()[None, None]
-        cell_hi = F.max_pool3d(g, 2, stride=1)[0, 0]          # (n-1)^3: max over each cell's 8 corners
-        cell_lo = -F.max_pool3d(-g, 2, stride=1)[0, 0]
-        ijk = ((flat / CUBE_HALF + 1) / 2 * (n - 1)).floor().long().clamp(0, n - 2)
-        hi, lo = (c[ijk[:, 0], ijk[:, 1], ijk[:, 2]] for c in (cell_hi, cell_lo))
-        sure_in = inside_cube & (lo > 0.5 + margin)
-        ask = inside_cube & ~sure_in & ~(hi < 0.5 - margin)   # outside the cube: 0 by the protocol
+        sure_in, ask = self._band(flat, margin)
         out = sure_in.clone()
         if ask.any():
             with torch.no_grad():

@@ -26,6 +26,7 @@ from render.camera import RADIUS, project_to_sphere, sphere_positions
 
 POLICIES = ("candidate", "candidate_antipodal", "gradient", "random", "even", "odd", "oracle")
 DRAWS = 1000
+CANDIDATES = 20  # the pool of a candidate or oracle decision
 MIN_SQ_DIST = 0.7
 
 
@@ -68,7 +69,7 @@ def with_antipodes(acquired: np.ndarray) -> np.ndarray:
     return np.vstack([acquired, -acquired]) if len(acquired) else acquired
 
 
-def candidate_policy(field_, acquired, rng, cfg: UncertaintyConfig, n: int = 20,
+def candidate_policy(field_, acquired, rng, cfg: UncertaintyConfig, n: int = CANDIDATES,
                      avoid_antipodes: bool = False) -> Decision:
     """The most uncertain of n admissible random views (antipodes of acquired views count as
     acquired with ``avoid_antipodes``)."""
@@ -128,18 +129,30 @@ def odd_policy(field_, acquired, rng, cfg=None) -> Decision:
     return Decision(_farthest(np.vstack([acquired, skipped[None]]), rng), float("nan"))
 
 
-def oracle_policy(field_, acquired, rng, cfg, score_fn, n: int = 20) -> Decision:
+def oracle_policy(field_, acquired, rng, cfg, score_fn, n: int = CANDIDATES, screen_fn=None,
+                  finalists: int = 4) -> Decision:
     """The candidate (same pool as ``candidate``) whose acquisition gives the highest true IoU.
 
     ``score_fn(position) -> IoU`` acquires the view on a copy of the reconstruction (uses GT).
+    With ``screen_fn`` (a cheaper estimate of the same IoU, on fewer points) every candidate is
+    screened and only the best ``finalists`` of the screen are scored: the exact oracle's choice
+    unless its best candidate misses the cut (how often: ``python -m nbv.bench_oracle``). The
+    candidates' scores are returned, NaN for those that did not reach the final.
     """
     cands = admissible_positions(rng, acquired, n)
-    scores = np.array([score_fn(c) for c in cands])
-    best = int(np.argmax(scores))
+    if screen_fn is None or finalists >= n:
+        scores = np.array([score_fn(c) for c in cands])
+    else:
+        screen = np.array([screen_fn(c) for c in cands])
+        scores = np.full(n, np.nan)
+        for k in np.argsort(-screen, kind="stable")[:finalists]:
+            scores[k] = score_fn(cands[k])
+    best = int(np.nanargmax(scores))
     return Decision(cands[best], float("nan"), cands, scores)
 
 
-def decide(name: str, field_, acquired: np.ndarray, rng, cfg, score_fn=None, gradient_steps: int = 5) -> Decision:
+def decide(name: str, field_, acquired: np.ndarray, rng, cfg, score_fn=None, gradient_steps: int = 5,
+           screen_fn=None, finalists: int = 4) -> Decision:
     t0 = time.perf_counter()
     if name == "candidate":
         d = candidate_policy(field_, acquired, rng, cfg)
@@ -154,7 +167,7 @@ def decide(name: str, field_, acquired: np.ndarray, rng, cfg, score_fn=None, gra
     elif name == "odd":
         d = odd_policy(field_, acquired, rng)
     elif name == "oracle":
-        d = oracle_policy(field_, acquired, rng, cfg, score_fn)
+        d = oracle_policy(field_, acquired, rng, cfg, score_fn, screen_fn=screen_fn, finalists=finalists)
     else:
         raise ValueError(f"unknown policy {name!r}; expected one of {', '.join(POLICIES)}")
     d.seconds = time.perf_counter() - t0

@@ -20,11 +20,12 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from nbv.policies import POLICIES
+from nbv.policies import CANDIDATES, POLICIES
 from render.cli import check_writable_dir, fail, margin_arg, positive_int, shard_arg
 
 FIELDS = ["object", "init", "policy", "step", "iou", "seconds", "x", "y", "z", "uncertainty",
           "candidate_uncertainty", "psnr"]   # psnr: 2D models only (empty for 3D)
+CAPTURES_KEPT = 24  # one decision's candidates and the view chosen
 MAX_BUDGET = 40  # the candidate pool (20 of 1000 draws, spaced) stays meaningful well below this
 
 
@@ -51,7 +52,12 @@ def parse_args(argv=None):
     p.add_argument("--iou-margin", type=margin_arg, default=0.3,
                    help="the decision grid labels IoU points whose grid cell is on one side of 0.5 by more than this; "
                         "the network the rest (0.5: the network at every point; python -m nbv.bench_iou measures the difference)")
-    p.add_argument("--oracle-points", type=positive_int, default=20000)
+    p.add_argument("--oracle-points", type=positive_int, default=20000, help="IoU points the oracle scores its finalists on")
+    p.add_argument("--oracle-screen", type=margin_arg, default=0.3,
+                   help="the oracle screens every candidate on the band of its points that the decision grid cannot "
+                        "decide by this margin and scores only the best --oracle-finalists on all its points "
+                        "(0.5: every candidate on all points; python -m nbv.bench_oracle measures the difference)")
+    p.add_argument("--oracle-finalists", type=positive_int, default=2)
     p.add_argument("--gradient-steps", type=positive_int, default=5)
     p.add_argument("--psnr-views", type=positive_int, default=5, help="2D models: dataset views rendered for PSNR")
     p.add_argument("--psnr-pixels", type=positive_int, default=200, help="2D models: random pixels per PSNR view")
@@ -79,6 +85,7 @@ class Episode:
         self.points = torch.as_tensor(uniform_points(self.object_id, iou_points), dtype=torch.float32)
         self.labels = points_inside(self.capturer.scene, self.points.numpy().astype(np.float64))
         self.first_step: dict[int, tuple] = {}  # init -> (IoU, PSNR) after the shared first view
+        self._captures: dict[tuple, tuple] = {}  # (seed, x, y, z) -> capture, oldest first
         self.psnr_targets = []
         if psnr_views:  # 2D models: seeded dataset views (exact Mitsuba captures) and pixels
             from render.camera import stable_seed
@@ -91,13 +98,19 @@ class Episode:
                 self.psnr_targets.append((views["c2w"][t], pix, views["rgb"][t].reshape(-1, 3)[pix] / 255.0))
 
     def capture(self, position: np.ndarray, seed: int):
-        """(rgb uint8, mask bool, c2w) of a new Mitsuba capture at ``position``."""
-        from render import camera
-        from render.capture import linear_to_srgb8
-        c2w = camera.look_at(torch.as_tensor(position, dtype=torch.float64)).numpy()
-        rgb = linear_to_srgb8(self.capturer.rgb(c2w, seed))
-        mask = self.capturer.geometry(c2w[None])["mask"][0]
-        return rgb, mask, c2w.astype(np.float32)
+        """(rgb uint8, mask bool, c2w) of a Mitsuba capture at ``position`` (shared: not to be modified).
+        The last few are kept: the oracle's finalists and its choice are captured once, not again."""
+        key = (seed, *np.asarray(position, np.float64).tolist())
+        if key not in self._captures:
+            from render import camera
+            from render.capture import linear_to_srgb8
+            c2w = camera.look_at(torch.as_tensor(position, dtype=torch.float64)).numpy()
+            rgb = linear_to_srgb8(self.capturer.rgb(c2w, seed))
+            mask = self.capturer.geometry(c2w[None])["mask"][0]
+            self._captures[key] = (rgb, mask, c2w.astype(np.float32))
+            while len(self._captures) > CAPTURES_KEPT:
+                self._captures.pop(next(iter(self._captures)))
+        return self._captures[key]
 
     def psnr(self, field_) -> float | str:
         """PSNR of the 2D model conditioned on the field's views over the target pixels ("" for 3D)."""
@@ -153,6 +166,29 @@ def iou_after_each(ep: "Episode", field_, base_field, init: int, positions, n_po
     return out
 
 
+def oracle_band_screen(ep: "Episode", grid_field, base_field, init: int, n_points: int, margin: float):
+    """The oracle's screen for one decision: ``screen(position) -> IoU`` on the oracle's first
+    ``n_points`` points, with the network asked only in the band that the current views' decision
+    grid (``grid_field``, a CachedField) cannot decide by ``margin`` (the points one more view is
+    most likely to change) and the grid's sure labels elsewhere. The band is found at the first
+    call, inside the decision."""
+    from model.inference import iou
+    pts, labels = ep.points[:n_points], ep.labels[:n_points]
+    band = []
+
+    def screen(pos):
+        if not band:
+            band.extend(grid_field.band(pts, margin))
+        sure_in, ask = band
+        acquire(ep, grid_field, init, pos)
+        pred = sure_in.clone()
+        if len(ask):
+            pred[ask] = base_field.occupancy_fixed(f"oracle-band-{len(pts)}-{margin}", pts, ask) > 0.5
+        grid_field.pop_view()
+        return iou(pred.numpy(), labels)
+    return screen
+
+
 def run_episode(ep: Episode, init: int, policy: str, base_field, decision_field, cfg, args) -> list[dict]:
     from nbv.fields import CachedField
     from nbv.policies import decide
@@ -169,6 +205,7 @@ def run_episode(ep: Episode, init: int, policy: str, base_field, decision_field,
         return iou_after_each(ep, decision_field, base_field, init, [pos], args.oracle_points)[0]
 
     grid_field = decision_field if isinstance(decision_field, CachedField) else None
+    grid_field = decision_field if isinstance(decision_field, CachedField) else None
 
     def measured_iou():  # the grid it builds is the one the next decision uses
         return ep.iou(base_field, grid_field=grid_field, margin=args.iou_margin)
@@ -181,8 +218,12 @@ def run_episode(ep: Episode, init: int, policy: str, base_field, decision_field,
     for step in range(2, args.budget + 1):
         prebuilt = grid_field is not None and grid_field.is_fresh()  # built for the IoU just measured
         reads = grid_field.reads if grid_field is not None else 0
+        screen = None
+        if policy == "oracle" and grid_field is not None and oracle_screening(args)["oracle_finalists"]:
+            screen = oracle_band_screen(ep, grid_field, base_field, init, args.oracle_points, args.oracle_screen)
         d = decide(policy, decision_field, np.array(acquired), rng, cfg.for_selection(step - 1),
-                   score_fn=oracle_score, gradient_steps=args.gradient_steps)
+                   score_fn=oracle_score, gradient_steps=args.gradient_steps, screen_fn=screen,
+                   finalists=args.oracle_finalists)
         seconds = d.seconds
         if prebuilt and grid_field.reads > reads:  # the decision used that grid: its cost is the decision's
             seconds += grid_field.build_seconds
@@ -294,8 +335,17 @@ def append_rows(path: Path, rows: list[dict], fields: list[str] = FIELDS) -> Non
 
 
 RESUME_KEYS = ("dataset_checksum", "checkpoint_sha256", "preset", "uncertainty", "grid", "direct",
-               "iou_points", "iou_margin", "oracle_points", "seed", "gradient_steps", "psnr_views", "budget")
-LEGACY_RUN = {"oracle_points": 20000, "iou_margin": 0.5}  # settings that config.json files of older runs do not record
+               "iou_points", "iou_margin", "oracle_points", "oracle_screen", "oracle_finalists", "seed", "gradient_steps", "psnr_views", "budget")
+# settings that config.json files of older runs do not record (they ran the exact oracle)
+LEGACY_RUN = {"oracle_points": 20000, "iou_margin": 0.5, "oracle_screen": 0.5, "oracle_finalists": None}
+
+
+def oracle_screening(args) -> dict:
+    """How the oracle screens, as recorded in config.json: one spelling for "no screening" (the exact
+    oracle: margin 0.5, as many finalists as candidates, or the direct path, which has no grid)."""
+    if args.oracle_screen < 0.5 and args.oracle_finalists < CANDIDATES and not args.direct:
+        return {"oracle_screen": args.oracle_screen, "oracle_finalists": args.oracle_finalists}
+    return {"oracle_screen": 0.5, "oracle_finalists": None}
 
 
 def _check_same_run(path: Path, new: dict) -> None:
@@ -341,7 +391,8 @@ def main(argv=None) -> int:
         "data": str(args.data), "dataset_checksum": manifest["checksum"], "checkpoint": str(args.checkpoint),
         "checkpoint_sha256": sha256(args.checkpoint), "split": args.split, "policies": args.policy_list, "inits": args.inits,
         "budget": args.budget, "preset": preset, "uncertainty": {k: v for k, v in vars(cfg).items()}, "grid": args.grid,
-        "direct": args.direct, "iou_points": args.iou_points, "iou_margin": args.iou_margin, "oracle_points": args.oracle_points, "seed": args.seed, "supervision": "2d" if two_d else "3d",
+        "direct": args.direct, "iou_points": args.iou_points, "iou_margin": args.iou_margin, "oracle_points": args.oracle_points,
+        **oracle_screening(args), "seed": args.seed, "supervision": "2d" if two_d else "3d",
         "gradient_steps": args.gradient_steps, "psnr_views": args.psnr_views if two_d else 0}
     _check_same_run(args.out / "config.json", run_config)
     run_config["policies"] = _policies_so_far(args.out / "config.json", args.policy_list)

@@ -198,9 +198,15 @@ def read_csv(path):
 def test_run_and_resume_after_kill(small_dataset, tiny_checkpoint, tmp_path):
     full = tmp_path / "full"
     args = ["--data", str(small_dataset), "--checkpoint", str(tiny_checkpoint), *RUN,
-            "--policies", "candidate,random,even,odd,gradient,oracle", "--threads", "1"]
+            "--policies", "candidate,random,even,odd,gradient,oracle", "--threads", "1",
+            "--oracle-screen", "0.3", "--oracle-finalists", "2"]
     r = run_module("nbv.run", *args, "--out", str(full))
     assert r.returncode == 0, r.stderr[-3000:]
+    config = json.loads((full / "config.json").read_text())
+    assert (config["oracle_screen"], config["oracle_finalists"]) == (0.3, 2)
+    oracle_scores = [json.loads(row["candidate_uncertainty"]) for row in read_csv(full / "episodes.csv")
+                     if row["policy"] == "oracle" and row["step"] != "1"]
+    assert oracle_scores and all(np.isfinite(s).sum() == 2 for s in oracle_scores)   # only the finalists scored
     rows = read_csv(full / "episodes.csv")
     assert len(rows) == 2 * 2 * 6 * 3
     first = {}
@@ -241,6 +247,7 @@ def test_run_and_resume_after_kill(small_dataset, tiny_checkpoint, tmp_path):
     (["--policies", "candidate,bogus"], "bogus"),
     (["--budget", "99"], "--budget"),
     (["--iou-margin", "0.7"], "--iou-margin"),
+    (["--oracle-screen", "-1"], "--oracle-screen"),
     (["--checkpoint", "/nonexistent.pt"], "not found"),
     (["--split", "test", "--data", "EMPTY"], "split 'test'"),
 ])
@@ -326,6 +333,42 @@ def test_resume_check_reads_old_configs_and_refuses_other_oracle_points(tmp_path
     with pytest.raises(SystemExit):
         _check_same_run(cfg, new | {"oracle_points": 5000})
     assert "oracle_points" in capsys.readouterr().err
+
+
+def test_resume_check_takes_old_configs_for_the_exact_oracle(tmp_path, capsys):
+    from nbv.run import RESUME_KEYS, _check_same_run
+    exact = {k: 1 for k in RESUME_KEYS} | {"oracle_screen": 0.5, "oracle_finalists": None}
+    cfg = tmp_path / "config.json"
+    cfg.write_text(json.dumps({k: v for k, v in exact.items() if k not in ("oracle_screen", "oracle_finalists")}))  # session 6
+    _check_same_run(cfg, exact)
+    with pytest.raises(SystemExit):
+        _check_same_run(cfg, exact | {"oracle_screen": 0.3, "oracle_finalists": 2})
+    assert "oracle_screen" in capsys.readouterr().err
+
+
+def test_oracle_screening_scores_only_the_finalists_and_keeps_the_best_of_them():
+    from nbv.policies import admissible_positions, oracle_policy
+    truth = lambda pos: float(pos[0] + 2 * pos[1])                        # the "true IoU" of a view
+    noisy = lambda pos: truth(pos) + (0.3 if pos[2] > 0.5 else 0.0)       # a screen that is wrong for some views
+    acquired = np.array([[0.0, 0.0, 0.8]])
+    cands = admissible_positions(np.random.default_rng(5), acquired, 20)
+    calls = []
+
+    def score(pos):
+        calls.append(pos)
+        return truth(pos)
+    exact = oracle_policy(None, acquired, np.random.default_rng(5), None, score)
+    assert len(calls) == 20 and np.allclose(exact.position, cands[np.argmax([truth(c) for c in cands])])
+    for m in (1, 3, 7):
+        calls.clear()
+        d = oracle_policy(None, acquired, np.random.default_rng(5), None, score, screen_fn=noisy, finalists=m)
+        top = np.argsort([-noisy(c) for c in cands], kind="stable")[:m]
+        assert len(calls) == m and np.isfinite(d.candidate_uncertainty).sum() == m
+        assert np.allclose(d.position, cands[top[np.argmax([truth(cands[k]) for k in top])]])
+        assert np.allclose(d.candidate_uncertainty[top], [truth(cands[k]) for k in top])
+    calls.clear()
+    d = oracle_policy(None, acquired, np.random.default_rng(5), None, score, screen_fn=noisy, finalists=20)
+    assert len(calls) == 20 and np.allclose(d.position, exact.position)     # as many finalists as candidates: exact
 
 
 def test_summary_compares_policies_on_the_objects_all_of_them_finished(tmp_path):

@@ -1,0 +1,171 @@
+"""Oracle benchmark of nbv.run: ``python -m nbv.bench_oracle --data DIR --checkpoint CKPT [--episodes E]``.
+
+The oracle tries each of the 20 candidates of a decision (Mitsuba capture, reconstruction with
+the view added) and keeps the one with the highest true IoU on 20k points. A screen estimates
+that IoU cheaply for every candidate and only its best M are scored on all points: the choice is
+the exact oracle's unless the exact best misses the cut. Two screens:
+
+* ``S`` points: the IoU on the first S of the oracle's points (a random subset);
+* ``band m`` (nbv.run's): the network only where the current views' decision grid cannot decide
+  a point by margin m (the points one more view is most likely to change), the grid elsewhere.
+
+On real decisions (test objects, init 0; each episode goes on with the exact oracle's choice, so
+the states are the oracle's own) every candidate is scored by every screen and on all points;
+the table gives, for each screen and M, how often the choice equals the exact one, the IoU (on
+the oracle's points) given up when it does not (mean, worst), and the seconds of a decision
+modelled from the measured parts (20 x (capture + screen) + M x full score; the band screen's
+time includes adding the view again, so it is an upper bound). The exact oracle and nbv.run's
+default are also timed as real calls of the policy, captures not kept from before.
+"""
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+import numpy as np
+
+from render.cli import margin_arg, peak_memory_mib, positive_int
+
+
+def _ints(text: str) -> list[int]:
+    return [positive_int(t) for t in text.split(",")]
+
+
+def _margins(text: str) -> list[float]:
+    return [margin_arg(t) for t in text.split(",")]
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(prog="python -m nbv.bench_oracle", description=__doc__.splitlines()[0])
+    p.add_argument("--data", type=Path, default=Path("data/abc"))
+    p.add_argument("--checkpoint", type=Path, default=Path("checkpoints/cpu3d.pt"))
+    p.add_argument("--episodes", type=positive_int, default=10, help="test objects, one episode each")
+    p.add_argument("--budget", type=positive_int, default=5)
+    p.add_argument("--oracle-points", type=positive_int, default=20000)
+    p.add_argument("--screens", type=_ints, default=[1000, 2000, 5000])
+    p.add_argument("--finalists", type=_ints, default=[1, 2, 3, 4, 6])
+    p.add_argument("--bands", type=_margins, default=[0.2, 0.3, 0.4], help="margins of the band screen")
+    args = p.parse_args(argv)
+    import torch
+    from model.checkpoint import load_model
+    from nbv.fields import CachedField, ModelField
+    from nbv.policies import admissible_positions, oracle_policy
+    from nbv.run import Episode, acquire, first_position, oracle_band_screen, parse_args as run_defaults, policy_rng, set_threads
+    from render.dataset import object_ids
+    from tqdm import tqdm
+
+    defaults = run_defaults([])
+    set_threads(torch.get_num_threads())
+    model, _ = load_model(args.checkpoint)
+    ids = object_ids(args.data, "test")
+    P, n_cand = args.oracle_points, 20
+    decisions = []  # per decision: screen scores {S: (20,)}, full (20,), times
+    bar = tqdm(total=args.episodes * (args.budget - 1), desc="decisions", unit="dec", dynamic_ncols=True)
+    for e in range(args.episodes):
+        oid, init = ids[e % len(ids)], e // len(ids)
+        ep = Episode(args.data / "objects" / oid, P)
+        base = ModelField(model)
+        field = CachedField(base, defaults.grid)  # the decision field of nbv.run
+        bands = args.bands
+        acquired = [first_position(oid, init, 0)]
+        acquire(ep, field, init, acquired[0])
+        rng = policy_rng(oid, init, "oracle", 0)
+        for _ in range(2, args.budget + 1):
+            state = rng.bit_generator.state
+            cands = admissible_positions(rng, np.array(acquired), n_cand)
+            screen = {S: np.zeros(n_cand) for S in args.screens}
+            full, t_capture, t_screen, t_full = np.zeros(n_cand), 0.0, dict.fromkeys(args.screens, 0.0), 0.0
+            band = {m: np.zeros(n_cand) for m in bands}
+            t_band = dict.fromkeys(bands, 0.0)
+            for k, c in enumerate(cands):
+                t0 = time.perf_counter()
+                acquire(ep, field, init, c)
+                t_capture += time.perf_counter() - t0
+
+                for S in args.screens:
+                    t0 = time.perf_counter()
+                    screen[S][k] = ep.iou(base, S)
+                    t_screen[S] += time.perf_counter() - t0
+                t0 = time.perf_counter()
+                full[k] = ep.iou(base, P)
+                t_full += time.perf_counter() - t0
+                field.pop_view()
+            field.grid()  # as after nbv.run's IoU measurement: the grid of the current views
+            for m in bands:
+                screen_fn = oracle_band_screen(ep, field, base, init, P, m)
+                for k, c in enumerate(cands):  # captures kept from above: this times the screen itself
+                    t0 = time.perf_counter()
+                    band[m][k] = screen_fn(c)
+                    t_band[m] += time.perf_counter() - t0
+
+            def timed_call(screened: bool):  # the policy as nbv.run calls it, captures not kept yet
+                ep._captures.clear()
+                field.grid()
+                rng.bit_generator.state = state
+
+                def score(pos):
+                    acquire(ep, field, init, pos)
+                    out = ep.iou(base, P)
+                    field.pop_view()
+                    return out
+                screen_fn = oracle_band_screen(ep, field, base, init, P, defaults.oracle_screen) if screened else None
+                t0 = time.perf_counter()
+                d = oracle_policy(field, np.array(acquired), rng, None, score, screen_fn=screen_fn,
+                                  finalists=defaults.oracle_finalists)
+                return time.perf_counter() - t0, d.position
+
+            t_exact, pos_exact = timed_call(False)
+            t_default, pos_default = timed_call(True)
+            best = int(np.argmax(full))
+            if not np.allclose(pos_exact, cands[best]):
+                raise RuntimeError("the timed exact oracle chose another view than the scored one")
+            decisions.append({"band": band, "band_s": {m: t / n_cand for m, t in t_band.items()}, "screen": screen, "full": full, "capture": t_capture / n_cand, "full_s": t_full / n_cand,
+                              "screen_s": {S: t / n_cand for S, t in t_screen.items()}, "exact_s": t_exact,
+                              "default_s": t_default,
+                              "default_agrees": bool(np.allclose(pos_default, cands[best]))})
+            acquired.append(cands[best])
+            acquire(ep, field, init, cands[best])
+            bar.update(1)
+    bar.close()
+
+    n = len(decisions)
+    cap = np.mean([d["capture"] for d in decisions])
+    t_full = np.mean([d["full_s"] for d in decisions])
+    print(f"\noracle on {P} points: {n} decisions ({args.episodes} test objects x {args.budget - 1}), "
+          f"{n_cand} candidates, torch threads {torch.get_num_threads()}")
+    print(f"per candidate: capture + add view {cap * 1000:.1f} ms, score on {P} points {t_full * 1000:.1f} ms, "
+          + ", ".join(f"on {S}: {np.mean([d['screen_s'][S] for d in decisions]) * 1000:.1f} ms" for S in args.screens))
+    print(f"{'screen S':>9}{'finalists':>10}{'same view':>10}{'IoU lost mean':>14}{'worst':>8}{'model s':>8}{'vs exact':>9}")
+    exact_model = n_cand * (cap + t_full)
+    print(f"{'(exact)':>9}{n_cand:>10}{'100%':>10}{0:>14.4f}{0:>8.4f}{exact_model:>8.2f}{1:>8.1f}x")
+    for S in args.screens:
+        t_s = np.mean([d["screen_s"][S] for d in decisions])
+        for M in args.finalists:
+            lost = []
+            for d in decisions:
+                top = np.argsort(-d["screen"][S], kind="stable")[:M]
+                lost.append(d["full"].max() - d["full"][top].max())
+            lost = np.array(lost)
+            model_s = n_cand * (cap + t_s) + M * t_full
+            print(f"{S:>9}{M:>10}{np.mean(lost == 0):>10.0%}{lost.mean():>14.4f}{lost.max():>8.4f}{model_s:>8.2f}"
+                  f"{exact_model / model_s:>8.1f}x")
+    for m in bands:
+        t_s = np.mean([d["band_s"][m] for d in decisions])
+        for M in args.finalists:
+            lost = np.array([d["full"].max() - d["full"][np.argsort(-d["band"][m], kind="stable")[:M]].max()
+                             for d in decisions])
+            model_s = n_cand * (cap + t_s) + M * t_full
+            print(f"{'band ' + str(m):>9}{M:>10}{np.mean(lost == 0):>10.0%}{lost.mean():>14.4f}{lost.max():>8.4f}{model_s:>8.2f}"
+                  f"{exact_model / model_s:>8.1f}x")
+    t_exact = np.mean([d["exact_s"] for d in decisions])
+    t_default = np.mean([d["default_s"] for d in decisions])
+    print(f"\nreal calls: exact oracle {t_exact:.2f} s per decision; nbv.run's default (band {defaults.oracle_screen}, "
+          f"{defaults.oracle_finalists} finalists) {t_default:.2f} s ({t_exact / t_default:.1f}x faster), "
+          f"same view in {np.mean([d['default_agrees'] for d in decisions]):.0%} of decisions")
+    print(f"peak memory (max RSS): {peak_memory_mib():.0f} MiB")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
