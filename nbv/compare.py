@@ -1,8 +1,9 @@
 """Compare two nbv.run folders episode by episode: ``python -m nbv.compare RUN_A RUN_B``.
 
-For the (object, init, policy, step) rows both folders hold, prints per step how far the IoUs and
-the chosen poses differ — whether a run is reproduced on another machine, with another IoU
-evaluation (``--iou-margin``) or with another thread count. Writes nothing.
+For the (object, init, policy, step) rows both folders hold (``--policies``: of those policies
+only), prints per step how far the IoUs and the chosen poses differ — whether a run is reproduced
+on another machine, with another IoU evaluation (``--iou-margin``), another oracle screen
+(``--oracle-screen``) or another thread count. Writes nothing.
 """
 from __future__ import annotations
 
@@ -25,17 +26,19 @@ def load(run: Path) -> dict[tuple, dict]:
         return {(r["object"], r["init"], r["policy"], int(r["step"])): r for r in csv.DictReader(f)}
 
 
-def compare(a: dict[tuple, dict], b: dict[tuple, dict]) -> list[dict]:
-    """Per step over the shared rows: n, mean and max |IoU difference|, share of equal IoUs, max pose
-    difference (largest coordinate), mean IoU difference (b - a)."""
-    shared = sorted(set(a) & set(b))
+def compare(a: dict[tuple, dict], b: dict[tuple, dict], policies: list[str] | None = None) -> list[dict]:
+    """Per step over the shared rows (of ``policies`` only, when given): n, mean and max |IoU
+    difference|, share of equal IoUs, max pose difference (largest coordinate), share of equal
+    poses (to 1e-6), mean IoU difference (b - a)."""
+    shared = sorted(k for k in set(a) & set(b) if policies is None or k[2] in policies)
     out = []
     for step in sorted({k[3] for k in shared}):
         keys = [k for k in shared if k[3] == step]
         d = np.array([float(b[k]["iou"]) - float(a[k]["iou"]) for k in keys])
-        pose = max(max(abs(float(b[k][c]) - float(a[k][c])) for c in "xyz") for k in keys)
+        pose = np.array([max(abs(float(b[k][c]) - float(a[k][c])) for c in "xyz") for k in keys])
         out.append({"step": step, "n": len(keys), "mean_abs": float(np.abs(d).mean()), "max_abs": float(np.abs(d).max()),
-                    "equal": float((d == 0).mean()), "max_pose": float(pose), "mean_diff": float(d.mean())})
+                    "equal": float((d == 0).mean()), "max_pose": float(pose.max()),
+                    "same_pose": float((pose < 1e-6).mean()), "mean_diff": float(d.mean())})
     return out
 
 
@@ -43,17 +46,20 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="python -m nbv.compare", description=__doc__.splitlines()[0])
     p.add_argument("run_a", type=Path)
     p.add_argument("run_b", type=Path)
+    p.add_argument("--policies", help="comma-separated: compare these policies' rows only")
     args = p.parse_args(argv)
     a, b = load(args.run_a), load(args.run_b)
-    rows = compare(a, b)
+    policies = [x.strip() for x in args.policies.split(",")] if args.policies else None
+    rows = compare(a, b, policies)
     if not rows:
-        fail(f"{args.run_a} and {args.run_b} share no episodes")
+        fail(f"{args.run_a} and {args.run_b} share no episodes" + (f" of {args.policies}" if policies else ""))
     print(f"{sum(r['n'] for r in rows)} shared rows ({len(a)} in {args.run_a}, {len(b)} in {args.run_b}); "
           f"IoU differences are B - A")
-    print(f"{'step':>4}{'n':>6}{'mean |dIoU|':>13}{'max |dIoU|':>12}{'equal':>8}{'max |dpose|':>13}{'mean dIoU':>11}")
+    print(f"{'step':>4}{'n':>6}{'mean |dIoU|':>13}{'max |dIoU|':>12}{'equal':>8}{'max |dpose|':>13}{'same pose':>11}"
+          f"{'mean dIoU':>11}")
     for r in rows:
         print(f"{r['step']:>4}{r['n']:>6}{r['mean_abs']:>13.2e}{r['max_abs']:>12.2e}{r['equal']:>8.0%}"
-              f"{r['max_pose']:>13.2e}{r['mean_diff']:>+11.2e}")
+              f"{r['max_pose']:>13.2e}{r['same_pose']:>11.0%}{r['mean_diff']:>+11.2e}")
     return 0
 
 

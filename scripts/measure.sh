@@ -1,10 +1,10 @@
 #!/usr/bin/env bash
 # Measurements recorded in docs/RESULTS.md; logs in results/logs/. Each argument names one step
-# (default: all, in this order): bench recon3d nbv3d analyse3d tune3d tune3d-12 nbv3d-tuned nbv3d-10 nbv3d-oracle3 nbv3d-val-antipodal xcheck nbv3d-full tune3d-21 recon2d nbv2d
+# (default: all, in this order): bench recon3d nbv3d analyse3d tune3d tune3d-12 nbv3d-tuned nbv3d-10 nbv3d-oracle3 nbv3d-val-antipodal xcheck nbv3d-full tune3d-21 bench-oracle nbv3d-full-s7 recon2d nbv2d
 set -uo pipefail
 cd "$(dirname "$0")/.."
 mkdir -p results/logs
-steps=("$@"); [ ${#steps[@]} -eq 0 ] && steps=(bench recon3d nbv3d analyse3d tune3d tune3d-12 nbv3d-tuned nbv3d-10 nbv3d-oracle3 nbv3d-val-antipodal xcheck nbv3d-full tune3d-21 recon2d nbv2d)
+steps=("$@"); [ ${#steps[@]} -eq 0 ] && steps=(bench recon3d nbv3d analyse3d tune3d tune3d-12 nbv3d-tuned nbv3d-10 nbv3d-oracle3 nbv3d-val-antipodal xcheck nbv3d-full tune3d-21 bench-oracle nbv3d-full-s7 recon2d nbv2d)
 for s in "${steps[@]}"; do
   case "$s" in
     bench)
@@ -59,6 +59,12 @@ for s in "${steps[@]}"; do
     tune3d-21)  # re-tuning for the step-6000 checkpoint: every validation object, 4 decisions each
       python3 -m nbv.tune --data data/abc --checkpoint checkpoints/cpu3d.pt --objects 21 --budget 5 \
         --out results/tune-21x4-s6 > results/logs/tune-21x4-s6.txt 2>&1 ;;
+    bench-oracle)  # exact vs screened oracle on 40 decisions (the band screen is nbv.run's default)
+      python3 -m nbv.bench_oracle --episodes 10 --screens 2000,5000 --finalists 1,2,3,4,6 > results/logs/bench_oracle.txt 2>&1 ;;
+    nbv3d-full-s7)  # the whole default benchmark again with session 7's defaults (band-screened oracle), then vs session 6
+      /usr/bin/time -f "wall %e s, max RSS %M KiB" python3 -m nbv.run --preset tuned-3d \
+        --out results/nbv-default-s7 > results/logs/nbv-default-s7.log 2>&1
+      python3 -m nbv.compare docs/results/nbv-default-s6 results/nbv-default-s7 > results/logs/compare-s6-s7.txt 2>&1 ;;
     recon2d)
       python3 -m eval.recon --data data/abc --checkpoint checkpoints/cpu2d.pt --split test --objects 3 \
         --out results/recon2d --mc-resolution 32 --meshes 2 --points 20000 --psnr-views 10 > results/logs/recon2d.txt 2>&1 ;;

@@ -403,3 +403,8 @@ def test_compare_reports_iou_and_pose_differences_per_step():
     assert (one["step"], one["n"], one["max_abs"], one["equal"], one["max_pose"]) == (1, 1, 0.0, 1.0, 0.0)
     assert two["n"] == 2 and np.isclose(two["max_abs"], 0.01) and np.isclose(two["mean_abs"], 0.005)
     assert two["equal"] == 0.5 and two["max_pose"] == 0.25 and np.isclose(two["mean_diff"], 0.005)
+    assert two["same_pose"] == 0.5
+    a[("o", "0", "oracle", 2)], b[("o", "0", "oracle", 2)] = row(0.9), row(0.8, x=0.5)
+    (oracle,) = compare(a, b, ["oracle"])                                 # one policy's rows only
+    assert (oracle["n"], oracle["same_pose"], oracle["max_pose"]) == (1, 0.0, 0.5) and np.isclose(oracle["mean_diff"], -0.1)
+    assert compare(a, b, ["random"])[1]["n"] == 2
