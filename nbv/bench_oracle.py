@@ -14,8 +14,10 @@ the states are the oracle's own) every candidate is scored by every screen and o
 the table gives, for each screen and M, how often the choice equals the exact one, the IoU (on
 the oracle's points) given up when it does not (mean, worst), and the seconds of a decision
 modelled from the measured parts (20 x (capture + screen) + M x full score; the band screen's
-time includes adding the view again, so it is an upper bound). The exact oracle and nbv.run's
-default are also timed as real calls of the policy, captures not kept from before.
+time includes adding the view again, so it is an upper bound). The exact oracle (as before
+session 7: each capture rendered just before its evaluation) and nbv.run's default (captures of
+all 20 rendered first, then the screen) are also timed as real calls of the policy, captures not
+kept from before, and the default once more without rendering the captures first.
 """
 from __future__ import annotations
 
@@ -51,7 +53,7 @@ def main(argv=None) -> int:
     from model.checkpoint import load_model
     from nbv.fields import CachedField, ModelField
     from nbv.policies import admissible_positions, oracle_policy
-    from nbv.run import Episode, acquire, first_position, oracle_band_screen, parse_args as run_defaults, policy_rng, set_threads
+    from nbv.run import Episode, acquire, capture_at, first_position, oracle_band_screen, parse_args as run_defaults, policy_rng, set_threads
     from render.dataset import object_ids
     from tqdm import tqdm
 
@@ -99,7 +101,7 @@ def main(argv=None) -> int:
                     band[m][k] = screen_fn(c)
                     t_band[m] += time.perf_counter() - t0
 
-            def timed_call(screened: bool):  # the policy as nbv.run calls it, captures not kept yet
+            def timed_call(screened: bool, prefetch: bool = True):  # the policy as nbv.run calls it, captures not kept yet
                 ep._captures.clear()
                 field.grid()
                 rng.bit_generator.state = state
@@ -112,17 +114,19 @@ def main(argv=None) -> int:
                 screen_fn = oracle_band_screen(ep, field, base, init, P, defaults.oracle_screen) if screened else None
                 t0 = time.perf_counter()
                 d = oracle_policy(field, np.array(acquired), rng, None, score, screen_fn=screen_fn,
-                                  finalists=defaults.oracle_finalists)
+                                  finalists=defaults.oracle_finalists,
+                                  prefetch=(lambda cands: [capture_at(ep, init, c) for c in cands]) if prefetch else None)
                 return time.perf_counter() - t0, d.position
 
-            t_exact, pos_exact = timed_call(False)
+            t_exact, pos_exact = timed_call(False, prefetch=False)   # as before session 7
             t_default, pos_default = timed_call(True)
+            t_no_prefetch, _ = timed_call(True, prefetch=False)
             best = int(np.argmax(full))
             if not np.allclose(pos_exact, cands[best]):
                 raise RuntimeError("the timed exact oracle chose another view than the scored one")
             decisions.append({"band": band, "band_s": {m: t / n_cand for m, t in t_band.items()}, "screen": screen, "full": full, "capture": t_capture / n_cand, "full_s": t_full / n_cand,
                               "screen_s": {S: t / n_cand for S, t in t_screen.items()}, "exact_s": t_exact,
-                              "default_s": t_default,
+                              "default_s": t_default, "no_prefetch_s": t_no_prefetch,
                               "default_agrees": bool(np.allclose(pos_default, cands[best]))})
             acquired.append(cands[best])
             acquire(ep, field, init, cands[best])
@@ -163,6 +167,8 @@ def main(argv=None) -> int:
     print(f"\nreal calls: exact oracle {t_exact:.2f} s per decision; nbv.run's default (band {defaults.oracle_screen}, "
           f"{defaults.oracle_finalists} finalists) {t_default:.2f} s ({t_exact / t_default:.1f}x faster), "
           f"same view in {np.mean([d['default_agrees'] for d in decisions]):.0%} of decisions")
+    print(f"the default without rendering the 20 captures first: "
+          f"{np.mean([d['no_prefetch_s'] for d in decisions]):.2f} s per decision")
     print(f"peak memory (max RSS): {peak_memory_mib():.0f} MiB")
     return 0
 

@@ -130,16 +130,21 @@ def odd_policy(field_, acquired, rng, cfg=None) -> Decision:
 
 
 def oracle_policy(field_, acquired, rng, cfg, score_fn, n: int = CANDIDATES, screen_fn=None,
-                  finalists: int = 4) -> Decision:
+                  finalists: int = 4, prefetch=None) -> Decision:
     """The candidate (same pool as ``candidate``) whose acquisition gives the highest true IoU.
 
     ``score_fn(position) -> IoU`` acquires the view on a copy of the reconstruction (uses GT).
     With ``screen_fn`` (a cheaper estimate of the same IoU, on fewer points) every candidate is
     screened and only the best ``finalists`` of the screen are scored: the exact oracle's choice
     unless its best candidate misses the cut (how often: ``python -m nbv.bench_oracle``). The
-    candidates' scores are returned, NaN for those that did not reach the final.
+    candidates' scores are returned, NaN for those that did not reach the final. ``prefetch(cands)``
+    renders every candidate's capture first: Mitsuba's worker threads keep spinning for a while
+    after a render and slow the network evaluation that follows (measured in docs/RESULTS.md), so
+    20 renders in a row then 20 evaluations beat 20 alternations.
     """
     cands = admissible_positions(rng, acquired, n)
+    if prefetch is not None:
+        prefetch(cands)
     if screen_fn is None or finalists >= n:
         scores = np.array([score_fn(c) for c in cands])
     else:
@@ -152,7 +157,7 @@ def oracle_policy(field_, acquired, rng, cfg, score_fn, n: int = CANDIDATES, scr
 
 
 def decide(name: str, field_, acquired: np.ndarray, rng, cfg, score_fn=None, gradient_steps: int = 5,
-           screen_fn=None, finalists: int = 4) -> Decision:
+           screen_fn=None, finalists: int = 4, prefetch=None) -> Decision:
     t0 = time.perf_counter()
     if name == "candidate":
         d = candidate_policy(field_, acquired, rng, cfg)
@@ -167,7 +172,8 @@ def decide(name: str, field_, acquired: np.ndarray, rng, cfg, score_fn=None, gra
     elif name == "odd":
         d = odd_policy(field_, acquired, rng)
     elif name == "oracle":
-        d = oracle_policy(field_, acquired, rng, cfg, score_fn, screen_fn=screen_fn, finalists=finalists)
+        d = oracle_policy(field_, acquired, rng, cfg, score_fn, screen_fn=screen_fn, finalists=finalists,
+                          prefetch=prefetch)
     else:
         raise ValueError(f"unknown policy {name!r}; expected one of {', '.join(POLICIES)}")
     d.seconds = time.perf_counter() - t0

@@ -148,11 +148,15 @@ def first_position(object_id: str, init: int, seed: int) -> np.ndarray:
     return sphere_positions(1, stable_seed(object_id, init, "first-view", seed))[0]
 
 
-def acquire(ep: "Episode", field_, init: int, position) -> None:
-    """Capture the view at ``position`` with Mitsuba (seeded by object, init and pose) into the field."""
+def capture_at(ep: "Episode", init: int, position):
+    """The Mitsuba capture of ``position`` in an episode of ``init`` (seeded by object, init and pose)."""
     from render.camera import stable_seed
-    rgb, mask, c2w = ep.capture(position, stable_seed(ep.object_id, init, "capture", *np.round(position, 6)))
-    field_.add_view(rgb, mask, c2w)
+    return ep.capture(position, stable_seed(ep.object_id, init, "capture", *np.round(position, 6)))
+
+
+def acquire(ep: "Episode", field_, init: int, position) -> None:
+    """Capture the view at ``position`` into the field."""
+    field_.add_view(*capture_at(ep, init, position))
 
 
 def iou_after_each(ep: "Episode", field_, base_field, init: int, positions, n_points: int) -> list[float]:
@@ -223,7 +227,7 @@ def run_episode(ep: Episode, init: int, policy: str, base_field, decision_field,
             screen = oracle_band_screen(ep, grid_field, base_field, init, args.oracle_points, args.oracle_screen)
         d = decide(policy, decision_field, np.array(acquired), rng, cfg.for_selection(step - 1),
                    score_fn=oracle_score, gradient_steps=args.gradient_steps, screen_fn=screen,
-                   finalists=args.oracle_finalists)
+                   finalists=args.oracle_finalists, prefetch=lambda cands: [capture_at(ep, init, c) for c in cands])
         seconds = d.seconds
         if prebuilt and grid_field.reads > reads:  # the decision used that grid: its cost is the decision's
             seconds += grid_field.build_seconds
