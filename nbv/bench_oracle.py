@@ -38,6 +38,48 @@ def _margins(text: str) -> list[float]:
     return [margin_arg(t) for t in text.split(",")]
 
 
+def spin_table(args, captures: int = 12, points: int = 5000) -> int:
+    """Why the oracle renders its captures first: seconds of one view's network evaluation on
+    ``points`` IoU points right after a capture and after 50 ms idle, with Dr.Jit on as many
+    threads as torch and on one (medians over ``captures`` fresh captures each)."""
+    import torch
+    import drjit as dr
+    from model.checkpoint import load_model
+    from nbv.fields import ModelField
+    from nbv.run import Episode, capture_at, set_threads
+    from render.camera import sphere_positions
+    from render.dataset import object_ids
+    threads = torch.get_num_threads()
+    set_threads(threads)
+    model, _ = load_model(args.checkpoint)
+    ep = Episode(args.data / "objects" / object_ids(args.data, "test")[0], points)
+    field = ModelField(model)
+    field.add_view(*capture_at(ep, 0, sphere_positions(1, 0)[0]))
+
+    def network() -> float:
+        field._fixed = {}
+        t0 = time.perf_counter()
+        field.occupancy_fixed("spin", ep.points)
+        return time.perf_counter() - t0
+    print(f"torch threads {threads}; medians over {captures} captures of {ep.object_id}, network on {points} points")
+    print(f"{'Dr.Jit threads':>15}{'capture ms':>11}{'net after ms':>13}{'net idle ms':>12}{'capture+net':>12}")
+    seed = 1
+    for dr_threads in (threads, 1, threads, 1):
+        dr.set_thread_count(dr_threads)
+        cap, after, idle = [], [], []
+        for pos in sphere_positions(captures, seed := seed + 1):
+            t0 = time.perf_counter()
+            capture_at(ep, seed, pos)
+            cap.append(time.perf_counter() - t0)
+            after.append(network())
+            time.sleep(0.05)
+            idle.append(network())
+        c, a, i = (np.median(x) * 1000 for x in (cap, after, idle))
+        print(f"{dr_threads:>15}{c:>11.1f}{a:>13.1f}{i:>12.1f}{c + a:>12.1f}")
+    dr.set_thread_count(threads)
+    return 0
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="python -m nbv.bench_oracle", description=__doc__.splitlines()[0])
     p.add_argument("--data", type=Path, default=Path("data/abc"))
@@ -48,7 +90,11 @@ def main(argv=None) -> int:
     p.add_argument("--screens", type=_ints, default=[1000, 2000, 5000])
     p.add_argument("--finalists", type=_ints, default=[1, 2, 3, 4, 6])
     p.add_argument("--bands", type=_margins, default=[0.2, 0.3, 0.4], help="margins of the band screen")
+    p.add_argument("--spin", action="store_true",
+                   help="instead: the network's time right after a Mitsuba render vs after an idle pause")
     args = p.parse_args(argv)
+    if args.spin:
+        return spin_table(args)
     import torch
     from model.checkpoint import load_model
     from nbv.fields import CachedField, ModelField

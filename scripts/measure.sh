@@ -61,10 +61,14 @@ for s in "${steps[@]}"; do
         --out results/tune-21x4-s6 > results/logs/tune-21x4-s6.txt 2>&1 ;;
     bench-oracle)  # exact vs screened oracle on 40 decisions (the band screen is nbv.run's default)
       python3 -m nbv.bench_oracle --episodes 10 --screens 2000,5000 --finalists 1,2,3,4,6 > results/logs/bench_oracle.txt 2>&1 ;;
+    spin)  # the network right after a Mitsuba render vs after an idle pause (why the oracle renders its captures first)
+      python3 -m nbv.bench_oracle --spin > results/logs/spin.txt 2>&1 ;;
     nbv3d-full-s7)  # the whole default benchmark again with session 7's defaults (band-screened oracle), then vs session 6
       /usr/bin/time -f "wall %e s, max RSS %M KiB" python3 -m nbv.run --preset tuned-3d \
         --out results/nbv-default-s7 > results/logs/nbv-default-s7.log 2>&1
-      python3 -m nbv.compare docs/results/nbv-default-s6 results/nbv-default-s7 > results/logs/compare-s6-s7.txt 2>&1 ;;
+      { python3 -m nbv.compare docs/results/nbv-default-s6 results/nbv-default-s7 --policies oracle
+        python3 -m nbv.compare docs/results/nbv-default-s6 results/nbv-default-s7 --policies candidate,gradient,random,even,odd
+      } > results/logs/compare-s6-s7.txt 2>&1 ;;
     recon2d)
       python3 -m eval.recon --data data/abc --checkpoint checkpoints/cpu2d.pt --split test --objects 3 \
         --out results/recon2d --mc-resolution 32 --meshes 2 --points 20000 --psnr-views 10 > results/logs/recon2d.txt 2>&1 ;;
