@@ -62,6 +62,8 @@ def parse_args(argv=None):
     p.add_argument("--psnr-views", type=positive_int, default=5, help="2D models: dataset views rendered for PSNR")
     p.add_argument("--psnr-pixels", type=positive_int, default=200, help="2D models: random pixels per PSNR view")
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--move-other-run", action="store_true",
+                   help="when --out holds a run with other settings, rename it to OUT.old (never deleted) and start afresh")
     args = p.parse_args(argv)
     args.policy_list = [s.strip() for s in args.policies.split(",") if s.strip()]
     unknown = [s for s in args.policy_list if s not in POLICIES]
@@ -352,8 +354,9 @@ def oracle_screening(args) -> dict:
     return {"oracle_screen": 0.5, "oracle_finalists": None}
 
 
-def _check_same_run(path: Path, new: dict) -> None:
-    """A folder is resumed only by the same run: settings that change results must match."""
+def _check_same_run(path: Path, new: dict, move_aside: bool = False) -> None:
+    """A folder is resumed only by the same run: settings that change results must match. With
+    ``move_aside`` a folder of another run is renamed (OUT.old, OUT.old-2, ...) and OUT started afresh."""
     if not path.is_file():
         return
     try:
@@ -363,8 +366,15 @@ def _check_same_run(path: Path, new: dict) -> None:
     old = {**LEGACY_RUN, **old}
     new_json = json.loads(json.dumps(new, default=str))
     differ = [k for k in RESUME_KEYS if old.get(k) != new_json.get(k)]
+    if differ and not move_aside:
+        fail(f"{path.parent}: holds a run with different {', '.join(differ)}; use a new --out folder "
+             f"(or --move-other-run)")
     if differ:
-        fail(f"{path.parent}: holds a run with different {', '.join(differ)}; use a new --out folder")
+        out = path.parent
+        aside = next(p for k in range(1, 10 ** 6) if not (p := out.with_name(out.name + (".old" if k == 1 else f".old-{k}"))).exists())
+        out.rename(aside)
+        out.mkdir()
+        print(f"{out}: held a run with different {', '.join(differ)}; moved it to {aside}", file=sys.stderr)
 
 
 def _policies_so_far(path: Path, policies: list[str]) -> list[str]:
@@ -398,7 +408,7 @@ def main(argv=None) -> int:
         "direct": args.direct, "iou_points": args.iou_points, "iou_margin": args.iou_margin, "oracle_points": args.oracle_points,
         **oracle_screening(args), "seed": args.seed, "supervision": "2d" if two_d else "3d",
         "gradient_steps": args.gradient_steps, "psnr_views": args.psnr_views if two_d else 0}
-    _check_same_run(args.out / "config.json", run_config)
+    _check_same_run(args.out / "config.json", run_config, args.move_other_run)
     run_config["policies"] = _policies_so_far(args.out / "config.json", args.policy_list)
     try:
         done = {(r["object"], int(r["init"]), r["policy"]) for r in read_episodes(episodes_path, args.budget)}

@@ -316,6 +316,27 @@ def test_run_refuses_to_mix_with_another_run(small_dataset, tiny_checkpoint, tmp
     assert r.returncode != 0 and needle in r.stderr and "Traceback" not in r.stderr, r.stderr[-2000:]
 
 
+def test_another_run_is_moved_aside_only_when_asked(tmp_path, capsys):
+    from nbv.run import RESUME_KEYS, _check_same_run
+    run = {k: 1 for k in RESUME_KEYS}
+    out = tmp_path / "o"
+    out.mkdir()
+    (out / "config.json").write_text(json.dumps(run | {"grid": 99}))
+    (out / "episodes.csv").write_text("old rows\n")
+    with pytest.raises(SystemExit):
+        _check_same_run(out / "config.json", run)
+    assert (out / "episodes.csv").is_file()                               # untouched without the flag
+    for k in (1, 2):
+        (out / "config.json").write_text(json.dumps(run | {"grid": 99}))
+        _check_same_run(out / "config.json", run, move_aside=True)
+        aside = tmp_path / ("o.old" if k == 1 else "o.old-2")
+        assert json.loads((aside / "config.json").read_text())["grid"] == 99 and out.is_dir() and not any(out.iterdir())
+    assert "moved it to" in capsys.readouterr().err
+    (out / "config.json").write_text(json.dumps(run))
+    _check_same_run(out / "config.json", run, move_aside=True)          # the same run: resumed in place
+    assert (out / "config.json").is_file() and not (tmp_path / "o.old-3").exists()
+
+
 def test_config_lists_the_policies_of_every_run_into_a_folder(tmp_path):
     from nbv.run import _policies_so_far
     cfg = tmp_path / "config.json"
