@@ -130,11 +130,11 @@ def odd_policy(field_, acquired, rng, cfg=None) -> Decision:
 
 
 def oracle_policy(field_, acquired, rng, cfg, score_fn, n: int = CANDIDATES, screen_fn=None,
-                  finalists: int = 4, prefetch=None) -> Decision:
+                  finalists: int = 2, prefetch=None) -> Decision:
     """The candidate (same pool as ``candidate``) whose acquisition gives the highest true IoU.
 
     ``score_fn(position) -> IoU`` acquires the view on a copy of the reconstruction (uses GT).
-    With ``screen_fn`` (a cheaper estimate of the same IoU, on fewer points) every candidate is
+    With ``screen_fn`` (a cheaper estimate of the same IoU) every candidate is
     screened and only the best ``finalists`` of the screen are scored: the exact oracle's choice
     unless its best candidate misses the cut (how often: ``python -m nbv.bench_oracle``). The
     candidates' scores are returned, NaN for those that did not reach the final. ``prefetch(cands)``
@@ -157,7 +157,7 @@ def oracle_policy(field_, acquired, rng, cfg, score_fn, n: int = CANDIDATES, scr
 
 
 def decide(name: str, field_, acquired: np.ndarray, rng, cfg, score_fn=None, gradient_steps: int = 5,
-           screen_fn=None, finalists: int = 4, prefetch=None) -> Decision:
+           screen_fn=None, finalists: int = 2, prefetch=None) -> Decision:
     t0 = time.perf_counter()
     if name == "candidate":
         d = candidate_policy(field_, acquired, rng, cfg)
