@@ -98,8 +98,9 @@ def main(argv=None) -> int:
     import torch
     from model.checkpoint import load_model
     from nbv.fields import CachedField, ModelField
-    from nbv.policies import admissible_positions, oracle_policy
-    from nbv.run import Episode, acquire, capture_at, first_position, oracle_band_screen, parse_args as run_defaults, policy_rng, set_threads
+    from nbv.policies import CANDIDATES, admissible_positions, oracle_policy
+    from nbv.run import (Episode, acquire, capture_all, first_position, iou_after_each, oracle_band_screen,
+                         parse_args as run_defaults, policy_rng, set_threads)
     from render.dataset import object_ids
     from tqdm import tqdm
 
@@ -107,7 +108,7 @@ def main(argv=None) -> int:
     set_threads(torch.get_num_threads())
     model, _ = load_model(args.checkpoint)
     ids = object_ids(args.data, "test")
-    P, n_cand = args.oracle_points, 20
+    P, n_cand = args.oracle_points, CANDIDATES
     decisions = []  # per decision: screen scores {S: (20,)}, full (20,), times
     bar = tqdm(total=args.episodes * (args.budget - 1), desc="decisions", unit="dec", dynamic_ncols=True)
     for e in range(args.episodes):
@@ -115,7 +116,6 @@ def main(argv=None) -> int:
         ep = Episode(args.data / "objects" / oid, P)
         base = ModelField(model)
         field = CachedField(base, defaults.grid)  # the decision field of nbv.run
-        bands = args.bands
         acquired = [first_position(oid, init, 0)]
         acquire(ep, field, init, acquired[0])
         rng = policy_rng(oid, init, "oracle", 0)
@@ -124,13 +124,12 @@ def main(argv=None) -> int:
             cands = admissible_positions(rng, np.array(acquired), n_cand)
             screen = {S: np.zeros(n_cand) for S in args.screens}
             full, t_capture, t_screen, t_full = np.zeros(n_cand), 0.0, dict.fromkeys(args.screens, 0.0), 0.0
-            band = {m: np.zeros(n_cand) for m in bands}
-            t_band = dict.fromkeys(bands, 0.0)
+            band = {m: np.zeros(n_cand) for m in args.bands}
+            t_band = dict.fromkeys(args.bands, 0.0)
             for k, c in enumerate(cands):
                 t0 = time.perf_counter()
                 acquire(ep, field, init, c)
                 t_capture += time.perf_counter() - t0
-
                 for S in args.screens:
                     t0 = time.perf_counter()
                     screen[S][k] = ep.iou(base, S)
@@ -140,7 +139,7 @@ def main(argv=None) -> int:
                 t_full += time.perf_counter() - t0
                 field.pop_view()
             field.grid()  # as after nbv.run's IoU measurement: the grid of the current views
-            for m in bands:
+            for m in args.bands:
                 screen_fn = oracle_band_screen(ep, field, base, init, P, m)
                 for k, c in enumerate(cands):  # captures kept from above: this times the screen itself
                     t0 = time.perf_counter()
@@ -153,15 +152,12 @@ def main(argv=None) -> int:
                 rng.bit_generator.state = state
 
                 def score(pos):
-                    acquire(ep, field, init, pos)
-                    out = ep.iou(base, P)
-                    field.pop_view()
-                    return out
+                    return iou_after_each(ep, field, base, init, [pos], P)[0]
                 screen_fn = oracle_band_screen(ep, field, base, init, P, defaults.oracle_screen) if screened else None
                 t0 = time.perf_counter()
                 d = oracle_policy(field, np.array(acquired), rng, None, score, screen_fn=screen_fn,
                                   finalists=defaults.oracle_finalists,
-                                  prefetch=(lambda cands: [capture_at(ep, init, c) for c in cands]) if prefetch else None)
+                                  prefetch=(lambda cands: capture_all(ep, init, cands)) if prefetch else None)
                 return time.perf_counter() - t0, d.position
 
             t_exact, pos_exact = timed_call(False, prefetch=False)   # as before session 7
@@ -170,8 +166,9 @@ def main(argv=None) -> int:
             best = int(np.argmax(full))
             if not np.allclose(pos_exact, cands[best]):
                 raise RuntimeError("the timed exact oracle chose another view than the scored one")
-            decisions.append({"band": band, "band_s": {m: t / n_cand for m, t in t_band.items()}, "screen": screen, "full": full, "capture": t_capture / n_cand, "full_s": t_full / n_cand,
-                              "screen_s": {S: t / n_cand for S, t in t_screen.items()}, "exact_s": t_exact,
+            decisions.append({"band": band, "band_s": {m: t / n_cand for m, t in t_band.items()}, "screen": screen,
+                              "screen_s": {S: t / n_cand for S, t in t_screen.items()}, "full": full,
+                              "capture": t_capture / n_cand, "full_s": t_full / n_cand, "exact_s": t_exact,
                               "default_s": t_default, "no_prefetch_s": t_no_prefetch,
                               "default_agrees": bool(np.allclose(pos_default, cands[best]))})
             acquired.append(cands[best])
@@ -189,25 +186,19 @@ def main(argv=None) -> int:
     print(f"{'screen S':>9}{'finalists':>10}{'same view':>10}{'IoU lost mean':>14}{'worst':>8}{'model s':>8}{'vs exact':>9}")
     exact_model = n_cand * (cap + t_full)
     print(f"{'(exact)':>9}{n_cand:>10}{'100%':>10}{0:>14.4f}{0:>8.4f}{exact_model:>8.2f}{1:>8.1f}x")
-    for S in args.screens:
-        t_s = np.mean([d["screen_s"][S] for d in decisions])
+    def rows(label: str, scores: str, seconds: str, key) -> None:
+        """One table row per finalist count for the screen ``decisions[*][scores][key]``."""
+        t_s = np.mean([d[seconds][key] for d in decisions])
         for M in args.finalists:
-            lost = []
-            for d in decisions:
-                top = np.argsort(-d["screen"][S], kind="stable")[:M]
-                lost.append(d["full"].max() - d["full"][top].max())
-            lost = np.array(lost)
-            model_s = n_cand * (cap + t_s) + M * t_full
-            print(f"{S:>9}{M:>10}{np.mean(lost == 0):>10.0%}{lost.mean():>14.4f}{lost.max():>8.4f}{model_s:>8.2f}"
-                  f"{exact_model / model_s:>8.1f}x")
-    for m in bands:
-        t_s = np.mean([d["band_s"][m] for d in decisions])
-        for M in args.finalists:
-            lost = np.array([d["full"].max() - d["full"][np.argsort(-d["band"][m], kind="stable")[:M]].max()
+            lost = np.array([d["full"].max() - d["full"][np.argsort(-d[scores][key], kind="stable")[:M]].max()
                              for d in decisions])
             model_s = n_cand * (cap + t_s) + M * t_full
-            print(f"{'band ' + str(m):>9}{M:>10}{np.mean(lost == 0):>10.0%}{lost.mean():>14.4f}{lost.max():>8.4f}{model_s:>8.2f}"
+            print(f"{label:>9}{M:>10}{np.mean(lost == 0):>10.0%}{lost.mean():>14.4f}{lost.max():>8.4f}{model_s:>8.2f}"
                   f"{exact_model / model_s:>8.1f}x")
+    for S in args.screens:
+        rows(str(S), "screen", "screen_s", S)
+    for m in args.bands:
+        rows(f"band {m}", "band", "band_s", m)
     t_exact = np.mean([d["exact_s"] for d in decisions])
     t_default = np.mean([d["default_s"] for d in decisions])
     print(f"\nreal calls: exact oracle {t_exact:.2f} s per decision; nbv.run's default (band {defaults.oracle_screen}, "

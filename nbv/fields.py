@@ -123,8 +123,9 @@ class ModelField(Field):
                 sel = slice(j, j + self.chunk) if index is None else idx[j:j + self.chunk]
                 x = torch.stack([f[sel] for f in feats])[None]      # (1, K, n, H)
                 out.append(torch.sigmoid(self.model.head(self.model.pool_views(x))[0, :, 0]))
-        occ = _zero_outside_cube(flat[idx], torch.cat(out))
-        return occ.to(points.dtype).reshape(points.shape[:-1]) if index is None else occ.to(points.dtype)
+        if index is None:
+            return _zero_outside_cube(flat, torch.cat(out)).to(points.dtype).reshape(points.shape[:-1])
+        return _zero_outside_cube(flat[idx], torch.cat(out)).to(points.dtype)
 
     def _occupancy(self, points: torch.Tensor) -> torch.Tensor:
         if not self.views:

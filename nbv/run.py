@@ -156,6 +156,12 @@ def capture_at(ep: "Episode", init: int, position):
     return ep.capture(position, stable_seed(ep.object_id, init, "capture", *np.round(position, 6)))
 
 
+def capture_all(ep: "Episode", init: int, positions) -> None:
+    """Render (and keep) the captures of ``positions`` in a row: the oracle's prefetch."""
+    for pos in positions:
+        capture_at(ep, init, pos)
+
+
 def acquire(ep: "Episode", field_, init: int, position) -> None:
     """Capture the view at ``position`` into the field."""
     field_.add_view(*capture_at(ep, init, position))
@@ -211,7 +217,6 @@ def run_episode(ep: Episode, init: int, policy: str, base_field, decision_field,
         return iou_after_each(ep, decision_field, base_field, init, [pos], args.oracle_points)[0]
 
     grid_field = decision_field if isinstance(decision_field, CachedField) else None
-    grid_field = decision_field if isinstance(decision_field, CachedField) else None
 
     def measured_iou():  # the grid it builds is the one the next decision uses
         return ep.iou(base_field, grid_field=grid_field, margin=args.iou_margin)
@@ -229,7 +234,7 @@ def run_episode(ep: Episode, init: int, policy: str, base_field, decision_field,
             screen = oracle_band_screen(ep, grid_field, base_field, init, args.oracle_points, args.oracle_screen)
         d = decide(policy, decision_field, np.array(acquired), rng, cfg.for_selection(step - 1),
                    score_fn=oracle_score, gradient_steps=args.gradient_steps, screen_fn=screen,
-                   finalists=args.oracle_finalists, prefetch=lambda cands: [capture_at(ep, init, c) for c in cands])
+                   finalists=args.oracle_finalists, prefetch=lambda cands: capture_all(ep, init, cands))
         seconds = d.seconds
         if prebuilt and grid_field.reads > reads:  # the decision used that grid: its cost is the decision's
             seconds += grid_field.build_seconds
@@ -371,7 +376,10 @@ def _check_same_run(path: Path, new: dict, move_aside: bool = False) -> None:
              f"(or --move-other-run)")
     if differ:
         out = path.parent
-        aside = next(p for k in range(1, 10 ** 6) if not (p := out.with_name(out.name + (".old" if k == 1 else f".old-{k}"))).exists())
+        aside, k = out.with_name(out.name + ".old"), 1
+        while aside.exists():
+            k += 1
+            aside = out.with_name(f"{out.name}.old-{k}")
         out.rename(aside)
         out.mkdir()
         print(f"{out}: held a run with different {', '.join(differ)}; moved it to {aside}", file=sys.stderr)
