@@ -32,6 +32,15 @@ class Field:
         """Forget the most recent view (the oracle tries candidates on the current reconstruction)."""
         self.views.pop()
 
+    def snapshot(self):
+        """The state after the views so far, for :meth:`restore` (episodes of every policy start
+        from the same first view: its work is done once). Later calls do not change it."""
+        return list(self.views)
+
+    def restore(self, snap) -> None:
+        """Back to the state of :meth:`snapshot` (which stays valid for further restores)."""
+        self.views = list(snap)
+
     def occupancy(self, points: torch.Tensor) -> torch.Tensor:
         """(..., 3) points -> (...) probabilities in [0, 1]; 0 outside the cube (protocol)."""
         flat = points.reshape(-1, 3)
@@ -95,6 +104,14 @@ class ModelField(Field):
         for _, feats, have in self._fixed.values():
             del feats[len(self.views):], have[len(self.views):]
 
+    def snapshot(self):
+        # the feature blocks are filled in place later: copies, here and at every restore
+        return (list(self.views), list(self._maps), _copy_fixed(self._fixed))
+
+    def restore(self, snap) -> None:
+        views, maps, fixed = snap
+        self.views, self._maps, self._fixed = list(views), list(maps), _copy_fixed(fixed)
+
     def occupancy_fixed(self, key: str, points: torch.Tensor, index: torch.Tensor | None = None) -> torch.Tensor:
         if not self.views:
             raise RuntimeError("ModelField: no view acquired yet")
@@ -137,6 +154,11 @@ class ModelField(Field):
             out = [torch.sigmoid(self.model.occupancy_logits(maps, c2w, points[i:i + self.chunk][None]))[0]
                    for i in range(0, len(points), self.chunk)]
         return torch.cat(out)
+
+
+def _copy_fixed(fixed: dict) -> dict:
+    """A copy of ModelField's per-view feature cache whose blocks can be filled independently."""
+    return {k: (pts, [f.clone() for f in feats], [h.clone() for h in have]) for k, (pts, feats, have) in fixed.items()}
 
 
 class VisualHullField(Field):
@@ -197,6 +219,16 @@ class CachedField(Field):
     def pop_view(self) -> None:
         self.field.pop_view()
         self._changes += 1
+
+    def snapshot(self):
+        return self.field.snapshot(), (self._grid, self.build_seconds) if self.is_fresh() else None
+
+    def restore(self, snap) -> None:
+        inner, grid = snap
+        self.field.restore(inner)
+        self._changes += 1
+        if grid is not None:  # the grid of those views, and what it cost to build
+            (self._grid, self.build_seconds), self._grid_at = grid, self._changes
 
     def is_fresh(self) -> bool:
         """Whether the grid of the current views is built already."""

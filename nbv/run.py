@@ -86,7 +86,8 @@ class Episode:
         self.capturer = Capturer(str(obj_dir / "mesh.ply"), cfg)
         self.points = torch.as_tensor(uniform_points(self.object_id, iou_points), dtype=torch.float32)
         self.labels = points_inside(self.capturer.scene, self.points.numpy().astype(np.float64))
-        self.first_step: dict[int, tuple] = {}  # init -> (IoU, PSNR) after the shared first view
+        # (init, field snapshot, IoU, PSNR) after the first view of the init run last: shared by its policies
+        self.first_state: tuple | None = None
         self._captures: dict[tuple, tuple] = {}  # (seed, x, y, z) -> capture, oldest first
         self.psnr_targets = []
         if psnr_views:  # 2D models: seeded dataset views (exact Mitsuba captures) and pixels
@@ -206,7 +207,7 @@ def run_episode(ep: Episode, init: int, policy: str, base_field, decision_field,
     from nbv.policies import decide
     rng = policy_rng(ep.object_id, init, policy, args.seed)
     first = first_position(ep.object_id, init, args.seed)
-    decision_field.reset()
+    decision_field.reset()  # (the base field too, when it is wrapped)
     acquired, rows = [], []
 
     def acquire_here(pos):
@@ -221,10 +222,16 @@ def run_episode(ep: Episode, init: int, policy: str, base_field, decision_field,
     def measured_iou():  # the grid it builds is the one the next decision uses
         return ep.iou(base_field, grid_field=grid_field, margin=args.iou_margin)
 
-    acquire_here(first)
-    if init not in ep.first_step:  # every policy of (object, init) starts from the same capture
-        ep.first_step[init] = (measured_iou(), ep.psnr(base_field))
-    iou1, psnr1 = ep.first_step[init]
+    if ep.first_state is not None and ep.first_state[0] == init:
+        # every policy of (object, init) starts from the same capture: its features, decision grid
+        # and IoU are computed once (the same numbers as computing them again)
+        decision_field.restore(ep.first_state[1])
+        acquired.append(np.asarray(first, dtype=np.float64))
+    else:
+        acquire_here(first)
+        iou1, psnr1 = measured_iou(), ep.psnr(base_field)
+        ep.first_state = (init, decision_field.snapshot(), iou1, psnr1)
+    iou1, psnr1 = ep.first_state[2:]
     rows.append(_row(ep, init, policy, 1, iou1, 0.0, first, float("nan"), [], psnr1))
     for step in range(2, args.budget + 1):
         prebuilt = grid_field is not None and grid_field.is_fresh()  # built for the IoU just measured

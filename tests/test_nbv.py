@@ -123,6 +123,44 @@ def test_model_field_feature_cache_matches_direct_queries(tiny_checkpoint):
     check()
 
 
+def test_snapshot_restore_gives_the_answers_of_a_fresh_field(tiny_checkpoint):
+    """Every policy of an (object, init) starts from one snapshot after the first view: restoring it
+    (twice, with lazily filled features and views added in between) answers like computing afresh."""
+    from model.checkpoint import load_model
+    from nbv.fields import ModelField
+    from render import camera
+    model, _ = load_model(tiny_checkpoint)
+    rng = np.random.default_rng(5)
+    pts = torch.as_tensor(rng.uniform(-0.4, 0.4, (1500, 3)), dtype=torch.float32)
+    R = model.cfg.resolution
+    views = [(rng.integers(0, 256, (R, R, 3), dtype=np.uint8), np.zeros((R, R), bool),
+              camera.look_at(torch.as_tensor(camera.sphere_positions(1, k)[0])).numpy()) for k in range(3)]
+    field = CachedField(ModelField(model, chunk=400), resolution=8)
+    field.add_view(*views[0])
+    first = field.occupied(pts, 0.3, key="iou")[0]
+    field.field.occupancy_fixed("sub", pts, torch.arange(500))   # view 0's features of 500 rows
+    snap = field.snapshot()
+    fresh = CachedField(ModelField(model, chunk=400), resolution=8)
+    for _ in range(2):
+        field.restore(snap)
+        assert field.is_fresh() and len(field.views) == 1
+        assert torch.equal(field.occupied(pts, 0.3, key="iou")[0], first)
+        fresh.reset()
+        for v in views[:1]:
+            fresh.add_view(*v)
+        for v in views[1:]:  # more views: view 0's features for new band points are filled in place
+            field.add_view(*v)
+            fresh.add_view(*v)
+            assert not field.is_fresh()
+            assert torch.equal(field.occupied(pts, 0.3, key="iou")[0], fresh.occupied(pts, 0.3, key="iou")[0])
+            assert torch.equal(field.grid(), fresh.grid())
+            assert torch.equal(field.field.occupancy_fixed("sub", pts), fresh.field.occupancy_fixed("sub", pts))
+        assert int(field.field._fixed["sub"][2][0].sum()) == len(pts)   # all rows of view 0 filled here ...
+    views_kept, _, fixed = snap[0]
+    assert len(views_kept) == 1 and len(fixed["sub"][1]) == 1
+    assert int(fixed["sub"][2][0].sum()) == 500                        # ... not in the snapshot
+
+
 class SoftSphereField(Field):
     def _occupancy(self, points):
         return torch.sigmoid((0.25 - points.norm(dim=-1)) / 0.03)
