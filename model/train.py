@@ -43,6 +43,9 @@ def parse_args(argv=None):
     p.add_argument("--profile", choices=sorted(PROFILES), default="cpu")
     p.add_argument("--out", type=Path, required=True)
     p.add_argument("--resume", action="store_true", help="continue from OUT/last.pt")
+    p.add_argument("--init", type=Path, metavar="CKPT",
+                   help="start from the weights of CKPT (same profile and supervision; a fresh optimizer, steps from 0): "
+                        "train a shipped checkpoint further")
     p.add_argument("--steps", type=positive_int, help="override the profile's max_steps")
     p.add_argument("--max-minutes", type=float, help="override the profile's wall-clock limit")
     p.add_argument("--val-every", type=positive_int, help="override the profile's validation interval")
@@ -196,6 +199,7 @@ def main(argv=None) -> int:
 
     torch.manual_seed(args.seed)
     model = OccupancyNetwork(model_cfg)
+    init_info = _load_init(model, args.init, args.supervision) if args.init and not args.resume else None
     opt = torch.optim.Adam(model.parameters(), lr=train_cfg.lr)
     rng = np.random.default_rng(stable_seed("train", args.seed, rank))
     step, best, stale, history = 0, -1.0, 0, []
@@ -222,7 +226,7 @@ def main(argv=None) -> int:
         (args.out / "train.json").write_text(json.dumps({
             "command": "python -m model.train " + " ".join(sys.argv[1:] if argv is None else argv),
             "world_size": world, "profile": args.profile, "supervision": args.supervision, "dataset": str(args.data),
-            "dataset_checksum": manifest["checksum"], "train_objects": len(train_objs),
+            "dataset_checksum": manifest["checksum"], "train_objects": len(train_objs), "init": init_info,
             "model_config": config_to_dict(model_cfg), "train_config": config_to_dict(train_cfg)}, indent=1))
 
     def checkpoint(path, with_state: bool):
@@ -312,6 +316,22 @@ def main(argv=None) -> int:
     if world > 1:
         dist.destroy_process_group()
     return 0
+
+
+def _load_init(model: OccupancyNetwork, path: Path, supervision: str) -> dict:
+    """Load ``--init``'s weights into ``model`` (one-line error when they do not fit); what train.json records."""
+    from render.dataset import sha256
+    try:
+        state = read_checkpoint(path)
+    except CheckpointError as exc:
+        fail(f"--init: {exc}")
+    if state.get("supervision", "3d") != supervision:
+        fail(f"--init {path}: a {state.get('supervision', '3d')} checkpoint, this run is --supervision {supervision}")
+    if state["model_config"] != config_to_dict(model.cfg):
+        fail(f"--init {path}: its model config differs from this --profile's (dataset resolution included)")
+    model.load_state_dict(state["state_dict"])
+    return {"checkpoint": str(path), "sha256": sha256(path), "step": state.get("step"), "best": state.get("best"),
+            "dataset_checksum": state.get("dataset_checksum")}
 
 
 def _write_curve(path: Path, history: list[dict]) -> None:

@@ -169,6 +169,32 @@ def test_train_bad_input(small_dataset, tmp_path):
     assert r.returncode != 0 and "--resume" in r.stderr and "Traceback" not in r.stderr
 
 
+def test_train_init_starts_from_a_checkpoint(small_dataset, tmp_path):
+    """--init: the weights of a checkpoint, trained further (one Adam step moves each weight by ~lr)."""
+    a = run_module("model.train", "--data", str(small_dataset), "--out", str(tmp_path / "a"), "--steps", "20", *TRAIN)
+    assert a.returncode == 0, a.stderr
+    b = run_module("model.train", "--data", str(small_dataset), "--out", str(tmp_path / "b"), "--steps", "1",
+                   "--init", str(tmp_path / "a" / "last.pt"), "--seed", "1", *TRAIN)
+    assert b.returncode == 0, b.stderr
+    c = run_module("model.train", "--data", str(small_dataset), "--out", str(tmp_path / "c"), "--steps", "1", "--seed", "1", *TRAIN)
+    assert c.returncode == 0, c.stderr
+    wa, wb, wc = (torch.load(tmp_path / r / "last.pt", weights_only=True)["state_dict"] for r in "abc")
+    lr = json.loads((tmp_path / "b" / "train.json").read_text())["train_config"]["lr"]
+    assert max((wa[k].float() - wb[k].float()).abs().max().item() for k in wa) < 3 * lr
+    assert max((wa[k].float() - wc[k].float()).abs().max().item() for k in wa) > 10 * lr   # without --init: far off
+    info = json.loads((tmp_path / "b" / "train.json").read_text())["init"]
+    assert info["step"] == 20 and len(info["sha256"]) == 64
+    r = run_module("model.train", "--data", str(small_dataset), "--out", str(tmp_path / "d"), "--supervision", "2d",
+                   "--init", str(tmp_path / "a" / "last.pt"), *TRAIN)
+    assert r.returncode != 0 and "--init" in r.stderr and "3d checkpoint" in r.stderr and "Traceback" not in r.stderr
+    r = run_module("model.train", "--data", str(small_dataset), "--out", str(tmp_path / "e"), "--profile", "cpu",
+                   "--init", str(tmp_path / "a" / "last.pt"), "--val-split", "all", "--no-progress", "--threads", "1")
+    assert r.returncode != 0 and "model config differs" in r.stderr and "Traceback" not in r.stderr
+    r = run_module("model.train", "--data", str(small_dataset), "--out", str(tmp_path / "f"),
+                   "--init", str(tmp_path / "nope.pt"), *TRAIN)
+    assert r.returncode != 0 and "--init" in r.stderr and "not found" in r.stderr and "Traceback" not in r.stderr
+
+
 def test_torchrun_two_processes(small_dataset, tmp_path):
     """DDP with gloo on 2 CPU processes trains and its loss falls like the single-process run."""
     import subprocess
