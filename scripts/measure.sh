@@ -1,10 +1,10 @@
 #!/usr/bin/env bash
 # Measurements recorded in docs/RESULTS.md; logs in results/logs/. Each argument names one step
-# (default: all, in this order): bench recon3d nbv3d analyse3d tune3d tune3d-12 nbv3d-tuned nbv3d-10 nbv3d-oracle3 nbv3d-val-antipodal xcheck nbv3d-full tune3d-21 bench-oracle spin nbv3d-full-s7 nbv3d-first5-s7 nbv3d-full-s8 recon2d nbv2d
+# (default: all, in this order): bench recon3d nbv3d analyse3d tune3d tune3d-12 nbv3d-tuned nbv3d-10 nbv3d-oracle3 nbv3d-val-antipodal xcheck nbv3d-full tune3d-21 bench-oracle spin nbv3d-full-s7 nbv3d-first5-s7 nbv3d-full-s8 recon2d nbv2d train2d-s8 recon2d-s8 nbv2d-s8 recon2d-full-s8 nbv2d-20x3-s8
 set -uo pipefail
 cd "$(dirname "$0")/.."
 mkdir -p results/logs
-steps=("$@"); [ ${#steps[@]} -eq 0 ] && steps=(bench recon3d nbv3d analyse3d tune3d tune3d-12 nbv3d-tuned nbv3d-10 nbv3d-oracle3 nbv3d-val-antipodal xcheck nbv3d-full tune3d-21 bench-oracle spin nbv3d-full-s7 nbv3d-first5-s7 nbv3d-full-s8 recon2d nbv2d)
+steps=("$@"); [ ${#steps[@]} -eq 0 ] && steps=(bench recon3d nbv3d analyse3d tune3d tune3d-12 nbv3d-tuned nbv3d-10 nbv3d-oracle3 nbv3d-val-antipodal xcheck nbv3d-full tune3d-21 bench-oracle spin nbv3d-full-s7 nbv3d-first5-s7 nbv3d-full-s8 recon2d nbv2d train2d-s8 recon2d-s8 nbv2d-s8 recon2d-full-s8 nbv2d-20x3-s8)
 for s in "${steps[@]}"; do
   case "$s" in
     bench)
@@ -84,6 +84,22 @@ for s in "${steps[@]}"; do
       python3 -m nbv.run --data data/abc --checkpoint checkpoints/cpu2d.pt --split test \
         --policies candidate,random,even,odd --objects 4 --inits 1 --budget 4 \
         --iou-points 20000 --out results/nbv2d > results/logs/nbv2d.txt 2>&1 ;;
+    train2d-s8)  # the shipped 2D checkpoint trained further on both cores (session 8); best.pt becomes checkpoints/cpu2d.pt
+      python3 -m model.train --data data/abc --supervision 2d --profile cpu --out runs/cpu2d-s8 --init checkpoints/cpu2d.pt \
+        --steps 2800 --lr-decay 1400:2800 --max-minutes 62 --val-every 250 --threads 2 --no-progress > results/logs/train2d-s8.log 2>&1 ;;
+    recon2d-s8)  # recon2d's protocol with the session-8 2D checkpoint
+      python3 -m eval.recon --data data/abc --checkpoint checkpoints/cpu2d.pt --split test --objects 3 \
+        --out results/recon2d-s8 --mc-resolution 32 --meshes 2 --points 20000 --psnr-views 10 > results/logs/recon2d-s8.txt 2>&1 ;;
+    recon2d-full-s8)  # the protocol on the whole test split (20 objects x 20 non-input target views x 200 pixels, 100k IoU points)
+      python3 -m eval.recon --data data/abc --checkpoint checkpoints/cpu2d.pt --split test \
+        --out results/recon2d-full-s8 --mc-resolution 32 --meshes 2 > results/logs/recon2d-full-s8.txt 2>&1 ;;
+    nbv2d-20x3-s8)  # the 2D setting's policies on the whole test split, 3 inits, nbv.run's other defaults (100k IoU points)
+      python3 -m nbv.run --data data/abc --checkpoint checkpoints/cpu2d.pt --split test \
+        --policies candidate,random,even,odd --inits 3 --budget 4 --out results/nbv2d-20x3-s8 > results/logs/nbv2d-20x3-s8.txt 2>&1 ;;
+    nbv2d-s8)  # nbv2d's protocol with the session-8 2D checkpoint
+      python3 -m nbv.run --data data/abc --checkpoint checkpoints/cpu2d.pt --split test \
+        --policies candidate,random,even,odd --objects 4 --inits 1 --budget 4 \
+        --iou-points 20000 --out results/nbv2d-s8 > results/logs/nbv2d-s8.txt 2>&1 ;;
     *) echo "unknown step $s" >&2; exit 2 ;;
   esac
   echo "$s done ($(date +%T))"
