@@ -49,6 +49,8 @@ def parse_args(argv=None):
     p.add_argument("--steps", type=positive_int, help="override the profile's max_steps")
     p.add_argument("--max-minutes", type=float, help="override the profile's wall-clock limit")
     p.add_argument("--val-every", type=positive_int, help="override the profile's validation interval")
+    p.add_argument("--patience", type=positive_int,
+                   help="override the profile's early stopping: validations without improvement before stopping")
     p.add_argument("--train-objects", type=positive_int, help="use only the first N training objects")
     p.add_argument("--val-split", default="val", help="split used for validation (default val)")
     p.add_argument("--seed", type=int, default=0)
@@ -184,6 +186,8 @@ def main(argv=None) -> int:
         train_cfg = replace(train_cfg, max_minutes=args.max_minutes)
     if args.val_every:
         train_cfg = replace(train_cfg, val_every=args.val_every)
+    if args.patience:
+        train_cfg = replace(train_cfg, patience=args.patience)
     if args.lr_decay:
         train_cfg = replace(train_cfg, lr_decay_start=args.lr_decay[0], lr_decay_end=args.lr_decay[1])
     if rank == 0:

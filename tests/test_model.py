@@ -174,7 +174,7 @@ def test_train_init_starts_from_a_checkpoint(small_dataset, tmp_path):
     a = run_module("model.train", "--data", str(small_dataset), "--out", str(tmp_path / "a"), "--steps", "20", *TRAIN)
     assert a.returncode == 0, a.stderr
     b = run_module("model.train", "--data", str(small_dataset), "--out", str(tmp_path / "b"), "--steps", "1",
-                   "--init", str(tmp_path / "a" / "last.pt"), "--seed", "1", *TRAIN)
+                   "--init", str(tmp_path / "a" / "last.pt"), "--seed", "1", "--patience", "3", *TRAIN)
     assert b.returncode == 0, b.stderr
     c = run_module("model.train", "--data", str(small_dataset), "--out", str(tmp_path / "c"), "--steps", "1", "--seed", "1", *TRAIN)
     assert c.returncode == 0, c.stderr
@@ -182,8 +182,10 @@ def test_train_init_starts_from_a_checkpoint(small_dataset, tmp_path):
     lr = json.loads((tmp_path / "b" / "train.json").read_text())["train_config"]["lr"]
     assert max((wa[k].float() - wb[k].float()).abs().max().item() for k in wa) < 3 * lr
     assert max((wa[k].float() - wc[k].float()).abs().max().item() for k in wa) > 10 * lr   # without --init: far off
-    info = json.loads((tmp_path / "b" / "train.json").read_text())["init"]
+    b_json = json.loads((tmp_path / "b" / "train.json").read_text())
+    info = b_json["init"]
     assert info["step"] == 20 and len(info["sha256"]) == 64
+    assert b_json["train_config"]["patience"] == 3   # --patience overrides the profile's early stopping
     r = run_module("model.train", "--data", str(small_dataset), "--out", str(tmp_path / "d"), "--supervision", "2d",
                    "--init", str(tmp_path / "a" / "last.pt"), *TRAIN)
     assert r.returncode != 0 and "--init" in r.stderr and "3d checkpoint" in r.stderr and "Traceback" not in r.stderr
