@@ -1,10 +1,10 @@
 #!/usr/bin/env bash
 # Measurements recorded in docs/RESULTS.md; logs in results/logs/. Each argument names one step
-# (default: all, in this order): bench recon3d nbv3d analyse3d tune3d tune3d-12 nbv3d-tuned nbv3d-10 nbv3d-oracle3 nbv3d-val-antipodal xcheck nbv3d-full tune3d-21 bench-oracle spin nbv3d-full-s7 nbv3d-first5-s7 nbv3d-full-s8 recon2d nbv2d train2d-s8 recon2d-s8 nbv2d-s8 recon2d-full-s8 nbv2d-20x3-s8 train3d-s9
+# (default: all, in this order): bench recon3d nbv3d analyse3d tune3d tune3d-12 nbv3d-tuned nbv3d-10 nbv3d-oracle3 nbv3d-val-antipodal xcheck nbv3d-full tune3d-21 bench-oracle spin nbv3d-full-s7 nbv3d-first5-s7 nbv3d-full-s8 recon2d nbv2d train2d-s8 recon2d-s8 nbv2d-s8 recon2d-full-s8 nbv2d-20x3-s8 train3d-s9 nbv3d-full-s9 recon3d-s9
 set -uo pipefail
 cd "$(dirname "$0")/.."
 mkdir -p results/logs
-steps=("$@"); [ ${#steps[@]} -eq 0 ] && steps=(bench recon3d nbv3d analyse3d tune3d tune3d-12 nbv3d-tuned nbv3d-10 nbv3d-oracle3 nbv3d-val-antipodal xcheck nbv3d-full tune3d-21 bench-oracle spin nbv3d-full-s7 nbv3d-first5-s7 nbv3d-full-s8 recon2d nbv2d train2d-s8 recon2d-s8 nbv2d-s8 recon2d-full-s8 nbv2d-20x3-s8 train3d-s9)
+steps=("$@"); [ ${#steps[@]} -eq 0 ] && steps=(bench recon3d nbv3d analyse3d tune3d tune3d-12 nbv3d-tuned nbv3d-10 nbv3d-oracle3 nbv3d-val-antipodal xcheck nbv3d-full tune3d-21 bench-oracle spin nbv3d-full-s7 nbv3d-first5-s7 nbv3d-full-s8 recon2d nbv2d train2d-s8 recon2d-s8 nbv2d-s8 recon2d-full-s8 nbv2d-20x3-s8 train3d-s9 nbv3d-full-s9 recon3d-s9)
 for s in "${steps[@]}"; do
   case "$s" in
     bench)
@@ -99,6 +99,17 @@ for s in "${steps[@]}"; do
     train3d-s9)  # the shipped 3D checkpoint trained further on both cores (session 9): constant rate, then cosine decay
       python3 -m model.train --data data/abc --supervision 3d --profile cpu --out runs/cpu3d-s9 --init checkpoints/cpu3d.pt \
         --steps 12000 --lr-decay 4000:12000 --max-minutes 70 --val-every 500 --patience 12 --threads 2 --no-progress > results/logs/train3d-s9.log 2>&1 ;;
+    recon3d-s9)  # the shipped 3D checkpoint of session 8 and train3d-s9's best.pt, validation (to choose) and test, eval.recon's protocol
+      git show 6e20b33:checkpoints/cpu3d.pt > runs/cpu3d-s9/init.pt   # the checkpoint shipped before session 9
+      for split in val test; do
+        python3 -m eval.recon --data data/abc --checkpoint runs/cpu3d-s9/init.pt --split $split \
+          --out results/recon-$split-s8ckpt --mc-resolution 32 > results/logs/recon-$split-s8ckpt.txt 2>&1
+        python3 -m eval.recon --data data/abc --checkpoint runs/cpu3d-s9/best.pt --split $split \
+          --out results/recon-$split-s9 --mc-resolution 32 > results/logs/recon-$split-s9.txt 2>&1
+      done ;;
+    nbv3d-full-s9)  # the whole default benchmark with the session-9 3D checkpoint (checkpoints/cpu3d.pt since session 9)
+      /usr/bin/time -f "wall %e s, max RSS %M KiB" python3 -m nbv.run --preset tuned-3d --out results/nbv-default-s9 \
+        > results/logs/nbv-default-s9.log 2>&1 ;;
     nbv2d-s8)  # nbv2d's protocol with the session-8 2D checkpoint
       python3 -m nbv.run --data data/abc --checkpoint checkpoints/cpu2d.pt --split test \
         --policies candidate,random,even,odd --objects 4 --inits 1 --budget 4 \
