@@ -1,10 +1,10 @@
 #!/usr/bin/env bash
 # Measurements recorded in docs/RESULTS.md; logs in results/logs/. Each argument names one step
-# (default: all, in this order): bench recon3d nbv3d analyse3d tune3d tune3d-12 nbv3d-tuned nbv3d-10 nbv3d-oracle3 nbv3d-val-antipodal xcheck nbv3d-full tune3d-21 bench-oracle spin nbv3d-full-s7 nbv3d-first5-s7 nbv3d-full-s8 recon2d nbv2d train2d-s8 recon2d-s8 nbv2d-s8 recon2d-full-s8 nbv2d-20x3-s8 train3d-s9 nbv3d-full-s9 recon3d-s9
+# (default: all, in this order): bench recon3d nbv3d analyse3d tune3d tune3d-12 nbv3d-tuned nbv3d-10 nbv3d-oracle3 nbv3d-val-antipodal xcheck nbv3d-full tune3d-21 bench-oracle spin nbv3d-full-s7 nbv3d-first5-s7 nbv3d-full-s8 recon2d nbv2d train2d-s8 recon2d-s8 nbv2d-s8 recon2d-full-s8 nbv2d-20x3-s8 train3d-s9 nbv3d-full-s9 recon3d-s9 tune3d-21-s9
 set -uo pipefail
 cd "$(dirname "$0")/.."
 mkdir -p results/logs
-steps=("$@"); [ ${#steps[@]} -eq 0 ] && steps=(bench recon3d nbv3d analyse3d tune3d tune3d-12 nbv3d-tuned nbv3d-10 nbv3d-oracle3 nbv3d-val-antipodal xcheck nbv3d-full tune3d-21 bench-oracle spin nbv3d-full-s7 nbv3d-first5-s7 nbv3d-full-s8 recon2d nbv2d train2d-s8 recon2d-s8 nbv2d-s8 recon2d-full-s8 nbv2d-20x3-s8 train3d-s9 nbv3d-full-s9 recon3d-s9)
+steps=("$@"); [ ${#steps[@]} -eq 0 ] && steps=(bench recon3d nbv3d analyse3d tune3d tune3d-12 nbv3d-tuned nbv3d-10 nbv3d-oracle3 nbv3d-val-antipodal xcheck nbv3d-full tune3d-21 bench-oracle spin nbv3d-full-s7 nbv3d-first5-s7 nbv3d-full-s8 recon2d nbv2d train2d-s8 recon2d-s8 nbv2d-s8 recon2d-full-s8 nbv2d-20x3-s8 train3d-s9 nbv3d-full-s9 recon3d-s9 tune3d-21-s9)
 for s in "${steps[@]}"; do
   case "$s" in
     bench)
@@ -110,6 +110,9 @@ for s in "${steps[@]}"; do
     nbv3d-full-s9)  # the whole default benchmark with the session-9 3D checkpoint (checkpoints/cpu3d.pt since session 9)
       /usr/bin/time -f "wall %e s, max RSS %M KiB" python3 -m nbv.run --preset tuned-3d --out results/nbv-default-s9 \
         > results/logs/nbv-default-s9.log 2>&1 ;;
+    tune3d-21-s9)  # does the session-9 checkpoint want other uncertainty exponents? every validation object, 4 decisions each
+      python3 -m nbv.tune --data data/abc --checkpoint checkpoints/cpu3d.pt --objects 21 --budget 5 \
+        --out results/tune-21x4-s9 > results/logs/tune-21x4-s9.txt 2>&1 ;;
     nbv2d-s8)  # nbv2d's protocol with the session-8 2D checkpoint
       python3 -m nbv.run --data data/abc --checkpoint checkpoints/cpu2d.pt --split test \
         --policies candidate,random,even,odd --objects 4 --inits 1 --budget 4 \
