@@ -96,6 +96,10 @@ for s in "${steps[@]}"; do
     nbv2d-20x3-s8)  # the 2D setting's policies on the whole test split, 3 inits, nbv.run's other defaults (100k IoU points)
       python3 -m nbv.run --data data/abc --checkpoint checkpoints/cpu2d.pt --split test \
         --policies candidate,random,even,odd --inits 3 --budget 4 --out results/nbv2d-20x3-s8 > results/logs/nbv2d-20x3-s8.txt 2>&1 ;;
+    nbv2d-s8)  # nbv2d's protocol with the session-8 2D checkpoint
+      python3 -m nbv.run --data data/abc --checkpoint checkpoints/cpu2d.pt --split test \
+        --policies candidate,random,even,odd --objects 4 --inits 1 --budget 4 \
+        --iou-points 20000 --out results/nbv2d-s8 > results/logs/nbv2d-s8.txt 2>&1 ;;
     train3d-s9)  # the shipped 3D checkpoint trained further on both cores (session 9): constant rate, then cosine decay
       python3 -m model.train --data data/abc --supervision 3d --profile cpu --out runs/cpu3d-s9 --init checkpoints/cpu3d.pt \
         --steps 12000 --lr-decay 4000:12000 --max-minutes 70 --val-every 500 --patience 12 --threads 2 --no-progress > results/logs/train3d-s9.log 2>&1 ;;
@@ -113,10 +117,6 @@ for s in "${steps[@]}"; do
     tune3d-21-s9)  # does the session-9 checkpoint want other uncertainty exponents? every validation object, 4 decisions each
       python3 -m nbv.tune --data data/abc --checkpoint checkpoints/cpu3d.pt --objects 21 --budget 5 \
         --out results/tune-21x4-s9 > results/logs/tune-21x4-s9.txt 2>&1 ;;
-    nbv2d-s8)  # nbv2d's protocol with the session-8 2D checkpoint
-      python3 -m nbv.run --data data/abc --checkpoint checkpoints/cpu2d.pt --split test \
-        --policies candidate,random,even,odd --objects 4 --inits 1 --budget 4 \
-        --iou-points 20000 --out results/nbv2d-s8 > results/logs/nbv2d-s8.txt 2>&1 ;;
     *) echo "unknown step $s" >&2; exit 2 ;;
   esac
   echo "$s done ($(date +%T))"

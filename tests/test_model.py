@@ -179,10 +179,10 @@ def test_train_init_starts_from_a_checkpoint(small_dataset, tmp_path):
     c = run_module("model.train", "--data", str(small_dataset), "--out", str(tmp_path / "c"), "--steps", "1", "--seed", "1", *TRAIN)
     assert c.returncode == 0, c.stderr
     wa, wb, wc = (torch.load(tmp_path / r / "last.pt", weights_only=True)["state_dict"] for r in "abc")
-    lr = json.loads((tmp_path / "b" / "train.json").read_text())["train_config"]["lr"]
+    b_json = json.loads((tmp_path / "b" / "train.json").read_text())
+    lr = b_json["train_config"]["lr"]
     assert max((wa[k].float() - wb[k].float()).abs().max().item() for k in wa) < 3 * lr
     assert max((wa[k].float() - wc[k].float()).abs().max().item() for k in wa) > 10 * lr   # without --init: far off
-    b_json = json.loads((tmp_path / "b" / "train.json").read_text())
     info = b_json["init"]
     assert info["step"] == 20 and len(info["sha256"]) == 64
     assert b_json["train_config"]["patience"] == 3   # --patience overrides the profile's early stopping
