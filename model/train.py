@@ -33,7 +33,7 @@ from model.data import grid_points, load_split, sample_batch, sample_ray_batch
 from model.inference import iou, predict_occupancy
 from model.network import OccupancyNetwork
 from render.camera import stable_seed
-from render.cli import check_writable_dir, fail, positive_int
+from render.cli import check_writable_dir, fail, positive_float, positive_int
 
 
 def parse_args(argv=None):
@@ -57,6 +57,8 @@ def parse_args(argv=None):
     p.add_argument("--threads", type=positive_int, help="torch CPU threads")
     p.add_argument("--mask-loss", type=float, nargs="?", const=0.1, default=None, metavar="W",
                    help="2D only: add W * BCE(rendered silhouette, exact mask) (default W 0.1; off unless given)")
+    p.add_argument("--lr", type=positive_float,
+                   help="override the profile's (peak) learning rate, e.g. a lower one to train an --init checkpoint further")
     p.add_argument("--lr-decay", type=decay_window, metavar="START:END",
                    help="cosine decay of the learning rate to 5%% between these steps (also when resuming a run)")
     p.add_argument("--no-progress", action="store_true")
@@ -188,6 +190,8 @@ def main(argv=None) -> int:
         train_cfg = replace(train_cfg, val_every=args.val_every)
     if args.patience:
         train_cfg = replace(train_cfg, patience=args.patience)
+    if args.lr:
+        train_cfg = replace(train_cfg, lr=args.lr)
     if args.lr_decay:
         train_cfg = replace(train_cfg, lr_decay_start=args.lr_decay[0], lr_decay_end=args.lr_decay[1])
     if rank == 0:

@@ -1,8 +1,11 @@
 """Tables, paired bootstrap intervals and plots of an ``nbv.run`` result folder."""
 from __future__ import annotations
 
+import argparse
 import csv
 import json
+import math
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -55,6 +58,61 @@ def paired_bootstrap(diff: np.ndarray, seed: int = 0) -> tuple[float, float, flo
     return float(per_object.mean()), float(np.percentile(boots, 2.5)), float(np.percentile(boots, 97.5))
 
 
+def sign_test(wins: int, n: int) -> float:
+    """Two-sided exact sign test: the probability of a split at least as uneven as ``wins`` of ``n``
+    under a fair coin (objects with a zero difference are left out of ``n`` by the caller)."""
+    if n == 0:
+        return float("nan")
+    k = min(wins, n - wins)
+    return min(1.0, 2.0 * sum(math.comb(n, j) for j in range(k + 1)) / 2 ** n)
+
+
+def per_object_wins(diff: np.ndarray) -> dict:
+    """(objects, inits) paired differences -> how many objects the policy wins on average over
+    their inits, the median per-object difference and the sign test of wins against losses: whether
+    a mean is carried by most objects or by a few large ones."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)      # an object with no finished init: nan, dropped
+        per_object = np.nanmean(diff, axis=1)
+    per_object = per_object[np.isfinite(per_object)]
+    wins, losses = int((per_object > 0).sum()), int((per_object < 0).sum())
+    return {"wins": wins, "losses": losses, "objects": int(len(per_object)),
+            "median": float(np.median(per_object)) if len(per_object) else float("nan"),
+            "sign_p": sign_test(wins, wins + losses)}
+
+
+def share_fell(a: np.ndarray) -> list[float]:
+    """(objects, inits, steps) metric -> per step 2..steps the share of episodes whose metric is lower
+    than at the step before (an acquired view that made the reconstruction worse)."""
+    d = a[:, :, 1:] - a[:, :, :-1]
+    ok = np.isfinite(d)
+    return [float((d[:, :, s][ok[:, :, s]] < 0).mean()) if ok[:, :, s].any() else float("nan")
+            for s in range(d.shape[2])]
+
+
+def write_per_object(out: Path, arrays: dict[str, dict[str, np.ndarray]], objects: list[str]) -> None:
+    """per_object.csv: object, policy, step, then per metric the mean over inits and its difference
+    to random's (empty without random), to find the objects a policy's mean depends on."""
+    metrics = list(arrays)
+    policies = list(arrays[metrics[0]])
+    steps = next(iter(arrays[metrics[0]].values())).shape[2]
+    cols = ["object", "policy", "step"] + [c for m in metrics for c in (f"{m}_mean", f"{m}_minus_random")]
+    tmp = out / "per_object.csv.tmp"
+    with tmp.open("w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(cols)
+        for k, o in enumerate(objects):
+            for p in policies:
+                for s in range(steps):
+                    row = [o, p, s + 1]
+                    for m in metrics:
+                        mean = float(np.nanmean(arrays[m][p][k, :, s]))
+                        rand = arrays[m].get("random")
+                        row += [f"{mean:.6f}", f"{mean - float(np.nanmean(rand[k, :, s])):+.6f}" if rand is not None else ""]
+                    w.writerow(row)
+    tmp.replace(out / "per_object.csv")
+
+
 def summarise_run(out: Path, budget: int | None = None) -> dict:
     """summary.json: per policy and step ``{m}_mean``, ``{m}_worst``, ``{m}_std`` for m = iou (and psnr);
     per policy against random ``diff_mean``, ``ci_low``, ``ci_high`` (IoU; ``vs_random_psnr`` for PSNR)."""
@@ -64,10 +122,13 @@ def summarise_run(out: Path, budget: int | None = None) -> dict:
     summary = {"objects": len(objects), "objects_left_out": left_out,
                "inits": int(next(iter(arr.values())).shape[1]), "metrics": metrics,
                "policies": {p: {str(s + 1): {} for s in range(steps)} for p in policies}}
+    arrays = {}
     for m in metrics:
-        arr = iou_table(rows, m)[0]
+        arr = arrays[m] = iou_table(rows, m)[0]
         for p in policies:
             a = arr[p]
+            for s, fell in enumerate(share_fell(a), start=1):
+                summary["policies"][p][str(s + 1)][f"{m}_fell"] = fell
             for s in range(steps):
                 summary["policies"][p][str(s + 1)].update({
                     f"{m}_mean": float(np.nanmean(a[:, :, s])),
@@ -79,8 +140,9 @@ def summarise_run(out: Path, budget: int | None = None) -> dict:
                 if p != "random":
                     vs[p] = {}
                     for s in range(steps):
-                        d, lo, hi = paired_bootstrap(arr[p][:, :, s] - arr["random"][:, :, s])
-                        vs[p][str(s + 1)] = {"diff_mean": d, "ci_low": lo, "ci_high": hi}
+                        diff = arr[p][:, :, s] - arr["random"][:, :, s]
+                        d, lo, hi = paired_bootstrap(diff)
+                        vs[p][str(s + 1)] = {"diff_mean": d, "ci_low": lo, "ci_high": hi, **per_object_wins(diff)}
         summary["vs_random" if m == "iou" else f"vs_random_{m}"] = vs
     for p in policies:
         sec = [float(r["seconds"]) for r in rows if r["policy"] == p and int(r["step"]) > 1]
@@ -92,6 +154,7 @@ def summarise_run(out: Path, budget: int | None = None) -> dict:
             gap[str(s + 1)] = float((c_ - r_) / (o_ - r_)) if o_ - r_ > 1e-9 else float("nan")
         summary["candidate_gap_closed"] = gap
     summary["tables"] = format_tables(summary, policies, steps)
+    write_per_object(out, arrays, objects)
     (out / "summary.json").write_text(json.dumps(summary, indent=1))
     (out / "tables.txt").write_text(summary["tables"] + "\n")
     plot(out, summary, policies, steps)
@@ -124,6 +187,18 @@ def format_tables(summary: dict, policies: list[str], steps: int) -> str:
                 out.append(f"{p:<{w}}" + "".join(
                     f"{d[str(s)]['diff_mean']:>+9.4f} [{d[str(s)]['ci_low']:+.4f},{d[str(s)]['ci_high']:+.4f}]"
                     for s in range(2, steps + 1)))
+            out += [f"\nobjects on which the policy beats random over its inits: wins/objects, median per-object "
+                    f"difference (two-sided sign test p)", f"{'policy':<{w}}" + "".join(
+                        f"{'step ' + str(s):>26}" for s in range(2, steps + 1))]
+            for p, d in vs.items():
+                out.append(f"{p:<{w}}" + "".join(
+                    f"{d[str(s)]['wins']:>3}/{d[str(s)]['objects']:<3}{d[str(s)]['median']:+.4f} (p {d[str(s)]['sign_p']:.3f})"
+                    for s in range(2, steps + 1)))
+        out += [f"\nshare of episodes whose {name} fell with the view acquired at this step",
+                f"{'policy':<{w}}" + "".join(f"{'step ' + str(s):>10}" for s in range(2, steps + 1))]
+        for p in policies:
+            out.append(f"{p:<{w}}" + "".join(f"{summary['policies'][p][str(s)][f'{m}_fell']:>10.1%}"
+                                            for s in range(2, steps + 1)))
     if "candidate_gap_closed" in summary:
         out.append("\nshare of the random-to-oracle gap closed by candidate: " +
                    ", ".join(f"step {k}: {v:.0%}" for k, v in summary["candidate_gap_closed"].items()))
@@ -203,3 +278,23 @@ def chosen_views_grid(out: Path, data: Path, rows: list[dict] | None = None) -> 
     (out / "chosen_views.txt").write_text(f"object {first[0]}, init {first[1]}; rows: {', '.join(policies)}; "
                                           f"columns: steps 1..{steps}\n")
     return path
+
+
+def main(argv=None) -> int:
+    """``python -m nbv.report RESULTS``: summary.json, tables.txt, per_object.csv and the plots again
+    from RESULTS/episodes.csv (e.g. for a folder written by an older version)."""
+    from render.cli import fail
+    p = argparse.ArgumentParser(prog="python -m nbv.report", description=main.__doc__.splitlines()[0])
+    p.add_argument("results", type=Path, help="an nbv.run --out folder")
+    args = p.parse_args(argv)
+    if not (args.results / "episodes.csv").is_file():
+        fail(f"{args.results}: no episodes.csv (not an nbv.run --out folder)")
+    rows = load_rows(args.results)
+    if not rows:
+        fail(f"{args.results / 'episodes.csv'}: no episodes yet")
+    print(summarise_run(args.results)["tables"])
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

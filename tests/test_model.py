@@ -248,3 +248,12 @@ def test_train_lr_decay_resumes_exactly_and_is_logged(small_dataset, tmp_path):
     assert lrs[0] == pytest.approx(lr) and lrs[3] == pytest.approx(0.05 * lr) and lrs[0] > lrs[1] > lrs[2] > lrs[3]
     r = run_module("model.train", "--data", str(small_dataset), "--out", str(tmp_path / "x"), "--lr-decay", "9:3", *TRAIN)
     assert r.returncode != 0 and "--lr-decay" in r.stderr and "Traceback" not in r.stderr
+    low = tmp_path / "low"   # --lr overrides the profile's peak rate; the decay window scales with it
+    d = run_module("model.train", "--data", str(small_dataset), "--out", str(low), "--steps", "20", "--lr", "2.5e-4",
+                   *decay, *TRAIN)
+    assert d.returncode == 0, d.stderr
+    assert json.loads((low / "train.json").read_text())["train_config"]["lr"] == 2.5e-4 != lr
+    assert [float(r["lr"]) for r in read_curve(low)] == pytest.approx([v * 2.5e-4 / lr for v in lrs[:2]])
+    for bad in ("0", "-1e-3", "fast"):
+        r = run_module("model.train", "--data", str(small_dataset), "--out", str(tmp_path / "y"), "--lr", bad, *TRAIN)
+        assert r.returncode != 0 and "--lr" in r.stderr and "Traceback" not in r.stderr
