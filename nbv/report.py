@@ -90,13 +90,26 @@ def share_fell(a: np.ndarray) -> list[float]:
             for s in range(d.shape[2])]
 
 
+def object_families(out: Path) -> dict[str, str]:
+    """{object id: family} from the manifest of the dataset the run used (config.json's ``data``),
+    empty when the run or the dataset does not say (real meshes have no family)."""
+    try:
+        data = Path(json.loads((out / "config.json").read_text())["data"])
+        objects = json.loads((data / "manifest.json").read_text())["objects"]
+        return {k: v.get("family", "") for k, v in objects.items()}
+    except (OSError, KeyError, ValueError, TypeError):
+        return {}
+
+
 def write_per_object(out: Path, arrays: dict[str, dict[str, np.ndarray]], objects: list[str]) -> None:
-    """per_object.csv: object, policy, step, then per metric the mean over inits and its difference
-    to random's (empty without random), to find the objects a policy's mean depends on."""
+    """per_object.csv: object, its family (procedural parts), policy, step, then per metric the mean
+    over inits and its difference to random's (empty without random), to find the objects a
+    policy's mean depends on."""
     metrics = list(arrays)
     policies = list(arrays[metrics[0]])
     steps = next(iter(arrays[metrics[0]].values())).shape[2]
-    cols = ["object", "policy", "step"] + [c for m in metrics for c in (f"{m}_mean", f"{m}_minus_random")]
+    family = object_families(out)
+    cols = ["object", "family", "policy", "step"] + [c for m in metrics for c in (f"{m}_mean", f"{m}_minus_random")]
     tmp = out / "per_object.csv.tmp"
     with tmp.open("w", newline="") as f:
         w = csv.writer(f)
@@ -104,7 +117,7 @@ def write_per_object(out: Path, arrays: dict[str, dict[str, np.ndarray]], object
         for k, o in enumerate(objects):
             for p in policies:
                 for s in range(steps):
-                    row = [o, p, s + 1]
+                    row = [o, family.get(o, ""), p, s + 1]
                     for m in metrics:
                         mean = float(np.nanmean(arrays[m][p][k, :, s]))
                         rand = arrays[m].get("random")

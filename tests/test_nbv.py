@@ -473,6 +473,10 @@ def test_report_cli_rewrites_the_summary_and_per_object_table(tmp_path):
                     iou = 0.5 + (0.1 * (s - 1) * (1 if obj != "c" else -1) if p == "candidate" else 0.0)
                     w.writerow({"object": obj, "init": 0, "policy": p, "step": s, "iou": iou, "seconds": 0.1,
                                 "x": 0, "y": 0, "z": 0.8, "uncertainty": "nan", "candidate_uncertainty": "[]", "psnr": ""})
+    data = tmp_path / "data"                       # the run's dataset names each object's family
+    data.mkdir()
+    (data / "manifest.json").write_text(json.dumps({"objects": {o: {"family": f"fam_{o}"} for o in "abc"}}))
+    (tmp_path / "config.json").write_text(json.dumps({"data": str(data)}))
     r = run_module("nbv.report", str(tmp_path))
     assert r.returncode == 0, r.stderr
     summary = json.loads((tmp_path / "summary.json").read_text())
@@ -483,6 +487,7 @@ def test_report_cli_rewrites_the_summary_and_per_object_table(tmp_path):
     rows = list(csv.DictReader((tmp_path / "per_object.csv").open()))
     c2 = {x["object"]: float(x["iou_minus_random"]) for x in rows if x["policy"] == "candidate" and x["step"] == "2"}
     assert c2 == pytest.approx({"a": 0.1, "b": 0.1, "c": -0.1})
+    assert {x["object"]: x["family"] for x in rows} == {"a": "fam_a", "b": "fam_b", "c": "fam_c"}
     r = run_module("nbv.report", str(tmp_path / "missing"))
     assert r.returncode != 0 and "episodes.csv" in r.stderr and "Traceback" not in r.stderr
 
