@@ -1,10 +1,10 @@
 #!/usr/bin/env bash
 # Measurements recorded in docs/RESULTS.md; logs in results/logs/. Each argument names one step
-# (default: all, in this order): bench recon3d nbv3d analyse3d tune3d tune3d-12 nbv3d-tuned nbv3d-10 nbv3d-oracle3 nbv3d-val-antipodal xcheck nbv3d-full tune3d-21 bench-oracle spin nbv3d-full-s7 nbv3d-first5-s7 nbv3d-full-s8 recon2d nbv2d train2d-s8 recon2d-s8 nbv2d-s8 recon2d-full-s8 nbv2d-20x3-s8 train3d-s9 nbv3d-full-s9 recon3d-s9 tune3d-21-s9 train3d-s10
+# (default: all, in this order): bench recon3d nbv3d analyse3d tune3d tune3d-12 nbv3d-tuned nbv3d-10 nbv3d-oracle3 nbv3d-val-antipodal xcheck nbv3d-full tune3d-21 bench-oracle spin nbv3d-full-s7 nbv3d-first5-s7 nbv3d-full-s8 recon2d nbv2d train2d-s8 recon2d-s8 nbv2d-s8 recon2d-full-s8 nbv2d-20x3-s8 train3d-s9 nbv3d-full-s9 recon3d-s9 tune3d-21-s9 train3d-s10 recon3d-s10-val recon3d-s10-test nbv3d-full-s10 probe40
 set -uo pipefail
 cd "$(dirname "$0")/.."
 mkdir -p results/logs
-steps=("$@"); [ ${#steps[@]} -eq 0 ] && steps=(bench recon3d nbv3d analyse3d tune3d tune3d-12 nbv3d-tuned nbv3d-10 nbv3d-oracle3 nbv3d-val-antipodal xcheck nbv3d-full tune3d-21 bench-oracle spin nbv3d-full-s7 nbv3d-first5-s7 nbv3d-full-s8 recon2d nbv2d train2d-s8 recon2d-s8 nbv2d-s8 recon2d-full-s8 nbv2d-20x3-s8 train3d-s9 nbv3d-full-s9 recon3d-s9 tune3d-21-s9 train3d-s10)
+steps=("$@"); [ ${#steps[@]} -eq 0 ] && steps=(bench recon3d nbv3d analyse3d tune3d tune3d-12 nbv3d-tuned nbv3d-10 nbv3d-oracle3 nbv3d-val-antipodal xcheck nbv3d-full tune3d-21 bench-oracle spin nbv3d-full-s7 nbv3d-first5-s7 nbv3d-full-s8 recon2d nbv2d train2d-s8 recon2d-s8 nbv2d-s8 recon2d-full-s8 nbv2d-20x3-s8 train3d-s9 nbv3d-full-s9 recon3d-s9 tune3d-21-s9 train3d-s10 recon3d-s10-val recon3d-s10-test nbv3d-full-s10 probe40)
 for s in "${steps[@]}"; do
   case "$s" in
     bench)
@@ -121,6 +121,18 @@ for s in "${steps[@]}"; do
       python3 -m model.train --data data/abc --supervision 3d --profile cpu --out runs/cpu3d-s10 --init checkpoints/cpu3d.pt \
         --lr 3e-4 --steps 10000 --lr-decay 2000:10000 --max-minutes 60 --val-every 500 --patience 12 --threads 2 --no-progress \
         > results/logs/train3d-s10.log 2>&1 ;;
+    recon3d-s10-val|recon3d-s10-test)  # train3d-s10's best.pt, eval.recon's protocol: validation to choose, test once shipped
+      split=${s#recon3d-s10-}
+      python3 -m eval.recon --data data/abc --checkpoint runs/cpu3d-s10/best.pt --split $split \
+        --out results/recon-$split-s10 --mc-resolution 32 > results/logs/recon-$split-s10.txt 2>&1 ;;
+    nbv3d-full-s10)  # the whole default benchmark with the session-10 3D checkpoint
+      /usr/bin/time -f "wall %e s, max RSS %M KiB" python3 -m nbv.run --preset tuned-3d --out results/nbv-default-s10 \
+        > results/logs/nbv-default-s10.log 2>&1 ;;
+    probe40)  # 40 fresh procedural parts (generator seed 1, none in data/abc): is the test split's candidate-random typical?
+      python3 -m render.build_abc --out data/abc-probe --objects 40 --seed 1 --workers 1 > results/logs/build-probe.log 2>&1
+      python3 -m nbv.run --data data/abc-probe --checkpoint checkpoints/cpu3d.pt --split all \
+        --policies candidate,random,even,odd --inits 5 --budget 5 --preset tuned-3d \
+        --out results/nbv-probe40 > results/logs/nbv-probe40.log 2>&1 ;;
     *) echo "unknown step $s" >&2; exit 2 ;;
   esac
   echo "$s done ($(date +%T))"
