@@ -47,10 +47,18 @@ def complete_objects(rows: list[dict]) -> tuple[list[dict], list[str]]:
     return [r for r in rows if r["object"] in keep], sorted(set(objects) - keep)
 
 
+def per_object_means(diff: np.ndarray) -> np.ndarray:
+    """(objects, inits) paired differences -> (n,) mean over each object's finished inits, objects
+    with none left out."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)      # an object with no finished init: nan, dropped
+        per_object = np.nanmean(diff, axis=1)
+    return per_object[np.isfinite(per_object)]
+
+
 def paired_bootstrap(diff: np.ndarray, seed: int = 0) -> tuple[float, float, float]:
     """Mean and 95% interval of (objects, inits) paired differences, resampling objects."""
-    per_object = np.nanmean(diff, axis=1)
-    per_object = per_object[np.isfinite(per_object)]
+    per_object = per_object_means(diff)
     if len(per_object) == 0:
         return float("nan"), float("nan"), float("nan")
     rng = np.random.default_rng(seed)
@@ -71,10 +79,7 @@ def per_object_wins(diff: np.ndarray) -> dict:
     """(objects, inits) paired differences -> how many objects the policy wins on average over
     their inits, the median per-object difference and the sign test of wins against losses: whether
     a mean is carried by most objects or by a few large ones."""
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)      # an object with no finished init: nan, dropped
-        per_object = np.nanmean(diff, axis=1)
-    per_object = per_object[np.isfinite(per_object)]
+    per_object = per_object_means(diff)
     wins, losses = int((per_object > 0).sum()), int((per_object < 0).sum())
     return {"wins": wins, "losses": losses, "objects": int(len(per_object)),
             "median": float(np.median(per_object)) if len(per_object) else float("nan"),
@@ -109,6 +114,7 @@ def write_per_object(out: Path, arrays: dict[str, dict[str, np.ndarray]], object
     policies = list(arrays[metrics[0]])
     steps = next(iter(arrays[metrics[0]].values())).shape[2]
     family = object_families(out)
+    randoms = {m: arrays[m].get("random") for m in metrics}
     cols = ["object", "family", "policy", "step"] + [c for m in metrics for c in (f"{m}_mean", f"{m}_minus_random")]
     tmp = out / "per_object.csv.tmp"
     with tmp.open("w", newline="") as f:
@@ -120,7 +126,7 @@ def write_per_object(out: Path, arrays: dict[str, dict[str, np.ndarray]], object
                     row = [o, family.get(o, ""), p, s + 1]
                     for m in metrics:
                         mean = float(np.nanmean(arrays[m][p][k, :, s]))
-                        rand = arrays[m].get("random")
+                        rand = randoms[m]
                         row += [f"{mean:.6f}", f"{mean - float(np.nanmean(rand[k, :, s])):+.6f}" if rand is not None else ""]
                     w.writerow(row)
     tmp.replace(out / "per_object.csv")

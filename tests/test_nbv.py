@@ -467,7 +467,7 @@ def test_report_cli_rewrites_the_summary_and_per_object_table(tmp_path):
     with (tmp_path / "episodes.csv").open("w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=FIELDS)
         w.writeheader()
-        for k, obj in enumerate("abc"):
+        for obj in "abc":
             for p in ("candidate", "random"):
                 for s in (1, 2):
                     iou = 0.5 + (0.1 * (s - 1) * (1 if obj != "c" else -1) if p == "candidate" else 0.0)
