@@ -8,7 +8,11 @@ and the exact IoU), and each setting's view uncertainties are computed from the 
 occupancy samples along the candidates' rays. A setting's score is the mean IoU gain of the
 candidate it would pick; the random pick (mean gain) and the oracle pick (max gain) bound it.
 
-Writes OUT/tune.json (every setting's score, the bounds, the best), OUT/preset.json (usable as
+A held-out estimate (``--folds``: the best setting of the other object folds picks each fold's
+views) says how much of the best setting's gain is selection luck on these objects.
+
+Writes OUT/tune.json (every setting's score, the bounds, the best, the named presets' scores, the
+held-out estimate), OUT/preset.json (usable as
 ``nbv.run --preset OUT/preset.json``) and OUT/episodes/ (per-episode state: the search resumes).
 """
 from __future__ import annotations
@@ -43,6 +47,8 @@ def parse_args(argv=None):
     p.add_argument("--base", default=None, help="preset the grid modifies (default paper-3d / paper-2d)")
     p.add_argument("--out", type=Path, default=Path("results/tune"))
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--folds", type=positive_int, default=5,
+                   help="object folds for the held-out estimate of the tuned gain (1: none)")
     return p.parse_args(argv)
 
 
@@ -93,6 +99,45 @@ def score(decisions: list[dict], n_settings: int) -> dict:
     chosen = np.take_along_axis(gains[:, None, :].repeat(n_settings, 1), picks[..., None], -1)[..., 0]
     return {"setting_gain": chosen.mean(0).tolist(), "random_gain": float(gains.mean()),
             "oracle_gain": float(gains.max(-1).mean()), "decisions": int(len(decisions))}
+
+
+def held_out(decisions: list[dict], n_settings: int, folds: int) -> dict:
+    """How much of the tuned gain carries over to objects the search did not see: the objects are
+    dealt into ``folds`` groups (sorted ids, round robin); for each group the best setting on the
+    other groups picks that group's views. Returns the held-out mean gain of those picks over all
+    decisions, random's and the oracle's on the same decisions, and the setting chosen per fold.
+    With fewer than 2 objects there is nothing to hold out: None."""
+    objects = sorted({d["object"] for d in decisions})
+    folds = min(folds, len(objects))
+    if folds < 2:
+        return None
+    fold_of = {o: i % folds for i, o in enumerate(objects)}
+    chosen_gains, chosen = [], []
+    for f in range(folds):
+        inside = [d for d in decisions if fold_of[d["object"]] != f]
+        outside = [d for d in decisions if fold_of[d["object"]] == f]
+        pick = int(np.argmax(score(inside, n_settings)["setting_gain"]))
+        chosen.append(pick)
+        chosen_gains += [score(outside, n_settings)["setting_gain"][pick]] * len(outside)
+    s = score(decisions, n_settings)
+    return {"folds": folds, "held_out_gain": float(np.mean(chosen_gains)), "random_gain": s["random_gain"],
+            "oracle_gain": s["oracle_gain"], "chosen_per_fold": chosen}
+
+
+def named_presets(grid: list[dict], base_cfg, setting_gain: list[float]) -> dict:
+    """The gain of every named preset that lies on the grid (one lambda_d for all selections, the
+    other fields equal to the base's)."""
+    from nbv.uncertainty import PRESETS
+    out = {}
+    for name, cfg in PRESETS.items():
+        if isinstance(cfg.lambda_d, (tuple, list)):
+            continue
+        if replace(cfg, **{k: getattr(base_cfg, k) for k in GRID}) != base_cfg:
+            continue
+        index = next((i for i, g in enumerate(grid) if all(getattr(cfg, k) == v for k, v in g.items())), None)
+        if index is not None:
+            out[name] = setting_gain[index]
+    return out
 
 
 def per_selection(decisions: list[dict], grid: list[dict], chosen: int) -> list[dict]:
@@ -150,6 +195,9 @@ def main(argv=None) -> int:
               "inits": args.inits, "decisions": s["decisions"], "random_gain": s["random_gain"],
               "oracle_gain": s["oracle_gain"], "best": best, "best_gain": table[0]["mean_gain"],
               "base_gain": s["setting_gain"][base_index] if base_index is not None else None,
+              "named": {name: {"gain": g, "rank": 1 + int(sum(x > g for x in s["setting_gain"]))}
+                        for name, g in named_presets(grid, base_cfg, s["setting_gain"]).items()},
+              "held_out": held_out(decisions, len(grid), args.folds),
               "per_selection": per_selection(decisions, grid, int(order[0])), "table": table}
     write_json_atomic(args.out / "tune.json", result)
     write_json_atomic(args.out / "preset.json", {"base": base_name, "values": best})
@@ -159,6 +207,12 @@ def main(argv=None) -> int:
     print("best settings:")
     for row in table[:5]:
         print("  " + ", ".join(f"{k}={row[k]}" for k in GRID) + f": {row['mean_gain']:+.4f}")
+    for name, row in result["named"].items():
+        print(f"preset {name}: {row['gain']:+.4f} (rank {row['rank']} of {len(grid)})")
+    if result["held_out"] is not None:
+        h = result["held_out"]
+        print(f"held out ({h['folds']} object folds, each picked by the best setting of the others): "
+              f"{h['held_out_gain']:+.4f} (in-sample best {result['best_gain']:+.4f}, random {h['random_gain']:+.4f})")
     print("per selection (gain = mean IoU gain of the pick; rho = Spearman of uncertainty and gain per decision, mean):")
     print(f"{'step':>5}{'n':>4}{'random':>9}{'best':>9}{'best@step':>11}{'oracle':>9}{'rho best':>10}{'max rho@step':>14}")
     for r in result["per_selection"]:

@@ -321,8 +321,24 @@ def test_tune_per_selection_table_by_hand():
     assert np.isclose(three["chosen_spearman"], -0.5) and np.isclose(three["best_spearman_here"], 0.5)
 
 
+def test_tune_held_out_picks_each_fold_by_the_other_folds():
+    from nbv.tune import held_out
+    # setting 0 wins on objects a and c, setting 1 on b; three objects -> three folds of one object each
+    decisions = [{"object": "a", "gains": [0.1, 0.5], "uncertainty": [[0, 1], [1, 0]]},   # s0 -> 0.5, s1 -> 0.1
+                 {"object": "b", "gains": [0.2, 0.0], "uncertainty": [[0, 1], [1, 0]]},   # s0 -> 0.0, s1 -> 0.2
+                 {"object": "c", "gains": [0.3, 0.6], "uncertainty": [[0, 1], [1, 0]]}]   # s0 -> 0.6, s1 -> 0.3
+    h = held_out(decisions, 2, folds=5)
+    # fold a: b+c say s0 (0.6 vs 0.5) -> 0.5; fold b: a+c say s0 -> 0.0; fold c: a+b say s0 (0.5 vs 0.3) -> 0.6
+    assert h["folds"] == 3 and h["chosen_per_fold"] == [0, 0, 0]
+    assert np.isclose(h["held_out_gain"], (0.5 + 0.0 + 0.6) / 3) and np.isclose(h["oracle_gain"], (0.5 + 0.2 + 0.6) / 3)
+    decisions[2]["gains"] = [0.3, 0.0]                                                   # now c prefers s1 too
+    h = held_out(decisions, 2, folds=2)                                                 # folds {a, c} and {b}
+    assert h["chosen_per_fold"] == [1, 0] and np.isclose(h["held_out_gain"], (0.1 + 0.3 + 0.0) / 3)
+    assert held_out(decisions[:1], 2, folds=5) is None
+
+
 def test_tune_cli_writes_a_usable_preset(small_dataset, tiny_checkpoint, tmp_path):
-    from nbv.uncertainty import load_preset
+    from nbv.uncertainty import PRESETS, load_preset
     args = ["--data", str(small_dataset), "--checkpoint", str(tiny_checkpoint), "--split", "all",
             "--objects", "1", "--budget", "2", "--iou-points", "1000", "--grid", "16", "--out", str(tmp_path / "t")]
     r = run_module("nbv.tune", *args)
@@ -335,6 +351,11 @@ def test_tune_cli_writes_a_usable_preset(small_dataset, tiny_checkpoint, tmp_pat
     assert json.loads((tmp_path / "t" / "tune.json").read_text()) == result
     assert result["decisions"] == 1 and len(result["table"]) == 384
     assert result["oracle_gain"] >= result["best_gain"] >= min(row["mean_gain"] for row in result["table"])
+    assert result["held_out"] is None                       # one object: nothing to hold out
+    tuned = next(row["mean_gain"] for row in result["table"]
+                 if all(row[k] == getattr(PRESETS["tuned-3d"], k) for k in ("lambda_s", "lambda_u", "lambda_t", "lambda_d", "lam")))
+    assert set(result["named"]) == {"paper-3d", "tuned-3d"} and result["named"]["tuned-3d"]["gain"] == tuned
+    assert result["named"]["paper-3d"]["gain"] == result["base_gain"]
     cfg = load_preset(str(tmp_path / "t" / "preset.json"))
     assert all(getattr(cfg, k) == v for k, v in result["best"].items())
     with pytest.raises(ValueError, match="unknown"):
