@@ -3,7 +3,9 @@
 For the (object, init, policy, step) rows both folders hold (``--policies``: of those policies
 only), prints per step how far the IoUs and the chosen poses differ — whether a run is reproduced
 on another machine, with another IoU evaluation (``--iou-margin``), another oracle screen
-(``--oracle-screen``) or another thread count. Writes nothing.
+(``--oracle-screen``) or another thread count — and, for runs that differ on purpose (another
+preset, another checkpoint), the mean IoU difference with a paired bootstrap 95% interval over
+objects and the objects on which B beats A. Writes nothing.
 """
 from __future__ import annotations
 
@@ -26,19 +28,37 @@ def load(run: Path) -> dict[tuple, dict]:
         return {(r["object"], r["init"], r["policy"], int(r["step"])): r for r in csv.DictReader(f)}
 
 
+def by_object(keys: list[tuple], d: np.ndarray) -> np.ndarray:
+    """(objects, rows) matrix of the differences ``d`` (one per key), each object's row padded with
+    nan: the layout nbv.report's per-object statistics take."""
+    objects = sorted({k[0] for k in keys})
+    rows = {o: [x for k, x in zip(keys, d) if k[0] == o] for o in objects}
+    out = np.full((len(objects), max(len(r) for r in rows.values())), np.nan)
+    for i, o in enumerate(objects):
+        out[i, :len(rows[o])] = rows[o]
+    return out
+
+
 def compare(a: dict[tuple, dict], b: dict[tuple, dict], policies: list[str] | None = None) -> list[dict]:
     """Per step over the shared rows (of ``policies`` only, when given): n, mean and max |IoU
     difference|, share of equal IoUs, max pose difference (largest coordinate), share of equal
-    poses (to 1e-6), mean IoU difference (b - a)."""
+    poses (to 1e-6), mean IoU difference (b - a) with its paired bootstrap 95% interval over
+    objects (``ci_low``, ``ci_high``), and the objects on which B wins over their rows (``wins``
+    of ``objects``)."""
+    from nbv.report import paired_bootstrap, per_object_wins
     shared = sorted(k for k in set(a) & set(b) if policies is None or k[2] in policies)
     out = []
     for step in sorted({k[3] for k in shared}):
         keys = [k for k in shared if k[3] == step]
         d = np.array([float(b[k]["iou"]) - float(a[k]["iou"]) for k in keys])
         pose = np.array([max(abs(float(b[k][c]) - float(a[k][c])) for c in "xyz") for k in keys])
+        per_object = by_object(keys, d)
+        _, low, high = paired_bootstrap(per_object)
+        wins = per_object_wins(per_object)
         out.append({"step": step, "n": len(keys), "mean_abs": float(np.abs(d).mean()), "max_abs": float(np.abs(d).max()),
                     "equal": float((d == 0).mean()), "max_pose": float(pose.max()),
-                    "same_pose": float((pose < 1e-6).mean()), "mean_diff": float(d.mean())})
+                    "same_pose": float((pose < 1e-6).mean()), "mean_diff": float(d.mean()),
+                    "ci_low": low, "ci_high": high, "wins": wins["wins"], "objects": wins["objects"]})
     return out
 
 
@@ -56,10 +76,12 @@ def main(argv=None) -> int:
     print(f"{sum(r['n'] for r in rows)} shared rows ({len(a)} in {args.run_a}, {len(b)} in {args.run_b}); "
           f"IoU differences are B - A")
     print(f"{'step':>4}{'n':>6}{'mean |dIoU|':>13}{'max |dIoU|':>12}{'equal':>8}{'max |dpose|':>13}{'same pose':>11}"
-          f"{'mean dIoU':>11}")
+          f"{'mean dIoU':>11}{'95% interval':>24}{'B wins':>9}")
     for r in rows:
         print(f"{r['step']:>4}{r['n']:>6}{r['mean_abs']:>13.2e}{r['max_abs']:>12.2e}{r['equal']:>8.0%}"
-              f"{r['max_pose']:>13.2e}{r['same_pose']:>11.0%}{r['mean_diff']:>+11.2e}")
+              f"{r['max_pose']:>13.2e}{r['same_pose']:>11.0%}{r['mean_diff']:>+11.2e}"
+              f"{'[' + format(r['ci_low'], '+.4f') + ', ' + format(r['ci_high'], '+.4f') + ']':>24}"
+              f"{str(r['wins']) + '/' + str(r['objects']):>9}")
     return 0
 
 

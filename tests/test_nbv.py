@@ -530,3 +530,21 @@ def test_compare_reports_iou_and_pose_differences_per_step():
     (oracle,) = compare(a, b, ["oracle"])                                 # one policy's rows only
     assert (oracle["n"], oracle["same_pose"], oracle["max_pose"]) == (1, 0.0, 0.5) and np.isclose(oracle["mean_diff"], -0.1)
     assert compare(a, b, ["random"])[1]["n"] == 2
+
+
+def test_compare_interval_and_wins_are_per_object():
+    from nbv.compare import by_object, compare
+    from nbv.report import paired_bootstrap
+
+    def row(iou):
+        return {"iou": str(iou), "x": "0", "y": "0", "z": "1"}
+    # B - A per row: object o +0.1 and -0.3 (mean -0.1, a loss), p +0.2, q +0.05 and +0.15 (a win)
+    diffs = {("o", "0"): 0.1, ("o", "1"): -0.3, ("p", "0"): 0.2, ("q", "0"): 0.05, ("q", "1"): 0.15}
+    a = {(o, i, "candidate", 2): row(0.5) for o, i in diffs}
+    b = {(o, i, "candidate", 2): row(0.5 + d) for (o, i), d in diffs.items()}
+    (two,) = compare(a, b)
+    assert (two["wins"], two["objects"]) == (2, 3) and np.isclose(two["mean_diff"], 0.04)   # rows, not objects
+    matrix = by_object(sorted(a), np.array([diffs[k[:2]] for k in sorted(a)]))
+    assert matrix.shape == (3, 2) and np.isnan(matrix[1, 1]) and np.allclose(np.nanmean(matrix, 1), [-0.1, 0.2, 0.1])
+    _, low, high = paired_bootstrap(matrix)
+    assert np.allclose([two["ci_low"], two["ci_high"]], [low, high]) and -0.1 - 1e-9 <= low < high <= 0.2 + 1e-9
