@@ -8,6 +8,10 @@ and the exact IoU), and each setting's view uncertainties are computed from the 
 occupancy samples along the candidates' rays. A setting's score is the mean IoU gain of the
 candidate it would pick; the random pick (mean gain) and the oracle pick (max gain) bound it.
 
+``--search`` replaces grid values (a grid whose best lies on its edge can be widened);
+``--gains-from`` reuses an earlier search's measured IoU gains, so a new grid costs only its
+uncertainties (the replayed trajectories are checked against the earlier search).
+
 A held-out estimate (``--folds``: the best setting of the other object folds picks each fold's
 views) says how much of the best setting's gain is selection luck on these objects.
 
@@ -31,7 +35,24 @@ from render.cli import check_writable_dir, fail, positive_int
 
 GRID = {"lambda_s": (0.5, 1.0, 2.0, 4.0), "lambda_u": (1.0, 2.0, 4.0, 6.0), "lambda_t": (2.0, 4.0, 8.0),
         "lambda_d": (0.2, 0.5, 2.0, 10.0), "lam": (0.0, 1.0)}
-SAVED_GRID = json.loads(json.dumps(GRID))  # GRID as an episode file holds it (lists), to recognise saved work
+
+
+def parse_search(spec: str | None) -> dict:
+    """The grid: GRID with the keys ``spec`` names replaced, e.g. ``"lambda_s=4,8,16;lambda_u=0.5,1"``.
+    Raises ValueError with a one-line reason."""
+    grid = {k: tuple(v) for k, v in GRID.items()}
+    for part in filter(None, (x.strip() for x in (spec or "").split(";"))):
+        key, _, values = part.partition("=")
+        key = key.strip()
+        if key not in GRID:
+            raise ValueError(f"--search: unknown key {key!r}; choose from {', '.join(GRID)}")
+        try:
+            grid[key] = tuple(float(v) for v in values.split(","))
+        except ValueError:
+            raise ValueError(f"--search {part!r}: values must be comma-separated numbers") from None
+        if any(v < 0 or v != v for v in grid[key]) or len(set(grid[key])) != len(grid[key]):
+            raise ValueError(f"--search {part!r}: values must be distinct and >= 0")
+    return grid
 
 
 def parse_args(argv=None):
@@ -47,14 +68,20 @@ def parse_args(argv=None):
     p.add_argument("--base", default=None, help="preset the grid modifies (default paper-3d / paper-2d)")
     p.add_argument("--out", type=Path, default=Path("results/tune"))
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--search", default=None, metavar="SPEC",
+                   help='grid values replacing the default ones, e.g. "lambda_s=4,8,16;lambda_u=0.5,1"')
+    p.add_argument("--gains-from", type=Path, default=None, metavar="DIR",
+                   help="an earlier search's folder (same data, checkpoint, budget, seed): reuse its measured "
+                        "IoU gains, compute only the uncertainties of this grid")
     p.add_argument("--folds", type=positive_int, default=5,
                    help="object folds for the held-out estimate of the tuned gain (1: none)")
     return p.parse_args(argv)
 
 
-def settings() -> list[dict]:
-    keys = list(GRID)
-    return [dict(zip(keys, values)) for values in itertools.product(*(GRID[k] for k in keys))]
+def settings(grid: dict | None = None) -> list[dict]:
+    grid = GRID if grid is None else grid
+    keys = list(grid)
+    return [dict(zip(keys, values)) for values in itertools.product(*(grid[k] for k in keys))]
 
 
 def candidate_samples(field_, positions, cfg) -> tuple[list[torch.Tensor], torch.Tensor]:
@@ -69,8 +96,14 @@ def candidate_samples(field_, positions, cfg) -> tuple[list[torch.Tensor], torch
     return out, t
 
 
-def tune_episode(ep, init: int, base_field, decision_field, base_cfg, grid: list[dict], args) -> list[dict]:
-    """Decisions of one random trajectory: gains (20,) and every setting's uncertainties (G, 20)."""
+def tune_episode(ep, init: int, base_field, decision_field, base_cfg, grid: list[dict], args,
+                 known: tuple[list[dict], list[dict]] | None = None) -> list[dict]:
+    """Decisions of one random trajectory: the candidates (20, 3), their IoU gains (20,) and every
+    setting's uncertainties (G, 20). ``known``: (decisions, settings) of the same trajectory from
+    an earlier search with another grid; their measured gains are reused and only the uncertainties
+    computed. The trajectory is replayed from the same seeds, and checked: the candidates (where
+    saved) and the uncertainties of the settings both grids hold must be the earlier ones
+    (ValueError otherwise)."""
     from nbv.policies import admissible_positions
     from nbv.run import acquire, first_position, iou_after_each, policy_rng
     from nbv.uncertainty import view_uncertainty
@@ -79,13 +112,22 @@ def tune_episode(ep, init: int, base_field, decision_field, base_cfg, grid: list
     first = first_position(ep.object_id, init, args.seed)
     acquire(ep, decision_field, init, first)
     acquired, out = [first], []
-    for step in range(2, args.budget + 1):
+    for i, step in enumerate(range(2, args.budget + 1)):
         cands = admissible_positions(rng, np.array(acquired), 20)
         occ, t = candidate_samples(decision_field, cands, base_cfg)
         u = [[float(view_uncertainty(o, t, replace(base_cfg, **g))) for o in occ] for g in grid]
-        before = ep.iou(base_field, args.iou_points)
-        gains = [a - before for a in iou_after_each(ep, decision_field, base_field, init, cands, args.iou_points)]
-        out.append({"object": ep.object_id, "init": init, "step": step, "gains": gains, "uncertainty": u})
+        if known is not None:
+            saved, earlier_grid = known[0][i], known[1]
+            shared = [(j, earlier_grid.index(g)) for j, g in enumerate(grid) if g in earlier_grid]
+            if (saved["step"] != step or ("candidates" in saved and not np.allclose(saved["candidates"], cands))
+                    or not all(np.allclose(u[j], saved["uncertainty"][k], rtol=1e-6, atol=0) for j, k in shared)):
+                raise ValueError(f"{ep.object_id} init {init} step {step}: the saved decision is not this one's replay")
+            gains = saved["gains"]
+        else:
+            before = ep.iou(base_field, args.iou_points)
+            gains = [a - before for a in iou_after_each(ep, decision_field, base_field, init, cands, args.iou_points)]
+        out.append({"object": ep.object_id, "init": init, "step": step, "candidates": np.asarray(cands).tolist(),
+                    "gains": gains, "uncertainty": u})
         pick = cands[int(rng.integers(len(cands)))]            # the trajectory goes on at random
         acquire(ep, decision_field, init, pick)
         acquired.append(pick)
@@ -168,9 +210,16 @@ def main(argv=None) -> int:
     except ValueError as exc:
         fail(str(exc))
     base_cfg = replace(base_cfg, lambda_d=float(base_cfg.for_selection(1).lambda_d))  # searched as one value
+    try:
+        search = parse_search(args.search)
+    except ValueError as exc:
+        fail(str(exc))
+    if args.gains_from is not None and not (args.gains_from / "episodes").is_dir():
+        fail(f"--gains-from {args.gains_from}: no episodes/ folder (not an nbv.tune output)")
     check_writable_dir(args.out, "--out")
     (args.out / "episodes").mkdir(parents=True, exist_ok=True)
-    grid = settings()
+    grid = settings(search)
+    saved_grid = json.loads(json.dumps(search))      # as an episode file holds it (lists), to recognise saved work
     from tqdm import tqdm
 
     from eval.decisions import write_json_atomic
@@ -180,10 +229,22 @@ def main(argv=None) -> int:
     for oid, init in tqdm([(o, i) for o in ids for i in range(args.inits)], desc="tune episodes", unit="ep"):
         path = args.out / "episodes" / f"{oid}-{init}.json"
         saved = json.loads(path.read_text()) if path.is_file() else None
-        if saved is None or saved.get("grid") != SAVED_GRID or saved.get("budget") != args.budget:
+        if saved is None or (saved.get("grid"), saved.get("budget"), saved.get("seed", 0)) != (saved_grid, args.budget, args.seed):
+            known = None
+            if args.gains_from is not None:
+                earlier = args.gains_from / "episodes" / f"{oid}-{init}.json"
+                if not earlier.is_file():
+                    fail(f"--gains-from {args.gains_from}: no episode {earlier.name}")
+                earlier = json.loads(earlier.read_text())
+                if (earlier.get("budget"), earlier.get("seed", 0)) != (args.budget, args.seed):
+                    fail(f"--gains-from {args.gains_from}: {oid}-{init} was searched with another --budget or --seed")
+                known = (earlier["decisions"], settings(earlier["grid"]))
             ep = Episode(args.data / "objects" / oid, args.iou_points)
-            saved = {"grid": GRID, "budget": args.budget,
-                     "decisions": tune_episode(ep, init, base, field_, base_cfg, grid, args)}
+            try:
+                decisions_here = tune_episode(ep, init, base, field_, base_cfg, grid, args, known)
+            except ValueError as exc:
+                fail(f"--gains-from {args.gains_from}: {exc}")
+            saved = {"grid": search, "budget": args.budget, "seed": args.seed, "decisions": decisions_here}
             write_json_atomic(path, saved)
         decisions += saved["decisions"]
     s = score(decisions, len(grid))
@@ -192,7 +253,8 @@ def main(argv=None) -> int:
     table = [{**grid[int(i)], "mean_gain": s["setting_gain"][int(i)]} for i in order]
     base_index = next((i for i, g in enumerate(grid) if all(getattr(base_cfg, k) == v for k, v in g.items())), None)
     result = {"base": base_name, "checkpoint": str(args.checkpoint), "split": args.split, "objects": len(ids),
-              "inits": args.inits, "decisions": s["decisions"], "random_gain": s["random_gain"],
+              "inits": args.inits, "grid": search, "gains_from": None if args.gains_from is None else str(args.gains_from),
+              "decisions": s["decisions"], "random_gain": s["random_gain"],
               "oracle_gain": s["oracle_gain"], "best": best, "best_gain": table[0]["mean_gain"],
               "base_gain": s["setting_gain"][base_index] if base_index is not None else None,
               "named": {name: {"gain": g, "rank": 1 + int(sum(x > g for x in s["setting_gain"]))}
@@ -206,7 +268,7 @@ def main(argv=None) -> int:
           f"{result['base_gain'] if result['base_gain'] is None else format(result['base_gain'], '+.4f')}")
     print("best settings:")
     for row in table[:5]:
-        print("  " + ", ".join(f"{k}={row[k]}" for k in GRID) + f": {row['mean_gain']:+.4f}")
+        print("  " + ", ".join(f"{k}={row[k]}" for k in search) + f": {row['mean_gain']:+.4f}")
     for name, row in result["named"].items():
         print(f"preset {name}: {row['gain']:+.4f} (rank {row['rank']} of {len(grid)})")
     if result["held_out"] is not None:

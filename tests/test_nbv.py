@@ -362,6 +362,37 @@ def test_tune_cli_writes_a_usable_preset(small_dataset, tiny_checkpoint, tmp_pat
         load_preset("no-such-preset")
 
 
+def test_tune_widened_grid_reuses_the_measured_gains(small_dataset, tiny_checkpoint, tmp_path):
+    from nbv.tune import parse_search, settings
+    common = ["--data", str(small_dataset), "--checkpoint", str(tiny_checkpoint), "--split", "all",
+              "--objects", "1", "--budget", "3", "--iou-points", "1000", "--grid", "16"]
+    assert run_module("nbv.tune", *common, "--out", str(tmp_path / "a")).returncode == 0
+    (first,) = (tmp_path / "a" / "episodes").glob("*.json")
+    search = "lambda_s=4,8;lambda_u=0.5,1;lambda_t=2;lambda_d=0.5;lam=0"
+    r = run_module("nbv.tune", *common, "--search", search, "--gains-from", str(tmp_path / "a"), "--out", str(tmp_path / "b"))
+    assert r.returncode == 0, r.stderr[-3000:]
+    a = json.loads(first.read_text())
+    b = json.loads((tmp_path / "b" / "episodes" / first.name).read_text())
+    grid_a, grid_b = settings(), settings(parse_search(search))
+    assert len(grid_b) == 4 and len(b["decisions"]) == 2
+    for da, db in zip(a["decisions"], b["decisions"]):
+        assert db["gains"] == da["gains"] and db["step"] == da["step"]
+        for j, g in enumerate(grid_b):                  # lambda_s=4, lambda_u=1 is on both grids: recomputed alike
+            if g in grid_a:
+                assert np.allclose(db["uncertainty"][j], da["uncertainty"][grid_a.index(g)], rtol=1e-6, atol=0)
+    result = json.loads((tmp_path / "b" / "tune.json").read_text())
+    assert result["gains_from"] == str(tmp_path / "a") and len(result["table"]) == 4
+    # an earlier search whose uncertainties do not replay is refused, naming the flag; nothing half-written
+    a["decisions"][0]["uncertainty"][grid_a.index(grid_b[1])][0] += 1.0
+    first.write_text(json.dumps(a))
+    r = run_module("nbv.tune", *common, "--search", search, "--gains-from", str(tmp_path / "a"), "--out", str(tmp_path / "c"))
+    assert r.returncode != 0 and "--gains-from" in r.stderr and "replay" in r.stderr and "Traceback" not in r.stderr
+    assert not (tmp_path / "c" / "tune.json").exists()
+    for bad, needle in [("lambda_q=1", "unknown key"), ("lambda_s=a", "numbers"), ("lambda_s=1,1", "distinct")]:
+        r = run_module("nbv.tune", *common, "--search", bad, "--out", str(tmp_path / "d"))
+        assert r.returncode != 0 and needle in r.stderr and "Traceback" not in r.stderr, r.stderr[-2000:]
+
+
 @pytest.mark.parametrize("write, needle", [
     (lambda out: (out / "config.json").write_text(json.dumps({"grid": 99})), "holds a run with different"),
     (lambda out: (out / "episodes.csv").write_text("object,init,policy,step,iou\n"), "another version"),
