@@ -263,9 +263,9 @@ def main(argv=None) -> int:
               "per_selection": per_selection(decisions, grid, int(order[0])), "table": table}
     write_json_atomic(args.out / "tune.json", result)
     write_json_atomic(args.out / "preset.json", {"base": base_name, "values": best})
+    base_text = "not on this grid" if result["base_gain"] is None else format(result["base_gain"], "+.4f")
     print(f"{s['decisions']} decisions; mean IoU gain of the pick: random {s['random_gain']:+.4f}, "
-          f"oracle {s['oracle_gain']:+.4f}, {base_name} "
-          f"{result['base_gain'] if result['base_gain'] is None else format(result['base_gain'], '+.4f')}")
+          f"oracle {s['oracle_gain']:+.4f}, {base_name} {base_text}")
     print("best settings:")
     for row in table[:5]:
         print("  " + ", ".join(f"{k}={row[k]}" for k in search) + f": {row['mean_gain']:+.4f}")
