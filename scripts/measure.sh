@@ -1,10 +1,10 @@
 #!/usr/bin/env bash
 # Measurements recorded in docs/RESULTS.md; logs in results/logs/. Each argument names one step
-# (default: all, in this order): bench recon3d nbv3d analyse3d tune3d tune3d-12 nbv3d-tuned nbv3d-10 nbv3d-oracle3 nbv3d-val-antipodal xcheck nbv3d-full tune3d-21 bench-oracle spin nbv3d-full-s7 nbv3d-first5-s7 nbv3d-full-s8 recon2d nbv2d train2d-s8 recon2d-s8 nbv2d-s8 recon2d-full-s8 nbv2d-20x3-s8 train3d-s9 nbv3d-full-s9 recon3d-s9 tune3d-21-s9 train3d-s10 recon3d-s10-val recon3d-s10-test nbv3d-full-s10 probe40 tune3d-fresh60 tune3d-fresh60-wide tune2d-fresh20
+# (default: all, in this order): bench recon3d nbv3d analyse3d tune3d tune3d-12 nbv3d-tuned nbv3d-10 nbv3d-oracle3 nbv3d-val-antipodal xcheck nbv3d-full tune3d-21 bench-oracle spin nbv3d-full-s7 nbv3d-first5-s7 nbv3d-full-s8 recon2d nbv2d train2d-s8 recon2d-s8 nbv2d-s8 recon2d-full-s8 nbv2d-20x3-s8 train3d-s9 nbv3d-full-s9 recon3d-s9 tune3d-21-s9 train3d-s10 recon3d-s10-val recon3d-s10-test nbv3d-full-s10 probe40 tune3d-fresh60 tune3d-fresh60-wide nbv3d-test-fresh60-candidate tune2d-fresh20
 set -uo pipefail
 cd "$(dirname "$0")/.."
 mkdir -p results/logs
-steps=("$@"); [ ${#steps[@]} -eq 0 ] && steps=(bench recon3d nbv3d analyse3d tune3d tune3d-12 nbv3d-tuned nbv3d-10 nbv3d-oracle3 nbv3d-val-antipodal xcheck nbv3d-full tune3d-21 bench-oracle spin nbv3d-full-s7 nbv3d-first5-s7 nbv3d-full-s8 recon2d nbv2d train2d-s8 recon2d-s8 nbv2d-s8 recon2d-full-s8 nbv2d-20x3-s8 train3d-s9 nbv3d-full-s9 recon3d-s9 tune3d-21-s9 train3d-s10 recon3d-s10-val recon3d-s10-test nbv3d-full-s10 probe40 tune3d-fresh60 tune3d-fresh60-wide tune2d-fresh20)
+steps=("$@"); [ ${#steps[@]} -eq 0 ] && steps=(bench recon3d nbv3d analyse3d tune3d tune3d-12 nbv3d-tuned nbv3d-10 nbv3d-oracle3 nbv3d-val-antipodal xcheck nbv3d-full tune3d-21 bench-oracle spin nbv3d-full-s7 nbv3d-first5-s7 nbv3d-full-s8 recon2d nbv2d train2d-s8 recon2d-s8 nbv2d-s8 recon2d-full-s8 nbv2d-20x3-s8 train3d-s9 nbv3d-full-s9 recon3d-s9 tune3d-21-s9 train3d-s10 recon3d-s10-val recon3d-s10-test nbv3d-full-s10 probe40 tune3d-fresh60 tune3d-fresh60-wide nbv3d-test-fresh60-candidate tune2d-fresh20)
 for s in "${steps[@]}"; do
   case "$s" in
     bench)
@@ -141,6 +141,11 @@ for s in "${steps[@]}"; do
       python3 -m nbv.tune --data data/abc-tune --checkpoint checkpoints/cpu3d.pt --split all --objects 60 --budget 5 \
         --search "lambda_s=2,4,8,16,32;lambda_u=0.25,0.5,1,2;lambda_t=2,8;lambda_d=0.2,0.5,2;lam=0" \
         --gains-from results/tune-fresh60-s10 --out results/tune-fresh60-wide-s10 > results/logs/tune-fresh60-wide-s10.log 2>&1 ;;
+    nbv3d-test-fresh60-candidate)  # does the written preset (tuned-3d but lambda_t 2) choose session 10's views on the test split too?
+      python3 -m nbv.run --preset results/tune-fresh60-s10/preset.json --policies candidate \
+        --out results/nbv-test-fresh60-candidate > results/logs/nbv-test-fresh60-candidate.log 2>&1
+      python3 -m nbv.compare results/nbv-default-s10 results/nbv-test-fresh60-candidate --policies candidate \
+        > results/logs/compare-fresh60-candidate.txt 2>&1 ;;
     tune2d-fresh20)  # the 2D setting (candidate below random in IoU with paper-2d): its exponents searched on 20 of the fresh parts
       python3 -m nbv.tune --data data/abc-tune --checkpoint checkpoints/cpu2d.pt --split all --objects 20 --budget 4 \
         --out results/tune2d-fresh20 > results/logs/tune2d-fresh20.log 2>&1 ;;
