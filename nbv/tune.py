@@ -238,13 +238,17 @@ def main(argv=None) -> int:
                 earlier = json.loads(earlier.read_text())
                 if (earlier.get("budget"), earlier.get("seed", 0)) != (args.budget, args.seed):
                     fail(f"--gains-from {args.gains_from}: {oid}-{init} was searched with another --budget or --seed")
+                if earlier.get("base", base_name) != base_name:      # files before session 11 say nothing: the replay check decides
+                    fail(f"--gains-from {args.gains_from}: {oid}-{init} was searched on base {earlier['base']}, "
+                         f"this search's base is {base_name}")
                 known = (earlier["decisions"], settings(earlier["grid"]))
             ep = Episode(args.data / "objects" / oid, args.iou_points)
             try:
                 decisions_here = tune_episode(ep, init, base, field_, base_cfg, grid, args, known)
             except ValueError as exc:
                 fail(f"--gains-from {args.gains_from}: {exc}")
-            saved = {"grid": search, "budget": args.budget, "seed": args.seed, "decisions": decisions_here}
+            saved = {"grid": search, "base": base_name, "budget": args.budget, "seed": args.seed,
+                     "decisions": decisions_here}
             write_json_atomic(path, saved)
         decisions += saved["decisions"]
     s = score(decisions, len(grid))

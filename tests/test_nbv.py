@@ -388,6 +388,9 @@ def test_tune_widened_grid_reuses_the_measured_gains(small_dataset, tiny_checkpo
     r = run_module("nbv.tune", *common, "--search", search, "--gains-from", str(tmp_path / "a"), "--out", str(tmp_path / "c"))
     assert r.returncode != 0 and "--gains-from" in r.stderr and "replay" in r.stderr and "Traceback" not in r.stderr
     assert not (tmp_path / "c" / "tune.json").exists()
+    r = run_module("nbv.tune", *common, "--base", "code-3d", "--search", search, "--gains-from", str(tmp_path / "b"),
+                   "--out", str(tmp_path / "e"))                           # another base: other uncertainties, refused up front
+    assert r.returncode != 0 and "base paper-3d" in r.stderr and "code-3d" in r.stderr and "Traceback" not in r.stderr
     for bad, needle in [("lambda_q=1", "unknown key"), ("lambda_s=a", "numbers"), ("lambda_s=1,1", "distinct")]:
         r = run_module("nbv.tune", *common, "--search", bad, "--out", str(tmp_path / "d"))
         assert r.returncode != 0 and needle in r.stderr and "Traceback" not in r.stderr, r.stderr[-2000:]
