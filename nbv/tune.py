@@ -84,6 +84,11 @@ def settings(grid: dict | None = None) -> list[dict]:
     return [dict(zip(keys, values)) for values in itertools.product(*(grid[k] for k in keys))]
 
 
+def grid_index(grid: list[dict], cfg) -> int | None:
+    """Index of the grid setting whose values ``cfg`` holds, None when it lies off the grid."""
+    return next((i for i, g in enumerate(grid) if all(getattr(cfg, k) == v for k, v in g.items())), None)
+
+
 def candidate_samples(field_, positions, cfg) -> tuple[list[torch.Tensor], torch.Tensor]:
     """Occupancy along every candidate's rays, (M, S) each, and the sample distances t (S,)."""
     from nbv.uncertainty import rays_from_position, sample_points
@@ -112,13 +117,14 @@ def tune_episode(ep, init: int, base_field, decision_field, base_cfg, grid: list
     first = first_position(ep.object_id, init, args.seed)
     acquire(ep, decision_field, init, first)
     acquired, out = [first], []
+    if known is not None:                                      # (this grid's index, the earlier grid's) of common settings
+        shared = [(j, known[1].index(g)) for j, g in enumerate(grid) if g in known[1]]
     for i, step in enumerate(range(2, args.budget + 1)):
         cands = admissible_positions(rng, np.array(acquired), 20)
         occ, t = candidate_samples(decision_field, cands, base_cfg)
         u = [[float(view_uncertainty(o, t, replace(base_cfg, **g))) for o in occ] for g in grid]
         if known is not None:
-            saved, earlier_grid = known[0][i], known[1]
-            shared = [(j, earlier_grid.index(g)) for j, g in enumerate(grid) if g in earlier_grid]
+            saved = known[0][i]
             if (saved["step"] != step or ("candidates" in saved and not np.allclose(saved["candidates"], cands))
                     or not all(np.allclose(u[j], saved["uncertainty"][k], rtol=1e-6, atol=0) for j, k in shared)):
                 raise ValueError(f"{ep.object_id} init {init} step {step}: the saved decision is not this one's replay")
@@ -176,7 +182,7 @@ def named_presets(grid: list[dict], base_cfg, setting_gain: list[float]) -> dict
             continue
         if replace(cfg, **{k: getattr(base_cfg, k) for k in GRID}) != base_cfg:
             continue
-        index = next((i for i, g in enumerate(grid) if all(getattr(cfg, k) == v for k, v in g.items())), None)
+        index = grid_index(grid, cfg)
         if index is not None:
             out[name] = setting_gain[index]
     return out
@@ -246,6 +252,8 @@ def main(argv=None) -> int:
             try:
                 decisions_here = tune_episode(ep, init, base, field_, base_cfg, grid, args, known)
             except ValueError as exc:
+                if known is None:
+                    raise
                 fail(f"--gains-from {args.gains_from}: {exc}")
             saved = {"grid": search, "base": base_name, "budget": args.budget, "seed": args.seed,
                      "decisions": decisions_here}
@@ -255,7 +263,7 @@ def main(argv=None) -> int:
     order = np.argsort(s["setting_gain"])[::-1]
     best = grid[int(order[0])]
     table = [{**grid[int(i)], "mean_gain": s["setting_gain"][int(i)]} for i in order]
-    base_index = next((i for i, g in enumerate(grid) if all(getattr(base_cfg, k) == v for k, v in g.items())), None)
+    base_index = grid_index(grid, base_cfg)
     result = {"base": base_name, "checkpoint": str(args.checkpoint), "split": args.split, "objects": len(ids),
               "inits": args.inits, "grid": search, "gains_from": None if args.gains_from is None else str(args.gains_from),
               "decisions": s["decisions"], "random_gain": s["random_gain"],
