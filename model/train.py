@@ -52,6 +52,9 @@ def parse_args(argv=None):
     p.add_argument("--patience", type=positive_int,
                    help="override the profile's early stopping: validations without improvement before stopping")
     p.add_argument("--train-objects", type=positive_int, help="use only the first N training objects")
+    p.add_argument("--extra-data", type=Path, action="append", default=[], metavar="DIR",
+                   help="another dataset (repeatable) all of whose objects are added to the training objects, e.g. "
+                        "parts generated with another --seed; captured with the same settings as --data")
     p.add_argument("--val-split", default="val", help="split used for validation (default val)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--threads", type=positive_int, help="torch CPU threads")
@@ -63,6 +66,28 @@ def parse_args(argv=None):
                    help="cosine decay of the learning rate to 5%% between these steps (also when resuming a run)")
     p.add_argument("--no-progress", action="store_true")
     return p.parse_args(argv)
+
+
+def extra_datasets(data: Path, manifest: dict, roots: list[Path]) -> list[dict]:
+    """Check the --extra-data datasets against --data; returns [{dataset, checksum, objects}] for train.json.
+
+    Raises ValueError (one line, naming the folder) for a folder that is not a dataset, one captured
+    with other settings, or one sharing an object with --data (a copy would leak val/test objects)."""
+    from render.dataset import read_manifest
+    ours = {v["checksum"]: k for k, v in manifest["objects"].items()}
+    out = []
+    for root in roots:
+        other = read_manifest(root)
+        if other["config"]["capture"] != manifest["config"]["capture"]:
+            diff = sorted(k for k in manifest["config"]["capture"]
+                          if other["config"]["capture"].get(k) != manifest["config"]["capture"][k])
+            raise ValueError(f"--extra-data {root}: captured with other settings than --data {data} ({', '.join(diff)})")
+        shared = [k for k, v in other["objects"].items() if v["checksum"] in ours]
+        if shared:
+            raise ValueError(f"--extra-data {root}: {len(shared)} of its objects are objects of --data {data} "
+                             f"(e.g. {shared[0]}); generate extra parts with another --seed")
+        out.append({"dataset": str(root), "checksum": other["checksum"], "objects": len(other["objects"])})
+    return out
 
 
 def decay_window(text: str) -> tuple[int, int]:
@@ -200,6 +225,9 @@ def main(argv=None) -> int:
         from render.dataset import read_manifest
         manifest = read_manifest(args.data)
         train_objs = load_split(args.data, "train", args.train_objects, progress=rank == 0 and not args.no_progress)
+        extra = extra_datasets(args.data, manifest, args.extra_data)
+        for root in args.extra_data:
+            train_objs += load_split(root, "all", progress=rank == 0 and not args.no_progress)
         val_objs = load_split(args.data, args.val_split, train_cfg.val_objects, progress=False) if rank == 0 else []
     except (FileNotFoundError, ValueError) as exc:
         fail(str(exc))
@@ -234,7 +262,8 @@ def main(argv=None) -> int:
         (args.out / "train.json").write_text(json.dumps({
             "command": "python -m model.train " + " ".join(sys.argv[1:] if argv is None else argv),
             "world_size": world, "profile": args.profile, "supervision": args.supervision, "dataset": str(args.data),
-            "dataset_checksum": manifest["checksum"], "train_objects": len(train_objs), "init": init_info,
+            "dataset_checksum": manifest["checksum"], "extra_data": extra, "train_objects": len(train_objs),
+            "init": init_info,
             "model_config": config_to_dict(model_cfg), "train_config": config_to_dict(train_cfg)}, indent=1))
 
     def checkpoint(path, with_state: bool):

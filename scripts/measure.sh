@@ -1,10 +1,10 @@
 #!/usr/bin/env bash
 # Measurements recorded in docs/RESULTS.md; logs in results/logs/. Each argument names one step
-# (default: all, in this order): bench recon3d nbv3d analyse3d tune3d tune3d-12 nbv3d-tuned nbv3d-10 nbv3d-oracle3 nbv3d-val-antipodal xcheck nbv3d-full tune3d-21 bench-oracle spin nbv3d-full-s7 nbv3d-first5-s7 nbv3d-full-s8 recon2d nbv2d train2d-s8 recon2d-s8 nbv2d-s8 recon2d-full-s8 nbv2d-20x3-s8 train3d-s9 nbv3d-full-s9 recon3d-s9 tune3d-21-s9 train3d-s10 recon3d-s10-val recon3d-s10-test nbv3d-full-s10 probe40 tune3d-fresh60 tune3d-fresh60-wide nbv3d-test-fresh60-candidate tune2d-fresh20
+# (default: all, in this order): bench recon3d nbv3d analyse3d tune3d tune3d-12 nbv3d-tuned nbv3d-10 nbv3d-oracle3 nbv3d-val-antipodal xcheck nbv3d-full tune3d-21 bench-oracle spin nbv3d-full-s7 nbv3d-first5-s7 nbv3d-full-s8 recon2d nbv2d train2d-s8 recon2d-s8 nbv2d-s8 recon2d-full-s8 nbv2d-20x3-s8 train3d-s9 nbv3d-full-s9 recon3d-s9 tune3d-21-s9 train3d-s10 recon3d-s10-val recon3d-s10-test nbv3d-full-s10 probe40 tune3d-fresh60 tune3d-fresh60-wide nbv3d-test-fresh60-candidate tune2d-fresh20 extra800 train3d-s12 recon3d-s12-val
 set -uo pipefail
 cd "$(dirname "$0")/.."
 mkdir -p results/logs
-steps=("$@"); [ ${#steps[@]} -eq 0 ] && steps=(bench recon3d nbv3d analyse3d tune3d tune3d-12 nbv3d-tuned nbv3d-10 nbv3d-oracle3 nbv3d-val-antipodal xcheck nbv3d-full tune3d-21 bench-oracle spin nbv3d-full-s7 nbv3d-first5-s7 nbv3d-full-s8 recon2d nbv2d train2d-s8 recon2d-s8 nbv2d-s8 recon2d-full-s8 nbv2d-20x3-s8 train3d-s9 nbv3d-full-s9 recon3d-s9 tune3d-21-s9 train3d-s10 recon3d-s10-val recon3d-s10-test nbv3d-full-s10 probe40 tune3d-fresh60 tune3d-fresh60-wide nbv3d-test-fresh60-candidate tune2d-fresh20)
+steps=("$@"); [ ${#steps[@]} -eq 0 ] && steps=(bench recon3d nbv3d analyse3d tune3d tune3d-12 nbv3d-tuned nbv3d-10 nbv3d-oracle3 nbv3d-val-antipodal xcheck nbv3d-full tune3d-21 bench-oracle spin nbv3d-full-s7 nbv3d-first5-s7 nbv3d-full-s8 recon2d nbv2d train2d-s8 recon2d-s8 nbv2d-s8 recon2d-full-s8 nbv2d-20x3-s8 train3d-s9 nbv3d-full-s9 recon3d-s9 tune3d-21-s9 train3d-s10 recon3d-s10-val recon3d-s10-test nbv3d-full-s10 probe40 tune3d-fresh60 tune3d-fresh60-wide nbv3d-test-fresh60-candidate tune2d-fresh20 extra800 train3d-s12 recon3d-s12-val)
 for s in "${steps[@]}"; do
   case "$s" in
     bench)
@@ -149,6 +149,15 @@ for s in "${steps[@]}"; do
     tune2d-fresh20)  # the 2D setting (candidate below random in IoU with paper-2d): its exponents searched on 20 of the fresh parts
       python3 -m nbv.tune --data data/abc-tune --checkpoint checkpoints/cpu2d.pt --split all --objects 20 --budget 4 \
         --out results/tune2d-fresh20 > results/logs/tune2d-fresh20.log 2>&1 ;;
+    extra800)  # session 12: 800 more procedural parts (generator seed 3, in none of data/abc, -probe, -tune) to train on
+      python3 -m render.build_abc --out data/abc-extra --objects 800 --seed 3 --workers 2 > results/logs/build-extra.log 2>&1 ;;
+    train3d-s12)  # the session-10 checkpoint trained further on the default train split plus those 800 parts (959 objects)
+      python3 -m model.train --data data/abc --extra-data data/abc-extra --supervision 3d --profile cpu --out runs/cpu3d-s12 \
+        --init checkpoints/cpu3d.pt --lr 5e-4 --steps 10000 --lr-decay 2000:10000 --max-minutes 60 --val-every 500 \
+        --patience 12 --threads 2 --no-progress > results/logs/train3d-s12.log 2>&1 ;;
+    recon3d-s12-val)  # train3d-s12's best.pt, eval.recon's protocol on validation (to choose against session 10's)
+      python3 -m eval.recon --data data/abc --checkpoint runs/cpu3d-s12/best.pt --split val \
+        --out results/recon-val-s12 --mc-resolution 32 > results/logs/recon-val-s12.txt 2>&1 ;;
     *) echo "unknown step $s" >&2; exit 2 ;;
   esac
   echo "$s done ($(date +%T))"

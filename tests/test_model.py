@@ -257,3 +257,36 @@ def test_train_lr_decay_resumes_exactly_and_is_logged(small_dataset, tmp_path):
     for bad in ("0", "-1e-3", "fast"):
         r = run_module("model.train", "--data", str(small_dataset), "--out", str(tmp_path / "y"), "--lr", bad, *TRAIN)
         assert r.returncode != 0 and "--lr" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_train_extra_data_adds_every_object_of_another_dataset(small_dataset, tmp_path):
+    """--extra-data: all objects of a second dataset (another generator seed) join the training
+    objects; a copy of --data, or a dataset captured with other settings, is refused in one line."""
+    from conftest import SMALL_BUILD
+    extra = tmp_path / "extra"
+    built = run_module("render.build_abc", "--out", str(extra), *SMALL_BUILD[2:], "--objects", "2", "--seed", "7")
+    assert built.returncode == 0, built.stderr
+    r = run_module("model.train", "--data", str(small_dataset), "--out", str(tmp_path / "a"), "--steps", "2",
+                   "--extra-data", str(extra), *TRAIN)
+    assert r.returncode == 0, r.stderr
+    info = json.loads((tmp_path / "a" / "train.json").read_text())
+    manifest = json.loads((small_dataset / "manifest.json").read_text())
+    n_train = sum(o["split"] == "train" for o in manifest["objects"].values())
+    assert info["train_objects"] == n_train + 2
+    assert info["extra_data"] == [{"dataset": str(extra), "objects": 2,
+                                   "checksum": json.loads((extra / "manifest.json").read_text())["checksum"]}]
+    r = run_module("model.train", "--data", str(small_dataset), "--out", str(tmp_path / "b"),
+                   "--extra-data", str(small_dataset), *TRAIN)
+    assert r.returncode != 0 and "--extra-data" in r.stderr and "objects of --data" in r.stderr
+    assert "Traceback" not in r.stderr and not (tmp_path / "b" / "last.pt").exists()
+    other = tmp_path / "other"
+    other.mkdir()
+    m = json.loads((extra / "manifest.json").read_text())
+    m["config"]["capture"]["spp"] = 64
+    (other / "manifest.json").write_text(json.dumps(m))
+    r = run_module("model.train", "--data", str(small_dataset), "--out", str(tmp_path / "c"),
+                   "--extra-data", str(other), *TRAIN)
+    assert r.returncode != 0 and "other settings" in r.stderr and "spp" in r.stderr and "Traceback" not in r.stderr
+    r = run_module("model.train", "--data", str(small_dataset), "--out", str(tmp_path / "d"),
+                   "--extra-data", str(tmp_path / "nope"), *TRAIN)
+    assert r.returncode != 0 and "no manifest.json" in r.stderr and "Traceback" not in r.stderr
