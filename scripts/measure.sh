@@ -153,7 +153,7 @@ for s in "${steps[@]}"; do
       python3 -m render.build_abc --out data/abc-extra --objects 800 --seed 3 --workers 2 > results/logs/build-extra.log 2>&1 ;;
     train3d-s12)  # the session-10 checkpoint trained further on the default train split plus those 800 parts (959 objects)
       python3 -m model.train --data data/abc --extra-data data/abc-extra --supervision 3d --profile cpu --out runs/cpu3d-s12 \
-        --init checkpoints/cpu3d.pt --lr 5e-4 --steps 10000 --lr-decay 2000:10000 --max-minutes 60 --val-every 500 \
+        --init checkpoints/cpu3d.pt --lr 5e-4 --steps 14000 --lr-decay 3000:14000 --max-minutes 80 --val-every 500 \
         --patience 12 --threads 2 --no-progress > results/logs/train3d-s12.log 2>&1 ;;
     recon3d-s12-val)  # train3d-s12's best.pt, eval.recon's protocol on validation (to choose against session 10's)
       python3 -m eval.recon --data data/abc --checkpoint runs/cpu3d-s12/best.pt --split val \
