@@ -245,6 +245,9 @@ def main(argv=None) -> int:
             state = read_checkpoint(last_path)
         except CheckpointError as exc:
             fail(f"--resume: {exc}")
+        if state.get("train_objects", len(train_objs)) != len(train_objs):   # older last.pt files lack the count
+            fail(f"--resume: {last_path} was trained on {state['train_objects']} objects, these arguments give "
+                 f"{len(train_objs)}; pass the same --data, --extra-data and --train-objects")
         model.load_state_dict(state["state_dict"])
         opt.load_state_dict(state["optimizer"])
         rng.bit_generator.state = json.loads(state["rng"])[rank]
@@ -268,7 +271,8 @@ def main(argv=None) -> int:
 
     def checkpoint(path, with_state: bool):
         extra = {"supervision": args.supervision, "profile": args.profile, "step": step, "best": best,
-                 "dataset_checksum": manifest["checksum"], "history": json.dumps(history)}
+                 "dataset_checksum": manifest["checksum"], "train_objects": len(train_objs),
+                 "history": json.dumps(history)}
         if with_state:
             rng_states = [rng.bit_generator.state] * world
             if world > 1:

@@ -275,6 +275,12 @@ def test_train_extra_data_adds_every_object_of_another_dataset(small_dataset, tm
     assert info["train_objects"] == n_train + 2
     assert info["extra_data"] == [{"dataset": str(extra), "objects": 2,
                                    "checksum": json.loads((extra / "manifest.json").read_text())["checksum"]}]
+    r = run_module("model.train", "--data", str(small_dataset), "--out", str(tmp_path / "a"), "--steps", "4",
+                   "--resume", *TRAIN)   # resuming without the extra objects would silently train on fewer
+    assert r.returncode != 0 and "--resume" in r.stderr and "--extra-data" in r.stderr and "Traceback" not in r.stderr
+    r = run_module("model.train", "--data", str(small_dataset), "--out", str(tmp_path / "a"), "--steps", "4",
+                   "--resume", "--extra-data", str(extra), *TRAIN)
+    assert r.returncode == 0, r.stderr
     r = run_module("model.train", "--data", str(small_dataset), "--out", str(tmp_path / "b"),
                    "--extra-data", str(small_dataset), *TRAIN)
     assert r.returncode != 0 and "--extra-data" in r.stderr and "objects of --data" in r.stderr
