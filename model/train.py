@@ -74,7 +74,7 @@ def extra_datasets(data: Path, manifest: dict, roots: list[Path]) -> list[dict]:
     Raises ValueError (one line, naming the folder) for a folder that is not a dataset, one captured
     with other settings, or one sharing an object with --data (a copy would leak val/test objects)."""
     from render.dataset import read_manifest
-    ours = {v["checksum"]: k for k, v in manifest["objects"].items()}
+    ours = {v["checksum"] for v in manifest["objects"].values()}
     out = []
     for root in roots:
         other = read_manifest(root)
