@@ -78,9 +78,9 @@ def extra_datasets(data: Path, manifest: dict, roots: list[Path]) -> list[dict]:
     out = []
     for root in roots:
         other = read_manifest(root)
-        if other["config"]["capture"] != manifest["config"]["capture"]:
-            diff = sorted(k for k in manifest["config"]["capture"]
-                          if other["config"]["capture"].get(k) != manifest["config"]["capture"][k])
+        theirs, mine = other["config"]["capture"], manifest["config"]["capture"]
+        if theirs != mine:
+            diff = sorted(k for k in mine.keys() | theirs.keys() if theirs.get(k) != mine.get(k))
             raise ValueError(f"--extra-data {root}: captured with other settings than --data {data} ({', '.join(diff)})")
         shared = [k for k, v in other["objects"].items() if v["checksum"] in ours]
         if shared:
@@ -225,7 +225,7 @@ def main(argv=None) -> int:
         from render.dataset import read_manifest
         manifest = read_manifest(args.data)
         train_objs = load_split(args.data, "train", args.train_objects, progress=rank == 0 and not args.no_progress)
-        extra = extra_datasets(args.data, manifest, args.extra_data)
+        extra_info = extra_datasets(args.data, manifest, args.extra_data)
         for root in args.extra_data:
             train_objs += load_split(root, "all", progress=rank == 0 and not args.no_progress)
         val_objs = load_split(args.data, args.val_split, train_cfg.val_objects, progress=False) if rank == 0 else []
@@ -265,7 +265,7 @@ def main(argv=None) -> int:
         (args.out / "train.json").write_text(json.dumps({
             "command": "python -m model.train " + " ".join(sys.argv[1:] if argv is None else argv),
             "world_size": world, "profile": args.profile, "supervision": args.supervision, "dataset": str(args.data),
-            "dataset_checksum": manifest["checksum"], "extra_data": extra, "train_objects": len(train_objs),
+            "dataset_checksum": manifest["checksum"], "extra_data": extra_info, "train_objects": len(train_objs),
             "init": init_info,
             "model_config": config_to_dict(model_cfg), "train_config": config_to_dict(train_cfg)}, indent=1))
 

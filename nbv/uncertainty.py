@@ -47,9 +47,9 @@ PRESETS: dict[str, UncertaintyConfig] = {
     "code-2d": UncertaintyConfig(lambda_s=0.5, lambda_u=1.0, lambda_d=(10.0, 2.0, 0.5, 0.2), lam=0.0,
                                  depth_weight_t2=True),
     # python -m nbv.tune on 3 validation objects with the step-4000 cpu3d.pt (docs/results/tune/preset.json);
-    # confirmed for every checkpoint shipped since, lastly on 60 fresh parts (first of 384 and of 120 on a
-    # widened grid; docs/results/tune-fresh60*-s10); on the test split it beat random at steps 3-5 where
-    # paper-3d did not (docs/RESULTS.md)
+    # confirmed for the checkpoints of sessions 5-11, lastly on 60 fresh parts (first of 384 and of 120 on a
+    # widened grid; docs/results/tune-fresh60*-s10); not yet searched for session 12's; on the test split it
+    # beat random at steps 3-5 where paper-3d did not (docs/RESULTS.md)
     "tuned-3d": UncertaintyConfig(lambda_s=4.0, lambda_u=1.0, lambda_t=8.0, lambda_d=0.5, lam=0.0),
 }
 
