@@ -48,8 +48,9 @@ PRESETS: dict[str, UncertaintyConfig] = {
                                  depth_weight_t2=True),
     # python -m nbv.tune on 3 validation objects with the step-4000 cpu3d.pt (docs/results/tune/preset.json);
     # confirmed for the checkpoints of sessions 5-11, lastly on 60 fresh parts (first of 384 and of 120 on a
-    # widened grid; docs/results/tune-fresh60*-s10); not yet searched for session 12's; on the test split it
-    # beat random at steps 3-5 where paper-3d did not (docs/RESULTS.md)
+    # widened grid; docs/results/tune-fresh60*-s10) and for session 12's (rank 2 of 384, 8e-5 below the best,
+    # which differs only in lambda_t; docs/results/tune-fresh60-s12); on the test split it beat random at
+    # steps 3-5 where paper-3d did not (docs/RESULTS.md)
     "tuned-3d": UncertaintyConfig(lambda_s=4.0, lambda_u=1.0, lambda_t=8.0, lambda_d=0.5, lam=0.0),
 }
 
