@@ -72,10 +72,11 @@ def extra_datasets(data: Path, manifest: dict, roots: list[Path]) -> list[dict]:
     """Check the --extra-data datasets against --data; returns [{dataset, checksum, objects}] for train.json.
 
     Raises ValueError (one line, naming the folder) for a folder that is not a dataset, one captured
-    with other settings, or one sharing an object with --data (a copy would leak val/test objects)."""
+    with other settings, or one sharing an object with --data (a copy would leak val/test objects)
+    or with an earlier --extra-data (a copy would be trained on twice as often)."""
     from render.dataset import read_manifest
     ours = {v["checksum"] for v in manifest["objects"].values()}
-    out = []
+    out, seen = [], {}                        # object checksum -> the --extra-data folder that holds it
     for root in roots:
         other = read_manifest(root)
         theirs, mine = other["config"]["capture"], manifest["config"]["capture"]
@@ -86,6 +87,12 @@ def extra_datasets(data: Path, manifest: dict, roots: list[Path]) -> list[dict]:
         if shared:
             raise ValueError(f"--extra-data {root}: {len(shared)} of its objects are objects of --data {data} "
                              f"(e.g. {shared[0]}); generate extra parts with another --seed")
+        twice = [k for k, v in other["objects"].items() if v["checksum"] in seen]
+        if twice:
+            first = seen[other["objects"][twice[0]]["checksum"]]
+            raise ValueError(f"--extra-data {root}: {len(twice)} of its objects are also in --extra-data {first} "
+                             f"(e.g. {twice[0]}); pass each set once")
+        seen.update((v["checksum"], root) for v in other["objects"].values())
         out.append({"dataset": str(root), "checksum": other["checksum"], "objects": len(other["objects"])})
     return out
 

@@ -101,6 +101,20 @@ def candidate_samples(field_, positions, cfg) -> tuple[list[torch.Tensor], torch
     return out, t
 
 
+REPLAY_RTOL = 1e-4
+"""How far a replayed decision's uncertainties may lie from the saved ones, relative. A replay repeats
+the same float32 computation, but not always bit for bit (one CI run under CPU contention failed an
+exact-to-1e-6 check); another trajectory, checkpoint or base differs by orders of magnitude more."""
+
+
+def replay_difference(now: list[list[float]], saved: list[list[float]]) -> float:
+    """Largest relative difference |now - saved| / |saved| over the settings both grids hold (0 if none)."""
+    if not now:
+        return 0.0
+    a, b = np.asarray(now, np.float64), np.asarray(saved, np.float64)
+    return float((np.abs(a - b) / np.maximum(np.abs(b), 1e-30)).max())
+
+
 def tune_episode(ep, init: int, base_field, decision_field, base_cfg, grid: list[dict], args,
                  known: tuple[list[dict], list[dict]] | None = None) -> list[dict]:
     """Decisions of one random trajectory: the candidates (20, 3), their IoU gains (20,) and every
@@ -125,9 +139,13 @@ def tune_episode(ep, init: int, base_field, decision_field, base_cfg, grid: list
         u = [[float(view_uncertainty(o, t, replace(base_cfg, **g))) for o in occ] for g in grid]
         if known is not None:
             saved = known[0][i]
-            if (saved["step"] != step or ("candidates" in saved and not np.allclose(saved["candidates"], cands))
-                    or not all(np.allclose(u[j], saved["uncertainty"][k], rtol=1e-6, atol=0) for j, k in shared)):
-                raise ValueError(f"{ep.object_id} init {init} step {step}: the saved decision is not this one's replay")
+            if saved["step"] != step or ("candidates" in saved and not np.allclose(saved["candidates"], cands)):
+                raise ValueError(f"{ep.object_id} init {init} step {step}: the saved decision is not this one's replay "
+                                 "(other candidates)")
+            off = replay_difference([u[j] for j, _ in shared], [saved["uncertainty"][k] for _, k in shared])
+            if off > REPLAY_RTOL:
+                raise ValueError(f"{ep.object_id} init {init} step {step}: the saved decision is not this one's replay "
+                                 f"(uncertainties differ by up to {off:.1e} relative, more than {REPLAY_RTOL:g})")
             gains = saved["gains"]
         else:
             before = ep.iou(base_field, args.iou_points)

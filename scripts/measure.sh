@@ -1,10 +1,10 @@
 #!/usr/bin/env bash
 # Measurements recorded in docs/RESULTS.md; logs in results/logs/. Each argument names one step
-# (default: all, in this order): bench recon3d nbv3d analyse3d tune3d tune3d-12 nbv3d-tuned nbv3d-10 nbv3d-oracle3 nbv3d-val-antipodal xcheck nbv3d-full tune3d-21 bench-oracle spin nbv3d-full-s7 nbv3d-first5-s7 nbv3d-full-s8 recon2d nbv2d train2d-s8 recon2d-s8 nbv2d-s8 recon2d-full-s8 nbv2d-20x3-s8 train3d-s9 nbv3d-full-s9 recon3d-s9 tune3d-21-s9 train3d-s10 recon3d-s10-val recon3d-s10-test nbv3d-full-s10 probe40 tune3d-fresh60 tune3d-fresh60-wide nbv3d-test-fresh60-candidate tune2d-fresh20 extra800 train3d-s12 recon3d-s12-val recon3d-s12-test nbv3d-full-s12 train2d-s12 tune3d-fresh60-s12 recon2d-full-s12 nbv2d-20x3-s12 extra2000
+# (default: all, in this order): bench recon3d nbv3d analyse3d tune3d tune3d-12 nbv3d-tuned nbv3d-10 nbv3d-oracle3 nbv3d-val-antipodal xcheck nbv3d-full tune3d-21 bench-oracle spin nbv3d-full-s7 nbv3d-first5-s7 nbv3d-full-s8 recon2d nbv2d train2d-s8 recon2d-s8 nbv2d-s8 recon2d-full-s8 nbv2d-20x3-s8 train3d-s9 nbv3d-full-s9 recon3d-s9 tune3d-21-s9 train3d-s10 recon3d-s10-val recon3d-s10-test nbv3d-full-s10 probe40 tune3d-fresh60 tune3d-fresh60-wide nbv3d-test-fresh60-candidate tune2d-fresh20 extra800 train3d-s12 recon3d-s12-val recon3d-s12-test nbv3d-full-s12 train2d-s12 tune3d-fresh60-s12 recon2d-full-s12 nbv2d-20x3-s12 extra2000 train3d-s14 recon3d-s14-val recon3d-s14-test nbv3d-full-s14
 set -uo pipefail
 cd "$(dirname "$0")/.."
 mkdir -p results/logs
-steps=("$@"); [ ${#steps[@]} -eq 0 ] && steps=(bench recon3d nbv3d analyse3d tune3d tune3d-12 nbv3d-tuned nbv3d-10 nbv3d-oracle3 nbv3d-val-antipodal xcheck nbv3d-full tune3d-21 bench-oracle spin nbv3d-full-s7 nbv3d-first5-s7 nbv3d-full-s8 recon2d nbv2d train2d-s8 recon2d-s8 nbv2d-s8 recon2d-full-s8 nbv2d-20x3-s8 train3d-s9 nbv3d-full-s9 recon3d-s9 tune3d-21-s9 train3d-s10 recon3d-s10-val recon3d-s10-test nbv3d-full-s10 probe40 tune3d-fresh60 tune3d-fresh60-wide nbv3d-test-fresh60-candidate tune2d-fresh20 extra800 train3d-s12 recon3d-s12-val recon3d-s12-test nbv3d-full-s12 train2d-s12 tune3d-fresh60-s12 recon2d-full-s12 nbv2d-20x3-s12 extra2000)
+steps=("$@"); [ ${#steps[@]} -eq 0 ] && steps=(bench recon3d nbv3d analyse3d tune3d tune3d-12 nbv3d-tuned nbv3d-10 nbv3d-oracle3 nbv3d-val-antipodal xcheck nbv3d-full tune3d-21 bench-oracle spin nbv3d-full-s7 nbv3d-first5-s7 nbv3d-full-s8 recon2d nbv2d train2d-s8 recon2d-s8 nbv2d-s8 recon2d-full-s8 nbv2d-20x3-s8 train3d-s9 nbv3d-full-s9 recon3d-s9 tune3d-21-s9 train3d-s10 recon3d-s10-val recon3d-s10-test nbv3d-full-s10 probe40 tune3d-fresh60 tune3d-fresh60-wide nbv3d-test-fresh60-candidate tune2d-fresh20 extra800 train3d-s12 recon3d-s12-val recon3d-s12-test nbv3d-full-s12 train2d-s12 tune3d-fresh60-s12 recon2d-full-s12 nbv2d-20x3-s12 extra2000 train3d-s14 recon3d-s14-val recon3d-s14-test nbv3d-full-s14)
 for s in "${steps[@]}"; do
   case "$s" in
     bench)
@@ -180,6 +180,20 @@ for s in "${steps[@]}"; do
         --policies candidate,random,even,odd --inits 3 --budget 4 --out results/nbv2d-20x3-s12 > results/logs/nbv2d-20x3-s12.txt 2>&1 ;;
     extra2000)  # 2000 more procedural parts (generator seed 4, in none of the other sets) for the next 3D round (resumes)
       python3 -m render.build_abc --out data/abc-extra2 --objects 2000 --seed 4 --workers 2 > results/logs/build-extra2.log 2>&1 ;;
+    train3d-s14)  # the session-12 checkpoint trained further with both extra sets (159 + 800 + 2000 = 2959 objects)
+      python3 -m model.train --data data/abc --extra-data data/abc-extra --extra-data data/abc-extra2 --supervision 3d \
+        --profile cpu --out runs/cpu3d-s14 --init checkpoints/cpu3d.pt --lr 5e-4 --steps 10000 --lr-decay 2000:10000 \
+        --max-minutes 60 --val-every 500 --patience 12 --threads 2 --no-progress > results/logs/train3d-s14.log 2>&1 ;;
+    recon3d-s14-val)  # train3d-s14's best.pt, eval.recon's protocol on validation (to choose against session 12's)
+      python3 -m eval.recon --data data/abc --checkpoint runs/cpu3d-s14/best.pt --split val \
+        --out results/recon-val-s14 --mc-resolution 32 > results/logs/recon-val-s14.txt 2>&1 ;;
+    recon3d-s14-test)  # the shipped checkpoint (after the validation choice) on the test split, eval.recon's protocol
+      python3 -m eval.recon --data data/abc --checkpoint checkpoints/cpu3d.pt --split test \
+        --out results/recon-test-s14 --mc-resolution 32 > results/logs/recon-test-s14.txt 2>&1 ;;
+    nbv3d-full-s14)  # the whole default benchmark with the shipped checkpoint, then against session 12's run (resumes)
+      /usr/bin/time -f "wall %e s, max RSS %M KiB" python3 -m nbv.run --preset tuned-3d --out results/nbv-default-s14 \
+        > results/logs/nbv-default-s14.log 2>&1
+      python3 -m nbv.compare results/nbv-default-s12 results/nbv-default-s14 > results/logs/compare-s12-s14.txt 2>&1 ;;
     *) echo "unknown step $s" >&2; exit 2 ;;
   esac
   echo "$s done ($(date +%T))"

@@ -261,7 +261,8 @@ def test_train_lr_decay_resumes_exactly_and_is_logged(small_dataset, tmp_path):
 
 def test_train_extra_data_adds_every_object_of_another_dataset(small_dataset, tmp_path):
     """--extra-data: all objects of a second dataset (another generator seed) join the training
-    objects; a copy of --data, or a dataset captured with other settings, is refused in one line."""
+    objects; a copy of --data, a set passed twice, or a dataset captured with other settings, is
+    refused in one line."""
     from conftest import SMALL_BUILD
     extra = tmp_path / "extra"
     built = run_module("render.build_abc", "--out", str(extra), *SMALL_BUILD[2:], "--objects", "2", "--seed", "7")
@@ -285,6 +286,10 @@ def test_train_extra_data_adds_every_object_of_another_dataset(small_dataset, tm
                    "--extra-data", str(small_dataset), *TRAIN)
     assert r.returncode != 0 and "--extra-data" in r.stderr and "objects of --data" in r.stderr
     assert "Traceback" not in r.stderr and not (tmp_path / "b" / "last.pt").exists()
+    r = run_module("model.train", "--data", str(small_dataset), "--out", str(tmp_path / "b"),
+                   "--extra-data", str(extra), "--extra-data", str(extra), *TRAIN)   # the same set twice
+    assert r.returncode != 0 and f"also in --extra-data {extra}" in r.stderr and "Traceback" not in r.stderr
+    assert not (tmp_path / "b" / "last.pt").exists()
     other = tmp_path / "other"
     other.mkdir()
     m = json.loads((extra / "manifest.json").read_text())

@@ -362,8 +362,19 @@ def test_tune_cli_writes_a_usable_preset(small_dataset, tiny_checkpoint, tmp_pat
         load_preset("no-such-preset")
 
 
+def test_replay_difference_is_relative_over_the_shared_settings():
+    from nbv.tune import REPLAY_RTOL, replay_difference
+    saved = [[1e-3, 2e-3], [0.5, 0.25]]
+    assert replay_difference([], []) == 0.0
+    assert replay_difference(saved, saved) == 0.0
+    jitter = [[1e-3 * (1 + 3e-6), 2e-3], [0.5, 0.25 * (1 - 2e-6)]]       # float32 rounding of a replay: accepted
+    assert 2.9e-6 < replay_difference(jitter, saved) < 3.1e-6 < REPLAY_RTOL
+    other = [[2e-3, 1e-3], [0.5, 0.25]]                                    # another trajectory's candidates
+    assert replay_difference(other, saved) == pytest.approx(1.0)
+
+
 def test_tune_widened_grid_reuses_the_measured_gains(small_dataset, tiny_checkpoint, tmp_path):
-    from nbv.tune import parse_search, settings
+    from nbv.tune import REPLAY_RTOL, parse_search, settings
     common = ["--data", str(small_dataset), "--checkpoint", str(tiny_checkpoint), "--split", "all",
               "--objects", "1", "--budget", "3", "--iou-points", "1000", "--grid", "16"]
     assert run_module("nbv.tune", *common, "--out", str(tmp_path / "a")).returncode == 0
@@ -379,7 +390,7 @@ def test_tune_widened_grid_reuses_the_measured_gains(small_dataset, tiny_checkpo
         assert db["gains"] == da["gains"] and db["step"] == da["step"]
         for j, g in enumerate(grid_b):                  # lambda_s=4, lambda_u=1 is on both grids: recomputed alike
             if g in grid_a:
-                assert np.allclose(db["uncertainty"][j], da["uncertainty"][grid_a.index(g)], rtol=1e-6, atol=0)
+                assert np.allclose(db["uncertainty"][j], da["uncertainty"][grid_a.index(g)], rtol=REPLAY_RTOL, atol=0)
     result = json.loads((tmp_path / "b" / "tune.json").read_text())
     assert result["gains_from"] == str(tmp_path / "a") and len(result["table"]) == 4
     # an earlier search whose uncertainties do not replay is refused, naming the flag; nothing half-written
@@ -387,7 +398,7 @@ def test_tune_widened_grid_reuses_the_measured_gains(small_dataset, tiny_checkpo
     first.write_text(json.dumps(a))
     r = run_module("nbv.tune", *common, "--search", search, "--gains-from", str(tmp_path / "a"), "--out", str(tmp_path / "c"))
     assert r.returncode != 0 and "--gains-from" in r.stderr and "replay" in r.stderr and "Traceback" not in r.stderr
-    assert not (tmp_path / "c" / "tune.json").exists()
+    assert "relative" in r.stderr and not (tmp_path / "c" / "tune.json").exists()
     r = run_module("nbv.tune", *common, "--base", "code-3d", "--search", search, "--gains-from", str(tmp_path / "b"),
                    "--out", str(tmp_path / "e"))                           # another base: other uncertainties, refused up front
     assert r.returncode != 0 and "base paper-3d" in r.stderr and "code-3d" in r.stderr and "Traceback" not in r.stderr
