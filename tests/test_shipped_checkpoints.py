@@ -1,0 +1,31 @@
+"""The shipped checkpoints load, and their records (checkpoints/*.json) describe these files.
+
+A checkpoint copied in without its record (or the other way round) fails here: the record's step,
+best validation score, supervision, profile and dataset checksum must be the checkpoint's own.
+"""
+import json
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.mark.parametrize("name, supervision, score", [("cpu3d", "3d", "best_mean_val_iou"),
+                                                       ("cpu2d", "2d", "best_mean_val_psnr")])
+def test_shipped_checkpoint_matches_its_record(name, supervision, score):
+    import torch
+
+    from model.checkpoint import load_model
+    model, state = load_model(ROOT / "checkpoints" / f"{name}.pt")
+    record = json.loads((ROOT / "checkpoints" / f"{name}.json").read_text())
+    assert state["supervision"] == record["supervision"] == supervision
+    assert state["profile"] == record["profile"] == "cpu"
+    assert state["step"] == record["step"]
+    assert state["best"] == pytest.approx(record[score], rel=1e-9)
+    assert state["dataset_checksum"] == record["dataset_checksum"]
+    assert model.cfg.colour_head == (supervision == "2d")
+    assert all(torch.isfinite(p).all() for p in model.parameters())
+    curve_path = record.get("curve", f"checkpoints/{name}_curve.csv").split()[0]   # "PATH (a note)" allowed
+    curve = (ROOT / curve_path).read_text().splitlines()
+    assert any(line.startswith(f"{record['step']},") for line in curve[1:]), "the record's step is not on its curve"
