@@ -75,24 +75,21 @@ def extra_datasets(data: Path, manifest: dict, roots: list[Path]) -> list[dict]:
     with other settings, or one sharing an object with --data (a copy would leak val/test objects)
     or with an earlier --extra-data (a copy would be trained on twice as often)."""
     from render.dataset import read_manifest
-    ours = {v["checksum"] for v in manifest["objects"].values()}
-    out, seen = [], {}                        # object checksum -> the --extra-data folder that holds it
+    holder = dict.fromkeys((v["checksum"] for v in manifest["objects"].values()), None)  # checksum -> extra set; None: --data
+    out = []
     for root in roots:
         other = read_manifest(root)
         theirs, mine = other["config"]["capture"], manifest["config"]["capture"]
         if theirs != mine:
             diff = sorted(k for k in mine.keys() | theirs.keys() if theirs.get(k) != mine.get(k))
             raise ValueError(f"--extra-data {root}: captured with other settings than --data {data} ({', '.join(diff)})")
-        shared = [k for k, v in other["objects"].items() if v["checksum"] in ours]
+        shared = [k for k, v in other["objects"].items() if v["checksum"] in holder]
         if shared:
-            raise ValueError(f"--extra-data {root}: {len(shared)} of its objects are objects of --data {data} "
-                             f"(e.g. {shared[0]}); generate extra parts with another --seed")
-        twice = [k for k, v in other["objects"].items() if v["checksum"] in seen]
-        if twice:
-            first = seen[other["objects"][twice[0]]["checksum"]]
-            raise ValueError(f"--extra-data {root}: {len(twice)} of its objects are also in --extra-data {first} "
-                             f"(e.g. {twice[0]}); pass each set once")
-        seen.update((v["checksum"], root) for v in other["objects"].values())
+            first = holder[other["objects"][shared[0]]["checksum"]]
+            where, fix = ((f"objects of --data {data}", "generate extra parts with another --seed") if first is None
+                          else (f"also in --extra-data {first}", "pass each set once"))
+            raise ValueError(f"--extra-data {root}: {len(shared)} of its objects are {where} (e.g. {shared[0]}); {fix}")
+        holder.update((v["checksum"], root) for v in other["objects"].values())
         out.append({"dataset": str(root), "checksum": other["checksum"], "objects": len(other["objects"])})
     return out
 
