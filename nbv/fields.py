@@ -291,3 +291,49 @@ class CachedField(Field):
                     self.field.occupancy_fixed(key, flat, ask.nonzero()[:, 0])
                 out[ask] = occ > 0.5
         return out.reshape(points.shape[:-1]), int(ask.sum())
+
+
+class EnsembleField(Field):
+    """Several fields that acquire the same views (e.g. checkpoints, each behind its own
+    :class:`CachedField`): :meth:`occupancy` is the members' mean, :meth:`member_occupancy` each
+    member's answer, from which epistemic uncertainty (their disagreement) is rendered."""
+
+    def __init__(self, members: list[Field]):
+        if not members:
+            raise ValueError("EnsembleField: no members")
+        super().__init__()
+        self.members = list(members)
+
+    @property
+    def views(self):
+        return self.members[0].views
+
+    @views.setter
+    def views(self, value):  # Field.__init__ assigns; the members own the views
+        pass
+
+    def reset(self) -> None:
+        for m in self.members:
+            m.reset()
+
+    def add_view(self, rgb, mask, c2w) -> None:
+        for m in self.members:
+            m.add_view(rgb, mask, c2w)
+
+    def pop_view(self) -> None:
+        for m in self.members:
+            m.pop_view()
+
+    def snapshot(self):
+        return [m.snapshot() for m in self.members]
+
+    def restore(self, snap) -> None:
+        for m, s in zip(self.members, snap):
+            m.restore(s)
+
+    def member_occupancy(self, points: torch.Tensor) -> torch.Tensor:
+        """(..., 3) points -> (E, ...) every member's occupancy (0 outside the cube)."""
+        return torch.stack([m.occupancy(points) for m in self.members])
+
+    def _occupancy(self, points: torch.Tensor) -> torch.Tensor:
+        return self.member_occupancy(points).mean(0)

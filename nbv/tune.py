@@ -12,6 +12,11 @@ candidate it would pick; the random pick (mean gain) and the oracle pick (max ga
 ``--gains-from`` reuses an earlier search's measured IoU gains, so a new grid costs only its
 uncertainties (the replayed trajectories are checked against the earlier search).
 
+``--ensemble`` adds checkpoints that acquire the same views: at every decision the epistemic
+scores of the ensemble (--checkpoint and these; nbv.uncertainty.EPISTEMIC_VARIANTS, e.g. the
+members' disagreement along the rays) are recorded beside the grid's and scored the same way, on
+the same gains (those of --checkpoint's reconstruction).
+
 A held-out estimate (``--folds``: the best setting of the other object folds picks each fold's
 views) says how much of the best setting's gain is selection luck on these objects.
 
@@ -73,6 +78,9 @@ def parse_args(argv=None):
     p.add_argument("--gains-from", type=Path, default=None, metavar="DIR",
                    help="an earlier search's folder (same data, checkpoint, budget, seed): reuse its measured "
                         "IoU gains, compute only the uncertainties of this grid")
+    p.add_argument("--ensemble", default=None, metavar="CKPT[,CKPT...]",
+                   help="more checkpoints: with --checkpoint, an ensemble whose epistemic scores are recorded and "
+                        "scored beside the grid's (the gains stay --checkpoint's)")
     p.add_argument("--folds", type=positive_int, default=5,
                    help="object folds for the held-out estimate of the tuned gain (1: none)")
     return p.parse_args(argv)
@@ -115,21 +123,37 @@ def replay_difference(now: list[list[float]], saved: list[list[float]]) -> float
     return float((np.abs(a - b) / np.maximum(np.abs(b), 1e-30)).max())
 
 
+def ensemble_samples(ensemble, positions, cfg) -> list[torch.Tensor]:
+    """Every member's occupancy along every candidate's rays: (E, M, S) per candidate."""
+    from nbv.uncertainty import rays_from_position, sample_points
+    out = []
+    with torch.no_grad():
+        for pos in positions:
+            o, d = rays_from_position(torch.as_tensor(pos, dtype=torch.float64), cfg.resolution)
+            pts, t = sample_points(o, d, cfg.samples)
+            out.append(ensemble.member_occupancy(pts).to(t.dtype))
+    return out
+
+
 def tune_episode(ep, init: int, base_field, decision_field, base_cfg, grid: list[dict], args,
-                 known: tuple[list[dict], list[dict]] | None = None) -> list[dict]:
+                 known: tuple[list[dict], list[dict]] | None = None, ensemble=None) -> list[dict]:
     """Decisions of one random trajectory: the candidates (20, 3), their IoU gains (20,) and every
     setting's uncertainties (G, 20). ``known``: (decisions, settings) of the same trajectory from
     an earlier search with another grid; their measured gains are reused and only the uncertainties
     computed. The trajectory is replayed from the same seeds, and checked: the candidates (where
     saved) and the uncertainties of the settings both grids hold must be the earlier ones
-    (ValueError otherwise)."""
+    (ValueError otherwise). ``ensemble`` (an EnsembleField, or None) follows the trajectory's views;
+    each decision then also holds its ``epistemic`` scores per variant (20,)."""
     from nbv.policies import admissible_positions
     from nbv.run import acquire, first_position, iou_after_each, policy_rng
-    from nbv.uncertainty import view_uncertainty
+    from nbv.uncertainty import EPISTEMIC_VARIANTS, epistemic_view_scores, view_uncertainty
     rng = policy_rng(ep.object_id, init, "tune", args.seed)
     decision_field.reset()
     first = first_position(ep.object_id, init, args.seed)
     acquire(ep, decision_field, init, first)
+    if ensemble is not None:
+        ensemble.reset()
+        acquire(ep, ensemble, init, first)
     acquired, out = [first], []
     if known is not None:                                      # (this grid's index, the earlier grid's) of common settings
         shared = [(j, known[1].index(g)) for j, g in enumerate(grid) if g in known[1]]
@@ -152,8 +176,13 @@ def tune_episode(ep, init: int, base_field, decision_field, base_cfg, grid: list
             gains = [a - before for a in iou_after_each(ep, decision_field, base_field, init, cands, args.iou_points)]
         out.append({"object": ep.object_id, "init": init, "step": step, "candidates": np.asarray(cands).tolist(),
                     "gains": gains, "uncertainty": u})
+        if ensemble is not None:
+            scores = [epistemic_view_scores(m, t, base_cfg) for m in ensemble_samples(ensemble, cands, base_cfg)]
+            out[-1]["epistemic"] = {k: [s[k] for s in scores] for k in EPISTEMIC_VARIANTS}
         pick = cands[int(rng.integers(len(cands)))]            # the trajectory goes on at random
         acquire(ep, decision_field, init, pick)
+        if ensemble is not None:
+            acquire(ep, ensemble, init, pick)
         acquired.append(pick)
     return out
 
@@ -222,6 +251,39 @@ def per_selection(decisions: list[dict], grid: list[dict], chosen: int) -> list[
     return rows
 
 
+def epistemic_table(decisions: list[dict]) -> dict | None:
+    """Per epistemic variant (decisions searched with --ensemble): the mean IoU gain of its pick and,
+    per step, that gain and its Spearman with the gains (as :func:`per_selection`). None without."""
+    if not decisions or any("epistemic" not in d for d in decisions):
+        return None
+    out = {}
+    for variant in decisions[0]["epistemic"]:
+        as_setting = [{**d, "uncertainty": [d["epistemic"][variant]]} for d in decisions]
+        out[variant] = {"gain": score(as_setting, 1)["setting_gain"][0],
+                        "per_selection": [{"step": r["step"], "gain": r["chosen_gain"], "spearman": r["chosen_spearman"]}
+                                          for r in per_selection(as_setting, [{}], 0)]}
+    return out
+
+
+def open_ensemble(model, paths: str | None, resolution: int):
+    """The EnsembleField of ``model`` and the checkpoints in ``paths`` (comma-separated), each
+    member behind its own fast-path grid; None without ``paths``. Exits with a one-line error
+    naming a checkpoint that does not load."""
+    if not paths:
+        return None
+    from model.checkpoint import CheckpointError, load_model
+    from nbv.fields import CachedField, EnsembleField, ModelField
+    members = [model]
+    for path in filter(None, (x.strip() for x in paths.split(","))):
+        try:
+            members.append(load_model(Path(path))[0])
+        except (CheckpointError, FileNotFoundError) as exc:
+            fail(f"--ensemble: {exc}")
+    if len(members) < 2:
+        fail("--ensemble: no checkpoint given")
+    return EnsembleField([CachedField(ModelField(m), resolution) for m in members])
+
+
 def main(argv=None) -> int:
     args = parse_args(argv)
     from model.cli import open_checkpoint_and_split
@@ -249,11 +311,14 @@ def main(argv=None) -> int:
     from eval.decisions import write_json_atomic
     base = ModelField(model)
     field_ = CachedField(base, args.grid)
+    ensemble = open_ensemble(model, args.ensemble, args.grid)
+    ensemble_names = None if ensemble is None else [x.strip() for x in args.ensemble.split(",") if x.strip()]
     decisions = []
     for oid, init in tqdm([(o, i) for o in ids for i in range(args.inits)], desc="tune episodes", unit="ep"):
         path = args.out / "episodes" / f"{oid}-{init}.json"
         saved = json.loads(path.read_text()) if path.is_file() else None
-        if saved is None or (saved.get("grid"), saved.get("budget"), saved.get("seed", 0)) != (saved_grid, args.budget, args.seed):
+        if saved is None or (saved.get("grid"), saved.get("budget"), saved.get("seed", 0), saved.get("ensemble")) != \
+                (saved_grid, args.budget, args.seed, ensemble_names):
             known = None
             if args.gains_from is not None:
                 earlier = args.gains_from / "episodes" / f"{oid}-{init}.json"
@@ -268,13 +333,13 @@ def main(argv=None) -> int:
                 known = (earlier["decisions"], settings(earlier["grid"]))
             ep = Episode(args.data / "objects" / oid, args.iou_points)
             try:
-                decisions_here = tune_episode(ep, init, base, field_, base_cfg, grid, args, known)
+                decisions_here = tune_episode(ep, init, base, field_, base_cfg, grid, args, known, ensemble)
             except ValueError as exc:
                 if known is None:
                     raise
                 fail(f"--gains-from {args.gains_from}: {exc}")
             saved = {"grid": search, "base": base_name, "budget": args.budget, "seed": args.seed,
-                     "decisions": decisions_here}
+                     "decisions": decisions_here, **({} if ensemble is None else {"ensemble": ensemble_names})}
             write_json_atomic(path, saved)
         decisions += saved["decisions"]
     s = score(decisions, len(grid))
@@ -290,7 +355,8 @@ def main(argv=None) -> int:
               "named": {name: {"gain": g, "rank": 1 + int(sum(x > g for x in s["setting_gain"]))}
                         for name, g in named_presets(grid, base_cfg, s["setting_gain"]).items()},
               "held_out": held_out(decisions, len(grid), args.folds),
-              "per_selection": per_selection(decisions, grid, int(order[0])), "table": table}
+              "per_selection": per_selection(decisions, grid, int(order[0])), "table": table,
+              "ensemble": ensemble_names, "epistemic": epistemic_table(decisions)}
     write_json_atomic(args.out / "tune.json", result)
     write_json_atomic(args.out / "preset.json", {"base": base_name, "values": best})
     base_text = "not on this grid" if result["base_gain"] is None else format(result["base_gain"], "+.4f")
@@ -310,6 +376,14 @@ def main(argv=None) -> int:
     for r in result["per_selection"]:
         print(f"{r['step']:>5}{r['decisions']:>4}{r['random_gain']:>+9.4f}{r['chosen_gain']:>+9.4f}{r['best_gain_here']:>+11.4f}"
               f"{r['oracle_gain']:>+9.4f}{r['chosen_spearman']:>+10.3f}{r['best_spearman_here']:>+14.3f}")
+    if result["epistemic"] is not None:
+        steps = [r["step"] for r in result["per_selection"]]
+        print(f"ensemble of {1 + len(ensemble_names)} checkpoints, epistemic scores "
+              "(gain of the pick, all steps and per step; rho per step):")
+        print(f"{'variant':>22}{'gain':>9}" + "".join(f"{'g@' + str(k):>9}" for k in steps) + "".join(f"{'rho@' + str(k):>8}" for k in steps))
+        for name, row in result["epistemic"].items():
+            print(f"{name:>22}{row['gain']:>+9.4f}" + "".join(f"{r['gain']:>+9.4f}" for r in row["per_selection"])
+                  + "".join(f"{r['spearman']:>+8.3f}" for r in row["per_selection"]))
     print(f"preset: {args.out / 'preset.json'} (nbv.run --preset {args.out / 'preset.json'})")
     return 0
 

@@ -132,6 +132,43 @@ def view_uncertainty(o: torch.Tensor, t: torch.Tensor, cfg: UncertaintyConfig) -
     return ray_uncertainty(o, t, cfg)["u"].mean()
 
 
+EPISTEMIC_VARIANTS = ("mean", "variance", "std", "bald", "silhouette-variance", "variance-unweighted")
+"""View scores of an ensemble (E members' occupancy along the same rays), beyond the paper, whose
+uncertainty is that of one network's probabilities (aleatoric in form): ``mean``: the paper's view
+uncertainty of the members' mean occupancy; ``variance`` / ``std`` / ``bald``: the members'
+disagreement per sample (variance, standard deviation, mutual information H(mean) - mean H)
+summed along the ray under the uncertainty transmittance of the mean occupancy (disagreement the
+view would see); ``silhouette-variance``: the variance of the members' silhouettes;
+``variance-unweighted``: the variance summed along the whole ray, seen or hidden."""
+
+
+def _entropy(o: torch.Tensor) -> torch.Tensor:
+    """Binary entropy in nats, 0 at o = 0 and o = 1."""
+    o = o.clamp(0, 1)
+    return -(torch.xlogy(o, o) + torch.xlogy(1 - o, 1 - o))
+
+
+def member_disagreement(members: torch.Tensor) -> dict[str, torch.Tensor]:
+    """Per-sample disagreement of E members. members (E, M, S) -> ``variance``, ``std``, ``bald`` (M, S)."""
+    variance = members.var(0, unbiased=False)
+    return {"variance": variance, "std": variance.sqrt(),
+            "bald": (_entropy(members.mean(0)) - _entropy(members).mean(0)).clamp_min(0)}
+
+
+def epistemic_view_scores(members: torch.Tensor, t: torch.Tensor, cfg: UncertaintyConfig) -> dict[str, float]:
+    """Every :data:`EPISTEMIC_VARIANTS` score of one view. members (E, M, S): the members' occupancy
+    along the view's M rays; t (S,) the sample distances; cfg: the paper's terms for ``mean`` and
+    the transmittance exponent lambda_t."""
+    mean = members.mean(0)
+    T = uncertainty_transmittance(mean, cfg.lambda_t) if cfg.uncertainty_transmittance else transmittance(mean)
+    per_sample = member_disagreement(members)
+    out = {"mean": float(view_uncertainty(mean, t, cfg))}
+    out.update({k: float((T * per_sample[k]).sum(-1).mean()) for k in ("variance", "std", "bald")})
+    out["silhouette-variance"] = float(silhouette(members).var(0, unbiased=False).mean())
+    out["variance-unweighted"] = float(per_sample["variance"].sum(-1).mean())
+    return out
+
+
 def load_preset(name_or_path: str) -> UncertaintyConfig:
     """A named preset, or a JSON file written by ``python -m nbv.tune`` ({"base": preset, "values": {...}}).
 

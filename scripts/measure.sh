@@ -1,10 +1,10 @@
 #!/usr/bin/env bash
 # Measurements recorded in docs/RESULTS.md; logs in results/logs/. Each argument names one step
-# (default: all, in this order): bench recon3d nbv3d analyse3d tune3d tune3d-12 nbv3d-tuned nbv3d-10 nbv3d-oracle3 nbv3d-val-antipodal xcheck nbv3d-full tune3d-21 bench-oracle spin nbv3d-full-s7 nbv3d-first5-s7 nbv3d-full-s8 recon2d nbv2d train2d-s8 recon2d-s8 nbv2d-s8 recon2d-full-s8 nbv2d-20x3-s8 train3d-s9 nbv3d-full-s9 recon3d-s9 tune3d-21-s9 train3d-s10 recon3d-s10-val recon3d-s10-test nbv3d-full-s10 probe40 tune3d-fresh60 tune3d-fresh60-wide nbv3d-test-fresh60-candidate tune2d-fresh20 extra800 train3d-s12 recon3d-s12-val recon3d-s12-test nbv3d-full-s12 train2d-s12 tune3d-fresh60-s12 recon2d-full-s12 nbv2d-20x3-s12 extra2000 train3d-s14 recon3d-s14-val recon3d-s14-test nbv3d-full-s14
+# (default: all, in this order): bench recon3d nbv3d analyse3d tune3d tune3d-12 nbv3d-tuned nbv3d-10 nbv3d-oracle3 nbv3d-val-antipodal xcheck nbv3d-full tune3d-21 bench-oracle spin nbv3d-full-s7 nbv3d-first5-s7 nbv3d-full-s8 recon2d nbv2d train2d-s8 recon2d-s8 nbv2d-s8 recon2d-full-s8 nbv2d-20x3-s8 train3d-s9 nbv3d-full-s9 recon3d-s9 tune3d-21-s9 train3d-s10 recon3d-s10-val recon3d-s10-test nbv3d-full-s10 probe40 tune3d-fresh60 tune3d-fresh60-wide nbv3d-test-fresh60-candidate tune2d-fresh20 extra800 train3d-s12 recon3d-s12-val recon3d-s12-test nbv3d-full-s12 train2d-s12 tune3d-fresh60-s12 recon2d-full-s12 nbv2d-20x3-s12 extra2000 train3d-s14 recon3d-s14-val recon3d-s14-test nbv3d-full-s14 tune3d-ensemble-s15
 set -uo pipefail
 cd "$(dirname "$0")/.."
 mkdir -p results/logs
-steps=("$@"); [ ${#steps[@]} -eq 0 ] && steps=(bench recon3d nbv3d analyse3d tune3d tune3d-12 nbv3d-tuned nbv3d-10 nbv3d-oracle3 nbv3d-val-antipodal xcheck nbv3d-full tune3d-21 bench-oracle spin nbv3d-full-s7 nbv3d-first5-s7 nbv3d-full-s8 recon2d nbv2d train2d-s8 recon2d-s8 nbv2d-s8 recon2d-full-s8 nbv2d-20x3-s8 train3d-s9 nbv3d-full-s9 recon3d-s9 tune3d-21-s9 train3d-s10 recon3d-s10-val recon3d-s10-test nbv3d-full-s10 probe40 tune3d-fresh60 tune3d-fresh60-wide nbv3d-test-fresh60-candidate tune2d-fresh20 extra800 train3d-s12 recon3d-s12-val recon3d-s12-test nbv3d-full-s12 train2d-s12 tune3d-fresh60-s12 recon2d-full-s12 nbv2d-20x3-s12 extra2000 train3d-s14 recon3d-s14-val recon3d-s14-test nbv3d-full-s14)
+steps=("$@"); [ ${#steps[@]} -eq 0 ] && steps=(bench recon3d nbv3d analyse3d tune3d tune3d-12 nbv3d-tuned nbv3d-10 nbv3d-oracle3 nbv3d-val-antipodal xcheck nbv3d-full tune3d-21 bench-oracle spin nbv3d-full-s7 nbv3d-first5-s7 nbv3d-full-s8 recon2d nbv2d train2d-s8 recon2d-s8 nbv2d-s8 recon2d-full-s8 nbv2d-20x3-s8 train3d-s9 nbv3d-full-s9 recon3d-s9 tune3d-21-s9 train3d-s10 recon3d-s10-val recon3d-s10-test nbv3d-full-s10 probe40 tune3d-fresh60 tune3d-fresh60-wide nbv3d-test-fresh60-candidate tune2d-fresh20 extra800 train3d-s12 recon3d-s12-val recon3d-s12-test nbv3d-full-s12 train2d-s12 tune3d-fresh60-s12 recon2d-full-s12 nbv2d-20x3-s12 extra2000 train3d-s14 recon3d-s14-val recon3d-s14-test nbv3d-full-s14 tune3d-ensemble-s15)
 for s in "${steps[@]}"; do
   case "$s" in
     bench)
@@ -190,6 +190,19 @@ for s in "${steps[@]}"; do
     recon3d-s14-test)  # the shipped checkpoint (after the validation choice) on the test split, eval.recon's protocol
       python3 -m eval.recon --data data/abc --checkpoint checkpoints/cpu3d.pt --split test \
         --out results/recon-test-s14 --mc-resolution 32 > results/logs/recon-test-s14.txt 2>&1 ;;
+    tune3d-ensemble-s15)  # epistemic uncertainty: the shipped checkpoint with its three predecessors (s12, s10, s9 of its
+      # training chain) as an ensemble, scored on tune3d-fresh60's decisions; 30 parts first (a first read), then all 60 (resumes)
+      python3 -m render.build_abc --out data/abc-tune --objects 60 --seed 2 --workers 1 > results/logs/build-tune.log 2>&1
+      mkdir -p runs/ensemble
+      git show 0cc8e9f:checkpoints/cpu3d.pt > runs/ensemble/cpu3d-s12.pt
+      git show f3f685e:checkpoints/cpu3d.pt > runs/ensemble/cpu3d-s10.pt
+      git show acdfc5d:checkpoints/cpu3d.pt > runs/ensemble/cpu3d-s9.pt
+      for n in 30 60; do
+        python3 -m nbv.tune --data data/abc-tune --checkpoint checkpoints/cpu3d.pt --split all --objects $n --budget 5 \
+          --search "lambda_s=2,4;lambda_u=1,2;lambda_t=4,8;lambda_d=0.5;lam=0,1" \
+          --ensemble runs/ensemble/cpu3d-s12.pt,runs/ensemble/cpu3d-s10.pt,runs/ensemble/cpu3d-s9.pt \
+          --out results/tune-ensemble-s15 > results/logs/tune-ensemble-s15-$n.log 2>&1
+      done ;;
     nbv3d-full-s14)  # the whole default benchmark with the shipped checkpoint, then against session 12's run (resumes)
       /usr/bin/time -f "wall %e s, max RSS %M KiB" python3 -m nbv.run --preset tuned-3d --out results/nbv-default-s14 \
         > results/logs/nbv-default-s14.log 2>&1

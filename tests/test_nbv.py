@@ -362,6 +362,60 @@ def test_tune_cli_writes_a_usable_preset(small_dataset, tiny_checkpoint, tmp_pat
         load_preset("no-such-preset")
 
 
+def test_ensemble_field_is_the_mean_of_members_that_share_the_views():
+    from nbv.fields import EnsembleField
+    a, b = SoftBoxField(width=0.03), SoftBoxField(width=0.06)
+    ens = EnsembleField([a, CachedField(b, resolution=16)])
+    pts = torch.as_tensor(np.random.default_rng(0).uniform(-0.45, 0.45, (500, 3)), dtype=torch.float32)
+    members = ens.member_occupancy(pts)
+    assert members.shape == (2, 500)
+    assert torch.equal(members[0], a.occupancy(pts)) and torch.equal(members[1], CachedField(b, resolution=16).occupancy(pts))
+    assert torch.allclose(ens.occupancy(pts), members.mean(0))
+    assert torch.all(ens.occupancy(torch.full((1, 3), 0.45)) == 0)         # outside the cube: 0 by protocol
+    view = (np.zeros((4, 4, 3), np.uint8), np.zeros((4, 4), bool), np.eye(4))
+    ens.add_view(*view)
+    snap = ens.snapshot()
+    ens.add_view(*view)
+    assert len(ens.views) == len(a.views) == len(b.views) == 2
+    ens.pop_view()
+    assert len(a.views) == len(b.views) == 1
+    ens.add_view(*view)
+    ens.restore(snap)
+    assert len(a.views) == len(b.views) == 1
+    ens.reset()
+    assert ens.views == [] and a.views == [] and b.views == []
+    with pytest.raises(ValueError, match="no members"):
+        EnsembleField([])
+
+
+def test_tune_ensemble_of_one_checkpoint_twice_has_no_disagreement(small_dataset, tiny_checkpoint, tmp_path):
+    from nbv.tune import parse_search, settings
+    search = "lambda_s=2;lambda_u=2;lambda_t=4;lambda_d=0.5;lam=1"             # paper-3d alone
+    common = ["--data", str(small_dataset), "--checkpoint", str(tiny_checkpoint), "--split", "all", "--objects", "1",
+              "--budget", "3", "--iou-points", "1000", "--grid", "16", "--search", search]
+    r = run_module("nbv.tune", *common, "--ensemble", str(tiny_checkpoint), "--out", str(tmp_path / "t"))
+    assert r.returncode == 0, r.stderr[-3000:]
+    assert "epistemic" in r.stdout
+    (episode,) = (tmp_path / "t" / "episodes").glob("*.json")
+    saved = json.loads(episode.read_text())
+    assert saved["ensemble"] == [str(tiny_checkpoint)] and len(saved["decisions"]) == 2
+    assert settings(parse_search(search)) == [dict(lambda_s=2.0, lambda_u=2.0, lambda_t=4.0, lambda_d=0.5, lam=1.0)]
+    for d in saved["decisions"]:
+        # the same network twice: the members' mean is the base's occupancy, so "mean" is its paper uncertainty
+        assert np.allclose(d["epistemic"]["mean"], d["uncertainty"][0], rtol=1e-5, atol=0)
+        for k in ("variance", "std", "bald", "silhouette-variance", "variance-unweighted"):
+            assert max(abs(x) for x in d["epistemic"][k]) < 1e-6, k
+    result = json.loads((tmp_path / "t" / "tune.json").read_text())
+    assert result["ensemble"] == [str(tiny_checkpoint)]
+    assert np.isclose(result["epistemic"]["mean"]["gain"], result["table"][0]["mean_gain"])
+    assert [r["step"] for r in result["epistemic"]["variance"]["per_selection"]] == [2, 3]
+    # without --ensemble the saved episode (searched with one) is not reused: searched again, no epistemic part
+    r = run_module("nbv.tune", *common, "--out", str(tmp_path / "t"))
+    assert r.returncode == 0 and json.loads((tmp_path / "t" / "tune.json").read_text())["epistemic"] is None
+    r = run_module("nbv.tune", *common, "--ensemble", str(tmp_path / "missing.pt"), "--out", str(tmp_path / "u"))
+    assert r.returncode != 0 and "--ensemble" in r.stderr and "missing.pt" in r.stderr and "Traceback" not in r.stderr
+
+
 def test_replay_difference_is_relative_over_the_shared_settings():
     from nbv.tune import REPLAY_RTOL, replay_difference
     saved = [[1e-3, 2e-3], [0.5, 0.25]]

@@ -79,3 +79,29 @@ def test_rays_are_finite_and_differentiable_at_poles():
         assert pts.shape == (64, 16, 3) and torch.isfinite(pts).all()
         pts.sum().backward()
         assert torch.isfinite(p.grad).all()
+
+
+def _h(p):  # binary entropy in nats, by hand
+    return -(p * math.log(p) + (1 - p) * math.log(1 - p))
+
+
+def test_epistemic_scores_of_two_members_by_hand():
+    # two members agree on a confident first sample (0.9) and disagree behind it (0.2 vs 0.6)
+    members = torch.tensor([[[0.9, 0.2]], [[0.9, 0.6]]], dtype=torch.float64)      # (E=2, M=1, S=2)
+    t = torch.tensor([0.1, 0.2], dtype=torch.float64)
+    cfg = replace(CFG, lambda_t=2.0)
+    T_u = 1 - 0.8 ** 2                               # the mean 0.9 attenuates by relu(2 * 0.9 - 1)^2 = 0.64
+    s_a, s_b = 1 - 0.1 * 0.8, 1 - 0.1 * 0.4          # silhouettes 0.92 and 0.96
+    got = U.epistemic_view_scores(members, t, cfg)
+    assert set(got) == set(U.EPISTEMIC_VARIANTS)
+    assert close(got["variance"], T_u * 0.2 ** 2)                       # variance of (0.2, 0.6) = 0.04
+    assert close(got["std"], T_u * 0.2)
+    assert close(got["bald"], T_u * (_h(0.4) - (_h(0.2) + _h(0.6)) / 2))
+    assert close(got["silhouette-variance"], ((s_b - s_a) / 2) ** 2)
+    assert close(got["variance-unweighted"], 0.04)
+    mean = torch.tensor([[0.9, 0.4]], dtype=torch.float64)
+    assert close(got["mean"], U.view_uncertainty(mean, t, cfg))
+    # identical members: no disagreement, and the mean is the single member's paper uncertainty
+    same = U.epistemic_view_scores(members[:1].repeat(3, 1, 1), t, cfg)
+    assert all(abs(same[k]) < 1e-12 for k in U.EPISTEMIC_VARIANTS if k != "mean"), same
+    assert close(same["mean"], U.view_uncertainty(members[0], t, cfg))
