@@ -17,6 +17,14 @@ scores of the ensemble (--checkpoint and these; nbv.uncertainty.EPISTEMIC_VARIAN
 members' disagreement along the rays) are recorded beside the grid's and scored the same way, on
 the same gains (those of --checkpoint's reconstruction).
 
+``--ablations PRESET`` scores the paper's ablations of that preset (nbv.uncertainty.ABLATIONS:
+no silhouette term, no depth term, the standard transmittance, no rate-of-change correction) and
+the full preset on the same decisions.
+
+``--true-error`` records every candidate's true view error (eval.view_error: the prediction's
+silhouette and depth against Mitsuba's exact ones on the same rays; uses GT) and scores picking
+the largest one: how much any uncertainty that predicted the view error perfectly would gain.
+
 A held-out estimate (``--folds``: the best setting of the other object folds picks each fold's
 views) says how much of the best setting's gain is selection luck on these objects.
 
@@ -81,6 +89,10 @@ def parse_args(argv=None):
     p.add_argument("--ensemble", default=None, metavar="CKPT[,CKPT...]",
                    help="more checkpoints: with --checkpoint, an ensemble whose epistemic scores are recorded and "
                         "scored beside the grid's (the gains stay --checkpoint's)")
+    p.add_argument("--ablations", default=None, metavar="PRESET",
+                   help="score the paper's ablations of this preset (a name or a preset .json) beside the grid")
+    p.add_argument("--true-error", action="store_true",
+                   help="record each candidate's true view error (uses GT) and score picking the largest")
     p.add_argument("--folds", type=positive_int, default=5,
                    help="object folds for the held-out estimate of the tuned gain (1: none)")
     return p.parse_args(argv)
@@ -135,18 +147,33 @@ def ensemble_samples(ensemble, positions, cfg) -> list[torch.Tensor]:
     return out
 
 
+TRUE_ERRORS = ("view_error", "silhouette_error", "depth_error", "view_error_surface", "silhouette_error_surface",
+               "depth_error_surface")
+"""eval.decisions' true view errors of a candidate: of the volume-rendered prediction and of its
+thresholded surface (what IoU sees); the depth errors are NaN where no ray hits in both."""
+
+
+def candidate_true_error(ep, field_, position, cfg) -> dict[str, float]:
+    """The :data:`TRUE_ERRORS` of the view at ``position`` (3,) for the field's current views."""
+    from eval.decisions import evaluate_candidate
+    scalars, _ = evaluate_candidate(ep, field_, position, cfg, cfg.resolution)
+    return {k: scalars[k] for k in TRUE_ERRORS}
+
+
 def tune_episode(ep, init: int, base_field, decision_field, base_cfg, grid: list[dict], args,
-                 known: tuple[list[dict], list[dict]] | None = None, ensemble=None) -> list[dict]:
+                 known: tuple[list[dict], list[dict]] | None = None, ensemble=None, ablation_cfg=None) -> list[dict]:
     """Decisions of one random trajectory: the candidates (20, 3), their IoU gains (20,) and every
     setting's uncertainties (G, 20). ``known``: (decisions, settings) of the same trajectory from
     an earlier search with another grid; their measured gains are reused and only the uncertainties
     computed. The trajectory is replayed from the same seeds, and checked: the candidates (where
     saved) and the uncertainties of the settings both grids hold must be the earlier ones
     (ValueError otherwise). ``ensemble`` (an EnsembleField, or None) follows the trajectory's views;
-    each decision then also holds its ``epistemic`` scores per variant (20,)."""
+    each decision then also holds its ``epistemic`` scores per variant (20,); with ``ablation_cfg``
+    (a preset) its ``ablation`` scores, per ablation of that preset (20,); with ``args.true_error``
+    its ``true_error`` per kind of :data:`TRUE_ERRORS` (20,)."""
     from nbv.policies import admissible_positions
     from nbv.run import acquire, first_position, iou_after_each, policy_rng
-    from nbv.uncertainty import EPISTEMIC_VARIANTS, epistemic_view_scores, view_uncertainty
+    from nbv.uncertainty import EPISTEMIC_VARIANTS, ablations, epistemic_view_scores, view_uncertainty
     rng = policy_rng(ep.object_id, init, "tune", args.seed)
     decision_field.reset()
     first = first_position(ep.object_id, init, args.seed)
@@ -176,6 +203,12 @@ def tune_episode(ep, init: int, base_field, decision_field, base_cfg, grid: list
             gains = [a - before for a in iou_after_each(ep, decision_field, base_field, init, cands, args.iou_points)]
         out.append({"object": ep.object_id, "init": init, "step": step, "candidates": np.asarray(cands).tolist(),
                     "gains": gains, "uncertainty": u})
+        if ablation_cfg is not None:
+            out[-1]["ablation"] = {name: [float(view_uncertainty(o, t, c)) for o in occ]
+                                   for name, c in ablations(ablation_cfg.for_selection(step - 1)).items()}
+        if getattr(args, "true_error", False):
+            errors = [candidate_true_error(ep, decision_field, c, base_cfg) for c in cands]
+            out[-1]["true_error"] = {k: [e[k] for e in errors] for k in TRUE_ERRORS}
         if ensemble is not None:
             scores = [epistemic_view_scores(m, t, base_cfg) for m in ensemble_samples(ensemble, cands, base_cfg)]
             out[-1]["epistemic"] = {k: [s[k] for s in scores] for k in EPISTEMIC_VARIANTS}
@@ -190,7 +223,7 @@ def tune_episode(ep, init: int, base_field, decision_field, base_cfg, grid: list
 def score(decisions: list[dict], n_settings: int) -> dict:
     gains = np.array([d["gains"] for d in decisions])                  # (D, 20)
     u = np.array([d["uncertainty"] for d in decisions])                # (D, G, 20)
-    picks = u.argmax(-1)                                               # (D, G)
+    picks = np.where(np.isnan(u), -np.inf, u).argmax(-1)               # (D, G); NaN (no score) never picked
     chosen = np.take_along_axis(gains[:, None, :].repeat(n_settings, 1), picks[..., None], -1)[..., 0]
     return {"setting_gain": chosen.mean(0).tolist(), "random_gain": float(gains.mean()),
             "oracle_gain": float(gains.max(-1).mean()), "decisions": int(len(decisions))}
@@ -251,18 +284,27 @@ def per_selection(decisions: list[dict], grid: list[dict], chosen: int) -> list[
     return rows
 
 
-def epistemic_table(decisions: list[dict]) -> dict | None:
-    """Per epistemic variant (decisions searched with --ensemble): the mean IoU gain of its pick and,
-    per step, that gain and its Spearman with the gains (as :func:`per_selection`). None without."""
-    if not decisions or any("epistemic" not in d for d in decisions):
+def variant_table(decisions: list[dict], key: str) -> dict | None:
+    """Per variant of the decisions' ``key`` scores ("epistemic" with --ensemble, "ablation" with
+    --ablations): the mean IoU gain of its pick and, per step, that gain and its Spearman with the
+    gains (as :func:`per_selection`). None when a decision lacks them."""
+    if not decisions or any(key not in d for d in decisions):
         return None
     out = {}
-    for variant in decisions[0]["epistemic"]:
-        as_setting = [{**d, "uncertainty": [d["epistemic"][variant]]} for d in decisions]
+    for variant in decisions[0][key]:
+        as_setting = [{**d, "uncertainty": [d[key][variant]]} for d in decisions]
         out[variant] = {"gain": score(as_setting, 1)["setting_gain"][0],
                         "per_selection": [{"step": r["step"], "gain": r["chosen_gain"], "spearman": r["chosen_spearman"]}
                                           for r in per_selection(as_setting, [{}], 0)]}
     return out
+
+
+def print_variant_table(table: dict, steps: list[int]) -> None:
+    """One row per variant of :func:`variant_table`: its gain, its gain per step, its Spearman per step."""
+    print(f"{'variant':>26}{'gain':>9}" + "".join(f"{'g@' + str(k):>9}" for k in steps) + "".join(f"{'rho@' + str(k):>8}" for k in steps))
+    for name, row in table.items():
+        print(f"{name:>26}{row['gain']:>+9.4f}" + "".join(f"{r['gain']:>+9.4f}" for r in row["per_selection"])
+              + "".join(f"{r['spearman']:>+8.3f}" for r in row["per_selection"]))
 
 
 def open_ensemble(model, paths: str | None, resolution: int):
@@ -289,7 +331,7 @@ def main(argv=None) -> int:
     from model.cli import open_checkpoint_and_split
     from nbv.fields import CachedField, ModelField
     from nbv.run import Episode
-    from nbv.uncertainty import resolve_preset
+    from nbv.uncertainty import load_preset, resolve_preset
     model, state, ids, manifest = open_checkpoint_and_split(args.checkpoint, args.data, args.split, args.objects)
     try:
         base_name, base_cfg = resolve_preset(args.base, state)
@@ -313,12 +355,20 @@ def main(argv=None) -> int:
     field_ = CachedField(base, args.grid)
     ensemble = open_ensemble(model, args.ensemble, args.grid)
     ensemble_names = None if ensemble is None else [x.strip() for x in args.ensemble.split(",") if x.strip()]
+    ablation_cfg = None
+    if args.ablations is not None:
+        try:
+            ablation_cfg = load_preset(args.ablations)
+        except ValueError as exc:
+            fail(f"--ablations: {exc}")
     decisions = []
     for oid, init in tqdm([(o, i) for o in ids for i in range(args.inits)], desc="tune episodes", unit="ep"):
         path = args.out / "episodes" / f"{oid}-{init}.json"
         saved = json.loads(path.read_text()) if path.is_file() else None
-        if saved is None or (saved.get("grid"), saved.get("budget"), saved.get("seed", 0), saved.get("ensemble")) != \
-                (saved_grid, args.budget, args.seed, ensemble_names):
+        # reused only when searched alike (the base's fields outside the grid change the uncertainties too)
+        if saved is None or (saved.get("grid"), saved.get("base"), saved.get("budget"), saved.get("seed", 0),
+                             saved.get("ensemble"), saved.get("ablations"), saved.get("true_error", False)) != \
+                (saved_grid, base_name, args.budget, args.seed, ensemble_names, args.ablations, args.true_error):
             known = None
             if args.gains_from is not None:
                 earlier = args.gains_from / "episodes" / f"{oid}-{init}.json"
@@ -333,13 +383,15 @@ def main(argv=None) -> int:
                 known = (earlier["decisions"], settings(earlier["grid"]))
             ep = Episode(args.data / "objects" / oid, args.iou_points)
             try:
-                decisions_here = tune_episode(ep, init, base, field_, base_cfg, grid, args, known, ensemble)
+                decisions_here = tune_episode(ep, init, base, field_, base_cfg, grid, args, known, ensemble, ablation_cfg)
             except ValueError as exc:
                 if known is None:
                     raise
                 fail(f"--gains-from {args.gains_from}: {exc}")
             saved = {"grid": search, "base": base_name, "budget": args.budget, "seed": args.seed,
-                     "decisions": decisions_here, **({} if ensemble is None else {"ensemble": ensemble_names})}
+                     "decisions": decisions_here, **({} if ensemble is None else {"ensemble": ensemble_names}),
+                     **({} if args.ablations is None else {"ablations": args.ablations}),
+                     **({"true_error": True} if args.true_error else {})}
             write_json_atomic(path, saved)
         decisions += saved["decisions"]
     s = score(decisions, len(grid))
@@ -356,7 +408,9 @@ def main(argv=None) -> int:
                         for name, g in named_presets(grid, base_cfg, s["setting_gain"]).items()},
               "held_out": held_out(decisions, len(grid), args.folds),
               "per_selection": per_selection(decisions, grid, int(order[0])), "table": table,
-              "ensemble": ensemble_names, "epistemic": epistemic_table(decisions)}
+              "ensemble": ensemble_names, "epistemic": variant_table(decisions, "epistemic"),
+              "ablations": args.ablations, "ablation": variant_table(decisions, "ablation"),
+              "true_error": variant_table(decisions, "true_error")}
     write_json_atomic(args.out / "tune.json", result)
     write_json_atomic(args.out / "preset.json", {"base": base_name, "values": best})
     base_text = "not on this grid" if result["base_gain"] is None else format(result["base_gain"], "+.4f")
@@ -376,14 +430,13 @@ def main(argv=None) -> int:
     for r in result["per_selection"]:
         print(f"{r['step']:>5}{r['decisions']:>4}{r['random_gain']:>+9.4f}{r['chosen_gain']:>+9.4f}{r['best_gain_here']:>+11.4f}"
               f"{r['oracle_gain']:>+9.4f}{r['chosen_spearman']:>+10.3f}{r['best_spearman_here']:>+14.3f}")
-    if result["epistemic"] is not None:
-        steps = [r["step"] for r in result["per_selection"]]
-        print(f"ensemble of {1 + len(ensemble_names)} checkpoints, epistemic scores "
-              "(gain of the pick, all steps and per step; rho per step):")
-        print(f"{'variant':>22}{'gain':>9}" + "".join(f"{'g@' + str(k):>9}" for k in steps) + "".join(f"{'rho@' + str(k):>8}" for k in steps))
-        for name, row in result["epistemic"].items():
-            print(f"{name:>22}{row['gain']:>+9.4f}" + "".join(f"{r['gain']:>+9.4f}" for r in row["per_selection"])
-                  + "".join(f"{r['spearman']:>+8.3f}" for r in row["per_selection"]))
+    steps = [r["step"] for r in result["per_selection"]]
+    for key, title in (("epistemic", f"ensemble of {1 + len(ensemble_names or [])} checkpoints, epistemic scores"),
+                       ("ablation", f"ablations of {args.ablations}"),
+                       ("true_error", "picking the largest true view error (uses GT)")):
+        if result[key] is not None:
+            print(f"{title} (gain of the pick, all steps and per step; rho per step):")
+            print_variant_table(result[key], steps)
     print(f"preset: {args.out / 'preset.json'} (nbv.run --preset {args.out / 'preset.json'})")
     return 0
 

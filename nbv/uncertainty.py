@@ -55,6 +55,17 @@ PRESETS: dict[str, UncertaintyConfig] = {
 }
 
 
+ABLATIONS: dict[str, dict] = {
+    "full": {}, "no-silhouette": {"use_silhouette": False}, "no-depth": {"use_depth": False},
+    "standard-T": {"uncertainty_transmittance": False}, "no-rate-of-change": {"rate_of_change": False}}
+"""The paper's ablations of its view uncertainty (appendix, "Next Best View Ablations"): each term off in turn."""
+
+
+def ablations(cfg: UncertaintyConfig) -> dict[str, UncertaintyConfig]:
+    """``cfg`` and each of its :data:`ABLATIONS`."""
+    return {name: replace(cfg, **change) for name, change in ABLATIONS.items()}
+
+
 def _pow(x: torch.Tensor, p: float) -> torch.Tensor:
     return x.abs().clamp_min(_EPS) ** p
 
@@ -120,11 +131,15 @@ def depth_uncertainty(o: torch.Tensor, t: torch.Tensor, cfg: UncertaintyConfig) 
 
 
 def ray_uncertainty(o: torch.Tensor, t: torch.Tensor, cfg: UncertaintyConfig) -> dict[str, torch.Tensor]:
-    """Per-ray terms: ``silhouette`` (M,), ``u_sil`` (M,), ``u_depth`` (M,), ``u`` (M,) = (u_sil + lam) u_depth."""
+    """Per-ray terms: ``silhouette`` (M,), ``u_sil`` (M,), ``u_depth`` (M,), ``u`` (M,) = (u_sil + lam) u_depth.
+
+    Without the silhouette term ``u`` is u_depth alone (lam u_depth ranks views alike for lam > 0,
+    and would be 0 everywhere for lam = 0); without the depth term it is u_sil + lam."""
     s = silhouette(o)
     u_sil = silhouette_uncertainty(s, cfg.lambda_s) if cfg.use_silhouette else torch.zeros_like(s)
     u_depth = depth_uncertainty(o, t, cfg) if cfg.use_depth else torch.ones_like(s)
-    return {"silhouette": s, "u_sil": u_sil, "u_depth": u_depth, "u": (u_sil + cfg.lam) * u_depth}
+    u = (u_sil + cfg.lam) * u_depth if cfg.use_silhouette else u_depth
+    return {"silhouette": s, "u_sil": u_sil, "u_depth": u_depth, "u": u}
 
 
 def view_uncertainty(o: torch.Tensor, t: torch.Tensor, cfg: UncertaintyConfig) -> torch.Tensor:
@@ -170,18 +185,24 @@ def epistemic_view_scores(members: torch.Tensor, t: torch.Tensor, cfg: Uncertain
 
 
 def load_preset(name_or_path: str) -> UncertaintyConfig:
-    """A named preset, or a JSON file written by ``python -m nbv.tune`` ({"base": preset, "values": {...}}).
+    """A named preset, or a JSON file written by ``python -m nbv.tune`` ({"base": preset, "values": {...}}),
+    either followed by ``:ABLATION`` (one of :data:`ABLATIONS`, e.g. ``tuned-3d:no-depth``) for
+    that ablation of it.
 
     Raises ValueError with a one-line reason.
     """
     import json
     from dataclasses import fields
     from pathlib import Path
+    head, _, ablation = name_or_path.rpartition(":")
+    if head and ablation in ABLATIONS:
+        return replace(load_preset(head), **ABLATIONS[ablation])
     if name_or_path in PRESETS:
         return PRESETS[name_or_path]
     path = Path(name_or_path)
     if not path.suffix == ".json":
-        raise ValueError(f"--preset {name_or_path}: unknown; choose from {', '.join(PRESETS)} or a preset .json file")
+        raise ValueError(f"--preset {name_or_path}: unknown; choose from {', '.join(PRESETS)} or a preset .json file, "
+                         f"optionally followed by :{'|:'.join(ABLATIONS)}")
     try:
         data = json.loads(path.read_text())
         base = PRESETS[data.get("base", "paper-3d")]

@@ -412,8 +412,45 @@ def test_tune_ensemble_of_one_checkpoint_twice_has_no_disagreement(small_dataset
     # without --ensemble the saved episode (searched with one) is not reused: searched again, no epistemic part
     r = run_module("nbv.tune", *common, "--out", str(tmp_path / "t"))
     assert r.returncode == 0 and json.loads((tmp_path / "t" / "tune.json").read_text())["epistemic"] is None
+    paper = json.loads(episode.read_text())
+    r = run_module("nbv.tune", *common, "--base", "code-3d", "--out", str(tmp_path / "t"))   # another base: searched again
+    again = json.loads(episode.read_text())
+    assert r.returncode == 0 and again["base"] == "code-3d" and paper["base"] == "paper-3d", r.stderr[-2000:]
+    assert again["decisions"][0]["gains"] == paper["decisions"][0]["gains"]                  # same trajectory, same gains
+    assert again["decisions"][0]["uncertainty"] != paper["decisions"][0]["uncertainty"]      # code-3d weights by t^2
     r = run_module("nbv.tune", *common, "--ensemble", str(tmp_path / "missing.pt"), "--out", str(tmp_path / "u"))
     assert r.returncode != 0 and "--ensemble" in r.stderr and "missing.pt" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_tune_scores_the_papers_ablations_and_the_true_error(small_dataset, tiny_checkpoint, tmp_path):
+    search = "lambda_s=4;lambda_u=1;lambda_t=8;lambda_d=0.5;lam=0"              # tuned-3d alone
+    common = ["--data", str(small_dataset), "--checkpoint", str(tiny_checkpoint), "--split", "all", "--objects", "1",
+              "--budget", "3", "--iou-points", "1000", "--grid", "16", "--search", search]
+    r = run_module("nbv.tune", *common, "--out", str(tmp_path / "a"))
+    assert r.returncode == 0, r.stderr[-3000:]
+    r = run_module("nbv.tune", *common, "--ablations", "tuned-3d", "--true-error", "--gains-from", str(tmp_path / "a"),
+                   "--out", str(tmp_path / "b"))
+    assert r.returncode == 0 and "ablations of tuned-3d" in r.stdout and "true view error" in r.stdout, r.stderr[-3000:]
+    (episode,) = (tmp_path / "b" / "episodes").glob("*.json")
+    for d in json.loads(episode.read_text())["decisions"]:
+        err = d["true_error"]
+        assert all(len(v) == 20 for v in err.values())
+        for kind in ("silhouette_error", "silhouette_error_surface"):                  # a share of the 32 x 32 pixels
+            assert all(0 <= x <= 1 and abs(x * 1024 - round(x * 1024)) < 1e-6 for x in err[kind]), kind
+        for a, b, c in zip(err["view_error"], err["silhouette_error"], err["depth_error"]):
+            assert a >= b - 1e-12                                                      # combined = silhouette + depth part
+            assert c != c or c >= 0                                                    # NaN where no ray hits in both
+        assert np.allclose(d["ablation"]["full"], d["uncertainty"][0], rtol=1e-6, atol=0)   # the grid's tuned-3d
+        for name in ("no-silhouette", "no-depth", "standard-T", "no-rate-of-change"):
+            assert not np.allclose(d["ablation"][name], d["ablation"]["full"]), name        # each switch changes scores
+            assert min(d["ablation"][name]) >= 0
+    result = json.loads((tmp_path / "b" / "tune.json").read_text())
+    assert result["ablations"] == "tuned-3d" and np.isclose(result["ablation"]["full"]["gain"], result["best_gain"])
+    decisions = json.loads(episode.read_text())["decisions"]
+    by_hand = np.mean([d["gains"][int(np.argmax(d["true_error"]["view_error_surface"]))] for d in decisions])
+    assert np.isclose(result["true_error"]["view_error_surface"]["gain"], by_hand)
+    r = run_module("nbv.tune", *common, "--ablations", "no-such", "--out", str(tmp_path / "c"))
+    assert r.returncode != 0 and "--ablations" in r.stderr and "Traceback" not in r.stderr
 
 
 def test_replay_difference_is_relative_over_the_shared_settings():

@@ -47,6 +47,7 @@ def test_depth_and_view_uncertainty():
 def test_ablations():
     no_sil = replace(CFG, use_silhouette=False)
     assert close(U.view_uncertainty(O, T, no_sil), 1.0 * U_DEPTH)
+    assert close(U.view_uncertainty(O, T, replace(no_sil, lam=0.0)), U_DEPTH)   # lam = 0: u_depth, not 0
     no_depth = replace(CFG, use_depth=False)
     assert close(U.view_uncertainty(O, T, no_depth), U_SIL + 1)
     std_T = replace(CFG, uncertainty_transmittance=False)
@@ -105,3 +106,17 @@ def test_epistemic_scores_of_two_members_by_hand():
     same = U.epistemic_view_scores(members[:1].repeat(3, 1, 1), t, cfg)
     assert all(abs(same[k]) < 1e-12 for k in U.EPISTEMIC_VARIANTS if k != "mean"), same
     assert close(same["mean"], U.view_uncertainty(members[0], t, cfg))
+
+
+def test_the_papers_ablations_switch_one_term_each():
+    abl = U.ablations(U.PRESETS["tuned-3d"])
+    assert list(abl) == ["full", "no-silhouette", "no-depth", "standard-T", "no-rate-of-change"]
+    assert abl["full"] == U.PRESETS["tuned-3d"]
+    switches = ("use_silhouette", "use_depth", "uncertainty_transmittance", "rate_of_change")
+    for name, switch in zip(list(abl)[1:], switches):
+        assert [getattr(abl[name], k) for k in switches] == [k != switch for k in switches], name
+        assert replace(abl[name], **{switch: True}) == abl["full"]
+    assert U.load_preset("tuned-3d:no-depth") == abl["no-depth"]          # the same ablations by name, for nbv.run --preset
+    assert U.load_preset("paper-3d:standard-T") == replace(U.PRESETS["paper-3d"], uncertainty_transmittance=False)
+    with pytest.raises(ValueError, match="no-rate-of-change"):
+        U.load_preset("tuned-3d:no-such-term")
