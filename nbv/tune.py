@@ -299,6 +299,23 @@ def variant_table(decisions: list[dict], key: str) -> dict | None:
     return out
 
 
+def error_chain(decisions: list[dict], grid: list[dict], settings_: dict[str, int]) -> list[dict] | None:
+    """Why a ranking by uncertainty gains what it gains (decisions searched with --true-error): per
+    step, the mean Spearman per decision of each named setting's uncertainty (``settings_``: name ->
+    grid index) with the true view error, and of the true view error with the IoU gain. None without."""
+    from eval.decisions import spearman
+    if not decisions or any("true_error" not in d for d in decisions):
+        return None
+    rows = []
+    for step in sorted({d["step"] for d in decisions}):
+        ds = [d for d in decisions if d["step"] == step]
+        row = {"step": step, "error_vs_gain": float(np.nanmean([spearman(d["true_error"]["view_error"], d["gains"]) for d in ds]))}
+        for name, index in settings_.items():
+            row[f"{name}_vs_error"] = float(np.nanmean([spearman(d["uncertainty"][index], d["true_error"]["view_error"]) for d in ds]))
+        rows.append(row)
+    return rows
+
+
 def print_variant_table(table: dict, steps: list[int]) -> None:
     """One row per variant of :func:`variant_table`: its gain, its gain per step, its Spearman per step."""
     print(f"{'variant':>26}{'gain':>9}" + "".join(f"{'g@' + str(k):>9}" for k in steps) + "".join(f"{'rho@' + str(k):>8}" for k in steps))
@@ -331,7 +348,7 @@ def main(argv=None) -> int:
     from model.cli import open_checkpoint_and_split
     from nbv.fields import CachedField, ModelField
     from nbv.run import Episode
-    from nbv.uncertainty import load_preset, resolve_preset
+    from nbv.uncertainty import PRESETS, load_preset, resolve_preset
     model, state, ids, manifest = open_checkpoint_and_split(args.checkpoint, args.data, args.split, args.objects)
     try:
         base_name, base_cfg = resolve_preset(args.base, state)
@@ -411,6 +428,8 @@ def main(argv=None) -> int:
               "ensemble": ensemble_names, "epistemic": variant_table(decisions, "epistemic"),
               "ablations": args.ablations, "ablation": variant_table(decisions, "ablation"),
               "true_error": variant_table(decisions, "true_error")}
+    chain_settings = {"best": int(order[0]), **{name: grid_index(grid, PRESETS[name]) for name in result["named"]}}
+    result["error_chain"] = error_chain(decisions, grid, chain_settings)
     write_json_atomic(args.out / "tune.json", result)
     write_json_atomic(args.out / "preset.json", {"base": base_name, "values": best})
     base_text = "not on this grid" if result["base_gain"] is None else format(result["base_gain"], "+.4f")
@@ -437,6 +456,12 @@ def main(argv=None) -> int:
         if result[key] is not None:
             print(f"{title} (gain of the pick, all steps and per step; rho per step):")
             print_variant_table(result[key], steps)
+    if result["error_chain"] is not None:
+        print("uncertainty -> true view error -> IoU gain (Spearman per decision, mean):")
+        names = list(chain_settings)
+        print(f"{'step':>5}" + "".join(f"{'u(' + n + ') vs err':>22}" for n in names) + f"{'err vs gain':>13}")
+        for r in result["error_chain"]:
+            print(f"{r['step']:>5}" + "".join(f"{r[n + '_vs_error']:>+22.3f}" for n in names) + f"{r['error_vs_gain']:>+13.3f}")
     print(f"preset: {args.out / 'preset.json'} (nbv.run --preset {args.out / 'preset.json'})")
     return 0
 

@@ -449,6 +449,12 @@ def test_tune_scores_the_papers_ablations_and_the_true_error(small_dataset, tiny
     decisions = json.loads(episode.read_text())["decisions"]
     by_hand = np.mean([d["gains"][int(np.argmax(d["true_error"]["view_error_surface"]))] for d in decisions])
     assert np.isclose(result["true_error"]["view_error_surface"]["gain"], by_hand)
+    from eval.decisions import spearman
+    chain = {r["step"]: r for r in result["error_chain"]}
+    assert sorted(chain) == [2, 3] and set(chain[2]) == {"step", "error_vs_gain", "best_vs_error", "tuned-3d_vs_error"}
+    d2 = next(d for d in decisions if d["step"] == 2)
+    assert np.isclose(chain[2]["error_vs_gain"], spearman(d2["true_error"]["view_error"], d2["gains"]), equal_nan=True)
+    assert np.isclose(chain[2]["tuned-3d_vs_error"], spearman(d2["uncertainty"][0], d2["true_error"]["view_error"]), equal_nan=True)
     r = run_module("nbv.tune", *common, "--ablations", "no-such", "--out", str(tmp_path / "c"))
     assert r.returncode != 0 and "--ablations" in r.stderr and "Traceback" not in r.stderr
 
