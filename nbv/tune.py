@@ -109,15 +109,16 @@ def grid_index(grid: list[dict], cfg) -> int | None:
     return next((i for i, g in enumerate(grid) if all(getattr(cfg, k) == v for k, v in g.items())), None)
 
 
-def candidate_samples(field_, positions, cfg) -> tuple[list[torch.Tensor], torch.Tensor]:
-    """Occupancy along every candidate's rays, (M, S) each, and the sample distances t (S,)."""
+def candidate_samples(field_, positions, cfg, per_member: bool = False) -> tuple[list[torch.Tensor], torch.Tensor]:
+    """Occupancy along every candidate's rays, (M, S) each, and the sample distances t (S,).
+    ``per_member``: every member's of an EnsembleField, (E, M, S) each."""
     from nbv.uncertainty import rays_from_position, sample_points
     out = []
     with torch.no_grad():
         for pos in positions:
             o, d = rays_from_position(torch.as_tensor(pos, dtype=torch.float64), cfg.resolution)
             pts, t = sample_points(o, d, cfg.samples)
-            out.append(field_.occupancy(pts).to(t.dtype))
+            out.append((field_.member_occupancy(pts) if per_member else field_.occupancy(pts)).to(t.dtype))
     return out, t
 
 
@@ -133,18 +134,6 @@ def replay_difference(now: list[list[float]], saved: list[list[float]]) -> float
         return 0.0
     a, b = np.asarray(now, np.float64), np.asarray(saved, np.float64)
     return float((np.abs(a - b) / np.maximum(np.abs(b), 1e-30)).max())
-
-
-def ensemble_samples(ensemble, positions, cfg) -> list[torch.Tensor]:
-    """Every member's occupancy along every candidate's rays: (E, M, S) per candidate."""
-    from nbv.uncertainty import rays_from_position, sample_points
-    out = []
-    with torch.no_grad():
-        for pos in positions:
-            o, d = rays_from_position(torch.as_tensor(pos, dtype=torch.float64), cfg.resolution)
-            pts, t = sample_points(o, d, cfg.samples)
-            out.append(ensemble.member_occupancy(pts).to(t.dtype))
-    return out
 
 
 TRUE_ERRORS = ("view_error", "silhouette_error", "depth_error", "view_error_surface", "silhouette_error_surface",
@@ -210,7 +199,7 @@ def tune_episode(ep, init: int, base_field, decision_field, base_cfg, grid: list
             errors = [candidate_true_error(ep, decision_field, c, base_cfg) for c in cands]
             out[-1]["true_error"] = {k: [e[k] for e in errors] for k in TRUE_ERRORS}
         if ensemble is not None:
-            scores = [epistemic_view_scores(m, t, base_cfg) for m in ensemble_samples(ensemble, cands, base_cfg)]
+            scores = [epistemic_view_scores(m, t, base_cfg) for m in candidate_samples(ensemble, cands, base_cfg, True)[0]]
             out[-1]["epistemic"] = {k: [s[k] for s in scores] for k in EPISTEMIC_VARIANTS}
         pick = cands[int(rng.integers(len(cands)))]            # the trajectory goes on at random
         acquire(ep, decision_field, init, pick)
