@@ -195,7 +195,7 @@ def tune_episode(ep, init: int, base_field, decision_field, base_cfg, grid: list
         if ablation_cfg is not None:
             out[-1]["ablation"] = {name: [float(view_uncertainty(o, t, c)) for o in occ]
                                    for name, c in ablations(ablation_cfg.for_selection(step - 1)).items()}
-        if getattr(args, "true_error", False):
+        if args.true_error:
             errors = [candidate_true_error(ep, decision_field, c, base_cfg) for c in cands]
             out[-1]["true_error"] = {k: [e[k] for e in errors] for k in TRUE_ERRORS}
         if ensemble is not None:
@@ -313,23 +313,27 @@ def print_variant_table(table: dict, steps: list[int]) -> None:
               + "".join(f"{r['spearman']:>+8.3f}" for r in row["per_selection"]))
 
 
-def open_ensemble(model, paths: str | None, resolution: int):
-    """The EnsembleField of ``model`` and the checkpoints in ``paths`` (comma-separated), each
-    member behind its own fast-path grid; None without ``paths``. Exits with a one-line error
-    naming a checkpoint that does not load."""
-    if not paths:
+def open_ensemble(model, paths: list[str] | None, resolution: int):
+    """The EnsembleField of ``model`` and the checkpoints at ``paths``, each member behind its own
+    fast-path grid; None without ``paths``. Exits with a one-line error naming a checkpoint that
+    does not load."""
+    if paths is None:
         return None
     from model.checkpoint import CheckpointError, load_model
     from nbv.fields import CachedField, EnsembleField, ModelField
+    if not paths:
+        fail("--ensemble: no checkpoint given")
     members = [model]
-    for path in filter(None, (x.strip() for x in paths.split(","))):
+    for path in paths:
         try:
             members.append(load_model(Path(path))[0])
         except (CheckpointError, FileNotFoundError) as exc:
             fail(f"--ensemble: {exc}")
-    if len(members) < 2:
-        fail("--ensemble: no checkpoint given")
     return EnsembleField([CachedField(ModelField(m), resolution) for m in members])
+
+
+SEARCH_DEFAULTS = {"seed": 0, "true_error": False}
+"""What an episode file written before a key existed searched with (absent keys otherwise: None)."""
 
 
 def main(argv=None) -> int:
@@ -353,28 +357,29 @@ def main(argv=None) -> int:
     check_writable_dir(args.out, "--out")
     (args.out / "episodes").mkdir(parents=True, exist_ok=True)
     grid = settings(search)
-    saved_grid = json.loads(json.dumps(search))      # as an episode file holds it (lists), to recognise saved work
     from tqdm import tqdm
 
     from eval.decisions import write_json_atomic
     base = ModelField(model)
     field_ = CachedField(base, args.grid)
-    ensemble = open_ensemble(model, args.ensemble, args.grid)
-    ensemble_names = None if ensemble is None else [x.strip() for x in args.ensemble.split(",") if x.strip()]
+    ensemble_names = None if args.ensemble is None else [x.strip() for x in args.ensemble.split(",") if x.strip()]
+    ensemble = open_ensemble(model, ensemble_names, args.grid)
     ablation_cfg = None
     if args.ablations is not None:
         try:
             ablation_cfg = load_preset(args.ablations)
         except ValueError as exc:
             fail(f"--ablations: {exc}")
+    # what a saved episode must have been searched with to be reused (the base's fields outside the
+    # grid change the uncertainties too); search_id_saved: as an episode file holds it (lists)
+    search_id = {"grid": search, "base": base_name, "budget": args.budget, "seed": args.seed,
+                 "ensemble": ensemble_names, "ablations": args.ablations, "true_error": args.true_error}
+    search_id_saved = json.loads(json.dumps(search_id))
     decisions = []
     for oid, init in tqdm([(o, i) for o in ids for i in range(args.inits)], desc="tune episodes", unit="ep"):
         path = args.out / "episodes" / f"{oid}-{init}.json"
         saved = json.loads(path.read_text()) if path.is_file() else None
-        # reused only when searched alike (the base's fields outside the grid change the uncertainties too)
-        if saved is None or (saved.get("grid"), saved.get("base"), saved.get("budget"), saved.get("seed", 0),
-                             saved.get("ensemble"), saved.get("ablations"), saved.get("true_error", False)) != \
-                (saved_grid, base_name, args.budget, args.seed, ensemble_names, args.ablations, args.true_error):
+        if saved is None or any(saved.get(k, SEARCH_DEFAULTS.get(k)) != v for k, v in search_id_saved.items()):
             known = None
             if args.gains_from is not None:
                 earlier = args.gains_from / "episodes" / f"{oid}-{init}.json"
@@ -394,10 +399,7 @@ def main(argv=None) -> int:
                 if known is None:
                     raise
                 fail(f"--gains-from {args.gains_from}: {exc}")
-            saved = {"grid": search, "base": base_name, "budget": args.budget, "seed": args.seed,
-                     "decisions": decisions_here, **({} if ensemble is None else {"ensemble": ensemble_names}),
-                     **({} if args.ablations is None else {"ablations": args.ablations}),
-                     **({"true_error": True} if args.true_error else {})}
+            saved = {**search_id, "decisions": decisions_here}
             write_json_atomic(path, saved)
         decisions += saved["decisions"]
     s = score(decisions, len(grid))

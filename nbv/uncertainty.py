@@ -119,10 +119,14 @@ def rate_of_change(o: torch.Tensor, lambda_d: float) -> torch.Tensor:
     return 1 - _pow(padded[..., 2:] - padded[..., :-2], lambda_d)
 
 
+def depth_transmittance(o: torch.Tensor, cfg: UncertaintyConfig) -> torch.Tensor:
+    """The transmittance the depth term weights by: T_u, or the standard T when that is switched off. (M, S) -> (M, S)."""
+    return uncertainty_transmittance(o, cfg.lambda_t) if cfg.uncertainty_transmittance else transmittance(o)
+
+
 def depth_uncertainty(o: torch.Tensor, t: torch.Tensor, cfg: UncertaintyConfig) -> torch.Tensor:
     """u_depth = sum_k T_u(t_k) d(t_k) u_p(t_k) (optionally * t^2 / t_max^2). (M, S) -> (M,)."""
-    T = uncertainty_transmittance(o, cfg.lambda_t) if cfg.uncertainty_transmittance else transmittance(o)
-    u = T * point_uncertainty(o, cfg.lambda_u)
+    u = depth_transmittance(o, cfg) * point_uncertainty(o, cfg.lambda_u)
     if cfg.rate_of_change:
         u = u * rate_of_change(o, float(cfg.lambda_d))
     if cfg.depth_weight_t2:
@@ -175,7 +179,7 @@ def epistemic_view_scores(members: torch.Tensor, t: torch.Tensor, cfg: Uncertain
     along the view's M rays; t (S,) the sample distances; cfg: the paper's terms for ``mean`` and
     the transmittance exponent lambda_t."""
     mean = members.mean(0)
-    T = uncertainty_transmittance(mean, cfg.lambda_t) if cfg.uncertainty_transmittance else transmittance(mean)
+    T = depth_transmittance(mean, cfg)
     per_sample = member_disagreement(members)
     out = {"mean": float(view_uncertainty(mean, t, cfg))}
     out.update({k: float((T * per_sample[k]).sum(-1).mean()) for k in ("variance", "std", "bald")})
