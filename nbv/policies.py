@@ -70,10 +70,16 @@ def with_antipodes(acquired: np.ndarray) -> np.ndarray:
 
 
 def candidate_policy(field_, acquired, rng, cfg: UncertaintyConfig, n: int = CANDIDATES,
-                     avoid_antipodes: bool = False) -> Decision:
+                     avoid_antipodes: bool = False, scorer=None) -> Decision:
     """The most uncertain of n admissible random views (antipodes of acquired views count as
-    acquired with ``avoid_antipodes``)."""
+    acquired with ``avoid_antipodes``). With ``scorer`` (an nbv.scorer.LearnedScorer) the views are
+    ranked by its score instead (recorded in place of the uncertainty); the pool is the same."""
     cands = admissible_positions(rng, with_antipodes(acquired) if avoid_antipodes else acquired, n)
+    if scorer is not None:
+        from nbv.scorer import candidate_features
+        u = scorer.score(candidate_features(field_, cands, acquired, cfg))
+        best = int(np.argmax(u))
+        return Decision(cands[best], float(u[best]), cands, u)
     with torch.no_grad():
         u = np.array([float(position_uncertainty(field_, torch.as_tensor(c), cfg)) for c in cands])
     best = int(np.argmax(u))
@@ -157,12 +163,13 @@ def oracle_policy(field_, acquired, rng, cfg, score_fn, n: int = CANDIDATES, scr
 
 
 def decide(name: str, field_, acquired: np.ndarray, rng, cfg, score_fn=None, gradient_steps: int = 5,
-           screen_fn=None, finalists: int = 2, prefetch=None) -> Decision:
+           screen_fn=None, finalists: int = 2, prefetch=None, scorer=None) -> Decision:
+    """One decision of policy ``name``; ``scorer``: a learned view scorer for the candidate policies."""
     t0 = time.perf_counter()
     if name == "candidate":
-        d = candidate_policy(field_, acquired, rng, cfg)
+        d = candidate_policy(field_, acquired, rng, cfg, scorer=scorer)
     elif name == "candidate_antipodal":
-        d = candidate_policy(field_, acquired, rng, cfg, avoid_antipodes=True)
+        d = candidate_policy(field_, acquired, rng, cfg, avoid_antipodes=True, scorer=scorer)
     elif name == "gradient":
         d = gradient_policy(field_, acquired, rng, cfg, steps=gradient_steps)
     elif name == "random":

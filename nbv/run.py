@@ -46,6 +46,9 @@ def parse_args(argv=None):
                         "threads per process give identical episodes for any --workers")
     p.add_argument("--shard", type=shard_arg, default=(0, 1))
     p.add_argument("--preset", default=None, help="uncertainty preset (default: paper-3d, or paper-2d for a 2D checkpoint)")
+    p.add_argument("--scorer", type=Path, default=None,
+                   help="a learned view scorer (python -m nbv.learn): the candidate policies rank views by it "
+                        "instead of the preset's uncertainty")
     p.add_argument("--grid", type=positive_int, default=32, help="fast-path grid resolution")
     p.add_argument("--direct", action="store_true", help="query the network at every ray sample (slow path)")
     p.add_argument("--iou-points", type=positive_int, default=100000)
@@ -241,7 +244,8 @@ def run_episode(ep: Episode, init: int, policy: str, base_field, decision_field,
             screen = oracle_band_screen(ep, grid_field, base_field, init, args.oracle_points, args.oracle_screen)
         d = decide(policy, decision_field, np.array(acquired), rng, cfg.for_selection(step - 1),
                    score_fn=oracle_score, gradient_steps=args.gradient_steps, screen_fn=screen,
-                   finalists=args.oracle_finalists, prefetch=lambda cands: capture_all(ep, init, cands))
+                   finalists=args.oracle_finalists, prefetch=lambda cands: capture_all(ep, init, cands),
+                   scorer=getattr(args, "view_scorer", None))
         seconds = d.seconds
         if prebuilt and grid_field.reads > reads:  # the decision used that grid: its cost is the decision's
             seconds += grid_field.build_seconds
@@ -352,7 +356,7 @@ def append_rows(path: Path, rows: list[dict], fields: list[str] = FIELDS) -> Non
         os.fsync(f.fileno())
 
 
-RESUME_KEYS = ("dataset_checksum", "checkpoint_sha256", "preset", "uncertainty", "grid", "direct",
+RESUME_KEYS = ("dataset_checksum", "checkpoint_sha256", "preset", "uncertainty", "scorer", "grid", "direct",
                "iou_points", "iou_margin", "oracle_points", "oracle_screen", "oracle_finalists", "seed", "gradient_steps", "psnr_views", "budget")
 # settings that config.json files of older runs do not record (they ran the exact oracle)
 LEGACY_RUN = {"oracle_points": 20000, "iou_margin": 0.5, "oracle_screen": 0.5, "oracle_finalists": None}
@@ -412,6 +416,13 @@ def main(argv=None) -> int:
         preset, cfg = resolve_preset(args.preset, state)
     except ValueError as exc:
         fail(str(exc))
+    args.view_scorer = None
+    if args.scorer is not None:
+        from nbv.scorer import ScorerError, load_scorer
+        try:
+            args.view_scorer = load_scorer(args.scorer)
+        except ScorerError as exc:
+            fail(f"--scorer {exc}")
     check_writable_dir(args.out, "--out")
     shard_i, shard_n = args.shard
     ids = [oid for k, oid in enumerate(ids) if k % shard_n == shard_i]
@@ -419,7 +430,10 @@ def main(argv=None) -> int:
     run_config = {
         "data": str(args.data), "dataset_checksum": manifest["checksum"], "checkpoint": str(args.checkpoint),
         "checkpoint_sha256": sha256(args.checkpoint), "split": args.split, "policies": args.policy_list, "inits": args.inits,
-        "budget": args.budget, "preset": preset, "uncertainty": {k: v for k, v in vars(cfg).items()}, "grid": args.grid,
+        "budget": args.budget, "preset": preset, "uncertainty": {k: v for k, v in vars(cfg).items()},
+        "scorer": None if args.view_scorer is None else args.view_scorer.digest(),
+        "scorer_file": None if args.scorer is None else str(args.scorer),
+        "grid": args.grid,
         "direct": args.direct, "iou_points": args.iou_points, "iou_margin": args.iou_margin, "oracle_points": args.oracle_points,
         **oracle_screening(args), "seed": args.seed, "supervision": "2d" if two_d else "3d",
         "gradient_steps": args.gradient_steps, "psnr_views": args.psnr_views if two_d else 0}

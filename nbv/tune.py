@@ -25,6 +25,9 @@ the full preset on the same decisions.
 silhouette and depth against Mitsuba's exact ones on the same rays; uses GT) and scores picking
 the largest one: how much any uncertainty that predicted the view error perfectly would gain.
 
+``--features`` records every candidate's view features (nbv.scorer.FEATURES, from the same
+cached occupancy and the acquired masks): the training and test data of ``python -m nbv.learn``.
+
 A held-out estimate (``--folds``: the best setting of the other object folds picks each fold's
 views) says how much of the best setting's gain is selection luck on these objects.
 
@@ -93,6 +96,8 @@ def parse_args(argv=None):
                    help="score the paper's ablations of this preset (a name or a preset .json) beside the grid")
     p.add_argument("--true-error", action="store_true",
                    help="record each candidate's true view error (uses GT) and score picking the largest")
+    p.add_argument("--features", action="store_true",
+                   help="record each candidate's view features (nbv.scorer.FEATURES): training data of python -m nbv.learn")
     p.add_argument("--folds", type=positive_int, default=5,
                    help="object folds for the held-out estimate of the tuned gain (1: none)")
     return p.parse_args(argv)
@@ -159,7 +164,8 @@ def tune_episode(ep, init: int, base_field, decision_field, base_cfg, grid: list
     (ValueError otherwise). ``ensemble`` (an EnsembleField, or None) follows the trajectory's views;
     each decision then also holds its ``epistemic`` scores per variant (20,); with ``ablation_cfg``
     (a preset) its ``ablation`` scores, per ablation of that preset (20,); with ``args.true_error``
-    its ``true_error`` per kind of :data:`TRUE_ERRORS` (20,)."""
+    its ``true_error`` per kind of :data:`TRUE_ERRORS` (20,); with ``args.features`` its ``features``
+    (20, F) of nbv.scorer.FEATURES."""
     from nbv.policies import admissible_positions
     from nbv.run import acquire, first_position, iou_after_each, policy_rng
     from nbv.uncertainty import EPISTEMIC_VARIANTS, ablations, epistemic_view_scores, view_uncertainty
@@ -198,6 +204,9 @@ def tune_episode(ep, init: int, base_field, decision_field, base_cfg, grid: list
         if args.true_error:
             errors = [candidate_true_error(ep, decision_field, c, base_cfg) for c in cands]
             out[-1]["true_error"] = {k: [e[k] for e in errors] for k in TRUE_ERRORS}
+        if args.features:
+            from nbv.scorer import candidate_features
+            out[-1]["features"] = candidate_features(decision_field, cands, np.array(acquired), base_cfg).tolist()
         if ensemble is not None:
             scores = [epistemic_view_scores(m, t, base_cfg) for m in candidate_samples(ensemble, cands, base_cfg, True)[0]]
             out[-1]["epistemic"] = {k: [s[k] for s in scores] for k in EPISTEMIC_VARIANTS}
@@ -332,7 +341,7 @@ def open_ensemble(model, paths: list[str] | None, resolution: int):
     return EnsembleField([CachedField(ModelField(m), resolution) for m in members])
 
 
-SEARCH_DEFAULTS = {"seed": 0, "true_error": False}
+SEARCH_DEFAULTS = {"seed": 0, "true_error": False, "feature_names": None}
 """What an episode file written before a key existed searched with (absent keys otherwise: None)."""
 
 
@@ -341,6 +350,7 @@ def main(argv=None) -> int:
     from model.cli import open_checkpoint_and_split
     from nbv.fields import CachedField, ModelField
     from nbv.run import Episode
+    from nbv.scorer import FEATURES
     from nbv.uncertainty import PRESETS, load_preset, resolve_preset
     model, state, ids, manifest = open_checkpoint_and_split(args.checkpoint, args.data, args.split, args.objects)
     try:
@@ -373,7 +383,8 @@ def main(argv=None) -> int:
     # what a saved episode must have been searched with to be reused (the base's fields outside the
     # grid change the uncertainties too); search_id_saved: as an episode file holds it (lists)
     search_id = {"grid": search, "base": base_name, "budget": args.budget, "seed": args.seed,
-                 "ensemble": ensemble_names, "ablations": args.ablations, "true_error": args.true_error}
+                 "ensemble": ensemble_names, "ablations": args.ablations, "true_error": args.true_error,
+                 "feature_names": list(FEATURES) if args.features else None}
     search_id_saved = json.loads(json.dumps(search_id))
     decisions = []
     for oid, init in tqdm([(o, i) for o in ids for i in range(args.inits)], desc="tune episodes", unit="ep"):

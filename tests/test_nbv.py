@@ -287,6 +287,7 @@ def test_run_and_resume_after_kill(small_dataset, tiny_checkpoint, tmp_path):
     (["--iou-margin", "0.7"], "--iou-margin"),
     (["--oracle-screen", "-1"], "--oracle-screen"),
     (["--checkpoint", "/nonexistent.pt"], "not found"),
+    (["--scorer", "/nonexistent.json"], "scorer file not found"),
     (["--split", "test", "--data", "EMPTY"], "split 'test'"),
 ])
 def test_run_bad_input(small_dataset, tiny_checkpoint, tmp_path, extra, needle):

@@ -1,0 +1,181 @@
+"""Fit the learned view scorer (nbv.scorer) to measured IoU gains: ``python -m nbv.learn``.
+
+The training data are nbv.tune's one-step decisions searched with ``--features``: at every decision
+of random trajectories, 20 admissible candidates, each one's view features and its true IoU gain
+(a Mitsuba capture and the exact IoU). Features and gains are standardised within each decision
+and a ridge regression maps one to the other; its strength is chosen by object-fold cross
+validation on the training decisions, scoring what matters: the mean IoU gain of the pick.
+
+``--test DIR`` (other objects, searched the same way) scores the fitted scorer's pick beside
+random, the oracle and each single feature's pick (u_tuned is the preset tuned-3d), with a paired
+bootstrap interval over objects of learned minus tuned-3d. Writes ``--out`` (the scorer, usable as
+``nbv.run --scorer FILE``; with its fit and test numbers) and prints the tables.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from nbv.scorer import FEATURES, LearnedScorer, standardise
+from render.cli import fail
+
+ALPHAS = (0.01, 0.1, 1.0, 10.0, 100.0, 1000.0)
+
+
+def load_decisions(folders: list[Path]) -> dict:
+    """Decisions of nbv.tune outputs searched with --features: ``x`` (D, N, F), ``gains`` (D, N),
+    ``objects`` (D,) (folder-qualified ids), ``steps`` (D,). Exits with a one-line error naming a
+    folder that is not such an output."""
+    xs, gains, objects, steps = [], [], [], []
+    for folder in folders:
+        files = sorted((folder / "episodes").glob("*.json"))
+        if not files:
+            fail(f"{folder}: no episodes/*.json (not an nbv.tune output)")
+        for f in files:
+            saved = json.loads(f.read_text())
+            if saved.get("feature_names") != list(FEATURES):
+                fail(f"{f}: searched without --features (or with other features than {', '.join(FEATURES)})")
+            for d in saved["decisions"]:
+                xs.append(d["features"])
+                gains.append(d["gains"])
+                objects.append(f"{folder}/{d['object']}")
+                steps.append(d["step"])
+    return {"x": np.array(xs, np.float64), "gains": np.array(gains, np.float64), "objects": np.array(objects),
+            "steps": np.array(steps)}
+
+
+def fit_ridge(x: np.ndarray, gains: np.ndarray, alpha: float) -> np.ndarray:
+    """Weights (F,) of the ridge regression of per-decision standardised gains on per-decision
+    standardised features. x (D, N, F), gains (D, N)."""
+    a = np.concatenate([standardise(xi) for xi in x])                     # (D*N, F)
+    y = np.concatenate([standardise(g[:, None])[:, 0] for g in gains])     # (D*N,)
+    return np.linalg.solve(a.T @ a + alpha * len(x) * np.eye(a.shape[1]), a.T @ y)
+
+
+def pick_gains(scores: np.ndarray, gains: np.ndarray) -> np.ndarray:
+    """(D,) the IoU gain of each decision's highest-scoring candidate. scores, gains (D, N)."""
+    return np.take_along_axis(gains, np.nanargmax(np.where(np.isnan(scores), -np.inf, scores), -1)[:, None], -1)[:, 0]
+
+
+def scores_of(weights: np.ndarray, x: np.ndarray) -> np.ndarray:
+    return np.stack([standardise(xi) @ weights for xi in x])
+
+
+def object_folds(objects: np.ndarray, folds: int) -> np.ndarray:
+    """(D,) fold of each decision: objects dealt round robin over their sorted ids."""
+    ids = sorted(set(objects))
+    fold_of = {o: i % folds for i, o in enumerate(ids)}
+    return np.array([fold_of[o] for o in objects])
+
+
+def cross_validate(data: dict, columns: list[int], folds: int) -> dict[float, float]:
+    """Mean held-out gain of the pick per ridge strength (object folds)."""
+    fold = object_folds(data["objects"], folds)
+    x = data["x"][..., columns]
+    out = {}
+    for alpha in ALPHAS:
+        got = np.empty(len(x))
+        for f in range(folds):
+            w = fit_ridge(x[fold != f], data["gains"][fold != f], alpha)
+            got[fold == f] = pick_gains(scores_of(w, x[fold == f]), data["gains"][fold == f])
+        out[alpha] = float(got.mean())
+    return out
+
+
+def paired_bootstrap(a: np.ndarray, b: np.ndarray, objects: np.ndarray, samples: int = 2000, seed: int = 0) -> tuple:
+    """Mean of a - b over decisions and its 95 % interval, resampling objects (with their decisions)."""
+    ids = sorted(set(objects))
+    per = {o: (a - b)[objects == o] for o in ids}
+    rng = np.random.default_rng(seed)
+    means = []
+    for _ in range(samples):
+        chosen = rng.integers(len(ids), size=len(ids))
+        means.append(np.concatenate([per[ids[i]] for i in chosen]).mean())
+    return float((a - b).mean()), float(np.quantile(means, 0.025)), float(np.quantile(means, 0.975))
+
+
+def evaluate(weights: np.ndarray, columns: list[int], data: dict) -> dict:
+    """The learned pick, random, the oracle and every single feature's pick (all steps and per step)."""
+    gains, steps = data["gains"], data["steps"]
+    picks = {"learned": pick_gains(scores_of(weights, data["x"][..., columns]), gains),
+             "random": gains.mean(-1), "oracle": gains.max(-1)}
+    for j, name in enumerate(FEATURES):
+        picks[name] = pick_gains(data["x"][..., j], gains)
+    table = {name: {"gain": float(v.mean()), **{f"step{s}": float(v[steps == s].mean()) for s in sorted(set(steps))}}
+             for name, v in picks.items()}
+    diff, lo, hi = paired_bootstrap(picks["learned"], picks["u_tuned"], data["objects"])
+    gap = table["oracle"]["gain"] - table["random"]["gain"]
+    return {"decisions": int(len(gains)), "objects": int(len(set(data["objects"]))), "picks": table,
+            "learned_minus_tuned": {"mean": diff, "ci_low": lo, "ci_high": hi},
+            "gap_closed": {k: (table[k]["gain"] - table["random"]["gain"]) / gap if gap > 0 else float("nan")
+                           for k in ("learned", "u_tuned")}}
+
+
+def parse_args(argv=None):
+    p = argparse.ArgumentParser(prog="python -m nbv.learn", description=__doc__.splitlines()[0])
+    p.add_argument("--train", required=True, help="nbv.tune output folders searched with --features, comma-separated")
+    p.add_argument("--test", type=Path, default=None, help="an nbv.tune output on other objects, searched the same way")
+    p.add_argument("--features", default=",".join(FEATURES), help="the features the scorer uses, comma-separated")
+    p.add_argument("--folds", type=int, default=5, help="object folds of the cross validation (>= 2)")
+    p.add_argument("--out", type=Path, required=True, help="the scorer file (.json) to write")
+    args = p.parse_args(argv)
+    args.feature_list = [s.strip() for s in args.features.split(",") if s.strip()]
+    bad = [s for s in args.feature_list if s not in FEATURES]
+    if bad or not args.feature_list:
+        p.error(f"--features: unknown {', '.join(bad) or '(empty)'}; choose from {', '.join(FEATURES)}")
+    if args.folds < 2:
+        p.error("--folds: at least 2")
+    if args.out.suffix != ".json":
+        p.error(f"--out {args.out}: must be a .json file")
+    return args
+
+
+def main(argv=None) -> int:
+    args = parse_args(argv)
+    from eval.decisions import write_json_atomic
+    train = load_decisions([Path(s) for s in args.train.split(",") if s.strip()])
+    if len(set(train["objects"])) < args.folds:
+        fail(f"--train: {len(set(train['objects']))} objects, fewer than --folds {args.folds}")
+    columns = [FEATURES.index(n) for n in args.feature_list]
+    cv = cross_validate(train, columns, args.folds)
+    alpha = max(cv, key=cv.get)
+    w_sub = fit_ridge(train["x"][..., columns], train["gains"], alpha)
+    weights = np.zeros(len(FEATURES))
+    weights[columns] = w_sub
+    info = {"train": args.train, "train_decisions": int(len(train["x"])), "train_objects": int(len(set(train["objects"]))),
+            "features_used": args.feature_list, "alpha": alpha, "cv_gain": {str(k): v for k, v in cv.items()},
+            "train_fit": evaluate(weights, list(range(len(FEATURES))), train)}
+    if args.test is not None:
+        info["test_dir"] = str(args.test)
+        info["test"] = evaluate(weights, list(range(len(FEATURES))), load_decisions([args.test]))
+    scorer = LearnedScorer(FEATURES, weights, info)
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    write_json_atomic(args.out, scorer.to_json())
+    print(f"trained on {info['train_decisions']} decisions of {info['train_objects']} objects; ridge alpha {alpha:g} "
+          f"(cross-validated gain of the pick: " + ", ".join(f"{k:g}: {v:+.4f}" for k, v in cv.items()) + ")")
+    print("weights (standardised features):")
+    for n, w in zip(FEATURES, weights):
+        if n in args.feature_list:
+            print(f"  {n:>18} {w:+.3f}")
+    for key, title in (("train_fit", "training decisions (in sample)"), ("test", f"test decisions ({args.test})")):
+        if key not in info:
+            continue
+        r = info[key]
+        steps = [k for k in r["picks"]["random"] if k.startswith("step")]
+        print(f"{title}: {r['decisions']} decisions, {r['objects']} objects; mean IoU gain of the pick")
+        print(f"{'pick':>18}{'all':>9}" + "".join(f"{s:>9}" for s in steps))
+        for name, row in r["picks"].items():
+            print(f"{name:>18}{row['gain']:>+9.4f}" + "".join(f"{row[s]:>+9.4f}" for s in steps))
+        d = r["learned_minus_tuned"]
+        print(f"learned - tuned-3d: {d['mean']:+.4f} [{d['ci_low']:+.4f}, {d['ci_high']:+.4f}] (95 %, objects resampled); "
+              f"gap closed: learned {r['gap_closed']['learned']:.1%}, tuned-3d {r['gap_closed']['u_tuned']:.1%}")
+    print(f"scorer: {args.out} (nbv.run --scorer {args.out})")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

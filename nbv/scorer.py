@@ -1,0 +1,151 @@
+"""A learned view scorer (beyond the paper): the candidates of a decision ranked by a linear model
+of view features, fitted to measured IoU gains (``python -m nbv.learn``).
+
+The paper ranks views by one hand-designed uncertainty. The features here are that uncertainty
+(two presets) and its terms, visual-hull terms from the acquired exact masks, and the geometry of
+the candidate against the acquired views; all come from what a decision has anyway (the cached
+occupancy along the candidate's rays, the acquired views). Features are standardised within each
+decision (over its candidates), so the model ranks candidates; it never sees a gain's scale.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from model.visual_hull import visual_hull
+from nbv.uncertainty import PRESETS, depth_uncertainty, inside_cube, silhouette, silhouette_uncertainty, view_uncertainty
+from render.camera import CUBE_HALF, RADIUS
+
+FEATURES = ("u_tuned", "u_paper", "u_sil", "u_depth", "silhouette", "boundary", "surface", "haze", "hull",
+            "hull_excess", "hull_gap", "min_dist", "mean_dist", "min_antipode_dist", "elevation")
+"""Per candidate view (means over its rays unless said): ``u_tuned``, ``u_paper``: the view
+uncertainty of presets tuned-3d and paper-3d; ``u_sil``: silhouette uncertainty (lambda_s = 2);
+``u_depth``: tuned-3d's depth uncertainty; ``silhouette``: s = 1 - T; ``boundary``: share of rays
+with 0.1 < s < 0.9; ``surface``: share of rays some sample of which has o > 0.5; ``haze``: share
+with s > 0.5 but no such sample; ``hull``: share of rays through the visual hull of the acquired
+masks; ``hull_excess``: share through the hull that miss the predicted surface (what the view could
+carve or find); ``hull_gap``: mean over rays hitting both of (first surface sample - first hull
+sample) / cube side (hidden concavity in front of the surface); ``min_dist``, ``mean_dist``,
+``min_antipode_dist``: camera distance to the nearest acquired view, to all of them on average,
+to the nearest antipode of one, / radius; ``elevation``: |z| / radius."""
+
+
+def view_features(points: torch.Tensor, occ: torch.Tensor, t: torch.Tensor, position, acquired: np.ndarray,
+                  views: list[dict]) -> np.ndarray:
+    """The :data:`FEATURES` of one candidate view.
+
+    Args:
+        points: (M, S, 3) samples along the view's rays; occ: (M, S) occupancy there; t: (S,).
+        position: (3,) the candidate camera; acquired: (K, 3) acquired cameras;
+        views: the field's acquired views (``mask`` (R, R) bool and ``c2w`` (4, 4) each), for the hull.
+    Returns:
+        (F,) float64.
+    """
+    occ = occ.to(torch.float64)
+    s = silhouette(occ)
+    above = occ > 0.5
+    hit = above.any(-1)
+    S = occ.shape[-1]
+    if views:
+        flat = points.reshape(-1, 3).detach().numpy().astype(np.float64)
+        inside = visual_hull(np.stack([v["mask"] for v in views]), np.stack([v["c2w"] for v in views]), flat)
+        in_hull = torch.as_tensor(inside.reshape(occ.shape) > 0) & inside_cube(points)
+    else:
+        in_hull = inside_cube(points)
+    hull_hit = in_hull.any(-1)
+    first_surface = torch.where(hit, above.to(torch.int8).argmax(-1), torch.full_like(hit, S, dtype=torch.long))
+    first_hull = torch.where(hull_hit, in_hull.to(torch.int8).argmax(-1), torch.full_like(hit, S, dtype=torch.long))
+    both = hit & hull_hit
+    step = float(t[1] - t[0]) if len(t) > 1 else 0.0
+    gap = ((first_surface - first_hull).clamp_min(0).to(torch.float64) * step / (2 * CUBE_HALF))[both]
+    p = np.asarray(position, np.float64)
+    acquired = np.asarray(acquired, np.float64).reshape(-1, 3)
+    d = np.linalg.norm(acquired - p, axis=-1) / RADIUS if len(acquired) else np.full(1, 2.0)
+    da = np.linalg.norm(-acquired - p, axis=-1) / RADIUS if len(acquired) else np.full(1, 2.0)
+    values = {
+        "u_tuned": float(view_uncertainty(occ, t, PRESETS["tuned-3d"])),
+        "u_paper": float(view_uncertainty(occ, t, PRESETS["paper-3d"])),
+        "u_sil": float(silhouette_uncertainty(s, 2.0).mean()),
+        "u_depth": float(depth_uncertainty(occ, t, PRESETS["tuned-3d"]).mean()),
+        "silhouette": float(s.mean()),
+        "boundary": float(((s > 0.1) & (s < 0.9)).double().mean()),
+        "surface": float(hit.double().mean()),
+        "haze": float(((s > 0.5) & ~hit).double().mean()),
+        "hull": float(hull_hit.double().mean()),
+        "hull_excess": float((hull_hit & ~hit).double().mean()),
+        "hull_gap": float(gap.mean()) if len(gap) else 0.0,
+        "min_dist": float(d.min()), "mean_dist": float(d.mean()), "min_antipode_dist": float(da.min()),
+        "elevation": float(abs(p[2]) / RADIUS),
+    }
+    return np.array([values[k] for k in FEATURES])
+
+
+def standardise(x: np.ndarray) -> np.ndarray:
+    """(N, F) -> (N, F): each column centred and scaled to unit std over the N rows (0 where constant)."""
+    x = np.asarray(x, np.float64)
+    sd = x.std(0)
+    return np.where(sd > 1e-12, (x - x.mean(0)) / np.where(sd > 1e-12, sd, 1.0), 0.0)
+
+
+class ScorerError(ValueError):
+    """A scorer file that cannot be used; the message names it."""
+
+
+@dataclass
+class LearnedScorer:
+    """A linear ranking of candidates: score = standardise(features) @ weights."""
+    features: tuple[str, ...]
+    weights: np.ndarray          # (F,)
+    info: dict                   # how it was fitted and what it measured
+
+    def score(self, x: np.ndarray) -> np.ndarray:
+        """(N, F) features of one decision's candidates -> (N,) scores (higher: acquire first)."""
+        return standardise(x) @ self.weights
+
+    def to_json(self) -> dict:
+        return {"kind": "nbv-linear-view-scorer", "features": list(self.features),
+                "weights": [float(w) for w in self.weights], "info": self.info}
+
+    def digest(self) -> str:
+        """A short hash of the features and weights (what a run must match to resume)."""
+        body = json.dumps({"features": list(self.features), "weights": [float(w) for w in self.weights]})
+        return hashlib.sha256(body.encode()).hexdigest()[:16]
+
+
+def load_scorer(path: Path) -> LearnedScorer:
+    """Raises ScorerError with a one-line reason naming the file."""
+    try:
+        data = json.loads(Path(path).read_text())
+    except FileNotFoundError:
+        raise ScorerError(f"{path}: scorer file not found") from None
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise ScorerError(f"{path}: not a scorer file ({exc})") from None
+    if not isinstance(data, dict) or data.get("kind") != "nbv-linear-view-scorer":
+        raise ScorerError(f"{path}: not a scorer file (written by python -m nbv.learn)")
+    names, weights = tuple(data.get("features", ())), data.get("weights", ())
+    unknown = set(names) - set(FEATURES)
+    if unknown or len(names) != len(weights) or not names:
+        raise ScorerError(f"{path}: features {sorted(unknown) or names} do not match this version's {FEATURES}")
+    w = np.zeros(len(FEATURES))
+    for n, v in zip(names, weights):
+        w[FEATURES.index(n)] = float(v)
+    return LearnedScorer(FEATURES, w, data.get("info", {}))
+
+
+def candidate_features(field_, positions: np.ndarray, acquired: np.ndarray, cfg) -> np.ndarray:
+    """(N, F) features of the candidate cameras ``positions`` (N, 3) for the field's current views,
+    along the rays of ``cfg`` (resolution, samples)."""
+    from nbv.uncertainty import rays_from_position, sample_points
+    out = []
+    with torch.no_grad():
+        for pos in positions:
+            o, d = rays_from_position(torch.as_tensor(pos, dtype=torch.float64), cfg.resolution)
+            pts, t = sample_points(o, d, cfg.samples)
+            occ = field_.occupancy(pts).to(t.dtype)
+            out.append(view_features(pts, occ, t, pos, acquired, field_.views))
+    return np.array(out)

@@ -1,0 +1,161 @@
+"""The learned view scorer: hand-computed features, the ridge fit, the candidate policy with a scorer, nbv.learn."""
+import json
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+import torch
+
+from conftest import run_module
+from nbv.learn import fit_ridge, pick_gains, scores_of
+from nbv.policies import candidate_policy
+from nbv.scorer import FEATURES, LearnedScorer, ScorerError, load_scorer, standardise, view_features
+from nbv.uncertainty import PRESETS, view_uncertainty
+from test_nbv import SoftBoxField
+
+
+def _two_rays():
+    """Two rays of four samples, all inside the cube; t = 0.4, 0.5, 0.6, 0.7."""
+    t = torch.tensor([0.4, 0.5, 0.6, 0.7], dtype=torch.float64)
+    points = torch.zeros(2, 4, 3, dtype=torch.float64)
+    points[..., 0] = t - 0.55                                      # x in [-0.15, 0.15]
+    occ = torch.tensor([[0.1, 0.6, 0.2, 0.0], [0.3, 0.3, 0.3, 0.3]], dtype=torch.float64)
+    return points, occ, t
+
+
+def test_view_features_by_hand():
+    points, occ, t = _two_rays()
+    f = dict(zip(FEATURES, view_features(points, occ, t, [0.8, 0, 0], np.array([[0, 0.8, 0]]), [])))
+    s1, s2 = 1 - 0.9 * 0.4 * 0.8 * 1.0, 1 - 0.7 ** 4                # 0.712, 0.7599
+    assert f["silhouette"] == pytest.approx((s1 + s2) / 2)
+    assert f["u_sil"] == pytest.approx(((1 - (2 * (s1 - 0.5)) ** 2) + (1 - (2 * (s2 - 0.5)) ** 2)) / 2)
+    assert f["boundary"] == 1.0                                      # both s in (0.1, 0.9)
+    assert f["surface"] == 0.5                                       # only ray 1 exceeds 0.5
+    assert f["haze"] == 0.5                                          # ray 2: s > 0.5, no sample above 0.5
+    assert f["hull"] == 1.0 and f["hull_excess"] == 0.5              # no views: the hull is the cube
+    assert f["hull_gap"] == pytest.approx(0.1 / 0.8)                 # ray 1: surface one sample behind the hull
+    assert f["min_dist"] == pytest.approx(math.sqrt(2)) and f["mean_dist"] == pytest.approx(math.sqrt(2))
+    assert f["min_antipode_dist"] == pytest.approx(math.sqrt(2)) and f["elevation"] == 0.0
+    assert f["u_tuned"] == pytest.approx(float(view_uncertainty(occ, t, PRESETS["tuned-3d"])))
+    assert f["u_paper"] == pytest.approx(float(view_uncertainty(occ, t, PRESETS["paper-3d"])))
+
+
+def test_hull_features_follow_the_acquired_masks():
+    points, occ, t = _two_rays()
+    from render import camera
+    c2w = camera.look_at(torch.tensor([0.0, 0.0, 0.8], dtype=torch.float64)).numpy()
+    for fill, hull in ((True, 1.0), (False, 0.0)):
+        views = [{"mask": np.full((16, 16), fill), "c2w": c2w}]
+        f = dict(zip(FEATURES, view_features(points, occ, t, [0.8, 0, 0], np.array([[0, 0, 0.8]]), views)))
+        assert f["hull"] == hull                                     # seen by the view: carved or not
+        assert f["hull_excess"] == (0.5 if fill else 0.0)
+
+
+def test_standardise_is_per_column_and_zero_for_constants():
+    x = np.array([[1.0, 5.0], [3.0, 5.0]])
+    assert np.allclose(standardise(x), [[-1, 0], [1, 0]])
+
+
+def test_ridge_recovers_a_planted_ranking():
+    rng = np.random.default_rng(0)
+    w_true = np.zeros(len(FEATURES))
+    w_true[[0, 3, 11]] = [1.0, -0.5, 0.8]
+    x = rng.normal(size=(200, 20, len(FEATURES))) * rng.uniform(0.5, 2, size=(200, 1, len(FEATURES)))
+    gains = np.stack([standardise(xi) @ w_true for xi in x]) * 0.01 + rng.normal(scale=0.002, size=(200, 20))
+    w = fit_ridge(x, gains, alpha=0.01)
+    assert np.dot(w, w_true) / np.linalg.norm(w) / np.linalg.norm(w_true) > 0.98
+    learned = pick_gains(scores_of(w, x), gains).mean()
+    assert learned > 0.9 * gains.max(-1).mean() and learned > gains.mean() + 0.01
+
+
+def test_candidate_policy_with_a_scorer_of_u_tuned_picks_what_tuned_3d_picks():
+    cfg = replace(PRESETS["tuned-3d"], resolution=16, samples=64)
+    weights = np.zeros(len(FEATURES))
+    weights[FEATURES.index("u_tuned")] = 1.0
+    scorer = LearnedScorer(FEATURES, weights, {})
+    acquired = np.array([[0.0, 0.0, 0.8]])
+    for seed in range(3):
+        a = candidate_policy(SoftBoxField(), acquired, np.random.default_rng(seed), cfg)
+        b = candidate_policy(SoftBoxField(), acquired, np.random.default_rng(seed), cfg, scorer=scorer)
+        assert np.allclose(a.candidates, b.candidates) and np.allclose(a.position, b.position)
+        assert np.allclose(standardise(a.candidate_uncertainty[:, None])[:, 0], b.candidate_uncertainty)
+
+
+def test_load_scorer_names_the_file_on_bad_input(tmp_path):
+    with pytest.raises(ScorerError, match="not found"):
+        load_scorer(tmp_path / "missing.json")
+    (tmp_path / "other.json").write_text(json.dumps({"kind": "something"}))
+    with pytest.raises(ScorerError, match="other.json"):
+        load_scorer(tmp_path / "other.json")
+    (tmp_path / "old.json").write_text(json.dumps({"kind": "nbv-linear-view-scorer", "features": ["gone"], "weights": [1]}))
+    with pytest.raises(ScorerError, match="gone"):
+        load_scorer(tmp_path / "old.json")
+
+
+def _fake_tune_output(folder, objects, rng, with_features=True):
+    """An nbv.tune output whose gains follow min_dist (plus noise)."""
+    (folder / "episodes").mkdir(parents=True)
+    j = FEATURES.index("min_dist")
+    for o in range(objects):
+        decisions = []
+        for step in (2, 3):
+            x = rng.uniform(size=(20, len(FEATURES)))
+            gains = 0.05 * x[:, j] + rng.normal(scale=0.005, size=20)
+            decisions.append({"object": f"obj{o}", "init": 0, "step": step, "gains": gains.tolist(),
+                              **({"features": x.tolist()} if with_features else {})})
+        saved = {"feature_names": list(FEATURES) if with_features else None, "decisions": decisions}
+        (folder / "episodes" / f"obj{o}-0.json").write_text(json.dumps(saved))
+
+
+def test_learn_cli_fits_tests_and_writes_a_loadable_scorer(tmp_path):
+    rng = np.random.default_rng(1)
+    _fake_tune_output(tmp_path / "train", 10, rng)
+    _fake_tune_output(tmp_path / "test", 6, rng)
+    out = tmp_path / "scorer.json"
+    proc = run_module("nbv.learn", "--train", str(tmp_path / "train"), "--test", str(tmp_path / "test"), "--out", str(out))
+    assert proc.returncode == 0, proc.stderr
+    scorer = load_scorer(out)
+    assert FEATURES[int(np.argmax(np.abs(scorer.weights)))] == "min_dist"
+    test = scorer.info["test"]
+    assert test["picks"]["learned"]["gain"] > test["picks"]["random"]["gain"] + 0.01
+    assert "learned - tuned-3d" in proc.stdout
+
+    _fake_tune_output(tmp_path / "plain", 6, rng, with_features=False)
+    proc = run_module("nbv.learn", "--train", str(tmp_path / "plain"), "--out", str(tmp_path / "s2.json"))
+    assert proc.returncode == 2 and "searched without --features" in proc.stderr
+    assert "Traceback" not in proc.stderr and not (tmp_path / "s2.json").exists()
+
+
+def test_tune_features_learn_and_run_with_the_scorer(small_dataset, tiny_checkpoint, tmp_path):
+    from test_nbv import RUN, read_csv
+    common = ["--data", str(small_dataset), "--checkpoint", str(tiny_checkpoint), "--split", "all", "--objects", "2",
+              "--budget", "3", "--iou-points", "1000", "--grid", "16", "--search",
+              "lambda_s=4;lambda_u=1;lambda_t=8;lambda_d=0.5;lam=0"]
+    r = run_module("nbv.tune", *common, "--out", str(tmp_path / "plain"))
+    assert r.returncode == 0, r.stderr[-3000:]
+    r = run_module("nbv.tune", *common, "--features", "--gains-from", str(tmp_path / "plain"), "--out", str(tmp_path / "t"))
+    assert r.returncode == 0, r.stderr[-3000:]
+    for episode in (tmp_path / "t" / "episodes").glob("*.json"):
+        saved = json.loads(episode.read_text())
+        assert saved["feature_names"] == list(FEATURES)
+        for d in saved["decisions"]:
+            x = np.array(d["features"])
+            assert x.shape == (20, len(FEATURES)) and np.isfinite(x).all()
+            # the feature u_tuned is the grid's (tuned-3d) uncertainty of the same candidates
+            assert np.allclose(x[:, FEATURES.index("u_tuned")], d["uncertainty"][0], rtol=1e-6)
+    scorer = tmp_path / "scorer.json"
+    r = run_module("nbv.learn", "--train", str(tmp_path / "t"), "--folds", "2", "--out", str(scorer))
+    assert r.returncode == 0, r.stderr[-3000:]
+    run = ["--data", str(small_dataset), "--checkpoint", str(tiny_checkpoint), *RUN, "--policies", "candidate",
+           "--threads", "1", "--objects", "1", "--inits", "1"]
+    r = run_module("nbv.run", *run, "--scorer", str(scorer), "--out", str(tmp_path / "run"))
+    assert r.returncode == 0, r.stderr[-3000:]
+    config = json.loads((tmp_path / "run" / "config.json").read_text())
+    assert config["scorer"] == load_scorer(scorer).digest()
+    for row in read_csv(tmp_path / "run" / "episodes.csv"):
+        if row["step"] != "1":
+            scores = json.loads(row["candidate_uncertainty"])
+            assert len(scores) == 20 and float(row["uncertainty"]) == pytest.approx(max(scores), abs=1e-5)
+    r = run_module("nbv.run", *run, "--out", str(tmp_path / "run"))                   # same folder, no scorer
+    assert r.returncode != 0 and "scorer" in r.stderr and "Traceback" not in r.stderr
