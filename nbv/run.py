@@ -407,6 +407,13 @@ def _policies_so_far(path: Path, policies: list[str]) -> list[str]:
 
 def main(argv=None) -> int:
     args = parse_args(argv)
+    args.view_scorer = None
+    if args.scorer is not None:
+        from nbv.scorer import ScorerError, load_scorer
+        try:
+            args.view_scorer = load_scorer(args.scorer)
+        except ScorerError as exc:
+            fail(f"--scorer {exc}")
     from nbv.uncertainty import resolve_preset
     from model.cli import open_checkpoint_and_split
     from render.dataset import sha256
@@ -416,13 +423,6 @@ def main(argv=None) -> int:
         preset, cfg = resolve_preset(args.preset, state)
     except ValueError as exc:
         fail(str(exc))
-    args.view_scorer = None
-    if args.scorer is not None:
-        from nbv.scorer import ScorerError, load_scorer
-        try:
-            args.view_scorer = load_scorer(args.scorer)
-        except ScorerError as exc:
-            fail(f"--scorer {exc}")
     check_writable_dir(args.out, "--out")
     shard_i, shard_n = args.shard
     ids = [oid for k, oid in enumerate(ids) if k % shard_n == shard_i]
