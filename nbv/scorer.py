@@ -18,7 +18,7 @@ import numpy as np
 import torch
 
 from model.visual_hull import visual_hull
-from nbv.uncertainty import PRESETS, depth_uncertainty, inside_cube, silhouette, silhouette_uncertainty, view_uncertainty
+from nbv.uncertainty import PRESETS, inside_cube, ray_uncertainty, silhouette_uncertainty, view_uncertainty
 from render.camera import CUBE_HALF, RADIUS
 
 FEATURES = ("u_tuned", "u_paper", "u_sil", "u_depth", "silhouette", "boundary", "surface", "haze", "hull",
@@ -47,7 +47,8 @@ def view_features(points: torch.Tensor, occ: torch.Tensor, t: torch.Tensor, posi
         (F,) float64.
     """
     occ = occ.to(torch.float64)
-    s = silhouette(occ)
+    tuned = ray_uncertainty(occ, t, PRESETS["tuned-3d"])
+    s = tuned["silhouette"]
     above = occ > 0.5
     hit = above.any(-1)
     S = occ.shape[-1]
@@ -68,10 +69,10 @@ def view_features(points: torch.Tensor, occ: torch.Tensor, t: torch.Tensor, posi
     d = np.linalg.norm(acquired - p, axis=-1) / RADIUS if len(acquired) else np.full(1, 2.0)
     da = np.linalg.norm(-acquired - p, axis=-1) / RADIUS if len(acquired) else np.full(1, 2.0)
     values = {
-        "u_tuned": float(view_uncertainty(occ, t, PRESETS["tuned-3d"])),
+        "u_tuned": float(tuned["u"].mean()),
         "u_paper": float(view_uncertainty(occ, t, PRESETS["paper-3d"])),
         "u_sil": float(silhouette_uncertainty(s, 2.0).mean()),
-        "u_depth": float(depth_uncertainty(occ, t, PRESETS["tuned-3d"]).mean()),
+        "u_depth": float(tuned["u_depth"].mean()),
         "silhouette": float(s.mean()),
         "boundary": float(((s > 0.1) & (s < 0.9)).double().mean()),
         "surface": float(hit.double().mean()),
