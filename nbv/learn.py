@@ -2,9 +2,12 @@
 
 The training data are nbv.tune's one-step decisions searched with ``--features``: at every decision
 of random trajectories, 20 admissible candidates, each one's view features and its true IoU gain
-(a Mitsuba capture and the exact IoU). Features and gains are standardised within each decision
-and a ridge regression maps one to the other; its strength is chosen by object-fold cross
-validation on the training decisions, scoring what matters: the mean IoU gain of the pick.
+(a Mitsuba capture and the exact IoU). Features and gains are standardised within each decision.
+The default objective is listwise: the weights maximise the expected standardised gain of a
+softmax pick over each decision's candidates (a smooth stand-in for the gain of the top pick),
+minus an L2 penalty; ``--objective ridge`` fits the gains by least squares instead. The penalty's
+strength is chosen by object-fold cross validation on the training decisions, scoring what
+matters: the mean IoU gain of the pick.
 
 ``--test DIR`` (other objects, searched the same way) scores the fitted scorer's pick beside
 random, the oracle and each single feature's pick (u_tuned is the preset tuned-3d), with a paired
@@ -23,7 +26,8 @@ import numpy as np
 from nbv.scorer import FEATURES, LearnedScorer, standardise
 from render.cli import fail
 
-ALPHAS = (0.01, 0.1, 1.0, 10.0, 100.0, 1000.0)
+ALPHAS = {"ridge": (0.01, 0.1, 1.0, 10.0, 100.0, 1000.0), "listwise": (0.001, 0.01, 0.1, 1.0)}
+LISTWISE_STEPS, LISTWISE_LR = 3000, 0.1
 
 
 def load_decisions(folders: list[Path]) -> dict:
@@ -56,6 +60,25 @@ def fit_ridge(x: np.ndarray, gains: np.ndarray, alpha: float) -> np.ndarray:
     return np.linalg.solve(a.T @ a + alpha * len(x) * np.eye(a.shape[1]), a.T @ y)
 
 
+def fit_listwise(x: np.ndarray, gains: np.ndarray, alpha: float) -> np.ndarray:
+    """Weights (F,) maximising mean_d sum_j softmax(z_d w)_j y_dj - alpha |w|^2, z: per-decision
+    standardised features, y: per-decision standardised gains; x (D, N, F), gains (D, N). Plain
+    gradient ascent from w = 0 (deterministic)."""
+    z = np.stack([standardise(xi) for xi in x])                          # (D, N, F)
+    y = np.stack([standardise(g[:, None])[:, 0] for g in gains])         # (D, N)
+    w = np.zeros(z.shape[-1])
+    for _ in range(LISTWISE_STEPS):
+        s = z @ w
+        p = np.exp(s - s.max(1, keepdims=True))
+        p /= p.sum(1, keepdims=True)
+        expected = (p * y).sum(1, keepdims=True)
+        w += LISTWISE_LR * (((p * (y - expected))[..., None] * z).sum(1).mean(0) - 2 * alpha * w)
+    return w
+
+
+FITS = {"ridge": fit_ridge, "listwise": fit_listwise}
+
+
 def pick_gains(scores: np.ndarray, gains: np.ndarray) -> np.ndarray:
     """(D,) the IoU gain of each decision's highest-scoring candidate. scores, gains (D, N)."""
     return np.take_along_axis(gains, np.nanargmax(np.where(np.isnan(scores), -np.inf, scores), -1)[:, None], -1)[:, 0]
@@ -72,15 +95,15 @@ def object_folds(objects: np.ndarray, folds: int) -> np.ndarray:
     return np.array([fold_of[o] for o in objects])
 
 
-def cross_validate(data: dict, columns: list[int], folds: int) -> dict[float, float]:
-    """Mean held-out gain of the pick per ridge strength (object folds)."""
+def cross_validate(data: dict, columns: list[int], folds: int, objective: str) -> dict[float, float]:
+    """Mean held-out gain of the pick per penalty strength (object folds)."""
     fold = object_folds(data["objects"], folds)
     x = data["x"][..., columns]
     out = {}
-    for alpha in ALPHAS:
+    for alpha in ALPHAS[objective]:
         got = np.empty(len(x))
         for f in range(folds):
-            w = fit_ridge(x[fold != f], data["gains"][fold != f], alpha)
+            w = FITS[objective](x[fold != f], data["gains"][fold != f], alpha)
             got[fold == f] = pick_gains(scores_of(w, x[fold == f]), data["gains"][fold == f])
         out[alpha] = float(got.mean())
     return out
@@ -120,6 +143,8 @@ def parse_args(argv=None):
     p.add_argument("--train", required=True, help="nbv.tune output folders searched with --features, comma-separated")
     p.add_argument("--test", type=Path, default=None, help="an nbv.tune output on other objects, searched the same way")
     p.add_argument("--features", default=",".join(FEATURES), help="the features the scorer uses, comma-separated")
+    p.add_argument("--objective", default="listwise", choices=tuple(FITS),
+                   help="listwise: the expected gain of a softmax pick; ridge: least squares on the gains")
     p.add_argument("--folds", type=int, default=5, help="object folds of the cross validation (>= 2)")
     p.add_argument("--out", type=Path, required=True, help="the scorer file (.json) to write")
     args = p.parse_args(argv)
@@ -141,13 +166,13 @@ def main(argv=None) -> int:
     if len(set(train["objects"])) < args.folds:
         fail(f"--train: {len(set(train['objects']))} objects, fewer than --folds {args.folds}")
     columns = [FEATURES.index(n) for n in args.feature_list]
-    cv = cross_validate(train, columns, args.folds)
+    cv = cross_validate(train, columns, args.folds, args.objective)
     alpha = max(cv, key=cv.get)
-    w_sub = fit_ridge(train["x"][..., columns], train["gains"], alpha)
+    w_sub = FITS[args.objective](train["x"][..., columns], train["gains"], alpha)
     weights = np.zeros(len(FEATURES))
     weights[columns] = w_sub
     info = {"train": args.train, "train_decisions": int(len(train["x"])), "train_objects": int(len(set(train["objects"]))),
-            "features_used": args.feature_list, "alpha": alpha, "cv_gain": {str(k): v for k, v in cv.items()},
+            "features_used": args.feature_list, "objective": args.objective, "alpha": alpha, "cv_gain": {str(k): v for k, v in cv.items()},
             "train_fit": evaluate(weights, list(range(len(FEATURES))), train)}
     if args.test is not None:
         info["test_dir"] = str(args.test)
@@ -155,7 +180,7 @@ def main(argv=None) -> int:
     scorer = LearnedScorer(FEATURES, weights, info)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     write_json_atomic(args.out, scorer.to_json())
-    print(f"trained on {info['train_decisions']} decisions of {info['train_objects']} objects; ridge alpha {alpha:g} "
+    print(f"trained on {info['train_decisions']} decisions of {info['train_objects']} objects; {args.objective} alpha {alpha:g} "
           f"(cross-validated gain of the pick: " + ", ".join(f"{k:g}: {v:+.4f}" for k, v in cv.items()) + ")")
     print("weights (standardised features):")
     for n, w in zip(FEATURES, weights):

@@ -1,10 +1,10 @@
 #!/usr/bin/env bash
 # Measurements recorded in docs/RESULTS.md; logs in results/logs/. Each argument names one step
-# (default: all, in this order): bench recon3d nbv3d analyse3d tune3d tune3d-12 nbv3d-tuned nbv3d-10 nbv3d-oracle3 nbv3d-val-antipodal xcheck nbv3d-full tune3d-21 bench-oracle spin nbv3d-full-s7 nbv3d-first5-s7 nbv3d-full-s8 recon2d nbv2d train2d-s8 recon2d-s8 nbv2d-s8 recon2d-full-s8 nbv2d-20x3-s8 train3d-s9 nbv3d-full-s9 recon3d-s9 tune3d-21-s9 train3d-s10 recon3d-s10-val recon3d-s10-test nbv3d-full-s10 probe40 tune3d-fresh60 tune3d-fresh60-wide nbv3d-test-fresh60-candidate tune2d-fresh20 extra800 train3d-s12 recon3d-s12-val recon3d-s12-test nbv3d-full-s12 train2d-s12 tune3d-fresh60-s12 recon2d-full-s12 nbv2d-20x3-s12 extra2000 train3d-s14 recon3d-s14-val recon3d-s14-test nbv3d-full-s14 tune3d-ensemble-s15 tune3d-ablations-s15 tune3d-true-error-s15 nbv3d-ablations-s15 tune2d-s15 nbv2d-20x10-s15 tune3d-probe-s16 tune3d-features-s16 learn-s16 nbv3d-scorer-s16
+# (default: all, in this order): bench recon3d nbv3d analyse3d tune3d tune3d-12 nbv3d-tuned nbv3d-10 nbv3d-oracle3 nbv3d-val-antipodal xcheck nbv3d-full tune3d-21 bench-oracle spin nbv3d-full-s7 nbv3d-first5-s7 nbv3d-full-s8 recon2d nbv2d train2d-s8 recon2d-s8 nbv2d-s8 recon2d-full-s8 nbv2d-20x3-s8 train3d-s9 nbv3d-full-s9 recon3d-s9 tune3d-21-s9 train3d-s10 recon3d-s10-val recon3d-s10-test nbv3d-full-s10 probe40 tune3d-fresh60 tune3d-fresh60-wide nbv3d-test-fresh60-candidate tune2d-fresh20 extra800 train3d-s12 recon3d-s12-val recon3d-s12-test nbv3d-full-s12 train2d-s12 tune3d-fresh60-s12 recon2d-full-s12 nbv2d-20x3-s12 extra2000 train3d-s14 recon3d-s14-val recon3d-s14-test nbv3d-full-s14 tune3d-ensemble-s15 tune3d-ablations-s15 tune3d-true-error-s15 nbv3d-ablations-s15 tune2d-s15 nbv2d-20x10-s15 tune3d-probe-s16 tune3d-features-s16 learn-s16 nbv3d-scorer-s16 tune2d-probe-s16 tune2d-features-s16 learn2d-s16 nbv2d-scorer-s16
 set -uo pipefail
 cd "$(dirname "$0")/.."
 mkdir -p results/logs
-steps=("$@"); [ ${#steps[@]} -eq 0 ] && steps=(bench recon3d nbv3d analyse3d tune3d tune3d-12 nbv3d-tuned nbv3d-10 nbv3d-oracle3 nbv3d-val-antipodal xcheck nbv3d-full tune3d-21 bench-oracle spin nbv3d-full-s7 nbv3d-first5-s7 nbv3d-full-s8 recon2d nbv2d train2d-s8 recon2d-s8 nbv2d-s8 recon2d-full-s8 nbv2d-20x3-s8 train3d-s9 nbv3d-full-s9 recon3d-s9 tune3d-21-s9 train3d-s10 recon3d-s10-val recon3d-s10-test nbv3d-full-s10 probe40 tune3d-fresh60 tune3d-fresh60-wide nbv3d-test-fresh60-candidate tune2d-fresh20 extra800 train3d-s12 recon3d-s12-val recon3d-s12-test nbv3d-full-s12 train2d-s12 tune3d-fresh60-s12 recon2d-full-s12 nbv2d-20x3-s12 extra2000 train3d-s14 recon3d-s14-val recon3d-s14-test nbv3d-full-s14 tune3d-ensemble-s15 tune3d-ablations-s15 tune3d-true-error-s15 nbv3d-ablations-s15 tune2d-s15 nbv2d-20x10-s15 tune3d-probe-s16 tune3d-features-s16 learn-s16 nbv3d-scorer-s16)
+steps=("$@"); [ ${#steps[@]} -eq 0 ] && steps=(bench recon3d nbv3d analyse3d tune3d tune3d-12 nbv3d-tuned nbv3d-10 nbv3d-oracle3 nbv3d-val-antipodal xcheck nbv3d-full tune3d-21 bench-oracle spin nbv3d-full-s7 nbv3d-first5-s7 nbv3d-full-s8 recon2d nbv2d train2d-s8 recon2d-s8 nbv2d-s8 recon2d-full-s8 nbv2d-20x3-s8 train3d-s9 nbv3d-full-s9 recon3d-s9 tune3d-21-s9 train3d-s10 recon3d-s10-val recon3d-s10-test nbv3d-full-s10 probe40 tune3d-fresh60 tune3d-fresh60-wide nbv3d-test-fresh60-candidate tune2d-fresh20 extra800 train3d-s12 recon3d-s12-val recon3d-s12-test nbv3d-full-s12 train2d-s12 tune3d-fresh60-s12 recon2d-full-s12 nbv2d-20x3-s12 extra2000 train3d-s14 recon3d-s14-val recon3d-s14-test nbv3d-full-s14 tune3d-ensemble-s15 tune3d-ablations-s15 tune3d-true-error-s15 nbv3d-ablations-s15 tune2d-s15 nbv2d-20x10-s15 tune3d-probe-s16 tune3d-features-s16 learn-s16 nbv3d-scorer-s16 tune2d-probe-s16 tune2d-features-s16 learn2d-s16 nbv2d-scorer-s16)
 for s in "${steps[@]}"; do
   case "$s" in
     bench)
@@ -241,11 +241,17 @@ for s in "${steps[@]}"; do
       python3 -m nbv.tune --data data/abc-tune --checkpoint checkpoints/cpu3d.pt --split all --objects 60 --budget 5 \
         --search "lambda_s=2,4;lambda_u=1,2;lambda_t=4,8;lambda_d=0.5;lam=0,1" --gains-from results/tune-true-error-s15 \
         --features --out results/tune-features-s16 > results/logs/tune-features-s16.log 2>&1 ;;
-    learn-s16)  # fit on one set of fresh parts, test on the other, both ways; feature groups; the shipped scorer from both sets
-      python3 -m nbv.learn --train results/tune-probe-s16 --test results/tune-features-s16 \
-        --out results/learn-s16/probe-to-tune.json > results/logs/learn-probe-to-tune-s16.txt 2>&1
-      python3 -m nbv.learn --train results/tune-features-s16 --test results/tune-probe-s16 \
-        --out results/learn-s16/tune-to-probe.json > results/logs/learn-tune-to-probe-s16.txt 2>&1
+    learn-s16)  # fit on one set of fresh parts, test on the other, both ways (listwise, ridge, the hull feature alone);
+      # feature groups; the shipped scorer from both sets
+      mkdir -p results/learn-s16
+      for objective in listwise ridge; do
+        python3 -m nbv.learn --train results/tune-probe-s16 --test results/tune-features-s16 --objective $objective \
+          --out results/learn-s16/probe-to-tune-$objective.json > results/logs/learn-probe-to-tune-$objective-s16.txt 2>&1
+        python3 -m nbv.learn --train results/tune-features-s16 --test results/tune-probe-s16 --objective $objective \
+          --out results/learn-s16/tune-to-probe-$objective.json > results/logs/learn-tune-to-probe-$objective-s16.txt 2>&1
+      done
+      python3 -m nbv.learn --train results/tune-probe-s16 --test results/tune-features-s16 --features hull \
+        --out results/learn-s16/hull.json > results/logs/learn-hull-s16.txt 2>&1
       for group in "u_tuned,u_paper,u_sil,u_depth,silhouette,boundary,surface,haze" \
                    "u_tuned,min_dist,mean_dist,min_antipode_dist,elevation" "u_tuned,hull,hull_excess,hull_gap"; do
         python3 -m nbv.learn --train results/tune-probe-s16 --test results/tune-features-s16 --features "$group" \
@@ -253,11 +259,33 @@ for s in "${steps[@]}"; do
       done
       python3 -m nbv.learn --train results/tune-probe-s16,results/tune-features-s16 \
         --out checkpoints/view-scorer.json > results/logs/learn-shipped-s16.txt 2>&1 ;;
-    nbv3d-scorer-s16)  # the learned scorer on the test split (candidate, 20 x 10) against session 14's tuned-3d candidate episodes
-      python3 -m nbv.run --preset tuned-3d --scorer results/learn-s16/probe-to-tune.json --policies candidate \
-        --out results/nbv-scorer-s16 > results/logs/nbv-scorer-s16.log 2>&1
-      python3 -m nbv.compare docs/results/nbv-default-s14 results/nbv-scorer-s16 --policies candidate \
-        > results/logs/compare-scorer-s16.txt 2>&1 ;;
+    nbv3d-scorer-s16)  # on the test split (candidate, 20 x 10): the hull feature alone, then the shipped scorer, each against
+      # session 14's tuned-3d candidate episodes (same seeds: same first views, same candidate pools at step 2)
+      for scorer in hull view-scorer; do
+        file=results/learn-s16/hull.json; [ $scorer = view-scorer ] && file=checkpoints/view-scorer.json
+        python3 -m nbv.run --preset tuned-3d --scorer $file --policies candidate \
+          --out results/nbv-scorer-$scorer-s16 > results/logs/nbv-scorer-$scorer-s16.log 2>&1
+        python3 -m nbv.compare docs/results/nbv-default-s14 results/nbv-scorer-$scorer-s16 --policies candidate \
+          > results/logs/compare-scorer-$scorer-s16.txt 2>&1
+      done ;;
+    tune2d-probe-s16)  # the same for the 2D checkpoint: training decisions on the 40 probe parts (grid of tune2d-s15)
+      python3 -m nbv.tune --data data/abc-probe --checkpoint checkpoints/cpu2d.pt --split all --objects 40 --budget 4 \
+        --search "lambda_s=0.5,1;lambda_u=1,4,6;lambda_t=4;lambda_d=0.5,10;lam=0" --features \
+        --out results/tune2d-probe-s16 > results/logs/tune2d-probe-s16.log 2>&1 ;;
+    tune2d-features-s16)  # test decisions: tune2d-s15's 80 decisions on 20 fresh parts, with features
+      python3 -m nbv.tune --data data/abc-tune --checkpoint checkpoints/cpu2d.pt --split all --objects 20 --budget 4 \
+        --search "lambda_s=0.5,1;lambda_u=1,4,6;lambda_t=4;lambda_d=0.5,10;lam=0" --gains-from results/tune2d-s15 --features \
+        --out results/tune2d-features-s16 > results/logs/tune2d-features-s16.log 2>&1 ;;
+    learn2d-s16)
+      python3 -m nbv.learn --train results/tune2d-probe-s16 --test results/tune2d-features-s16 \
+        --out results/learn-s16/probe-to-tune-2d.json > results/logs/learn2d-probe-to-tune-s16.txt 2>&1
+      python3 -m nbv.learn --train results/tune2d-features-s16 --test results/tune2d-probe-s16 \
+        --out results/learn-s16/tune-to-probe-2d.json > results/logs/learn2d-tune-to-probe-s16.txt 2>&1 ;;
+    nbv2d-scorer-s16)  # the 2D learned scorer on the test split against nbv2d-20x10-s15's candidate and random episodes
+      python3 -m nbv.run --data data/abc --checkpoint checkpoints/cpu2d.pt --split test --scorer results/learn-s16/probe-to-tune-2d.json \
+        --policies candidate --inits 10 --budget 4 --out results/nbv2d-scorer-s16 > results/logs/nbv2d-scorer-s16.log 2>&1
+      python3 -m nbv.compare results/nbv2d-20x10-s15 results/nbv2d-scorer-s16 --policies candidate \
+        > results/logs/compare2d-scorer-s16.txt 2>&1 ;;
     *) echo "unknown step $s" >&2; exit 2 ;;
   esac
   echo "$s done ($(date +%T))"

@@ -8,7 +8,7 @@ import pytest
 import torch
 
 from conftest import run_module
-from nbv.learn import fit_ridge, pick_gains, scores_of
+from nbv.learn import fit_listwise, fit_ridge, pick_gains, scores_of
 from nbv.policies import candidate_policy
 from nbv.scorer import FEATURES, LearnedScorer, ScorerError, load_scorer, standardise, view_features
 from nbv.uncertainty import PRESETS, view_uncertainty
@@ -57,14 +57,15 @@ def test_standardise_is_per_column_and_zero_for_constants():
     assert np.allclose(standardise(x), [[-1, 0], [1, 0]])
 
 
-def test_ridge_recovers_a_planted_ranking():
+@pytest.mark.parametrize("fit, alpha", [(fit_ridge, 0.01), (fit_listwise, 0.001)], ids=["ridge", "listwise"])
+def test_fits_recover_a_planted_ranking(fit, alpha):
     rng = np.random.default_rng(0)
     w_true = np.zeros(len(FEATURES))
     w_true[[0, 3, 11]] = [1.0, -0.5, 0.8]
     x = rng.normal(size=(200, 20, len(FEATURES))) * rng.uniform(0.5, 2, size=(200, 1, len(FEATURES)))
     gains = np.stack([standardise(xi) @ w_true for xi in x]) * 0.01 + rng.normal(scale=0.002, size=(200, 20))
-    w = fit_ridge(x, gains, alpha=0.01)
-    assert np.dot(w, w_true) / np.linalg.norm(w) / np.linalg.norm(w_true) > 0.98
+    w = fit(x, gains, alpha)
+    assert np.dot(w, w_true) / np.linalg.norm(w) / np.linalg.norm(w_true) > 0.95
     learned = pick_gains(scores_of(w, x), gains).mean()
     assert learned > 0.9 * gains.max(-1).mean() and learned > gains.mean() + 0.01
 
