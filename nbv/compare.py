@@ -5,7 +5,9 @@ only), prints per step how far the IoUs and the chosen poses differ — whether 
 on another machine, with another IoU evaluation (``--iou-margin``), another oracle screen
 (``--oracle-screen``) or another thread count — and, for runs that differ on purpose (another
 preset, another checkpoint), the mean IoU difference with a paired bootstrap 95% interval over
-objects and the objects on which B beats A. Writes nothing.
+objects and the objects on which B beats A. ``--a-policy random`` pairs B's rows of
+``--policies`` with A's rows of that policy instead (e.g. a new candidate run against an
+earlier run's random episodes: same seeds, same first views). Writes nothing.
 """
 from __future__ import annotations
 
@@ -39,6 +41,11 @@ def by_object(keys: list[tuple], d: np.ndarray) -> np.ndarray:
     return out
 
 
+def as_policy(a: dict[tuple, dict], source: str, policies: list[str]) -> dict[tuple, dict]:
+    """``a``'s rows of policy ``source``, keyed as rows of each of ``policies`` (to pair them with another run's)."""
+    return {(o, i, p, s): row for (o, i, pol, s), row in a.items() if pol == source for p in policies}
+
+
 def compare(a: dict[tuple, dict], b: dict[tuple, dict], policies: list[str] | None = None) -> list[dict]:
     """Per step over the shared rows (of ``policies`` only, when given): n, mean and max |IoU
     difference|, share of equal IoUs, max pose difference (largest coordinate), share of equal
@@ -67,13 +74,20 @@ def main(argv=None) -> int:
     p.add_argument("run_a", type=Path)
     p.add_argument("run_b", type=Path)
     p.add_argument("--policies", help="comma-separated: compare these policies' rows only")
+    p.add_argument("--a-policy", metavar="POLICY",
+                   help="pair B's rows of --policies with RUN_A's rows of this policy (e.g. random)")
     args = p.parse_args(argv)
     a, b = load(args.run_a), load(args.run_b)
     policies = [x.strip() for x in args.policies.split(",")] if args.policies else None
+    if args.a_policy is not None:
+        if policies is None:
+            fail("--a-policy needs --policies (the policies of RUN_B to pair with it)")
+        a = as_policy(a, args.a_policy, policies)
     rows = compare(a, b, policies)
     if not rows:
         fail(f"{args.run_a} and {args.run_b} share no episodes" + (f" of {args.policies}" if policies else ""))
-    print(f"{sum(r['n'] for r in rows)} shared rows ({len(a)} in {args.run_a}, {len(b)} in {args.run_b}); "
+    what_a = f"{args.run_a}" + (f" (its {args.a_policy} rows as {', '.join(policies)})" if args.a_policy else "")
+    print(f"{sum(r['n'] for r in rows)} shared rows ({len(a)} in {what_a}, {len(b)} in {args.run_b}); "
           f"IoU differences are B - A")
     print(f"{'step':>4}{'n':>6}{'mean |dIoU|':>13}{'max |dIoU|':>12}{'equal':>8}{'max |dpose|':>13}{'same pose':>11}"
           f"{'mean dIoU':>11}{'95% interval':>24}{'B wins':>9}")

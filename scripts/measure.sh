@@ -267,6 +267,10 @@ for s in "${steps[@]}"; do
           --out results/nbv-scorer-$scorer-s16 > results/logs/nbv-scorer-$scorer-s16.log 2>&1
         python3 -m nbv.compare docs/results/nbv-default-s14 results/nbv-scorer-$scorer-s16 --policies candidate \
           > results/logs/compare-scorer-$scorer-s16.txt 2>&1
+        for a in random even odd oracle; do   # against session 14's baselines, episode by episode
+          python3 -m nbv.compare docs/results/nbv-default-s14 results/nbv-scorer-$scorer-s16 --policies candidate \
+            --a-policy $a > results/logs/compare-scorer-$scorer-vs-$a-s16.txt 2>&1
+        done
       done ;;
     tune2d-probe-s16)  # the same for the 2D checkpoint: training decisions on the 40 probe parts (grid of tune2d-s15)
       python3 -m nbv.tune --data data/abc-probe --checkpoint checkpoints/cpu2d.pt --split all --objects 40 --budget 4 \

@@ -691,3 +691,16 @@ def test_compare_interval_and_wins_are_per_object():
     assert matrix.shape == (3, 2) and np.isnan(matrix[1, 1]) and np.allclose(np.nanmean(matrix, 1), [-0.1, 0.2, 0.1])
     _, low, high = paired_bootstrap(matrix)
     assert np.allclose([two["ci_low"], two["ci_high"]], [low, high]) and -0.1 - 1e-9 <= low < high <= 0.2 + 1e-9
+
+
+def test_compare_pairs_another_policy_of_run_a():
+    from nbv.compare import as_policy, compare
+
+    def row(iou):
+        return {"iou": str(iou), "x": "0", "y": "0", "z": "1"}
+    a = {("o", "0", "random", 2): row(0.5), ("o", "0", "candidate", 2): row(0.9), ("p", "0", "random", 2): row(0.4)}
+    b = {("o", "0", "candidate", 2): row(0.6), ("p", "0", "candidate", 2): row(0.6)}
+    paired = as_policy(a, "random", ["candidate"])
+    assert set(paired) == {("o", "0", "candidate", 2), ("p", "0", "candidate", 2)}
+    (two,) = compare(paired, b)
+    assert two["n"] == 2 and np.isclose(two["mean_diff"], 0.15) and (two["wins"], two["objects"]) == (2, 2)
