@@ -46,18 +46,20 @@ def as_policy(a: dict[tuple, dict], source: str, policies: list[str]) -> dict[tu
     return {(o, i, p, s): row for (o, i, pol, s), row in a.items() if pol == source for p in policies}
 
 
-def compare(a: dict[tuple, dict], b: dict[tuple, dict], policies: list[str] | None = None) -> list[dict]:
-    """Per step over the shared rows (of ``policies`` only, when given): n, mean and max |IoU
-    difference|, share of equal IoUs, max pose difference (largest coordinate), share of equal
+def compare(a: dict[tuple, dict], b: dict[tuple, dict], policies: list[str] | None = None,
+            metric: str = "iou") -> list[dict]:
+    """Per step over the shared rows (of ``policies`` only, when given): n, mean and max |difference|
+    of ``metric`` (the episodes.csv column: iou, or psnr for 2D runs), share of equal values, max pose difference (largest coordinate), share of equal
     poses (to 1e-6), mean IoU difference (b - a) with its paired bootstrap 95% interval over
     objects (``ci_low``, ``ci_high``), and the objects on which B wins over their rows (``wins``
     of ``objects``)."""
     from nbv.report import paired_bootstrap, per_object_wins
-    shared = sorted(k for k in set(a) & set(b) if policies is None or k[2] in policies)
+    shared = sorted(k for k in set(a) & set(b) if (policies is None or k[2] in policies)
+                    and a[k].get(metric, "") != "" and b[k].get(metric, "") != "")
     out = []
     for step in sorted({k[3] for k in shared}):
         keys = [k for k in shared if k[3] == step]
-        d = np.array([float(b[k]["iou"]) - float(a[k]["iou"]) for k in keys])
+        d = np.array([float(b[k][metric]) - float(a[k][metric]) for k in keys])
         pose = np.array([max(abs(float(b[k][c]) - float(a[k][c])) for c in "xyz") for k in keys])
         per_object = by_object(keys, d)
         _, low, high = paired_bootstrap(per_object)
@@ -74,6 +76,7 @@ def main(argv=None) -> int:
     p.add_argument("run_a", type=Path)
     p.add_argument("run_b", type=Path)
     p.add_argument("--policies", help="comma-separated: compare these policies' rows only")
+    p.add_argument("--metric", default="iou", choices=("iou", "psnr"), help="the column compared (psnr: 2D runs)")
     p.add_argument("--a-policy", metavar="POLICY",
                    help="pair B's rows of --policies with RUN_A's rows of this policy (e.g. random)")
     args = p.parse_args(argv)
@@ -83,14 +86,16 @@ def main(argv=None) -> int:
         if policies is None:
             fail("--a-policy needs --policies (the policies of RUN_B to pair with it)")
         a = as_policy(a, args.a_policy, policies)
-    rows = compare(a, b, policies)
+    rows = compare(a, b, policies, args.metric)
     if not rows:
-        fail(f"{args.run_a} and {args.run_b} share no episodes" + (f" of {args.policies}" if policies else ""))
+        fail(f"{args.run_a} and {args.run_b} share no episodes" + (f" of {args.policies}" if policies else "")
+             + (f" with {args.metric} values" if args.metric != "iou" else ""))
     what_a = f"{args.run_a}" + (f" (its {args.a_policy} rows as {', '.join(policies)})" if args.a_policy else "")
     print(f"{sum(r['n'] for r in rows)} shared rows ({len(a)} in {what_a}, {len(b)} in {args.run_b}); "
-          f"IoU differences are B - A")
-    print(f"{'step':>4}{'n':>6}{'mean |dIoU|':>13}{'max |dIoU|':>12}{'equal':>8}{'max |dpose|':>13}{'same pose':>11}"
-          f"{'mean dIoU':>11}{'95% interval':>24}{'B wins':>9}")
+          f"{'IoU' if args.metric == 'iou' else 'PSNR'} differences are B - A")
+    m = "dIoU" if args.metric == "iou" else "dPSNR"
+    print(f"{'step':>4}{'n':>6}{'mean |' + m + '|':>13}{'max |' + m + '|':>12}{'equal':>8}{'max |dpose|':>13}{'same pose':>11}"
+          f"{'mean ' + m:>11}{'95% interval':>24}{'B wins':>9}")
     for r in rows:
         print(f"{r['step']:>4}{r['n']:>6}{r['mean_abs']:>13.2e}{r['max_abs']:>12.2e}{r['equal']:>8.0%}"
               f"{r['max_pose']:>13.2e}{r['same_pose']:>11.0%}{r['mean_diff']:>+11.2e}"

@@ -704,3 +704,15 @@ def test_compare_pairs_another_policy_of_run_a():
     assert set(paired) == {("o", "0", "candidate", 2), ("p", "0", "candidate", 2)}
     (two,) = compare(paired, b)
     assert two["n"] == 2 and np.isclose(two["mean_diff"], 0.15) and (two["wins"], two["objects"]) == (2, 2)
+
+
+def test_compare_takes_the_psnr_column_and_skips_rows_without_it():
+    from nbv.compare import compare
+    a = {("o", "0", "candidate", 2): {"iou": "0.5", "psnr": "20.0", "x": "0", "y": "0", "z": "1"},
+         ("p", "0", "candidate", 2): {"iou": "0.5", "psnr": "", "x": "0", "y": "0", "z": "1"}}
+    b = {("o", "0", "candidate", 2): {"iou": "0.6", "psnr": "21.5", "x": "0", "y": "0", "z": "1"},
+         ("p", "0", "candidate", 2): {"iou": "0.7", "psnr": "", "x": "0", "y": "0", "z": "1"}}
+    (psnr,) = compare(a, b, metric="psnr")
+    assert psnr["n"] == 1 and np.isclose(psnr["mean_diff"], 1.5)
+    (iou,) = compare(a, b)
+    assert iou["n"] == 2 and np.isclose(iou["mean_diff"], 0.15)
