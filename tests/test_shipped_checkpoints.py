@@ -1,4 +1,5 @@
-"""The shipped checkpoints load, and their records (checkpoints/*.json) describe these files.
+"""The shipped checkpoints load, and their records (checkpoints/cpu3d.json, cpu2d.json) describe
+these files; the shipped view scorers (checkpoints/view-scorer*.json) load.
 
 A checkpoint copied in without its record (or the other way round) fails here: the record's step,
 best validation score, supervision, profile and dataset checksum must be the checkpoint's own.
@@ -29,3 +30,15 @@ def test_shipped_checkpoint_matches_its_record(name, supervision, score):
     curve_path = record.get("curve", f"checkpoints/{name}_curve.csv").split()[0]   # "PATH (a note)" allowed
     curve = (ROOT / curve_path).read_text().splitlines()
     assert any(line.startswith(f"{record['step']},") for line in curve[1:]), "the record's step is not on its curve"
+
+
+@pytest.mark.parametrize("name", ["view-scorer", "view-scorer-2d"])
+def test_shipped_view_scorers_load_and_record_how_they_were_fitted(name):
+    import numpy as np
+
+    from nbv.scorer import FEATURES, load_scorer
+    scorer = load_scorer(ROOT / "checkpoints" / f"{name}.json")
+    assert scorer.features == FEATURES and np.isfinite(scorer.weights).all() and np.abs(scorer.weights).max() > 0
+    info = scorer.info
+    assert info["objective"] == "listwise" and info["train_decisions"] > 0
+    assert "test" not in info or info["test"]["decisions"] > 0
