@@ -121,10 +121,11 @@ def paired_bootstrap(a: np.ndarray, b: np.ndarray, objects: np.ndarray, samples:
     return float((a - b).mean()), float(np.quantile(means, 0.025)), float(np.quantile(means, 0.975))
 
 
-def evaluate(weights: np.ndarray, columns: list[int], data: dict) -> dict:
-    """The learned pick, random, the oracle and every single feature's pick (all steps and per step)."""
+def evaluate(weights: np.ndarray, data: dict) -> dict:
+    """The learned pick (weights (F,) over all FEATURES), random, the oracle and every single
+    feature's pick (all steps and per step)."""
     gains, steps = data["gains"], data["steps"]
-    picks = {"learned": pick_gains(scores_of(weights, data["x"][..., columns]), gains),
+    picks = {"learned": pick_gains(scores_of(weights, data["x"]), gains),
              "random": gains.mean(-1), "oracle": gains.max(-1)}
     for j, name in enumerate(FEATURES):
         picks[name] = pick_gains(data["x"][..., j], gains)
@@ -173,10 +174,10 @@ def main(argv=None) -> int:
     weights[columns] = w_sub
     info = {"train": args.train, "train_decisions": int(len(train["x"])), "train_objects": int(len(set(train["objects"]))),
             "features_used": args.feature_list, "objective": args.objective, "alpha": alpha, "cv_gain": {str(k): v for k, v in cv.items()},
-            "train_fit": evaluate(weights, list(range(len(FEATURES))), train)}
+            "train_fit": evaluate(weights, train)}
     if args.test is not None:
         info["test_dir"] = str(args.test)
-        info["test"] = evaluate(weights, list(range(len(FEATURES))), load_decisions([args.test]))
+        info["test"] = evaluate(weights, load_decisions([args.test]))
     scorer = LearnedScorer(FEATURES, weights, info)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     write_json_atomic(args.out, scorer.to_json())
