@@ -13,6 +13,10 @@ matters: the mean IoU gain of the pick.
 random, the oracle and each single feature's pick (u_tuned is the preset tuned-3d), with a paired
 bootstrap interval over objects of learned minus tuned-3d. Writes ``--out`` (the scorer, usable as
 ``nbv.run --scorer FILE``; with its fit and test numbers) and prints the tables.
+
+``--export FILE.npz`` writes the decisions of ``--train`` (features, gains, objects, steps) to one
+compact file instead; ``--train`` and ``--test`` take such files as well as nbv.tune folders, so a
+scorer can be refitted from committed decisions without repeating the searches.
 """
 from __future__ import annotations
 
@@ -23,6 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
+from nbv.report import paired_bootstrap
 from nbv.scorer import FEATURES, LearnedScorer, standardise
 from render.cli import fail
 
@@ -30,26 +35,56 @@ ALPHAS = {"ridge": (0.01, 0.1, 1.0, 10.0, 100.0, 1000.0), "listwise": (0.001, 0.
 LISTWISE_STEPS, LISTWISE_LR = 3000, 0.1
 
 
-def load_decisions(folders: list[Path]) -> dict:
-    """Decisions of nbv.tune outputs searched with --features: ``x`` (D, N, F), ``gains`` (D, N),
-    ``objects`` (D,) (folder-qualified ids), ``steps`` (D,). Exits with a one-line error naming a
-    folder that is not such an output."""
+def load_decisions(sources: list[Path]) -> dict:
+    """Decisions of nbv.tune outputs searched with --features, or of files ``--export`` wrote
+    (.npz): ``x`` (D, N, F), ``gains`` (D, N), ``objects`` (D,) (source-qualified ids), ``steps``
+    (D,). Exits with a one-line error naming a source that is neither."""
+    parts = [load_exported(src) if src.suffix == ".npz" else load_tune_output(src) for src in sources]
+    return {k: np.concatenate([p[k] for p in parts]) for k in ("x", "gains", "objects", "steps")}
+
+
+def load_tune_output(folder: Path) -> dict:
+    """One nbv.tune output folder's decisions (see load_decisions)."""
     xs, gains, objects, steps = [], [], [], []
-    for folder in folders:
-        files = sorted((folder / "episodes").glob("*.json"))
-        if not files:
-            fail(f"{folder}: no episodes/*.json (not an nbv.tune output)")
-        for f in files:
-            saved = json.loads(f.read_text())
-            if saved.get("feature_names") != list(FEATURES):
-                fail(f"{f}: searched without --features (or with other features than {', '.join(FEATURES)})")
-            for d in saved["decisions"]:
-                xs.append(d["features"])
-                gains.append(d["gains"])
-                objects.append(f"{folder}/{d['object']}")
-                steps.append(d["step"])
+    files = sorted((folder / "episodes").glob("*.json"))
+    if not files:
+        fail(f"{folder}: no episodes/*.json (not an nbv.tune output)")
+    for f in files:
+        saved = json.loads(f.read_text())
+        if saved.get("feature_names") != list(FEATURES):
+            fail(f"{f}: searched without --features (or with other features than {', '.join(FEATURES)})")
+        for d in saved["decisions"]:
+            xs.append(d["features"])
+            gains.append(d["gains"])
+            objects.append(f"{folder.name}/{d['object']}")
+            steps.append(d["step"])
     return {"x": np.array(xs, np.float64), "gains": np.array(gains, np.float64), "objects": np.array(objects),
-            "steps": np.array(steps)}
+            "steps": np.array(steps, np.int64)}
+
+
+def export_decisions(data: dict, path: Path) -> None:
+    """Write load_decisions' arrays (float64, as nbv.tune recorded them) and the feature names to
+    ``path`` (.npz), atomically: a refit from the file equals one from the folders."""
+    tmp = path.with_name(path.name + ".tmp.npz")
+    np.savez_compressed(tmp, x=data["x"], gains=data["gains"],
+                        objects=data["objects"].astype(str), steps=data["steps"], feature_names=np.array(FEATURES))
+    tmp.replace(path)
+
+
+def load_exported(path: Path) -> dict:
+    """A file export_decisions wrote (see load_decisions)."""
+    try:
+        with np.load(path, allow_pickle=False) as f:
+            saved = {k: f[k] for k in ("x", "gains", "objects", "steps", "feature_names")}
+    except (OSError, ValueError, KeyError) as exc:
+        fail(f"{path}: not a decisions file of nbv.learn --export ({exc})")
+    if list(saved["feature_names"]) != list(FEATURES):
+        fail(f"{path}: exported with other features than {', '.join(FEATURES)}")
+    d, n, f = saved["x"].shape
+    if saved["gains"].shape != (d, n) or saved["objects"].shape != (d,) or saved["steps"].shape != (d,):
+        fail(f"{path}: inconsistent array shapes")
+    return {"x": saved["x"].astype(np.float64), "gains": saved["gains"].astype(np.float64),
+            "objects": saved["objects"], "steps": saved["steps"].astype(np.int64)}
 
 
 def fit_ridge(x: np.ndarray, gains: np.ndarray, alpha: float) -> np.ndarray:
@@ -109,16 +144,15 @@ def cross_validate(data: dict, columns: list[int], folds: int, objective: str) -
     return out
 
 
-def paired_bootstrap(a: np.ndarray, b: np.ndarray, objects: np.ndarray, samples: int = 2000, seed: int = 0) -> tuple:
-    """Mean of a - b over decisions and its 95 % interval, resampling objects (with their decisions)."""
+def per_object_diffs(a: np.ndarray, b: np.ndarray, objects: np.ndarray) -> np.ndarray:
+    """(O, max decisions per object) a - b of each object's decisions, nan-padded: the (objects,
+    inits) layout nbv.report.paired_bootstrap resamples by object. a, b, objects (D,)."""
     ids = sorted(set(objects))
-    per = {o: (a - b)[objects == o] for o in ids}
-    rng = np.random.default_rng(seed)
-    means = []
-    for _ in range(samples):
-        chosen = rng.integers(len(ids), size=len(ids))
-        means.append(np.concatenate([per[ids[i]] for i in chosen]).mean())
-    return float((a - b).mean()), float(np.quantile(means, 0.025)), float(np.quantile(means, 0.975))
+    rows = [(a - b)[objects == o] for o in ids]
+    out = np.full((len(ids), max(len(r) for r in rows)), np.nan)
+    for i, r in enumerate(rows):
+        out[i, :len(r)] = r
+    return out
 
 
 def evaluate(weights: np.ndarray, data: dict) -> dict:
@@ -131,7 +165,7 @@ def evaluate(weights: np.ndarray, data: dict) -> dict:
         picks[name] = pick_gains(data["x"][..., j], gains)
     table = {name: {"gain": float(v.mean()), **{f"step{s}": float(v[steps == s].mean()) for s in sorted(set(steps))}}
              for name, v in picks.items()}
-    diff, lo, hi = paired_bootstrap(picks["learned"], picks["u_tuned"], data["objects"])
+    diff, lo, hi = paired_bootstrap(per_object_diffs(picks["learned"], picks["u_tuned"], data["objects"]))
     gap = table["oracle"]["gain"] - table["random"]["gain"]
     return {"decisions": int(len(gains)), "objects": int(len(set(data["objects"]))), "picks": table,
             "learned_minus_tuned": {"mean": diff, "ci_low": lo, "ci_high": hi},
@@ -141,13 +175,17 @@ def evaluate(weights: np.ndarray, data: dict) -> dict:
 
 def parse_args(argv=None):
     p = argparse.ArgumentParser(prog="python -m nbv.learn", description=__doc__.splitlines()[0])
-    p.add_argument("--train", required=True, help="nbv.tune output folders searched with --features, comma-separated")
-    p.add_argument("--test", type=Path, default=None, help="an nbv.tune output on other objects, searched the same way")
+    p.add_argument("--train", required=True,
+                   help="nbv.tune output folders searched with --features, or --export files (.npz), comma-separated")
+    p.add_argument("--test", type=Path, default=None,
+                   help="an nbv.tune output (or --export file) on other objects, searched the same way")
+    p.add_argument("--export", type=Path, default=None, metavar="FILE.npz",
+                   help="only write --train's decisions (features, gains) to FILE.npz, a compact copy to refit from")
     p.add_argument("--features", default=",".join(FEATURES), help="the features the scorer uses, comma-separated")
     p.add_argument("--objective", default="listwise", choices=tuple(FITS),
                    help="listwise: the expected gain of a softmax pick; ridge: least squares on the gains")
     p.add_argument("--folds", type=int, default=5, help="object folds of the cross validation (>= 2)")
-    p.add_argument("--out", type=Path, required=True, help="the scorer file (.json) to write")
+    p.add_argument("--out", type=Path, default=None, help="the scorer file (.json) to write")
     args = p.parse_args(argv)
     args.feature_list = [s.strip() for s in args.features.split(",") if s.strip()]
     bad = [s for s in args.feature_list if s not in FEATURES]
@@ -155,7 +193,14 @@ def parse_args(argv=None):
         p.error(f"--features: unknown {', '.join(bad) or '(empty)'}; choose from {', '.join(FEATURES)}")
     if args.folds < 2:
         p.error("--folds: at least 2")
-    if args.out.suffix != ".json":
+    if args.export is not None:
+        if args.export.suffix != ".npz":
+            p.error(f"--export {args.export}: must be a .npz file")
+        if args.out is not None or args.test is not None:
+            p.error("--export only writes the decisions: no --out or --test with it")
+    elif args.out is None:
+        p.error("--out is required (the scorer file to write)")
+    elif args.out.suffix != ".json":
         p.error(f"--out {args.out}: must be a .json file")
     return args
 
@@ -164,6 +209,11 @@ def main(argv=None) -> int:
     args = parse_args(argv)
     from eval.decisions import write_json_atomic
     train = load_decisions([Path(s) for s in args.train.split(",") if s.strip()])
+    if args.export is not None:
+        args.export.parent.mkdir(parents=True, exist_ok=True)
+        export_decisions(train, args.export)
+        print(f"{len(train['x'])} decisions of {len(set(train['objects']))} objects -> {args.export}")
+        return 0
     if len(set(train["objects"])) < args.folds:
         fail(f"--train: {len(set(train['objects']))} objects, fewer than --folds {args.folds}")
     columns = [FEATURES.index(n) for n in args.feature_list]

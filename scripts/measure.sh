@@ -1,10 +1,10 @@
 #!/usr/bin/env bash
 # Measurements recorded in docs/RESULTS.md; logs in results/logs/. Each argument names one step
-# (default: all, in this order): bench recon3d nbv3d analyse3d tune3d tune3d-12 nbv3d-tuned nbv3d-10 nbv3d-oracle3 nbv3d-val-antipodal xcheck nbv3d-full tune3d-21 bench-oracle spin nbv3d-full-s7 nbv3d-first5-s7 nbv3d-full-s8 recon2d nbv2d train2d-s8 recon2d-s8 nbv2d-s8 recon2d-full-s8 nbv2d-20x3-s8 train3d-s9 nbv3d-full-s9 recon3d-s9 tune3d-21-s9 train3d-s10 recon3d-s10-val recon3d-s10-test nbv3d-full-s10 probe40 tune3d-fresh60 tune3d-fresh60-wide nbv3d-test-fresh60-candidate tune2d-fresh20 extra800 train3d-s12 recon3d-s12-val recon3d-s12-test nbv3d-full-s12 train2d-s12 tune3d-fresh60-s12 recon2d-full-s12 nbv2d-20x3-s12 extra2000 train3d-s14 recon3d-s14-val recon3d-s14-test nbv3d-full-s14 tune3d-ensemble-s15 tune3d-ablations-s15 tune3d-true-error-s15 nbv3d-ablations-s15 tune2d-s15 nbv2d-20x10-s15 tune3d-probe-s16 tune3d-features-s16 learn-s16 nbv3d-scorer-s16 tune2d-probe-s16 tune2d-features-s16 learn2d-s16 nbv2d-scorer-s16 nbv2d-even-odd-s16
+# (default: all, in this order): bench recon3d nbv3d analyse3d tune3d tune3d-12 nbv3d-tuned nbv3d-10 nbv3d-oracle3 nbv3d-val-antipodal xcheck nbv3d-full tune3d-21 bench-oracle spin nbv3d-full-s7 nbv3d-first5-s7 nbv3d-full-s8 recon2d nbv2d train2d-s8 recon2d-s8 nbv2d-s8 recon2d-full-s8 nbv2d-20x3-s8 train3d-s9 nbv3d-full-s9 recon3d-s9 tune3d-21-s9 train3d-s10 recon3d-s10-val recon3d-s10-test nbv3d-full-s10 probe40 tune3d-fresh60 tune3d-fresh60-wide nbv3d-test-fresh60-candidate tune2d-fresh20 extra800 train3d-s12 recon3d-s12-val recon3d-s12-test nbv3d-full-s12 train2d-s12 tune3d-fresh60-s12 recon2d-full-s12 nbv2d-20x3-s12 extra2000 train3d-s14 recon3d-s14-val recon3d-s14-test nbv3d-full-s14 tune3d-ensemble-s15 tune3d-ablations-s15 tune3d-true-error-s15 nbv3d-ablations-s15 tune2d-s15 nbv2d-20x10-s15 tune3d-probe-s16 tune3d-features-s16 learn-s16 nbv3d-scorer-s16 tune2d-probe-s16 tune2d-features-s16 learn2d-s16 nbv2d-scorer-s16 nbv2d-even-odd-s16 tune3d-fresh5-s17 tune3d-probe-again-s17 tune3d-tune60-s17 decisions-s17 learn-s17 nbv3d-scorer-s17
 set -uo pipefail
 cd "$(dirname "$0")/.."
 mkdir -p results/logs
-steps=("$@"); [ ${#steps[@]} -eq 0 ] && steps=(bench recon3d nbv3d analyse3d tune3d tune3d-12 nbv3d-tuned nbv3d-10 nbv3d-oracle3 nbv3d-val-antipodal xcheck nbv3d-full tune3d-21 bench-oracle spin nbv3d-full-s7 nbv3d-first5-s7 nbv3d-full-s8 recon2d nbv2d train2d-s8 recon2d-s8 nbv2d-s8 recon2d-full-s8 nbv2d-20x3-s8 train3d-s9 nbv3d-full-s9 recon3d-s9 tune3d-21-s9 train3d-s10 recon3d-s10-val recon3d-s10-test nbv3d-full-s10 probe40 tune3d-fresh60 tune3d-fresh60-wide nbv3d-test-fresh60-candidate tune2d-fresh20 extra800 train3d-s12 recon3d-s12-val recon3d-s12-test nbv3d-full-s12 train2d-s12 tune3d-fresh60-s12 recon2d-full-s12 nbv2d-20x3-s12 extra2000 train3d-s14 recon3d-s14-val recon3d-s14-test nbv3d-full-s14 tune3d-ensemble-s15 tune3d-ablations-s15 tune3d-true-error-s15 nbv3d-ablations-s15 tune2d-s15 nbv2d-20x10-s15 tune3d-probe-s16 tune3d-features-s16 learn-s16 nbv3d-scorer-s16 tune2d-probe-s16 tune2d-features-s16 learn2d-s16 nbv2d-scorer-s16 nbv2d-even-odd-s16)
+steps=("$@"); [ ${#steps[@]} -eq 0 ] && steps=(bench recon3d nbv3d analyse3d tune3d tune3d-12 nbv3d-tuned nbv3d-10 nbv3d-oracle3 nbv3d-val-antipodal xcheck nbv3d-full tune3d-21 bench-oracle spin nbv3d-full-s7 nbv3d-first5-s7 nbv3d-full-s8 recon2d nbv2d train2d-s8 recon2d-s8 nbv2d-s8 recon2d-full-s8 nbv2d-20x3-s8 train3d-s9 nbv3d-full-s9 recon3d-s9 tune3d-21-s9 train3d-s10 recon3d-s10-val recon3d-s10-test nbv3d-full-s10 probe40 tune3d-fresh60 tune3d-fresh60-wide nbv3d-test-fresh60-candidate tune2d-fresh20 extra800 train3d-s12 recon3d-s12-val recon3d-s12-test nbv3d-full-s12 train2d-s12 tune3d-fresh60-s12 recon2d-full-s12 nbv2d-20x3-s12 extra2000 train3d-s14 recon3d-s14-val recon3d-s14-test nbv3d-full-s14 tune3d-ensemble-s15 tune3d-ablations-s15 tune3d-true-error-s15 nbv3d-ablations-s15 tune2d-s15 nbv2d-20x10-s15 tune3d-probe-s16 tune3d-features-s16 learn-s16 nbv3d-scorer-s16 tune2d-probe-s16 tune2d-features-s16 learn2d-s16 nbv2d-scorer-s16 nbv2d-even-odd-s16 tune3d-fresh5-s17 tune3d-probe-again-s17 tune3d-tune60-s17 decisions-s17 learn-s17 nbv3d-scorer-s17)
 for s in "${steps[@]}"; do
   case "$s" in
     bench)
@@ -297,6 +297,41 @@ for s in "${steps[@]}"; do
         python3 -m nbv.compare results/nbv2d-even-odd-s16 results/nbv2d-scorer-s16 --policies candidate --a-policy $a --metric $m \
           > results/logs/compare2d-scorer-$m-vs-$a-s16.txt 2>&1
       done; done ;;
+    tune3d-fresh5-s17)  # more training decisions for the scorer: a third fresh set, 40 parts (seed 5) x 2 inits
+      python3 -m render.build_abc --out data/abc-fresh5 --objects 40 --seed 5 --workers 1 > results/logs/build-fresh5.log 2>&1
+      python3 -m nbv.tune --data data/abc-fresh5 --checkpoint checkpoints/cpu3d.pt --split all --objects 40 --inits 2 --budget 5 \
+        --search "lambda_s=2,4;lambda_u=1,2;lambda_t=4,8;lambda_d=0.5;lam=0,1" --true-error --features --out results/tune-fresh5-s17 > results/logs/tune-fresh5-s17.log 2>&1 ;;
+    tune3d-probe-again-s17)  # tune3d-probe-s16 again on a fresh machine (its decisions were only local): same numbers?
+      python3 -m render.build_abc --out data/abc-probe --objects 40 --seed 1 --workers 1 > results/logs/build-probe.log 2>&1
+      python3 -m nbv.tune --data data/abc-probe --checkpoint checkpoints/cpu3d.pt --split all --objects 40 --inits 2 --budget 5 \
+        --search "lambda_s=2,4;lambda_u=1,2;lambda_t=4,8;lambda_d=0.5;lam=0,1" --true-error --features --out results/tune-probe-s16 > results/logs/tune-probe-s16.log 2>&1 ;;
+    tune3d-tune60-s17)  # tune3d-features-s16's decisions in one fresh search (gains, true errors and features at once)
+      python3 -m render.build_abc --out data/abc-tune --objects 60 --seed 2 --workers 1 > results/logs/build-tune.log 2>&1
+      python3 -m nbv.tune --data data/abc-tune --checkpoint checkpoints/cpu3d.pt --split all --objects 60 --budget 5 \
+        --search "lambda_s=2,4;lambda_u=1,2;lambda_t=4,8;lambda_d=0.5;lam=0,1" --true-error --features --out results/tune-features-s16 > results/logs/tune-tune60-s17.log 2>&1 ;;
+    decisions-s17)  # the three sets' decisions (features, gains) as committed files: nbv.learn refits from them in seconds
+      mkdir -p docs/results/decisions-s17
+      for set in probe-s16 features-s16 fresh5-s17; do
+        python3 -m nbv.learn --train results/tune-$set --export docs/results/decisions-s17/tune-$set.npz \
+          > results/logs/export-$set-s17.txt 2>&1
+      done ;;
+    learn-s17)  # each set out of sample (fitted on the other two), then the scorer fitted on all three (the new shipped one)
+      d=docs/results/decisions-s17; mkdir -p results/learn-s17
+      python3 -m nbv.learn --train $d/tune-probe-s16.npz,$d/tune-features-s16.npz --test $d/tune-fresh5-s17.npz \
+        --out results/learn-s17/to-fresh5.json > results/logs/learn-to-fresh5-s17.txt 2>&1
+      python3 -m nbv.learn --train $d/tune-probe-s16.npz,$d/tune-fresh5-s17.npz --test $d/tune-features-s16.npz \
+        --out results/learn-s17/to-tune60.json > results/logs/learn-to-tune60-s17.txt 2>&1
+      python3 -m nbv.learn --train $d/tune-features-s16.npz,$d/tune-fresh5-s17.npz --test $d/tune-probe-s16.npz \
+        --out results/learn-s17/to-probe.json > results/logs/learn-to-probe-s17.txt 2>&1
+      python3 -m nbv.learn --train $d/tune-probe-s16.npz,$d/tune-features-s16.npz,$d/tune-fresh5-s17.npz \
+        --out results/learn-s17/view-scorer.json > results/logs/learn-shipped-s17.txt 2>&1 ;;
+    nbv3d-scorer-s17)  # the three-set scorer on the test split (candidate, 20 x 10) against session 14's episodes
+      python3 -m nbv.run --preset tuned-3d --scorer results/learn-s17/view-scorer.json --policies candidate \
+        --out results/nbv-scorer-s17 > results/logs/nbv-scorer-s17.log 2>&1
+      for a in candidate random even odd oracle; do
+        python3 -m nbv.compare docs/results/nbv-default-s14 results/nbv-scorer-s17 --policies candidate \
+          --a-policy $a > results/logs/compare-scorer-vs-$a-s17.txt 2>&1
+      done ;;
     *) echo "unknown step $s" >&2; exit 2 ;;
   esac
   echo "$s done ($(date +%T))"

@@ -128,6 +128,31 @@ def test_learn_cli_fits_tests_and_writes_a_loadable_scorer(tmp_path):
     assert "Traceback" not in proc.stderr and not (tmp_path / "s2.json").exists()
 
 
+def test_learn_export_refits_the_same_scorer_from_the_file(tmp_path):
+    rng = np.random.default_rng(2)
+    _fake_tune_output(tmp_path / "a", 6, rng)
+    _fake_tune_output(tmp_path / "b", 5, rng)
+    npz = tmp_path / "decisions" / "a.npz"
+    proc = run_module("nbv.learn", "--train", str(tmp_path / "a"), "--export", str(npz))
+    assert proc.returncode == 0, proc.stderr
+    assert "12 decisions of 6 objects" in proc.stdout and not list(npz.parent.glob("*.tmp*"))
+    from_folders, from_file = tmp_path / "s1.json", tmp_path / "s2.json"
+    for train, out in ((tmp_path / "a", from_folders), (npz, from_file)):
+        proc = run_module("nbv.learn", "--train", f"{train},{tmp_path / 'b'}", "--test", str(npz), "--out", str(out))
+        assert proc.returncode == 0, proc.stderr
+    a, b = load_scorer(from_folders), load_scorer(from_file)
+    np.testing.assert_array_equal(a.weights, b.weights)              # float64 kept: the same fit, bit for bit
+    assert a.info["test"]["picks"] == b.info["test"]["picks"]
+
+    bad = tmp_path / "bad.npz"
+    bad.write_bytes(b"not a zip")
+    proc = run_module("nbv.learn", "--train", str(bad), "--out", str(tmp_path / "s3.json"))
+    assert proc.returncode == 2 and "bad.npz: not a decisions file" in proc.stderr and "Traceback" not in proc.stderr
+    assert not (tmp_path / "s3.json").exists()
+    proc = run_module("nbv.learn", "--train", str(tmp_path / "a"), "--export", str(tmp_path / "x.json"))
+    assert proc.returncode == 2 and "--export" in proc.stderr and not (tmp_path / "x.json").exists()
+
+
 def test_tune_features_learn_and_run_with_the_scorer(small_dataset, tiny_checkpoint, tmp_path):
     from test_nbv import RUN, read_csv
     common = ["--data", str(small_dataset), "--checkpoint", str(tiny_checkpoint), "--split", "all", "--objects", "2",
