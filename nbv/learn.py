@@ -14,6 +14,7 @@ random, the oracle and each single feature's pick (u_tuned is the preset tuned-3
 bootstrap interval over objects of learned minus tuned-3d. Writes ``--out`` (the scorer, usable as
 ``nbv.run --scorer FILE``; with its fit and test numbers) and prints the tables.
 
+``--evaluate SCORER.json --test DIR`` only scores an existing scorer on other decisions.
 ``--export FILE.npz`` writes the decisions of ``--train`` (features, gains, objects, steps) to one
 compact file instead; ``--train`` and ``--test`` take such files as well as nbv.tune folders, so a
 scorer can be refitted from committed decisions without repeating the searches.
@@ -173,12 +174,26 @@ def evaluate(weights: np.ndarray, data: dict) -> dict:
                            for k in ("learned", "u_tuned")}}
 
 
+def print_evaluation(r: dict, title: str) -> None:
+    """The table of an :func:`evaluate` result: every pick's mean IoU gain, all steps and per step."""
+    steps = [k for k in r["picks"]["random"] if k.startswith("step")]
+    print(f"{title}: {r['decisions']} decisions, {r['objects']} objects; mean IoU gain of the pick")
+    print(f"{'pick':>18}{'all':>9}" + "".join(f"{s:>9}" for s in steps))
+    for name, row in r["picks"].items():
+        print(f"{name:>18}{row['gain']:>+9.4f}" + "".join(f"{row[s]:>+9.4f}" for s in steps))
+    d = r["learned_minus_tuned"]
+    print(f"learned - tuned-3d: {d['mean']:+.4f} [{d['ci_low']:+.4f}, {d['ci_high']:+.4f}] (95 %, objects resampled); "
+          f"gap closed: learned {r['gap_closed']['learned']:.1%}, tuned-3d {r['gap_closed']['u_tuned']:.1%}")
+
+
 def parse_args(argv=None):
     p = argparse.ArgumentParser(prog="python -m nbv.learn", description=__doc__.splitlines()[0])
-    p.add_argument("--train", required=True,
+    p.add_argument("--train", default=None,
                    help="nbv.tune output folders searched with --features, or --export files (.npz), comma-separated")
     p.add_argument("--test", type=Path, default=None,
                    help="an nbv.tune output (or --export file) on other objects, searched the same way")
+    p.add_argument("--evaluate", type=Path, default=None, metavar="SCORER.json",
+                   help="fit nothing: score an existing scorer file on --test (e.g. a shipped one on new decisions)")
     p.add_argument("--export", type=Path, default=None, metavar="FILE.npz",
                    help="only write --train's decisions (features, gains) to FILE.npz, a compact copy to refit from")
     p.add_argument("--features", default=",".join(FEATURES), help="the features the scorer uses, comma-separated")
@@ -193,6 +208,12 @@ def parse_args(argv=None):
         p.error(f"--features: unknown {', '.join(bad) or '(empty)'}; choose from {', '.join(FEATURES)}")
     if args.folds < 2:
         p.error("--folds: at least 2")
+    if args.evaluate is not None:
+        if args.test is None or args.train is not None or args.out is not None or args.export is not None:
+            p.error("--evaluate takes only --test (the decisions to score the scorer on)")
+        return args
+    if args.train is None:
+        p.error("--train is required (nbv.tune outputs or --export files)")
     if args.export is not None:
         if args.export.suffix != ".npz":
             p.error(f"--export {args.export}: must be a .npz file")
@@ -208,6 +229,14 @@ def parse_args(argv=None):
 def main(argv=None) -> int:
     args = parse_args(argv)
     from eval.decisions import write_json_atomic
+    if args.evaluate is not None:
+        from nbv.scorer import ScorerError, load_scorer
+        try:
+            scorer = load_scorer(args.evaluate)
+        except ScorerError as exc:
+            fail(str(exc))
+        print_evaluation(evaluate(scorer.weights, load_decisions([args.test])), f"{args.evaluate} on {args.test}")
+        return 0
     train = load_decisions([Path(s) for s in args.train.split(",") if s.strip()])
     if args.export is not None:
         args.export.parent.mkdir(parents=True, exist_ok=True)
@@ -238,17 +267,8 @@ def main(argv=None) -> int:
         if n in args.feature_list:
             print(f"  {n:>18} {w:+.3f}")
     for key, title in (("train_fit", "training decisions (in sample)"), ("test", f"test decisions ({args.test})")):
-        if key not in info:
-            continue
-        r = info[key]
-        steps = [k for k in r["picks"]["random"] if k.startswith("step")]
-        print(f"{title}: {r['decisions']} decisions, {r['objects']} objects; mean IoU gain of the pick")
-        print(f"{'pick':>18}{'all':>9}" + "".join(f"{s:>9}" for s in steps))
-        for name, row in r["picks"].items():
-            print(f"{name:>18}{row['gain']:>+9.4f}" + "".join(f"{row[s]:>+9.4f}" for s in steps))
-        d = r["learned_minus_tuned"]
-        print(f"learned - tuned-3d: {d['mean']:+.4f} [{d['ci_low']:+.4f}, {d['ci_high']:+.4f}] (95 %, objects resampled); "
-              f"gap closed: learned {r['gap_closed']['learned']:.1%}, tuned-3d {r['gap_closed']['u_tuned']:.1%}")
+        if key in info:
+            print_evaluation(info[key], title)
     print(f"scorer: {args.out} (nbv.run --scorer {args.out})")
     return 0
 

@@ -143,6 +143,10 @@ def test_learn_export_refits_the_same_scorer_from_the_file(tmp_path):
     a, b = load_scorer(from_folders), load_scorer(from_file)
     np.testing.assert_array_equal(a.weights, b.weights)              # float64 kept: the same fit, bit for bit
     assert a.info["test"]["picks"] == b.info["test"]["picks"]
+    proc = run_module("nbv.learn", "--evaluate", str(from_file), "--test", str(npz))   # an existing scorer, no fit
+    assert proc.returncode == 0, proc.stderr
+    learned_row = next(line for line in proc.stdout.splitlines() if line.split()[:1] == ["learned"])
+    assert float(learned_row.split()[1]) == pytest.approx(b.info["test"]["picks"]["learned"]["gain"], abs=1e-4)
 
     bad = tmp_path / "bad.npz"
     bad.write_bytes(b"not a zip")
