@@ -145,6 +145,16 @@ def cross_validate(data: dict, columns: list[int], folds: int, objective: str) -
     return out
 
 
+def fit_cross_validated(data: dict, columns: list[int], folds: int, objective: str) -> tuple:
+    """Weights (F,) over all FEATURES (0 outside ``columns``) fitted to all of ``data`` at the
+    penalty with the best cross-validated gain of the pick; that penalty and every one's gain."""
+    cv = cross_validate(data, columns, folds, objective)
+    alpha = max(cv, key=cv.get)
+    weights = np.zeros(len(FEATURES))
+    weights[columns] = FITS[objective](data["x"][..., columns], data["gains"], alpha)
+    return weights, alpha, cv
+
+
 def per_object_diffs(a: np.ndarray, b: np.ndarray, objects: np.ndarray) -> np.ndarray:
     """(O, max decisions per object) a - b of each object's decisions, nan-padded: the (objects,
     inits) layout nbv.report.paired_bootstrap resamples by object. a, b, objects (D,)."""
@@ -246,11 +256,7 @@ def main(argv=None) -> int:
     if len(set(train["objects"])) < args.folds:
         fail(f"--train: {len(set(train['objects']))} objects, fewer than --folds {args.folds}")
     columns = [FEATURES.index(n) for n in args.feature_list]
-    cv = cross_validate(train, columns, args.folds, args.objective)
-    alpha = max(cv, key=cv.get)
-    w_sub = FITS[args.objective](train["x"][..., columns], train["gains"], alpha)
-    weights = np.zeros(len(FEATURES))
-    weights[columns] = w_sub
+    weights, alpha, cv = fit_cross_validated(train, columns, args.folds, args.objective)
     info = {"train": args.train, "train_decisions": int(len(train["x"])), "train_objects": int(len(set(train["objects"]))),
             "features_used": args.feature_list, "objective": args.objective, "alpha": alpha, "cv_gain": {str(k): v for k, v in cv.items()},
             "train_fit": evaluate(weights, train)}

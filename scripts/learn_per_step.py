@@ -10,12 +10,11 @@ from pathlib import Path
 
 import numpy as np
 
-from nbv.learn import FITS, cross_validate, load_decisions, pick_gains, scores_of
+from nbv.learn import fit_cross_validated, load_decisions, pick_gains, scores_of
 
 
 def fit(train: dict) -> np.ndarray:
-    cv = cross_validate(train, list(range(train["x"].shape[-1])), 5, "listwise")
-    return FITS["listwise"](train["x"], train["gains"], max(cv, key=cv.get))
+    return fit_cross_validated(train, list(range(train["x"].shape[-1])), 5, "listwise")[0]
 
 
 def main(sets: list[Path]) -> None:
@@ -27,12 +26,12 @@ def main(sets: list[Path]) -> None:
         train = {k: np.concatenate([r[k] for r in rest]) for k in rest[0]}
         test = data[held]
         pooled = pick_gains(scores_of(fit(train), test["x"]), test["gains"])
+        steps = sorted(set(test["steps"]))
         per_step = np.empty(len(test["x"]))
-        for step in sorted(set(test["steps"])):
+        for step in steps:
             w = fit({k: v[train["steps"] == step] for k, v in train.items()})
             here = test["steps"] == step
             per_step[here] = pick_gains(scores_of(w, test["x"][here]), test["gains"][here])
-        steps = sorted(set(test["steps"]))
         rows = {"random": test["gains"].mean(-1), "oracle": test["gains"].max(-1), "pooled": pooled, "per step": per_step}
         print(f"held out {held} ({len(test['x'])} decisions); mean IoU gain of the pick")
         print(f"{'pick':>10}{'all':>9}" + "".join(f"{f'step{s}':>9}" for s in steps))
