@@ -2,7 +2,10 @@
 
 The training data are nbv.tune's one-step decisions searched with ``--features``: at every decision
 of random trajectories, 20 admissible candidates, each one's view features and its true IoU gain
-(a Mitsuba capture and the exact IoU). Features and gains are standardised within each decision.
+(a Mitsuba capture and the exact IoU). The scorer's columns are each feature's ranks over the
+decision's candidates (``--transform rank``, the default; ``standardise``: the values), standardised
+within the decision, and the products of every pair of ``--interact`` features; the gains are
+standardised within each decision too.
 The default objective is listwise: the weights maximise the expected standardised gain of a
 softmax pick over each decision's candidates (a smooth stand-in for the gain of the top pick),
 minus an L2 penalty; ``--objective ridge`` fits the gains by least squares instead. The penalty's
@@ -29,7 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from nbv.report import paired_bootstrap
-from nbv.scorer import FEATURES, LearnedScorer, standardise
+from nbv.scorer import FEATURES, TRANSFORMS, Design, LearnedScorer, standardise
 from render.cli import fail
 
 ALPHAS = {"ridge": (0.01, 0.1, 1.0, 10.0, 100.0, 1000.0), "listwise": (0.001, 0.01, 0.1, 1.0)}
@@ -88,19 +91,25 @@ def load_exported(path: Path) -> dict:
             "objects": saved["objects"], "steps": saved["steps"].astype(np.int64)}
 
 
-def fit_ridge(x: np.ndarray, gains: np.ndarray, alpha: float) -> np.ndarray:
-    """Weights (F,) of the ridge regression of per-decision standardised gains on per-decision
-    standardised features. x (D, N, F), gains (D, N)."""
-    a = np.concatenate([standardise(xi) for xi in x])                     # (D*N, F)
+def design_of(x: np.ndarray, design: Design, columns: list[int] | None = None) -> np.ndarray:
+    """(D, N, F) raw features -> (D, N, C) the scorer's standardised columns (design.matrix per
+    decision), only ``columns`` of them (indices into design.columns; all when None)."""
+    z = np.stack([design.matrix(xi) for xi in x])
+    return z if columns is None else z[..., columns]
+
+
+def fit_ridge(z: np.ndarray, gains: np.ndarray, alpha: float) -> np.ndarray:
+    """Weights (C,) of the ridge regression of per-decision standardised gains on the design
+    columns z (D, N, C) (design_of); gains (D, N)."""
+    a = z.reshape(-1, z.shape[-1])                                         # (D*N, C)
     y = np.concatenate([standardise(g[:, None])[:, 0] for g in gains])     # (D*N,)
-    return np.linalg.solve(a.T @ a + alpha * len(x) * np.eye(a.shape[1]), a.T @ y)
+    return np.linalg.solve(a.T @ a + alpha * len(z) * np.eye(a.shape[1]), a.T @ y)
 
 
-def fit_listwise(x: np.ndarray, gains: np.ndarray, alpha: float) -> np.ndarray:
-    """Weights (F,) maximising mean_d sum_j softmax(z_d w)_j y_dj - alpha |w|^2, z: per-decision
-    standardised features, y: per-decision standardised gains; x (D, N, F), gains (D, N). Plain
-    gradient ascent from w = 0 (deterministic)."""
-    z = np.stack([standardise(xi) for xi in x])                          # (D, N, F)
+def fit_listwise(z: np.ndarray, gains: np.ndarray, alpha: float) -> np.ndarray:
+    """Weights (C,) maximising mean_d sum_j softmax(z_d w)_j y_dj - alpha |w|^2, z (D, N, C): the
+    design columns (design_of), y: per-decision standardised gains (D, N). Plain gradient ascent
+    from w = 0 (deterministic)."""
     y = np.stack([standardise(g[:, None])[:, 0] for g in gains])         # (D, N)
     w = np.zeros(z.shape[-1])
     for _ in range(LISTWISE_STEPS):
@@ -120,8 +129,9 @@ def pick_gains(scores: np.ndarray, gains: np.ndarray) -> np.ndarray:
     return np.take_along_axis(gains, np.nanargmax(np.where(np.isnan(scores), -np.inf, scores), -1)[:, None], -1)[:, 0]
 
 
-def scores_of(weights: np.ndarray, x: np.ndarray) -> np.ndarray:
-    return np.stack([standardise(xi) @ weights for xi in x])
+def scores_of(weights: np.ndarray, z: np.ndarray) -> np.ndarray:
+    """(D, N) scores of the design columns z (D, N, C) under weights (C,)."""
+    return z @ weights
 
 
 def object_folds(objects: np.ndarray, folds: int) -> np.ndarray:
@@ -131,27 +141,31 @@ def object_folds(objects: np.ndarray, folds: int) -> np.ndarray:
     return np.array([fold_of[o] for o in objects])
 
 
-def cross_validate(data: dict, columns: list[int], folds: int, objective: str) -> dict[float, float]:
-    """Mean held-out gain of the pick per penalty strength (object folds)."""
+def cross_validate(data: dict, z: np.ndarray, folds: int, objective: str) -> dict[float, float]:
+    """Mean held-out gain of the pick per penalty strength (object folds); z (D, N, C) the
+    decisions' design columns."""
     fold = object_folds(data["objects"], folds)
-    x = data["x"][..., columns]
     out = {}
     for alpha in ALPHAS[objective]:
-        got = np.empty(len(x))
+        got = np.empty(len(z))
         for f in range(folds):
-            w = FITS[objective](x[fold != f], data["gains"][fold != f], alpha)
-            got[fold == f] = pick_gains(scores_of(w, x[fold == f]), data["gains"][fold == f])
+            w = FITS[objective](z[fold != f], data["gains"][fold != f], alpha)
+            got[fold == f] = pick_gains(scores_of(w, z[fold == f]), data["gains"][fold == f])
         out[alpha] = float(got.mean())
     return out
 
 
-def fit_cross_validated(data: dict, columns: list[int], folds: int, objective: str) -> tuple:
-    """Weights (F,) over all FEATURES (0 outside ``columns``) fitted to all of ``data`` at the
-    penalty with the best cross-validated gain of the pick; that penalty and every one's gain."""
-    cv = cross_validate(data, columns, folds, objective)
+def fit_cross_validated(data: dict, features: list[str], folds: int, objective: str,
+                        design: Design = Design()) -> tuple:
+    """Weights over design.columns (0 for FEATURES outside ``features``; every pair column of the
+    design is used) fitted to all of ``data`` at the penalty with the best cross-validated gain of
+    the pick; that penalty and every one's gain."""
+    columns = [FEATURES.index(n) for n in features] + list(range(len(FEATURES), len(design.columns)))
+    z = design_of(data["x"], design, columns)
+    cv = cross_validate(data, z, folds, objective)
     alpha = max(cv, key=cv.get)
-    weights = np.zeros(len(FEATURES))
-    weights[columns] = FITS[objective](data["x"][..., columns], data["gains"], alpha)
+    weights = np.zeros(len(design.columns))
+    weights[columns] = FITS[objective](z, data["gains"], alpha)
     return weights, alpha, cv
 
 
@@ -166,11 +180,11 @@ def per_object_diffs(a: np.ndarray, b: np.ndarray, objects: np.ndarray) -> np.nd
     return out
 
 
-def evaluate(weights: np.ndarray, data: dict) -> dict:
-    """The learned pick (weights (F,) over all FEATURES), random, the oracle and every single
+def evaluate(weights: np.ndarray, data: dict, design: Design = Design()) -> dict:
+    """The learned pick (weights over design.columns), random, the oracle and every single
     feature's pick (all steps and per step)."""
     gains, steps = data["gains"], data["steps"]
-    picks = {"learned": pick_gains(scores_of(weights, data["x"]), gains),
+    picks = {"learned": pick_gains(scores_of(weights, design_of(data["x"], design)), gains),
              "random": gains.mean(-1), "oracle": gains.max(-1)}
     for j, name in enumerate(FEATURES):
         picks[name] = pick_gains(data["x"][..., j], gains)
@@ -207,6 +221,10 @@ def parse_args(argv=None):
     p.add_argument("--export", type=Path, default=None, metavar="FILE.npz",
                    help="only write --train's decisions (features, gains) to FILE.npz, a compact copy to refit from")
     p.add_argument("--features", default=",".join(FEATURES), help="the features the scorer uses, comma-separated")
+    p.add_argument("--transform", default="rank", choices=TRANSFORMS,
+                   help="the columns: z-scores of each decision's feature ranks (default) or of the raw values")
+    p.add_argument("--interact", default="", metavar="FEATURES",
+                   help="comma-separated features whose pairwise products are added as columns")
     p.add_argument("--objective", default="listwise", choices=tuple(FITS),
                    help="listwise: the expected gain of a softmax pick; ridge: least squares on the gains")
     p.add_argument("--folds", type=int, default=5, help="object folds of the cross validation (>= 2)")
@@ -216,6 +234,10 @@ def parse_args(argv=None):
     bad = [s for s in args.feature_list if s not in FEATURES]
     if bad or not args.feature_list:
         p.error(f"--features: unknown {', '.join(bad) or '(empty)'}; choose from {', '.join(FEATURES)}")
+    try:
+        args.design = Design(args.transform, tuple(s.strip() for s in args.interact.split(",") if s.strip()))
+    except ValueError as exc:
+        p.error(f"--interact: {exc}")
     if args.folds < 2:
         p.error("--folds: at least 2")
     if args.evaluate is not None:
@@ -245,7 +267,8 @@ def main(argv=None) -> int:
             scorer = load_scorer(args.evaluate)
         except ScorerError as exc:
             fail(str(exc))
-        print_evaluation(evaluate(scorer.weights, load_decisions([args.test])), f"{args.evaluate} on {args.test}")
+        print_evaluation(evaluate(scorer.weights, load_decisions([args.test]), scorer.design),
+                         f"{args.evaluate} on {args.test}")
         return 0
     train = load_decisions([Path(s) for s in args.train.split(",") if s.strip()])
     if args.export is not None:
@@ -255,23 +278,23 @@ def main(argv=None) -> int:
         return 0
     if len(set(train["objects"])) < args.folds:
         fail(f"--train: {len(set(train['objects']))} objects, fewer than --folds {args.folds}")
-    columns = [FEATURES.index(n) for n in args.feature_list]
-    weights, alpha, cv = fit_cross_validated(train, columns, args.folds, args.objective)
+    design = args.design
+    weights, alpha, cv = fit_cross_validated(train, args.feature_list, args.folds, args.objective, design)
     info = {"train": args.train, "train_decisions": int(len(train["x"])), "train_objects": int(len(set(train["objects"]))),
             "features_used": args.feature_list, "objective": args.objective, "alpha": alpha, "cv_gain": {str(k): v for k, v in cv.items()},
-            "train_fit": evaluate(weights, train)}
+            "train_fit": evaluate(weights, train, design)}
     if args.test is not None:
         info["test_dir"] = str(args.test)
-        info["test"] = evaluate(weights, load_decisions([args.test]))
-    scorer = LearnedScorer(FEATURES, weights, info)
+        info["test"] = evaluate(weights, load_decisions([args.test]), design)
+    scorer = LearnedScorer(FEATURES, weights, info, design)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     write_json_atomic(args.out, scorer.to_json())
     print(f"trained on {info['train_decisions']} decisions of {info['train_objects']} objects; {args.objective} alpha {alpha:g} "
           f"(cross-validated gain of the pick: " + ", ".join(f"{k:g}: {v:+.4f}" for k, v in cv.items()) + ")")
-    print("weights (standardised features):")
-    for n, w in zip(FEATURES, weights):
-        if n in args.feature_list:
-            print(f"  {n:>18} {w:+.3f}")
+    print(f"weights (columns: {design.transform} of the features, standardised per decision):")
+    for n, w in zip(design.columns, weights):
+        if n in args.feature_list or "*" in n:
+            print(f"  {n:>28} {w:+.3f}")
     for key, title in (("train_fit", "training decisions (in sample)"), ("test", f"test decisions ({args.test})")):
         if key in info:
             print_evaluation(info[key], title)

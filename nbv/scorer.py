@@ -5,11 +5,14 @@ The paper ranks views by one hand-designed uncertainty. The features here are th
 (two presets) and its terms, visual-hull terms from the acquired exact masks, and the geometry of
 the candidate against the acquired views; all come from what a decision has anyway (the cached
 occupancy along the candidate's rays, the acquired views). Features are standardised within each
-decision (over its candidates), so the model ranks candidates; it never sees a gain's scale.
+decision (over its candidates: z-scores of the values or of their ranks, :class:`Design`), so the
+model ranks candidates; it never sees a gain's scale. Products of chosen feature pairs let the
+linear model weigh one feature by another (e.g. the hull share by the distance to the acquired views).
 """
 from __future__ import annotations
 
 import hashlib
+import itertools
 import json
 from dataclasses import dataclass
 from pathlib import Path
@@ -93,29 +96,89 @@ def standardise(x: np.ndarray) -> np.ndarray:
     return np.where(sd > 1e-12, (x - x.mean(0)) / np.where(sd > 1e-12, sd, 1.0), 0.0)
 
 
+def average_ranks(x: np.ndarray) -> np.ndarray:
+    """(N, F) -> (N, F): each column's values replaced by their ranks over the N rows, 0 .. N - 1,
+    ties sharing the mean of their ranks (a feature that is 0 for several candidates gives them all
+    the same rank, whatever their order)."""
+    x = np.asarray(x, np.float64)
+    less = (x[None, :, :] < x[:, None, :]).sum(1)
+    equal = (x[None, :, :] == x[:, None, :]).sum(1)
+    return less + (equal - 1) / 2.0
+
+
+TRANSFORMS = ("standardise", "rank")
+"""How a decision's raw features become the scorer's columns: ``standardise``: z-scores over the
+decision's candidates; ``rank``: z-scores of the candidates' ranks (robust to the heavy tails and
+the many ties of the share features: one outlying candidate cannot dominate a column)."""
+
+
+@dataclass(frozen=True)
+class Design:
+    """The scorer's columns of one decision: the :data:`FEATURES` under ``transform``, then the
+    product of every pair of ``interacting`` features (each product standardised again)."""
+    transform: str = "standardise"
+    interacting: tuple[str, ...] = ()
+
+    def __post_init__(self):
+        if self.transform not in TRANSFORMS:
+            raise ValueError(f"transform {self.transform!r}: choose from {', '.join(TRANSFORMS)}")
+        unknown = [n for n in self.interacting if n not in FEATURES]
+        if unknown or len(set(self.interacting)) != len(self.interacting):
+            raise ValueError(f"interacting features {list(self.interacting)}: unknown or repeated {unknown}")
+
+    @property
+    def pairs(self) -> list[tuple[str, str]]:
+        return list(itertools.combinations(self.interacting, 2))
+
+    @property
+    def columns(self) -> tuple[str, ...]:
+        """FEATURES, then ``a*b`` per pair: the names of the weights."""
+        return FEATURES + tuple(f"{a}*{b}" for a, b in self.pairs)
+
+    def matrix(self, x: np.ndarray) -> np.ndarray:
+        """(N, F) raw features of one decision's candidates -> (N, len(columns)), every column
+        standardised over the N candidates."""
+        z = standardise(average_ranks(x) if self.transform == "rank" else x)
+        if not self.pairs:
+            return z
+        products = np.stack([z[:, FEATURES.index(a)] * z[:, FEATURES.index(b)] for a, b in self.pairs], 1)
+        return np.concatenate([z, standardise(products)], 1)
+
+    def to_json(self) -> dict:
+        return {"transform": self.transform, "interacting": list(self.interacting)}
+
+
 class ScorerError(ValueError):
     """A scorer file that cannot be used; the message names it."""
 
 
 @dataclass
 class LearnedScorer:
-    """A linear ranking of candidates: score = standardise(features) @ weights."""
+    """A linear ranking of candidates: score = design.matrix(features) @ weights."""
     features: tuple[str, ...]
-    weights: np.ndarray          # (F,)
+    weights: np.ndarray          # (len(design.columns),)
     info: dict                   # how it was fitted and what it measured
+    design: Design = Design()
 
     def score(self, x: np.ndarray) -> np.ndarray:
         """(N, F) features of one decision's candidates -> (N,) scores (higher: acquire first)."""
-        return standardise(x) @ self.weights
+        return self.design.matrix(x) @ self.weights
 
     def to_json(self) -> dict:
-        return {"kind": "nbv-linear-view-scorer", "features": list(self.features),
-                "weights": [float(w) for w in self.weights], "info": self.info}
+        n = len(self.features)
+        out = {"kind": "nbv-linear-view-scorer", "features": list(self.features),
+               "weights": [float(w) for w in self.weights[:n]]}
+        if self.design != Design():
+            out.update(self.design.to_json(), pair_weights=[float(w) for w in self.weights[n:]])
+        return {**out, "info": self.info}
 
     def digest(self) -> str:
-        """A short hash of the features and weights (what a run must match to resume)."""
-        body = json.dumps({"features": list(self.features), "weights": [float(w) for w in self.weights]})
-        return hashlib.sha256(body.encode()).hexdigest()[:16]
+        """A short hash of the design and weights (what a run must match to resume); a scorer of
+        the default design hashes as before designs existed."""
+        body = {"features": list(self.features), "weights": [float(w) for w in self.weights]}
+        if self.design != Design():
+            body["design"] = self.design.to_json()
+        return hashlib.sha256(json.dumps(body).encode()).hexdigest()[:16]
 
 
 def load_scorer(path: Path) -> LearnedScorer:
@@ -132,10 +195,17 @@ def load_scorer(path: Path) -> LearnedScorer:
     unknown = set(names) - set(FEATURES)
     if unknown or len(names) != len(weights) or not names:
         raise ScorerError(f"{path}: features {sorted(unknown) or names} do not match this version's {FEATURES}")
+    try:
+        design = Design(data.get("transform", "standardise"), tuple(data.get("interacting", ())))
+    except (ValueError, TypeError) as exc:
+        raise ScorerError(f"{path}: {exc}") from None
+    pair_weights = data.get("pair_weights", [])
+    if len(pair_weights) != len(design.pairs):
+        raise ScorerError(f"{path}: {len(pair_weights)} pair weights for {len(design.pairs)} feature pairs")
     w = np.zeros(len(FEATURES))
     for n, v in zip(names, weights):
         w[FEATURES.index(n)] = float(v)
-    return LearnedScorer(FEATURES, w, data.get("info", {}))
+    return LearnedScorer(FEATURES, np.concatenate([w, np.asarray(pair_weights, np.float64)]), data.get("info", {}), design)
 
 
 def candidate_features(field_, positions: np.ndarray, acquired: np.ndarray, cfg) -> np.ndarray:

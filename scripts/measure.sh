@@ -1,10 +1,10 @@
 #!/usr/bin/env bash
 # Measurements recorded in docs/RESULTS.md; logs in results/logs/. Each argument names one step
-# (default: all, in this order): bench recon3d nbv3d analyse3d tune3d tune3d-12 nbv3d-tuned nbv3d-10 nbv3d-oracle3 nbv3d-val-antipodal xcheck nbv3d-full tune3d-21 bench-oracle spin nbv3d-full-s7 nbv3d-first5-s7 nbv3d-full-s8 recon2d nbv2d train2d-s8 recon2d-s8 nbv2d-s8 recon2d-full-s8 nbv2d-20x3-s8 train3d-s9 nbv3d-full-s9 recon3d-s9 tune3d-21-s9 train3d-s10 recon3d-s10-val recon3d-s10-test nbv3d-full-s10 probe40 tune3d-fresh60 tune3d-fresh60-wide nbv3d-test-fresh60-candidate tune2d-fresh20 extra800 train3d-s12 recon3d-s12-val recon3d-s12-test nbv3d-full-s12 train2d-s12 tune3d-fresh60-s12 recon2d-full-s12 nbv2d-20x3-s12 extra2000 train3d-s14 recon3d-s14-val recon3d-s14-test nbv3d-full-s14 tune3d-ensemble-s15 tune3d-ablations-s15 tune3d-true-error-s15 nbv3d-ablations-s15 tune2d-s15 nbv2d-20x10-s15 tune3d-probe-s16 tune3d-features-s16 learn-s16 nbv3d-scorer-s16 tune2d-probe-s16 tune2d-features-s16 learn2d-s16 nbv2d-scorer-s16 nbv2d-even-odd-s16 tune3d-fresh5-s17 tune3d-probe-again-s17 tune3d-tune60-s17 decisions-s17 learn-s17 evaluate-s17 learn-per-step-s17 nbv3d-scorer-s17 nbv3d-scorer-s16-again-s17 tune2d-probe-again-s17
+# (default: all, in this order): bench recon3d nbv3d analyse3d tune3d tune3d-12 nbv3d-tuned nbv3d-10 nbv3d-oracle3 nbv3d-val-antipodal xcheck nbv3d-full tune3d-21 bench-oracle spin nbv3d-full-s7 nbv3d-first5-s7 nbv3d-full-s8 recon2d nbv2d train2d-s8 recon2d-s8 nbv2d-s8 recon2d-full-s8 nbv2d-20x3-s8 train3d-s9 nbv3d-full-s9 recon3d-s9 tune3d-21-s9 train3d-s10 recon3d-s10-val recon3d-s10-test nbv3d-full-s10 probe40 tune3d-fresh60 tune3d-fresh60-wide nbv3d-test-fresh60-candidate tune2d-fresh20 extra800 train3d-s12 recon3d-s12-val recon3d-s12-test nbv3d-full-s12 train2d-s12 tune3d-fresh60-s12 recon2d-full-s12 nbv2d-20x3-s12 extra2000 train3d-s14 recon3d-s14-val recon3d-s14-test nbv3d-full-s14 tune3d-ensemble-s15 tune3d-ablations-s15 tune3d-true-error-s15 nbv3d-ablations-s15 tune2d-s15 nbv2d-20x10-s15 tune3d-probe-s16 tune3d-features-s16 learn-s16 nbv3d-scorer-s16 tune2d-probe-s16 tune2d-features-s16 learn2d-s16 nbv2d-scorer-s16 nbv2d-even-odd-s16 tune3d-fresh5-s17 tune3d-probe-again-s17 tune3d-tune60-s17 decisions-s17 learn-s17 evaluate-s17 learn-per-step-s17 nbv3d-scorer-s17 nbv3d-scorer-s16-again-s17 tune2d-probe-again-s17 learn-s18 nbv3d-scorer-s18
 set -uo pipefail
 cd "$(dirname "$0")/.."
 mkdir -p results/logs
-steps=("$@"); [ ${#steps[@]} -eq 0 ] && steps=(bench recon3d nbv3d analyse3d tune3d tune3d-12 nbv3d-tuned nbv3d-10 nbv3d-oracle3 nbv3d-val-antipodal xcheck nbv3d-full tune3d-21 bench-oracle spin nbv3d-full-s7 nbv3d-first5-s7 nbv3d-full-s8 recon2d nbv2d train2d-s8 recon2d-s8 nbv2d-s8 recon2d-full-s8 nbv2d-20x3-s8 train3d-s9 nbv3d-full-s9 recon3d-s9 tune3d-21-s9 train3d-s10 recon3d-s10-val recon3d-s10-test nbv3d-full-s10 probe40 tune3d-fresh60 tune3d-fresh60-wide nbv3d-test-fresh60-candidate tune2d-fresh20 extra800 train3d-s12 recon3d-s12-val recon3d-s12-test nbv3d-full-s12 train2d-s12 tune3d-fresh60-s12 recon2d-full-s12 nbv2d-20x3-s12 extra2000 train3d-s14 recon3d-s14-val recon3d-s14-test nbv3d-full-s14 tune3d-ensemble-s15 tune3d-ablations-s15 tune3d-true-error-s15 nbv3d-ablations-s15 tune2d-s15 nbv2d-20x10-s15 tune3d-probe-s16 tune3d-features-s16 learn-s16 nbv3d-scorer-s16 tune2d-probe-s16 tune2d-features-s16 learn2d-s16 nbv2d-scorer-s16 nbv2d-even-odd-s16 tune3d-fresh5-s17 tune3d-probe-again-s17 tune3d-tune60-s17 decisions-s17 learn-s17 evaluate-s17 learn-per-step-s17 nbv3d-scorer-s17 nbv3d-scorer-s16-again-s17 tune2d-probe-again-s17)
+steps=("$@"); [ ${#steps[@]} -eq 0 ] && steps=(bench recon3d nbv3d analyse3d tune3d tune3d-12 nbv3d-tuned nbv3d-10 nbv3d-oracle3 nbv3d-val-antipodal xcheck nbv3d-full tune3d-21 bench-oracle spin nbv3d-full-s7 nbv3d-first5-s7 nbv3d-full-s8 recon2d nbv2d train2d-s8 recon2d-s8 nbv2d-s8 recon2d-full-s8 nbv2d-20x3-s8 train3d-s9 nbv3d-full-s9 recon3d-s9 tune3d-21-s9 train3d-s10 recon3d-s10-val recon3d-s10-test nbv3d-full-s10 probe40 tune3d-fresh60 tune3d-fresh60-wide nbv3d-test-fresh60-candidate tune2d-fresh20 extra800 train3d-s12 recon3d-s12-val recon3d-s12-test nbv3d-full-s12 train2d-s12 tune3d-fresh60-s12 recon2d-full-s12 nbv2d-20x3-s12 extra2000 train3d-s14 recon3d-s14-val recon3d-s14-test nbv3d-full-s14 tune3d-ensemble-s15 tune3d-ablations-s15 tune3d-true-error-s15 nbv3d-ablations-s15 tune2d-s15 nbv2d-20x10-s15 tune3d-probe-s16 tune3d-features-s16 learn-s16 nbv3d-scorer-s16 tune2d-probe-s16 tune2d-features-s16 learn2d-s16 nbv2d-scorer-s16 nbv2d-even-odd-s16 tune3d-fresh5-s17 tune3d-probe-again-s17 tune3d-tune60-s17 decisions-s17 learn-s17 evaluate-s17 learn-per-step-s17 nbv3d-scorer-s17 nbv3d-scorer-s16-again-s17 tune2d-probe-again-s17 learn-s18 nbv3d-scorer-s18)
 for s in "${steps[@]}"; do
   case "$s" in
     bench)
@@ -245,19 +245,19 @@ for s in "${steps[@]}"; do
       # feature groups; the shipped scorer from both sets
       mkdir -p results/learn-s16
       for objective in listwise ridge; do
-        python3 -m nbv.learn --train results/tune-probe-s16 --test results/tune-features-s16 --objective $objective \
+        python3 -m nbv.learn --transform standardise --train results/tune-probe-s16 --test results/tune-features-s16 --objective $objective \
           --out results/learn-s16/probe-to-tune-$objective.json > results/logs/learn-probe-to-tune-$objective-s16.txt 2>&1
-        python3 -m nbv.learn --train results/tune-features-s16 --test results/tune-probe-s16 --objective $objective \
+        python3 -m nbv.learn --transform standardise --train results/tune-features-s16 --test results/tune-probe-s16 --objective $objective \
           --out results/learn-s16/tune-to-probe-$objective.json > results/logs/learn-tune-to-probe-$objective-s16.txt 2>&1
       done
-      python3 -m nbv.learn --train results/tune-probe-s16 --test results/tune-features-s16 --features hull \
+      python3 -m nbv.learn --transform standardise --train results/tune-probe-s16 --test results/tune-features-s16 --features hull \
         --out results/learn-s16/hull.json > results/logs/learn-hull-s16.txt 2>&1
       for group in "u_tuned,u_paper,u_sil,u_depth,silhouette,boundary,surface,haze" \
                    "u_tuned,min_dist,mean_dist,min_antipode_dist,elevation" "u_tuned,hull,hull_excess,hull_gap"; do
-        python3 -m nbv.learn --train results/tune-probe-s16 --test results/tune-features-s16 --features "$group" \
+        python3 -m nbv.learn --transform standardise --train results/tune-probe-s16 --test results/tune-features-s16 --features "$group" \
           --out results/learn-s16/group.json >> results/logs/learn-groups-s16.txt 2>&1
       done
-      python3 -m nbv.learn --train results/tune-probe-s16,results/tune-features-s16 \
+      python3 -m nbv.learn --transform standardise --train results/tune-probe-s16,results/tune-features-s16 \
         --out checkpoints/view-scorer.json > results/logs/learn-shipped-s16.txt 2>&1 ;;
     nbv3d-scorer-s16)  # on the test split (candidate, 20 x 10): the hull feature alone, then the shipped scorer, each against
       # session 14's tuned-3d candidate episodes (same seeds: same first views, same candidate pools at step 2)
@@ -281,9 +281,9 @@ for s in "${steps[@]}"; do
         --search "lambda_s=0.5,1;lambda_u=1,4,6;lambda_t=4;lambda_d=0.5,10;lam=0" --gains-from results/tune2d-s15 --features \
         --out results/tune2d-features-s16 > results/logs/tune2d-features-s16.log 2>&1 ;;
     learn2d-s16)
-      python3 -m nbv.learn --train results/tune2d-probe-s16 --test results/tune2d-features-s16 \
+      python3 -m nbv.learn --transform standardise --train results/tune2d-probe-s16 --test results/tune2d-features-s16 \
         --out results/learn-s16/probe-to-tune-2d.json > results/logs/learn2d-probe-to-tune-s16.txt 2>&1
-      python3 -m nbv.learn --train results/tune2d-features-s16 --test results/tune2d-probe-s16 \
+      python3 -m nbv.learn --transform standardise --train results/tune2d-features-s16 --test results/tune2d-probe-s16 \
         --out results/learn-s16/tune-to-probe-2d.json > results/logs/learn2d-tune-to-probe-s16.txt 2>&1 ;;
     nbv2d-scorer-s16)  # the 2D learned scorer on the test split against nbv2d-20x10-s15's candidate and random episodes
       python3 -m nbv.run --data data/abc --checkpoint checkpoints/cpu2d.pt --split test --scorer results/learn-s16/probe-to-tune-2d.json \
@@ -315,16 +315,16 @@ for s in "${steps[@]}"; do
         python3 -m nbv.learn --train results/tune-$set --export docs/results/decisions-s17/tune-$set.npz \
           > results/logs/export-$set-s17.txt 2>&1
       done ;;
-    learn-s17)  # each set out of sample (fitted on the other two), then the scorer fitted on all three (the new shipped one)
+    learn-s17)  # (session 17's columns: z-scores of the raw features) each set out of sample (fitted on the other two), then the scorer fitted on all three (the new shipped one)
       d=docs/results/decisions-s17; mkdir -p results/learn-s17
       python3 -m nbv.learn --train $d/tune-probe-s16.npz,$d/tune-features-s16.npz --test $d/tune-fresh5-s17.npz \
-        --out results/learn-s17/to-fresh5.json > results/logs/learn-to-fresh5-s17.txt 2>&1
+        --transform standardise --out results/learn-s17/to-fresh5.json > results/logs/learn-to-fresh5-s17.txt 2>&1
       python3 -m nbv.learn --train $d/tune-probe-s16.npz,$d/tune-fresh5-s17.npz --test $d/tune-features-s16.npz \
-        --out results/learn-s17/to-tune60.json > results/logs/learn-to-tune60-s17.txt 2>&1
+        --transform standardise --out results/learn-s17/to-tune60.json > results/logs/learn-to-tune60-s17.txt 2>&1
       python3 -m nbv.learn --train $d/tune-features-s16.npz,$d/tune-fresh5-s17.npz --test $d/tune-probe-s16.npz \
-        --out results/learn-s17/to-probe.json > results/logs/learn-to-probe-s17.txt 2>&1
+        --transform standardise --out results/learn-s17/to-probe.json > results/logs/learn-to-probe-s17.txt 2>&1
       python3 -m nbv.learn --train $d/tune-probe-s16.npz,$d/tune-features-s16.npz,$d/tune-fresh5-s17.npz \
-        --out results/learn-s17/view-scorer.json > results/logs/learn-shipped-s17.txt 2>&1 ;;
+        --transform standardise --out results/learn-s17/view-scorer.json > results/logs/learn-shipped-s17.txt 2>&1 ;;
     evaluate-s17)  # session 16's shipped scorer (fitted on probe and tune60) on the new fresh5 decisions: no fit
       python3 -m nbv.learn --evaluate docs/results/learn-s16/view-scorer-s16.json --test docs/results/decisions-s17/tune-fresh5-s17.npz \
         > results/logs/evaluate-s16-on-fresh5-s17.txt 2>&1 ;;
@@ -354,8 +354,40 @@ for s in "${steps[@]}"; do
       mkdir -p docs/results/decisions-s17
       python3 -m nbv.learn --train results/tune2d-probe-s16 --export docs/results/decisions-s17/tune2d-probe-s16.npz \
         > results/logs/export-tune2d-probe-s17.txt 2>&1
-      python3 -m nbv.learn --train docs/results/decisions-s17/tune2d-probe-s16.npz --out results/learn-s17/probe-2d.json \
+      python3 -m nbv.learn --transform standardise --train docs/results/decisions-s17/tune2d-probe-s16.npz --out results/learn-s17/probe-2d.json \
         > results/logs/learn2d-probe-again-s17.txt 2>&1 ;;
+    learn-s18)  # the scorer's columns compared, each set out of sample (fitted on the other two): ranks of the features
+      # (the new default) and ranks plus the products of the six features session 16's fit weighted most; session
+      # 17's z-scores are learn-s17's; then the chosen design fitted on all three sets (the new shipped scorer)
+      d=docs/results/decisions-s17; mkdir -p results/learn-s18
+      pairs=u_tuned,u_depth,silhouette,hull,min_antipode_dist,haze
+      for design in rank pairs; do
+        extra=""; [ $design = pairs ] && extra="--interact $pairs"
+        python3 -m nbv.learn --train $d/tune-probe-s16.npz,$d/tune-features-s16.npz --test $d/tune-fresh5-s17.npz \
+          $extra --out results/learn-s18/$design-to-fresh5.json > results/logs/learn-$design-to-fresh5-s18.txt 2>&1
+        python3 -m nbv.learn --train $d/tune-probe-s16.npz,$d/tune-fresh5-s17.npz --test $d/tune-features-s16.npz \
+          $extra --out results/learn-s18/$design-to-tune60.json > results/logs/learn-$design-to-tune60-s18.txt 2>&1
+        python3 -m nbv.learn --train $d/tune-features-s16.npz,$d/tune-fresh5-s17.npz --test $d/tune-probe-s16.npz \
+          $extra --out results/learn-s18/$design-to-probe.json > results/logs/learn-$design-to-probe-s18.txt 2>&1
+      done
+      python3 scripts/summarise_learn.py results/learn-s17/to-*.json results/learn-s18/*-to-*.json \
+        > results/logs/learn-designs-s18.txt 2>&1
+      for s in fresh5:tune-fresh5-s17 tune60:tune-features-s16 probe:tune-probe-s16; do   # pairs minus z-scores, same decisions
+        python3 scripts/compare_scorers.py results/learn-s17/to-${s%%:*}.json results/learn-s18/pairs-to-${s%%:*}.json \
+          $d/${s##*:}.npz >> results/logs/compare-designs-s18.txt 2>&1
+      done
+      python3 -m nbv.learn --train $d/tune-probe-s16.npz,$d/tune-features-s16.npz,$d/tune-fresh5-s17.npz --interact $pairs \
+        --out results/learn-s18/view-scorer.json > results/logs/learn-shipped-s18.txt 2>&1 ;;
+    nbv3d-scorer-s18)  # the session-18 scorer on the test split (candidate, 20 x 10): against session 14's episodes and,
+      # episode by episode on the same machine, against session 17's scorer
+      python3 -m nbv.run --preset tuned-3d --scorer results/learn-s18/view-scorer.json --policies candidate \
+        --out results/nbv-scorer-s18 > results/logs/nbv-scorer-s18.log 2>&1
+      for a in candidate random even odd oracle; do
+        python3 -m nbv.compare docs/results/nbv-default-s14 results/nbv-scorer-s18 --policies candidate \
+          --a-policy $a > results/logs/compare-scorer-vs-$a-s18.txt 2>&1
+      done
+      python3 -m nbv.compare docs/results/nbv-scorer-s17 results/nbv-scorer-s18 --policies candidate \
+        > results/logs/compare-scorer-s18-vs-s17.txt 2>&1 ;;
     *) echo "unknown step $s" >&2; exit 2 ;;
   esac
   echo "$s done ($(date +%T))"

@@ -8,9 +8,10 @@ import pytest
 import torch
 
 from conftest import run_module
-from nbv.learn import fit_listwise, fit_ridge, pick_gains, scores_of
+from nbv.learn import design_of, fit_listwise, fit_ridge, pick_gains, scores_of
 from nbv.policies import candidate_policy
-from nbv.scorer import FEATURES, LearnedScorer, ScorerError, load_scorer, standardise, view_features
+from nbv.scorer import (FEATURES, Design, LearnedScorer, ScorerError, average_ranks, load_scorer, standardise,
+                        view_features)
 from nbv.uncertainty import PRESETS, view_uncertainty
 from test_nbv import SoftBoxField
 
@@ -64,10 +65,50 @@ def test_fits_recover_a_planted_ranking(fit, alpha):
     w_true[[0, 3, 11]] = [1.0, -0.5, 0.8]
     x = rng.normal(size=(200, 20, len(FEATURES))) * rng.uniform(0.5, 2, size=(200, 1, len(FEATURES)))
     gains = np.stack([standardise(xi) @ w_true for xi in x]) * 0.01 + rng.normal(scale=0.002, size=(200, 20))
-    w = fit(x, gains, alpha)
+    z = design_of(x, Design("standardise"))
+    w = fit(z, gains, alpha)
     assert np.dot(w, w_true) / np.linalg.norm(w) / np.linalg.norm(w_true) > 0.95
-    learned = pick_gains(scores_of(w, x), gains).mean()
+    learned = pick_gains(scores_of(w, z), gains).mean()
     assert learned > 0.9 * gains.max(-1).mean() and learned > gains.mean() + 0.01
+
+
+def test_average_ranks_by_hand_ties_share_their_mean_rank():
+    x = np.array([[3.0, 0.0], [1.0, 0.0], [3.0, 0.0], [0.0, 2.0]])
+    assert np.array_equal(average_ranks(x), [[2.5, 1.0], [1.0, 1.0], [2.5, 1.0], [0.0, 3.0]])
+
+
+def test_rank_design_ignores_monotone_rescaling_and_adds_pair_products():
+    rng = np.random.default_rng(3)
+    x = rng.normal(size=(20, len(FEATURES)))
+    warped = x.copy()
+    warped[:, 0] = np.exp(5 * x[:, 0])                         # one outlier-heavy, monotone change of u_tuned
+    rank, plain = Design("rank", ("u_tuned", "hull")), Design("standardise", ("u_tuned", "hull"))
+    assert np.allclose(rank.matrix(x), rank.matrix(warped))
+    assert not np.allclose(plain.matrix(x), plain.matrix(warped))
+    m = plain.matrix(x)
+    assert plain.columns[-1] == "u_tuned*hull" and m.shape == (20, len(FEATURES) + 1)
+    z = standardise(x)
+    assert np.allclose(m[:, :-1], z)
+    assert np.allclose(m[:, -1], standardise((z[:, 0] * z[:, FEATURES.index("hull")])[:, None])[:, 0])
+    with pytest.raises(ValueError, match="nope"):
+        Design("rank", ("u_tuned", "nope"))
+
+
+def test_scorer_with_a_design_round_trips_through_its_file(tmp_path):
+    rng = np.random.default_rng(4)
+    design = Design("rank", ("u_tuned", "hull", "min_dist"))
+    scorer = LearnedScorer(FEATURES, rng.normal(size=len(design.columns)), {"note": 1}, design)
+    (tmp_path / "s.json").write_text(json.dumps(scorer.to_json()))
+    back = load_scorer(tmp_path / "s.json")
+    x = rng.normal(size=(20, len(FEATURES)))
+    assert back.design == design and np.allclose(back.score(x), scorer.score(x)) and back.digest() == scorer.digest()
+    plain = LearnedScorer(FEATURES, scorer.weights[:len(FEATURES)], {})
+    assert "transform" not in plain.to_json()                   # files of the default design are as before
+    assert LearnedScorer(FEATURES, plain.weights, {}, Design("rank")).digest() != plain.digest()
+    for broken, message in (({"transform": "log"}, "transform 'log'"), ({"pair_weights": [1.0]}, "pair weights")):
+        (tmp_path / "b.json").write_text(json.dumps({**scorer.to_json(), **broken}))
+        with pytest.raises(ScorerError, match="b.json.*" + message):
+            load_scorer(tmp_path / "b.json")
 
 
 def test_candidate_policy_with_a_scorer_of_u_tuned_picks_what_tuned_3d_picks():
@@ -94,15 +135,15 @@ def test_load_scorer_names_the_file_on_bad_input(tmp_path):
         load_scorer(tmp_path / "old.json")
 
 
-def _fake_tune_output(folder, objects, rng, with_features=True):
-    """An nbv.tune output whose gains follow min_dist (plus noise)."""
+def _fake_tune_output(folder, objects, rng, with_features=True, gain_of=None):
+    """An nbv.tune output whose gains follow min_dist (or ``gain_of(x)``, x (20, F)) plus noise."""
     (folder / "episodes").mkdir(parents=True)
     j = FEATURES.index("min_dist")
     for o in range(objects):
         decisions = []
         for step in (2, 3):
             x = rng.uniform(size=(20, len(FEATURES)))
-            gains = 0.05 * x[:, j] + rng.normal(scale=0.005, size=20)
+            gains = (0.05 * x[:, j] if gain_of is None else gain_of(x)) + rng.normal(scale=0.005, size=20)
             decisions.append({"object": f"obj{o}", "init": 0, "step": step, "gains": gains.tolist(),
                               **({"features": x.tolist()} if with_features else {})})
         saved = {"feature_names": list(FEATURES) if with_features else None, "decisions": decisions}
@@ -126,6 +167,33 @@ def test_learn_cli_fits_tests_and_writes_a_loadable_scorer(tmp_path):
     proc = run_module("nbv.learn", "--train", str(tmp_path / "plain"), "--out", str(tmp_path / "s2.json"))
     assert proc.returncode == 2 and "searched without --features" in proc.stderr
     assert "Traceback" not in proc.stderr and not (tmp_path / "s2.json").exists()
+
+
+def test_learn_cli_interactions_fit_a_gain_that_is_a_product(tmp_path):
+    """Gains that follow hull * min_dist (centred: a view far from the acquired ones is worth most
+    where the hull share is high, least where it is low): the pair column finds it, the main effects
+    alone cannot."""
+    i, j = FEATURES.index("hull"), FEATURES.index("min_dist")
+    rng = np.random.default_rng(5)
+
+    def product(x):
+        return 0.05 * (x[:, i] - 0.5) * (x[:, j] - 0.5)
+    _fake_tune_output(tmp_path / "train", 12, rng, gain_of=product)
+    _fake_tune_output(tmp_path / "test", 8, rng, gain_of=product)
+    gains = {}
+    for name, extra in (("pairs", ["--interact", "hull,min_dist,elevation"]), ("plain", [])):
+        out = tmp_path / f"{name}.json"
+        proc = run_module("nbv.learn", "--train", str(tmp_path / "train"), "--test", str(tmp_path / "test"),
+                          "--transform", "standardise", "--folds", "3", *extra, "--out", str(out))
+        assert proc.returncode == 0, proc.stderr
+        scorer = load_scorer(out)
+        gains[name] = scorer.info["test"]["picks"]["learned"]["gain"]
+    assert scorer.design == Design("standardise")
+    pairs = load_scorer(tmp_path / "pairs.json")
+    assert pairs.design.columns[int(np.argmax(np.abs(pairs.weights)))] == "hull*min_dist"
+    assert gains["pairs"] > gains["plain"] + 0.002
+    proc = run_module("nbv.learn", "--train", str(tmp_path / "train"), "--interact", "hull,bogus", "--out", str(tmp_path / "x.json"))
+    assert proc.returncode == 2 and "bogus" in proc.stderr and "Traceback" not in proc.stderr
 
 
 def test_learn_export_refits_the_same_scorer_from_the_file(tmp_path):

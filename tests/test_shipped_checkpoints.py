@@ -49,11 +49,12 @@ def test_shipped_view_scorer_refits_from_its_committed_decisions():
     as nbv.learn --export files): refitting at its cross-validated penalty gives its weights."""
     import numpy as np
 
-    from nbv.learn import fit_listwise, load_decisions
+    from nbv.learn import design_of, fit_listwise, load_decisions
     from nbv.scorer import load_scorer
     scorer = load_scorer(ROOT / "checkpoints" / "view-scorer.json")
     sources = [ROOT / s for s in scorer.info["train"].split(",")]
     assert all(s.suffix == ".npz" and s.is_file() for s in sources), sources
     data = load_decisions(sources)
     assert len(data["x"]) == scorer.info["train_decisions"]
-    np.testing.assert_allclose(fit_listwise(data["x"], data["gains"], scorer.info["alpha"]), scorer.weights, atol=1e-9)
+    z = design_of(data["x"], scorer.design)
+    np.testing.assert_allclose(fit_listwise(z, data["gains"], scorer.info["alpha"]), scorer.weights, atol=1e-9)
