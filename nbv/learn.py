@@ -47,6 +47,27 @@ def load_decisions(sources: list[Path]) -> dict:
     return {k: np.concatenate([p[k] for p in parts]) for k in ("x", "gains", "objects", "steps")}
 
 
+def recorded_columns(names, where) -> list[int]:
+    """Indices into FEATURES of the feature names a source recorded: FEATURES itself or one of its
+    earlier versions (a leading part of it); exits with a one-line error naming ``where`` otherwise."""
+    names = list(names)
+    if not names or names != list(FEATURES[:len(names)]):
+        fail(f"{where}: searched without --features (or with other features than {', '.join(FEATURES)})")
+    return list(range(len(names)))
+
+
+def full_width(x: np.ndarray) -> np.ndarray:
+    """(D, N, f) features of an earlier version -> (D, N, F): NaN in the columns it did not record."""
+    out = np.full(x.shape[:-1] + (len(FEATURES),), np.nan)
+    out[..., :x.shape[-1]] = x
+    return out
+
+
+def available(data: dict) -> list[str]:
+    """The features every decision of ``data`` recorded."""
+    return [n for j, n in enumerate(FEATURES) if not np.isnan(data["x"][..., j]).any()]
+
+
 def load_tune_output(folder: Path) -> dict:
     """One nbv.tune output folder's decisions (see load_decisions)."""
     xs, gains, objects, steps = [], [], [], []
@@ -55,23 +76,24 @@ def load_tune_output(folder: Path) -> dict:
         fail(f"{folder}: no episodes/*.json (not an nbv.tune output)")
     for f in files:
         saved = json.loads(f.read_text())
-        if saved.get("feature_names") != list(FEATURES):
-            fail(f"{f}: searched without --features (or with other features than {', '.join(FEATURES)})")
+        recorded_columns(saved.get("feature_names") or [], f)
         for d in saved["decisions"]:
             xs.append(d["features"])
             gains.append(d["gains"])
             objects.append(f"{folder.name}/{d['object']}")
             steps.append(d["step"])
-    return {"x": np.array(xs, np.float64), "gains": np.array(gains, np.float64), "objects": np.array(objects),
+    return {"x": full_width(np.array(xs, np.float64)), "gains": np.array(gains, np.float64), "objects": np.array(objects),
             "steps": np.array(steps, np.int64)}
 
 
 def export_decisions(data: dict, path: Path) -> None:
-    """Write load_decisions' arrays (float64, as nbv.tune recorded them) and the feature names to
-    ``path`` (.npz), atomically: a refit from the file equals one from the folders."""
+    """Write load_decisions' arrays (float64, as nbv.tune recorded them) and the names of the
+    features every decision recorded to ``path`` (.npz), atomically: a refit from the file equals
+    one from the folders."""
+    names = available(data)
     tmp = path.with_name(path.name + ".tmp.npz")
-    np.savez_compressed(tmp, x=data["x"], gains=data["gains"],
-                        objects=data["objects"].astype(str), steps=data["steps"], feature_names=np.array(FEATURES))
+    np.savez_compressed(tmp, x=data["x"][..., :len(names)], gains=data["gains"],
+                        objects=data["objects"].astype(str), steps=data["steps"], feature_names=np.array(names))
     tmp.replace(path)
 
 
@@ -82,19 +104,18 @@ def load_exported(path: Path) -> dict:
             saved = {k: f[k] for k in ("x", "gains", "objects", "steps", "feature_names")}
     except (OSError, ValueError, KeyError) as exc:
         fail(f"{path}: not a decisions file of nbv.learn --export ({exc})")
-    if list(saved["feature_names"]) != list(FEATURES):
-        fail(f"{path}: exported with other features than {', '.join(FEATURES)}")
+    columns = recorded_columns(saved["feature_names"], path)
     d, n, f = saved["x"].shape
-    if saved["gains"].shape != (d, n) or saved["objects"].shape != (d,) or saved["steps"].shape != (d,):
+    if f != len(columns) or saved["gains"].shape != (d, n) or saved["objects"].shape != (d,) or saved["steps"].shape != (d,):
         fail(f"{path}: inconsistent array shapes")
-    return {"x": saved["x"].astype(np.float64), "gains": saved["gains"].astype(np.float64),
+    return {"x": full_width(saved["x"].astype(np.float64)), "gains": saved["gains"].astype(np.float64),
             "objects": saved["objects"], "steps": saved["steps"].astype(np.int64)}
 
 
 def design_of(x: np.ndarray, design: Design, columns: list[int] | None = None) -> np.ndarray:
     """(D, N, F) raw features -> (D, N, C) the scorer's standardised columns (design.matrix per
     decision), only ``columns`` of them (indices into design.columns; all when None)."""
-    z = np.stack([design.matrix(xi) for xi in x])
+    z = np.stack([design.matrix(xi) for xi in np.nan_to_num(x, nan=0.0)])   # unrecorded features: constant, 0
     return z if columns is None else z[..., columns]
 
 
@@ -180,14 +201,23 @@ def per_object_diffs(a: np.ndarray, b: np.ndarray, objects: np.ndarray) -> np.nd
     return out
 
 
+def require_features(weights: np.ndarray, design: Design, data: dict, where) -> None:
+    """Exit with a one-line error naming ``where`` if a feature the weights use (alone or in a
+    pair) was not recorded in every decision of ``data`` (decisions of an earlier version)."""
+    used = {n for n, w in zip(design.columns, weights) if w != 0 for n in n.split("*")}
+    missing = [n for n in FEATURES if n in used and n not in available(data)]
+    if missing:
+        fail(f"{where}: the decisions lack features {', '.join(missing)} (recorded before they existed)")
+
+
 def evaluate(weights: np.ndarray, data: dict, design: Design = Design()) -> dict:
     """The learned pick (weights over design.columns), random, the oracle and every single
     feature's pick (all steps and per step)."""
     gains, steps = data["gains"], data["steps"]
     picks = {"learned": pick_gains(scores_of(weights, design_of(data["x"], design)), gains),
              "random": gains.mean(-1), "oracle": gains.max(-1)}
-    for j, name in enumerate(FEATURES):
-        picks[name] = pick_gains(data["x"][..., j], gains)
+    for name in available(data):
+        picks[name] = pick_gains(data["x"][..., FEATURES.index(name)], gains)
     table = {name: {"gain": float(v.mean()), **{f"step{s}": float(v[steps == s].mean()) for s in sorted(set(steps))}}
              for name, v in picks.items()}
     diff, lo, hi = paired_bootstrap(per_object_diffs(picks["learned"], picks["u_tuned"], data["objects"]))
@@ -220,7 +250,8 @@ def parse_args(argv=None):
                    help="fit nothing: score an existing scorer file on --test (e.g. a shipped one on new decisions)")
     p.add_argument("--export", type=Path, default=None, metavar="FILE.npz",
                    help="only write --train's decisions (features, gains) to FILE.npz, a compact copy to refit from")
-    p.add_argument("--features", default=",".join(FEATURES), help="the features the scorer uses, comma-separated")
+    p.add_argument("--features", default=None,
+                   help="the features the scorer uses, comma-separated (default: every one the training decisions recorded)")
     p.add_argument("--transform", default="rank", choices=TRANSFORMS,
                    help="the columns: z-scores of each decision's feature ranks (default) or of the raw values")
     p.add_argument("--interact", default="", metavar="FEATURES",
@@ -230,9 +261,9 @@ def parse_args(argv=None):
     p.add_argument("--folds", type=int, default=5, help="object folds of the cross validation (>= 2)")
     p.add_argument("--out", type=Path, default=None, help="the scorer file (.json) to write")
     args = p.parse_args(argv)
-    args.feature_list = [s.strip() for s in args.features.split(",") if s.strip()]
-    bad = [s for s in args.feature_list if s not in FEATURES]
-    if bad or not args.feature_list:
+    args.feature_list = None if args.features is None else [s.strip() for s in args.features.split(",") if s.strip()]
+    bad = [s for s in args.feature_list or [] if s not in FEATURES]
+    if bad or args.feature_list == []:
         p.error(f"--features: unknown {', '.join(bad) or '(empty)'}; choose from {', '.join(FEATURES)}")
     try:
         args.design = Design(args.transform, tuple(s.strip() for s in args.interact.split(",") if s.strip()))
@@ -267,8 +298,9 @@ def main(argv=None) -> int:
             scorer = load_scorer(args.evaluate)
         except ScorerError as exc:
             fail(str(exc))
-        print_evaluation(evaluate(scorer.weights, load_decisions([args.test]), scorer.design),
-                         f"{args.evaluate} on {args.test}")
+        test = load_decisions([args.test])
+        require_features(scorer.weights, scorer.design, test, args.test)
+        print_evaluation(evaluate(scorer.weights, test, scorer.design), f"{args.evaluate} on {args.test}")
         return 0
     train = load_decisions([Path(s) for s in args.train.split(",") if s.strip()])
     if args.export is not None:
@@ -279,13 +311,21 @@ def main(argv=None) -> int:
     if len(set(train["objects"])) < args.folds:
         fail(f"--train: {len(set(train['objects']))} objects, fewer than --folds {args.folds}")
     design = args.design
+    if args.feature_list is None:
+        args.feature_list = available(train)
+    missing = [n for n in FEATURES if n in args.feature_list + list(design.interacting) and n not in available(train)]
+    if missing:
+        fail(f"--train: the decisions lack features {', '.join(missing)} (recorded before they existed); "
+             "leave them out of --features and --interact")
     weights, alpha, cv = fit_cross_validated(train, args.feature_list, args.folds, args.objective, design)
     info = {"train": args.train, "train_decisions": int(len(train["x"])), "train_objects": int(len(set(train["objects"]))),
             "features_used": args.feature_list, "objective": args.objective, "alpha": alpha, "cv_gain": {str(k): v for k, v in cv.items()},
             "train_fit": evaluate(weights, train, design)}
     if args.test is not None:
         info["test_dir"] = str(args.test)
-        info["test"] = evaluate(weights, load_decisions([args.test]), design)
+        test = load_decisions([args.test])
+        require_features(weights, design, test, args.test)
+        info["test"] = evaluate(weights, test, design)
     scorer = LearnedScorer(FEATURES, weights, info, design)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     write_json_atomic(args.out, scorer.to_json())

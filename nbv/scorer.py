@@ -25,7 +25,8 @@ from nbv.uncertainty import PRESETS, inside_cube, ray_uncertainty, silhouette_un
 from render.camera import CUBE_HALF, RADIUS
 
 FEATURES = ("u_tuned", "u_paper", "u_sil", "u_depth", "silhouette", "boundary", "surface", "haze", "hull",
-            "hull_excess", "hull_gap", "min_dist", "mean_dist", "min_antipode_dist", "elevation")
+            "hull_excess", "hull_gap", "min_dist", "mean_dist", "min_antipode_dist", "elevation",
+            "u_q90", "hull_depth", "outline", "depth_edges")
 """Per candidate view (means over its rays unless said): ``u_tuned``, ``u_paper``: the view
 uncertainty of presets tuned-3d and paper-3d; ``u_sil``: silhouette uncertainty (lambda_s = 2);
 ``u_depth``: tuned-3d's depth uncertainty; ``silhouette``: s = 1 - T; ``boundary``: share of rays
@@ -35,7 +36,17 @@ masks; ``hull_excess``: share through the hull that miss the predicted surface (
 carve or find); ``hull_gap``: mean over rays hitting both of (first surface sample - first hull
 sample) / cube side (hidden concavity in front of the surface); ``min_dist``, ``mean_dist``,
 ``min_antipode_dist``: camera distance to the nearest acquired view, to all of them on average,
-to the nearest antipode of one, / radius; ``elevation``: |z| / radius."""
+to the nearest antipode of one, / radius; ``elevation``: |z| / radius. Since session 18:
+``u_q90``: the 90th percentile over rays of tuned-3d's per-ray uncertainty (a view with a few very
+uncertain rays); ``hull_depth``: mean length of the rays inside the visual hull / cube side (how
+much of the hull the view looks through, not only how many rays); on the view's R x R ray grid,
+over the pairs of neighbouring rays (rows and columns): ``outline``: share of pairs of which
+exactly one ray hits the predicted surface (the predicted silhouette's perimeter: a complex
+outline), ``depth_edges``: share of pairs both hitting whose first surface depths differ by more
+than a tenth of the cube side (occlusion edges: the view looks past an edge into depth)."""
+
+FEATURES_BEFORE_S18 = FEATURES[:15]
+"""The features recorded before session 18 (decisions of that time hold only these)."""
 
 
 def view_features(points: torch.Tensor, occ: torch.Tensor, t: torch.Tensor, position, acquired: np.ndarray,
@@ -67,6 +78,7 @@ def view_features(points: torch.Tensor, occ: torch.Tensor, t: torch.Tensor, posi
     both = hit & hull_hit
     step = float(t[1] - t[0]) if len(t) > 1 else 0.0
     gap = ((first_surface - first_hull).clamp_min(0).to(torch.float64) * step / (2 * CUBE_HALF))[both]
+    outline, depth_edges = grid_edges(hit, first_surface.to(torch.float64) * step / (2 * CUBE_HALF))
     p = np.asarray(position, np.float64)
     acquired = np.asarray(acquired, np.float64).reshape(-1, 3)
     d = np.linalg.norm(acquired - p, axis=-1) / RADIUS if len(acquired) else np.full(1, 2.0)
@@ -85,8 +97,30 @@ def view_features(points: torch.Tensor, occ: torch.Tensor, t: torch.Tensor, posi
         "hull_gap": float(gap.mean()) if len(gap) else 0.0,
         "min_dist": float(d.min()), "mean_dist": float(d.mean()), "min_antipode_dist": float(da.min()),
         "elevation": float(abs(p[2]) / RADIUS),
+        "u_q90": float(torch.quantile(tuned["u"].to(torch.float64), 0.9)),
+        "hull_depth": float(in_hull.sum(-1).to(torch.float64).mean() * step / (2 * CUBE_HALF)),
+        "outline": outline, "depth_edges": depth_edges,
     }
     return np.array([values[k] for k in FEATURES])
+
+
+DEPTH_EDGE = 0.1
+"""A depth edge: neighbouring first-surface depths more than this many cube sides apart."""
+
+
+def grid_edges(hit: torch.Tensor, depth: torch.Tensor) -> tuple[float, float]:
+    """``outline`` and ``depth_edges`` of :data:`FEATURES` from a view's rays, row-major on an R x R
+    grid: hit (R*R,) bool (the ray meets the predicted surface), depth (R*R,) its first surface
+    depth / cube side. (0, 0) where the rays are not a square grid (a single ray, say)."""
+    r = int(round(len(hit) ** 0.5))
+    if r < 2 or r * r != len(hit):
+        return 0.0, 0.0
+    h, d = hit.reshape(r, r), depth.reshape(r, r)
+    pairs = [(h[:, 1:], h[:, :-1], d[:, 1:], d[:, :-1]), (h[1:], h[:-1], d[1:], d[:-1])]
+    n = sum(a.numel() for a, *_ in pairs)
+    outline = sum(int((a ^ b).sum()) for a, b, _, _ in pairs) / n
+    edges = sum(int((a & b & ((da - db).abs() > DEPTH_EDGE)).sum()) for a, b, da, db in pairs) / n
+    return outline, edges
 
 
 def standardise(x: np.ndarray) -> np.ndarray:

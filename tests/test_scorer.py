@@ -10,9 +10,9 @@ import torch
 from conftest import run_module
 from nbv.learn import design_of, fit_listwise, fit_ridge, pick_gains, scores_of
 from nbv.policies import candidate_policy
-from nbv.scorer import (FEATURES, Design, LearnedScorer, ScorerError, average_ranks, load_scorer, standardise,
-                        view_features)
-from nbv.uncertainty import PRESETS, view_uncertainty
+from nbv.scorer import (FEATURES, FEATURES_BEFORE_S18, Design, LearnedScorer, ScorerError, average_ranks, grid_edges,
+                        load_scorer, standardise, view_features)
+from nbv.uncertainty import PRESETS, ray_uncertainty, view_uncertainty
 from test_nbv import SoftBoxField
 
 
@@ -40,6 +40,19 @@ def test_view_features_by_hand():
     assert f["min_antipode_dist"] == pytest.approx(math.sqrt(2)) and f["elevation"] == 0.0
     assert f["u_tuned"] == pytest.approx(float(view_uncertainty(occ, t, PRESETS["tuned-3d"])))
     assert f["u_paper"] == pytest.approx(float(view_uncertainty(occ, t, PRESETS["paper-3d"])))
+    u = ray_uncertainty(occ, t, PRESETS["tuned-3d"])["u"]
+    assert f["u_q90"] == pytest.approx(float(u.min() + 0.9 * (u.max() - u.min())))   # two rays: interpolated
+    assert f["hull_depth"] == pytest.approx(4 * 0.1 / 0.8)           # every sample of both rays in the cube
+    assert f["outline"] == 0.0 and f["depth_edges"] == 0.0           # two rays are not a grid
+
+
+def test_grid_edges_by_hand():
+    """3 x 3 rays, the top-left 2 x 2 hit; depth 0.1 except 0.5 at (0, 1): 12 neighbour pairs, 4
+    across the outline, 2 both hitting with a depth jump of 0.4."""
+    hit = torch.tensor([[1, 1, 0], [1, 1, 0], [0, 0, 0]], dtype=torch.bool).reshape(-1)
+    depth = torch.tensor([[0.1, 0.5, 9], [0.1, 0.1, 9], [9, 9, 9]], dtype=torch.float64).reshape(-1)
+    assert grid_edges(hit, depth) == (pytest.approx(4 / 12), pytest.approx(2 / 12))
+    assert grid_edges(hit, torch.full((9,), 0.3, dtype=torch.float64)) == (pytest.approx(4 / 12), 0.0)
 
 
 def test_hull_features_follow_the_acquired_masks():
@@ -257,3 +270,31 @@ def test_tune_features_learn_and_run_with_the_scorer(small_dataset, tiny_checkpo
             assert len(scores) == 20 and float(row["uncertainty"]) == pytest.approx(max(scores), abs=1e-5)
     r = run_module("nbv.run", *run, "--out", str(tmp_path / "run"))                   # same folder, no scorer
     assert r.returncode != 0 and "scorer" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_learn_reads_decisions_recorded_before_the_session_18_features(tmp_path):
+    """Files and folders of the 15 features of before: they load (the new columns missing), the
+    default fit uses what they recorded, and naming a missing feature is a one-line error."""
+    rng = np.random.default_rng(6)
+    _fake_tune_output(tmp_path / "new", 6, rng)
+    for f in (tmp_path / "new" / "episodes").glob("*.json"):    # rewrite as an earlier version recorded it
+        saved = json.loads(f.read_text())
+        saved["feature_names"] = list(FEATURES_BEFORE_S18)
+        for d in saved["decisions"]:
+            d["features"] = [row[:len(FEATURES_BEFORE_S18)] for row in d["features"]]
+        f.write_text(json.dumps(saved))
+    npz = tmp_path / "old.npz"
+    assert run_module("nbv.learn", "--train", str(tmp_path / "new"), "--export", str(npz)).returncode == 0
+    assert list(np.load(npz)["feature_names"]) == list(FEATURES_BEFORE_S18)
+    out = tmp_path / "s.json"
+    proc = run_module("nbv.learn", "--train", str(npz), "--test", str(tmp_path / "new"), "--folds", "3", "--out", str(out))
+    assert proc.returncode == 0, proc.stderr
+    scorer = load_scorer(out)
+    assert scorer.info["features_used"] == list(FEATURES_BEFORE_S18)
+    assert not scorer.weights[len(FEATURES_BEFORE_S18):len(FEATURES)].any()
+    proc = run_module("nbv.learn", "--train", str(npz), "--features", "u_tuned,outline", "--out", str(tmp_path / "x.json"))
+    assert proc.returncode == 2 and "lack features outline" in proc.stderr and not (tmp_path / "x.json").exists()
+    full = LearnedScorer(FEATURES, np.ones(len(FEATURES)), {})
+    (tmp_path / "full.json").write_text(json.dumps(full.to_json()))
+    proc = run_module("nbv.learn", "--evaluate", str(tmp_path / "full.json"), "--test", str(npz))
+    assert proc.returncode == 2 and "lack features u_q90" in proc.stderr and "Traceback" not in proc.stderr
