@@ -208,8 +208,12 @@ class LearnedScorer:
 
     def digest(self) -> str:
         """A short hash of the design and weights (what a run must match to resume); a scorer of
-        the default design hashes as before designs existed."""
-        body = {"features": list(self.features), "weights": [float(w) for w in self.weights]}
+        the default design that uses none of the session-18 features hashes as it did before them."""
+        n = len(self.features)
+        while n > len(FEATURES_BEFORE_S18) and self.weights[n - 1] == 0:   # later features it does not use
+            n -= 1
+        used = np.concatenate([self.weights[:n], self.weights[len(self.features):]])   # then the pairs' weights
+        body = {"features": list(self.features[:n]), "weights": [float(w) for w in used]}
         if self.design != Design():
             body["design"] = self.design.to_json()
         return hashlib.sha256(json.dumps(body).encode()).hexdigest()[:16]

@@ -44,6 +44,17 @@ def test_shipped_view_scorers_load_and_record_how_they_were_fitted(name):
     assert "test" not in info or info["test"]["decisions"] > 0
 
 
+@pytest.mark.parametrize("scorer, run", [("checkpoints/view-scorer.json", "nbv-scorer-s17"),
+                                         ("checkpoints/view-scorer-2d.json", "nbv2d-scorer-s16"),
+                                         ("docs/results/learn-s18/view-scorer.json", "nbv-scorer-s18")])
+def test_scorer_digests_are_the_ones_their_test_split_runs_recorded(scorer, run):
+    """nbv.run records the scorer's digest (a resumed run must match it): scorers still hash to what
+    their committed runs recorded, features and designs added since notwithstanding."""
+    from nbv.scorer import load_scorer
+    config = json.loads((ROOT / "docs" / "results" / run / "config.json").read_text())
+    assert load_scorer(ROOT / scorer).digest() == config["scorer"]
+
+
 def test_shipped_view_scorer_refits_from_its_committed_decisions():
     """checkpoints/view-scorer.json is nbv.learn's listwise fit of the decisions it names (committed
     as nbv.learn --export files): refitting at its cross-validated penalty gives its weights."""
