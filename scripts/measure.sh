@@ -1,10 +1,10 @@
 #!/usr/bin/env bash
 # Measurements recorded in docs/RESULTS.md; logs in results/logs/. Each argument names one step
-# (default: all, in this order): bench recon3d nbv3d analyse3d tune3d tune3d-12 nbv3d-tuned nbv3d-10 nbv3d-oracle3 nbv3d-val-antipodal xcheck nbv3d-full tune3d-21 bench-oracle spin nbv3d-full-s7 nbv3d-first5-s7 nbv3d-full-s8 recon2d nbv2d train2d-s8 recon2d-s8 nbv2d-s8 recon2d-full-s8 nbv2d-20x3-s8 train3d-s9 nbv3d-full-s9 recon3d-s9 tune3d-21-s9 train3d-s10 recon3d-s10-val recon3d-s10-test nbv3d-full-s10 probe40 tune3d-fresh60 tune3d-fresh60-wide nbv3d-test-fresh60-candidate tune2d-fresh20 extra800 train3d-s12 recon3d-s12-val recon3d-s12-test nbv3d-full-s12 train2d-s12 tune3d-fresh60-s12 recon2d-full-s12 nbv2d-20x3-s12 extra2000 train3d-s14 recon3d-s14-val recon3d-s14-test nbv3d-full-s14 tune3d-ensemble-s15 tune3d-ablations-s15 tune3d-true-error-s15 nbv3d-ablations-s15 tune2d-s15 nbv2d-20x10-s15 tune3d-probe-s16 tune3d-features-s16 learn-s16 nbv3d-scorer-s16 tune2d-probe-s16 tune2d-features-s16 learn2d-s16 nbv2d-scorer-s16 nbv2d-even-odd-s16 tune3d-fresh5-s17 tune3d-probe-again-s17 tune3d-tune60-s17 decisions-s17 learn-s17 evaluate-s17 learn-per-step-s17 nbv3d-scorer-s17 nbv3d-scorer-s16-again-s17 tune2d-probe-again-s17 learn-s18 nbv3d-scorer-s18 tune3d-replay-s18 decisions-s18
+# (default: all, in this order): bench recon3d nbv3d analyse3d tune3d tune3d-12 nbv3d-tuned nbv3d-10 nbv3d-oracle3 nbv3d-val-antipodal xcheck nbv3d-full tune3d-21 bench-oracle spin nbv3d-full-s7 nbv3d-first5-s7 nbv3d-full-s8 recon2d nbv2d train2d-s8 recon2d-s8 nbv2d-s8 recon2d-full-s8 nbv2d-20x3-s8 train3d-s9 nbv3d-full-s9 recon3d-s9 tune3d-21-s9 train3d-s10 recon3d-s10-val recon3d-s10-test nbv3d-full-s10 probe40 tune3d-fresh60 tune3d-fresh60-wide nbv3d-test-fresh60-candidate tune2d-fresh20 extra800 train3d-s12 recon3d-s12-val recon3d-s12-test nbv3d-full-s12 train2d-s12 tune3d-fresh60-s12 recon2d-full-s12 nbv2d-20x3-s12 extra2000 train3d-s14 recon3d-s14-val recon3d-s14-test nbv3d-full-s14 tune3d-ensemble-s15 tune3d-ablations-s15 tune3d-true-error-s15 nbv3d-ablations-s15 tune2d-s15 nbv2d-20x10-s15 tune3d-probe-s16 tune3d-features-s16 learn-s16 nbv3d-scorer-s16 tune2d-probe-s16 tune2d-features-s16 learn2d-s16 nbv2d-scorer-s16 nbv2d-even-odd-s16 tune3d-fresh5-s17 tune3d-probe-again-s17 tune3d-tune60-s17 decisions-s17 learn-s17 evaluate-s17 learn-per-step-s17 nbv3d-scorer-s17 nbv3d-scorer-s16-again-s17 tune2d-probe-again-s17 learn-s18 nbv3d-scorer-s18 tune3d-replay-s18 decisions-s18 learn-features-s18 learn-z19-s18 nbv3d-scorer-z19-s18
 set -uo pipefail
 cd "$(dirname "$0")/.."
 mkdir -p results/logs
-steps=("$@"); [ ${#steps[@]} -eq 0 ] && steps=(bench recon3d nbv3d analyse3d tune3d tune3d-12 nbv3d-tuned nbv3d-10 nbv3d-oracle3 nbv3d-val-antipodal xcheck nbv3d-full tune3d-21 bench-oracle spin nbv3d-full-s7 nbv3d-first5-s7 nbv3d-full-s8 recon2d nbv2d train2d-s8 recon2d-s8 nbv2d-s8 recon2d-full-s8 nbv2d-20x3-s8 train3d-s9 nbv3d-full-s9 recon3d-s9 tune3d-21-s9 train3d-s10 recon3d-s10-val recon3d-s10-test nbv3d-full-s10 probe40 tune3d-fresh60 tune3d-fresh60-wide nbv3d-test-fresh60-candidate tune2d-fresh20 extra800 train3d-s12 recon3d-s12-val recon3d-s12-test nbv3d-full-s12 train2d-s12 tune3d-fresh60-s12 recon2d-full-s12 nbv2d-20x3-s12 extra2000 train3d-s14 recon3d-s14-val recon3d-s14-test nbv3d-full-s14 tune3d-ensemble-s15 tune3d-ablations-s15 tune3d-true-error-s15 nbv3d-ablations-s15 tune2d-s15 nbv2d-20x10-s15 tune3d-probe-s16 tune3d-features-s16 learn-s16 nbv3d-scorer-s16 tune2d-probe-s16 tune2d-features-s16 learn2d-s16 nbv2d-scorer-s16 nbv2d-even-odd-s16 tune3d-fresh5-s17 tune3d-probe-again-s17 tune3d-tune60-s17 decisions-s17 learn-s17 evaluate-s17 learn-per-step-s17 nbv3d-scorer-s17 nbv3d-scorer-s16-again-s17 tune2d-probe-again-s17 learn-s18 nbv3d-scorer-s18 tune3d-replay-s18 decisions-s18)
+steps=("$@"); [ ${#steps[@]} -eq 0 ] && steps=(bench recon3d nbv3d analyse3d tune3d tune3d-12 nbv3d-tuned nbv3d-10 nbv3d-oracle3 nbv3d-val-antipodal xcheck nbv3d-full tune3d-21 bench-oracle spin nbv3d-full-s7 nbv3d-first5-s7 nbv3d-full-s8 recon2d nbv2d train2d-s8 recon2d-s8 nbv2d-s8 recon2d-full-s8 nbv2d-20x3-s8 train3d-s9 nbv3d-full-s9 recon3d-s9 tune3d-21-s9 train3d-s10 recon3d-s10-val recon3d-s10-test nbv3d-full-s10 probe40 tune3d-fresh60 tune3d-fresh60-wide nbv3d-test-fresh60-candidate tune2d-fresh20 extra800 train3d-s12 recon3d-s12-val recon3d-s12-test nbv3d-full-s12 train2d-s12 tune3d-fresh60-s12 recon2d-full-s12 nbv2d-20x3-s12 extra2000 train3d-s14 recon3d-s14-val recon3d-s14-test nbv3d-full-s14 tune3d-ensemble-s15 tune3d-ablations-s15 tune3d-true-error-s15 nbv3d-ablations-s15 tune2d-s15 nbv2d-20x10-s15 tune3d-probe-s16 tune3d-features-s16 learn-s16 nbv3d-scorer-s16 tune2d-probe-s16 tune2d-features-s16 learn2d-s16 nbv2d-scorer-s16 nbv2d-even-odd-s16 tune3d-fresh5-s17 tune3d-probe-again-s17 tune3d-tune60-s17 decisions-s17 learn-s17 evaluate-s17 learn-per-step-s17 nbv3d-scorer-s17 nbv3d-scorer-s16-again-s17 tune2d-probe-again-s17 learn-s18 nbv3d-scorer-s18 tune3d-replay-s18 decisions-s18 learn-features-s18 learn-z19-s18 nbv3d-scorer-z19-s18)
 for s in "${steps[@]}"; do
   case "$s" in
     bench)
@@ -402,6 +402,38 @@ for s in "${steps[@]}"; do
         python3 -m nbv.learn --train results/tune-$set-s18 --export docs/results/decisions-s18/tune-$set.npz \
           > results/logs/export-$set-s18.txt 2>&1
       done ;;
+    learn-features-s18)  # the 19 features against the 15 of before, each set held out, both designs (z-scores; ranks + pairs)
+      d=docs/results/decisions-s18; mkdir -p results/learn-features-s18
+      pairs=u_tuned,u_depth,silhouette,hull,min_antipode_dist,haze
+      old=u_tuned,u_paper,u_sil,u_depth,silhouette,boundary,surface,haze,hull,hull_excess,hull_gap,min_dist,mean_dist,min_antipode_dist,elevation
+      for held in fresh5:fresh5-s17 tune60:features-s16 probe:probe-s16; do
+        train=$(for s in probe-s16 features-s16 fresh5-s17; do [ $s != ${held##*:} ] && echo -n "$d/tune-$s.npz,"; done)
+        for design in z19:standardise: z15:standardise:old pairs19:rank:pairs pairs15:rank:pairs-old; do
+          IFS=: read -r name transform extra <<< "$design"
+          args=(--transform $transform)
+          case $extra in old) args+=(--features $old) ;; pairs) args+=(--interact $pairs) ;; pairs-old) args+=(--features $old --interact $pairs) ;; esac
+          python3 -m nbv.learn --train ${train%,} --test $d/tune-${held##*:}.npz "${args[@]}" \
+            --out results/learn-features-s18/$name-to-${held%%:*}.json > results/logs/learn-features-$name-to-${held%%:*}-s18.txt 2>&1
+        done
+        for pair in z15:z19 pairs15:pairs19; do
+          python3 scripts/compare_scorers.py results/learn-features-s18/${pair%%:*}-to-${held%%:*}.json \
+            results/learn-features-s18/${pair##*:}-to-${held%%:*}.json $d/tune-${held##*:}.npz >> results/logs/compare-features-s18.txt 2>&1
+        done
+      done
+      python3 scripts/summarise_learn.py results/learn-features-s18/*.json > results/logs/learn-features-s18.txt 2>&1 ;;
+    learn-z19-s18)  # the 19-feature z-score scorer (best held out above) fitted on all three sets
+      d=docs/results/decisions-s18
+      python3 -m nbv.learn --transform standardise --train $d/tune-probe-s16.npz,$d/tune-features-s16.npz,$d/tune-fresh5-s17.npz \
+        --out results/learn-features-s18/view-scorer.json > results/logs/learn-z19-shipped-s18.txt 2>&1 ;;
+    nbv3d-scorer-z19-s18)  # it on the test split (candidate, 20 x 10): against session 14's episodes and session 17's scorer
+      python3 -m nbv.run --preset tuned-3d --scorer results/learn-features-s18/view-scorer.json --policies candidate \
+        --out results/nbv-scorer-z19-s18 > results/logs/nbv-scorer-z19-s18.log 2>&1
+      for a in candidate random even odd oracle; do
+        python3 -m nbv.compare docs/results/nbv-default-s14 results/nbv-scorer-z19-s18 --policies candidate \
+          --a-policy $a > results/logs/compare-scorer-z19-vs-$a-s18.txt 2>&1
+      done
+      python3 -m nbv.compare docs/results/nbv-scorer-s17 results/nbv-scorer-z19-s18 --policies candidate \
+        > results/logs/compare-scorer-z19-vs-s17.txt 2>&1 ;;
     *) echo "unknown step $s" >&2; exit 2 ;;
   esac
   echo "$s done ($(date +%T))"
