@@ -44,7 +44,8 @@ def test_shipped_view_scorers_load_and_record_how_they_were_fitted(name):
     assert "test" not in info or info["test"]["decisions"] > 0
 
 
-@pytest.mark.parametrize("scorer, run", [("checkpoints/view-scorer.json", "nbv-scorer-s17"),
+@pytest.mark.parametrize("scorer, run", [("checkpoints/view-scorer.json", "nbv-scorer-z19-s18"),
+                                         ("docs/results/learn-s17/view-scorer-s17.json", "nbv-scorer-s17"),
                                          ("checkpoints/view-scorer-2d.json", "nbv2d-scorer-s16"),
                                          ("docs/results/learn-s18/view-scorer.json", "nbv-scorer-s18")])
 def test_scorer_digests_are_the_ones_their_test_split_runs_recorded(scorer, run):
