@@ -2,8 +2,8 @@
 
 The training data are nbv.tune's one-step decisions searched with ``--features``: at every decision
 of random trajectories, 20 admissible candidates, each one's view features and its true IoU gain
-(a Mitsuba capture and the exact IoU). The scorer's columns are each feature's ranks over the
-decision's candidates (``--transform rank``, the default; ``standardise``: the values), standardised
+(a Mitsuba capture and the exact IoU). The scorer's columns are each feature's values over the
+decision's candidates (``--transform standardise``, the default; ``rank``: their ranks), standardised
 within the decision, and the products of every pair of ``--interact`` features; the gains are
 standardised within each decision too.
 The default objective is listwise: the weights maximise the expected standardised gain of a
@@ -252,8 +252,8 @@ def parse_args(argv=None):
                    help="only write --train's decisions (features, gains) to FILE.npz, a compact copy to refit from")
     p.add_argument("--features", default=None,
                    help="the features the scorer uses, comma-separated (default: every one the training decisions recorded)")
-    p.add_argument("--transform", default="rank", choices=TRANSFORMS,
-                   help="the columns: z-scores of each decision's feature ranks (default) or of the raw values")
+    p.add_argument("--transform", default="standardise", choices=TRANSFORMS,
+                   help="the columns: z-scores of each decision's feature values (default) or of their ranks")
     p.add_argument("--interact", default="", metavar="FEATURES",
                    help="comma-separated features whose pairwise products are added as columns")
     p.add_argument("--objective", default="listwise", choices=tuple(FITS),

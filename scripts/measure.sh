@@ -357,12 +357,12 @@ for s in "${steps[@]}"; do
       python3 -m nbv.learn --transform standardise --train docs/results/decisions-s17/tune2d-probe-s16.npz --out results/learn-s17/probe-2d.json \
         > results/logs/learn2d-probe-again-s17.txt 2>&1 ;;
     learn-s18)  # the scorer's columns compared, each set out of sample (fitted on the other two): ranks of the features
-      # (the new default) and ranks plus the products of the six features session 16's fit weighted most; session
-      # 17's z-scores are learn-s17's; then the chosen design fitted on all three sets (the new shipped scorer)
+      # and ranks plus the products of the six features session 16's fit weighted most; session
+      # 17's z-scores are learn-s17's; then the pairs design fitted on all three sets (tried on the test split, not shipped)
       d=docs/results/decisions-s17; mkdir -p results/learn-s18
       pairs=u_tuned,u_depth,silhouette,hull,min_antipode_dist,haze
       for design in rank pairs; do
-        extra=""; [ $design = pairs ] && extra="--interact $pairs"
+        extra="--transform rank"; [ $design = pairs ] && extra="--transform rank --interact $pairs"
         python3 -m nbv.learn --train $d/tune-probe-s16.npz,$d/tune-features-s16.npz --test $d/tune-fresh5-s17.npz \
           $extra --out results/learn-s18/$design-to-fresh5.json > results/logs/learn-$design-to-fresh5-s18.txt 2>&1
         python3 -m nbv.learn --train $d/tune-probe-s16.npz,$d/tune-fresh5-s17.npz --test $d/tune-features-s16.npz \
@@ -376,8 +376,8 @@ for s in "${steps[@]}"; do
         python3 scripts/compare_scorers.py results/learn-s17/to-${s%%:*}.json results/learn-s18/pairs-to-${s%%:*}.json \
           $d/${s##*:}.npz >> results/logs/compare-designs-s18.txt 2>&1
       done
-      python3 -m nbv.learn --train $d/tune-probe-s16.npz,$d/tune-features-s16.npz,$d/tune-fresh5-s17.npz --interact $pairs \
-        --out results/learn-s18/view-scorer.json > results/logs/learn-shipped-s18.txt 2>&1 ;;
+      python3 -m nbv.learn --train $d/tune-probe-s16.npz,$d/tune-features-s16.npz,$d/tune-fresh5-s17.npz --transform rank \
+        --interact $pairs --out results/learn-s18/view-scorer.json > results/logs/learn-shipped-s18.txt 2>&1 ;;
     nbv3d-scorer-s18)  # the session-18 scorer on the test split (candidate, 20 x 10): against session 14's episodes and,
       # episode by episode on the same machine, against session 17's scorer
       python3 -m nbv.run --preset tuned-3d --scorer results/learn-s18/view-scorer.json --policies candidate \
