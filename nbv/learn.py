@@ -47,13 +47,13 @@ def load_decisions(sources: list[Path]) -> dict:
     return {k: np.concatenate([p[k] for p in parts]) for k in ("x", "gains", "objects", "steps")}
 
 
-def recorded_columns(names, where) -> list[int]:
-    """Indices into FEATURES of the feature names a source recorded: FEATURES itself or one of its
+def check_recorded(names, where) -> int:
+    """How many features a source recorded, given their names: FEATURES itself or one of its
     earlier versions (a leading part of it); exits with a one-line error naming ``where`` otherwise."""
     names = list(names)
     if not names or names != list(FEATURES[:len(names)]):
         fail(f"{where}: searched without --features (or with other features than {', '.join(FEATURES)})")
-    return list(range(len(names)))
+    return len(names)
 
 
 def full_width(x: np.ndarray) -> np.ndarray:
@@ -76,7 +76,7 @@ def load_tune_output(folder: Path) -> dict:
         fail(f"{folder}: no episodes/*.json (not an nbv.tune output)")
     for f in files:
         saved = json.loads(f.read_text())
-        recorded_columns(saved.get("feature_names") or [], f)
+        check_recorded(saved.get("feature_names") or [], f)
         for d in saved["decisions"]:
             xs.append(d["features"])
             gains.append(d["gains"])
@@ -104,9 +104,9 @@ def load_exported(path: Path) -> dict:
             saved = {k: f[k] for k in ("x", "gains", "objects", "steps", "feature_names")}
     except (OSError, ValueError, KeyError) as exc:
         fail(f"{path}: not a decisions file of nbv.learn --export ({exc})")
-    columns = recorded_columns(saved["feature_names"], path)
+    recorded = check_recorded(saved["feature_names"], path)
     d, n, f = saved["x"].shape
-    if f != len(columns) or saved["gains"].shape != (d, n) or saved["objects"].shape != (d,) or saved["steps"].shape != (d,):
+    if f != recorded or saved["gains"].shape != (d, n) or saved["objects"].shape != (d,) or saved["steps"].shape != (d,):
         fail(f"{path}: inconsistent array shapes")
     return {"x": full_width(saved["x"].astype(np.float64)), "gains": saved["gains"].astype(np.float64),
             "objects": saved["objects"], "steps": saved["steps"].astype(np.int64)}
@@ -201,20 +201,29 @@ def per_object_diffs(a: np.ndarray, b: np.ndarray, objects: np.ndarray) -> np.nd
     return out
 
 
-def require_features(weights: np.ndarray, design: Design, data: dict, where) -> None:
-    """Exit with a one-line error naming ``where`` if a feature the weights use (alone or in a
-    pair) was not recorded in every decision of ``data`` (decisions of an earlier version)."""
-    used = {n for n, w in zip(design.columns, weights) if w != 0 for n in n.split("*")}
-    missing = [n for n in FEATURES if n in used and n not in available(data)]
+def features_used(weights: np.ndarray, design: Design) -> set[str]:
+    """The features that weights over design.columns use, alone or in a pair."""
+    return {n for column, w in zip(design.columns, weights) if w != 0 for n in column.split("*")}
+
+
+def require_features(names, data: dict, where, hint: str = "") -> None:
+    """Exit with a one-line error naming ``where`` if one of the features ``names`` was not recorded
+    in every decision of ``data`` (decisions of an earlier version)."""
+    missing = [n for n in FEATURES if n in names and n not in available(data)]
     if missing:
-        fail(f"{where}: the decisions lack features {', '.join(missing)} (recorded before they existed)")
+        fail(f"{where}: the decisions lack features {', '.join(missing)} (recorded before they existed){hint}")
+
+
+def learned_picks(weights: np.ndarray, design: Design, data: dict) -> np.ndarray:
+    """(D,) the IoU gain of the candidate a scorer (weights over design.columns) picks in each decision."""
+    return pick_gains(scores_of(weights, design_of(data["x"], design)), data["gains"])
 
 
 def evaluate(weights: np.ndarray, data: dict, design: Design = Design()) -> dict:
     """The learned pick (weights over design.columns), random, the oracle and every single
     feature's pick (all steps and per step)."""
     gains, steps = data["gains"], data["steps"]
-    picks = {"learned": pick_gains(scores_of(weights, design_of(data["x"], design)), gains),
+    picks = {"learned": learned_picks(weights, design, data),
              "random": gains.mean(-1), "oracle": gains.max(-1)}
     for name in available(data):
         picks[name] = pick_gains(data["x"][..., FEATURES.index(name)], gains)
@@ -299,7 +308,7 @@ def main(argv=None) -> int:
         except ScorerError as exc:
             fail(str(exc))
         test = load_decisions([args.test])
-        require_features(scorer.weights, scorer.design, test, args.test)
+        require_features(features_used(scorer.weights, scorer.design), test, args.test)
         print_evaluation(evaluate(scorer.weights, test, scorer.design), f"{args.evaluate} on {args.test}")
         return 0
     train = load_decisions([Path(s) for s in args.train.split(",") if s.strip()])
@@ -313,10 +322,8 @@ def main(argv=None) -> int:
     design = args.design
     if args.feature_list is None:
         args.feature_list = available(train)
-    missing = [n for n in FEATURES if n in args.feature_list + list(design.interacting) and n not in available(train)]
-    if missing:
-        fail(f"--train: the decisions lack features {', '.join(missing)} (recorded before they existed); "
-             "leave them out of --features and --interact")
+    require_features(args.feature_list + list(design.interacting), train, "--train",
+                     "; leave them out of --features and --interact")
     weights, alpha, cv = fit_cross_validated(train, args.feature_list, args.folds, args.objective, design)
     info = {"train": args.train, "train_decisions": int(len(train["x"])), "train_objects": int(len(set(train["objects"]))),
             "features_used": args.feature_list, "objective": args.objective, "alpha": alpha, "cv_gain": {str(k): v for k, v in cv.items()},
@@ -324,7 +331,7 @@ def main(argv=None) -> int:
     if args.test is not None:
         info["test_dir"] = str(args.test)
         test = load_decisions([args.test])
-        require_features(weights, design, test, args.test)
+        require_features(features_used(weights, design), test, args.test)
         info["test"] = evaluate(weights, test, design)
     scorer = LearnedScorer(FEATURES, weights, info, design)
     args.out.parent.mkdir(parents=True, exist_ok=True)

@@ -6,7 +6,7 @@ with a paired bootstrap 95 % interval over objects (all steps and per step).
 import sys
 from pathlib import Path
 
-from nbv.learn import design_of, load_decisions, per_object_diffs, pick_gains, scores_of
+from nbv.learn import features_used, learned_picks, load_decisions, per_object_diffs, require_features
 from nbv.report import paired_bootstrap
 from nbv.scorer import ScorerError, load_scorer
 
@@ -17,7 +17,9 @@ def main(a_path: Path, b_path: Path, decisions: Path) -> None:
     except ScorerError as exc:
         sys.exit(str(exc))
     data = load_decisions([decisions])
-    picks = [pick_gains(scores_of(s.weights, design_of(data["x"], s.design)), data["gains"]) for s in (a, b)]
+    for s in (a, b):
+        require_features(features_used(s.weights, s.design), data, decisions)
+    picks = [learned_picks(s.weights, s.design, data) for s in (a, b)]
     print(f"A = {a_path}, B = {b_path}; {len(data['x'])} decisions of {len(set(data['objects']))} objects in {decisions}")
     print(f"{'steps':>6}{'A':>9}{'B':>9}{'B - A':>9}  95 % (objects resampled)")
     for step in ["all", *sorted(set(data["steps"]))]:

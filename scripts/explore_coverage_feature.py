@@ -8,62 +8,85 @@ step 5) and the mean.
 
     python scripts/explore_coverage_feature.py results/tune-probe-s16 results/tune-features-s16 results/tune-fresh5-s17
 """
-import json, sys
+import json
+import sys
 from pathlib import Path
+
 import numpy as np
-from nbv.learn import pick_gains, scores_of
+
+from nbv.learn import design_of, fit_listwise, pick_gains, scores_of
 from nbv.policies import admissible_positions
 from nbv.run import first_position, policy_rng
+from nbv.scorer import FEATURES_BEFORE_S18 as FEATURES
+from nbv.scorer import Design
 from render.camera import RADIUS, sphere_positions
-import nbv.learn as L
-from nbv.scorer import FEATURES_BEFORE_S18 as FEATURES, standardise
 
 DIRS = sphere_positions(4000, 123, 1.0)
+VARIANTS = ("cov", "cov2", "covsym", "covsym2")   # mean angle gained, mean squared angle; the same with antipodes
 
-def coverage(views, sym):
+
+def coverage(views: np.ndarray, antipodes: bool) -> np.ndarray:
+    """(4000,) angle of every direction of DIRS to the nearest of ``views`` (K, 3) (or of their antipodes)."""
     v = views / np.linalg.norm(views, axis=-1, keepdims=True)
-    if sym: v = np.vstack([v, -v])
-    return np.arccos(np.clip(DIRS @ v.T, -1, 1)).min(1)   # (4000,)
+    if antipodes:
+        v = np.vstack([v, -v])
+    return np.arccos(np.clip(DIRS @ v.T, -1, 1)).min(1)
 
-def geo(acq, c):
+
+def coverage_gain(acquired: np.ndarray, candidate: np.ndarray) -> list[float]:
+    """The four VARIANTS of one candidate (3,) given the acquired views (K, 3)."""
     out = []
-    for sym in (False, True):
-        cur = coverage(acq, sym)
-        new = np.minimum(cur, coverage(c[None], sym))
-        out += [(cur - new).mean(), (cur**2 - new**2).mean()]
+    for antipodes in (False, True):
+        now = coverage(acquired, antipodes)
+        after = np.minimum(now, coverage(candidate[None], antipodes))
+        out += [(now - after).mean(), (now ** 2 - after ** 2).mean()]
     return out
 
-def load(folder):
-    xs, gains, objs, steps, extra = [], [], [], [], []
-    for f in sorted((folder / "episodes").glob("*.json")):
-        e = json.loads(f.read_text()); oid, init = f.stem.rsplit("-", 1); init = int(init)
-        rng = policy_rng(oid, init, "tune", e["seed"]); acq = [first_position(oid, init, e["seed"])]
-        for d in e["decisions"]:
-            c = admissible_positions(rng, np.array(acq), 20)
-            assert np.allclose(c, d["candidates"]), f
-            md = np.linalg.norm(np.array(acq)[None] - c[:, None], axis=-1).min(1) / RADIUS
-            assert np.allclose(md, np.array(d["features"])[:, FEATURES.index("min_dist")]), f
-            extra.append([geo(np.array(acq), ci) for ci in c])
-            xs.append(d["features"]); gains.append(d["gains"]); objs.append(f"{folder.name}/{oid}"); steps.append(d["step"])
-            acq.append(c[int(rng.integers(20))])
-    return {"x": np.concatenate([np.array(xs), np.array(extra)], -1), "gains": np.array(gains), "objects": np.array(objs), "steps": np.array(steps)}
 
-sets = [Path(s) for s in sys.argv[1:]]
-data = {s: load(s) for s in sets}
-F = len(FEATURES)
-variants = {"base15": list(range(F)), "+cov": list(range(F)) + [F], "+cov2": list(range(F)) + [F + 1],
-            "+covsym": list(range(F)) + [F + 2], "+covsym2": list(range(F)) + [F + 3], "+all4": list(range(F + 4))}
-for name, cols in variants.items():
-    row = []
+def load(folder: Path) -> dict:
+    """A search's decisions with the coverage variants appended to the 15 features, x (D, 20, 19);
+    the acquired views rebuilt by replaying each trajectory's seeds (as nbv.tune.tune_episode draws them)."""
+    xs, gains, objects, steps = [], [], [], []
+    for f in sorted((folder / "episodes").glob("*.json")):
+        saved = json.loads(f.read_text())
+        oid, init = f.stem.rsplit("-", 1)
+        rng = policy_rng(oid, int(init), "tune", saved["seed"])
+        acquired = [first_position(oid, int(init), saved["seed"])]
+        for d in saved["decisions"]:
+            cands = admissible_positions(rng, np.array(acquired), 20)
+            x = np.array(d["features"])
+            min_dist = np.linalg.norm(np.array(acquired)[None] - cands[:, None], axis=-1).min(1) / RADIUS
+            if not (np.allclose(cands, d["candidates"]) and np.allclose(min_dist, x[:, FEATURES.index("min_dist")])):
+                sys.exit(f"{f}: the replayed trajectory is not the saved one")
+            xs.append(np.hstack([x, [coverage_gain(np.array(acquired), c) for c in cands]]))
+            gains.append(d["gains"])
+            objects.append(f"{folder.name}/{oid}")
+            steps.append(d["step"])
+            acquired.append(cands[int(rng.integers(20))])
+    return {"x": np.array(xs), "gains": np.array(gains), "objects": np.array(objects), "steps": np.array(steps)}
+
+
+def main(sets: list[Path]) -> None:
+    data = {s: load(s) for s in sets}
+    f = len(FEATURES)
+    columns = {"base15": list(range(f)), **{f"+{v}": list(range(f)) + [f + i] for i, v in enumerate(VARIANTS)},
+               "+all4": list(range(f + len(VARIANTS)))}
+    for name, cols in columns.items():
+        row = []
+        for held in sets:
+            rest = [data[s] for s in sets if s != held]
+            train = {k: np.concatenate([r[k] for r in rest]) for k in rest[0]}
+            w = fit_listwise(design_of(train["x"][..., cols], Design()), train["gains"], 0.01)
+            test = data[held]
+            g = pick_gains(scores_of(w, design_of(test["x"][..., cols], Design())), test["gains"])
+            row += [g.mean(), g[test["steps"] == 2].mean(), g[test["steps"] == 5].mean()]
+        print(f"{name:>10}", " ".join(f"{v:+.4f}" for v in row), f"mean {np.mean(row[::3]):+.4f}")
     for held in sets:
-        rest = [data[s] for s in sets if s != held]
-        train = {k: np.concatenate([r[k] for r in rest]) for k in rest[0]}
-        w = L.fit_listwise(np.stack([standardise(x) for x in train["x"][..., cols]]), train["gains"], 0.01)
-        test = data[held]
-        g = pick_gains(scores_of(w, np.stack([standardise(x) for x in test["x"][..., cols]])), test["gains"])
-        row.append(g.mean())
-        row += [g[test["steps"] == s].mean() for s in (2, 5)]
-    print(f"{name:>10}", " ".join(f"{v:+.4f}" for v in row), f"mean {np.mean(row[::3]):+.4f}")
-for held in sets:
-    t = data[held]; print(held.name, "random", f"{t['gains'].mean():+.4f}", "oracle", f"{t['gains'].max(-1).mean():+.4f}",
-        "cov alone", f"{pick_gains(t['x'][..., F], t['gains']).mean():+.4f}", "covsym alone", f"{pick_gains(t['x'][..., F+2], t['gains']).mean():+.4f}")
+        t = data[held]
+        print(held.name, "random", f"{t['gains'].mean():+.4f}", "oracle", f"{t['gains'].max(-1).mean():+.4f}",
+              "cov alone", f"{pick_gains(t['x'][..., f], t['gains']).mean():+.4f}",
+              "covsym alone", f"{pick_gains(t['x'][..., f + 2], t['gains']).mean():+.4f}")
+
+
+if __name__ == "__main__":
+    main([Path(a) for a in sys.argv[1:]])
