@@ -17,6 +17,11 @@ random, the oracle and each single feature's pick (u_tuned is the preset tuned-3
 bootstrap interval over objects of learned minus tuned-3d. Writes ``--out`` (the scorer, usable as
 ``nbv.run --scorer FILE``; with its fit and test numbers) and prints the tables.
 
+Decisions of a 2D model also hold every candidate's PSNR gain (dB); ``--target psnr`` fits the
+scorer to those instead, ``--target both`` to the sum of the two gains standardised per decision
+(IoU and PSNR weighted alike), and the cross validation then scores the pick by that target. The
+tables report the PSNR gain of every pick beside its IoU gain wherever the decisions hold both.
+
 ``--evaluate SCORER.json --test DIR`` only scores an existing scorer on other decisions.
 ``--export FILE.npz`` writes the decisions of ``--train`` (features, gains, objects, steps) to one
 compact file instead; ``--train`` and ``--test`` take such files as well as nbv.tune folders, so a
@@ -35,16 +40,18 @@ from nbv.report import paired_bootstrap
 from nbv.scorer import FEATURES, TRANSFORMS, Design, LearnedScorer, standardise
 from render.cli import fail
 
+TARGETS = ("iou", "psnr", "both")
 ALPHAS = {"ridge": (0.01, 0.1, 1.0, 10.0, 100.0, 1000.0), "listwise": (0.001, 0.01, 0.1, 1.0)}
 LISTWISE_STEPS, LISTWISE_LR = 3000, 0.1
 
 
 def load_decisions(sources: list[Path]) -> dict:
     """Decisions of nbv.tune outputs searched with --features, or of files ``--export`` wrote
-    (.npz): ``x`` (D, N, F), ``gains`` (D, N), ``objects`` (D,) (source-qualified ids), ``steps``
-    (D,). Exits with a one-line error naming a source that is neither."""
+    (.npz): ``x`` (D, N, F), ``gains`` (D, N), ``psnr_gains`` (D, N) (dB; NaN where not recorded: 3D
+    models, earlier searches), ``objects`` (D,) (source-qualified ids), ``steps`` (D,). Exits with a
+    one-line error naming a source that is neither."""
     parts = [load_exported(src) if src.suffix == ".npz" else load_tune_output(src) for src in sources]
-    return {k: np.concatenate([p[k] for p in parts]) for k in ("x", "gains", "objects", "steps")}
+    return {k: np.concatenate([p[k] for p in parts]) for k in ("x", "gains", "psnr_gains", "objects", "steps")}
 
 
 def check_recorded(names, where) -> int:
@@ -70,7 +77,7 @@ def available(data: dict) -> list[str]:
 
 def load_tune_output(folder: Path) -> dict:
     """One nbv.tune output folder's decisions (see load_decisions)."""
-    xs, gains, objects, steps = [], [], [], []
+    xs, gains, psnr_gains, objects, steps = [], [], [], [], []
     files = sorted((folder / "episodes").glob("*.json"))
     if not files:
         fail(f"{folder}: no episodes/*.json (not an nbv.tune output)")
@@ -80,10 +87,11 @@ def load_tune_output(folder: Path) -> dict:
         for d in saved["decisions"]:
             xs.append(d["features"])
             gains.append(d["gains"])
+            psnr_gains.append(d.get("psnr_gains", [np.nan] * len(d["gains"])))
             objects.append(f"{folder.name}/{d['object']}")
             steps.append(d["step"])
-    return {"x": full_width(np.array(xs, np.float64)), "gains": np.array(gains, np.float64), "objects": np.array(objects),
-            "steps": np.array(steps, np.int64)}
+    return {"x": full_width(np.array(xs, np.float64)), "gains": np.array(gains, np.float64),
+            "psnr_gains": np.array(psnr_gains, np.float64), "objects": np.array(objects), "steps": np.array(steps, np.int64)}
 
 
 def export_decisions(data: dict, path: Path) -> None:
@@ -92,7 +100,7 @@ def export_decisions(data: dict, path: Path) -> None:
     one from the folders."""
     names = available(data)
     tmp = path.with_name(path.name + ".tmp.npz")
-    np.savez_compressed(tmp, x=data["x"][..., :len(names)], gains=data["gains"],
+    np.savez_compressed(tmp, x=data["x"][..., :len(names)], gains=data["gains"], psnr_gains=data["psnr_gains"],
                         objects=data["objects"].astype(str), steps=data["steps"], feature_names=np.array(names))
     tmp.replace(path)
 
@@ -102,14 +110,15 @@ def load_exported(path: Path) -> dict:
     try:
         with np.load(path, allow_pickle=False) as f:
             saved = {k: f[k] for k in ("x", "gains", "objects", "steps", "feature_names")}
+            saved["psnr_gains"] = f["psnr_gains"] if "psnr_gains" in f else np.full(saved["gains"].shape, np.nan)
     except (OSError, ValueError, KeyError) as exc:
         fail(f"{path}: not a decisions file of nbv.learn --export ({exc})")
     recorded = check_recorded(saved["feature_names"], path)
     d, n, f = saved["x"].shape
-    if f != recorded or saved["gains"].shape != (d, n) or saved["objects"].shape != (d,) or saved["steps"].shape != (d,):
+    if f != recorded or saved["gains"].shape != (d, n) or saved["psnr_gains"].shape != (d, n) or saved["objects"].shape != (d,) or saved["steps"].shape != (d,):
         fail(f"{path}: inconsistent array shapes")
     return {"x": full_width(saved["x"].astype(np.float64)), "gains": saved["gains"].astype(np.float64),
-            "objects": saved["objects"], "steps": saved["steps"].astype(np.int64)}
+            "psnr_gains": saved["psnr_gains"].astype(np.float64), "objects": saved["objects"], "steps": saved["steps"].astype(np.int64)}
 
 
 def design_of(x: np.ndarray, design: Design, columns: list[int] | None = None) -> np.ndarray:
@@ -117,6 +126,22 @@ def design_of(x: np.ndarray, design: Design, columns: list[int] | None = None) -
     decision), only ``columns`` of them (indices into design.columns; all when None)."""
     z = np.stack([design.matrix(xi) for xi in np.nan_to_num(x, nan=0.0)])   # unrecorded features: constant, 0
     return z if columns is None else z[..., columns]
+
+
+def has_psnr(data: dict) -> bool:
+    """Whether every decision of ``data`` holds PSNR gains (a 2D model's, searched since session 19)."""
+    return len(data["psnr_gains"]) > 0 and not np.isnan(data["psnr_gains"]).any()
+
+
+def target_of(data: dict, target: str) -> np.ndarray:
+    """(D, N) what a scorer fitted to ``target`` (TARGETS) should pick the maximum of: the IoU gains,
+    the PSNR gains, or (both) the sum of the two, each standardised within its decision."""
+    if target == "iou":
+        return data["gains"]
+    if target == "psnr":
+        return data["psnr_gains"]
+    return np.stack([standardise(g[:, None])[:, 0] + standardise(p[:, None])[:, 0]
+                     for g, p in zip(data["gains"], data["psnr_gains"])])
 
 
 def fit_ridge(z: np.ndarray, gains: np.ndarray, alpha: float) -> np.ndarray:
@@ -162,31 +187,32 @@ def object_folds(objects: np.ndarray, folds: int) -> np.ndarray:
     return np.array([fold_of[o] for o in objects])
 
 
-def cross_validate(data: dict, z: np.ndarray, folds: int, objective: str) -> dict[float, float]:
-    """Mean held-out gain of the pick per penalty strength (object folds); z (D, N, C) the
-    decisions' design columns."""
+def cross_validate(data: dict, z: np.ndarray, folds: int, objective: str, target: str = "iou") -> dict[float, float]:
+    """Mean held-out target value (target_of; the IoU gain by default) of the pick per penalty
+    strength (object folds); z (D, N, C) the decisions' design columns."""
     fold = object_folds(data["objects"], folds)
+    y = target_of(data, target)
     out = {}
     for alpha in ALPHAS[objective]:
         got = np.empty(len(z))
         for f in range(folds):
-            w = FITS[objective](z[fold != f], data["gains"][fold != f], alpha)
-            got[fold == f] = pick_gains(scores_of(w, z[fold == f]), data["gains"][fold == f])
+            w = FITS[objective](z[fold != f], y[fold != f], alpha)
+            got[fold == f] = pick_gains(scores_of(w, z[fold == f]), y[fold == f])
         out[alpha] = float(got.mean())
     return out
 
 
 def fit_cross_validated(data: dict, features: list[str], folds: int, objective: str,
-                        design: Design = Design()) -> tuple:
+                        design: Design = Design(), target: str = "iou") -> tuple:
     """Weights over design.columns (0 for FEATURES outside ``features``; every pair column of the
-    design is used) fitted to all of ``data`` at the penalty with the best cross-validated gain of
-    the pick; that penalty and every one's gain."""
+    design is used) fitted to ``target`` (TARGETS) on all of ``data`` at the penalty with the best
+    cross-validated target value of the pick; that penalty and every one's value."""
     columns = [FEATURES.index(n) for n in features] + list(range(len(FEATURES), len(design.columns)))
     z = design_of(data["x"], design, columns)
-    cv = cross_validate(data, z, folds, objective)
+    cv = cross_validate(data, z, folds, objective, target)
     alpha = max(cv, key=cv.get)
     weights = np.zeros(len(design.columns))
-    weights[columns] = FITS[objective](z, data["gains"], alpha)
+    weights[columns] = FITS[objective](z, target_of(data, target), alpha)
     return weights, alpha, cv
 
 
@@ -219,34 +245,52 @@ def learned_picks(weights: np.ndarray, design: Design, data: dict) -> np.ndarray
     return pick_gains(scores_of(weights, design_of(data["x"], design)), data["gains"])
 
 
-def evaluate(weights: np.ndarray, data: dict, design: Design = Design()) -> dict:
-    """The learned pick (weights over design.columns), random, the oracle and every single
-    feature's pick (all steps and per step)."""
-    gains, steps = data["gains"], data["steps"]
-    picks = {"learned": learned_picks(weights, design, data),
-             "random": gains.mean(-1), "oracle": gains.max(-1)}
-    for name in available(data):
-        picks[name] = pick_gains(data["x"][..., FEATURES.index(name)], gains)
+def pick_table(scores: dict[str, np.ndarray], values: np.ndarray, steps: np.ndarray) -> tuple[dict, dict]:
+    """Per pick (random, the oracle by ``values`` and every scored pick: {name: (D, N) scores}) its
+    (D,) values (D, N) and their mean, all steps and per step."""
+    picks = {"random": values.mean(-1), "oracle": values.max(-1),
+             **{name: pick_gains(sc, values) for name, sc in scores.items()}}
+    picks = {name: picks[name] for name in ["learned", "random", "oracle", *[n for n in scores if n != "learned"]]}
     table = {name: {"gain": float(v.mean()), **{f"step{s}": float(v[steps == s].mean()) for s in sorted(set(steps))}}
              for name, v in picks.items()}
+    return picks, table
+
+
+def evaluate(weights: np.ndarray, data: dict, design: Design = Design()) -> dict:
+    """The learned pick (weights over design.columns), random, the oracle and every single
+    feature's pick (all steps and per step): their IoU gains, and (``psnr``) their PSNR gains where
+    the decisions hold them, with the PSNR gain of the best candidate by IoU (``iou_oracle``)."""
+    scores = {"learned": scores_of(weights, design_of(data["x"], design)),
+              **{name: data["x"][..., FEATURES.index(name)] for name in available(data)}}
+    picks, table = pick_table(scores, data["gains"], data["steps"])
     diff, lo, hi = paired_bootstrap(per_object_diffs(picks["learned"], picks["u_tuned"], data["objects"]))
     gap = table["oracle"]["gain"] - table["random"]["gain"]
-    return {"decisions": int(len(gains)), "objects": int(len(set(data["objects"]))), "picks": table,
-            "learned_minus_tuned": {"mean": diff, "ci_low": lo, "ci_high": hi},
-            "gap_closed": {k: (table[k]["gain"] - table["random"]["gain"]) / gap if gap > 0 else float("nan")
-                           for k in ("learned", "u_tuned")}}
+    out = {"decisions": int(len(data["gains"])), "objects": int(len(set(data["objects"]))), "picks": table,
+           "learned_minus_tuned": {"mean": diff, "ci_low": lo, "ci_high": hi},
+           "gap_closed": {k: (table[k]["gain"] - table["random"]["gain"]) / gap if gap > 0 else float("nan")
+                          for k in ("learned", "u_tuned")}}
+    if has_psnr(data):
+        psnr_picks, psnr_table = pick_table({**scores, "iou_oracle": data["gains"]}, data["psnr_gains"], data["steps"])
+        diff, lo, hi = paired_bootstrap(per_object_diffs(psnr_picks["learned"], psnr_picks["u_tuned"], data["objects"]))
+        out["psnr"] = {"picks": psnr_table, "learned_minus_tuned": {"mean": diff, "ci_low": lo, "ci_high": hi}}
+    return out
 
 
 def print_evaluation(r: dict, title: str) -> None:
-    """The table of an :func:`evaluate` result: every pick's mean IoU gain, all steps and per step."""
+    """The tables of an :func:`evaluate` result: every pick's mean IoU gain (and PSNR gain), all steps and per step."""
     steps = [k for k in r["picks"]["random"] if k.startswith("step")]
-    print(f"{title}: {r['decisions']} decisions, {r['objects']} objects; mean IoU gain of the pick")
-    print(f"{'pick':>18}{'all':>9}" + "".join(f"{s:>9}" for s in steps))
-    for name, row in r["picks"].items():
-        print(f"{name:>18}{row['gain']:>+9.4f}" + "".join(f"{row[s]:>+9.4f}" for s in steps))
-    d = r["learned_minus_tuned"]
-    print(f"learned - tuned-3d: {d['mean']:+.4f} [{d['ci_low']:+.4f}, {d['ci_high']:+.4f}] (95 %, objects resampled); "
-          f"gap closed: learned {r['gap_closed']['learned']:.1%}, tuned-3d {r['gap_closed']['u_tuned']:.1%}")
+    for key, what, fmt, short in (("iou", "IoU gain", "+9.4f", "+.4f"), ("psnr", "PSNR gain (dB)", "+9.3f", "+.3f")):
+        part = r if key == "iou" else r.get(key)
+        if part is None:
+            continue
+        print(f"{title}: {r['decisions']} decisions, {r['objects']} objects; mean {what} of the pick")
+        print(f"{'pick':>18}{'all':>9}" + "".join(f"{s:>9}" for s in steps))
+        for name, row in part["picks"].items():
+            print(f"{name:>18}{row['gain']:{fmt}}" + "".join(f"{row[s]:{fmt}}" for s in steps))
+        d = part["learned_minus_tuned"]
+        print(f"learned - tuned-3d: {d['mean']:{short}} [{d['ci_low']:{short}}, {d['ci_high']:{short}}] "
+              f"(95 %, objects resampled)" + (f"; gap closed: learned {r['gap_closed']['learned']:.1%}, "
+                                               f"tuned-3d {r['gap_closed']['u_tuned']:.1%}" if key == "iou" else ""))
 
 
 def parse_args(argv=None):
@@ -267,6 +311,9 @@ def parse_args(argv=None):
                    help="comma-separated features whose pairwise products are added as columns")
     p.add_argument("--objective", default="listwise", choices=tuple(FITS),
                    help="listwise: the expected gain of a softmax pick; ridge: least squares on the gains")
+    p.add_argument("--target", default="iou", choices=TARGETS,
+                   help="what the scorer is fitted to pick: the IoU gain (default), the PSNR gain (2D decisions) "
+                        "or both, standardised per decision and summed")
     p.add_argument("--folds", type=int, default=5, help="object folds of the cross validation (>= 2)")
     p.add_argument("--out", type=Path, default=None, help="the scorer file (.json) to write")
     args = p.parse_args(argv)
@@ -324,10 +371,15 @@ def main(argv=None) -> int:
         args.feature_list = available(train)
     require_features(args.feature_list + list(design.interacting), train, "--train",
                      "; leave them out of --features and --interact")
-    weights, alpha, cv = fit_cross_validated(train, args.feature_list, args.folds, args.objective, design)
+    if args.target != "iou" and not has_psnr(train):
+        fail(f"--target {args.target}: the --train decisions hold no PSNR gains (those of a 2D checkpoint, searched by "
+             "nbv.tune since session 19)")
+    weights, alpha, cv = fit_cross_validated(train, args.feature_list, args.folds, args.objective, design, args.target)
     info = {"train": args.train, "train_decisions": int(len(train["x"])), "train_objects": int(len(set(train["objects"]))),
             "features_used": args.feature_list, "objective": args.objective, "alpha": alpha, "cv_gain": {str(k): v for k, v in cv.items()},
             "train_fit": evaluate(weights, train, design)}
+    if args.target != "iou":   # files of the default target stay as before
+        info["target"] = args.target
     if args.test is not None:
         info["test_dir"] = str(args.test)
         test = load_decisions([args.test])
@@ -337,7 +389,7 @@ def main(argv=None) -> int:
     args.out.parent.mkdir(parents=True, exist_ok=True)
     write_json_atomic(args.out, scorer.to_json())
     print(f"trained on {info['train_decisions']} decisions of {info['train_objects']} objects; {args.objective} alpha {alpha:g} "
-          f"(cross-validated gain of the pick: " + ", ".join(f"{k:g}: {v:+.4f}" for k, v in cv.items()) + ")")
+          f"(cross-validated {'IoU gain' if args.target == 'iou' else 'target (' + args.target + ')'} of the pick: " + ", ".join(f"{k:g}: {v:+.4f}" for k, v in cv.items()) + ")")
     print(f"weights (columns: {design.transform} of the features, standardised per decision):")
     for n, w in zip(design.columns, weights):
         if n in args.feature_list or "*" in n:

@@ -62,8 +62,7 @@ def parse_args(argv=None):
                         "(0.5: every candidate on all points; python -m nbv.bench_oracle measures the difference)")
     p.add_argument("--oracle-finalists", type=positive_int, default=2)
     p.add_argument("--gradient-steps", type=positive_int, default=5)
-    p.add_argument("--psnr-views", type=positive_int, default=5, help="2D models: dataset views rendered for PSNR")
-    p.add_argument("--psnr-pixels", type=positive_int, default=200, help="2D models: random pixels per PSNR view")
+    add_psnr_args(p)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--move-other-run", action="store_true",
                    help="when --out holds a run with other settings, rename it to OUT.old (never deleted) and start afresh")
@@ -75,6 +74,12 @@ def parse_args(argv=None):
     if args.budget > MAX_BUDGET:
         p.error(f"--budget {args.budget}: at most {MAX_BUDGET} (20 candidates spaced apart among 1000 draws)")
     return args
+
+
+def add_psnr_args(p: argparse.ArgumentParser) -> None:
+    """The PSNR targets of 2D models (Episode): nbv.run's metric, and nbv.tune's PSNR gains."""
+    p.add_argument("--psnr-views", type=positive_int, default=5, help="2D models: dataset views rendered for PSNR")
+    p.add_argument("--psnr-pixels", type=positive_int, default=200, help="2D models: random pixels per PSNR view")
 
 
 class Episode:
@@ -171,15 +176,20 @@ def acquire(ep: "Episode", field_, init: int, position) -> None:
     field_.add_view(*capture_at(ep, init, position))
 
 
-def iou_after_each(ep: "Episode", field_, base_field, init: int, positions, n_points: int) -> list[float]:
-    """True IoU after acquiring each position in turn on the current reconstruction (each acquisition
-    is undone before the next): the oracle's score and the IoU gain of candidates."""
+def measured_after_each(ep: "Episode", field_, init: int, positions, measure) -> list:
+    """``measure()`` after acquiring each position in turn on the current reconstruction (each
+    acquisition is undone before the next)."""
     out = []
     for pos in positions:
         acquire(ep, field_, init, pos)
-        out.append(ep.iou(base_field, n_points))
+        out.append(measure())
         field_.pop_view()
     return out
+
+
+def iou_after_each(ep: "Episode", field_, base_field, init: int, positions, n_points: int) -> list[float]:
+    """True IoU after acquiring each position in turn: the oracle's score and the IoU gain of candidates."""
+    return measured_after_each(ep, field_, init, positions, lambda: ep.iou(base_field, n_points))
 
 
 def oracle_band_screen(ep: "Episode", grid_field, base_field, init: int, n_points: int, margin: float):

@@ -28,6 +28,10 @@ the largest one: how much any uncertainty that predicted the view error perfectl
 ``--features`` records every candidate's view features (nbv.scorer.FEATURES, from the same
 cached occupancy and the acquired masks): the training and test data of ``python -m nbv.learn``.
 
+With a 2D checkpoint every candidate's PSNR gain is measured too (``psnr_gains``, dB: nbv.run's PSNR,
+over the same ``--psnr-views`` dataset views x ``--psnr-pixels`` pixels, after acquiring the
+candidate minus before), so a scorer can be fitted to PSNR as well as IoU (nbv.learn --target).
+
 A held-out estimate (``--folds``: the best setting of the other object folds picks each fold's
 views) says how much of the best setting's gain is selection luck on these objects.
 
@@ -100,6 +104,8 @@ def parse_args(argv=None):
                    help="record each candidate's view features (nbv.scorer.FEATURES): training data of python -m nbv.learn")
     p.add_argument("--folds", type=positive_int, default=5,
                    help="object folds for the held-out estimate of the tuned gain (1: none)")
+    from nbv.run import add_psnr_args
+    add_psnr_args(p)
     return p.parse_args(argv)
 
 
@@ -156,8 +162,8 @@ def candidate_true_error(ep, field_, position, cfg) -> dict[str, float]:
 
 def tune_episode(ep, init: int, base_field, decision_field, base_cfg, grid: list[dict], args,
                  known: tuple[list[dict], list[dict]] | None = None, ensemble=None, ablation_cfg=None) -> list[dict]:
-    """Decisions of one random trajectory: the candidates (20, 3), their IoU gains (20,) and every
-    setting's uncertainties (G, 20). ``known``: (decisions, settings) of the same trajectory from
+    """Decisions of one random trajectory: the candidates (20, 3), their IoU gains (20,) (for a 2D
+    model also their ``psnr_gains`` (20,), dB) and every setting's uncertainties (G, 20). ``known``: (decisions, settings) of the same trajectory from
     an earlier search with another grid; their measured gains are reused and only the uncertainties
     computed. The trajectory is replayed from the same seeds, and checked: the candidates (where
     saved) and the uncertainties of the settings both grids hold must be the earlier ones
@@ -165,9 +171,10 @@ def tune_episode(ep, init: int, base_field, decision_field, base_cfg, grid: list
     each decision then also holds its ``epistemic`` scores per variant (20,); with ``ablation_cfg``
     (a preset) its ``ablation`` scores, per ablation of that preset (20,); with ``args.true_error``
     its ``true_error`` per kind of :data:`TRUE_ERRORS` (20,); with ``args.features`` its ``features``
-    (20, F) of nbv.scorer.FEATURES."""
+    (20, F) of nbv.scorer.FEATURES. PSNR gains are reused from ``known`` where it has them and
+    measured otherwise."""
     from nbv.policies import admissible_positions
-    from nbv.run import acquire, first_position, iou_after_each, policy_rng
+    from nbv.run import acquire, first_position, measured_after_each, policy_rng
     from nbv.uncertainty import EPISTEMIC_VARIANTS, ablations, epistemic_view_scores, view_uncertainty
     rng = policy_rng(ep.object_id, init, "tune", args.seed)
     decision_field.reset()
@@ -192,12 +199,22 @@ def tune_episode(ep, init: int, base_field, decision_field, base_cfg, grid: list
             if off > REPLAY_RTOL:
                 raise ValueError(f"{ep.object_id} init {init} step {step}: the saved decision is not this one's replay "
                                  f"(uncertainties differ by up to {off:.1e} relative, more than {REPLAY_RTOL:g})")
-            gains = saved["gains"]
+            gains, psnr_gains = saved["gains"], saved.get("psnr_gains")
+            if ep.psnr_targets and psnr_gains is None:
+                before = ep.psnr(base_field)
+                psnr_gains = [a - before for a in measured_after_each(ep, decision_field, init, cands,
+                                                                      lambda: ep.psnr(base_field))]
         else:
-            before = ep.iou(base_field, args.iou_points)
-            gains = [a - before for a in iou_after_each(ep, decision_field, base_field, init, cands, args.iou_points)]
+            two_d = bool(ep.psnr_targets)
+            before = (ep.iou(base_field, args.iou_points), ep.psnr(base_field) if two_d else 0.0)
+            after = measured_after_each(ep, decision_field, init, cands, lambda: (
+                ep.iou(base_field, args.iou_points), ep.psnr(base_field) if two_d else 0.0))
+            gains = [a[0] - before[0] for a in after]
+            psnr_gains = [a[1] - before[1] for a in after] if two_d else None
         out.append({"object": ep.object_id, "init": init, "step": step, "candidates": np.asarray(cands).tolist(),
                     "gains": gains, "uncertainty": u})
+        if psnr_gains is not None:
+            out[-1]["psnr_gains"] = psnr_gains
         if ablation_cfg is not None:
             out[-1]["ablation"] = {name: [float(view_uncertainty(o, t, c)) for o in occ]
                                    for name, c in ablations(ablation_cfg.for_selection(step - 1)).items()}
@@ -225,6 +242,17 @@ def score(decisions: list[dict], n_settings: int) -> dict:
     chosen = np.take_along_axis(gains[:, None, :].repeat(n_settings, 1), picks[..., None], -1)[..., 0]
     return {"setting_gain": chosen.mean(0).tolist(), "random_gain": float(gains.mean()),
             "oracle_gain": float(gains.max(-1).mean()), "decisions": int(len(decisions))}
+
+
+def psnr_bounds(decisions: list[dict]) -> dict | None:
+    """Mean PSNR gain (dB) of the random pick, of the best candidate by PSNR and of the best by IoU
+    (decisions of a 2D model); None when a decision lacks PSNR gains."""
+    if not decisions or any("psnr_gains" not in d for d in decisions):
+        return None
+    psnr = np.array([d["psnr_gains"] for d in decisions])                # (D, 20)
+    by_iou = np.argmax(np.array([d["gains"] for d in decisions]), -1)
+    return {"random_gain": float(psnr.mean()), "oracle_gain": float(psnr.max(-1).mean()),
+            "iou_oracle_gain": float(np.take_along_axis(psnr, by_iou[:, None], -1).mean())}
 
 
 def held_out(decisions: list[dict], n_settings: int, folds: int) -> dict:
@@ -341,7 +369,7 @@ def open_ensemble(model, paths: list[str] | None, resolution: int):
     return EnsembleField([CachedField(ModelField(m), resolution) for m in members])
 
 
-SEARCH_DEFAULTS = {"seed": 0, "true_error": False, "feature_names": None}
+SEARCH_DEFAULTS = {"seed": 0, "true_error": False, "feature_names": None, "psnr_targets": None}
 """What an episode file written before a key existed searched with (absent keys otherwise: None)."""
 
 
@@ -353,6 +381,7 @@ def main(argv=None) -> int:
     from nbv.scorer import FEATURES
     from nbv.uncertainty import PRESETS, load_preset, resolve_preset
     model, state, ids, manifest = open_checkpoint_and_split(args.checkpoint, args.data, args.split, args.objects)
+    two_d = bool(model.cfg.colour_head)
     try:
         base_name, base_cfg = resolve_preset(args.base, state)
     except ValueError as exc:
@@ -384,7 +413,8 @@ def main(argv=None) -> int:
     # grid change the uncertainties too); search_id_saved: as an episode file holds it (lists)
     search_id = {"grid": search, "base": base_name, "budget": args.budget, "seed": args.seed,
                  "ensemble": ensemble_names, "ablations": args.ablations, "true_error": args.true_error,
-                 "feature_names": list(FEATURES) if args.features else None}
+                 "feature_names": list(FEATURES) if args.features else None,
+                 "psnr_targets": [args.psnr_views, args.psnr_pixels] if two_d else None}
     search_id_saved = json.loads(json.dumps(search_id))
     decisions = []
     for oid, init in tqdm([(o, i) for o in ids for i in range(args.inits)], desc="tune episodes", unit="ep"):
@@ -403,7 +433,7 @@ def main(argv=None) -> int:
                     fail(f"--gains-from {args.gains_from}: {oid}-{init} was searched on base {earlier['base']}, "
                          f"this search's base is {base_name}")
                 known = (earlier["decisions"], settings(earlier["grid"]))
-            ep = Episode(args.data / "objects" / oid, args.iou_points)
+            ep = Episode(args.data / "objects" / oid, args.iou_points, args.psnr_views if two_d else 0, args.psnr_pixels)
             try:
                 decisions_here = tune_episode(ep, init, base, field_, base_cfg, grid, args, known, ensemble, ablation_cfg)
             except ValueError as exc:
@@ -429,7 +459,7 @@ def main(argv=None) -> int:
               "per_selection": per_selection(decisions, grid, int(order[0])), "table": table,
               "ensemble": ensemble_names, "epistemic": variant_table(decisions, "epistemic"),
               "ablations": args.ablations, "ablation": variant_table(decisions, "ablation"),
-              "true_error": variant_table(decisions, "true_error")}
+              "true_error": variant_table(decisions, "true_error"), "psnr": psnr_bounds(decisions)}
     chain_settings = {"best": int(order[0]), **{name: grid_index(grid, PRESETS[name]) for name in result["named"]}}
     result["error_chain"] = error_chain(decisions, grid, chain_settings)
     write_json_atomic(args.out / "tune.json", result)
@@ -437,6 +467,9 @@ def main(argv=None) -> int:
     base_text = "not on this grid" if result["base_gain"] is None else format(result["base_gain"], "+.4f")
     print(f"{s['decisions']} decisions; mean IoU gain of the pick: random {s['random_gain']:+.4f}, "
           f"oracle {s['oracle_gain']:+.4f}, {base_name} {base_text}")
+    if result["psnr"] is not None:
+        print(f"mean PSNR gain of the pick (dB): random {result['psnr']['random_gain']:+.3f}, "
+              f"oracle by PSNR {result['psnr']['oracle_gain']:+.3f}, oracle by IoU {result['psnr']['iou_oracle_gain']:+.3f}")
     print("best settings:")
     for row in table[:5]:
         print("  " + ", ".join(f"{k}={row[k]}" for k in search) + f": {row['mean_gain']:+.4f}")

@@ -276,6 +276,10 @@ for s in "${steps[@]}"; do
       python3 -m nbv.tune --data data/abc-probe --checkpoint checkpoints/cpu2d.pt --split all --objects 40 --budget 4 \
         --search "lambda_s=0.5,1;lambda_u=1,4,6;lambda_t=4;lambda_d=0.5,10;lam=0" --features \
         --out results/tune2d-probe-s16 > results/logs/tune2d-probe-s16.log 2>&1 ;;
+    tune2d-probe-psnr-s19)  # tune2d-probe-s16's 120 decisions again, now with every candidate's PSNR gain too
+      python3 -m nbv.tune --data data/abc-probe --checkpoint checkpoints/cpu2d.pt --split all --objects 40 --budget 4 \
+        --search "lambda_s=0.5,1;lambda_u=1,4,6;lambda_t=4;lambda_d=0.5,10;lam=0" --features \
+        --out results/tune2d-probe-psnr-s19 > results/logs/tune2d-probe-psnr-s19.log 2>&1 ;;
     tune2d-features-s16)  # test decisions: tune2d-s15's 80 decisions on 20 fresh parts, with features
       python3 -m nbv.tune --data data/abc-tune --checkpoint checkpoints/cpu2d.pt --split all --objects 20 --budget 4 \
         --search "lambda_s=0.5,1;lambda_u=1,4,6;lambda_t=4;lambda_d=0.5,10;lam=0" --gains-from results/tune2d-s15 --features \

@@ -93,3 +93,35 @@ def test_recon_and_nbv_with_a_2d_checkpoint(run2d, small_dataset, tmp_path):
     assert "candidate" in summary["vs_random_psnr"]
     assert json.loads((tmp_path / "nbv" / "config.json").read_text())["preset"] == "paper-2d"
     assert (tmp_path / "nbv" / "psnr_vs_views.png").is_file()
+
+
+def test_tune_with_a_2d_checkpoint_measures_each_candidates_psnr_gain(run2d, small_dataset, tmp_path):
+    """Every decision holds the 20 candidates' PSNR gains; one of them, recomputed on a fresh field
+    (first view, then the candidate), is the same; a replay with --gains-from reuses them."""
+    from model.checkpoint import load_model
+    from nbv.fields import ModelField
+    from nbv.run import Episode, acquire, first_position
+    common = ["--data", str(small_dataset), "--checkpoint", str(run2d / "best.pt"), "--split", "all", "--objects", "2",
+              "--budget", "2", "--iou-points", "1000", "--grid", "16", "--psnr-views", "2", "--psnr-pixels", "50",
+              "--search", "lambda_s=0.5;lambda_u=1;lambda_t=4;lambda_d=0.5;lam=0", "--features", "--folds", "2"]
+    r = run_module("nbv.tune", *common, "--out", str(tmp_path / "t"))
+    assert r.returncode == 0, r.stderr[-3000:]
+    assert "mean PSNR gain of the pick (dB)" in r.stdout
+    episodes = sorted((tmp_path / "t" / "episodes").glob("*.json"))
+    d = json.loads(episodes[0].read_text())["decisions"][0]
+    assert len(d["psnr_gains"]) == 20 and np.isfinite(d["psnr_gains"]).all() and np.ptp(d["psnr_gains"]) > 0
+    model, _ = load_model(run2d / "best.pt")
+    ep = Episode(small_dataset / "objects" / d["object"], 1000, 2, 50)
+    field_ = ModelField(model)
+    acquire(ep, field_, 0, first_position(d["object"], 0, 0))
+    before = ep.psnr(field_)
+    acquire(ep, field_, 0, np.array(d["candidates"][7]))
+    assert ep.psnr(field_) - before == pytest.approx(d["psnr_gains"][7], abs=1e-3)   # PSNRs are rounded to 1e-4
+    r = run_module("nbv.tune", *common, "--gains-from", str(tmp_path / "t"), "--out", str(tmp_path / "again"))
+    assert r.returncode == 0, r.stderr[-3000:]
+    again = json.loads((tmp_path / "again" / "episodes" / episodes[0].name).read_text())["decisions"][0]
+    assert again["psnr_gains"] == d["psnr_gains"]
+    r = run_module("nbv.learn", "--train", str(tmp_path / "t"), "--target", "both", "--folds", "2",
+                   "--out", str(tmp_path / "scorer.json"))
+    assert r.returncode == 0, r.stderr[-3000:]
+    assert "PSNR gain (dB) of the pick" in r.stdout

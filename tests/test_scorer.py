@@ -148,8 +148,9 @@ def test_load_scorer_names_the_file_on_bad_input(tmp_path):
         load_scorer(tmp_path / "old.json")
 
 
-def _fake_tune_output(folder, objects, rng, with_features=True, gain_of=None):
-    """An nbv.tune output whose gains follow min_dist (or ``gain_of(x)``, x (20, F)) plus noise."""
+def _fake_tune_output(folder, objects, rng, with_features=True, gain_of=None, psnr_of=None):
+    """An nbv.tune output whose gains follow min_dist (or ``gain_of(x)``, x (20, F)) plus noise;
+    with ``psnr_of(x)`` (a 2D model's search) PSNR gains too."""
     (folder / "episodes").mkdir(parents=True)
     j = FEATURES.index("min_dist")
     for o in range(objects):
@@ -159,6 +160,8 @@ def _fake_tune_output(folder, objects, rng, with_features=True, gain_of=None):
             gains = (0.05 * x[:, j] if gain_of is None else gain_of(x)) + rng.normal(scale=0.005, size=20)
             decisions.append({"object": f"obj{o}", "init": 0, "step": step, "gains": gains.tolist(),
                               **({"features": x.tolist()} if with_features else {})})
+            if psnr_of is not None:
+                decisions[-1]["psnr_gains"] = (psnr_of(x) + rng.normal(scale=0.05, size=20)).tolist()
         saved = {"feature_names": list(FEATURES) if with_features else None, "decisions": decisions}
         (folder / "episodes" / f"obj{o}-0.json").write_text(json.dumps(saved))
 
@@ -207,6 +210,45 @@ def test_learn_cli_interactions_fit_a_gain_that_is_a_product(tmp_path):
     assert gains["pairs"] > gains["plain"] + 0.002
     proc = run_module("nbv.learn", "--train", str(tmp_path / "train"), "--interact", "hull,bogus", "--out", str(tmp_path / "x.json"))
     assert proc.returncode == 2 and "bogus" in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_learn_targets_psnr_gains_of_2d_decisions(tmp_path):
+    """IoU gains follow min_dist, PSNR gains elevation: --target picks which one the scorer learns,
+    both weighs the two; the PSNR table is reported, and it survives --export."""
+    i, j = FEATURES.index("min_dist"), FEATURES.index("elevation")
+    rng = np.random.default_rng(7)
+
+    def psnr_of(x):
+        return 2.0 * x[:, j]
+    _fake_tune_output(tmp_path / "train", 10, rng, psnr_of=psnr_of)
+    _fake_tune_output(tmp_path / "test", 6, rng, psnr_of=psnr_of)
+    scorers = {}
+    for target in ("iou", "psnr", "both"):
+        out = tmp_path / f"{target}.json"
+        proc = run_module("nbv.learn", "--train", str(tmp_path / "train"), "--test", str(tmp_path / "test"),
+                          "--target", target, "--out", str(out))
+        assert proc.returncode == 0, proc.stderr
+        assert "PSNR gain (dB) of the pick" in proc.stdout
+        scorers[target] = load_scorer(out)
+    w = {t: np.abs(s.weights) for t, s in scorers.items()}
+    assert np.argmax(w["iou"]) == i and np.argmax(w["psnr"]) == j
+    assert min(w["both"][i], w["both"][j]) > 0.5 * max(w["both"][i], w["both"][j]) > 0
+    assert np.delete(w["both"], [i, j]).max() < 0.5 * min(w["both"][i], w["both"][j])
+    test = {t: s.info["test"] for t, s in scorers.items()}
+    assert test["psnr"]["psnr"]["picks"]["learned"]["gain"] > test["iou"]["psnr"]["picks"]["learned"]["gain"] + 0.3
+    assert test["iou"]["picks"]["learned"]["gain"] > test["psnr"]["picks"]["learned"]["gain"] + 0.01
+    assert scorers["both"].info["target"] == "both" and "target" not in scorers["iou"].info
+    npz = tmp_path / "train.npz"
+    assert run_module("nbv.learn", "--train", str(tmp_path / "train"), "--export", str(npz)).returncode == 0
+    proc = run_module("nbv.learn", "--train", str(npz), "--test", str(tmp_path / "test"), "--target", "both",
+                      "--out", str(tmp_path / "again.json"))
+    assert proc.returncode == 0, proc.stderr
+    np.testing.assert_array_equal(load_scorer(tmp_path / "again.json").weights, scorers["both"].weights)
+
+    _fake_tune_output(tmp_path / "3d", 6, rng)                        # no PSNR gains: a one-line error, no file
+    proc = run_module("nbv.learn", "--train", str(tmp_path / "3d"), "--target", "psnr", "--out", str(tmp_path / "x.json"))
+    assert proc.returncode == 2 and "no PSNR gains" in proc.stderr and "Traceback" not in proc.stderr
+    assert not (tmp_path / "x.json").exists()
 
 
 def test_learn_export_refits_the_same_scorer_from_the_file(tmp_path):
