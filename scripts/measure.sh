@@ -461,6 +461,32 @@ for s in "${steps[@]}"; do
         python3 -m nbv.compare docs/results/nbv2d-20x10-s15 results/nbv2d-scorer-s18 --policies candidate --a-policy random --metric $m \
           > results/logs/compare2d-scorer-s18-vs-random-$m.txt 2>&1
       done ;;
+    decisions2d-s19)  # tune2d-probe-psnr-s19's decisions (with PSNR gains) committed
+      mkdir -p docs/results/decisions-s19
+      python3 -m nbv.learn --train results/tune2d-probe-psnr-s19 --export docs/results/decisions-s19/tune2d-probe-psnr-s19.npz ;;
+    learn2d-s19)  # held out (nested object folds) by target, then the three 2D scorers on all 120 decisions
+      d=docs/results/decisions-s19/tune2d-probe-psnr-s19.npz; mkdir -p results/learn2d-s19
+      python3 scripts/cv_targets.py $d > results/logs/cv-targets-2d-s19.txt 2>&1
+      for t in iou psnr both; do
+        python3 -m nbv.learn --train $d --target $t --out results/learn2d-s19/$t.json > results/logs/learn2d-$t-s19.txt 2>&1
+      done ;;
+    nbv2d-scorer-s19)  # the 2D scorer of target ${TARGET2D:-both} on the test split against session 16's 2D scorer and
+      # session 15's random episodes of the same seeds, IoU and PSNR
+      t=${TARGET2D:-both}
+      python3 -m nbv.run --data data/abc --checkpoint checkpoints/cpu2d.pt --split test --scorer results/learn2d-s19/$t.json \
+        --policies candidate --inits 10 --budget 4 --out results/nbv2d-scorer-$t-s19 > results/logs/nbv2d-scorer-$t-s19.log 2>&1
+      for m in iou psnr; do
+        python3 -m nbv.compare docs/results/nbv2d-scorer-s16 results/nbv2d-scorer-$t-s19 --policies candidate --metric $m \
+          > results/logs/compare2d-scorer-$t-s19-vs-s16-$m.txt 2>&1
+        for a in random even odd; do
+          src=docs/results/nbv2d-20x10-s15; [ $a = random ] || src=docs/results/nbv2d-even-odd-s16
+          python3 -m nbv.compare $src results/nbv2d-scorer-$t-s19 --policies candidate --a-policy $a --metric $m \
+            > results/logs/compare2d-scorer-$t-s19-vs-$a-$m.txt 2>&1
+        done
+      done ;;
+    psnr-split-s19)  # where the shipped 2D checkpoint's PSNR error lies (6 test objects x 3 targets, K = 5)
+      python3 scripts/psnr_error_split.py --data data/abc --checkpoint checkpoints/cpu2d.pt --split test --objects 6 \
+        > results/logs/psnr-split-s19.txt 2>&1 ;;
     *) echo "unknown step $s" >&2; exit 2 ;;
   esac
   echo "$s done ($(date +%T))"

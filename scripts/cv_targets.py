@@ -1,0 +1,77 @@
+"""What a scorer fitted to each target (nbv.learn --target) picks, held out: object-fold cross
+validation on 2D decisions, with the penalty chosen inside each training fold (nested, as
+nbv.learn chooses it), scored by both the IoU and the PSNR gain of the pick.
+
+    python scripts/cv_targets.py DECISIONS.npz|TUNE_DIR [--folds 5]
+
+Prints, per pick (random, the oracles by IoU and by PSNR, tuned-3d's uncertainty, the scorer of
+each target), the mean IoU and PSNR gain over all decisions and per step, and each target's
+scorer minus the IoU one (paired bootstrap over objects).
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from nbv.learn import (TARGETS, available, design_of, fit_cross_validated, has_psnr, load_decisions,  # noqa: E402
+                       object_folds, per_object_diffs, pick_gains, scores_of)
+from nbv.report import paired_bootstrap  # noqa: E402
+from nbv.scorer import FEATURES, Design  # noqa: E402
+from render.cli import fail  # noqa: E402
+
+
+def subset(data: dict, keep: np.ndarray) -> dict:
+    return {k: v[keep] for k, v in data.items()}
+
+
+def held_out_scores(data: dict, folds: int, target: str) -> np.ndarray:
+    """(D, N) scores of each decision's candidates by a scorer fitted to ``target`` on the other folds."""
+    fold = object_folds(data["objects"], folds)
+    out = np.empty(data["gains"].shape)
+    design = Design()
+    for f in range(folds):
+        w, _, _ = fit_cross_validated(subset(data, fold != f), available(data), folds - 1, "listwise", design, target)
+        out[fold == f] = scores_of(w, design_of(data["x"][fold == f], design))
+    return out
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("decisions", type=Path)
+    p.add_argument("--folds", type=int, default=5)
+    args = p.parse_args(argv)
+    data = load_decisions([args.decisions])
+    if not has_psnr(data):
+        fail(f"{args.decisions}: no PSNR gains (decisions of a 2D checkpoint searched since session 19)")
+    scores = {"random": None, "oracle IoU": data["gains"], "oracle PSNR": data["psnr_gains"],
+              "u_tuned": data["x"][..., FEATURES.index("u_tuned")],
+              **{f"target {t}": held_out_scores(data, args.folds, t) for t in TARGETS}}
+    steps = sorted(set(data["steps"]))
+    picked = {}
+    print(f"{args.decisions}: {len(data['gains'])} decisions, {len(set(data['objects']))} objects, "
+          f"{args.folds} object folds (nested penalty)")
+    print(f"{'pick':>14}" + "".join(f"{m + ' ' + s:>12}" for m in ("IoU", "PSNR") for s in ["all", *map(str, steps)]))
+    for name, sc in scores.items():
+        vals = {m: (v.mean(-1) if sc is None else pick_gains(sc, v))
+                for m, v in (("IoU", data["gains"]), ("PSNR", data["psnr_gains"]))}
+        picked[name] = vals
+        row = []
+        for m, fmt in (("IoU", "+12.4f"), ("PSNR", "+12.3f")):
+            row += [format(vals[m].mean(), fmt)] + [format(vals[m][data["steps"] == s].mean(), fmt) for s in steps]
+        print(f"{name:>14}" + "".join(row))
+    for t in ("psnr", "both"):
+        parts = []
+        for m in ("IoU", "PSNR"):
+            d, lo, hi = paired_bootstrap(per_object_diffs(picked[f"target {t}"][m], picked["target iou"][m], data["objects"]))
+            parts.append(f"{m} {d:+.4f} [{lo:+.4f}, {hi:+.4f}]")
+        print(f"target {t} minus target iou: " + "; ".join(parts))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
