@@ -47,7 +47,8 @@ def test_shipped_view_scorers_load_and_record_how_they_were_fitted(name):
 @pytest.mark.parametrize("scorer, run", [("checkpoints/view-scorer.json", "nbv-scorer-z19-s18"),
                                          ("docs/results/learn-s17/view-scorer-s17.json", "nbv-scorer-s17"),
                                          ("checkpoints/view-scorer-2d.json", "nbv2d-scorer-s16"),
-                                         ("docs/results/learn-s18/view-scorer.json", "nbv-scorer-s18")])
+                                         ("docs/results/learn-s18/view-scorer.json", "nbv-scorer-s18"),
+                                         ("docs/results/learn2d-s19/both.json", "nbv2d-scorer-both-s19")])
 def test_scorer_digests_are_the_ones_their_test_split_runs_recorded(scorer, run):
     """nbv.run records the scorer's digest (a resumed run must match it): scorers still hash to what
     their committed runs recorded, features and designs added since notwithstanding."""
@@ -56,17 +57,20 @@ def test_scorer_digests_are_the_ones_their_test_split_runs_recorded(scorer, run)
     assert load_scorer(ROOT / scorer).digest() == config["scorer"]
 
 
-def test_shipped_view_scorer_refits_from_its_committed_decisions():
-    """checkpoints/view-scorer.json is nbv.learn's listwise fit of the decisions it names (committed
-    as nbv.learn --export files): refitting at its cross-validated penalty gives its weights."""
+@pytest.mark.parametrize("path", ["checkpoints/view-scorer.json", "docs/results/learn2d-s19/both.json"])
+def test_view_scorers_refit_from_their_committed_decisions(path):
+    """The shipped 3D scorer and session 19's IoU-and-PSNR 2D scorer are nbv.learn's listwise fits
+    of the decisions they name (committed as nbv.learn --export files), to their targets: refitting
+    at their cross-validated penalties gives their weights."""
     import numpy as np
 
-    from nbv.learn import design_of, fit_listwise, load_decisions
+    from nbv.learn import design_of, fit_listwise, load_decisions, target_of
     from nbv.scorer import load_scorer
-    scorer = load_scorer(ROOT / "checkpoints" / "view-scorer.json")
+    scorer = load_scorer(ROOT / path)
     sources = [ROOT / s for s in scorer.info["train"].split(",")]
     assert all(s.suffix == ".npz" and s.is_file() for s in sources), sources
     data = load_decisions(sources)
     assert len(data["x"]) == scorer.info["train_decisions"]
     z = design_of(data["x"], scorer.design)
-    np.testing.assert_allclose(fit_listwise(z, data["gains"], scorer.info["alpha"]), scorer.weights, atol=1e-9)
+    y = target_of(data, scorer.info.get("target", "iou"))
+    np.testing.assert_allclose(fit_listwise(z, y, scorer.info["alpha"]), scorer.weights, atol=1e-9)
