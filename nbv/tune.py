@@ -163,9 +163,9 @@ def candidate_true_error(ep, field_, position, cfg) -> dict[str, float]:
 def tune_episode(ep, init: int, base_field, decision_field, base_cfg, grid: list[dict], args,
                  known: tuple[list[dict], list[dict]] | None = None, ensemble=None, ablation_cfg=None) -> list[dict]:
     """Decisions of one random trajectory: the candidates (20, 3), their IoU gains (20,) (for a 2D
-    model also their ``psnr_gains`` (20,), dB) and every setting's uncertainties (G, 20). ``known``: (decisions, settings) of the same trajectory from
-    an earlier search with another grid; their measured gains are reused and only the uncertainties
-    computed. The trajectory is replayed from the same seeds, and checked: the candidates (where
+    model also their ``psnr_gains`` (20,), dB) and every setting's uncertainties (G, 20).
+    ``known``: (decisions, settings) of the same trajectory from an earlier search with another
+    grid; their measured gains are reused and only the uncertainties computed. The trajectory is replayed from the same seeds, and checked: the candidates (where
     saved) and the uncertainties of the settings both grids hold must be the earlier ones
     (ValueError otherwise). ``ensemble`` (an EnsembleField, or None) follows the trajectory's views;
     each decision then also holds its ``epistemic`` scores per variant (20,); with ``ablation_cfg``
@@ -432,6 +432,9 @@ def main(argv=None) -> int:
                 if earlier.get("base", base_name) != base_name:      # files before session 11 say nothing: the replay check decides
                     fail(f"--gains-from {args.gains_from}: {oid}-{init} was searched on base {earlier['base']}, "
                          f"this search's base is {base_name}")
+                if earlier.get("psnr_targets") != search_id_saved["psnr_targets"]:   # other PSNR targets: measured again
+                    for d in earlier["decisions"]:
+                        d.pop("psnr_gains", None)
                 known = (earlier["decisions"], settings(earlier["grid"]))
             ep = Episode(args.data / "objects" / oid, args.iou_points, args.psnr_views if two_d else 0, args.psnr_pixels)
             try:

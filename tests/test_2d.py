@@ -121,6 +121,11 @@ def test_tune_with_a_2d_checkpoint_measures_each_candidates_psnr_gain(run2d, sma
     assert r.returncode == 0, r.stderr[-3000:]
     again = json.loads((tmp_path / "again" / "episodes" / episodes[0].name).read_text())["decisions"][0]
     assert again["psnr_gains"] == d["psnr_gains"]
+    other = [a if a != "50" else "40" for a in common]                 # other PSNR pixels: measured, not reused
+    r = run_module("nbv.tune", *other, "--gains-from", str(tmp_path / "t"), "--out", str(tmp_path / "other"))
+    assert r.returncode == 0, r.stderr[-3000:]
+    measured = json.loads((tmp_path / "other" / "episodes" / episodes[0].name).read_text())["decisions"][0]
+    assert measured["gains"] == d["gains"] and len(measured["psnr_gains"]) == 20 and measured["psnr_gains"] != d["psnr_gains"]
     r = run_module("nbv.learn", "--train", str(tmp_path / "t"), "--target", "both", "--folds", "2",
                    "--out", str(tmp_path / "scorer.json"))
     assert r.returncode == 0, r.stderr[-3000:]
