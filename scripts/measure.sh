@@ -461,6 +461,10 @@ for s in "${steps[@]}"; do
         python3 -m nbv.compare docs/results/nbv2d-20x10-s15 results/nbv2d-scorer-s18 --policies candidate --a-policy random --metric $m \
           > results/logs/compare2d-scorer-s18-vs-random-$m.txt 2>&1
       done ;;
+    tune2d-tune20-psnr-s19)  # test decisions with PSNR gains on 20 parts of data/abc-tune (the 2D scorers are fitted on probe)
+      python3 -m nbv.tune --data data/abc-tune --checkpoint checkpoints/cpu2d.pt --split all --objects 20 --budget 4 \
+        --search "lambda_s=0.5,1;lambda_u=1,4,6;lambda_t=4;lambda_d=0.5,10;lam=0" --features \
+        --out results/tune2d-tune20-psnr-s19 > results/logs/tune2d-tune20-psnr-s19.log 2>&1 ;;
     decisions2d-s19)  # tune2d-probe-psnr-s19's decisions (with PSNR gains) committed
       mkdir -p docs/results/decisions-s19
       python3 -m nbv.learn --train results/tune2d-probe-psnr-s19 --export docs/results/decisions-s19/tune2d-probe-psnr-s19.npz ;;
