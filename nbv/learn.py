@@ -246,14 +246,20 @@ def learned_picks(weights: np.ndarray, design: Design, data: dict) -> np.ndarray
 
 
 def pick_table(scores: dict[str, np.ndarray], values: np.ndarray, steps: np.ndarray) -> tuple[dict, dict]:
-    """Per pick (random, the oracle by ``values`` and every scored pick: {name: (D, N) scores}) its
-    (D,) values (D, N) and their mean, all steps and per step."""
-    picks = {"random": values.mean(-1), "oracle": values.max(-1),
-             **{name: pick_gains(sc, values) for name, sc in scores.items()}}
-    picks = {name: picks[name] for name in ["learned", "random", "oracle", *[n for n in scores if n != "learned"]]}
+    """Per pick its (D,) values (D, N) and their mean, all steps and per step: the first scored pick
+    of ``scores`` ({name: (D, N) scores}), random, the oracle by ``values``, the other scored picks."""
+    (first, first_scores), *rest = scores.items()
+    picks = {first: pick_gains(first_scores, values), "random": values.mean(-1), "oracle": values.max(-1),
+             **{name: pick_gains(sc, values) for name, sc in rest}}
     table = {name: {"gain": float(v.mean()), **{f"step{s}": float(v[steps == s].mean()) for s in sorted(set(steps))}}
              for name, v in picks.items()}
     return picks, table
+
+
+def learned_minus_tuned(picks: dict, objects: np.ndarray) -> dict:
+    """The learned pick's values minus u_tuned's (picks of pick_table): mean and paired bootstrap 95 % interval over objects."""
+    diff, lo, hi = paired_bootstrap(per_object_diffs(picks["learned"], picks["u_tuned"], objects))
+    return {"mean": diff, "ci_low": lo, "ci_high": hi}
 
 
 def evaluate(weights: np.ndarray, data: dict, design: Design = Design()) -> dict:
@@ -263,16 +269,14 @@ def evaluate(weights: np.ndarray, data: dict, design: Design = Design()) -> dict
     scores = {"learned": scores_of(weights, design_of(data["x"], design)),
               **{name: data["x"][..., FEATURES.index(name)] for name in available(data)}}
     picks, table = pick_table(scores, data["gains"], data["steps"])
-    diff, lo, hi = paired_bootstrap(per_object_diffs(picks["learned"], picks["u_tuned"], data["objects"]))
     gap = table["oracle"]["gain"] - table["random"]["gain"]
     out = {"decisions": int(len(data["gains"])), "objects": int(len(set(data["objects"]))), "picks": table,
-           "learned_minus_tuned": {"mean": diff, "ci_low": lo, "ci_high": hi},
+           "learned_minus_tuned": learned_minus_tuned(picks, data["objects"]),
            "gap_closed": {k: (table[k]["gain"] - table["random"]["gain"]) / gap if gap > 0 else float("nan")
                           for k in ("learned", "u_tuned")}}
     if has_psnr(data):
         psnr_picks, psnr_table = pick_table({**scores, "iou_oracle": data["gains"]}, data["psnr_gains"], data["steps"])
-        diff, lo, hi = paired_bootstrap(per_object_diffs(psnr_picks["learned"], psnr_picks["u_tuned"], data["objects"]))
-        out["psnr"] = {"picks": psnr_table, "learned_minus_tuned": {"mean": diff, "ci_low": lo, "ci_high": hi}}
+        out["psnr"] = {"picks": psnr_table, "learned_minus_tuned": learned_minus_tuned(psnr_picks, data["objects"])}
     return out
 
 

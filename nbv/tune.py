@@ -160,6 +160,15 @@ def candidate_true_error(ep, field_, position, cfg) -> dict[str, float]:
     return {k: scalars[k] for k in TRUE_ERRORS}
 
 
+def gains_after_each(ep, field_, init: int, positions, measures) -> list[list[float]]:
+    """Per measure (callables of the current reconstruction, e.g. IoU and PSNR), its value after
+    acquiring each position in turn (undone before the next) minus its value now: (M, P)."""
+    from nbv.run import measured_after_each
+    before = [m() for m in measures]
+    after = measured_after_each(ep, field_, init, positions, lambda: [m() for m in measures])
+    return [[a[i] - b for a in after] for i, b in enumerate(before)]
+
+
 def tune_episode(ep, init: int, base_field, decision_field, base_cfg, grid: list[dict], args,
                  known: tuple[list[dict], list[dict]] | None = None, ensemble=None, ablation_cfg=None) -> list[dict]:
     """Decisions of one random trajectory: the candidates (20, 3), their IoU gains (20,) (for a 2D
@@ -174,7 +183,7 @@ def tune_episode(ep, init: int, base_field, decision_field, base_cfg, grid: list
     (20, F) of nbv.scorer.FEATURES. PSNR gains are reused from ``known`` where it has them and
     measured otherwise."""
     from nbv.policies import admissible_positions
-    from nbv.run import acquire, first_position, measured_after_each, policy_rng
+    from nbv.run import acquire, first_position, policy_rng
     from nbv.uncertainty import EPISTEMIC_VARIANTS, ablations, epistemic_view_scores, view_uncertainty
     rng = policy_rng(ep.object_id, init, "tune", args.seed)
     decision_field.reset()
@@ -201,16 +210,11 @@ def tune_episode(ep, init: int, base_field, decision_field, base_cfg, grid: list
                                  f"(uncertainties differ by up to {off:.1e} relative, more than {REPLAY_RTOL:g})")
             gains, psnr_gains = saved["gains"], saved.get("psnr_gains")
             if ep.psnr_targets and psnr_gains is None:
-                before = ep.psnr(base_field)
-                psnr_gains = [a - before for a in measured_after_each(ep, decision_field, init, cands,
-                                                                      lambda: ep.psnr(base_field))]
+                (psnr_gains,) = gains_after_each(ep, decision_field, init, cands, [lambda: ep.psnr(base_field)])
         else:
-            two_d = bool(ep.psnr_targets)
-            before = (ep.iou(base_field, args.iou_points), ep.psnr(base_field) if two_d else 0.0)
-            after = measured_after_each(ep, decision_field, init, cands, lambda: (
-                ep.iou(base_field, args.iou_points), ep.psnr(base_field) if two_d else 0.0))
-            gains = [a[0] - before[0] for a in after]
-            psnr_gains = [a[1] - before[1] for a in after] if two_d else None
+            measures = [lambda: ep.iou(base_field, args.iou_points)] + ([lambda: ep.psnr(base_field)] if ep.psnr_targets else [])
+            gains, *psnr = gains_after_each(ep, decision_field, init, cands, measures)
+            psnr_gains = psnr[0] if psnr else None
         out.append({"object": ep.object_id, "init": init, "step": step, "candidates": np.asarray(cands).tolist(),
                     "gains": gains, "uncertainty": u})
         if psnr_gains is not None:

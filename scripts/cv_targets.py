@@ -19,7 +19,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from nbv.learn import (TARGETS, available, design_of, fit_cross_validated, has_psnr, load_decisions,  # noqa: E402
-                       object_folds, per_object_diffs, pick_gains, scores_of)
+                       object_folds, per_object_diffs, pick_table, scores_of)
 from nbv.report import paired_bootstrap  # noqa: E402
 from nbv.scorer import FEATURES, Design  # noqa: E402
 from render.cli import fail  # noqa: E402
@@ -48,26 +48,25 @@ def main(argv=None) -> int:
     data = load_decisions([args.decisions])
     if not has_psnr(data):
         fail(f"{args.decisions}: no PSNR gains (decisions of a 2D checkpoint searched since session 19)")
-    scores = {"random": None, "oracle IoU": data["gains"], "oracle PSNR": data["psnr_gains"],
+    scores = {"oracle IoU": data["gains"], "oracle PSNR": data["psnr_gains"],
               "u_tuned": data["x"][..., FEATURES.index("u_tuned")],
               **{f"target {t}": held_out_scores(data, args.folds, t) for t in TARGETS}}
     steps = sorted(set(data["steps"]))
-    picked = {}
+    tables = {m: pick_table(scores, v, data["steps"]) for m, v in (("IoU", data["gains"]), ("PSNR", data["psnr_gains"]))}
     print(f"{args.decisions}: {len(data['gains'])} decisions, {len(set(data['objects']))} objects, "
           f"{args.folds} object folds (nested penalty)")
     print(f"{'pick':>14}" + "".join(f"{m + ' ' + s:>12}" for m in ("IoU", "PSNR") for s in ["all", *map(str, steps)]))
-    for name, sc in scores.items():
-        vals = {m: (v.mean(-1) if sc is None else pick_gains(sc, v))
-                for m, v in (("IoU", data["gains"]), ("PSNR", data["psnr_gains"]))}
-        picked[name] = vals
+    for name in ["random", *scores]:
         row = []
         for m, fmt in (("IoU", "+12.4f"), ("PSNR", "+12.3f")):
-            row += [format(vals[m].mean(), fmt)] + [format(vals[m][data["steps"] == s].mean(), fmt) for s in steps]
+            means = tables[m][1][name]
+            row += [format(means["gain"], fmt)] + [format(means[f"step{s}"], fmt) for s in steps]
         print(f"{name:>14}" + "".join(row))
     for t in ("psnr", "both"):
         parts = []
         for m in ("IoU", "PSNR"):
-            d, lo, hi = paired_bootstrap(per_object_diffs(picked[f"target {t}"][m], picked["target iou"][m], data["objects"]))
+            picks = tables[m][0]
+            d, lo, hi = paired_bootstrap(per_object_diffs(picks[f"target {t}"], picks["target iou"], data["objects"]))
             parts.append(f"{m} {d:+.4f} [{lo:+.4f}, {hi:+.4f}]")
         print(f"target {t} minus target iou: " + "; ".join(parts))
     return 0
