@@ -488,6 +488,10 @@ for s in "${steps[@]}"; do
             > results/logs/compare2d-scorer-$t-s19-vs-$a-$m.txt 2>&1
         done
       done ;;
+    tune2d-fresh5-psnr-s20)  # 120 more 2D decisions with PSNR gains on data/abc-fresh5's 40 parts (never used in 2D)
+      python3 -m nbv.tune --data data/abc-fresh5 --checkpoint checkpoints/cpu2d.pt --split all --objects 40 --budget 4 \
+        --search "lambda_s=0.5,1;lambda_u=1,4,6;lambda_t=4;lambda_d=0.5,10;lam=0" --features \
+        --out results/tune2d-fresh5-psnr-s20 > results/logs/tune2d-fresh5-psnr-s20.log 2>&1 ;;
     psnr-split-s19)  # where the shipped 2D checkpoint's PSNR error lies (6 test objects x 3 targets, K = 5)
       python3 scripts/psnr_error_split.py --data data/abc --checkpoint checkpoints/cpu2d.pt --split test --objects 6 \
         > results/logs/psnr-split-s19.txt 2>&1 ;;
