@@ -19,7 +19,8 @@ bootstrap interval over objects of learned minus tuned-3d. Writes ``--out`` (the
 
 Decisions of a 2D model also hold every candidate's PSNR gain (dB); ``--target psnr`` fits the
 scorer to those instead, ``--target both`` to the sum of the two gains standardised per decision
-(IoU and PSNR weighted alike), and the cross validation then scores the pick by that target. The
+(IoU and PSNR weighted alike; ``both:W`` weighs the IoU gain W times), and the cross validation
+then scores the pick by that target. The
 tables report the PSNR gain of every pick beside its IoU gain wherever the decisions hold both.
 
 ``--evaluate SCORER.json --test DIR`` only scores an existing scorer on other decisions.
@@ -133,15 +134,43 @@ def has_psnr(data: dict) -> bool:
     return len(data["psnr_gains"]) > 0 and not np.isnan(data["psnr_gains"]).any()
 
 
+def parse_target(spec: str) -> tuple[str, float]:
+    """A target spec -> (name in TARGETS, IoU weight): ``iou``, ``psnr``, ``both`` (weight 1) or
+    ``both:W`` (W > 0: the standardised IoU gain counts W times the PSNR gain). ValueError otherwise."""
+    name, _, weight = spec.partition(":")
+    if name not in TARGETS or (weight and name != "both"):
+        raise ValueError(f"unknown target {spec!r}; choose from iou, psnr, both, both:W (W > 0: the weight of IoU)")
+    if not weight:
+        return name, 1.0
+    try:
+        w = float(weight)
+    except ValueError:
+        w = float("nan")
+    if not np.isfinite(w) or w <= 0:
+        raise ValueError(f"target {spec!r}: W must be a positive number")
+    return name, w
+
+
 def target_of(data: dict, target: str) -> np.ndarray:
-    """(D, N) what a scorer fitted to ``target`` (TARGETS) should pick the maximum of: the IoU gains,
-    the PSNR gains, or (both) the sum of the two, each standardised within its decision."""
-    if target == "iou":
+    """(D, N) what a scorer fitted to ``target`` (parse_target) should pick the maximum of: the IoU
+    gains, the PSNR gains, or (both[:W]) W times the IoU gain plus the PSNR gain, each standardised
+    within its decision (W = 1 without ``:W``)."""
+    name, w = parse_target(target)
+    if name == "iou":
         return data["gains"]
-    if target == "psnr":
+    if name == "psnr":
         return data["psnr_gains"]
-    return np.stack([standardise(g[:, None])[:, 0] + standardise(p[:, None])[:, 0]
+    return np.stack([w * standardise(g[:, None])[:, 0] + standardise(p[:, None])[:, 0]
                      for g, p in zip(data["gains"], data["psnr_gains"])])
+
+
+def target_spec(spec: str) -> str:
+    """argparse type of ``--target``: the spec itself, checked by parse_target."""
+    try:
+        parse_target(spec)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+    return spec
 
 
 def fit_ridge(z: np.ndarray, gains: np.ndarray, alpha: float) -> np.ndarray:
@@ -315,9 +344,9 @@ def parse_args(argv=None):
                    help="comma-separated features whose pairwise products are added as columns")
     p.add_argument("--objective", default="listwise", choices=tuple(FITS),
                    help="listwise: the expected gain of a softmax pick; ridge: least squares on the gains")
-    p.add_argument("--target", default="iou", choices=TARGETS,
+    p.add_argument("--target", default="iou", type=target_spec, metavar="iou|psnr|both|both:W",
                    help="what the scorer is fitted to pick: the IoU gain (default), the PSNR gain (2D decisions) "
-                        "or both, standardised per decision and summed")
+                        "or both, standardised per decision and summed (both:W: the IoU gain weighted W times)")
     p.add_argument("--folds", type=int, default=5, help="object folds of the cross validation (>= 2)")
     p.add_argument("--out", type=Path, default=None, help="the scorer file (.json) to write")
     args = p.parse_args(argv)

@@ -2,11 +2,14 @@
 validation on 2D decisions, with the penalty chosen inside each training fold (nested, as
 nbv.learn chooses it), scored by both the IoU and the PSNR gain of the pick.
 
-    python scripts/cv_targets.py DECISIONS.npz|TUNE_DIR [--folds 5]
+    python scripts/cv_targets.py DECISIONS[,DECISIONS...] [--targets iou,psnr,both,both:2] [--folds 5] [--test DECISIONS]
 
+DECISIONS: .npz files of nbv.learn --export or nbv.tune folders, comma-separated (pooled).
 Prints, per pick (random, the oracles by IoU and by PSNR, tuned-3d's uncertainty, the scorer of
 each target), the mean IoU and PSNR gain over all decisions and per step, and each target's
-scorer minus the IoU one (paired bootstrap over objects).
+scorer minus the IoU one (paired bootstrap over objects). With ``--test``, the same tables for
+scorers fitted on all of DECISIONS (penalty cross-validated there, as nbv.learn does) and scored
+on the --test decisions (other objects).
 """
 from __future__ import annotations
 
@@ -19,7 +22,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from nbv.learn import (TARGETS, available, design_of, fit_cross_validated, has_psnr, load_decisions,  # noqa: E402
-                       object_folds, per_object_diffs, pick_table, scores_of)
+                       object_folds, parse_target, per_object_diffs, pick_table, scores_of)
 from nbv.report import paired_bootstrap  # noqa: E402
 from nbv.scorer import FEATURES, Design  # noqa: E402
 from render.cli import fail  # noqa: E402
@@ -40,21 +43,13 @@ def held_out_scores(data: dict, folds: int, target: str) -> np.ndarray:
     return out
 
 
-def main(argv=None) -> int:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("decisions", type=Path)
-    p.add_argument("--folds", type=int, default=5)
-    args = p.parse_args(argv)
-    data = load_decisions([args.decisions])
-    if not has_psnr(data):
-        fail(f"{args.decisions}: no PSNR gains (decisions of a 2D checkpoint searched since session 19)")
+def print_tables(data: dict, scores: dict, targets: list[str]) -> None:
+    """The IoU and PSNR gain of each pick (scores: name -> (D, N)) over all decisions and per step,
+    then each target's scorer minus the IoU one."""
     scores = {"oracle IoU": data["gains"], "oracle PSNR": data["psnr_gains"],
-              "u_tuned": data["x"][..., FEATURES.index("u_tuned")],
-              **{f"target {t}": held_out_scores(data, args.folds, t) for t in TARGETS}}
+              "u_tuned": data["x"][..., FEATURES.index("u_tuned")], **scores}
     steps = sorted(set(data["steps"]))
     tables = {m: pick_table(scores, v, data["steps"]) for m, v in (("IoU", data["gains"]), ("PSNR", data["psnr_gains"]))}
-    print(f"{args.decisions}: {len(data['gains'])} decisions, {len(set(data['objects']))} objects, "
-          f"{args.folds} object folds (nested penalty)")
     print(f"{'pick':>14}" + "".join(f"{m + ' ' + s:>12}" for m in ("IoU", "PSNR") for s in ["all", *map(str, steps)]))
     for name in ["random", *scores]:
         row = []
@@ -62,13 +57,52 @@ def main(argv=None) -> int:
             means = tables[m][1][name]
             row += [format(means["gain"], fmt)] + [format(means[f"step{s}"], fmt) for s in steps]
         print(f"{name:>14}" + "".join(row))
-    for t in ("psnr", "both"):
+    for t in targets:
+        if t == "iou" or "target iou" not in scores:
+            continue
         parts = []
         for m in ("IoU", "PSNR"):
             picks = tables[m][0]
             d, lo, hi = paired_bootstrap(per_object_diffs(picks[f"target {t}"], picks["target iou"], data["objects"]))
             parts.append(f"{m} {d:+.4f} [{lo:+.4f}, {hi:+.4f}]")
         print(f"target {t} minus target iou: " + "; ".join(parts))
+
+
+def decisions_with_psnr(spec: str, where: str) -> dict:
+    data = load_decisions([Path(s) for s in spec.split(",") if s.strip()])
+    if not has_psnr(data):
+        fail(f"{where} {spec}: no PSNR gains (decisions of a 2D checkpoint searched since session 19)")
+    return data
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("decisions", help="comma-separated .npz files (nbv.learn --export) or nbv.tune folders")
+    p.add_argument("--targets", default=",".join(TARGETS), help="comma-separated targets (nbv.learn --target)")
+    p.add_argument("--folds", type=int, default=5)
+    p.add_argument("--test", default=None, help="decisions on other objects to score scorers fitted on all of DECISIONS")
+    args = p.parse_args(argv)
+    targets = [t.strip() for t in args.targets.split(",") if t.strip()]
+    for t in targets:
+        try:
+            parse_target(t)
+        except ValueError as exc:
+            p.error(f"--targets: {exc}")
+    data = decisions_with_psnr(args.decisions, "decisions")
+    print(f"{args.decisions}: {len(data['gains'])} decisions, {len(set(data['objects']))} objects, "
+          f"{args.folds} object folds (nested penalty)")
+    print_tables(data, {f"target {t}": held_out_scores(data, args.folds, t) for t in targets}, targets)
+    if args.test is not None:
+        test = decisions_with_psnr(args.test, "--test")
+        design = Design()
+        scores = {}
+        for t in targets:
+            w, alpha, _ = fit_cross_validated(data, available(data), args.folds, "listwise", design, t)
+            scores[f"target {t}"] = scores_of(w, design_of(test["x"], design))
+            print(f"target {t}: alpha {alpha:g} (cross-validated on the {len(data['gains'])} fitting decisions)")
+        print(f"fitted on {args.decisions}, scored on {args.test}: {len(test['gains'])} decisions, "
+              f"{len(set(test['objects']))} objects")
+        print_tables(test, scores, targets)
     return 0
 
 

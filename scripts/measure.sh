@@ -492,6 +492,35 @@ for s in "${steps[@]}"; do
       python3 -m nbv.tune --data data/abc-fresh5 --checkpoint checkpoints/cpu2d.pt --split all --objects 40 --budget 4 \
         --search "lambda_s=0.5,1;lambda_u=1,4,6;lambda_t=4;lambda_d=0.5,10;lam=0" --features \
         --out results/tune2d-fresh5-psnr-s20 > results/logs/tune2d-fresh5-psnr-s20.log 2>&1 ;;
+    decisions2d-s20)  # tune2d-fresh5-psnr-s20's decisions committed
+      mkdir -p docs/results/decisions-s20
+      python3 -m nbv.learn --train results/tune2d-fresh5-psnr-s20 --export docs/results/decisions-s20/tune2d-fresh5-psnr-s20.npz ;;
+    cv2d-s20)  # the targets held out on all 300 2D decisions with PSNR gains (object folds), and fitted on the 240 of
+      # probe + fresh5, scored on the 60 of tune20
+      pool=docs/results/decisions-s19/tune2d-probe-psnr-s19.npz,docs/results/decisions-s20/tune2d-fresh5-psnr-s20.npz
+      python3 scripts/cv_targets.py $pool,docs/results/decisions-s19/tune2d-tune20-psnr-s19.npz --targets iou,psnr,both,both:2,both:3 \
+        > results/logs/cv2d-pooled-s20.txt 2>&1
+      python3 scripts/cv_targets.py $pool --targets iou,psnr,both,both:2,both:3 --test docs/results/decisions-s19/tune2d-tune20-psnr-s19.npz \
+        > results/logs/cv2d-to-tune20-s20.txt 2>&1 ;;
+    learn2d-s20)  # the 2D scorer of target ${TARGET2D:?} fitted on all 300 decisions
+      t=${TARGET2D:?}; mkdir -p results/learn2d-s20
+      python3 -m nbv.learn --train docs/results/decisions-s19/tune2d-probe-psnr-s19.npz,docs/results/decisions-s20/tune2d-fresh5-psnr-s20.npz,docs/results/decisions-s19/tune2d-tune20-psnr-s19.npz \
+        --target $t --out results/learn2d-s20/${t/:/-}.json > results/logs/learn2d-${t/:/-}-s20.txt 2>&1 ;;
+    nbv2d-scorer-s20)  # learn2d-s20's scorer on the test split against session 16's 2D scorer, random, even and odd
+      t=${TARGET2D:?}; n=${t/:/-}
+      python3 -m nbv.run --data data/abc --checkpoint checkpoints/cpu2d.pt --split test --scorer results/learn2d-s20/$n.json \
+        --policies candidate --inits 10 --budget 4 --out results/nbv2d-scorer-$n-s20 > results/logs/nbv2d-scorer-$n-s20.log 2>&1
+      for m in iou psnr; do
+        python3 -m nbv.compare docs/results/nbv2d-scorer-s16 results/nbv2d-scorer-$n-s20 --policies candidate --metric $m \
+          > results/logs/compare2d-scorer-$n-s20-vs-s16-$m.txt 2>&1
+        python3 -m nbv.compare docs/results/nbv2d-scorer-both-s19 results/nbv2d-scorer-$n-s20 --policies candidate --metric $m \
+          > results/logs/compare2d-scorer-$n-s20-vs-both-s19-$m.txt 2>&1
+        for a in random even odd; do
+          src=docs/results/nbv2d-20x10-s15; [ $a = random ] || src=docs/results/nbv2d-even-odd-s16
+          python3 -m nbv.compare $src results/nbv2d-scorer-$n-s20 --policies candidate --a-policy $a --metric $m \
+            > results/logs/compare2d-scorer-$n-s20-vs-$a-$m.txt 2>&1
+        done
+      done ;;
     psnr-split-s19)  # where the shipped 2D checkpoint's PSNR error lies (6 test objects x 3 targets, K = 5)
       python3 scripts/psnr_error_split.py --data data/abc --checkpoint checkpoints/cpu2d.pt --split test --objects 6 \
         > results/logs/psnr-split-s19.txt 2>&1 ;;

@@ -251,6 +251,34 @@ def test_learn_targets_psnr_gains_of_2d_decisions(tmp_path):
     assert not (tmp_path / "x.json").exists()
 
 
+def test_learn_target_weights_iou_against_psnr(tmp_path):
+    """both:W counts the standardised IoU gain W times: both:1 is both exactly, a larger W moves
+    the scorer's weight from the PSNR feature (elevation) to the IoU one (min_dist); a bad spec is a
+    one-line error."""
+    from nbv.learn import parse_target, target_of
+    rng = np.random.default_rng(11)
+    data = {"gains": rng.normal(size=(4, 20)), "psnr_gains": rng.normal(size=(4, 20))}
+    np.testing.assert_array_equal(target_of(data, "both:1"), target_of(data, "both"))
+    z = [standardise(g[:, None])[:, 0] for g in (data["gains"][0], data["psnr_gains"][0])]
+    np.testing.assert_allclose(target_of(data, "both:3")[0], 3 * z[0] + z[1])
+    assert parse_target("both:2.5") == ("both", 2.5) and parse_target("psnr") == ("psnr", 1.0)
+    i, j = FEATURES.index("min_dist"), FEATURES.index("elevation")
+    _fake_tune_output(tmp_path / "train", 10, rng, psnr_of=lambda x: 2.0 * x[:, j])
+    share = {}
+    for target in ("both", "both:4"):
+        out = tmp_path / f"{target.replace(':', '-')}.json"
+        proc = run_module("nbv.learn", "--train", str(tmp_path / "train"), "--target", target, "--out", str(out))
+        assert proc.returncode == 0, proc.stderr
+        scorer = load_scorer(out)
+        assert scorer.info["target"] == target
+        share[target] = abs(scorer.weights[i]) / (abs(scorer.weights[i]) + abs(scorer.weights[j]))
+    assert share["both:4"] > share["both"] + 0.1
+    for bad in ("both:0", "iou:2", "both:x", "area"):
+        proc = run_module("nbv.learn", "--train", str(tmp_path / "train"), "--target", bad, "--out", str(tmp_path / "x.json"))
+        assert proc.returncode == 2 and "--target" in proc.stderr and "Traceback" not in proc.stderr, bad
+    assert not (tmp_path / "x.json").exists()
+
+
 def test_learn_export_refits_the_same_scorer_from_the_file(tmp_path):
     rng = np.random.default_rng(2)
     _fake_tune_output(tmp_path / "a", 6, rng)
