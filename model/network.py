@@ -203,8 +203,13 @@ class OccupancyNetwork(nn.Module):
                              target_c2w: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """Occupancy logits (B, N) and colour (B, N, 3) in (0, 1) of points seen along ``directions``
         (B, N, 3, unit) by the target camera ``target_c2w`` (B, 4, 4). Needs ``colour_head``."""
+        return self.occupancy_and_colour_of_pooled(self.pooled_features(maps, c2w, points), points, directions, target_c2w)
+
+    def occupancy_and_colour_of_pooled(self, h: torch.Tensor, points: torch.Tensor, directions: torch.Tensor,
+                                       target_c2w: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """:meth:`occupancy_and_colour` from the pooled features h (B, N, hidden) of the points
+        (:meth:`pooled_features`, or per-view features cached by the caller and pooled by :meth:`pool_views`)."""
         d = self.cfg.decoder
-        h = self.pooled_features(maps, c2w, points)
         logits = self.head(h)
         N = points.shape[1]
         cam = positional_encoding(camera_code(target_c2w), d.camera_frequencies)[:, None].expand(-1, N, -1)

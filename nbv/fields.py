@@ -112,29 +112,36 @@ class ModelField(Field):
         views, maps, fixed = snap
         self.views, self._maps, self._fixed = list(views), list(maps), _copy_fixed(fixed)
 
+    def _cached_view_features(self, key: str, flat: torch.Tensor, idx: torch.Tensor) -> list[torch.Tensor]:
+        """The per-view decoder features of the recurring point set ``key`` (flat (N, 3) float32),
+        computed for the rows ``idx`` (M,) where not yet: [(N, H) per current view] (rows outside
+        everything asked so far are undefined). No grad."""
+        entry = self._fixed.get(key)
+        if entry is None or entry[0].shape != flat.shape or not torch.equal(entry[0], flat):
+            entry = self._fixed[key] = (flat.clone(), [], [])
+        _, feats, have = entry
+        for i in range(len(self.views)):
+            if i == len(feats):  # filled lazily: only the points asked so far
+                feats.append(torch.empty(len(flat), self.model.cfg.decoder.hidden))
+                have.append(torch.zeros(len(flat), dtype=torch.bool))
+            missing = idx[~have[i][idx]]
+            if len(missing):
+                c2w = torch.as_tensor(self.views[i]["c2w"])[None, None]
+                p = flat[missing]
+                feats[i][missing] = torch.cat([self.model.view_features(self._maps[i], c2w, p[j:j + self.chunk][None])[0, 0]
+                                               for j in range(0, len(p), self.chunk)])
+                have[i][missing] = True
+        return feats
+
     def occupancy_fixed(self, key: str, points: torch.Tensor, index: torch.Tensor | None = None) -> torch.Tensor:
         if not self.views:
             raise RuntimeError("ModelField: no view acquired yet")
         if points.requires_grad:
             return Field.occupancy_fixed(self, key, points, index)
         flat = points.reshape(-1, 3).float()
-        entry = self._fixed.get(key)
-        if entry is None or entry[0].shape != flat.shape or not torch.equal(entry[0], flat):
-            entry = self._fixed[key] = (flat.clone(), [], [])
-        _, feats, have = entry
         idx = torch.arange(len(flat)) if index is None else index.reshape(-1).long()
         with torch.no_grad():
-            for i in range(len(self.views)):
-                if i == len(feats):  # filled lazily: only the points asked so far
-                    feats.append(torch.empty(len(flat), self.model.cfg.decoder.hidden))
-                    have.append(torch.zeros(len(flat), dtype=torch.bool))
-                missing = idx[~have[i][idx]]
-                if len(missing):
-                    c2w = torch.as_tensor(self.views[i]["c2w"])[None, None]
-                    p = flat[missing]
-                    feats[i][missing] = torch.cat([self.model.view_features(self._maps[i], c2w, p[j:j + self.chunk][None])[0, 0]
-                                                   for j in range(0, len(p), self.chunk)])
-                    have[i][missing] = True
+            feats = self._cached_view_features(key, flat, idx)
             out = []
             for j in range(0, len(idx), self.chunk):
                 sel = slice(j, j + self.chunk) if index is None else idx[j:j + self.chunk]
@@ -143,6 +150,36 @@ class ModelField(Field):
         if index is None:
             return _zero_outside_cube(flat, torch.cat(out)).to(points.dtype).reshape(points.shape[:-1])
         return _zero_outside_cube(flat[idx], torch.cat(out)).to(points.dtype)
+
+    def render_pixels_fixed(self, key: str, target_c2w: np.ndarray, pixels: np.ndarray, samples: int = 128) -> np.ndarray:
+        """Colours (P, 3) in [0, 1] of a 2D model (colour head) at ``pixels`` (P,) (flat indices) of
+        the target camera ``target_c2w`` (4, 4), conditioned on the views so far: what
+        ``model.inference.render_pixels`` gives (tested), with the per-view decoder features of the
+        rays' in-cube samples kept under ``key`` while views arrive (the samples do not depend on
+        the views), so an acquisition costs one view's features plus the cross-view layers and heads."""
+        from render.camera import camera_rays
+        from render.volume import composite, sample_points
+        if not self.views:
+            raise RuntimeError("ModelField: no view acquired yet")
+        R = self.views[0]["rgb"].shape[0]
+        target = torch.as_tensor(target_c2w, dtype=torch.float32)
+        o, d, _ = camera_rays(target, R)
+        pix = torch.as_tensor(pixels)
+        pts, _ = sample_points(o[pix][None], d[pix][None], samples)            # (1, P, S, 3)
+        P, S = pts.shape[1:3]
+        flat = pts.reshape(-1, 3)
+        inside = (flat.abs() <= CUBE_HALF).all(-1)
+        idx = torch.nonzero(inside)[:, 0]
+        dirs = d[pix][:, None].expand(P, S, 3).reshape(-1, 3)
+        occ, colour = torch.zeros(P * S), torch.zeros(P * S, 3)
+        with torch.no_grad():
+            feats = self._cached_view_features(key, flat, idx)
+            for j in range(0, len(idx), self.chunk):
+                sel = idx[j:j + self.chunk]
+                h = self.model.pool_views(torch.stack([f[sel] for f in feats])[None])   # (1, n, H)
+                logits, rgb = self.model.occupancy_and_colour_of_pooled(h, flat[sel][None], dirs[sel][None], target[None])
+                occ[sel], colour[sel] = torch.sigmoid(logits[0]), rgb[0]
+            return composite(occ.reshape(1, P, S), colour.reshape(1, P, S, 3))["colour"][0].numpy()
 
     def _occupancy(self, points: torch.Tensor) -> torch.Tensor:
         if not self.views:

@@ -123,15 +123,20 @@ class Episode:
                 self._captures.pop(next(iter(self._captures)))
         return self._captures[key]
 
-    def psnr(self, field_) -> float | str:
-        """PSNR of the 2D model conditioned on the field's views over the target pixels ("" for 3D)."""
+    def psnr(self, field_, reuse: bool = True) -> float | str:
+        """PSNR of the 2D model conditioned on the field's views over the target pixels ("" for 3D).
+        A ModelField keeps the per-view features of the targets' samples across acquisitions
+        (``reuse``; False: every view's features recomputed, the direct way: same numbers, tested)."""
         if not self.psnr_targets:
             return ""
-        from model.inference import render_pixels
         from model.render2d import psnr
-        rgb = np.stack([v["rgb"] for v in field_.views])
-        c2w = np.stack([v["c2w"] for v in field_.views])
-        pred = [render_pixels(field_.model, rgb, c2w, t, pix) for t, pix, _ in self.psnr_targets]
+        if reuse and hasattr(field_, "render_pixels_fixed"):
+            pred = [field_.render_pixels_fixed(f"psnr-{i}", t, pix) for i, (t, pix, _) in enumerate(self.psnr_targets)]
+        else:
+            from model.inference import render_pixels
+            rgb = np.stack([v["rgb"] for v in field_.views])
+            c2w = np.stack([v["c2w"] for v in field_.views])
+            pred = [render_pixels(field_.model, rgb, c2w, t, pix) for t, pix, _ in self.psnr_targets]
         return round(psnr(np.concatenate(pred), np.concatenate([g for _, _, g in self.psnr_targets])), 4)
 
     def iou(self, field_, n: int | None = None, grid_field=None, margin: float = 0.5) -> float:

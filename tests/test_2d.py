@@ -56,6 +56,47 @@ def test_colour_head_shapes_and_view_permutation_invariance():
     assert torch.allclose(a["colour"], c["colour"].detach(), atol=1e-5)
 
 
+def test_render_pixels_fixed_matches_render_pixels_as_views_come_and_go():
+    """ModelField.render_pixels_fixed (per-view features of the target rays' samples kept) renders
+    what model.inference.render_pixels renders from scratch, after acquisitions, an undo, a new view
+    and a reset, for two targets (two cache keys) and a target whose pixels change under one key."""
+    from model.inference import render_pixels
+    from nbv.fields import ModelField
+    from render.camera import look_at, sphere_positions
+    torch.manual_seed(1)
+    model = OccupancyNetwork(TINY2D).eval()
+    field_ = ModelField(model, chunk=500)             # several chunks, a ragged last one
+    rng = np.random.default_rng(4)
+    targets = [(look_at(torch.tensor(p)).numpy(), rng.integers(0, 32 * 32, 60)) for p in ([0.0, -0.8, 0.0], [0.5, 0.5, 0.3])]
+
+    def view(k):
+        return rng.integers(0, 256, (32, 32, 3), dtype=np.uint8), np.zeros((32, 32), bool), \
+            look_at(torch.as_tensor(sphere_positions(1, k)[0])).numpy()
+
+    def check():
+        rgb = np.stack([v["rgb"] for v in field_.views])
+        c2w = np.stack([v["c2w"] for v in field_.views])
+        for i, (t, pix) in enumerate(targets):
+            fast = field_.render_pixels_fixed(f"t{i}", t, pix, samples=24)
+            slow = render_pixels(model, rgb, c2w, t, pix, samples=24)
+            assert fast.shape == slow.shape == (len(pix), 3)
+            np.testing.assert_allclose(fast, slow, atol=2e-6)
+
+    for k in range(3):
+        field_.add_view(*view(k))
+        check()
+    field_.pop_view()
+    check()
+    field_.add_view(*view(5))
+    check()
+    assert len(field_._fixed["t0"][1]) == 3                  # one cached feature block per current view
+    targets[1] = (targets[1][0], rng.integers(0, 32 * 32, 40))  # other pixels under the same key: recomputed
+    check()
+    field_.reset()
+    field_.add_view(*view(8))
+    check()
+
+
 @pytest.fixture(scope="module")
 def run2d(small_dataset, tmp_path_factory):
     out = tmp_path_factory.mktemp("run2d")
