@@ -4,6 +4,18 @@
 set -uo pipefail
 cd "$(dirname "$0")/.."
 mkdir -p results/logs
+compare2d_candidate() {  # RUN NAME: a 2D candidate run against session 16's 2D scorer, random, even and odd, IoU and PSNR
+  local run=$1 name=$2 m a src
+  for m in iou psnr; do
+    python3 -m nbv.compare docs/results/nbv2d-scorer-s16 "$run" --policies candidate --metric $m \
+      > results/logs/compare2d-scorer-$name-vs-s16-$m.txt 2>&1
+    for a in random even odd; do
+      src=docs/results/nbv2d-20x10-s15; [ $a = random ] || src=docs/results/nbv2d-even-odd-s16
+      python3 -m nbv.compare $src "$run" --policies candidate --a-policy $a --metric $m \
+        > results/logs/compare2d-scorer-$name-vs-$a-$m.txt 2>&1
+    done
+  done
+}
 steps=("$@"); [ ${#steps[@]} -eq 0 ] && steps=(bench recon3d nbv3d analyse3d tune3d tune3d-12 nbv3d-tuned nbv3d-10 nbv3d-oracle3 nbv3d-val-antipodal xcheck nbv3d-full tune3d-21 bench-oracle spin nbv3d-full-s7 nbv3d-first5-s7 nbv3d-full-s8 recon2d nbv2d train2d-s8 recon2d-s8 nbv2d-s8 recon2d-full-s8 nbv2d-20x3-s8 train3d-s9 nbv3d-full-s9 recon3d-s9 tune3d-21-s9 train3d-s10 recon3d-s10-val recon3d-s10-test nbv3d-full-s10 probe40 tune3d-fresh60 tune3d-fresh60-wide nbv3d-test-fresh60-candidate tune2d-fresh20 extra800 train3d-s12 recon3d-s12-val recon3d-s12-test nbv3d-full-s12 train2d-s12 tune3d-fresh60-s12 recon2d-full-s12 nbv2d-20x3-s12 extra2000 train3d-s14 recon3d-s14-val recon3d-s14-test nbv3d-full-s14 tune3d-ensemble-s15 tune3d-ablations-s15 tune3d-true-error-s15 nbv3d-ablations-s15 tune2d-s15 nbv2d-20x10-s15 tune3d-probe-s16 tune3d-features-s16 learn-s16 nbv3d-scorer-s16 tune2d-probe-s16 tune2d-features-s16 learn2d-s16 nbv2d-scorer-s16 nbv2d-even-odd-s16 tune3d-fresh5-s17 tune3d-probe-again-s17 tune3d-tune60-s17 decisions-s17 learn-s17 evaluate-s17 learn-per-step-s17 nbv3d-scorer-s17 nbv3d-scorer-s16-again-s17 tune2d-probe-again-s17 learn-s18 nbv3d-scorer-s18 tune3d-replay-s18 decisions-s18 learn-features-s18 learn-z19-s18 nbv3d-scorer-z19-s18 tune2d-replay-s18 learn2d-s18 nbv2d-scorer-s18)
 for s in "${steps[@]}"; do
   case "$s" in
@@ -479,15 +491,7 @@ for s in "${steps[@]}"; do
       t=${TARGET2D:-both}
       python3 -m nbv.run --data data/abc --checkpoint checkpoints/cpu2d.pt --split test --scorer results/learn2d-s19/$t.json \
         --policies candidate --inits 10 --budget 4 --out results/nbv2d-scorer-$t-s19 > results/logs/nbv2d-scorer-$t-s19.log 2>&1
-      for m in iou psnr; do
-        python3 -m nbv.compare docs/results/nbv2d-scorer-s16 results/nbv2d-scorer-$t-s19 --policies candidate --metric $m \
-          > results/logs/compare2d-scorer-$t-s19-vs-s16-$m.txt 2>&1
-        for a in random even odd; do
-          src=docs/results/nbv2d-20x10-s15; [ $a = random ] || src=docs/results/nbv2d-even-odd-s16
-          python3 -m nbv.compare $src results/nbv2d-scorer-$t-s19 --policies candidate --a-policy $a --metric $m \
-            > results/logs/compare2d-scorer-$t-s19-vs-$a-$m.txt 2>&1
-        done
-      done ;;
+      compare2d_candidate results/nbv2d-scorer-$t-s19 $t-s19 ;;
     tune2d-fresh5-psnr-s20)  # 120 more 2D decisions with PSNR gains on data/abc-fresh5's 40 parts (never used in 2D)
       python3 -m nbv.tune --data data/abc-fresh5 --checkpoint checkpoints/cpu2d.pt --split all --objects 40 --budget 4 \
         --search "lambda_s=0.5,1;lambda_u=1,4,6;lambda_t=4;lambda_d=0.5,10;lam=0" --features \
@@ -510,16 +514,10 @@ for s in "${steps[@]}"; do
       t=${TARGET2D:?}; n=${t/:/-}
       python3 -m nbv.run --data data/abc --checkpoint checkpoints/cpu2d.pt --split test --scorer results/learn2d-s20/$n.json \
         --policies candidate --inits 10 --budget 4 --out results/nbv2d-scorer-$n-s20 > results/logs/nbv2d-scorer-$n-s20.log 2>&1
+      compare2d_candidate results/nbv2d-scorer-$n-s20 $n-s20
       for m in iou psnr; do
-        python3 -m nbv.compare docs/results/nbv2d-scorer-s16 results/nbv2d-scorer-$n-s20 --policies candidate --metric $m \
-          > results/logs/compare2d-scorer-$n-s20-vs-s16-$m.txt 2>&1
         python3 -m nbv.compare docs/results/nbv2d-scorer-both-s19 results/nbv2d-scorer-$n-s20 --policies candidate --metric $m \
           > results/logs/compare2d-scorer-$n-s20-vs-both-s19-$m.txt 2>&1
-        for a in random even odd; do
-          src=docs/results/nbv2d-20x10-s15; [ $a = random ] || src=docs/results/nbv2d-even-odd-s16
-          python3 -m nbv.compare $src results/nbv2d-scorer-$n-s20 --policies candidate --a-policy $a --metric $m \
-            > results/logs/compare2d-scorer-$n-s20-vs-$a-$m.txt 2>&1
-        done
       done ;;
     psnr-split-s19)  # where the shipped 2D checkpoint's PSNR error lies (6 test objects x 3 targets, K = 5)
       python3 scripts/psnr_error_split.py --data data/abc --checkpoint checkpoints/cpu2d.pt --split test --objects 6 \
