@@ -46,7 +46,8 @@ def test_shipped_view_scorers_load_and_record_how_they_were_fitted(name):
 
 @pytest.mark.parametrize("scorer, run", [("checkpoints/view-scorer.json", "nbv-scorer-z19-s18"),
                                          ("docs/results/learn-s17/view-scorer-s17.json", "nbv-scorer-s17"),
-                                         ("checkpoints/view-scorer-2d.json", "nbv2d-scorer-s16"),
+                                         ("checkpoints/view-scorer-2d.json", "nbv2d-scorer-both-2-s20"),
+                                         ("docs/results/learn2d-s16/probe-to-tune-2d.json", "nbv2d-scorer-s16"),
                                          ("docs/results/learn-s18/view-scorer.json", "nbv-scorer-s18"),
                                          ("docs/results/learn2d-s19/both.json", "nbv2d-scorer-both-s19")])
 def test_scorer_digests_are_the_ones_their_test_split_runs_recorded(scorer, run):
@@ -57,9 +58,11 @@ def test_scorer_digests_are_the_ones_their_test_split_runs_recorded(scorer, run)
     assert load_scorer(ROOT / scorer).digest() == config["scorer"]
 
 
-@pytest.mark.parametrize("path", ["checkpoints/view-scorer.json", "docs/results/learn2d-s19/both.json"])
+@pytest.mark.parametrize("path", ["checkpoints/view-scorer.json", "checkpoints/view-scorer-2d.json",
+                                  "docs/results/learn2d-s19/both.json"])
 def test_view_scorers_refit_from_their_committed_decisions(path):
-    """The shipped 3D scorer and session 19's IoU-and-PSNR 2D scorer are nbv.learn's listwise fits
+    """The shipped 3D and 2D scorers (the 2D one since session 20: IoU gains weighted twice against
+    PSNR gains) and session 19's IoU-and-PSNR 2D scorer are nbv.learn's listwise fits
     of the decisions they name (committed as nbv.learn --export files), to their targets: refitting
     at their cross-validated penalties gives their weights."""
     import numpy as np
