@@ -92,7 +92,7 @@ def parse_args(argv=None):
                    help='grid values replacing the default ones, e.g. "lambda_s=4,8,16;lambda_u=0.5,1"')
     p.add_argument("--gains-from", type=Path, default=None, metavar="DIR",
                    help="an earlier search's folder (same data, checkpoint, budget, seed): reuse its measured "
-                        "IoU gains, compute only the uncertainties of this grid")
+                        "IoU gains, compute only the uncertainties of this grid (episodes it lacks are measured)")
     p.add_argument("--ensemble", default=None, metavar="CKPT[,CKPT...]",
                    help="more checkpoints: with --checkpoint, an ensemble whose epistemic scores are recorded and "
                         "scored beside the grid's (the gains stay --checkpoint's)")
@@ -420,16 +420,16 @@ def main(argv=None) -> int:
                  "feature_names": list(FEATURES) if args.features else None,
                  "psnr_targets": [args.psnr_views, args.psnr_pixels] if two_d else None}
     search_id_saved = json.loads(json.dumps(search_id))
-    decisions = []
+    decisions, not_there = [], []
     for oid, init in tqdm([(o, i) for o in ids for i in range(args.inits)], desc="tune episodes", unit="ep"):
         path = args.out / "episodes" / f"{oid}-{init}.json"
         saved = json.loads(path.read_text()) if path.is_file() else None
         if saved is None or any(saved.get(k, SEARCH_DEFAULTS.get(k)) != v for k, v in search_id_saved.items()):
             known = None
-            if args.gains_from is not None:
-                earlier = args.gains_from / "episodes" / f"{oid}-{init}.json"
-                if not earlier.is_file():
-                    fail(f"--gains-from {args.gains_from}: no episode {earlier.name}")
+            earlier = None if args.gains_from is None else args.gains_from / "episodes" / f"{oid}-{init}.json"
+            if earlier is not None and not earlier.is_file():   # a larger set than the earlier search's: measured
+                not_there.append(f"{oid}-{init}")
+            elif earlier is not None:
                 earlier = json.loads(earlier.read_text())
                 if (earlier.get("budget"), earlier.get("seed", 0)) != (args.budget, args.seed):
                     fail(f"--gains-from {args.gains_from}: {oid}-{init} was searched with another --budget or --seed")
@@ -457,6 +457,7 @@ def main(argv=None) -> int:
     base_index = grid_index(grid, base_cfg)
     result = {"base": base_name, "checkpoint": str(args.checkpoint), "split": args.split, "objects": len(ids),
               "inits": args.inits, "grid": search, "gains_from": None if args.gains_from is None else str(args.gains_from),
+              "measured_not_in_gains_from": not_there,
               "decisions": s["decisions"], "random_gain": s["random_gain"],
               "oracle_gain": s["oracle_gain"], "best": best, "best_gain": table[0]["mean_gain"],
               "base_gain": s["setting_gain"][base_index] if base_index is not None else None,
@@ -472,6 +473,9 @@ def main(argv=None) -> int:
     write_json_atomic(args.out / "tune.json", result)
     write_json_atomic(args.out / "preset.json", {"base": base_name, "values": best})
     base_text = "not on this grid" if result["base_gain"] is None else format(result["base_gain"], "+.4f")
+    if not_there:
+        print(f"--gains-from {args.gains_from}: {len(not_there)} episodes not there, measured ({', '.join(not_there[:3])}"
+              f"{', ...' if len(not_there) > 3 else ''})")
     print(f"{s['decisions']} decisions; mean IoU gain of the pick: random {s['random_gain']:+.4f}, "
           f"oracle {s['oracle_gain']:+.4f}, {base_name} {base_text}")
     if result["psnr"] is not None:

@@ -499,7 +499,7 @@ for s in "${steps[@]}"; do
     tune2d-tune60-psnr-s20)  # all 60 parts of data/abc-tune (the first 20 reused from tune2d-tune20-psnr-s19: 120 new decisions)
       python3 -m nbv.tune --data data/abc-tune --checkpoint checkpoints/cpu2d.pt --split all --objects 60 --budget 4 \
         --search "lambda_s=0.5,1;lambda_u=1,4,6;lambda_t=4;lambda_d=0.5,10;lam=0" --features --gains-from results/tune2d-tune20-psnr-s19 \
-        --out results/tune2d-tune60-psnr-s20 > results/logs/tune2d-tune60-psnr-s20.log 2>&1
+        --out results/tune2d-tune60-psnr-s20 > results/logs/tune2d-tune60-psnr-s20.log 2>&1 && \
       python3 -m nbv.learn --train results/tune2d-tune60-psnr-s20 --export docs/results/decisions-s20/tune2d-tune60-psnr-s20.npz ;;
     decisions2d-s20)  # tune2d-fresh5-psnr-s20's decisions committed
       mkdir -p docs/results/decisions-s20

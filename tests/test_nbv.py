@@ -491,6 +491,17 @@ def test_tune_widened_grid_reuses_the_measured_gains(small_dataset, tiny_checkpo
                 assert np.allclose(db["uncertainty"][j], da["uncertainty"][grid_a.index(g)], rtol=REPLAY_RTOL, atol=0)
     result = json.loads((tmp_path / "b" / "tune.json").read_text())
     assert result["gains_from"] == str(tmp_path / "a") and len(result["table"]) == 4
+    assert result["measured_not_in_gains_from"] == []
+    # a larger set than the earlier search's: its episode reused, the other one measured
+    more = [a if a != "1" else "2" for a in common]
+    r = run_module("nbv.tune", *more, "--search", search, "--gains-from", str(tmp_path / "a"), "--out", str(tmp_path / "m"))
+    assert r.returncode == 0, r.stderr[-3000:]
+    assert "1 episodes not there, measured" in r.stdout
+    episodes = sorted((tmp_path / "m" / "episodes").glob("*.json"))
+    assert len(episodes) == 2 and json.loads((tmp_path / "m" / "tune.json").read_text())["measured_not_in_gains_from"] \
+        == [p.stem for p in episodes if p.name != first.name]
+    assert [d["gains"] for d in json.loads((tmp_path / "m" / "episodes" / first.name).read_text())["decisions"]] \
+        == [d["gains"] for d in json.loads(first.read_text())["decisions"]]
     # an earlier search whose uncertainties do not replay is refused, naming the flag; nothing half-written
     a["decisions"][0]["uncertainty"][grid_a.index(grid_b[1])][0] += 1.0
     first.write_text(json.dumps(a))
