@@ -499,8 +499,17 @@ for s in "${steps[@]}"; do
     tune2d-tune60-psnr-s20)  # all 60 parts of data/abc-tune (the first 20 reused from tune2d-tune20-psnr-s19: 120 new decisions)
       python3 -m nbv.tune --data data/abc-tune --checkpoint checkpoints/cpu2d.pt --split all --objects 60 --budget 4 \
         --search "lambda_s=0.5,1;lambda_u=1,4,6;lambda_t=4;lambda_d=0.5,10;lam=0" --features --gains-from results/tune2d-tune20-psnr-s19 \
-        --out results/tune2d-tune60-psnr-s20 > results/logs/tune2d-tune60-psnr-s20.log 2>&1 && \
-      python3 -m nbv.learn --train results/tune2d-tune60-psnr-s20 --export docs/results/decisions-s20/tune2d-tune60-psnr-s20.npz ;;
+        --out results/tune2d-tune60-psnr-s20 > results/logs/tune2d-tune60-psnr-s20.log 2>&1 || continue
+      # the 40 parts new to it (tune20's 20 are committed already), exported on their own and held out for the shipped 2D scorer
+      rm -rf results/tune2d-tune40-psnr-s20; mkdir -p results/tune2d-tune40-psnr-s20/episodes
+      for f in results/tune2d-tune60-psnr-s20/episodes/*.json; do
+        [ -e results/tune2d-tune20-psnr-s19/episodes/$(basename $f) ] || cp $f results/tune2d-tune40-psnr-s20/episodes/
+      done
+      python3 -m nbv.learn --train results/tune2d-tune40-psnr-s20 --export docs/results/decisions-s20/tune2d-tune40-psnr-s20.npz
+      for sc in checkpoints/view-scorer-2d.json docs/results/learn2d-s16/probe-to-tune-2d.json docs/results/learn2d-s19/both.json; do
+        python3 -m nbv.learn --evaluate $sc --test docs/results/decisions-s20/tune2d-tune40-psnr-s20.npz \
+          > results/logs/eval-tune40-$(basename $sc .json)-s20.txt 2>&1
+      done ;;
     decisions2d-s20)  # tune2d-fresh5-psnr-s20's decisions committed
       mkdir -p docs/results/decisions-s20
       python3 -m nbv.learn --train results/tune2d-fresh5-psnr-s20 --export docs/results/decisions-s20/tune2d-fresh5-psnr-s20.npz ;;
