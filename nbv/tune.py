@@ -426,11 +426,11 @@ def main(argv=None) -> int:
         saved = json.loads(path.read_text()) if path.is_file() else None
         if saved is None or any(saved.get(k, SEARCH_DEFAULTS.get(k)) != v for k, v in search_id_saved.items()):
             known = None
-            earlier = None if args.gains_from is None else args.gains_from / "episodes" / f"{oid}-{init}.json"
-            if earlier is not None and not earlier.is_file():   # a larger set than the earlier search's: measured
+            earlier_path = None if args.gains_from is None else args.gains_from / "episodes" / f"{oid}-{init}.json"
+            if earlier_path is not None and not earlier_path.is_file():   # a larger set than the earlier search's: measured
                 not_there.append(f"{oid}-{init}")
-            elif earlier is not None:
-                earlier = json.loads(earlier.read_text())
+            elif earlier_path is not None:
+                earlier = json.loads(earlier_path.read_text())
                 if (earlier.get("budget"), earlier.get("seed", 0)) != (args.budget, args.seed):
                     fail(f"--gains-from {args.gains_from}: {oid}-{init} was searched with another --budget or --seed")
                 if earlier.get("base", base_name) != base_name:      # files before session 11 say nothing: the replay check decides
