@@ -26,7 +26,7 @@ from render.camera import CUBE_HALF, RADIUS
 
 FEATURES = ("u_tuned", "u_paper", "u_sil", "u_depth", "silhouette", "boundary", "surface", "haze", "hull",
             "hull_excess", "hull_gap", "min_dist", "mean_dist", "min_antipode_dist", "elevation",
-            "u_q90", "hull_depth", "outline", "depth_edges")
+            "u_q90", "hull_depth", "outline", "depth_edges", "unseen", "seen_once", "photo_spread")
 """Per candidate view (means over its rays unless said): ``u_tuned``, ``u_paper``: the view
 uncertainty of presets tuned-3d and paper-3d; ``u_sil``: silhouette uncertainty (lambda_s = 2);
 ``u_depth``: tuned-3d's depth uncertainty; ``silhouette``: s = 1 - T; ``boundary``: share of rays
@@ -43,20 +43,33 @@ much of the hull the view looks through, not only how many rays); on the view's 
 over the pairs of neighbouring rays (rows and columns): ``outline``: share of pairs of which
 exactly one ray hits the predicted surface (the predicted silhouette's perimeter: a complex
 outline), ``depth_edges``: share of pairs both hitting whose first surface depths differ by more
-than a tenth of the cube side (occlusion edges: the view looks past an edge into depth)."""
+than a tenth of the cube side (occlusion edges: the view looks past an edge into depth). Since
+session 21, from what the acquired views see of the candidate's predicted surface (the last sample
+in front of a ray's first o > 0.5, seen by an acquired camera when it projects into its image and
+the segment to it crosses no o > 0.5: :func:`visibility_features`), as shares of all the view's rays:
+``unseen``: rays whose surface no acquired view sees (coverage); ``seen_once``: seen by exactly one
+(no second view to pin its depth: what the 2D model lacks); ``photo_spread``: the acquired images'
+colours at the projections of a surface point seen by two or more, their std over those views
+(mean over channels, in [0, 1]; 0 for the other rays): photo-inconsistency, where the predicted
+surface or its appearance is wrong (specular highlights, a misplaced depth)."""
 
 FEATURES_BEFORE_S18 = FEATURES[:15]
 """The features recorded before session 18 (decisions of that time hold only these)."""
 
+FEATURES_BEFORE_S21 = FEATURES[:19]
+"""The features recorded in sessions 18-20."""
+
 
 def view_features(points: torch.Tensor, occ: torch.Tensor, t: torch.Tensor, position, acquired: np.ndarray,
-                  views: list[dict]) -> np.ndarray:
+                  views: list[dict], occupancy=None) -> np.ndarray:
     """The :data:`FEATURES` of one candidate view.
 
     Args:
         points: (M, S, 3) samples along the view's rays; occ: (M, S) occupancy there; t: (S,).
         position: (3,) the candidate camera; acquired: (K, 3) acquired cameras;
-        views: the field's acquired views (``mask`` (R, R) bool and ``c2w`` (4, 4) each), for the hull.
+        views: the field's acquired views (``mask`` (R, R) bool, ``c2w`` (4, 4) and ``rgb`` (R, R, 3)
+        uint8 each), for the hull and :func:`visibility_features`;
+        occupancy: the field's (N, 3) -> (N,) occupancy, for the visibility features (NaN without it).
     Returns:
         (F,) float64.
     """
@@ -100,8 +113,59 @@ def view_features(points: torch.Tensor, occ: torch.Tensor, t: torch.Tensor, posi
         "u_q90": float(torch.quantile(tuned["u"].to(torch.float64), 0.9)),
         "hull_depth": float(in_hull.sum(-1).to(torch.float64).mean() * step / (2 * CUBE_HALF)),
         "outline": outline, "depth_edges": depth_edges,
+        **visibility_features(points, occ, step, views, occupancy),
     }
     return np.array([values[k] for k in FEATURES])
+
+
+VISIBILITY_SAMPLES = 64
+"""Samples along the segment from a candidate's surface point to an acquired camera."""
+
+
+def visibility_features(points: torch.Tensor, occ: torch.Tensor, step: float, views: list[dict],
+                        occupancy) -> dict[str, float]:
+    """``unseen``, ``seen_once`` and ``photo_spread`` of :data:`FEATURES` (shares of the M rays).
+
+    Args:
+        points: (M, S, 3) samples along the candidate's rays, ``step`` apart; occ: (M, S) there;
+        views: the acquired views (``c2w`` (4, 4), ``mask`` (R, R), ``rgb`` (R, R, 3) uint8 when
+        photo_spread is wanted: NaN without it); occupancy: (N, 3) -> (N,), or None (all NaN).
+    """
+    from render.camera import project_points
+    names = ("unseen", "seen_once", "photo_spread")
+    if occupancy is None:
+        return dict.fromkeys(names, float("nan"))
+    M = occ.shape[0]
+    above = occ > 0.5
+    hit = above.any(-1)
+    front = (above.to(torch.int8).argmax(-1) - 1).clamp_min(0)[hit]          # the last sample before the surface
+    p = points[hit.nonzero()[:, 0], front].to(torch.float64)                 # (H, 3)
+    H = len(p)
+    seen = torch.zeros(len(views), H, dtype=torch.bool)
+    colours = torch.zeros(len(views), H, 3, dtype=torch.float64)
+    has_rgb = all("rgb" in v for v in views)
+    for k, v in enumerate(views):
+        c2w = torch.as_tensor(np.asarray(v["c2w"], np.float64))
+        R = v["mask"].shape[0]
+        uv, z = project_points(p, c2w, R)
+        in_image = (z > 1e-6) & (uv >= 0).all(-1) & (uv < R).all(-1)
+        to_camera = c2w[:3, 3] - p                                           # (H, 3)
+        length = to_camera.norm(dim=-1, keepdim=True)
+        s = step + (length - step) * torch.linspace(0, 1, VISIBILITY_SAMPLES, dtype=torch.float64)   # (H, Q)
+        q = p[:, None] + s[..., None] * (to_camera / length)[:, None]
+        blocked = (occupancy(q.reshape(-1, 3)).reshape(H, -1) > 0.5).any(-1) if H else torch.zeros(0, dtype=torch.bool)
+        seen[k] = in_image & ~blocked
+        if has_rgb:
+            pix = uv.floor().long().clamp(0, R - 1)
+            colours[k] = torch.as_tensor(v["rgb"])[pix[:, 1], pix[:, 0]].to(torch.float64) / 255
+    n = seen.sum(0)                                                           # (H,) views seeing each point
+    spread = float("nan")
+    if has_rgb:
+        w = seen[..., None].to(torch.float64)
+        mean = (w * colours).sum(0) / n.clamp_min(1)[:, None]
+        std = ((w * (colours - mean) ** 2).sum(0) / n.clamp_min(1)[:, None]).sqrt().mean(-1)   # (H,)
+        spread = float(std[n >= 2].sum() / M)
+    return {"unseen": float((n == 0).sum() / M), "seen_once": float((n == 1).sum() / M), "photo_spread": spread}
 
 
 DEPTH_EDGE = 0.1
@@ -256,5 +320,5 @@ def candidate_features(field_, positions: np.ndarray, acquired: np.ndarray, cfg)
             o, d = rays_from_position(torch.as_tensor(pos, dtype=torch.float64), cfg.resolution)
             pts, t = sample_points(o, d, cfg.samples)
             occ = field_.occupancy(pts).to(t.dtype)
-            out.append(view_features(pts, occ, t, pos, acquired, field_.views))
+            out.append(view_features(pts, occ, t, pos, acquired, field_.views, field_.occupancy))
     return np.array(out)

@@ -3,13 +3,15 @@ validation on 2D decisions, with the penalty chosen inside each training fold (n
 nbv.learn chooses it), scored by both the IoU and the PSNR gain of the pick.
 
     python scripts/cv_targets.py DECISIONS[,DECISIONS...] [--targets iou,psnr,both,both:2] [--folds 5] [--test DECISIONS]
+                                 [--features NAMES]
 
 DECISIONS: .npz files of nbv.learn --export or nbv.tune folders, comma-separated (pooled).
 Prints, per pick (random, the oracles by IoU and by PSNR, tuned-3d's uncertainty, the scorer of
 each target), the mean IoU and PSNR gain over all decisions and per step, and each target's
 scorer minus the IoU one (paired bootstrap over objects). With ``--test``, the same tables for
 scorers fitted on all of DECISIONS (penalty cross-validated there, as nbv.learn does) and scored
-on the --test decisions (other objects).
+on the --test decisions (other objects). ``--features`` fits on those features only (default: all
+that every decision recorded), e.g. the 19 of before session 21 against all 22 on the same decisions.
 """
 from __future__ import annotations
 
@@ -32,13 +34,14 @@ def subset(data: dict, keep: np.ndarray) -> dict:
     return {k: v[keep] for k, v in data.items()}
 
 
-def held_out_scores(data: dict, folds: int, target: str) -> np.ndarray:
-    """(D, N) scores of each decision's candidates by a scorer fitted to ``target`` on the other folds."""
+def held_out_scores(data: dict, folds: int, target: str, features: list[str]) -> np.ndarray:
+    """(D, N) scores of each decision's candidates by a scorer of ``features`` fitted to ``target``
+    on the other folds."""
     fold = object_folds(data["objects"], folds)
     out = np.empty(data["gains"].shape)
     design = Design()
     for f in range(folds):
-        w, _, _ = fit_cross_validated(subset(data, fold != f), available(data), folds - 1, "listwise", design, target)
+        w, _, _ = fit_cross_validated(subset(data, fold != f), features, folds - 1, "listwise", design, target)
         out[fold == f] = scores_of(w, design_of(data["x"][fold == f], design))
     return out
 
@@ -81,6 +84,7 @@ def main(argv=None) -> int:
     p.add_argument("--targets", default=",".join(TARGETS), help="comma-separated targets (nbv.learn --target)")
     p.add_argument("--folds", type=int, default=5)
     p.add_argument("--test", default=None, help="decisions on other objects to score scorers fitted on all of DECISIONS")
+    p.add_argument("--features", default=None, help="comma-separated features to fit on (default: all the decisions recorded)")
     args = p.parse_args(argv)
     targets = [t.strip() for t in args.targets.split(",") if t.strip()]
     for t in targets:
@@ -89,15 +93,22 @@ def main(argv=None) -> int:
         except ValueError as exc:
             p.error(f"--targets: {exc}")
     data = decisions_with_psnr(args.decisions, "decisions")
+    features = available(data)
+    if args.features is not None:
+        asked = [n.strip() for n in args.features.split(",") if n.strip()]
+        missing = [n for n in asked if n not in features]
+        if missing or not asked:
+            p.error(f"--features: {', '.join(missing) or 'none named'} not among the decisions' features ({', '.join(features)})")
+        features = asked
     print(f"{args.decisions}: {len(data['gains'])} decisions, {len(set(data['objects']))} objects, "
-          f"{args.folds} object folds (nested penalty)")
-    print_tables(data, {f"target {t}": held_out_scores(data, args.folds, t) for t in targets}, targets)
+          f"{args.folds} object folds (nested penalty), {len(features)} features")
+    print_tables(data, {f"target {t}": held_out_scores(data, args.folds, t, features) for t in targets}, targets)
     if args.test is not None:
         test = decisions_with_psnr(args.test, "--test")
         design = Design()
         scores = {}
         for t in targets:
-            w, alpha, _ = fit_cross_validated(data, available(data), args.folds, "listwise", design, t)
+            w, alpha, _ = fit_cross_validated(data, features, args.folds, "listwise", design, t)
             scores[f"target {t}"] = scores_of(w, design_of(test["x"], design))
             print(f"target {t}: alpha {alpha:g} (cross-validated on the {len(data['gains'])} fitting decisions)")
         print(f"fitted on {args.decisions}, scored on {args.test}: {len(test['gains'])} decisions, "

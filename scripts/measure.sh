@@ -533,6 +533,26 @@ for s in "${steps[@]}"; do
         python3 -m nbv.compare docs/results/nbv2d-scorer-both-s19 results/nbv2d-scorer-$n-s20 --policies candidate --metric $m \
           > results/logs/compare2d-scorer-$n-s20-vs-both-s19-$m.txt 2>&1
       done ;;
+    replay2d-s21)  # the 420 committed 2D decisions (PSNR gains reused) replayed with the 22 features (session 21's
+      # visibility features), exported next to the earlier files
+      g="lambda_s=0.5,1;lambda_u=1,4,6;lambda_t=4;lambda_d=0.5,10;lam=0"; mkdir -p docs/results/decisions-s21
+      for spec in abc-probe:40:tune2d-probe-psnr-s19 abc-fresh5:40:tune2d-fresh5-psnr-s20 abc-tune:60:tune2d-tune60-psnr-s20; do
+        IFS=: read -r data n src <<< "$spec"
+        python3 -m nbv.tune --data data/$data --checkpoint checkpoints/cpu2d.pt --split all --objects $n --budget 4 \
+          --search "$g" --features --gains-from results/$src --out results/$src-s21 > results/logs/replay-$src-s21.log 2>&1 || continue
+      done
+      python3 -m nbv.learn --train results/tune2d-probe-psnr-s19-s21 --export docs/results/decisions-s21/tune2d-probe-psnr.npz
+      python3 -m nbv.learn --train results/tune2d-fresh5-psnr-s20-s21 --export docs/results/decisions-s21/tune2d-fresh5-psnr.npz
+      # abc-tune's 60 parts as the two files of before: the first 20 (tune20, fitted on in session 20) and the other 40
+      rm -rf results/tune2d-tune20-psnr-s21 results/tune2d-tune40-psnr-s21
+      mkdir -p results/tune2d-tune20-psnr-s21/episodes results/tune2d-tune40-psnr-s21/episodes
+      for f in results/tune2d-tune60-psnr-s20-s21/episodes/*.json; do
+        if [ -e results/tune2d-tune20-psnr-s19/episodes/$(basename $f) ]; then cp $f results/tune2d-tune20-psnr-s21/episodes/
+        else cp $f results/tune2d-tune40-psnr-s21/episodes/; fi
+      done
+      for k in tune20 tune40; do
+        python3 -m nbv.learn --train results/tune2d-$k-psnr-s21 --export docs/results/decisions-s21/tune2d-$k-psnr.npz
+      done ;;
     psnr-split-s19)  # where the shipped 2D checkpoint's PSNR error lies (6 test objects x 3 targets, K = 5)
       python3 scripts/psnr_error_split.py --data data/abc --checkpoint checkpoints/cpu2d.pt --split test --objects 6 \
         > results/logs/psnr-split-s19.txt 2>&1 ;;

@@ -66,6 +66,39 @@ def test_hull_features_follow_the_acquired_masks():
         assert f["hull_excess"] == (0.5 if fill else 0.0)
 
 
+def test_visibility_features_of_a_ball():
+    """A ball of radius 0.2 seen from +x: an acquired camera at the same place sees every surface
+    point of the candidate, one opposite sees none, one at +y about a third (the half facing it,
+    less the perspective); two cameras at the same place with images of 0 and 255 see every point
+    twice, with colour std 0.5. No views, or no occupancy to trace: nothing seen, or NaN."""
+    from nbv.uncertainty import rays_from_position, sample_points
+    from render import camera
+    ball = lambda x: (x.norm(dim=-1) < 0.2).to(x.dtype)
+    pos = torch.tensor([0.8, 0.0, 0.0], dtype=torch.float64)
+    points, t = sample_points(*rays_from_position(pos, 16), 128)
+    occ = ball(points)
+
+    def view(p, value):
+        return {"c2w": camera.look_at(torch.tensor(p, dtype=torch.float64)).numpy(), "mask": np.zeros((32, 32), bool),
+                "rgb": np.full((32, 32, 3), value, np.uint8)}
+
+    def features(views, occupancy=ball):
+        f = dict(zip(FEATURES, view_features(points, occ, t, pos.numpy(), np.zeros((0, 3)), views, occupancy)))
+        return f["surface"], f["unseen"], f["seen_once"], f["photo_spread"]
+
+    surface = float(occ.amax(-1).mean())
+    assert surface > 0.1
+    assert features([view([0.8, 0, 0], 0)]) == pytest.approx((surface, 0.0, surface, 0.0))
+    assert features([view([-0.8, 0, 0], 0)]) == pytest.approx((surface, surface, 0.0, 0.0))
+    assert features([view([0.8, 0, 0], 0), view([0.8, 0, 0], 255)]) == pytest.approx((surface, 0.0, 0.0, 0.5 * surface))
+    _, unseen, once, _ = features([view([0.0, 0.8, 0], 0)])
+    assert unseen + once == pytest.approx(surface) and 0.2 < once / surface < 0.5
+    assert features([]) == pytest.approx((surface, surface, 0.0, 0.0))
+    assert all(math.isnan(v) for v in features([view([0.8, 0, 0], 0)], None)[1:])
+    no_rgb = [{k: v for k, v in view([0.8, 0, 0], 0).items() if k != "rgb"}]
+    assert math.isnan(features(no_rgb)[3]) and features(no_rgb)[2] == pytest.approx(surface)
+
+
 def test_standardise_is_per_column_and_zero_for_constants():
     x = np.array([[1.0, 5.0], [3.0, 5.0]])
     assert np.allclose(standardise(x), [[-1, 0], [1, 0]])
