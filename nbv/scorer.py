@@ -45,8 +45,9 @@ exactly one ray hits the predicted surface (the predicted silhouette's perimeter
 outline), ``depth_edges``: share of pairs both hitting whose first surface depths differ by more
 than a tenth of the cube side (occlusion edges: the view looks past an edge into depth). Since
 session 21, from what the acquired views see of the candidate's predicted surface (the last sample
-in front of a ray's first o > 0.5, seen by an acquired camera when it projects into its image and
-the segment to it crosses no o > 0.5: :func:`visibility_features`), as shares of all the view's rays:
+before a ray's rendered opacity exceeds 0.5, seen by an acquired camera when it projects into its
+image and the segment to it keeps a transmittance above 0.5: :func:`visibility_features`), as
+shares of all the view's rays:
 ``unseen``: rays whose surface no acquired view sees (coverage); ``seen_once``: seen by exactly one
 (no second view to pin its depth: what the 2D model lacks); ``photo_spread``: the acquired images'
 colours at the projections of a surface point seen by two or more, their std over those views
@@ -118,13 +119,15 @@ def view_features(points: torch.Tensor, occ: torch.Tensor, t: torch.Tensor, posi
     return np.array([values[k] for k in FEATURES])
 
 
-VISIBILITY_SAMPLES = 64
-"""Samples along the segment from a candidate's surface point to an acquired camera."""
-
-
 def visibility_features(points: torch.Tensor, occ: torch.Tensor, step: float, views: list[dict],
                         occupancy) -> dict[str, float]:
     """``unseen``, ``seen_once`` and ``photo_spread`` of :data:`FEATURES` (shares of the M rays).
+
+    A ray's surface point is its last sample before the rendered opacity 1 - T first exceeds 0.5
+    (alpha = o, as the renderer: for the 3D model's near-binary occupancy that is the sample in
+    front of the first o > 0.5; for a 2D model's soft occupancy, the median depth). An acquired
+    camera sees it when it projects into that camera's image and the transmittance of the segment
+    towards the camera (samples ``step`` apart, the first one step off the point) stays above 0.5.
 
     Args:
         points: (M, S, 3) samples along the candidate's rays, ``step`` apart; occ: (M, S) there;
@@ -132,15 +135,18 @@ def visibility_features(points: torch.Tensor, occ: torch.Tensor, step: float, vi
         photo_spread is wanted: NaN without it); occupancy: (N, 3) -> (N,), or None (all NaN).
     """
     from render.camera import project_points
+    from render.volume import transmittance
     names = ("unseen", "seen_once", "photo_spread")
     if occupancy is None:
         return dict.fromkeys(names, float("nan"))
     M = occ.shape[0]
-    above = occ > 0.5
-    hit = above.any(-1)
-    front = (above.to(torch.int8).argmax(-1) - 1).clamp_min(0)[hit]          # the last sample before the surface
+    opaque = 1 - transmittance(occ) * (1 - occ) > 0.5                        # (M, S): opacity after each sample
+    hit = opaque.any(-1)
+    front = (opaque.to(torch.int8).argmax(-1) - 1).clamp_min(0)[hit]
     p = points[hit.nonzero()[:, 0], front].to(torch.float64)                 # (H, 3)
     H = len(p)
+    step = step if step > 0 else 2 * CUBE_HALF / 64
+    s = step * torch.arange(1, int(np.ceil(2 * CUBE_HALF * 3 ** 0.5 / step)) + 1, dtype=torch.float64)  # (Q,): the cube's diagonal
     seen = torch.zeros(len(views), H, dtype=torch.bool)
     colours = torch.zeros(len(views), H, 3, dtype=torch.float64)
     has_rgb = all("rgb" in v for v in views)
@@ -150,11 +156,9 @@ def visibility_features(points: torch.Tensor, occ: torch.Tensor, step: float, vi
         uv, z = project_points(p, c2w, R)
         in_image = (z > 1e-6) & (uv >= 0).all(-1) & (uv < R).all(-1)
         to_camera = c2w[:3, 3] - p                                           # (H, 3)
-        length = to_camera.norm(dim=-1, keepdim=True)
-        s = step + (length - step) * torch.linspace(0, 1, VISIBILITY_SAMPLES, dtype=torch.float64)   # (H, Q)
-        q = p[:, None] + s[..., None] * (to_camera / length)[:, None]
-        blocked = (occupancy(q.reshape(-1, 3)).reshape(H, -1) > 0.5).any(-1) if H else torch.zeros(0, dtype=torch.bool)
-        seen[k] = in_image & ~blocked
+        q = p[:, None] + s[:, None] * (to_camera / to_camera.norm(dim=-1, keepdim=True))[:, None]   # (H, Q, 3)
+        o = occupancy(q.reshape(-1, 3)).reshape(H, -1).to(torch.float64)     # 0 outside the cube: past the camera too
+        seen[k] = in_image & ((1 - o).prod(-1) > 0.5)
         if has_rgb:
             pix = uv.floor().long().clamp(0, R - 1)
             colours[k] = torch.as_tensor(v["rgb"])[pix[:, 1], pix[:, 0]].to(torch.float64) / 255

@@ -60,6 +60,10 @@ def print_tables(data: dict, scores: dict, targets: list[str]) -> None:
             means = tables[m][1][name]
             row += [format(means["gain"], fmt)] + [format(means[f"step{s}"], fmt) for s in steps]
         print(f"{name:>14}" + "".join(row))
+    print("gap shares, (pick - random) / (oracle - random), of IoU (oracle by IoU) and PSNR (oracle by PSNR):")
+    for name in scores:
+        if not name.startswith("oracle"):
+            print(f"{name:>14}: " + gap_shares(tables["IoU"][1], tables["PSNR"][1], name))
     for t in targets:
         if t == "iou" or "target iou" not in scores:
             continue
@@ -69,6 +73,13 @@ def print_tables(data: dict, scores: dict, targets: list[str]) -> None:
             d, lo, hi = paired_bootstrap(per_object_diffs(picks[f"target {t}"], picks["target iou"], data["objects"]))
             parts.append(f"{m} {d:+.4f} [{lo:+.4f}, {hi:+.4f}]")
         print(f"target {t} minus target iou: " + "; ".join(parts))
+
+
+def gap_shares(iou_means: dict, psnr_means: dict, name: str) -> str:
+    """"IoU share a + PSNR share b = sum" of a pick over all decisions (means: pick -> {"gain": ...})."""
+    a, b = ((m[name]["gain"] - m["random"]["gain"]) / (m[oracle]["gain"] - m["random"]["gain"])
+            for m, oracle in ((iou_means, "oracle IoU"), (psnr_means, "oracle PSNR")))
+    return f"IoU share {a:+.4f} + PSNR share {b:+.4f} = {a + b:+.4f}"
 
 
 def decisions_with_psnr(spec: str, where: str) -> dict:

@@ -553,6 +553,24 @@ for s in "${steps[@]}"; do
       for k in tune20 tune40; do
         python3 -m nbv.learn --train results/tune2d-$k-psnr-s21 --export docs/results/decisions-s21/tune2d-$k-psnr.npz
       done ;;
+    cv2d-s21)  # session 20's target on the 19 features of before and on all 22: held out on the pooled 300, and fitted
+      # on those 300 and scored on the 120 tune40 decisions (the session-21 adoption rule)
+      d=docs/results/decisions-s21; pool=$d/tune2d-probe-psnr.npz,$d/tune2d-fresh5-psnr.npz,$d/tune2d-tune20-psnr.npz
+      f19=u_tuned,u_paper,u_sil,u_depth,silhouette,boundary,surface,haze,hull,hull_excess,hull_gap,min_dist,mean_dist,min_antipode_dist,elevation,u_q90,hull_depth,outline,depth_edges
+      python3 scripts/cv_targets.py $pool --targets both:2 --features $f19 --test $d/tune2d-tune40-psnr.npz > results/logs/cv2d-19-s21.txt 2>&1
+      python3 scripts/cv_targets.py $pool --targets both:2 --test $d/tune2d-tune40-psnr.npz > results/logs/cv2d-22-s21.txt 2>&1 ;;
+    learn2d-s21)  # the 22-feature both:2 scorer fitted on all 420 2D decisions (its log: every single feature's pick there too)
+      d=docs/results/decisions-s21; mkdir -p results/learn2d-s21
+      python3 -m nbv.learn --train $d/tune2d-probe-psnr.npz,$d/tune2d-fresh5-psnr.npz,$d/tune2d-tune20-psnr.npz,$d/tune2d-tune40-psnr.npz \
+        --target both:2 --out results/learn2d-s21/both-2.json > results/logs/learn2d-both-2-s21.txt 2>&1 ;;
+    nbv2d-scorer-s21)  # learn2d-s21's scorer on the test split against the shipped one (session 20's), random, even and odd
+      python3 -m nbv.run --data data/abc --checkpoint checkpoints/cpu2d.pt --split test --scorer results/learn2d-s21/both-2.json \
+        --policies candidate --inits 10 --budget 4 --out results/nbv2d-scorer-s21 > results/logs/nbv2d-scorer-s21.log 2>&1
+      compare2d_candidate results/nbv2d-scorer-s21 s21
+      for m in iou psnr; do
+        python3 -m nbv.compare docs/results/nbv2d-scorer-both-2-s20 results/nbv2d-scorer-s21 --policies candidate --metric $m \
+          > results/logs/compare2d-scorer-s21-vs-both-2-s20-$m.txt 2>&1
+      done ;;
     psnr-split-s19)  # where the shipped 2D checkpoint's PSNR error lies (6 test objects x 3 targets, K = 5)
       python3 scripts/psnr_error_split.py --data data/abc --checkpoint checkpoints/cpu2d.pt --split test --objects 6 \
         > results/logs/psnr-split-s19.txt 2>&1 ;;

@@ -98,6 +98,15 @@ def test_visibility_features_of_a_ball():
     no_rgb = [{k: v for k, v in view([0.8, 0, 0], 0).items() if k != "rgb"}]
     assert math.isnan(features(no_rgb)[3]) and features(no_rgb)[2] == pytest.approx(surface)
 
+    # A soft ball (o = 0.2 inside, as a 2D model's haze): a ray's surface is where its opacity passes
+    # 0.5, after 4 samples inside (1 - 0.8^3 < 0.5 < 1 - 0.8^4); the camera it came from sees it.
+    soft = lambda x: 0.2 * ball(x)
+    occ = soft(points)
+    f = dict(zip(FEATURES, view_features(points, occ, t, pos.numpy(), np.zeros((0, 3)), [view([0.8, 0, 0], 0)], soft)))
+    deep = float(((occ > 0).sum(-1) >= 4).double().mean())
+    assert deep > 0.1 and f["surface"] == 0.0
+    assert (f["unseen"], f["seen_once"]) == pytest.approx((0.0, deep))
+
 
 def test_standardise_is_per_column_and_zero_for_constants():
     x = np.array([[1.0, 5.0], [3.0, 5.0]])
