@@ -46,8 +46,8 @@ outline), ``depth_edges``: share of pairs both hitting whose first surface depth
 than a tenth of the cube side (occlusion edges: the view looks past an edge into depth). Since
 session 21, from what the acquired views see of the candidate's predicted surface (the last sample
 before a ray's rendered opacity exceeds 0.5, seen by an acquired camera when it projects into its
-image and the segment to it keeps a transmittance above 0.5: :func:`visibility_features`), as
-shares of all the view's rays:
+image and the segment to it keeps a transmittance above half the candidate ray's there:
+:func:`visibility_features`), as shares of all the view's rays:
 ``unseen``: rays whose surface no acquired view sees (coverage); ``seen_once``: seen by exactly one
 (no second view to pin its depth: what the 2D model lacks); ``photo_spread``: the acquired images'
 colours at the projections of a surface point seen by two or more, their std over those views
@@ -127,7 +127,11 @@ def visibility_features(points: torch.Tensor, occ: torch.Tensor, step: float, vi
     (alpha = o, as the renderer: for the 3D model's near-binary occupancy that is the sample in
     front of the first o > 0.5; for a 2D model's soft occupancy, the median depth). An acquired
     camera sees it when it projects into that camera's image and the transmittance of the segment
-    towards the camera (samples ``step`` apart, the first one step off the point) stays above 0.5.
+    towards the camera (samples ``step`` apart, the first one step off the point) is above half the
+    transmittance T_c the candidate's own ray has there (T_c >= 0.5; about 1 for a sharp surface):
+    the camera sees it at least half as clearly as the candidate would. A fixed threshold instead
+    flips at random in a 2D model's haze (T_c is about 0.6 there: a camera 10 degrees away missed a
+    fifth of the points its neighbour sees).
 
     Args:
         points: (M, S, 3) samples along the candidate's rays, ``step`` apart; occ: (M, S) there;
@@ -140,10 +144,13 @@ def visibility_features(points: torch.Tensor, occ: torch.Tensor, step: float, vi
     if occupancy is None:
         return dict.fromkeys(names, float("nan"))
     M = occ.shape[0]
-    opaque = 1 - transmittance(occ) * (1 - occ) > 0.5                        # (M, S): opacity after each sample
+    T = transmittance(occ)
+    opaque = 1 - T * (1 - occ) > 0.5                                         # (M, S): opacity after each sample
     hit = opaque.any(-1)
     front = (opaque.to(torch.int8).argmax(-1) - 1).clamp_min(0)[hit]
-    p = points[hit.nonzero()[:, 0], front].to(torch.float64)                 # (H, 3)
+    rays = hit.nonzero()[:, 0]
+    p = points[rays, front].to(torch.float64)                                # (H, 3)
+    own = T[rays, front].to(torch.float64)                                   # (H,) T_c
     H = len(p)
     step = step if step > 0 else 2 * CUBE_HALF / 64
     s = step * torch.arange(1, int(np.ceil(2 * CUBE_HALF * 3 ** 0.5 / step)) + 1, dtype=torch.float64)  # (Q,): the cube's diagonal
@@ -158,7 +165,7 @@ def visibility_features(points: torch.Tensor, occ: torch.Tensor, step: float, vi
         to_camera = c2w[:3, 3] - p                                           # (H, 3)
         q = p[:, None] + s[:, None] * (to_camera / to_camera.norm(dim=-1, keepdim=True))[:, None]   # (H, Q, 3)
         o = occupancy(q.reshape(-1, 3)).reshape(H, -1).to(torch.float64)     # 0 outside the cube: past the camera too
-        seen[k] = in_image & ((1 - o).prod(-1) > 0.5)
+        seen[k] = in_image & ((1 - o).prod(-1) > own / 2)
         if has_rgb:
             pix = uv.floor().long().clamp(0, R - 1)
             colours[k] = torch.as_tensor(v["rgb"])[pix[:, 1], pix[:, 0]].to(torch.float64) / 255
