@@ -571,6 +571,40 @@ for s in "${steps[@]}"; do
         python3 -m nbv.compare docs/results/nbv2d-scorer-both-2-s20 results/nbv2d-scorer-s21 --policies candidate --metric $m \
           > results/logs/compare2d-scorer-s21-vs-both-2-s20-$m.txt 2>&1
       done ;;
+    tune3d-replay-s21)  # the 880 committed 3D decisions replayed (gains reused) with the 22 features, exported
+      search="lambda_s=2,4;lambda_u=1,2;lambda_t=4,8;lambda_d=0.5;lam=0,1"; mkdir -p docs/results/decisions-s21
+      for set in probe:probe-s16:40:2 tune:features-s16:60:1 fresh5:fresh5-s17:40:2; do
+        IFS=: read -r data from objects inits <<< "$set"
+        python3 -m nbv.tune --data data/abc-$data --checkpoint checkpoints/cpu3d.pt --split all --objects $objects \
+          --inits $inits --budget 5 --search "$search" --gains-from results/tune-$from-s18 --features \
+          --out results/tune-$from-s21 > results/logs/tune-$from-s21.log 2>&1 || continue
+        python3 -m nbv.learn --train results/tune-$from-s21 --export docs/results/decisions-s21/tune-$from.npz
+      done ;;
+    learn-features-s21)  # 3D: the 22 features against the 19 of before (z-scores, the shipped design), each set held out
+      d=docs/results/decisions-s21; mkdir -p results/learn-features-s21
+      f19=u_tuned,u_paper,u_sil,u_depth,silhouette,boundary,surface,haze,hull,hull_excess,hull_gap,min_dist,mean_dist,min_antipode_dist,elevation,u_q90,hull_depth,outline,depth_edges
+      for held in fresh5:fresh5-s17 tune60:features-s16 probe:probe-s16; do
+        train=$(for s in probe-s16 features-s16 fresh5-s17; do [ $s != ${held##*:} ] && echo -n "$d/tune-$s.npz,"; done)
+        python3 -m nbv.learn --train ${train%,} --test $d/tune-${held##*:}.npz --features $f19 \
+          --out results/learn-features-s21/z19-to-${held%%:*}.json > results/logs/learn-features-z19-to-${held%%:*}-s21.txt 2>&1
+        python3 -m nbv.learn --train ${train%,} --test $d/tune-${held##*:}.npz \
+          --out results/learn-features-s21/z22-to-${held%%:*}.json > results/logs/learn-features-z22-to-${held%%:*}-s21.txt 2>&1
+        python3 scripts/compare_scorers.py results/learn-features-s21/z19-to-${held%%:*}.json \
+          results/learn-features-s21/z22-to-${held%%:*}.json $d/tune-${held##*:}.npz >> results/logs/compare-features-s21.txt 2>&1
+      done ;;
+    learn-z22-s21)  # the 22-feature 3D scorer fitted on all three sets
+      d=docs/results/decisions-s21
+      python3 -m nbv.learn --train $d/tune-probe-s16.npz,$d/tune-features-s16.npz,$d/tune-fresh5-s17.npz \
+        --out results/learn-features-s21/view-scorer.json > results/logs/learn-z22-s21.txt 2>&1 ;;
+    nbv3d-scorer-s21)  # it on the test split (candidate, 20 x 10) against session 14's episodes and the shipped scorer's run
+      python3 -m nbv.run --preset tuned-3d --scorer results/learn-features-s21/view-scorer.json --policies candidate \
+        --out results/nbv-scorer-s21 > results/logs/nbv-scorer-s21.log 2>&1
+      for a in candidate random even odd oracle; do
+        python3 -m nbv.compare docs/results/nbv-default-s14 results/nbv-scorer-s21 --policies candidate \
+          --a-policy $a > results/logs/compare-scorer-s21-vs-$a.txt 2>&1
+      done
+      python3 -m nbv.compare docs/results/nbv-scorer-z19-s18 results/nbv-scorer-s21 --policies candidate \
+        > results/logs/compare-scorer-s21-vs-z19-s18.txt 2>&1 ;;
     psnr-split-s19)  # where the shipped 2D checkpoint's PSNR error lies (6 test objects x 3 targets, K = 5)
       python3 scripts/psnr_error_split.py --data data/abc --checkpoint checkpoints/cpu2d.pt --split test --objects 6 \
         > results/logs/psnr-split-s19.txt 2>&1 ;;
