@@ -258,7 +258,7 @@ def per_object_diffs(a: np.ndarray, b: np.ndarray, objects: np.ndarray) -> np.nd
 
 def features_used(weights: np.ndarray, design: Design) -> set[str]:
     """The features that weights over design.columns use, alone or in a pair."""
-    return {n for column, w in zip(design.columns, weights) if w != 0 for n in column.split("*")}
+    return set(LearnedScorer(FEATURES, weights, {}, design).used_features())
 
 
 def require_features(names, data: dict, where, hint: str = "") -> None:

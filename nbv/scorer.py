@@ -57,8 +57,9 @@ surface or its appearance is wrong (specular highlights, a misplaced depth)."""
 FEATURES_BEFORE_S18 = FEATURES[:15]
 """The features recorded before session 18 (decisions of that time hold only these)."""
 
-FEATURES_BEFORE_S21 = FEATURES[:19]
-"""The features recorded in sessions 18-20."""
+VISIBILITY_FEATURES = FEATURES[19:22]
+"""The features of :func:`visibility_features` (since session 21; traced to the acquired cameras:
+the costly ones)."""
 
 
 def view_features(points: torch.Tensor, occ: torch.Tensor, t: torch.Tensor, position, acquired: np.ndarray,
@@ -270,8 +271,23 @@ class LearnedScorer:
     design: Design = Design()
 
     def score(self, x: np.ndarray) -> np.ndarray:
-        """(N, F) features of one decision's candidates -> (N,) scores (higher: acquire first)."""
+        """(N, F) features of one decision's candidates -> (N,) scores (higher: acquire first).
+        Features it does not use may be NaN (not computed); a NaN in one it uses is a ValueError."""
+        used = [FEATURES.index(n) for n in self.used_features()]
+        if np.isnan(x[:, used]).any():
+            raise ValueError("LearnedScorer: a feature it uses is NaN (not computed?)")
+        x = np.where(np.isnan(x), 0.0, x)            # unused columns: constant, so 0 after standardising
         return self.design.matrix(x) @ self.weights
+
+    def used_features(self) -> list[str]:
+        """The features with a weight, alone or in a pair, in :data:`FEATURES` order."""
+        used = {n for column, w in zip(self.design.columns, self.weights) if w != 0 for n in column.split("*")}
+        return [n for n in FEATURES if n in used]
+
+    @property
+    def uses_visibility(self) -> bool:
+        """Whether it needs the traced features of :func:`visibility_features`."""
+        return any(n in VISIBILITY_FEATURES for n in self.used_features())
 
     def to_json(self) -> dict:
         n = len(self.features)
@@ -321,9 +337,10 @@ def load_scorer(path: Path) -> LearnedScorer:
     return LearnedScorer(FEATURES, np.concatenate([w, np.asarray(pair_weights, np.float64)]), data.get("info", {}), design)
 
 
-def candidate_features(field_, positions: np.ndarray, acquired: np.ndarray, cfg) -> np.ndarray:
+def candidate_features(field_, positions: np.ndarray, acquired: np.ndarray, cfg, visibility: bool = True) -> np.ndarray:
     """(N, F) features of the candidate cameras ``positions`` (N, 3) for the field's current views,
-    along the rays of ``cfg`` (resolution, samples)."""
+    along the rays of ``cfg`` (resolution, samples). ``visibility=False``: the features of
+    :func:`visibility_features` are NaN, not traced (for a scorer that does not use them)."""
     from nbv.uncertainty import rays_from_position, sample_points
     out = []
     with torch.no_grad():
@@ -331,5 +348,5 @@ def candidate_features(field_, positions: np.ndarray, acquired: np.ndarray, cfg)
             o, d = rays_from_position(torch.as_tensor(pos, dtype=torch.float64), cfg.resolution)
             pts, t = sample_points(o, d, cfg.samples)
             occ = field_.occupancy(pts).to(t.dtype)
-            out.append(view_features(pts, occ, t, pos, acquired, field_.views, field_.occupancy))
+            out.append(view_features(pts, occ, t, pos, acquired, field_.views, field_.occupancy if visibility else None))
     return np.array(out)

@@ -179,6 +179,31 @@ def test_candidate_policy_with_a_scorer_of_u_tuned_picks_what_tuned_3d_picks():
         assert np.allclose(standardise(a.candidate_uncertainty[:, None])[:, 0], b.candidate_uncertainty)
 
 
+def test_visibility_features_are_traced_only_for_a_scorer_that_uses_them():
+    """A scorer without weight on them gets the other features unchanged and NaN for the traced
+    ones, and scores as with them; one that uses them gets them; a NaN it uses is an error."""
+    from nbv.scorer import VISIBILITY_FEATURES, candidate_features
+    from render import camera
+    cfg = replace(PRESETS["tuned-3d"], resolution=16, samples=128)
+    field_ = SoftBoxField(width=0.01)                   # sharp: its tails add up to no haze beside it
+    c2w = camera.look_at(torch.tensor([0.0, 0.0, 0.8], dtype=torch.float64)).numpy()
+    field_.add_view(np.full((16, 16, 3), 100, np.uint8), np.ones((16, 16), bool), c2w)
+    cands, acquired = np.array([[0.8, 0, 0], [0, 0.8, 0], [0, 0, -0.8]]), np.array([[0.0, 0.0, 0.8]])
+    full = candidate_features(field_, cands, acquired, cfg)
+    cheap = candidate_features(field_, cands, acquired, cfg, visibility=False)
+    j = [FEATURES.index(n) for n in VISIBILITY_FEATURES]
+    rest = [i for i in range(len(FEATURES)) if i not in j]
+    assert np.isfinite(full).all() and np.isnan(cheap[:, j]).all() and np.array_equal(full[:, rest], cheap[:, rest])
+    assert full[2, FEATURES.index("seen_once")] == 0.0 < full[0, FEATURES.index("seen_once")]   # opposite sees nothing
+    rng = np.random.default_rng(3)
+    plain = LearnedScorer(FEATURES, np.where(np.isin(np.arange(len(FEATURES)), j), 0.0, rng.normal(size=len(FEATURES))), {})
+    assert not plain.uses_visibility and np.allclose(plain.score(cheap), plain.score(full))
+    seeing = LearnedScorer(FEATURES, plain.weights + np.eye(len(FEATURES))[j[1]], {})
+    assert seeing.uses_visibility and "seen_once" in seeing.used_features()
+    with pytest.raises(ValueError, match="NaN"):
+        seeing.score(cheap)
+
+
 def test_load_scorer_names_the_file_on_bad_input(tmp_path):
     with pytest.raises(ScorerError, match="not found"):
         load_scorer(tmp_path / "missing.json")
