@@ -435,3 +435,11 @@ def test_learn_reads_decisions_recorded_before_the_session_18_features(tmp_path)
     (tmp_path / "full.json").write_text(json.dumps(full.to_json()))
     proc = run_module("nbv.learn", "--evaluate", str(tmp_path / "full.json"), "--test", str(npz))
     assert proc.returncode == 2 and "lack features u_q90" in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_bench_features_runs_and_checks_the_features_both_ways(small_dataset, tiny_checkpoint):
+    r = run_module("nbv.bench_features", "--data", str(small_dataset), "--checkpoint", str(tiny_checkpoint),
+                   "--split", "all", "--episodes", "1", "--budget", "3", "--grid", "16")
+    assert r.returncode == 0, r.stderr[-3000:]
+    mean = [line for line in r.stdout.splitlines() if line.startswith("mean")]
+    assert len(mean) == 1 and mean[0].endswith("x") and "peak memory" in r.stdout
