@@ -1,0 +1,120 @@
+"""Exploration: does a view the 2D model imagines tell which candidate helps?
+
+    python scripts/explore_hallucination.py [--data data/abc-probe] [--decisions results/tune2d-probe-psnr-s19-s21]
+                                            [--checkpoint checkpoints/cpu2d.pt] [--episodes 10] [--resolution 32]
+
+For each decision of an nbv.tune --features search (replayed from its seeds: the same acquired
+views, the candidates checked against the saved ones), every candidate's image is rendered by the
+model itself (colour head, conditioned on the acquired views; rendered at --resolution and
+upsampled to the capture size) and added as if acquired; the signal is how much that imagined
+view changes the predicted occupancy on the decision grid (mean |change|, and the share of grid
+points that cross 0.5). Prints, over the decisions, the IoU and PSNR gain of the pick by each
+signal beside random, the oracle and u_tuned, and each signal's mean Spearman with the gains.
+An exploration (nothing is written).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from eval.decisions import spearman  # noqa: E402
+from render.cli import fail  # noqa: E402
+
+
+def imagined_image(model, field_, position: np.ndarray, resolution: int, size: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(rgb (size, size, 3) uint8, mask (size, size) bool, c2w (4, 4)) of the model's own rendering at ``position``."""
+    from model.inference import render_pixels
+    from render import camera
+    c2w = camera.look_at(torch.as_tensor(position, dtype=torch.float64)).numpy().astype(np.float32)
+    images = np.stack([v["rgb"] for v in field_.views])
+    # the inputs at the render resolution: the model only needs the pixels it samples
+    step = size // resolution
+    small = images[:, step // 2::step, step // 2::step]
+    colour = render_pixels(model, small, np.stack([v["c2w"] for v in field_.views]), c2w, None).reshape(resolution, resolution, 3)
+    big = np.repeat(np.repeat(colour, step, 0), step, 1)
+    rgb = (np.clip(big, 0, 1) * 255 + 0.5).astype(np.uint8)
+    return rgb, (big < 0.97).any(-1), c2w
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--data", type=Path, default=Path("data/abc-probe"))
+    p.add_argument("--decisions", type=Path, default=Path("results/tune2d-probe-psnr-s19-s21"))
+    p.add_argument("--checkpoint", type=Path, default=Path("checkpoints/cpu2d.pt"))
+    p.add_argument("--episodes", type=int, default=10)
+    p.add_argument("--resolution", type=int, default=32)
+    p.add_argument("--grid", type=int, default=32, help="the decision grid of the search (nbv.tune --grid)")
+    args = p.parse_args(argv)
+    from model.checkpoint import CheckpointError, load_model
+    from nbv.fields import CachedField, ModelField
+    from nbv.policies import admissible_positions
+    from nbv.run import Episode, acquire, first_position, policy_rng
+    from nbv.scorer import FEATURES
+    files = sorted((args.decisions / "episodes").glob("*.json"))[:args.episodes]
+    if not files:
+        fail(f"--decisions {args.decisions}: no episodes/*.json (an nbv.tune --features output)")
+    try:
+        model, _ = load_model(args.checkpoint)
+    except CheckpointError as exc:
+        fail(str(exc))
+    torch.set_num_threads(2)
+    rows = []
+    t0 = time.perf_counter()
+    for f in files:
+        saved = json.loads(f.read_text())
+        first = saved["decisions"][0]
+        oid, init, seed = first["object"], first["init"], saved["seed"]
+        ep = Episode(args.data / "objects" / oid, 1000)
+        field_ = CachedField(ModelField(model), args.grid)
+        rng = policy_rng(oid, init, "tune", seed)
+        pos = first_position(oid, init, seed)
+        acquire(ep, field_, init, pos)
+        acquired = [pos]
+        n = args.grid
+        c = torch.linspace(-0.4, 0.4, n)
+        grid_pts = torch.stack(torch.meshgrid(c, c, c, indexing="ij"), -1).reshape(-1, 3)
+        for d in saved["decisions"]:
+            cands = admissible_positions(rng, np.array(acquired), 20)
+            if not np.allclose(cands, d["candidates"]):
+                fail(f"{f}: step {d['step']}: the replayed candidates are not the saved ones")
+            base = field_.field
+            with torch.no_grad():
+                before = base.occupancy_fixed("cached-grid", grid_pts)
+                change, flips = [], []
+                for cand in cands:
+                    base.add_view(*imagined_image(model, base, cand, args.resolution, base.views[0]["rgb"].shape[0]))
+                    after = base.occupancy_fixed("cached-grid", grid_pts)
+                    base.pop_view()
+                    change.append(float((after - before).abs().mean()))
+                    flips.append(float(((after > 0.5) != (before > 0.5)).double().mean()))
+            x = np.array(d["features"])
+            rows.append({"gains": np.array(d["gains"]), "psnr": np.array(d["psnr_gains"]), "change": np.array(change),
+                         "flips": np.array(flips), "u_tuned": x[:, FEATURES.index("u_tuned")],
+                         "u_sil": x[:, FEATURES.index("u_sil")], "step": d["step"]})
+            pick = cands[int(rng.integers(len(cands)))]
+            acquire(ep, field_, init, pick)
+            acquired.append(pick)
+        print(f"{f.name}: {len(rows)} decisions, {time.perf_counter() - t0:.0f} s", flush=True)
+    print(f"\n{len(rows)} decisions; pick by each signal (mean gain), mean Spearman with the gains")
+    print(f"{'pick':>10}{'IoU':>9}{'PSNR':>9}{'rho IoU':>9}{'rho PSNR':>9}")
+    print(f"{'random':>10}{np.mean([r['gains'].mean() for r in rows]):>+9.4f}{np.mean([r['psnr'].mean() for r in rows]):>+9.3f}")
+    print(f"{'oracle':>10}{np.mean([r['gains'].max() for r in rows]):>+9.4f}{np.mean([r['psnr'].max() for r in rows]):>+9.3f}")
+    for name in ("u_tuned", "u_sil", "change", "flips"):
+        best = [int(np.argmax(r[name])) for r in rows]
+        print(f"{name:>10}{np.mean([r['gains'][b] for r, b in zip(rows, best)]):>+9.4f}"
+              f"{np.mean([r['psnr'][b] for r, b in zip(rows, best)]):>+9.3f}"
+              f"{np.nanmean([spearman(r[name], r['gains']) for r in rows]):>+9.3f}"
+              f"{np.nanmean([spearman(r[name], r['psnr']) for r in rows]):>+9.3f}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
