@@ -141,9 +141,8 @@ def visibility_features(points: torch.Tensor, occ: torch.Tensor, step: float, vi
     """
     from render.camera import project_points
     from render.volume import transmittance
-    names = ("unseen", "seen_once", "photo_spread")
     if occupancy is None:
-        return dict.fromkeys(names, float("nan"))
+        return dict.fromkeys(VISIBILITY_FEATURES, float("nan"))
     M = occ.shape[0]
     T = transmittance(occ)
     opaque = 1 - T * (1 - occ) > 0.5                                         # (M, S): opacity after each sample
