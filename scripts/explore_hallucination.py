@@ -1,7 +1,8 @@
 """Exploration: does a view the 2D model imagines tell which candidate helps?
 
     python scripts/explore_hallucination.py [--data data/abc-probe] [--decisions results/tune2d-probe-psnr-s19-s21]
-                                            [--checkpoint checkpoints/cpu2d.pt] [--episodes 10] [--resolution 32]
+                                            [--checkpoint checkpoints/cpu2d.pt] [--episodes 10] [--skip 0]
+                                            [--resolution 32] [--out SIGNALS.npz]
 
 For each decision of an nbv.tune --features search (replayed from its seeds: the same acquired
 views, the candidates checked against the saved ones), every candidate's image is rendered by the
@@ -9,7 +10,8 @@ model itself (colour head, conditioned on the acquired views; rendered at --reso
 upsampled to the capture size) and added as if acquired; the signal is how much that imagined
 view changes the predicted occupancy on the decision grid (mean |change|, and the share of grid
 points that cross 0.5). Prints, over the decisions, the IoU and PSNR gain of the pick by each
-signal beside random, the oracle and u_tuned, and each signal's mean Spearman with the gains.
+signal beside random, the oracle and u_tuned, each signal's mean Spearman with the gains, and
+its pick minus random's mean with a paired bootstrap interval over objects.
 An exploration (nothing is written).
 """
 from __future__ import annotations
@@ -50,6 +52,8 @@ def main(argv=None) -> int:
     p.add_argument("--decisions", type=Path, default=Path("results/tune2d-probe-psnr-s19-s21"))
     p.add_argument("--checkpoint", type=Path, default=Path("checkpoints/cpu2d.pt"))
     p.add_argument("--episodes", type=int, default=10)
+    p.add_argument("--skip", type=int, default=0, help="start after this many episodes (sorted by name)")
+    p.add_argument("--out", type=Path, default=None, help="write every decision's signals and gains to this .npz")
     p.add_argument("--resolution", type=int, default=32)
     p.add_argument("--grid", type=int, default=32, help="the decision grid of the search (nbv.tune --grid)")
     args = p.parse_args(argv)
@@ -58,7 +62,7 @@ def main(argv=None) -> int:
     from nbv.policies import admissible_positions
     from nbv.run import Episode, acquire, first_position, policy_rng
     from nbv.scorer import FEATURES
-    files = sorted((args.decisions / "episodes").glob("*.json"))[:args.episodes]
+    files = sorted((args.decisions / "episodes").glob("*.json"))[args.skip:args.skip + args.episodes]
     if not files:
         fail(f"--decisions {args.decisions}: no episodes/*.json (an nbv.tune --features output)")
     try:
@@ -98,7 +102,7 @@ def main(argv=None) -> int:
             x = np.array(d["features"])
             rows.append({"gains": np.array(d["gains"]), "psnr": np.array(d["psnr_gains"]), "change": np.array(change),
                          "flips": np.array(flips), "u_tuned": x[:, FEATURES.index("u_tuned")],
-                         "u_sil": x[:, FEATURES.index("u_sil")], "step": d["step"]})
+                         "u_sil": x[:, FEATURES.index("u_sil")], "step": d["step"], "object": oid})
             pick = cands[int(rng.integers(len(cands)))]
             acquire(ep, field_, init, pick)
             acquired.append(pick)
@@ -107,12 +111,24 @@ def main(argv=None) -> int:
     print(f"{'pick':>10}{'IoU':>9}{'PSNR':>9}{'rho IoU':>9}{'rho PSNR':>9}")
     print(f"{'random':>10}{np.mean([r['gains'].mean() for r in rows]):>+9.4f}{np.mean([r['psnr'].mean() for r in rows]):>+9.3f}")
     print(f"{'oracle':>10}{np.mean([r['gains'].max() for r in rows]):>+9.4f}{np.mean([r['psnr'].max() for r in rows]):>+9.3f}")
+    from nbv.learn import per_object_diffs
+    from nbv.report import paired_bootstrap
+    objects = np.array([r["object"] for r in rows])
     for name in ("u_tuned", "u_sil", "change", "flips"):
         best = [int(np.argmax(r[name])) for r in rows]
+        diffs = []
+        for key in ("gains", "psnr"):
+            pick = np.array([r[key][b] for r, b in zip(rows, best)])
+            d, lo, hi = paired_bootstrap(per_object_diffs(pick, np.array([r[key].mean() for r in rows]), objects))
+            diffs.append(f"{d:+.4f} [{lo:+.4f}, {hi:+.4f}]")
         print(f"{name:>10}{np.mean([r['gains'][b] for r, b in zip(rows, best)]):>+9.4f}"
               f"{np.mean([r['psnr'][b] for r, b in zip(rows, best)]):>+9.3f}"
               f"{np.nanmean([spearman(r[name], r['gains']) for r in rows]):>+9.3f}"
-              f"{np.nanmean([spearman(r[name], r['psnr']) for r in rows]):>+9.3f}")
+              f"{np.nanmean([spearman(r[name], r['psnr']) for r in rows]):>+9.3f}"
+              f"   minus random (objects resampled): IoU {diffs[0]}, PSNR {diffs[1]}")
+    if args.out is not None:
+        np.savez(args.out, **{k: np.array([r[k] for r in rows]) for k in rows[0]})
+        print(f"signals -> {args.out}")
     return 0
 
 
