@@ -53,16 +53,13 @@ def main(argv=None) -> int:
             acquired = views["c2w"][:k, :3, 3].astype(np.float64)
             cands = admissible_positions(np.random.default_rng(stable_seed("bench-features", e, k)), acquired, 20)
             field_.grid()                                   # built once per decision either way: not timed
-            times = []
-            for visibility in (False, True):
-                t0 = time.perf_counter()
-                x = candidate_features(field_, cands, acquired, cfg, visibility=visibility)
-                times.append(time.perf_counter() - t0)
-                if visibility:
-                    if not np.array_equal(x[:, rest], plain[:, rest]) or not np.isfinite(x).all():
-                        raise SystemExit("nbv.bench_features: the features differ with and without the traced ones")
-                else:
-                    plain = x
+            t0 = time.perf_counter()
+            plain = candidate_features(field_, cands, acquired, cfg, visibility=False)
+            t1 = time.perf_counter()
+            full = candidate_features(field_, cands, acquired, cfg)
+            times = (t1 - t0, time.perf_counter() - t1)
+            if not np.array_equal(full[:, rest], plain[:, rest]) or not np.isfinite(full).all():
+                raise SystemExit("nbv.bench_features: the features differ with and without the traced ones")
             rows.append((oid, k, *times))
             print(f"{oid} K={k}: without {times[0]:.2f} s, with {times[1]:.2f} s", flush=True)
     print(f"\nfeatures of one decision: 20 candidates x {cfg.resolution}x{cfg.resolution} rays x {cfg.samples} samples, "
