@@ -3,8 +3,9 @@
 
 Replays the start of E episodes (test objects, dataset views added one at a time, as nbv.bench)
 and times, per decision (20 candidates, 32x32 rays, 128 samples, the fast grid), the candidate
-features of ``nbv.scorer.FEATURES`` without the traced visibility features (what a scorer that
-does not weight them computes) and with them; checks that the other features are the same both ways.
+features of ``nbv.scorer.FEATURES`` without the costly ones (what a scorer that weights none of
+them computes), with the traced visibility features, and (a model with a colour head) with the
+imagined-view features instead; checks that the other features are the same every way.
 """
 from __future__ import annotations
 
@@ -30,7 +31,8 @@ def main(argv=None) -> int:
     from model.checkpoint import load_model
     from nbv.fields import CachedField, ModelField
     from nbv.policies import admissible_positions
-    from nbv.scorer import FEATURES, VISIBILITY_FEATURES, candidate_features
+    from nbv.imagined import supports_imagined
+    from nbv.scorer import FEATURES, IMAGINED, VISIBILITY_FEATURES, candidate_features
     from nbv.uncertainty import PRESETS
     from render.camera import stable_seed
     from render.dataset import load_views, object_ids
@@ -42,33 +44,42 @@ def main(argv=None) -> int:
         fail(str(exc))
     cfg = PRESETS["tuned-3d"]
     traced = [FEATURES.index(n) for n in VISIBILITY_FEATURES]
-    rest = [i for i in range(len(FEATURES)) if i not in traced]
+    imagined = [FEATURES.index(n) for n in IMAGINED]
+    rest = [i for i in range(len(FEATURES)) if i not in traced + imagined]
     rows = []
     for e in range(args.episodes):
         oid = ids[e % len(ids)]
         views = load_views(args.data / "objects" / oid)
         field_ = CachedField(ModelField(model), args.grid)
+        can_imagine = supports_imagined(field_)
         for k in range(1, args.budget):
             field_.add_view(views["rgb"][k - 1], views["mask"][k - 1], views["c2w"][k - 1])
             acquired = views["c2w"][:k, :3, 3].astype(np.float64)
             cands = admissible_positions(np.random.default_rng(stable_seed("bench-features", e, k)), acquired, 20)
             field_.grid()                                   # built once per decision either way: not timed
-            t0 = time.perf_counter()
-            plain = candidate_features(field_, cands, acquired, cfg, visibility=False)
-            t1 = time.perf_counter()
-            full = candidate_features(field_, cands, acquired, cfg)
-            times = (t1 - t0, time.perf_counter() - t1)
-            if not np.array_equal(full[:, rest], plain[:, rest]) or not np.isfinite(full).all():
-                raise SystemExit("nbv.bench_features: the features differ with and without the traced ones")
+            times, out = [], []
+            for visibility, imagine in ((False, False), (True, False), (False, True)):
+                if imagine and not can_imagine:
+                    times.append(float("nan"))
+                    continue
+                t0 = time.perf_counter()
+                out.append(candidate_features(field_, cands, acquired, cfg, visibility=visibility, imagined=imagine))
+                times.append(time.perf_counter() - t0)
+            if any(not np.array_equal(x[:, rest], out[0][:, rest]) for x in out) or not np.isfinite(out[1][:, traced]).all() \
+                    or (can_imagine and not np.isfinite(out[2][:, imagined]).all()):
+                raise SystemExit("nbv.bench_features: the features differ with and without the costly ones")
             rows.append((oid, k, *times))
-            print(f"{oid} K={k}: without {times[0]:.2f} s, with {times[1]:.2f} s", flush=True)
+            print(f"{oid} K={k}: without {times[0]:.2f} s, with visibility {times[1]:.2f} s, with imagined {times[2]:.2f} s",
+                  flush=True)
     print(f"\nfeatures of one decision: 20 candidates x {cfg.resolution}x{cfg.resolution} rays x {cfg.samples} samples, "
           f"grid {args.grid}^3, torch threads {torch.get_num_threads()}")
-    print(f"{'object':<12}{'K':>3}{'without s':>11}{'with s':>9}{'ratio':>8}")
-    for oid, k, a, b in rows:
-        print(f"{oid:<12}{k:>3}{a:>11.2f}{b:>9.2f}{b / a:>7.1f}x")
-    a, b = np.mean([r[2] for r in rows]), np.mean([r[3] for r in rows])
-    print(f"{'mean':<12}{'':>3}{a:>11.2f}{b:>9.2f}{b / a:>7.1f}x")
+    print(f"{'object':<12}{'K':>3}{'without s':>11}{'+visibility s':>15}{'ratio':>8}{'+imagined s':>13}{'ratio':>8}")
+
+    def line(name, k, a, b, c):
+        return f"{name:<12}{k:>3}{a:>11.2f}{b:>15.2f}{b / a:>7.1f}x{c:>13.2f}{c / a:>7.1f}x"
+    for row in rows:
+        print(line(*row))
+    print(line("mean", "", *(np.mean([r[j] for r in rows]) for j in (2, 3, 4))))
     print(f"peak memory (max RSS): {peak_memory_mib():.0f} MiB")
     return 0
 

@@ -64,11 +64,20 @@ def _zero_outside_cube(flat: torch.Tensor, occ: torch.Tensor) -> torch.Tensor:
     return torch.where((flat.abs() <= CUBE_HALF).all(-1), occ, torch.zeros_like(occ))
 
 
+def grid_points(n: int) -> torch.Tensor:
+    """(n^3, 3) float32 corners of the fast-path grid over the cube, flat in [ix, iy, iz] order."""
+    c = torch.linspace(-CUBE_HALF, CUBE_HALF, n)
+    return torch.stack(torch.meshgrid(c, c, c, indexing="ij"), -1).reshape(-1, 3)
+
+
 def _sample_grid(volume: torch.Tensor, points: torch.Tensor) -> torch.Tensor:
-    """Trilinear lookup of an (n, n, n) grid indexed [ix, iy, iz] over the cube at (N, 3) points."""
-    vol = volume.permute(2, 1, 0)[None, None]                       # (1, 1, D=z, H=y, W=x)
+    """Trilinear lookup of an (n, n, n) grid indexed [ix, iy, iz] over the cube at (N, 3) points:
+    (N,); of a (C, n, n, n) grid of C channels: (N, C). 0 outside the cube."""
+    channels = volume.dim() == 4
+    vol = (volume if channels else volume[None]).permute(0, 3, 2, 1)[None]   # (1, C, D=z, H=y, W=x)
     g = (points / CUBE_HALF)[None, None, None]                      # align_corners=True: grid ends at +-0.4
-    return F.grid_sample(vol, g.to(vol.dtype), mode="bilinear", align_corners=True, padding_mode="zeros")[0, 0, 0, 0]
+    out = F.grid_sample(vol, g.to(vol.dtype), mode="bilinear", align_corners=True, padding_mode="zeros")[0, :, 0, 0]
+    return out.t() if channels else out[0]
 
 
 class ModelField(Field):
@@ -133,11 +142,14 @@ class ModelField(Field):
                 have[i][missing] = True
         return feats
 
-    def occupancy_fixed(self, key: str, points: torch.Tensor, index: torch.Tensor | None = None) -> torch.Tensor:
+    def pooled_fixed(self, key: str, points: torch.Tensor, index: torch.Tensor | None = None,
+                     occupancy: bool = False) -> torch.Tensor:
+        """The pooled decoder features (N, hidden) of the recurring point set ``key`` ((..., 3);
+        with ``index`` (M,) only those rows: (M, hidden)), from the kept per-view features; with
+        ``occupancy`` instead the network's occupancy there ((N,) or (M,), before the protocol's 0
+        outside the cube). No grad."""
         if not self.views:
             raise RuntimeError("ModelField: no view acquired yet")
-        if points.requires_grad:
-            return Field.occupancy_fixed(self, key, points, index)
         flat = points.reshape(-1, 3).float()
         idx = torch.arange(len(flat)) if index is None else index.reshape(-1).long()
         with torch.no_grad():
@@ -145,11 +157,18 @@ class ModelField(Field):
             out = []
             for j in range(0, len(idx), self.chunk):
                 sel = slice(j, j + self.chunk) if index is None else idx[j:j + self.chunk]
-                x = torch.stack([f[sel] for f in feats])[None]      # (1, K, n, H)
-                out.append(torch.sigmoid(self.model.head(self.model.pool_views(x))[0, :, 0]))
+                h = self.model.pool_views(torch.stack([f[sel] for f in feats])[None])[0]   # (n, H)
+                out.append(torch.sigmoid(self.model.head(h)[:, 0]) if occupancy else h)
+        return torch.cat(out)
+
+    def occupancy_fixed(self, key: str, points: torch.Tensor, index: torch.Tensor | None = None) -> torch.Tensor:
+        if points.requires_grad:
+            return Field.occupancy_fixed(self, key, points, index)
+        flat = points.reshape(-1, 3).float()
+        occ = self.pooled_fixed(key, flat, index, occupancy=True)
         if index is None:
-            return _zero_outside_cube(flat, torch.cat(out)).to(points.dtype).reshape(points.shape[:-1])
-        return _zero_outside_cube(flat[idx], torch.cat(out)).to(points.dtype)
+            return _zero_outside_cube(flat, occ).to(points.dtype).reshape(points.shape[:-1])
+        return _zero_outside_cube(flat[index.reshape(-1).long()], occ).to(points.dtype)
 
     def render_pixels_fixed(self, key: str, target_c2w: np.ndarray, pixels: np.ndarray, samples: int = 128) -> np.ndarray:
         """Colours (P, 3) in [0, 1] of a 2D model (colour head) at ``pixels`` (P,) (flat indices) of
@@ -275,8 +294,7 @@ class CachedField(Field):
         if not self.is_fresh():
             t0 = time.perf_counter()
             n = self.resolution
-            c = torch.linspace(-CUBE_HALF, CUBE_HALF, n)
-            pts = torch.stack(torch.meshgrid(c, c, c, indexing="ij"), -1).reshape(-1, 3)
+            pts = grid_points(n)
             with torch.no_grad():
                 occ = self.field.occupancy_fixed("cached-grid", pts) if self.reuse_view_features else self.field.occupancy(pts)
                 self._grid = occ.reshape(n, n, n)

@@ -77,7 +77,8 @@ def candidate_policy(field_, acquired, rng, cfg: UncertaintyConfig, n: int = CAN
     cands = admissible_positions(rng, with_antipodes(acquired) if avoid_antipodes else acquired, n)
     if scorer is not None:
         from nbv.scorer import candidate_features
-        u = scorer.score(candidate_features(field_, cands, acquired, cfg, visibility=scorer.uses_visibility))
+        u = scorer.score(candidate_features(field_, cands, acquired, cfg, visibility=scorer.uses_visibility,
+                                            imagined=scorer.uses_imagined))
         best = int(np.argmax(u))
         return Decision(cands[best], float(u[best]), cands, u)
     with torch.no_grad():

@@ -434,6 +434,12 @@ def main(argv=None) -> int:
     from render.dataset import sha256
     model, state, ids, manifest = open_checkpoint_and_split(args.checkpoint, args.data, args.split, args.objects)
     two_d = state.get("supervision", "3d") == "2d"
+    if args.view_scorer is not None and args.view_scorer.uses_imagined:
+        if not model.cfg.colour_head:
+            fail(f"--scorer {args.scorer}: it weights imagined views, which need a checkpoint with a colour head "
+                 f"(2D); {args.checkpoint} has none")
+        if args.direct:
+            fail(f"--scorer {args.scorer}: it weights imagined views, which need the fast-path grid (drop --direct)")
     try:
         preset, cfg = resolve_preset(args.preset, state)
     except ValueError as exc:

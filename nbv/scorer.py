@@ -26,7 +26,8 @@ from render.camera import CUBE_HALF, RADIUS
 
 FEATURES = ("u_tuned", "u_paper", "u_sil", "u_depth", "silhouette", "boundary", "surface", "haze", "hull",
             "hull_excess", "hull_gap", "min_dist", "mean_dist", "min_antipode_dist", "elevation",
-            "u_q90", "hull_depth", "outline", "depth_edges", "unseen", "seen_once", "photo_spread")
+            "u_q90", "hull_depth", "outline", "depth_edges", "unseen", "seen_once", "photo_spread",
+            "imagined_change", "imagined_flips")
 """Per candidate view (means over its rays unless said): ``u_tuned``, ``u_paper``: the view
 uncertainty of presets tuned-3d and paper-3d; ``u_sil``: silhouette uncertainty (lambda_s = 2);
 ``u_depth``: tuned-3d's depth uncertainty; ``silhouette``: s = 1 - T; ``boundary``: share of rays
@@ -52,7 +53,11 @@ image and the segment to it keeps a transmittance above half the candidate ray's
 (no second view to pin its depth: what the 2D model lacks); ``photo_spread``: the acquired images'
 colours at the projections of a surface point seen by two or more, their std over those views
 (mean over channels, in [0, 1]; 0 for the other rays): photo-inconsistency, where the predicted
-surface or its appearance is wrong (specular highlights, a misplaced depth)."""
+surface or its appearance is wrong (specular highlights, a misplaced depth). Since session 22,
+for a model with a colour head (NaN otherwise), what the candidate's view as the model itself
+imagines it would change in the predicted occupancy if it were acquired (:mod:`nbv.imagined`):
+``imagined_change`` (the mean |change| over the decision grid) and ``imagined_flips`` (the share of
+grid points that cross 0.5)."""
 
 FEATURES_BEFORE_S18 = FEATURES[:15]
 """The features recorded before session 18 (decisions of that time hold only these)."""
@@ -61,9 +66,12 @@ VISIBILITY_FEATURES = FEATURES[19:22]
 """The features of :func:`visibility_features` (since session 21; traced to the acquired cameras:
 the costly ones)."""
 
+IMAGINED = FEATURES[22:24]
+"""The features of :mod:`nbv.imagined` (since session 22; a render and a grid band per candidate)."""
+
 
 def view_features(points: torch.Tensor, occ: torch.Tensor, t: torch.Tensor, position, acquired: np.ndarray,
-                  views: list[dict], occupancy=None) -> np.ndarray:
+                  views: list[dict], occupancy=None, imagined: dict | None = None) -> np.ndarray:
     """The :data:`FEATURES` of one candidate view.
 
     Args:
@@ -71,7 +79,8 @@ def view_features(points: torch.Tensor, occ: torch.Tensor, t: torch.Tensor, posi
         position: (3,) the candidate camera; acquired: (K, 3) acquired cameras;
         views: the field's acquired views (``mask`` (R, R) bool, ``c2w`` (4, 4) and ``rgb`` (R, R, 3)
         uint8 each), for the hull and :func:`visibility_features`;
-        occupancy: the field's (N, 3) -> (N,) occupancy, for the visibility features (NaN without it).
+        occupancy: the field's (N, 3) -> (N,) occupancy, for the visibility features (NaN without it);
+        imagined: the :data:`IMAGINED` features of the view (nbv.imagined; NaN without them).
     Returns:
         (F,) float64.
     """
@@ -116,6 +125,7 @@ def view_features(points: torch.Tensor, occ: torch.Tensor, t: torch.Tensor, posi
         "hull_depth": float(in_hull.sum(-1).to(torch.float64).mean() * step / (2 * CUBE_HALF)),
         "outline": outline, "depth_edges": depth_edges,
         **visibility_features(points, occ, step, views, occupancy),
+        **(imagined if imagined is not None else dict.fromkeys(IMAGINED, float("nan"))),
     }
     return np.array([values[k] for k in FEATURES])
 
@@ -288,6 +298,11 @@ class LearnedScorer:
         """Whether it needs the traced features of :func:`visibility_features`."""
         return any(n in VISIBILITY_FEATURES for n in self.used_features())
 
+    @property
+    def uses_imagined(self) -> bool:
+        """Whether it needs the :data:`IMAGINED` features (a model with a colour head)."""
+        return any(n in IMAGINED for n in self.used_features())
+
     def to_json(self) -> dict:
         n = len(self.features)
         out = {"kind": "nbv-linear-view-scorer", "features": list(self.features),
@@ -336,16 +351,22 @@ def load_scorer(path: Path) -> LearnedScorer:
     return LearnedScorer(FEATURES, np.concatenate([w, np.asarray(pair_weights, np.float64)]), data.get("info", {}), design)
 
 
-def candidate_features(field_, positions: np.ndarray, acquired: np.ndarray, cfg, visibility: bool = True) -> np.ndarray:
+def candidate_features(field_, positions: np.ndarray, acquired: np.ndarray, cfg, visibility: bool = True,
+                       imagined: bool = True) -> np.ndarray:
     """(N, F) features of the candidate cameras ``positions`` (N, 3) for the field's current views,
     along the rays of ``cfg`` (resolution, samples). ``visibility=False``: the features of
-    :func:`visibility_features` are NaN, not traced (for a scorer that does not use them)."""
+    :func:`visibility_features` are NaN, not traced (for a scorer that does not use them);
+    ``imagined=False`` likewise for :data:`IMAGINED` (NaN also where the field cannot imagine views:
+    :func:`nbv.imagined.supports_imagined`)."""
+    from nbv.imagined import ImaginedViews, supports_imagined
     from nbv.uncertainty import rays_from_position, sample_points
     out = []
     with torch.no_grad():
+        views = ImaginedViews(field_) if imagined and supports_imagined(field_) else None
         for pos in positions:
             o, d = rays_from_position(torch.as_tensor(pos, dtype=torch.float64), cfg.resolution)
             pts, t = sample_points(o, d, cfg.samples)
             occ = field_.occupancy(pts).to(t.dtype)
-            out.append(view_features(pts, occ, t, pos, acquired, field_.views, field_.occupancy if visibility else None))
+            out.append(view_features(pts, occ, t, pos, acquired, field_.views, field_.occupancy if visibility else None,
+                                     None if views is None else views.features(pos)))
     return np.array(out)

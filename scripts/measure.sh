@@ -605,6 +605,49 @@ for s in "${steps[@]}"; do
       done
       python3 -m nbv.compare docs/results/nbv-scorer-z19-s18 results/nbv-scorer-s21 --policies candidate \
         > results/logs/compare-scorer-s21-vs-z19-s18.txt 2>&1 ;;
+    replay2d-s22)  # the 420 committed 2D decisions (gains reused) replayed with the 24 features (session 22's imagined
+      # views), exported; the 22 features of session 21 checked equal to its files
+      g="lambda_s=0.5,1;lambda_u=1,4,6;lambda_t=4;lambda_d=0.5,10;lam=0"; mkdir -p docs/results/decisions-s22
+      for spec in abc-probe:40:tune2d-probe-psnr-s19-s21 abc-fresh5:40:tune2d-fresh5-psnr-s20-s21 abc-tune:60:tune2d-tune60-psnr-s20-s21; do
+        IFS=: read -r data n src <<< "$spec"
+        python3 -m nbv.tune --data data/$data --checkpoint checkpoints/cpu2d.pt --split all --objects $n --budget 4 \
+          --search "$g" --features --gains-from results/$src --out results/${src%-s21}-s22 > results/logs/replay-${src%-s21}-s22.log 2>&1 || continue
+      done
+      python3 -m nbv.learn --train results/tune2d-probe-psnr-s19-s22 --export docs/results/decisions-s22/tune2d-probe-psnr.npz
+      python3 -m nbv.learn --train results/tune2d-fresh5-psnr-s20-s22 --export docs/results/decisions-s22/tune2d-fresh5-psnr.npz
+      rm -rf results/tune2d-tune20-psnr-s22 results/tune2d-tune40-psnr-s22
+      mkdir -p results/tune2d-tune20-psnr-s22/episodes results/tune2d-tune40-psnr-s22/episodes
+      for f in results/tune2d-tune60-psnr-s20-s22/episodes/*.json; do
+        if [ -e results/tune2d-tune20-psnr-s19/episodes/$(basename $f) ]; then cp $f results/tune2d-tune20-psnr-s22/episodes/
+        else cp $f results/tune2d-tune40-psnr-s22/episodes/; fi
+      done
+      for k in tune20 tune40; do
+        python3 -m nbv.learn --train results/tune2d-$k-psnr-s22 --export docs/results/decisions-s22/tune2d-$k-psnr.npz
+      done
+      python3 scripts/compare_decisions.py docs/results/decisions-s21 docs/results/decisions-s22 'tune2d-*.npz' > results/logs/replay2d-check-s22.txt 2>&1 ;;
+    fidelity-s22)  # the built-in (cheap) imagined-view features against session 21's exact signal on the same 45 decisions
+      python3 scripts/imagined_fidelity.py --exact docs/results/explore-s21/hallucination-probe-25-40.npz \
+        --decisions docs/results/decisions-s22/tune2d-probe-psnr.npz > results/logs/imagined-fidelity-s22.txt 2>&1 ;;
+    cv2d-s22)  # session 20's target on the 19 features and on the 19 + the 2 imagined: the session-22 adoption rule
+      d=docs/results/decisions-s22; pool=$d/tune2d-probe-psnr.npz,$d/tune2d-fresh5-psnr.npz,$d/tune2d-tune20-psnr.npz
+      f19=u_tuned,u_paper,u_sil,u_depth,silhouette,boundary,surface,haze,hull,hull_excess,hull_gap,min_dist,mean_dist,min_antipode_dist,elevation,u_q90,hull_depth,outline,depth_edges
+      python3 scripts/cv_targets.py $pool --targets both:2 --features $f19 --test $d/tune2d-tune40-psnr.npz > results/logs/cv2d-19-s22.txt 2>&1
+      python3 scripts/cv_targets.py $pool --targets both:2 --features $f19,imagined_change,imagined_flips --test $d/tune2d-tune40-psnr.npz \
+        > results/logs/cv2d-21-s22.txt 2>&1
+      python3 scripts/cv_targets.py $pool --targets both:2 --test $d/tune2d-tune40-psnr.npz > results/logs/cv2d-24-s22.txt 2>&1 ;;
+    learn2d-s22)  # the 21-feature both:2 scorer fitted on all 420 2D decisions
+      d=docs/results/decisions-s22; mkdir -p results/learn2d-s22
+      f19=u_tuned,u_paper,u_sil,u_depth,silhouette,boundary,surface,haze,hull,hull_excess,hull_gap,min_dist,mean_dist,min_antipode_dist,elevation,u_q90,hull_depth,outline,depth_edges
+      python3 -m nbv.learn --train $d/tune2d-probe-psnr.npz,$d/tune2d-fresh5-psnr.npz,$d/tune2d-tune20-psnr.npz,$d/tune2d-tune40-psnr.npz \
+        --target both:2 --features $f19,imagined_change,imagined_flips --out results/learn2d-s22/both-2.json > results/logs/learn2d-both-2-s22.txt 2>&1 ;;
+    nbv2d-scorer-s22)  # learn2d-s22's scorer on the test split against the shipped one (session 20's), random, even and odd
+      python3 -m nbv.run --data data/abc --checkpoint checkpoints/cpu2d.pt --split test --scorer results/learn2d-s22/both-2.json \
+        --policies candidate --inits 10 --budget 4 --out results/nbv2d-scorer-s22 > results/logs/nbv2d-scorer-s22.log 2>&1
+      compare2d_candidate results/nbv2d-scorer-s22 s22
+      for m in iou psnr; do
+        python3 -m nbv.compare docs/results/nbv2d-scorer-both-2-s20 results/nbv2d-scorer-s22 --policies candidate --metric $m \
+          > results/logs/compare2d-scorer-s22-vs-both-2-s20-$m.txt 2>&1
+      done ;;
     psnr-split-s19)  # where the shipped 2D checkpoint's PSNR error lies (6 test objects x 3 targets, K = 5)
       python3 scripts/psnr_error_split.py --data data/abc --checkpoint checkpoints/cpu2d.pt --split test --objects 6 \
         > results/logs/psnr-split-s19.txt 2>&1 ;;

@@ -151,6 +151,8 @@ def test_tune_with_a_2d_checkpoint_measures_each_candidates_psnr_gain(run2d, sma
     episodes = sorted((tmp_path / "t" / "episodes").glob("*.json"))
     d = json.loads(episodes[0].read_text())["decisions"][0]
     assert len(d["psnr_gains"]) == 20 and np.isfinite(d["psnr_gains"]).all() and np.ptp(d["psnr_gains"]) > 0
+    x = np.array(d["features"])                                          # a 2D model imagines views: all finite
+    assert np.isfinite(x).all() and np.ptp(x[:, -2]) > 0
     model, _ = load_model(run2d / "best.pt")
     ep = Episode(small_dataset / "objects" / d["object"], 1000, 2, 50)
     field_ = ModelField(model)
@@ -161,7 +163,7 @@ def test_tune_with_a_2d_checkpoint_measures_each_candidates_psnr_gain(run2d, sma
     r = run_module("nbv.tune", *common, "--gains-from", str(tmp_path / "t"), "--out", str(tmp_path / "again"))
     assert r.returncode == 0, r.stderr[-3000:]
     again = json.loads((tmp_path / "again" / "episodes" / episodes[0].name).read_text())["decisions"][0]
-    assert again["psnr_gains"] == d["psnr_gains"]
+    assert again["psnr_gains"] == d["psnr_gains"] and again["features"] == d["features"]
     other = [a if a != "50" else "40" for a in common]                 # other PSNR pixels: measured, not reused
     r = run_module("nbv.tune", *other, "--gains-from", str(tmp_path / "t"), "--out", str(tmp_path / "other"))
     assert r.returncode == 0, r.stderr[-3000:]

@@ -10,7 +10,7 @@ import torch
 from conftest import run_module
 from nbv.learn import design_of, fit_listwise, fit_ridge, pick_gains, scores_of
 from nbv.policies import candidate_policy
-from nbv.scorer import (FEATURES, FEATURES_BEFORE_S18, Design, LearnedScorer, ScorerError, average_ranks, grid_edges,
+from nbv.scorer import (FEATURES, FEATURES_BEFORE_S18, IMAGINED, Design, LearnedScorer, ScorerError, average_ranks, grid_edges,
                         load_scorer, standardise, view_features)
 from nbv.uncertainty import PRESETS, ray_uncertainty, view_uncertainty
 from test_nbv import SoftBoxField
@@ -192,11 +192,12 @@ def test_visibility_features_are_traced_only_for_a_scorer_that_uses_them():
     full = candidate_features(field_, cands, acquired, cfg)
     cheap = candidate_features(field_, cands, acquired, cfg, visibility=False)
     j = [FEATURES.index(n) for n in VISIBILITY_FEATURES]
-    rest = [i for i in range(len(FEATURES)) if i not in j]
-    assert np.isfinite(full).all() and np.isnan(cheap[:, j]).all() and np.array_equal(full[:, rest], cheap[:, rest])
+    rest = [i for i in range(len(FEATURES)) if i not in j and FEATURES[i] not in IMAGINED]   # an analytic field imagines nothing
+    assert np.isfinite(full[:, j + rest]).all() and np.isnan(cheap[:, j]).all()
+    assert np.array_equal(full[:, rest], cheap[:, rest])
     assert full[2, FEATURES.index("seen_once")] == 0.0 < full[0, FEATURES.index("seen_once")]   # opposite sees nothing
     rng = np.random.default_rng(3)
-    plain = LearnedScorer(FEATURES, np.where(np.isin(np.arange(len(FEATURES)), j), 0.0, rng.normal(size=len(FEATURES))), {})
+    plain = LearnedScorer(FEATURES, np.where(np.isin(np.arange(len(FEATURES)), rest), rng.normal(size=len(FEATURES)), 0.0), {})
     assert not plain.uses_visibility and np.allclose(plain.score(cheap), plain.score(full))
     seeing = LearnedScorer(FEATURES, plain.weights + np.eye(len(FEATURES))[j[1]], {})
     assert seeing.uses_visibility and "seen_once" in seeing.used_features()
@@ -389,7 +390,8 @@ def test_tune_features_learn_and_run_with_the_scorer(small_dataset, tiny_checkpo
         assert saved["feature_names"] == list(FEATURES)
         for d in saved["decisions"]:
             x = np.array(d["features"])
-            assert x.shape == (20, len(FEATURES)) and np.isfinite(x).all()
+            # a 3D model imagines no views: those two are NaN, every other feature is finite
+            assert x.shape == (20, len(FEATURES)) and np.isfinite(x[:, :-2]).all() and np.isnan(x[:, -2:]).all()
             # the feature u_tuned is the grid's (tuned-3d) uncertainty of the same candidates
             assert np.allclose(x[:, FEATURES.index("u_tuned")], d["uncertainty"][0], rtol=1e-6)
     scorer = tmp_path / "scorer.json"
