@@ -11,9 +11,9 @@ computed once (from the per-view features :class:`nbv.fields.ModelField` keeps a
 candidate's rays are rendered through their trilinear interpolation (colour head and occupancy
 head on the interpolated features), at a coarse ``resolution`` with ``samples`` per ray, then
 upsampled to the capture size; the change is measured only in the grid's uncertain band (points
-with ``band`` < o < 1 - ``band``), where one view more can move the occupancy (elsewhere it
-changes by a few hundredths at most). ``scripts/explore_imagined_fidelity.py`` measures how far
-each shortcut moves the signal from the exact one of session 21.
+with ``band`` < o < 1 - ``band``), where one view more can move the occupancy most (elsewhere
+the grid is nearly decided). ``scripts/imagined_fidelity.py`` measures how far these shortcuts
+together move the signal from the exact one of session 21 (docs/RESULTS.md).
 
 Shapes: N grid points (n^3), H hidden features, r the render resolution, R the capture size.
 """

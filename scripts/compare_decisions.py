@@ -3,7 +3,7 @@
     python scripts/compare_decisions.py OLD_DIR NEW_DIR [PATTERN]
 
 For every .npz of OLD_DIR matching PATTERN (default *.npz) (nbv.learn --export files), the file of the same name in NEW_DIR must
-hold the same objects, steps, IoU and PSNR gains (exactly), and the features OLD recorded must be
+hold the same objects (ids without their folder), steps, IoU and PSNR gains (exactly), and the features OLD recorded must be
 the same in NEW (the largest difference is printed; they are recomputed, so float32 rounding may
 show); the columns NEW adds are reported finite or not. Exit status 1 when a check fails.
 """
@@ -15,12 +15,18 @@ from pathlib import Path
 import numpy as np
 
 
+def part_names(objects: np.ndarray) -> np.ndarray:
+    """Object ids without the source folder nbv.learn prefixes them with ("tune2d-x-s21/part00000" -> "part00000")."""
+    return np.array([str(o).rsplit("/", 1)[-1] for o in objects])
+
+
 def compare(old_path: Path, new_path: Path) -> bool:
     old, new = np.load(old_path), np.load(new_path)
     names_old, names_new = list(old["feature_names"]), list(new["feature_names"])
     ok = names_new[:len(names_old)] == names_old
     for k in ("objects", "steps", "gains", "psnr_gains"):
-        same = old[k].shape == new[k].shape and np.array_equal(old[k], new[k], equal_nan=old[k].dtype.kind == "f")
+        a, b = (part_names(f[k]) if k == "objects" else f[k] for f in (old, new))
+        same = a.shape == b.shape and np.array_equal(a, b, equal_nan=a.dtype.kind == "f")
         ok &= same
         if not same:
             print(f"{new_path.name}: {k} differ")
