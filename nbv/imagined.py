@@ -47,31 +47,61 @@ def supports_imagined(field_) -> bool:
             and bool(getattr(field_.field.model.cfg, "colour_head", False)))
 
 
-class ImaginedViews:
-    """The imagined-view features of one decision (the field's current views).
+class GridChange:
+    """How much one more view, whatever made its image, would change the predicted occupancy on a
+    decision grid (the field's current views): :data:`IMAGINED_FEATURES` of an image.
 
     Args:
-        field_: a CachedField over a ModelField of a model with a colour head (the decision field:
-            its grid and its kept per-view features are used, and left as they were).
+        field_: a CachedField over a ModelField (the decision field: its grid and its kept
+            per-view features are used, and left as they were).
+    """
+
+    def __init__(self, field_: CachedField, band: float = BAND):
+        if not (isinstance(field_, CachedField) and isinstance(field_.field, ModelField)):
+            raise ValueError("imagined views need a CachedField over a ModelField")
+        if not field_.views:
+            raise ValueError("imagined views: no view acquired yet")
+        self.field, self.model = field_.field, field_.field.model
+        self.size = field_.views[0]["rgb"].shape[0]
+        self.points = grid_points(field_.resolution)                              # (N, 3)
+        self.before = field_.grid().reshape(-1)                                   # (N,)
+        self.band = ((self.before > band) & (self.before < 1 - band)).nonzero()[:, 0]   # (B,)
+
+    @torch.no_grad()
+    def change(self, rgb: np.ndarray, mask: np.ndarray, c2w: np.ndarray) -> dict[str, float]:
+        """:data:`IMAGINED_FEATURES` of adding the view rgb (R, R, 3) uint8, mask (R, R), c2w (4, 4)."""
+        N = len(self.points)
+        if not len(self.band):
+            return dict.fromkeys(IMAGINED_FEATURES, 0.0)
+        self.field.add_view(rgb, mask, c2w)
+        try:
+            after = self.field.pooled_fixed("cached-grid", self.points, self.band, occupancy=True)
+        finally:
+            self.field.pop_view()
+        before = self.before[self.band]
+        return {"imagined_change": float((after - before).abs().sum()) / N,
+                "imagined_flips": float(((after > 0.5) != (before > 0.5)).sum()) / N}
+
+
+class ImaginedViews(GridChange):
+    """The imagined-view features of one decision: each candidate's image rendered by the model
+    itself (its colour head) and measured by :class:`GridChange`.
+
+    Args:
+        field_: a CachedField over a ModelField of a model with a colour head.
     """
 
     def __init__(self, field_: CachedField, resolution: int = RESOLUTION, samples: int = SAMPLES, band: float = BAND):
         if not supports_imagined(field_):
             raise ValueError("imagined views need a CachedField over a ModelField of a model with a colour head "
                              "(a 2D checkpoint)")
-        if not field_.views:
-            raise ValueError("imagined views: no view acquired yet")
-        self.field, self.model = field_.field, field_.field.model
+        super().__init__(field_, band)
         self.resolution, self.samples = resolution, samples
-        self.size = field_.views[0]["rgb"].shape[0]
         if self.size % resolution:
             raise ValueError(f"imagined views: render resolution {resolution} does not divide the capture size {self.size}")
         n = field_.resolution
-        self.points = grid_points(n)                                              # (N, 3)
-        self.before = field_.grid().reshape(-1)                                   # (N,)
         h = self.field.pooled_fixed("cached-grid", self.points)                   # (N, H)
         self.volume = h.t().reshape(-1, n, n, n)                                  # (H, n, n, n) [ix, iy, iz]
-        self.band = ((self.before > band) & (self.before < 1 - band)).nonzero()[:, 0]   # (B,)
 
     @torch.no_grad()
     def image(self, position) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -95,18 +125,6 @@ class ImaginedViews:
         big = small.repeat_interleave(step, 0).repeat_interleave(step, 1).clamp(0, 1).numpy()
         return (big * 255 + 0.5).astype(np.uint8), (big <= WHITE).any(-1), c2w.numpy()
 
-    @torch.no_grad()
     def features(self, position) -> dict[str, float]:
         """:data:`IMAGINED_FEATURES` of the candidate at ``position`` (3,)."""
-        N = len(self.points)
-        if not len(self.band):
-            return dict.fromkeys(IMAGINED_FEATURES, 0.0)
-        self.field.add_view(*self.image(position))
-        try:
-            after = self.field.pooled_fixed("cached-grid", self.points, self.band, occupancy=True)
-        finally:
-            self.field.pop_view()
-        before = self.before[self.band]
-        return {"imagined_change": float((after - before).abs().sum()) / N,
-                "imagined_flips": float(((after > 0.5) != (before > 0.5)).sum()) / N}
-
+        return self.change(*self.image(position))

@@ -149,11 +149,37 @@ def visibility_features(points: torch.Tensor, occ: torch.Tensor, step: float, vi
         views: the acquired views (``c2w`` (4, 4), ``mask`` (R, R), ``rgb`` (R, R, 3) uint8 when
         photo_spread is wanted: NaN without it); occupancy: (N, 3) -> (N,), or None (all NaN).
     """
-    from render.camera import project_points
-    from render.volume import transmittance
     if occupancy is None:
         return dict.fromkeys(VISIBILITY_FEATURES, float("nan"))
     M = occ.shape[0]
+    _, _, seen, pix = surface_visibility(points, occ, step, views, occupancy)
+    H = seen.shape[1]
+    has_rgb = all("rgb" in v for v in views)
+    n = seen.sum(0)                                                           # (H,) views seeing each point
+    spread = float("nan")
+    if has_rgb:
+        colours = torch.zeros(len(views), H, 3, dtype=torch.float64)
+        for k, v in enumerate(views):
+            colours[k] = torch.as_tensor(v["rgb"])[pix[k, :, 1], pix[k, :, 0]].to(torch.float64) / 255
+        w = seen[..., None].to(torch.float64)
+        mean = (w * colours).sum(0) / n.clamp_min(1)[:, None]
+        std = ((w * (colours - mean) ** 2).sum(0) / n.clamp_min(1)[:, None]).sqrt().mean(-1)   # (H,)
+        spread = float(std[n >= 2].sum() / M)
+    return {"unseen": float((n == 0).sum() / M), "seen_once": float((n == 1).sum() / M), "photo_spread": spread}
+
+
+def surface_visibility(points: torch.Tensor, occ: torch.Tensor, step: float, views: list[dict], occupancy):
+    """Which acquired cameras see the candidate rays' surface points (the test of
+    :func:`visibility_features`).
+
+    Args: as :func:`visibility_features` (``occupancy`` not None).
+    Returns:
+        rays (H,) indices of the rays that have a surface point; p (H, 3) float64 those points;
+        seen (K, H) bool per acquired view; pix (K, H, 2) long (column, row) pixel of each point in
+        each view (clamped into the image; meaningful where seen).
+    """
+    from render.camera import project_points
+    from render.volume import transmittance
     T = transmittance(occ)
     opaque = 1 - T * (1 - occ) > 0.5                                         # (M, S): opacity after each sample
     hit = opaque.any(-1)
@@ -165,8 +191,7 @@ def visibility_features(points: torch.Tensor, occ: torch.Tensor, step: float, vi
     step = step if step > 0 else 2 * CUBE_HALF / 64
     s = step * torch.arange(1, int(np.ceil(2 * CUBE_HALF * 3 ** 0.5 / step)) + 1, dtype=torch.float64)  # (Q,): the cube's diagonal
     seen = torch.zeros(len(views), H, dtype=torch.bool)
-    colours = torch.zeros(len(views), H, 3, dtype=torch.float64)
-    has_rgb = all("rgb" in v for v in views)
+    pix = torch.zeros(len(views), H, 2, dtype=torch.long)
     for k, v in enumerate(views):
         c2w = torch.as_tensor(np.asarray(v["c2w"], np.float64))
         R = v["mask"].shape[0]
@@ -176,17 +201,8 @@ def visibility_features(points: torch.Tensor, occ: torch.Tensor, step: float, vi
         q = p[:, None] + s[:, None] * (to_camera / to_camera.norm(dim=-1, keepdim=True))[:, None]   # (H, Q, 3)
         o = occupancy(q.reshape(-1, 3)).reshape(H, -1).to(torch.float64)     # 0 outside the cube: past the camera too
         seen[k] = in_image & ((1 - o).prod(-1) > own / 2)
-        if has_rgb:
-            pix = uv.floor().long().clamp(0, R - 1)
-            colours[k] = torch.as_tensor(v["rgb"])[pix[:, 1], pix[:, 0]].to(torch.float64) / 255
-    n = seen.sum(0)                                                           # (H,) views seeing each point
-    spread = float("nan")
-    if has_rgb:
-        w = seen[..., None].to(torch.float64)
-        mean = (w * colours).sum(0) / n.clamp_min(1)[:, None]
-        std = ((w * (colours - mean) ** 2).sum(0) / n.clamp_min(1)[:, None]).sqrt().mean(-1)   # (H,)
-        spread = float(std[n >= 2].sum() / M)
-    return {"unseen": float((n == 0).sum() / M), "seen_once": float((n == 1).sum() / M), "photo_spread": spread}
+        pix[k] = uv.floor().long().clamp(0, R - 1)
+    return rays, p, seen, pix
 
 
 DEPTH_EDGE = 0.1

@@ -46,6 +46,63 @@ def imagined_image(model, field_, position: np.ndarray, resolution: int, size: i
     return rgb, (big < 0.97).any(-1), c2w
 
 
+def print_signal_table(rows: list[dict], names) -> None:
+    """Over the decisions ``rows`` (``gains``, ``psnr`` (NaN for 3D), ``object`` and each signal of
+    ``names``: (20,) each), the IoU and PSNR gain of each signal's pick beside random and the
+    oracle, its mean Spearman with the gains, and its pick minus random's (objects resampled)."""
+    from nbv.learn import per_object_diffs
+    from nbv.report import paired_bootstrap
+    print(f"\n{len(rows)} decisions; pick by each signal (mean gain), mean Spearman with the gains")
+    print(f"{'pick':>10}{'IoU':>9}{'PSNR':>9}{'rho IoU':>9}{'rho PSNR':>9}")
+    print(f"{'random':>10}{np.mean([r['gains'].mean() for r in rows]):>+9.4f}{np.mean([r['psnr'].mean() for r in rows]):>+9.3f}")
+    print(f"{'oracle':>10}{np.mean([r['gains'].max() for r in rows]):>+9.4f}{np.mean([r['psnr'].max() for r in rows]):>+9.3f}")
+    objects = np.array([r["object"] for r in rows])
+    keys = ("gains", "psnr") if not np.isnan([r["psnr"] for r in rows]).any() else ("gains",)   # 3D: no PSNR
+    for name in names:
+        best = [int(np.argmax(r[name])) for r in rows]
+        diffs = ["n/a", "n/a"]
+        for i, key in enumerate(keys):
+            pick = np.array([r[key][b] for r, b in zip(rows, best)])
+            d, lo, hi = paired_bootstrap(per_object_diffs(pick, np.array([r[key].mean() for r in rows]), objects))
+            diffs[i] = f"{d:+.4f} [{lo:+.4f}, {hi:+.4f}]"
+        print(f"{name:>10}{np.mean([r['gains'][b] for r, b in zip(rows, best)]):>+9.4f}"
+              f"{np.mean([r['psnr'][b] for r, b in zip(rows, best)]):>+9.3f}"
+              f"{np.nanmean([spearman(r[name], r['gains']) for r in rows]):>+9.3f}"
+              f"{np.nanmean([spearman(r[name], r['psnr']) for r in rows]) if 'psnr' in keys else np.nan:>+9.3f}"
+              f"   minus random (objects resampled): IoU {diffs[0]}, PSNR {diffs[1]}")
+
+
+def replay_decisions(files: list[Path], data: Path, model, grid: int):
+    """Replay nbv.tune --features episodes (saved ``files``) from their seeds: yields, per decision,
+    (file, the saved decision, the decision field (a CachedField, the acquired views in), its
+    candidates (20, 3), checked against the saved ones); the episode then goes on at random, as
+    the search did. Prints each file's progress."""
+    from nbv.fields import CachedField, ModelField
+    from nbv.policies import admissible_positions
+    from nbv.run import Episode, acquire, first_position, policy_rng
+    t0, done = time.perf_counter(), 0
+    for f in files:
+        saved = json.loads(f.read_text())
+        first = saved["decisions"][0]
+        oid, init, seed = first["object"], first["init"], saved["seed"]
+        ep = Episode(data / "objects" / oid, 1000)
+        field_ = CachedField(ModelField(model), grid)
+        rng = policy_rng(oid, init, "tune", seed)
+        pos = first_position(oid, init, seed)
+        acquire(ep, field_, init, pos)
+        acquired = [pos]
+        for d in saved["decisions"]:
+            cands = admissible_positions(rng, np.array(acquired), 20)
+            if not np.allclose(cands, d["candidates"]):
+                fail(f"{f}: step {d['step']}: the replayed candidates are not the saved ones")
+            yield f, d, field_, cands
+            done += 1
+            pick = cands[int(rng.integers(len(cands)))]
+            acquire(ep, field_, init, pick)
+            acquired.append(pick)
+        print(f"{f.name}: {done} decisions, {time.perf_counter() - t0:.0f} s", flush=True)
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--data", type=Path, default=Path("data/abc-probe"))
@@ -58,9 +115,6 @@ def main(argv=None) -> int:
     p.add_argument("--grid", type=int, default=32, help="the decision grid of the search (nbv.tune --grid)")
     args = p.parse_args(argv)
     from model.checkpoint import CheckpointError, load_model
-    from nbv.fields import CachedField, ModelField
-    from nbv.policies import admissible_positions
-    from nbv.run import Episode, acquire, first_position, policy_rng
     from nbv.scorer import FEATURES
     files = sorted((args.decisions / "episodes").glob("*.json"))[args.skip:args.skip + args.episodes]
     if not files:
@@ -71,61 +125,25 @@ def main(argv=None) -> int:
         fail(str(exc))
     torch.set_num_threads(2)
     rows = []
-    t0 = time.perf_counter()
-    for f in files:
-        saved = json.loads(f.read_text())
-        first = saved["decisions"][0]
-        oid, init, seed = first["object"], first["init"], saved["seed"]
-        ep = Episode(args.data / "objects" / oid, 1000)
-        field_ = CachedField(ModelField(model), args.grid)
-        rng = policy_rng(oid, init, "tune", seed)
-        pos = first_position(oid, init, seed)
-        acquire(ep, field_, init, pos)
-        acquired = [pos]
-        n = args.grid
-        c = torch.linspace(-0.4, 0.4, n)
-        grid_pts = torch.stack(torch.meshgrid(c, c, c, indexing="ij"), -1).reshape(-1, 3)
-        for d in saved["decisions"]:
-            cands = admissible_positions(rng, np.array(acquired), 20)
-            if not np.allclose(cands, d["candidates"]):
-                fail(f"{f}: step {d['step']}: the replayed candidates are not the saved ones")
-            base = field_.field
-            with torch.no_grad():
-                before = base.occupancy_fixed("cached-grid", grid_pts)
-                change, flips = [], []
-                for cand in cands:
-                    base.add_view(*imagined_image(model, base, cand, args.resolution, base.views[0]["rgb"].shape[0]))
-                    after = base.occupancy_fixed("cached-grid", grid_pts)
-                    base.pop_view()
-                    change.append(float((after - before).abs().mean()))
-                    flips.append(float(((after > 0.5) != (before > 0.5)).double().mean()))
-            x = np.array(d["features"])
-            rows.append({"gains": np.array(d["gains"]), "psnr": np.array(d["psnr_gains"]), "change": np.array(change),
-                         "flips": np.array(flips), "u_tuned": x[:, FEATURES.index("u_tuned")],
-                         "u_sil": x[:, FEATURES.index("u_sil")], "step": d["step"], "object": oid})
-            pick = cands[int(rng.integers(len(cands)))]
-            acquire(ep, field_, init, pick)
-            acquired.append(pick)
-        print(f"{f.name}: {len(rows)} decisions, {time.perf_counter() - t0:.0f} s", flush=True)
-    print(f"\n{len(rows)} decisions; pick by each signal (mean gain), mean Spearman with the gains")
-    print(f"{'pick':>10}{'IoU':>9}{'PSNR':>9}{'rho IoU':>9}{'rho PSNR':>9}")
-    print(f"{'random':>10}{np.mean([r['gains'].mean() for r in rows]):>+9.4f}{np.mean([r['psnr'].mean() for r in rows]):>+9.3f}")
-    print(f"{'oracle':>10}{np.mean([r['gains'].max() for r in rows]):>+9.4f}{np.mean([r['psnr'].max() for r in rows]):>+9.3f}")
-    from nbv.learn import per_object_diffs
-    from nbv.report import paired_bootstrap
-    objects = np.array([r["object"] for r in rows])
-    for name in ("u_tuned", "u_sil", "change", "flips"):
-        best = [int(np.argmax(r[name])) for r in rows]
-        diffs = []
-        for key in ("gains", "psnr"):
-            pick = np.array([r[key][b] for r, b in zip(rows, best)])
-            d, lo, hi = paired_bootstrap(per_object_diffs(pick, np.array([r[key].mean() for r in rows]), objects))
-            diffs.append(f"{d:+.4f} [{lo:+.4f}, {hi:+.4f}]")
-        print(f"{name:>10}{np.mean([r['gains'][b] for r, b in zip(rows, best)]):>+9.4f}"
-              f"{np.mean([r['psnr'][b] for r, b in zip(rows, best)]):>+9.3f}"
-              f"{np.nanmean([spearman(r[name], r['gains']) for r in rows]):>+9.3f}"
-              f"{np.nanmean([spearman(r[name], r['psnr']) for r in rows]):>+9.3f}"
-              f"   minus random (objects resampled): IoU {diffs[0]}, PSNR {diffs[1]}")
+    n = args.grid
+    c = torch.linspace(-0.4, 0.4, n)
+    grid_pts = torch.stack(torch.meshgrid(c, c, c, indexing="ij"), -1).reshape(-1, 3)
+    for f, d, field_, cands in replay_decisions(files, args.data, model, args.grid):
+        base = field_.field
+        with torch.no_grad():
+            before = base.occupancy_fixed("cached-grid", grid_pts)
+            change, flips = [], []
+            for cand in cands:
+                base.add_view(*imagined_image(model, base, cand, args.resolution, base.views[0]["rgb"].shape[0]))
+                after = base.occupancy_fixed("cached-grid", grid_pts)
+                base.pop_view()
+                change.append(float((after - before).abs().mean()))
+                flips.append(float(((after > 0.5) != (before > 0.5)).double().mean()))
+        x = np.array(d["features"])
+        rows.append({"gains": np.array(d["gains"]), "psnr": np.array(d["psnr_gains"]), "change": np.array(change),
+                     "flips": np.array(flips), "u_tuned": x[:, FEATURES.index("u_tuned")],
+                     "u_sil": x[:, FEATURES.index("u_sil")], "step": d["step"], "object": d["object"]})
+    print_signal_table(rows, ("u_tuned", "u_sil", "change", "flips"))
     if args.out is not None:
         np.savez(args.out, **{k: np.array([r[k] for r in rows]) for k in rows[0]})
         print(f"signals -> {args.out}")

@@ -648,6 +648,26 @@ for s in "${steps[@]}"; do
         python3 -m nbv.compare docs/results/nbv2d-scorer-both-2-s20 results/nbv2d-scorer-s22 --policies candidate --metric $m \
           > results/logs/compare2d-scorer-s22-vs-both-2-s20-$m.txt 2>&1
       done ;;
+    cv2d-both-s22)  # the second session-22 rule: target both on the 21 features, held out
+      d=docs/results/decisions-s22; pool=$d/tune2d-probe-psnr.npz,$d/tune2d-fresh5-psnr.npz,$d/tune2d-tune20-psnr.npz
+      f19=u_tuned,u_paper,u_sil,u_depth,silhouette,boundary,surface,haze,hull,hull_excess,hull_gap,min_dist,mean_dist,min_antipode_dist,elevation,u_q90,hull_depth,outline,depth_edges
+      python3 scripts/cv_targets.py $pool --targets both --features $f19,imagined_change,imagined_flips --test $d/tune2d-tune40-psnr.npz \
+        > results/logs/cv2d-21-both-s22.txt 2>&1 ;;
+    learn2d-both-s22)  # the 21-feature both scorer fitted on all 420 2D decisions
+      d=docs/results/decisions-s22; mkdir -p results/learn2d-s22
+      f19=u_tuned,u_paper,u_sil,u_depth,silhouette,boundary,surface,haze,hull,hull_excess,hull_gap,min_dist,mean_dist,min_antipode_dist,elevation,u_q90,hull_depth,outline,depth_edges
+      python3 -m nbv.learn --train $d/tune2d-probe-psnr.npz,$d/tune2d-fresh5-psnr.npz,$d/tune2d-tune20-psnr.npz,$d/tune2d-tune40-psnr.npz \
+        --target both --features $f19,imagined_change,imagined_flips --out results/learn2d-s22/both.json > results/logs/learn2d-both-s22.txt 2>&1 ;;
+    nbv2d-scorer-both-s22)  # it on the test split against the shipped one (session 20's), random, even and odd
+      python3 -m nbv.run --data data/abc --checkpoint checkpoints/cpu2d.pt --split test --scorer results/learn2d-s22/both.json \
+        --policies candidate --inits 10 --budget 4 --out results/nbv2d-scorer-both-s22 > results/logs/nbv2d-scorer-both-s22.log 2>&1
+      compare2d_candidate results/nbv2d-scorer-both-s22 both-s22
+      for m in iou psnr; do
+        python3 -m nbv.compare docs/results/nbv2d-scorer-both-2-s20 results/nbv2d-scorer-both-s22 --policies candidate --metric $m \
+          > results/logs/compare2d-scorer-both-s22-vs-both-2-s20-$m.txt 2>&1
+        python3 -m nbv.compare docs/results/nbv2d-scorer-s22 results/nbv2d-scorer-both-s22 --policies candidate --metric $m \
+          > results/logs/compare2d-scorer-both-s22-vs-s22-$m.txt 2>&1
+      done ;;
     psnr-split-s19)  # where the shipped 2D checkpoint's PSNR error lies (6 test objects x 3 targets, K = 5)
       python3 scripts/psnr_error_split.py --data data/abc --checkpoint checkpoints/cpu2d.pt --split test --objects 6 \
         > results/logs/psnr-split-s19.txt 2>&1 ;;

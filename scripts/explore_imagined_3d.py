@@ -1,0 +1,116 @@
+"""Exploration: does an imagined view rank a 3D model's candidates, as it does a 2D model's?
+
+    python scripts/explore_imagined_3d.py [--data data/abc-probe] [--decisions results/tune-probe-s16-s21]
+                                          [--checkpoint checkpoints/cpu3d.pt] [--episodes 10] [--skip 0]
+                                          [--resolution 32] [--samples 64] [--out SIGNALS.npz]
+
+The 3D model has no colour head, so it cannot render a candidate's image itself. Here the image is
+warped from the acquired ones: each ray of the candidate (at --resolution, each pixel repeated to
+the capture size) meets the predicted surface (the last sample before the rendered opacity passes
+0.5, on the decision grid), and takes the colour of that point in the acquired view that sees it
+(nbv.scorer.surface_visibility) from the direction closest to the candidate's; grey where no view
+sees it, white where the ray misses. That image is added as if acquired and nbv.imagined.GridChange
+measures the change of the predicted occupancy in the grid's uncertain band (``imagined_change``,
+``imagined_flips``). Decisions are replayed from an nbv.tune --features search (candidates checked
+against the saved ones). Prints each signal's pick beside random, the oracle, u_tuned and the
+shipped 3D scorer (in sample: it was fitted on these searches). Nothing is written but --out.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import numpy as np
+import torch
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from explore_hallucination import print_signal_table, replay_decisions  # noqa: E402
+from render.cli import fail  # noqa: E402
+
+GREY = 0.5
+"""The colour of a surface point no acquired view sees."""
+
+
+@torch.no_grad()
+def warped_image(field_, position: np.ndarray, resolution: int, samples: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(rgb (R, R, 3) uint8, mask (R, R) bool, c2w (4, 4) float32) of the candidate at ``position``
+    warped from the field's acquired views through its predicted surface."""
+    from nbv.scorer import surface_visibility
+    from render import camera
+    from render.volume import sample_points
+    size = field_.views[0]["rgb"].shape[0]
+    c2w = camera.look_at(torch.as_tensor(position, dtype=torch.float64))
+    o, d, _ = camera.camera_rays(c2w, size)
+    step = size // resolution
+    centre = torch.arange(step // 2, size, step)
+    pix = (centre[:, None] * size + centre[None]).reshape(-1)
+    pts, t = sample_points(o[pix], d[pix], samples)                             # (r*r, S, 3)
+    occ = field_.occupancy(pts).to(torch.float64)
+    rays, p, seen, at = surface_visibility(pts, occ, float(t[1] - t[0]), field_.views, field_.occupancy)
+    cams = torch.as_tensor(np.stack([v["c2w"][:3, 3] for v in field_.views]), dtype=torch.float64)   # (K, 3)
+    to_cams = cams[:, None] - p[None]                                           # (K, H, 3)
+    to_cand = torch.as_tensor(position, dtype=torch.float64) - p                # (H, 3)
+    cos = (to_cams / to_cams.norm(dim=-1, keepdim=True) * (to_cand / to_cand.norm(dim=-1, keepdim=True))).sum(-1)
+    best = torch.where(seen, cos, torch.full_like(cos, -2.0)).argmax(0)         # (H,) the closest view that sees it
+    images = torch.as_tensor(np.stack([v["rgb"] for v in field_.views])).to(torch.float64) / 255   # (K, R, R, 3)
+    H = len(rays)
+    k = best
+    colour = images[k, at[k, torch.arange(H), 1], at[k, torch.arange(H), 0]]    # (H, 3)
+    colour[~seen.any(0)] = GREY
+    small = torch.ones(resolution * resolution, 3, dtype=torch.float64)
+    small[rays] = colour
+    hit = torch.zeros(resolution * resolution, dtype=torch.bool)
+    hit[rays] = True
+    big = small.reshape(resolution, resolution, 3).repeat_interleave(step, 0).repeat_interleave(step, 1).numpy()
+    mask = hit.reshape(resolution, resolution).repeat_interleave(step, 0).repeat_interleave(step, 1).numpy()
+    return (big * 255 + 0.5).astype(np.uint8), mask, c2w.numpy().astype(np.float32)
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--data", type=Path, default=Path("data/abc-probe"))
+    p.add_argument("--decisions", type=Path, default=Path("results/tune-probe-s16-s21"))
+    p.add_argument("--checkpoint", type=Path, default=Path("checkpoints/cpu3d.pt"))
+    p.add_argument("--scorer", type=Path, default=Path("checkpoints/view-scorer.json"))
+    p.add_argument("--episodes", type=int, default=10)
+    p.add_argument("--skip", type=int, default=0, help="start after this many episodes (sorted by name)")
+    p.add_argument("--resolution", type=int, default=32)
+    p.add_argument("--samples", type=int, default=64)
+    p.add_argument("--grid", type=int, default=32, help="the decision grid of the search (nbv.tune --grid)")
+    p.add_argument("--out", type=Path, default=None, help="write every decision's signals and gains to this .npz")
+    args = p.parse_args(argv)
+    from model.checkpoint import CheckpointError, load_model
+    from nbv.imagined import GridChange
+    from nbv.scorer import FEATURES, ScorerError, load_scorer
+    files = sorted((args.decisions / "episodes").glob("*.json"))[args.skip:args.skip + args.episodes]
+    if not files:
+        fail(f"--decisions {args.decisions}: no episodes/*.json (an nbv.tune --features output)")
+    try:
+        model, _ = load_model(args.checkpoint)
+        scorer = load_scorer(args.scorer)
+    except (CheckpointError, ScorerError) as exc:
+        fail(str(exc))
+    torch.set_num_threads(2)
+    rows = []
+    for _, d, field_, cands in replay_decisions(files, args.data, model, args.grid):
+        grid_change = GridChange(field_)
+        signals = [grid_change.change(*warped_image(field_, c, args.resolution, args.samples)) for c in cands]
+        x = np.array(d["features"], np.float64)
+        x = np.concatenate([x, np.full((len(x), len(FEATURES) - x.shape[1]), np.nan)], 1)   # recorded before session 22
+        rows.append({"gains": np.array(d["gains"]), "psnr": np.full(len(cands), np.nan),
+                     "imagined_change": np.array([s["imagined_change"] for s in signals]),
+                     "imagined_flips": np.array([s["imagined_flips"] for s in signals]),
+                     "u_tuned": x[:, FEATURES.index("u_tuned")], "scorer": scorer.score(x),
+                     "step": d["step"], "object": d["object"]})
+    print_signal_table(rows, ("u_tuned", "scorer", "imagined_change", "imagined_flips"))
+    if args.out is not None:
+        np.savez(args.out, **{k: np.array([r[k] for r in rows]) for k in rows[0]})
+        print(f"signals -> {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
