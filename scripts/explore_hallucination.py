@@ -72,6 +72,21 @@ def print_signal_table(rows: list[dict], names) -> None:
               f"   minus random (objects resampled): IoU {diffs[0]}, PSNR {diffs[1]}")
 
 
+def episode_files(decisions: Path, skip: int, episodes: int) -> list[Path]:
+    """The saved episodes of an nbv.tune --features search, sorted by name, ``skip`` on (fails if none)."""
+    files = sorted((decisions / "episodes").glob("*.json"))[skip:skip + episodes]
+    if not files:
+        fail(f"--decisions {decisions}: no episodes/*.json (an nbv.tune --features output)")
+    return files
+
+
+def save_rows(rows: list[dict], out: Path | None) -> None:
+    """Every decision's signals and gains to ``out`` (.npz; nothing when None)."""
+    if out is not None:
+        np.savez(out, **{k: np.array([r[k] for r in rows]) for k in rows[0]})
+        print(f"signals -> {out}")
+
+
 def replay_decisions(files: list[Path], data: Path, model, grid: int):
     """Replay nbv.tune --features episodes (saved ``files``) from their seeds: yields, per decision,
     (file, the saved decision, the decision field (a CachedField, the acquired views in), its
@@ -116,9 +131,7 @@ def main(argv=None) -> int:
     args = p.parse_args(argv)
     from model.checkpoint import CheckpointError, load_model
     from nbv.scorer import FEATURES
-    files = sorted((args.decisions / "episodes").glob("*.json"))[args.skip:args.skip + args.episodes]
-    if not files:
-        fail(f"--decisions {args.decisions}: no episodes/*.json (an nbv.tune --features output)")
+    files = episode_files(args.decisions, args.skip, args.episodes)
     try:
         model, _ = load_model(args.checkpoint)
     except CheckpointError as exc:
@@ -144,9 +157,7 @@ def main(argv=None) -> int:
                      "flips": np.array(flips), "u_tuned": x[:, FEATURES.index("u_tuned")],
                      "u_sil": x[:, FEATURES.index("u_sil")], "step": d["step"], "object": d["object"]})
     print_signal_table(rows, ("u_tuned", "u_sil", "change", "flips"))
-    if args.out is not None:
-        np.savez(args.out, **{k: np.array([r[k] for r in rows]) for k in rows[0]})
-        print(f"signals -> {args.out}")
+    save_rows(rows, args.out)
     return 0
 
 

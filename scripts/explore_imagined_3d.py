@@ -27,7 +27,7 @@ import torch
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from explore_hallucination import print_signal_table, replay_decisions  # noqa: E402
+from explore_hallucination import episode_files, print_signal_table, replay_decisions, save_rows  # noqa: E402
 from render.cli import fail  # noqa: E402
 
 GREY = 0.5
@@ -85,9 +85,7 @@ def main(argv=None) -> int:
     from model.checkpoint import CheckpointError, load_model
     from nbv.imagined import GridChange
     from nbv.scorer import FEATURES, ScorerError, load_scorer
-    files = sorted((args.decisions / "episodes").glob("*.json"))[args.skip:args.skip + args.episodes]
-    if not files:
-        fail(f"--decisions {args.decisions}: no episodes/*.json (an nbv.tune --features output)")
+    files = episode_files(args.decisions, args.skip, args.episodes)
     try:
         model, _ = load_model(args.checkpoint)
         scorer = load_scorer(args.scorer)
@@ -106,9 +104,7 @@ def main(argv=None) -> int:
                      "u_tuned": x[:, FEATURES.index("u_tuned")], "scorer": scorer.score(x),
                      "step": d["step"], "object": d["object"]})
     print_signal_table(rows, ("u_tuned", "scorer", "imagined_change", "imagined_flips"))
-    if args.out is not None:
-        np.savez(args.out, **{k: np.array([r[k] for r in rows]) for k in rows[0]})
-        print(f"signals -> {args.out}")
+    save_rows(rows, args.out)
     return 0
 
 
