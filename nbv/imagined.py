@@ -41,10 +41,26 @@ WHITE = 0.97
 background is white)."""
 
 
+def _is_cached_model(field_) -> bool:
+    return isinstance(field_, CachedField) and isinstance(field_.field, ModelField)
+
+
 def supports_imagined(field_) -> bool:
     """Whether the field can imagine views: a CachedField over a ModelField whose model has a colour head."""
-    return (isinstance(field_, CachedField) and isinstance(field_.field, ModelField)
-            and bool(getattr(field_.field.model.cfg, "colour_head", False)))
+    return _is_cached_model(field_) and bool(getattr(field_.field.model.cfg, "colour_head", False))
+
+
+def coarse_pixels(size: int, resolution: int) -> tuple[torch.Tensor, int]:
+    """The centre pixels (r*r,) (flat, row-major) of an r x r grid of ``step`` x ``step`` blocks over
+    an R x R image (R = ``size``, r = ``resolution``), and ``step``."""
+    step = size // resolution
+    centre = torch.arange(step // 2, size, step)
+    return (centre[:, None] * size + centre[None]).reshape(-1), step
+
+
+def repeat_pixels(small: torch.Tensor, step: int) -> np.ndarray:
+    """(r, r, ...) -> (r * step, r * step, ...): each pixel repeated into its block."""
+    return small.repeat_interleave(step, 0).repeat_interleave(step, 1).numpy()
 
 
 class GridChange:
@@ -57,7 +73,7 @@ class GridChange:
     """
 
     def __init__(self, field_: CachedField, band: float = BAND):
-        if not (isinstance(field_, CachedField) and isinstance(field_.field, ModelField)):
+        if not _is_cached_model(field_):
             raise ValueError("imagined views need a CachedField over a ModelField")
         if not field_.views:
             raise ValueError("imagined views: no view acquired yet")
@@ -109,9 +125,7 @@ class ImaginedViews(GridChange):
         pixel repeated), mask (R, R) bool (not background), c2w (4, 4) float32."""
         c2w = camera.look_at(torch.as_tensor(np.asarray(position), dtype=torch.float64)).float()
         o, d, _ = camera.camera_rays(c2w, self.size)
-        step = self.size // self.resolution
-        centre = torch.arange(step // 2, self.size, step)
-        pix = (centre[:, None] * self.size + centre[None]).reshape(-1)            # (r*r,) row-major
+        pix, step = coarse_pixels(self.size, self.resolution)                     # (r*r,)
         pts, _ = sample_points(o[pix], d[pix], self.samples)                      # (r*r, S, 3)
         M, S = pts.shape[:2]
         flat = pts.reshape(-1, 3)
@@ -122,7 +136,7 @@ class ImaginedViews(GridChange):
         occ, colour = torch.zeros(M * S), torch.zeros(M * S, 3)
         occ[sel], colour[sel] = torch.sigmoid(logits[0]), rgb[0]
         small = composite(occ.reshape(M, S), colour.reshape(M, S, 3))["colour"].reshape(self.resolution, self.resolution, 3)
-        big = small.repeat_interleave(step, 0).repeat_interleave(step, 1).clamp(0, 1).numpy()
+        big = repeat_pixels(small.clamp(0, 1), step)
         return (big * 255 + 0.5).astype(np.uint8), (big <= WHITE).any(-1), c2w.numpy()
 
     def features(self, position) -> dict[str, float]:

@@ -378,11 +378,11 @@ def candidate_features(field_, positions: np.ndarray, acquired: np.ndarray, cfg,
     from nbv.uncertainty import rays_from_position, sample_points
     out = []
     with torch.no_grad():
-        views = ImaginedViews(field_) if imagined and supports_imagined(field_) else None
+        imagine = ImaginedViews(field_) if imagined and supports_imagined(field_) else None
         for pos in positions:
             o, d = rays_from_position(torch.as_tensor(pos, dtype=torch.float64), cfg.resolution)
             pts, t = sample_points(o, d, cfg.samples)
             occ = field_.occupancy(pts).to(t.dtype)
             out.append(view_features(pts, occ, t, pos, acquired, field_.views, field_.occupancy if visibility else None,
-                                     None if views is None else views.features(pos)))
+                                     None if imagine is None else imagine.features(pos)))
     return np.array(out)

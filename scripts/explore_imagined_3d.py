@@ -38,15 +38,14 @@ GREY = 0.5
 def warped_image(field_, position: np.ndarray, resolution: int, samples: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(rgb (R, R, 3) uint8, mask (R, R) bool, c2w (4, 4) float32) of the candidate at ``position``
     warped from the field's acquired views through its predicted surface."""
+    from nbv.imagined import coarse_pixels, repeat_pixels
     from nbv.scorer import surface_visibility
     from render import camera
     from render.volume import sample_points
     size = field_.views[0]["rgb"].shape[0]
     c2w = camera.look_at(torch.as_tensor(position, dtype=torch.float64))
     o, d, _ = camera.camera_rays(c2w, size)
-    step = size // resolution
-    centre = torch.arange(step // 2, size, step)
-    pix = (centre[:, None] * size + centre[None]).reshape(-1)
+    pix, step = coarse_pixels(size, resolution)
     pts, t = sample_points(o[pix], d[pix], samples)                             # (r*r, S, 3)
     occ = field_.occupancy(pts).to(torch.float64)
     rays, p, seen, at = surface_visibility(pts, occ, float(t[1] - t[0]), field_.views, field_.occupancy)
@@ -56,16 +55,15 @@ def warped_image(field_, position: np.ndarray, resolution: int, samples: int) ->
     cos = (to_cams / to_cams.norm(dim=-1, keepdim=True) * (to_cand / to_cand.norm(dim=-1, keepdim=True))).sum(-1)
     best = torch.where(seen, cos, torch.full_like(cos, -2.0)).argmax(0)         # (H,) the closest view that sees it
     images = torch.as_tensor(np.stack([v["rgb"] for v in field_.views])).to(torch.float64) / 255   # (K, R, R, 3)
-    H = len(rays)
-    k = best
-    colour = images[k, at[k, torch.arange(H), 1], at[k, torch.arange(H), 0]]    # (H, 3)
+    idx = torch.arange(len(rays))
+    colour = images[best, at[best, idx, 1], at[best, idx, 0]]                   # (H, 3)
     colour[~seen.any(0)] = GREY
     small = torch.ones(resolution * resolution, 3, dtype=torch.float64)
     small[rays] = colour
     hit = torch.zeros(resolution * resolution, dtype=torch.bool)
     hit[rays] = True
-    big = small.reshape(resolution, resolution, 3).repeat_interleave(step, 0).repeat_interleave(step, 1).numpy()
-    mask = hit.reshape(resolution, resolution).repeat_interleave(step, 0).repeat_interleave(step, 1).numpy()
+    big = repeat_pixels(small.reshape(resolution, resolution, 3), step)
+    mask = repeat_pixels(hit.reshape(resolution, resolution), step)
     return (big * 255 + 0.5).astype(np.uint8), mask, c2w.numpy().astype(np.float32)
 
 

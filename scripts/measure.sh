@@ -16,6 +16,31 @@ compare2d_candidate() {  # RUN NAME: a 2D candidate run against session 16's 2D 
     done
   done
 }
+F19=u_tuned,u_paper,u_sil,u_depth,silhouette,boundary,surface,haze,hull,hull_excess,hull_gap,min_dist,mean_dist,min_antipode_dist,elevation,u_q90,hull_depth,outline,depth_edges   # the 19 features of sessions 18-20 (the shipped scorers')
+split_tune60() {  # SUFFIX: abc-tune's 60 replayed parts as the two files of before, the first 20 (tune20, fitted on in
+  # session 20) and the other 40, exported to docs/results/decisions-SUFFIX
+  local x=$1 f k
+  rm -rf results/tune2d-tune20-psnr-$x results/tune2d-tune40-psnr-$x
+  mkdir -p results/tune2d-tune20-psnr-$x/episodes results/tune2d-tune40-psnr-$x/episodes
+  for f in results/tune2d-tune60-psnr-s20-$x/episodes/*.json; do
+    if [ -e results/tune2d-tune20-psnr-s19/episodes/$(basename $f) ]; then cp $f results/tune2d-tune20-psnr-$x/episodes/
+    else cp $f results/tune2d-tune40-psnr-$x/episodes/; fi
+  done
+  for k in tune20 tune40; do
+    python3 -m nbv.learn --train results/tune2d-$k-psnr-$x --export docs/results/decisions-$x/tune2d-$k-psnr.npz
+  done
+}
+nbv2d_scorer() {  # SCORER NAME: a 2D scorer on the test split (candidate, 20 x 10) into results/nbv2d-scorer-NAME, compared
+  # with session 16's scorer, random, even, odd and the shipped one (session 20's), IoU and PSNR
+  local scorer=$1 name=$2 m
+  python3 -m nbv.run --data data/abc --checkpoint checkpoints/cpu2d.pt --split test --scorer $scorer \
+    --policies candidate --inits 10 --budget 4 --out results/nbv2d-scorer-$name > results/logs/nbv2d-scorer-$name.log 2>&1
+  compare2d_candidate results/nbv2d-scorer-$name $name
+  for m in iou psnr; do
+    python3 -m nbv.compare docs/results/nbv2d-scorer-both-2-s20 results/nbv2d-scorer-$name --policies candidate --metric $m \
+      > results/logs/compare2d-scorer-$name-vs-both-2-s20-$m.txt 2>&1
+  done
+}
 steps=("$@"); [ ${#steps[@]} -eq 0 ] && steps=(bench recon3d nbv3d analyse3d tune3d tune3d-12 nbv3d-tuned nbv3d-10 nbv3d-oracle3 nbv3d-val-antipodal xcheck nbv3d-full tune3d-21 bench-oracle spin nbv3d-full-s7 nbv3d-first5-s7 nbv3d-full-s8 recon2d nbv2d train2d-s8 recon2d-s8 nbv2d-s8 recon2d-full-s8 nbv2d-20x3-s8 train3d-s9 nbv3d-full-s9 recon3d-s9 tune3d-21-s9 train3d-s10 recon3d-s10-val recon3d-s10-test nbv3d-full-s10 probe40 tune3d-fresh60 tune3d-fresh60-wide nbv3d-test-fresh60-candidate tune2d-fresh20 extra800 train3d-s12 recon3d-s12-val recon3d-s12-test nbv3d-full-s12 train2d-s12 tune3d-fresh60-s12 recon2d-full-s12 nbv2d-20x3-s12 extra2000 train3d-s14 recon3d-s14-val recon3d-s14-test nbv3d-full-s14 tune3d-ensemble-s15 tune3d-ablations-s15 tune3d-true-error-s15 nbv3d-ablations-s15 tune2d-s15 nbv2d-20x10-s15 tune3d-probe-s16 tune3d-features-s16 learn-s16 nbv3d-scorer-s16 tune2d-probe-s16 tune2d-features-s16 learn2d-s16 nbv2d-scorer-s16 nbv2d-even-odd-s16 tune3d-fresh5-s17 tune3d-probe-again-s17 tune3d-tune60-s17 decisions-s17 learn-s17 evaluate-s17 learn-per-step-s17 nbv3d-scorer-s17 nbv3d-scorer-s16-again-s17 tune2d-probe-again-s17 learn-s18 nbv3d-scorer-s18 tune3d-replay-s18 decisions-s18 learn-features-s18 learn-z19-s18 nbv3d-scorer-z19-s18 tune2d-replay-s18 learn2d-s18 nbv2d-scorer-s18)
 for s in "${steps[@]}"; do
   case "$s" in
@@ -543,34 +568,18 @@ for s in "${steps[@]}"; do
       done
       python3 -m nbv.learn --train results/tune2d-probe-psnr-s19-s21 --export docs/results/decisions-s21/tune2d-probe-psnr.npz
       python3 -m nbv.learn --train results/tune2d-fresh5-psnr-s20-s21 --export docs/results/decisions-s21/tune2d-fresh5-psnr.npz
-      # abc-tune's 60 parts as the two files of before: the first 20 (tune20, fitted on in session 20) and the other 40
-      rm -rf results/tune2d-tune20-psnr-s21 results/tune2d-tune40-psnr-s21
-      mkdir -p results/tune2d-tune20-psnr-s21/episodes results/tune2d-tune40-psnr-s21/episodes
-      for f in results/tune2d-tune60-psnr-s20-s21/episodes/*.json; do
-        if [ -e results/tune2d-tune20-psnr-s19/episodes/$(basename $f) ]; then cp $f results/tune2d-tune20-psnr-s21/episodes/
-        else cp $f results/tune2d-tune40-psnr-s21/episodes/; fi
-      done
-      for k in tune20 tune40; do
-        python3 -m nbv.learn --train results/tune2d-$k-psnr-s21 --export docs/results/decisions-s21/tune2d-$k-psnr.npz
-      done ;;
+      split_tune60 s21 ;;
     cv2d-s21)  # session 20's target on the 19 features of before and on all 22: held out on the pooled 300, and fitted
       # on those 300 and scored on the 120 tune40 decisions (the session-21 adoption rule)
       d=docs/results/decisions-s21; pool=$d/tune2d-probe-psnr.npz,$d/tune2d-fresh5-psnr.npz,$d/tune2d-tune20-psnr.npz
-      f19=u_tuned,u_paper,u_sil,u_depth,silhouette,boundary,surface,haze,hull,hull_excess,hull_gap,min_dist,mean_dist,min_antipode_dist,elevation,u_q90,hull_depth,outline,depth_edges
-      python3 scripts/cv_targets.py $pool --targets both:2 --features $f19 --test $d/tune2d-tune40-psnr.npz > results/logs/cv2d-19-s21.txt 2>&1
+      python3 scripts/cv_targets.py $pool --targets both:2 --features $F19 --test $d/tune2d-tune40-psnr.npz > results/logs/cv2d-19-s21.txt 2>&1
       python3 scripts/cv_targets.py $pool --targets both:2 --test $d/tune2d-tune40-psnr.npz > results/logs/cv2d-22-s21.txt 2>&1 ;;
     learn2d-s21)  # the 22-feature both:2 scorer fitted on all 420 2D decisions (its log: every single feature's pick there too)
       d=docs/results/decisions-s21; mkdir -p results/learn2d-s21
       python3 -m nbv.learn --train $d/tune2d-probe-psnr.npz,$d/tune2d-fresh5-psnr.npz,$d/tune2d-tune20-psnr.npz,$d/tune2d-tune40-psnr.npz \
         --target both:2 --out results/learn2d-s21/both-2.json > results/logs/learn2d-both-2-s21.txt 2>&1 ;;
     nbv2d-scorer-s21)  # learn2d-s21's scorer on the test split against the shipped one (session 20's), random, even and odd
-      python3 -m nbv.run --data data/abc --checkpoint checkpoints/cpu2d.pt --split test --scorer results/learn2d-s21/both-2.json \
-        --policies candidate --inits 10 --budget 4 --out results/nbv2d-scorer-s21 > results/logs/nbv2d-scorer-s21.log 2>&1
-      compare2d_candidate results/nbv2d-scorer-s21 s21
-      for m in iou psnr; do
-        python3 -m nbv.compare docs/results/nbv2d-scorer-both-2-s20 results/nbv2d-scorer-s21 --policies candidate --metric $m \
-          > results/logs/compare2d-scorer-s21-vs-both-2-s20-$m.txt 2>&1
-      done ;;
+      nbv2d_scorer results/learn2d-s21/both-2.json s21 ;;
     tune3d-replay-s21)  # the 880 committed 3D decisions replayed (gains reused) with the 22 features, exported
       search="lambda_s=2,4;lambda_u=1,2;lambda_t=4,8;lambda_d=0.5;lam=0,1"; mkdir -p docs/results/decisions-s21
       for set in probe:probe-s16:40:2 tune:features-s16:60:1 fresh5:fresh5-s17:40:2; do
@@ -582,10 +591,9 @@ for s in "${steps[@]}"; do
       done ;;
     learn-features-s21)  # 3D: the 22 features against the 19 of before (z-scores, the shipped design), each set held out
       d=docs/results/decisions-s21; mkdir -p results/learn-features-s21
-      f19=u_tuned,u_paper,u_sil,u_depth,silhouette,boundary,surface,haze,hull,hull_excess,hull_gap,min_dist,mean_dist,min_antipode_dist,elevation,u_q90,hull_depth,outline,depth_edges
       for held in fresh5:fresh5-s17 tune60:features-s16 probe:probe-s16; do
         train=$(for s in probe-s16 features-s16 fresh5-s17; do [ $s != ${held##*:} ] && echo -n "$d/tune-$s.npz,"; done)
-        python3 -m nbv.learn --train ${train%,} --test $d/tune-${held##*:}.npz --features $f19 \
+        python3 -m nbv.learn --train ${train%,} --test $d/tune-${held##*:}.npz --features $F19 \
           --out results/learn-features-s21/z19-to-${held%%:*}.json > results/logs/learn-features-z19-to-${held%%:*}-s21.txt 2>&1
         python3 -m nbv.learn --train ${train%,} --test $d/tune-${held##*:}.npz \
           --out results/learn-features-s21/z22-to-${held%%:*}.json > results/logs/learn-features-z22-to-${held%%:*}-s21.txt 2>&1
@@ -615,56 +623,34 @@ for s in "${steps[@]}"; do
       done
       python3 -m nbv.learn --train results/tune2d-probe-psnr-s19-s22 --export docs/results/decisions-s22/tune2d-probe-psnr.npz
       python3 -m nbv.learn --train results/tune2d-fresh5-psnr-s20-s22 --export docs/results/decisions-s22/tune2d-fresh5-psnr.npz
-      rm -rf results/tune2d-tune20-psnr-s22 results/tune2d-tune40-psnr-s22
-      mkdir -p results/tune2d-tune20-psnr-s22/episodes results/tune2d-tune40-psnr-s22/episodes
-      for f in results/tune2d-tune60-psnr-s20-s22/episodes/*.json; do
-        if [ -e results/tune2d-tune20-psnr-s19/episodes/$(basename $f) ]; then cp $f results/tune2d-tune20-psnr-s22/episodes/
-        else cp $f results/tune2d-tune40-psnr-s22/episodes/; fi
-      done
-      for k in tune20 tune40; do
-        python3 -m nbv.learn --train results/tune2d-$k-psnr-s22 --export docs/results/decisions-s22/tune2d-$k-psnr.npz
-      done
+      split_tune60 s22
       python3 scripts/compare_decisions.py docs/results/decisions-s21 docs/results/decisions-s22 'tune2d-*.npz' > results/logs/replay2d-check-s22.txt 2>&1 ;;
     fidelity-s22)  # the built-in (cheap) imagined-view features against session 21's exact signal on the same 45 decisions
       python3 scripts/imagined_fidelity.py --exact docs/results/explore-s21/hallucination-probe-25-40.npz \
         --decisions docs/results/decisions-s22/tune2d-probe-psnr.npz > results/logs/imagined-fidelity-s22.txt 2>&1 ;;
     cv2d-s22)  # session 20's target on the 19 features and on the 19 + the 2 imagined: the session-22 adoption rule
       d=docs/results/decisions-s22; pool=$d/tune2d-probe-psnr.npz,$d/tune2d-fresh5-psnr.npz,$d/tune2d-tune20-psnr.npz
-      f19=u_tuned,u_paper,u_sil,u_depth,silhouette,boundary,surface,haze,hull,hull_excess,hull_gap,min_dist,mean_dist,min_antipode_dist,elevation,u_q90,hull_depth,outline,depth_edges
-      python3 scripts/cv_targets.py $pool --targets both:2 --features $f19 --test $d/tune2d-tune40-psnr.npz > results/logs/cv2d-19-s22.txt 2>&1
-      python3 scripts/cv_targets.py $pool --targets both:2 --features $f19,imagined_change,imagined_flips --test $d/tune2d-tune40-psnr.npz \
+      python3 scripts/cv_targets.py $pool --targets both:2 --features $F19 --test $d/tune2d-tune40-psnr.npz > results/logs/cv2d-19-s22.txt 2>&1
+      python3 scripts/cv_targets.py $pool --targets both:2 --features $F19,imagined_change,imagined_flips --test $d/tune2d-tune40-psnr.npz \
         > results/logs/cv2d-21-s22.txt 2>&1
       python3 scripts/cv_targets.py $pool --targets both:2 --test $d/tune2d-tune40-psnr.npz > results/logs/cv2d-24-s22.txt 2>&1 ;;
     learn2d-s22)  # the 21-feature both:2 scorer fitted on all 420 2D decisions
       d=docs/results/decisions-s22; mkdir -p results/learn2d-s22
-      f19=u_tuned,u_paper,u_sil,u_depth,silhouette,boundary,surface,haze,hull,hull_excess,hull_gap,min_dist,mean_dist,min_antipode_dist,elevation,u_q90,hull_depth,outline,depth_edges
       python3 -m nbv.learn --train $d/tune2d-probe-psnr.npz,$d/tune2d-fresh5-psnr.npz,$d/tune2d-tune20-psnr.npz,$d/tune2d-tune40-psnr.npz \
-        --target both:2 --features $f19,imagined_change,imagined_flips --out results/learn2d-s22/both-2.json > results/logs/learn2d-both-2-s22.txt 2>&1 ;;
+        --target both:2 --features $F19,imagined_change,imagined_flips --out results/learn2d-s22/both-2.json > results/logs/learn2d-both-2-s22.txt 2>&1 ;;
     nbv2d-scorer-s22)  # learn2d-s22's scorer on the test split against the shipped one (session 20's), random, even and odd
-      python3 -m nbv.run --data data/abc --checkpoint checkpoints/cpu2d.pt --split test --scorer results/learn2d-s22/both-2.json \
-        --policies candidate --inits 10 --budget 4 --out results/nbv2d-scorer-s22 > results/logs/nbv2d-scorer-s22.log 2>&1
-      compare2d_candidate results/nbv2d-scorer-s22 s22
-      for m in iou psnr; do
-        python3 -m nbv.compare docs/results/nbv2d-scorer-both-2-s20 results/nbv2d-scorer-s22 --policies candidate --metric $m \
-          > results/logs/compare2d-scorer-s22-vs-both-2-s20-$m.txt 2>&1
-      done ;;
+      nbv2d_scorer results/learn2d-s22/both-2.json s22 ;;
     cv2d-both-s22)  # the second session-22 rule: target both on the 21 features, held out
       d=docs/results/decisions-s22; pool=$d/tune2d-probe-psnr.npz,$d/tune2d-fresh5-psnr.npz,$d/tune2d-tune20-psnr.npz
-      f19=u_tuned,u_paper,u_sil,u_depth,silhouette,boundary,surface,haze,hull,hull_excess,hull_gap,min_dist,mean_dist,min_antipode_dist,elevation,u_q90,hull_depth,outline,depth_edges
-      python3 scripts/cv_targets.py $pool --targets both --features $f19,imagined_change,imagined_flips --test $d/tune2d-tune40-psnr.npz \
+      python3 scripts/cv_targets.py $pool --targets both --features $F19,imagined_change,imagined_flips --test $d/tune2d-tune40-psnr.npz \
         > results/logs/cv2d-21-both-s22.txt 2>&1 ;;
     learn2d-both-s22)  # the 21-feature both scorer fitted on all 420 2D decisions
       d=docs/results/decisions-s22; mkdir -p results/learn2d-s22
-      f19=u_tuned,u_paper,u_sil,u_depth,silhouette,boundary,surface,haze,hull,hull_excess,hull_gap,min_dist,mean_dist,min_antipode_dist,elevation,u_q90,hull_depth,outline,depth_edges
       python3 -m nbv.learn --train $d/tune2d-probe-psnr.npz,$d/tune2d-fresh5-psnr.npz,$d/tune2d-tune20-psnr.npz,$d/tune2d-tune40-psnr.npz \
-        --target both --features $f19,imagined_change,imagined_flips --out results/learn2d-s22/both.json > results/logs/learn2d-both-s22.txt 2>&1 ;;
+        --target both --features $F19,imagined_change,imagined_flips --out results/learn2d-s22/both.json > results/logs/learn2d-both-s22.txt 2>&1 ;;
     nbv2d-scorer-both-s22)  # it on the test split against the shipped one (session 20's), random, even and odd
-      python3 -m nbv.run --data data/abc --checkpoint checkpoints/cpu2d.pt --split test --scorer results/learn2d-s22/both.json \
-        --policies candidate --inits 10 --budget 4 --out results/nbv2d-scorer-both-s22 > results/logs/nbv2d-scorer-both-s22.log 2>&1
-      compare2d_candidate results/nbv2d-scorer-both-s22 both-s22
+      nbv2d_scorer results/learn2d-s22/both.json both-s22
       for m in iou psnr; do
-        python3 -m nbv.compare docs/results/nbv2d-scorer-both-2-s20 results/nbv2d-scorer-both-s22 --policies candidate --metric $m \
-          > results/logs/compare2d-scorer-both-s22-vs-both-2-s20-$m.txt 2>&1
         python3 -m nbv.compare docs/results/nbv2d-scorer-s22 results/nbv2d-scorer-both-s22 --policies candidate --metric $m \
           > results/logs/compare2d-scorer-both-s22-vs-s22-$m.txt 2>&1
       done ;;
