@@ -64,6 +64,10 @@ def parse_args(argv=None):
                    help="override the profile's (peak) learning rate, e.g. a lower one to train an --init checkpoint further")
     p.add_argument("--lr-decay", type=decay_window, metavar="START:END",
                    help="cosine decay of the learning rate to 5%% between these steps (also when resuming a run)")
+    p.add_argument("--colour-only", action="store_true",
+                   help="2D only: give the 3D checkpoint --init a colour head and train only that head from renderings, "
+                        "its occupancy frozen (a 3D model that renders its own guess of a view; recorded as supervision "
+                        "'3d+colour')")
     p.add_argument("--no-progress", action="store_true")
     return p.parse_args(argv)
 
@@ -202,6 +206,10 @@ def main(argv=None) -> int:
     two_d = args.supervision == "2d"
     if args.mask_loss is not None and not two_d:
         fail("--mask-loss: only with --supervision 2d")
+    if args.colour_only and not (two_d and (args.init or args.resume)):
+        fail("--colour-only: needs --supervision 2d and --init CKPT (a 3D checkpoint whose occupancy stays frozen)")
+    if args.colour_only and args.mask_loss is not None:
+        fail("--colour-only: --mask-loss would train nothing (the occupancy is frozen)")
     rank, world = setup_distributed()
     if args.threads:
         torch.set_num_threads(args.threads)
@@ -239,8 +247,13 @@ def main(argv=None) -> int:
 
     torch.manual_seed(args.seed)
     model = OccupancyNetwork(model_cfg)
-    init_info = _load_init(model, args.init, args.supervision) if args.init and not args.resume else None
-    opt = torch.optim.Adam(model.parameters(), lr=train_cfg.lr)
+    init_info = (_load_init(model, args.init, args.supervision, args.colour_only) if args.init and not args.resume
+                 else _recorded_init(args.out) if args.resume else None)
+    if args.colour_only:
+        for name, param in model.named_parameters():
+            param.requires_grad_(name.startswith("colour_head."))
+    supervision = "3d+colour" if args.colour_only else args.supervision
+    opt = torch.optim.Adam([q for q in model.parameters() if q.requires_grad], lr=train_cfg.lr)
     rng = np.random.default_rng(stable_seed("train", args.seed, rank))
     step, best, stale, history = 0, -1.0, 0, []
     last_path, best_path = args.out / "last.pt", args.out / "best.pt"
@@ -249,6 +262,8 @@ def main(argv=None) -> int:
             state = read_checkpoint(last_path)
         except CheckpointError as exc:
             fail(f"--resume: {exc}")
+        if state.get("supervision", "3d") != supervision:
+            fail(f"--resume: {last_path} is a {state.get('supervision', '3d')} run, these arguments give {supervision}")
         if state.get("train_objects", len(train_objs)) != len(train_objs):   # older last.pt files lack the count
             fail(f"--resume: {last_path} was trained on {state['train_objects']} objects, these arguments give "
                  f"{len(train_objs)}; pass the same --data, --extra-data and --train-objects")
@@ -268,13 +283,13 @@ def main(argv=None) -> int:
         writer = SummaryWriter(str(args.out / "tb"))
         (args.out / "train.json").write_text(json.dumps({
             "command": "python -m model.train " + " ".join(sys.argv[1:] if argv is None else argv),
-            "world_size": world, "profile": args.profile, "supervision": args.supervision, "dataset": str(args.data),
+            "world_size": world, "profile": args.profile, "supervision": supervision, "dataset": str(args.data),
             "dataset_checksum": manifest["checksum"], "extra_data": extra_info, "train_objects": len(train_objs),
             "init": init_info,
             "model_config": config_to_dict(model_cfg), "train_config": config_to_dict(train_cfg)}, indent=1))
 
     def checkpoint(path, with_state: bool):
-        extra = {"supervision": args.supervision, "profile": args.profile, "step": step, "best": best,
+        extra = {"supervision": supervision, "profile": args.profile, "step": step, "best": best,
                  "dataset_checksum": manifest["checksum"], "train_objects": len(train_objs),
                  "history": json.dumps(history)}
         if with_state:
@@ -363,20 +378,36 @@ def main(argv=None) -> int:
     return 0
 
 
-def _load_init(model: OccupancyNetwork, path: Path, supervision: str) -> dict:
-    """Load ``--init``'s weights into ``model`` (one-line error when they do not fit); what train.json records."""
+def _load_init(model: OccupancyNetwork, path: Path, supervision: str, colour_only: bool = False) -> dict:
+    """Load ``--init``'s weights into ``model`` (one-line error when they do not fit); what train.json records.
+
+    ``colour_only``: ``path`` is a 3D checkpoint without a colour head; everything but ``model``'s
+    colour head is loaded from it (the head keeps its fresh initialisation)."""
     from render.dataset import sha256
     try:
         state = read_checkpoint(path)
     except CheckpointError as exc:
         fail(f"--init: {exc}")
-    if state.get("supervision", "3d") != supervision:
-        fail(f"--init {path}: a {state.get('supervision', '3d')} checkpoint, this run is --supervision {supervision}")
-    if state["model_config"] != config_to_dict(model.cfg):
+    wanted = "3d" if colour_only else supervision
+    if state.get("supervision", "3d") != wanted:
+        fail(f"--init {path}: a {state.get('supervision', '3d')} checkpoint, this run "
+             + ("(--colour-only) needs a 3d one" if colour_only else f"is --supervision {supervision}"))
+    own = config_to_dict(replace(model.cfg, colour_head=False) if colour_only else model.cfg)
+    if state["model_config"] != own:
         fail(f"--init {path}: its model config differs from this --profile's (dataset resolution included)")
-    model.load_state_dict(state["state_dict"])
+    missing, unexpected = model.load_state_dict(state["state_dict"], strict=not colour_only)
+    if colour_only and (unexpected or any(not k.startswith("colour_head.") for k in missing)):
+        fail(f"--init {path}: its weights do not fit this --profile's network")
     return {"checkpoint": str(path), "sha256": sha256(path), "step": state.get("step"), "best": state.get("best"),
-            "dataset_checksum": state.get("dataset_checksum")}
+            "dataset_checksum": state.get("dataset_checksum"), "colour_only": colour_only}
+
+
+def _recorded_init(out: Path) -> dict | None:
+    """The --init record of the run being resumed (a resumed run keeps where it started from)."""
+    try:
+        return json.loads((out / "train.json").read_text()).get("init")
+    except (OSError, ValueError):
+        return None
 
 
 def _write_curve(path: Path, history: list[dict]) -> None:

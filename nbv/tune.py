@@ -385,7 +385,7 @@ def main(argv=None) -> int:
     from nbv.scorer import FEATURES
     from nbv.uncertainty import PRESETS, load_preset, resolve_preset
     model, state, ids, manifest = open_checkpoint_and_split(args.checkpoint, args.data, args.split, args.objects)
-    two_d = bool(model.cfg.colour_head)
+    two_d = state.get("supervision", "3d") == "2d"   # a 3d+colour checkpoint is judged as 3D (IoU gains)
     try:
         base_name, base_cfg = resolve_preset(args.base, state)
     except ValueError as exc:

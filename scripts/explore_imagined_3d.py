@@ -3,6 +3,7 @@
     python scripts/explore_imagined_3d.py [--data data/abc-probe] [--decisions results/tune-probe-s16-s21]
                                           [--checkpoint checkpoints/cpu3d.pt] [--episodes 10] [--skip 0]
                                           [--resolution 32] [--samples 64] [--out SIGNALS.npz]
+                                          [--imagine warp|model]
 
 The 3D model has no colour head, so it cannot render a candidate's image itself. Here the image is
 warped from the acquired ones: each ray of the candidate (at --resolution, each pixel repeated to
@@ -14,6 +15,12 @@ measures the change of the predicted occupancy in the grid's uncertain band (``i
 ``imagined_flips``). Decisions are replayed from an nbv.tune --features search (candidates checked
 against the saved ones). Prints each signal's pick beside random, the oracle, u_tuned and the
 shipped 3D scorer (in sample: it was fitted on these searches). Nothing is written but --out.
+
+``--imagine model`` (session 23): the candidate's image is the model's own render instead, through
+a colour head trained on the frozen 3D checkpoint (``python -m model.train --supervision 2d
+--colour-only --init checkpoints/cpu3d.pt``; its occupancy is the 3D checkpoint's bit for bit, so
+the replayed decisions are the same), measured as the 2D scorer's imagined features are
+(nbv.imagined.ImaginedViews, its defaults: 16 x 16, 64 samples; --resolution/--samples ignored).
 """
 from __future__ import annotations
 
@@ -79,9 +86,12 @@ def main(argv=None) -> int:
     p.add_argument("--samples", type=int, default=64)
     p.add_argument("--grid", type=int, default=32, help="the decision grid of the search (nbv.tune --grid)")
     p.add_argument("--out", type=Path, default=None, help="write every decision's signals and gains to this .npz")
+    p.add_argument("--imagine", choices=("warp", "model"), default="warp",
+                   help="warp: the acquired images through the predicted surface; model: the checkpoint's own render "
+                        "(a 3d+colour checkpoint)")
     args = p.parse_args(argv)
     from model.checkpoint import CheckpointError, load_model
-    from nbv.imagined import GridChange
+    from nbv.imagined import GridChange, ImaginedViews
     from nbv.scorer import FEATURES, ScorerError, load_scorer
     files = episode_files(args.decisions, args.skip, args.episodes)
     try:
@@ -89,11 +99,18 @@ def main(argv=None) -> int:
         scorer = load_scorer(args.scorer)
     except (CheckpointError, ScorerError) as exc:
         fail(str(exc))
+    if args.imagine == "model" and not model.cfg.colour_head:
+        fail(f"--imagine model: {args.checkpoint} has no colour head (train one: python -m model.train --supervision 2d "
+             f"--colour-only --init checkpoints/cpu3d.pt)")
     torch.set_num_threads(2)
     rows = []
     for _, d, field_, cands in replay_decisions(files, args.data, model, args.grid):
-        grid_change = GridChange(field_)
-        signals = [grid_change.change(*warped_image(field_, c, args.resolution, args.samples)) for c in cands]
+        if args.imagine == "model":
+            imagined = ImaginedViews(field_)
+            signals = [imagined.features(c) for c in cands]
+        else:
+            grid_change = GridChange(field_)
+            signals = [grid_change.change(*warped_image(field_, c, args.resolution, args.samples)) for c in cands]
         x = np.array(d["features"], np.float64)
         x = np.concatenate([x, np.full((len(x), len(FEATURES) - x.shape[1]), np.nan)], 1)   # recorded before session 22
         rows.append({"gains": np.array(d["gains"]), "psnr": np.full(len(cands), np.nan),

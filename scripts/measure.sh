@@ -667,12 +667,19 @@ for s in "${steps[@]}"; do
         python3 -m nbv.compare docs/results/nbv2d-scorer-s22 results/nbv2d-scorer-both-s22 --policies candidate --metric $m \
           > results/logs/compare2d-scorer-both-s22-vs-s22-$m.txt 2>&1
       done ;;
-    nbv2d-fresh7-s23)  # the shipped 2D scorer, random, even, odd, then session 22's `both` and `both:2` scorers, on 20
+    nbv2d-fresh7-s23)  # the shipped 2D scorer, random, even, odd, then session 22's `both` scorer, on 20
       # parts no run had seen (a new build, seed 7), 10 inits, budget 4, the same seeds; compared episode by episode
       python3 -m render.build_abc --out data/abc-fresh7 --objects 20 --seed 7 --workers 1 > results/logs/build-fresh7-s23.log 2>&1
       fresh7_run candidate,random,even,odd checkpoints/view-scorer-2d.json results/nbv2d-fresh7-s23
-      fresh7_run candidate docs/results/learn2d-s22/both.json results/nbv2d-fresh7-both-s23
+      fresh7_run candidate docs/results/learn2d-s22/both.json results/nbv2d-fresh7-both-s23 ;;
+    nbv2d-fresh7-both-2-s23)  # session 22's `both:2` scorer on the same episodes (for the record; not up for shipping)
       fresh7_run candidate docs/results/learn2d-s22/both-2.json results/nbv2d-fresh7-both-2-s23 ;;
+    colour3d-s23)  # a colour head for the shipped 3D checkpoint, trained from renderings on its frozen occupancy
+      python3 -m model.train --data data/abc --supervision 2d --colour-only --init checkpoints/cpu3d.pt --profile cpu \
+        --lr 1e-3 --max-minutes 35 --val-every 250 --out runs/colour3d-s23 --no-progress > results/logs/colour3d-s23.log 2>&1 ;;
+    imagined3d-model-s23)  # the 3D model's own imagined views (through that head) on the 320 committed probe decisions
+      python3 scripts/explore_imagined_3d.py --imagine model --checkpoint runs/colour3d-s23/best.pt --episodes 80 \
+        --out results/imagined3d-model-probe-0-80.npz > results/logs/imagined3d-model-s23.txt 2>&1 ;;
     psnr-split-s19)  # where the shipped 2D checkpoint's PSNR error lies (6 test objects x 3 targets, K = 5)
       python3 scripts/psnr_error_split.py --data data/abc --checkpoint checkpoints/cpu2d.pt --split test --objects 6 \
         > results/logs/psnr-split-s19.txt 2>&1 ;;

@@ -197,6 +197,41 @@ def test_train_init_starts_from_a_checkpoint(small_dataset, tmp_path):
     assert r.returncode != 0 and "--init" in r.stderr and "not found" in r.stderr and "Traceback" not in r.stderr
 
 
+def test_train_colour_only_gives_a_3d_checkpoint_a_colour_head_and_freezes_the_rest(small_dataset, tmp_path):
+    """--colour-only: every weight of the 3D --init but the new colour head stays as it was (bit for bit), the
+    head trains from renderings, the checkpoint says 3d+colour, and a resumed run keeps the occupancy frozen."""
+    from model.checkpoint import load_model
+    a = run_module("model.train", "--data", str(small_dataset), "--out", str(tmp_path / "a"), "--steps", "20", *TRAIN)
+    assert a.returncode == 0, a.stderr
+    init = str(tmp_path / "a" / "last.pt")
+    colour = ["--supervision", "2d", "--colour-only", "--val-every", "5", *TRAIN]
+    b = run_module("model.train", "--data", str(small_dataset), "--out", str(tmp_path / "b"), "--steps", "5",
+                   "--init", init, *colour)
+    assert b.returncode == 0, b.stderr[-2000:]
+    w5 = torch.load(tmp_path / "b" / "last.pt", weights_only=True)["state_dict"]
+    c = run_module("model.train", "--data", str(small_dataset), "--out", str(tmp_path / "b"), "--steps", "10",
+                   "--resume", *colour)
+    assert c.returncode == 0, c.stderr[-2000:]
+    w3, wb = (torch.load(p, weights_only=True) for p in (tmp_path / "a" / "last.pt", tmp_path / "b" / "last.pt"))
+    assert wb["supervision"] == "3d+colour" and wb["step"] == 10
+    heads = [k for k in wb["state_dict"] if k.startswith("colour_head.")]
+    assert heads and set(wb["state_dict"]) - set(heads) == set(w3["state_dict"])
+    for k, v in w3["state_dict"].items():
+        assert torch.equal(v, wb["state_dict"][k]), k
+    model, state = load_model(tmp_path / "b" / "best.pt")
+    assert model.cfg.colour_head and state["supervision"] == "3d+colour"
+    assert max((wb["state_dict"][k] - w5[k]).abs().max().item() for k in heads) > 0   # the head trained on
+    info = json.loads((tmp_path / "b" / "train.json").read_text())["init"]
+    assert info["colour_only"] and info["step"] == 20
+    for extra, message in ((["--init", init, "--supervision", "2d"], "--init"),                   # no --colour-only: 3d init refused
+                           (["--colour-only", "--supervision", "2d"], "--colour-only: needs"),
+                           (["--colour-only", "--init", init], "--colour-only: needs"),
+                           (["--colour-only", "--supervision", "2d", "--init", str(tmp_path / "b" / "last.pt")],
+                            "needs a 3d one")):
+        r = run_module("model.train", "--data", str(small_dataset), "--out", str(tmp_path / "x"), *extra, *TRAIN)
+        assert r.returncode != 0 and message in r.stderr and "Traceback" not in r.stderr, (extra, r.stderr[-500:])
+
+
 def test_torchrun_two_processes(small_dataset, tmp_path):
     """DDP with gloo on 2 CPU processes trains and its loss falls like the single-process run."""
     import subprocess
