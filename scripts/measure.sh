@@ -680,6 +680,9 @@ for s in "${steps[@]}"; do
     imagined3d-model-s23)  # the 3D model's own imagined views (through that head) on the 320 committed probe decisions
       python3 scripts/explore_imagined_3d.py --imagine model --checkpoint runs/colour3d-s23/best.pt --episodes 80 \
         --out results/imagined3d-model-probe-0-80.npz > results/logs/imagined3d-model-s23.txt 2>&1 ;;
+    recon-colour3d-s23)  # that head's PSNR on the test split (recon2d-full-s12's protocol; not the 2D setting: 3D-supervised occupancy)
+      python3 -m eval.recon --data data/abc --checkpoint runs/colour3d-s23/best.pt --split test \
+        --out results/recon-colour3d-s23 --mc-resolution 32 --meshes 2 > results/logs/recon-colour3d-s23.txt 2>&1 ;;
     psnr-split-s19)  # where the shipped 2D checkpoint's PSNR error lies (6 test objects x 3 targets, K = 5)
       python3 scripts/psnr_error_split.py --data data/abc --checkpoint checkpoints/cpu2d.pt --split test --objects 6 \
         > results/logs/psnr-split-s19.txt 2>&1 ;;
