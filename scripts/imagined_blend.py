@@ -24,12 +24,6 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from render.cli import fail  # noqa: E402
 
 
-def standardise(x: np.ndarray) -> np.ndarray:
-    """(D, C) -> each row with mean 0 and std 1 (a constant row -> 0)."""
-    sd = x.std(1, keepdims=True)
-    return np.where(sd > 0, (x - x.mean(1, keepdims=True)) / np.where(sd > 0, sd, 1), 0.0)
-
-
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("signals", type=Path)
@@ -37,8 +31,9 @@ def main(argv=None) -> int:
     p.add_argument("--signal", default="imagined_change")
     p.add_argument("--weights", default="0,0.1,0.2,0.3,0.5,1")
     args = p.parse_args(argv)
-    from nbv.learn import per_object_diffs
+    from nbv.learn import per_object_diffs, pick_gains
     from nbv.report import paired_bootstrap
+    from nbv.scorer import standardise
     try:
         data = np.load(args.signals, allow_pickle=False)
         gains, base, signal, objects = (data[k] for k in ("gains", args.base, args.signal, "object"))
@@ -50,14 +45,13 @@ def main(argv=None) -> int:
         weights = [float(w) for w in args.weights.split(",")]
     except ValueError:
         fail(f"--weights {args.weights!r}: comma-separated numbers expected")
-    zb, zs = standardise(base), standardise(signal)
-    rows = np.arange(len(gains))
-    alone = gains[rows, zb.argmax(1)]
+    zb, zs = standardise(base.T).T, standardise(signal.T).T     # each decision over its candidates
+    alone = pick_gains(zb, gains)
     print(f"{len(gains)} decisions; random {gains.mean():+.4f}, oracle {gains.max(1).mean():+.4f}; "
           f"pick by z({args.base}) + w z({args.signal})")
     print(f"{'w':>6}{'IoU gain':>10}   minus w = 0 (objects resampled)")
     for w in weights:
-        pick = gains[rows, (zb + w * zs).argmax(1)]
+        pick = pick_gains(zb + w * zs, gains)
         d, lo, hi = paired_bootstrap(per_object_diffs(pick, alone, objects))
         print(f"{w:>6g}{pick.mean():>+10.4f}   {d:+.4f} [{lo:+.4f}, {hi:+.4f}]")
     return 0

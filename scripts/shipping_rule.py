@@ -18,8 +18,9 @@ METRICS = ("iou", "psnr")
 BASELINES = ("random", "even", "odd")
 
 
-def load_means(run: Path) -> dict:
-    """{policy: {step: {metric: mean}}} from RUN/summary.json; one-line exit when it is missing."""
+def load_means(run: Path) -> tuple[dict, tuple[int, int]]:
+    """({policy: {step: {metric: mean}}}, (objects, inits)) from RUN/summary.json; one-line exit
+    when it is missing or not a 2D run."""
     path = run / "summary.json"
     if not path.is_file():
         sys.exit(f"error: {path}: no summary.json (not a finished nbv.run folder)")
@@ -52,8 +53,10 @@ def main(argv=None) -> None:
         sys.exit(f"error: --steps {args.steps!r}: comma-separated integers expected")
     new_means, shape = load_means(args.new)
     new = policy_means(new_means, args.new, "candidate", steps)
-    check_shape = lambda run, other: other == shape or sys.exit(
-        f"error: {run}: {other[0]} objects x {other[1]} inits, {args.new} has {shape[0]} x {shape[1]}")
+    def check_shape(run: Path, other: tuple[int, int]) -> None:
+        if other != shape:
+            sys.exit(f"error: {run}: {other[0]} objects x {other[1]} inits, {args.new} has {shape[0]} x {shape[1]}")
+
     baselines = {}
     for run in map(Path, args.baselines.split(",")):
         means, other = load_means(run)
