@@ -41,10 +41,10 @@ nbv2d_scorer() {  # SCORER NAME: a 2D scorer on the test split (candidate, 20 x 
       > results/logs/compare2d-scorer-$name-vs-both-2-s20-$m.txt 2>&1
   done
 }
-fresh7_run() {  # POLICIES SCORER OUT: a 2D run on data/abc-fresh7 (all 20 parts x 10 inits, budget 4); a scorer run's
-  # candidate is compared with the baseline run's (results/nbv2d-fresh7-s23) candidate, random, even and odd, IoU and PSNR
-  local policies=$1 scorer=$2 out=$3 base=results/nbv2d-fresh7-s23 m a
-  python3 -m nbv.run --data data/abc-fresh7 --checkpoint checkpoints/cpu2d.pt --split all --objects 20 --scorer $scorer \
+fresh_run() {  # DATA BASE POLICIES SCORER OUT: a 2D run on DATA (all 20 parts x 10 inits, budget 4); a scorer run's
+  # candidate is compared with the baseline run's (BASE) candidate, random, even and odd, IoU and PSNR
+  local data=$1 base=$2 policies=$3 scorer=$4 out=$5 m a
+  python3 -m nbv.run --data $data --checkpoint checkpoints/cpu2d.pt --split all --objects 20 --scorer $scorer \
     --policies $policies --inits 10 --budget 4 --out $out > results/logs/$(basename $out).log 2>&1
   for m in iou psnr; do
     for a in candidate random even odd; do
@@ -54,6 +54,8 @@ fresh7_run() {  # POLICIES SCORER OUT: a 2D run on data/abc-fresh7 (all 20 parts
     done
   done
 }
+fresh7_run() { fresh_run data/abc-fresh7 results/nbv2d-fresh7-s23 "$@"; }  # POLICIES SCORER OUT (session 23's set)
+fresh8_run() { fresh_run data/abc-fresh8 results/nbv2d-fresh8-s24 "$@"; }  # POLICIES SCORER OUT (session 24's set)
 steps=("$@"); [ ${#steps[@]} -eq 0 ] && steps=(bench recon3d nbv3d analyse3d tune3d tune3d-12 nbv3d-tuned nbv3d-10 nbv3d-oracle3 nbv3d-val-antipodal xcheck nbv3d-full tune3d-21 bench-oracle spin nbv3d-full-s7 nbv3d-first5-s7 nbv3d-full-s8 recon2d nbv2d train2d-s8 recon2d-s8 nbv2d-s8 recon2d-full-s8 nbv2d-20x3-s8 train3d-s9 nbv3d-full-s9 recon3d-s9 tune3d-21-s9 train3d-s10 recon3d-s10-val recon3d-s10-test nbv3d-full-s10 probe40 tune3d-fresh60 tune3d-fresh60-wide nbv3d-test-fresh60-candidate tune2d-fresh20 extra800 train3d-s12 recon3d-s12-val recon3d-s12-test nbv3d-full-s12 train2d-s12 tune3d-fresh60-s12 recon2d-full-s12 nbv2d-20x3-s12 extra2000 train3d-s14 recon3d-s14-val recon3d-s14-test nbv3d-full-s14 tune3d-ensemble-s15 tune3d-ablations-s15 tune3d-true-error-s15 nbv3d-ablations-s15 tune2d-s15 nbv2d-20x10-s15 tune3d-probe-s16 tune3d-features-s16 learn-s16 nbv3d-scorer-s16 tune2d-probe-s16 tune2d-features-s16 learn2d-s16 nbv2d-scorer-s16 nbv2d-even-odd-s16 tune3d-fresh5-s17 tune3d-probe-again-s17 tune3d-tune60-s17 decisions-s17 learn-s17 evaluate-s17 learn-per-step-s17 nbv3d-scorer-s17 nbv3d-scorer-s16-again-s17 tune2d-probe-again-s17 learn-s18 nbv3d-scorer-s18 tune3d-replay-s18 decisions-s18 learn-features-s18 learn-z19-s18 nbv3d-scorer-z19-s18 tune2d-replay-s18 learn2d-s18 nbv2d-scorer-s18)
 for s in "${steps[@]}"; do
   case "$s" in
@@ -674,6 +676,13 @@ for s in "${steps[@]}"; do
       fresh7_run candidate docs/results/learn2d-s22/both.json results/nbv2d-fresh7-both-s23 ;;
     nbv2d-fresh7-both-2-s23)  # session 22's `both:2` scorer on the same episodes (for the record; not up for shipping)
       fresh7_run candidate docs/results/learn2d-s22/both-2.json results/nbv2d-fresh7-both-2-s23 ;;
+    nbv2d-fresh8-s24)  # session 23's rule again on a third unseen set (seed 8): baselines and the shipped 2D scorer,
+      # then `both`, then the rule's verdict
+      python3 -m render.build_abc --out data/abc-fresh8 --objects 20 --seed 8 --workers 1 > results/logs/build-fresh8-s24.log 2>&1
+      fresh8_run candidate,random,even,odd checkpoints/view-scorer-2d.json results/nbv2d-fresh8-s24
+      fresh8_run candidate docs/results/learn2d-s22/both.json results/nbv2d-fresh8-both-s24
+      python3 scripts/shipping_rule.py --new results/nbv2d-fresh8-both-s24 --baselines results/nbv2d-fresh8-s24 \
+        --shipped results/nbv2d-fresh8-s24 > results/logs/shipping-rule-fresh8-s24.txt 2>&1 ;;
     colour3d-s23)  # a colour head for the shipped 3D checkpoint, trained from renderings on its frozen occupancy
       python3 -m model.train --data data/abc --supervision 2d --colour-only --init checkpoints/cpu3d.pt --profile cpu \
         --lr 1e-3 --max-minutes 35 --val-every 250 --out runs/colour3d-s23 --no-progress > results/logs/colour3d-s23.log 2>&1 ;;
