@@ -7,7 +7,10 @@ on another machine, with another IoU evaluation (``--iou-margin``), another orac
 preset, another checkpoint), the mean IoU difference with a paired bootstrap 95% interval over
 objects and the objects on which B beats A. ``--a-policy random`` pairs B's rows of
 ``--policies`` with A's rows of that policy instead (e.g. a new candidate run against an
-earlier run's random episodes: same seeds, same first views). Writes nothing.
+earlier run's random episodes: same seeds, same first views). ``RUN_A1,RUN_A2 RUN_B1,RUN_B2``
+pools pairs of runs on different datasets (the i-th A with the i-th B; objects qualified by their
+pair, since generated sets reuse object ids): one interval over the objects of every set. Writes
+nothing.
 """
 from __future__ import annotations
 
@@ -28,6 +31,14 @@ def load(run: Path) -> dict[tuple, dict]:
         fail(f"{run}: no episodes.csv (not an nbv.run folder)")
     with open(path, newline="") as f:
         return {(r["object"], r["init"], r["policy"], int(r["step"])): r for r in csv.DictReader(f)}
+
+
+def load_pooled(runs: list[Path]) -> dict[tuple, dict]:
+    """The rows of one run keyed as ``load`` does; of several (one per dataset), every object id
+    prefixed by its run's position (``"0:part00003"``), so equal ids of different sets stay apart."""
+    if len(runs) == 1:
+        return load(runs[0])
+    return {(f"{i}:{k[0]}",) + k[1:]: row for i, run in enumerate(runs) for k, row in load(run).items()}
 
 
 def by_object(keys: list[tuple], d: np.ndarray) -> np.ndarray:
@@ -73,14 +84,17 @@ def compare(a: dict[tuple, dict], b: dict[tuple, dict], policies: list[str] | No
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="python -m nbv.compare", description=__doc__.splitlines()[0])
-    p.add_argument("run_a", type=Path)
-    p.add_argument("run_b", type=Path)
+    p.add_argument("run_a", help="an nbv.run folder, or comma-separated folders of different datasets (pooled)")
+    p.add_argument("run_b", help="the same, one per folder of RUN_A, in the same order")
     p.add_argument("--policies", help="comma-separated: compare these policies' rows only")
     p.add_argument("--metric", default="iou", choices=("iou", "psnr"), help="the column compared (psnr: 2D runs)")
     p.add_argument("--a-policy", metavar="POLICY",
                    help="pair B's rows of --policies with RUN_A's rows of this policy (e.g. random)")
     args = p.parse_args(argv)
-    a, b = load(args.run_a), load(args.run_b)
+    runs_a, runs_b = ([Path(x) for x in arg.split(",")] for arg in (args.run_a, args.run_b))
+    if len(runs_a) != len(runs_b):
+        fail(f"RUN_A names {len(runs_a)} folders and RUN_B {len(runs_b)}: pooling pairs them one by one")
+    a, b = load_pooled(runs_a), load_pooled(runs_b)
     policies = [x.strip() for x in args.policies.split(",")] if args.policies else None
     if args.a_policy is not None:
         if policies is None:

@@ -717,6 +717,26 @@ def test_compare_pairs_another_policy_of_run_a():
     assert two["n"] == 2 and np.isclose(two["mean_diff"], 0.15) and (two["wins"], two["objects"]) == (2, 2)
 
 
+def test_compare_pools_runs_of_different_datasets_keeping_equal_object_ids_apart(tmp_path):
+    from nbv.compare import load_pooled
+
+    def write(run, rows):
+        run.mkdir()
+        lines = ["object,init,policy,step,iou,x,y,z"] + [f"{o},0,candidate,2,{v},0,0,1" for o, v in rows]
+        (run / "episodes.csv").write_text("\n".join(lines) + "\n")
+    # the same object id in two sets: B - A is +0.2 in set 0 and -0.1 in set 1 (two objects, not one)
+    write(tmp_path / "a0", [("part0", 0.5)]), write(tmp_path / "b0", [("part0", 0.7)])
+    write(tmp_path / "a1", [("part0", 0.6)]), write(tmp_path / "b1", [("part0", 0.5)])
+    pooled = load_pooled([tmp_path / "a0", tmp_path / "a1"])
+    assert sorted(k[0] for k in pooled) == ["0:part0", "1:part0"]
+    r = run_module("nbv.compare", f"{tmp_path / 'a0'},{tmp_path / 'a1'}", f"{tmp_path / 'b0'},{tmp_path / 'b1'}")
+    assert r.returncode == 0, r.stderr
+    header, columns, line = r.stdout.splitlines()                       # one step: step 2, two rows
+    assert header.startswith("2 shared rows") and line.split()[:2] == ["2", "2"] and "+5.00e-02" in line and line.endswith("1/2")
+    r = run_module("nbv.compare", f"{tmp_path / 'a0'},{tmp_path / 'a1'}", str(tmp_path / "b0"))
+    assert r.returncode != 0 and "pooling" in r.stderr and "Traceback" not in r.stderr
+
+
 def test_compare_takes_the_psnr_column_and_skips_rows_without_it():
     from nbv.compare import compare
     a = {("o", "0", "candidate", 2): {"iou": "0.5", "psnr": "20.0", "x": "0", "y": "0", "z": "1"},
