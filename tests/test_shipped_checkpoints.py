@@ -46,7 +46,8 @@ def test_shipped_view_scorers_load_and_record_how_they_were_fitted(name):
 
 @pytest.mark.parametrize("scorer, run", [("checkpoints/view-scorer.json", "nbv-scorer-z19-s18"),
                                          ("docs/results/learn-s17/view-scorer-s17.json", "nbv-scorer-s17"),
-                                         ("checkpoints/view-scorer-2d.json", "nbv2d-scorer-both-2-s20"),
+                                         ("checkpoints/view-scorer-2d.json", "nbv2d-scorer-both-s22"),
+                                         ("docs/results/learn2d-s20/both-2.json", "nbv2d-scorer-both-2-s20"),
                                          ("docs/results/learn2d-s16/probe-to-tune-2d.json", "nbv2d-scorer-s16"),
                                          ("docs/results/learn-s18/view-scorer.json", "nbv-scorer-s18"),
                                          ("docs/results/learn2d-s19/both.json", "nbv2d-scorer-both-s19")])
@@ -59,21 +60,27 @@ def test_scorer_digests_are_the_ones_their_test_split_runs_recorded(scorer, run)
 
 
 @pytest.mark.parametrize("path", ["checkpoints/view-scorer.json", "checkpoints/view-scorer-2d.json",
-                                  "docs/results/learn2d-s19/both.json"])
+                                  "docs/results/learn2d-s20/both-2.json", "docs/results/learn2d-s19/both.json"])
 def test_view_scorers_refit_from_their_committed_decisions(path):
-    """The shipped 3D and 2D scorers (the 2D one since session 20: IoU gains weighted twice against
-    PSNR gains) and session 19's IoU-and-PSNR 2D scorer are nbv.learn's listwise fits
+    """The shipped 3D and 2D scorers (the 2D one since session 24: session 22's fit to IoU and PSNR
+    gains alike, with the imagined-view features), session 20's 2D scorer (IoU gains weighted twice)
+    and session 19's IoU-and-PSNR 2D scorer are nbv.learn's listwise fits
     of the decisions they name (committed as nbv.learn --export files), to their targets: refitting
     at their cross-validated penalties gives their weights."""
     import numpy as np
 
     from nbv.learn import design_of, fit_listwise, load_decisions, target_of
-    from nbv.scorer import load_scorer
+    from nbv.scorer import FEATURES, load_scorer
     scorer = load_scorer(ROOT / path)
     sources = [ROOT / s for s in scorer.info["train"].split(",")]
     assert all(s.suffix == ".npz" and s.is_file() for s in sources), sources
     data = load_decisions(sources)
     assert len(data["x"]) == scorer.info["train_decisions"]
-    z = design_of(data["x"], scorer.design)
+    # the columns nbv.learn fitted: the features it was given (--features), then every pair column
+    columns = ([FEATURES.index(n) for n in scorer.info["features_used"]]
+               + list(range(len(FEATURES), len(scorer.design.columns))))
+    z = design_of(data["x"], scorer.design, columns)
     y = target_of(data, scorer.info.get("target", "iou"))
-    np.testing.assert_allclose(fit_listwise(z, y, scorer.info["alpha"]), scorer.weights, atol=1e-9)
+    weights = np.zeros(len(scorer.design.columns))
+    weights[columns] = fit_listwise(z, y, scorer.info["alpha"])
+    np.testing.assert_allclose(weights, scorer.weights, atol=1e-9)
