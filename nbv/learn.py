@@ -8,7 +8,9 @@ within the decision, and the products of every pair of ``--interact`` features; 
 standardised within each decision too.
 The default objective is listwise: the weights maximise the expected standardised gain of a
 softmax pick over each decision's candidates (a smooth stand-in for the gain of the top pick),
-minus an L2 penalty; ``--objective ridge`` fits the gains by least squares instead. The penalty's
+minus an L2 penalty; ``--objective listwise-pooled`` centres each decision's gains and divides
+them all by one pooled std instead (the expected gain of the pick itself: decisions with more at
+stake weigh more); ``--objective ridge`` fits the gains by least squares instead. The penalty's
 strength is chosen by object-fold cross validation on the training decisions, scoring what
 matters: the mean IoU gain of the pick.
 
@@ -42,7 +44,8 @@ from nbv.scorer import FEATURES, TRANSFORMS, Design, LearnedScorer, standardise
 from render.cli import fail
 
 TARGETS = ("iou", "psnr", "both")
-ALPHAS = {"ridge": (0.01, 0.1, 1.0, 10.0, 100.0, 1000.0), "listwise": (0.001, 0.01, 0.1, 1.0)}
+ALPHAS = {"ridge": (0.01, 0.1, 1.0, 10.0, 100.0, 1000.0), "listwise": (0.001, 0.01, 0.1, 1.0),
+          "listwise-pooled": (0.001, 0.01, 0.1, 1.0)}
 LISTWISE_STEPS, LISTWISE_LR = 3000, 0.1
 
 
@@ -181,11 +184,17 @@ def fit_ridge(z: np.ndarray, gains: np.ndarray, alpha: float) -> np.ndarray:
     return np.linalg.solve(a.T @ a + alpha * len(z) * np.eye(a.shape[1]), a.T @ y)
 
 
-def fit_listwise(z: np.ndarray, gains: np.ndarray, alpha: float) -> np.ndarray:
+def fit_listwise(z: np.ndarray, gains: np.ndarray, alpha: float, scale: str = "decision") -> np.ndarray:
     """Weights (C,) maximising mean_d sum_j softmax(z_d w)_j y_dj - alpha |w|^2, z (D, N, C): the
-    design columns (design_of), y: per-decision standardised gains (D, N). Plain gradient ascent
-    from w = 0 (deterministic)."""
-    y = np.stack([standardise(g[:, None])[:, 0] for g in gains])         # (D, N)
+    design columns (design_of), y (D, N): the gains standardised within each decision (``scale``
+    "decision": every decision weighs the same) or centred within each and divided by one pooled
+    standard deviation ("pooled": the expected gain of the pick itself, up to that constant, so
+    decisions with more at stake weigh more). Plain gradient ascent from w = 0 (deterministic)."""
+    if scale == "decision":
+        y = np.stack([standardise(g[:, None])[:, 0] for g in gains])     # (D, N)
+    else:
+        y = gains - gains.mean(1, keepdims=True)
+        y = y / max(float(y.std()), 1e-12)
     w = np.zeros(z.shape[-1])
     for _ in range(LISTWISE_STEPS):
         s = z @ w
@@ -196,7 +205,12 @@ def fit_listwise(z: np.ndarray, gains: np.ndarray, alpha: float) -> np.ndarray:
     return w
 
 
-FITS = {"ridge": fit_ridge, "listwise": fit_listwise}
+def fit_listwise_pooled(z: np.ndarray, gains: np.ndarray, alpha: float) -> np.ndarray:
+    """fit_listwise on the pooled scale: every decision's gains centred, all divided by one std."""
+    return fit_listwise(z, gains, alpha, scale="pooled")
+
+
+FITS = {"ridge": fit_ridge, "listwise": fit_listwise, "listwise-pooled": fit_listwise_pooled}
 
 
 def pick_gains(scores: np.ndarray, gains: np.ndarray) -> np.ndarray:

@@ -693,6 +693,19 @@ for s in "${steps[@]}"; do
           docs/results/nbv2d-fresh7-both-s23,docs/results/nbv2d-fresh8-both-s24 --policies candidate --metric $m \
           > results/logs/pooled-fresh-both-vs-shipped-$m-s24.txt 2>&1
       done ;;
+    learn-pooled-s24)  # 3D: the listwise fit on the pooled scale against the per-decision one (19 features, z-scores),
+      # each set held out, fitted on the other two (session 24's adoption rule)
+      d=docs/results/decisions-s21; mkdir -p results/learn-pooled-s24
+      for held in fresh5:fresh5-s17 tune60:features-s16 probe:probe-s16; do
+        train=$(for s in probe-s16 features-s16 fresh5-s17; do [ $s != ${held##*:} ] && echo -n "$d/tune-$s.npz,"; done)
+        for o in listwise listwise-pooled; do
+          python3 -m nbv.learn --train ${train%,} --test $d/tune-${held##*:}.npz --features $F19 --objective $o \
+            --out results/learn-pooled-s24/$o-to-${held%%:*}.json > results/logs/learn-$o-to-${held%%:*}-s24.txt 2>&1
+        done
+        python3 scripts/compare_scorers.py results/learn-pooled-s24/listwise-to-${held%%:*}.json \
+          results/learn-pooled-s24/listwise-pooled-to-${held%%:*}.json $d/tune-${held##*:}.npz >> results/logs/compare-pooled-s24.txt 2>&1
+      done
+      python3 scripts/summarise_learn.py results/learn-pooled-s24/*.json > results/logs/summary-pooled-s24.txt 2>&1 ;;
     colour3d-s23)  # a colour head for the shipped 3D checkpoint, trained from renderings on its frozen occupancy
       python3 -m model.train --data data/abc --supervision 2d --colour-only --init checkpoints/cpu3d.pt --profile cpu \
         --lr 1e-3 --max-minutes 35 --val-every 250 --out runs/colour3d-s23 --no-progress > results/logs/colour3d-s23.log 2>&1 ;;

@@ -8,7 +8,7 @@ import pytest
 import torch
 
 from conftest import run_module
-from nbv.learn import design_of, fit_listwise, fit_ridge, pick_gains, scores_of
+from nbv.learn import design_of, fit_listwise, fit_listwise_pooled, fit_ridge, pick_gains, scores_of
 from nbv.policies import candidate_policy
 from nbv.scorer import (FEATURES, FEATURES_BEFORE_S18, IMAGINED, Design, LearnedScorer, ScorerError, average_ranks, grid_edges,
                         load_scorer, standardise, view_features)
@@ -113,7 +113,8 @@ def test_standardise_is_per_column_and_zero_for_constants():
     assert np.allclose(standardise(x), [[-1, 0], [1, 0]])
 
 
-@pytest.mark.parametrize("fit, alpha", [(fit_ridge, 0.01), (fit_listwise, 0.001)], ids=["ridge", "listwise"])
+@pytest.mark.parametrize("fit, alpha", [(fit_ridge, 0.01), (fit_listwise, 0.001), (fit_listwise_pooled, 0.001)],
+                         ids=["ridge", "listwise", "listwise-pooled"])
 def test_fits_recover_a_planted_ranking(fit, alpha):
     rng = np.random.default_rng(0)
     w_true = np.zeros(len(FEATURES))
@@ -125,6 +126,27 @@ def test_fits_recover_a_planted_ranking(fit, alpha):
     assert np.dot(w, w_true) / np.linalg.norm(w) / np.linalg.norm(w_true) > 0.95
     learned = pick_gains(scores_of(w, z), gains).mean()
     assert learned > 0.9 * gains.max(-1).mean() and learned > gains.mean() + 0.01
+
+
+def test_pooled_listwise_weighs_the_decisions_with_more_at_stake():
+    """Two kinds of decision whose best candidate two different features point to: in 50 the choice
+    is worth 0.1 (feature 0 finds it), in 150 worth 0.001 (feature 1 finds it). Per-decision
+    z-scores weigh every decision alike, so the 150 win; the pooled scale follows the 50 worth
+    more, and its pick gains more IoU in all."""
+    rng = np.random.default_rng(1)
+    x = rng.normal(size=(200, 20, len(FEATURES)))
+    gains = np.zeros((200, 20))
+    best = np.argmax(x[:, :, 0], 1), np.argmax(x[:, :, 1], 1)
+    gains[np.arange(50), best[0][:50]] = 0.1
+    gains[np.arange(50, 200), best[1][50:]] = 0.001
+    z = design_of(x, Design("standardise"))
+    per_decision, pooled = fit_listwise(z, gains, 0.01), fit_listwise_pooled(z, gains, 0.01)
+    assert per_decision[1] > 2 * abs(per_decision[0])                           # the many decisions
+    assert pooled[0] > 2 * abs(pooled[1])                                        # the decisions worth 0.1
+    raw = pick_gains(scores_of(pooled, z), gains).mean(), pick_gains(scores_of(per_decision, z), gains).mean()
+    assert raw[0] > 2 * raw[1]
+    # the pooled scale is one constant: scaling every gain changes nothing
+    assert np.allclose(fit_listwise_pooled(z, 7 * gains, 0.01), pooled)
 
 
 def test_average_ranks_by_hand_ties_share_their_mean_rank():
