@@ -706,6 +706,35 @@ for s in "${steps[@]}"; do
           results/learn-pooled-s24/listwise-pooled-to-${held%%:*}.json $d/tune-${held##*:}.npz >> results/logs/compare-pooled-s24.txt 2>&1
       done
       python3 scripts/summarise_learn.py results/learn-pooled-s24/*.json > results/logs/summary-pooled-s24.txt 2>&1 ;;
+    tune3d-fresh9-s24)  # a fourth set of 3D training decisions: 40 new parts (seed 9) x 2 inits, as tune3d-fresh5-s17
+      python3 -m render.build_abc --out data/abc-fresh9 --objects 40 --seed 9 --workers 1 > results/logs/build-fresh9-s24.log 2>&1
+      python3 -m nbv.tune --data data/abc-fresh9 --checkpoint checkpoints/cpu3d.pt --split all --objects 40 --inits 2 --budget 5 \
+        --search "lambda_s=2,4;lambda_u=1,2;lambda_t=4,8;lambda_d=0.5;lam=0,1" --features --out results/tune-fresh9-s24 \
+        > results/logs/tune-fresh9-s24.log 2>&1
+      mkdir -p docs/results/decisions-s24
+      python3 -m nbv.learn --train results/tune-fresh9-s24 --export docs/results/decisions-s24/tune-fresh9-s24.npz \
+        > results/logs/export-fresh9-s24.txt 2>&1 ;;
+    learn-fresh9-s24)  # session 24's adoption rule: each earlier set held out, fitted on the other two plus fresh9; then all four
+      d=docs/results/decisions-s21 n=docs/results/decisions-s24/tune-fresh9-s24.npz; mkdir -p results/learn-fresh9-s24
+      for held in fresh5:fresh5-s17 tune60:features-s16 probe:probe-s16; do
+        train=$(for s in probe-s16 features-s16 fresh5-s17; do [ $s != ${held##*:} ] && echo -n "$d/tune-$s.npz,"; done)
+        python3 -m nbv.learn --train ${train}$n --test $d/tune-${held##*:}.npz --features $F19 \
+          --out results/learn-fresh9-s24/plus9-to-${held%%:*}.json > results/logs/learn-plus9-to-${held%%:*}-s24.txt 2>&1
+        python3 scripts/compare_scorers.py results/learn-pooled-s24/listwise-to-${held%%:*}.json \
+          results/learn-fresh9-s24/plus9-to-${held%%:*}.json $d/tune-${held##*:}.npz >> results/logs/compare-plus9-s24.txt 2>&1
+      done
+      python3 scripts/summarise_learn.py results/learn-fresh9-s24/plus9-*.json > results/logs/summary-plus9-s24.txt 2>&1
+      python3 -m nbv.learn --train $d/tune-probe-s16.npz,$d/tune-features-s16.npz,$d/tune-fresh5-s17.npz,$n --features $F19 \
+        --out results/learn-fresh9-s24/view-scorer.json > results/logs/learn-four-sets-s24.txt 2>&1 ;;
+    nbv3d-scorer-fresh9-s24)  # the four-set scorer on the test split (candidate, 20 x 10) against the shipped scorer's run
+      python3 -m nbv.run --preset tuned-3d --scorer results/learn-fresh9-s24/view-scorer.json --policies candidate \
+        --out results/nbv-scorer-fresh9-s24 > results/logs/nbv-scorer-fresh9-s24.log 2>&1
+      for a in candidate random even odd oracle; do
+        python3 -m nbv.compare docs/results/nbv-default-s14 results/nbv-scorer-fresh9-s24 --policies candidate \
+          --a-policy $a > results/logs/compare-scorer-fresh9-vs-$a-s24.txt 2>&1
+      done
+      python3 -m nbv.compare docs/results/nbv-scorer-z19-s18 results/nbv-scorer-fresh9-s24 --policies candidate \
+        > results/logs/compare-scorer-fresh9-vs-shipped-s24.txt 2>&1 ;;
     colour3d-s23)  # a colour head for the shipped 3D checkpoint, trained from renderings on its frozen occupancy
       python3 -m model.train --data data/abc --supervision 2d --colour-only --init checkpoints/cpu3d.pt --profile cpu \
         --lr 1e-3 --max-minutes 35 --val-every 250 --out runs/colour3d-s23 --no-progress > results/logs/colour3d-s23.log 2>&1 ;;
