@@ -726,15 +726,6 @@ for s in "${steps[@]}"; do
       python3 scripts/summarise_learn.py results/learn-fresh9-s24/plus9-*.json > results/logs/summary-plus9-s24.txt 2>&1
       python3 -m nbv.learn --train $d/tune-probe-s16.npz,$d/tune-features-s16.npz,$d/tune-fresh5-s17.npz,$n --features $F19 \
         --out results/learn-fresh9-s24/view-scorer.json > results/logs/learn-four-sets-s24.txt 2>&1 ;;
-    nbv3d-scorer-fresh9-s24)  # the four-set scorer on the test split (candidate, 20 x 10) against the shipped scorer's run
-      python3 -m nbv.run --preset tuned-3d --scorer results/learn-fresh9-s24/view-scorer.json --policies candidate \
-        --out results/nbv-scorer-fresh9-s24 > results/logs/nbv-scorer-fresh9-s24.log 2>&1
-      for a in candidate random even odd oracle; do
-        python3 -m nbv.compare docs/results/nbv-default-s14 results/nbv-scorer-fresh9-s24 --policies candidate \
-          --a-policy $a > results/logs/compare-scorer-fresh9-vs-$a-s24.txt 2>&1
-      done
-      python3 -m nbv.compare docs/results/nbv-scorer-z19-s18 results/nbv-scorer-fresh9-s24 --policies candidate \
-        > results/logs/compare-scorer-fresh9-vs-shipped-s24.txt 2>&1 ;;
     colour3d-s23)  # a colour head for the shipped 3D checkpoint, trained from renderings on its frozen occupancy
       python3 -m model.train --data data/abc --supervision 2d --colour-only --init checkpoints/cpu3d.pt --profile cpu \
         --lr 1e-3 --max-minutes 35 --val-every 250 --out runs/colour3d-s23 --no-progress > results/logs/colour3d-s23.log 2>&1 ;;
