@@ -44,8 +44,8 @@ from nbv.scorer import FEATURES, TRANSFORMS, Design, LearnedScorer, standardise
 from render.cli import fail
 
 TARGETS = ("iou", "psnr", "both")
-ALPHAS = {"ridge": (0.01, 0.1, 1.0, 10.0, 100.0, 1000.0), "listwise": (0.001, 0.01, 0.1, 1.0),
-          "listwise-pooled": (0.001, 0.01, 0.1, 1.0)}
+ALPHAS = {"ridge": (0.01, 0.1, 1.0, 10.0, 100.0, 1000.0), "listwise": (0.001, 0.01, 0.1, 1.0)}
+ALPHAS["listwise-pooled"] = ALPHAS["listwise"]
 LISTWISE_STEPS, LISTWISE_LR = 3000, 0.1
 
 
@@ -245,18 +245,28 @@ def cross_validate(data: dict, z: np.ndarray, folds: int, objective: str, target
     return out
 
 
+def fitted_columns(features: list[str], design: Design) -> list[int]:
+    """Indices into design.columns that a fit on ``features`` uses: theirs, then every pair column."""
+    return [FEATURES.index(n) for n in features] + list(range(len(FEATURES), len(design.columns)))
+
+
+def fit_at(data: dict, features: list[str], objective: str, design: Design, target: str, alpha: float) -> np.ndarray:
+    """Weights over design.columns (0 for FEATURES outside ``features``) fitted to ``target`` on all
+    of ``data`` at penalty ``alpha``."""
+    columns = fitted_columns(features, design)
+    weights = np.zeros(len(design.columns))
+    weights[columns] = FITS[objective](design_of(data["x"], design, columns), target_of(data, target), alpha)
+    return weights
+
+
 def fit_cross_validated(data: dict, features: list[str], folds: int, objective: str,
                         design: Design = Design(), target: str = "iou") -> tuple:
-    """Weights over design.columns (0 for FEATURES outside ``features``; every pair column of the
-    design is used) fitted to ``target`` (TARGETS) on all of ``data`` at the penalty with the best
-    cross-validated target value of the pick; that penalty and every one's value."""
-    columns = [FEATURES.index(n) for n in features] + list(range(len(FEATURES), len(design.columns)))
-    z = design_of(data["x"], design, columns)
+    """Weights over design.columns (fit_at) at the penalty with the best cross-validated target
+    value of the pick; that penalty and every one's value."""
+    z = design_of(data["x"], design, fitted_columns(features, design))
     cv = cross_validate(data, z, folds, objective, target)
     alpha = max(cv, key=cv.get)
-    weights = np.zeros(len(design.columns))
-    weights[columns] = FITS[objective](z, target_of(data, target), alpha)
-    return weights, alpha, cv
+    return fit_at(data, features, objective, design, target, alpha), alpha, cv
 
 
 def per_object_diffs(a: np.ndarray, b: np.ndarray, objects: np.ndarray) -> np.ndarray:

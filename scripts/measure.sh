@@ -685,10 +685,10 @@ for s in "${steps[@]}"; do
         --shipped results/nbv2d-fresh8-s24 > results/logs/shipping-rule-fresh8-s24.txt 2>&1 ;;
     pooled-both-s24)  # `both` against the shipped 2D scorer pooled over the test split and the two unseen sets (600
       # episodes; reported beside session 24's rule, not deciding); from the committed copies
-      local_a=docs/results/nbv2d-scorer-both-2-s20,docs/results/nbv2d-fresh7-s23,docs/results/nbv2d-fresh8-s24
-      local_b=docs/results/nbv2d-scorer-both-s22,docs/results/nbv2d-fresh7-both-s23,docs/results/nbv2d-fresh8-both-s24
+      shipped_runs=docs/results/nbv2d-scorer-both-2-s20,docs/results/nbv2d-fresh7-s23,docs/results/nbv2d-fresh8-s24
+      both_runs=docs/results/nbv2d-scorer-both-s22,docs/results/nbv2d-fresh7-both-s23,docs/results/nbv2d-fresh8-both-s24
       for m in iou psnr; do
-        python3 -m nbv.compare $local_a $local_b --policies candidate --metric $m > results/logs/pooled-both-vs-shipped-$m-s24.txt 2>&1
+        python3 -m nbv.compare $shipped_runs $both_runs --policies candidate --metric $m > results/logs/pooled-both-vs-shipped-$m-s24.txt 2>&1
         python3 -m nbv.compare docs/results/nbv2d-fresh7-s23,docs/results/nbv2d-fresh8-s24 \
           docs/results/nbv2d-fresh7-both-s23,docs/results/nbv2d-fresh8-both-s24 --policies candidate --metric $m \
           > results/logs/pooled-fresh-both-vs-shipped-$m-s24.txt 2>&1

@@ -69,18 +69,13 @@ def test_view_scorers_refit_from_their_committed_decisions(path):
     at their cross-validated penalties gives their weights."""
     import numpy as np
 
-    from nbv.learn import design_of, fit_listwise, load_decisions, target_of
-    from nbv.scorer import FEATURES, load_scorer
+    from nbv.learn import fit_at, load_decisions
+    from nbv.scorer import load_scorer
     scorer = load_scorer(ROOT / path)
     sources = [ROOT / s for s in scorer.info["train"].split(",")]
     assert all(s.suffix == ".npz" and s.is_file() for s in sources), sources
     data = load_decisions(sources)
     assert len(data["x"]) == scorer.info["train_decisions"]
-    # the columns nbv.learn fitted: the features it was given (--features), then every pair column
-    columns = ([FEATURES.index(n) for n in scorer.info["features_used"]]
-               + list(range(len(FEATURES), len(scorer.design.columns))))
-    z = design_of(data["x"], scorer.design, columns)
-    y = target_of(data, scorer.info.get("target", "iou"))
-    weights = np.zeros(len(scorer.design.columns))
-    weights[columns] = fit_listwise(z, y, scorer.info["alpha"])
+    info = scorer.info      # the features nbv.learn was given (--features), its objective, target and penalty
+    weights = fit_at(data, info["features_used"], info["objective"], scorer.design, info.get("target", "iou"), info["alpha"])
     np.testing.assert_allclose(weights, scorer.weights, atol=1e-9)
