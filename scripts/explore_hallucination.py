@@ -87,11 +87,12 @@ def save_rows(rows: list[dict], out: Path | None) -> None:
         print(f"signals -> {out}")
 
 
-def replay_decisions(files: list[Path], data: Path, model, grid: int):
+def replay_decisions(files: list[Path], data: Path, model, grid: int, iou_points: int = 1000):
     """Replay nbv.tune --features episodes (saved ``files``) from their seeds: yields, per decision,
     (file, the saved decision, the decision field (a CachedField, the acquired views in), its
-    candidates (20, 3), checked against the saved ones); the episode then goes on at random, as
-    the search did. Prints each file's progress."""
+    candidates (20, 3), checked against the saved ones, the Episode (its ground truth, with
+    ``iou_points`` IoU points), the init); the episode then goes on at random, as the search did.
+    Prints each file's progress."""
     from nbv.fields import CachedField, ModelField
     from nbv.policies import admissible_positions
     from nbv.run import Episode, acquire, first_position, policy_rng
@@ -100,7 +101,7 @@ def replay_decisions(files: list[Path], data: Path, model, grid: int):
         saved = json.loads(f.read_text())
         first = saved["decisions"][0]
         oid, init, seed = first["object"], first["init"], saved["seed"]
-        ep = Episode(data / "objects" / oid, 1000)
+        ep = Episode(data / "objects" / oid, iou_points)
         field_ = CachedField(ModelField(model), grid)
         rng = policy_rng(oid, init, "tune", seed)
         pos = first_position(oid, init, seed)
@@ -110,7 +111,7 @@ def replay_decisions(files: list[Path], data: Path, model, grid: int):
             cands = admissible_positions(rng, np.array(acquired), 20)
             if not np.allclose(cands, d["candidates"]):
                 fail(f"{f}: step {d['step']}: the replayed candidates are not the saved ones")
-            yield f, d, field_, cands
+            yield f, d, field_, cands, ep, init
             done += 1
             pick = cands[int(rng.integers(len(cands)))]
             acquire(ep, field_, init, pick)
@@ -141,7 +142,7 @@ def main(argv=None) -> int:
     n = args.grid
     c = torch.linspace(-0.4, 0.4, n)
     grid_pts = torch.stack(torch.meshgrid(c, c, c, indexing="ij"), -1).reshape(-1, 3)
-    for f, d, field_, cands in replay_decisions(files, args.data, model, args.grid):
+    for f, d, field_, cands, *_ in replay_decisions(files, args.data, model, args.grid):
         base = field_.field
         with torch.no_grad():
             before = base.occupancy_fixed("cached-grid", grid_pts)

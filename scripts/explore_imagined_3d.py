@@ -104,7 +104,7 @@ def main(argv=None) -> int:
              f"--colour-only --init checkpoints/cpu3d.pt)")
     torch.set_num_threads(2)
     rows = []
-    for _, d, field_, cands in replay_decisions(files, args.data, model, args.grid):
+    for _, d, field_, cands, *_ in replay_decisions(files, args.data, model, args.grid):
         if args.imagine == "model":
             imagined = ImaginedViews(field_)
             signals = [imagined.features(c) for c in cands]

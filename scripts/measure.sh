@@ -735,6 +735,9 @@ for s in "${steps[@]}"; do
     recon-colour3d-s23)  # that head's PSNR on the test split (recon2d-full-s12's protocol; not the 2D setting: 3D-supervised occupancy)
       python3 -m eval.recon --data data/abc --checkpoint runs/colour3d-s23/best.pt --split test \
         --out results/recon-colour3d-s23 --mc-resolution 32 --meshes 2 > results/logs/recon-colour3d-s23.txt 2>&1 ;;
+    gain-ceiling-s25)  # how much of the one-step gap a policy that does not see the capture can reach: 40 fresh9 episodes
+      python3 scripts/explore_gain_ceiling.py --data data/abc-fresh9 --decisions results/tune-fresh9-s24 --episodes 40 \
+        --jitter 5,15 --out results/gain-ceiling-fresh9-0-40.npz > results/logs/gain-ceiling-s25.txt 2>&1 ;;
     psnr-split-s19)  # where the shipped 2D checkpoint's PSNR error lies (6 test objects x 3 targets, K = 5)
       python3 scripts/psnr_error_split.py --data data/abc --checkpoint checkpoints/cpu2d.pt --split test --objects 6 \
         > results/logs/psnr-split-s19.txt 2>&1 ;;
