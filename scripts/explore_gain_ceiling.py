@@ -33,11 +33,28 @@ import torch
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from explore_hallucination import episode_files, replay_decisions, save_rows  # noqa: E402
+from explore_hallucination import add_replay_args, load_replay, replay_decisions, save_rows, saved_features  # noqa: E402
 from render.cli import fail  # noqa: E402
 
 GAIN_TOLERANCE = 1e-6
 """Largest |re-measured - saved| IoU gain accepted: the replay must reproduce the search."""
+
+
+SIGNALS = ("u_tuned", "scorer", "points", "reseeded", "reseeded_same_points")
+"""The signals besides the jitters, in print order."""
+
+
+def load_rows(path: Path) -> list[dict]:
+    """The per-decision rows of an earlier --out (a one-line error if it is not one)."""
+    try:
+        data = np.load(path)
+        keys = list(data.files)
+        rows = [{k: data[k][i] for k in keys} for i in range(len(data["gains"]))]
+    except (OSError, KeyError, ValueError) as exc:
+        fail(f"--from {path}: not an explore_gain_ceiling.py --out file ({exc})")
+    for r in rows:
+        r["step"], r["object"] = int(r["step"]), str(r["object"])
+    return rows
 
 
 def turned(position: np.ndarray, degrees: float, rng: np.random.Generator) -> np.ndarray:
@@ -84,6 +101,15 @@ def print_ceiling(rows: list[dict], names) -> None:
     for n in names:
         p, g, rho = by[(n, "all")]
         print(f"{n:>14}{p:>+9.4f}{100 * g:>6.1f}%{rho:>+7.3f}" + "".join(f"{by[(n, s)][0]:>+9.4f}{100 * by[(n, s)][1]:>6.1f}%" for s in steps))
+    if "reseeded" in names:
+        share = by[("reseeded", "all")][1]
+        print(f"\nGaussian model: a pick by one independent realisation closes rho of the gap, the expected gain known "
+              f"exactly sqrt(rho): ceiling of a policy that does not see the capture ~ sqrt({share:.3f}) = "
+              f"{np.sqrt(max(share, 0.0)):.3f}" + "".join(f"; step {s}: {np.sqrt(max(by[('reseeded', s)][1], 0.0)):.3f}"
+                                                        for s in steps))
+        pearson = np.nanmean([np.corrcoef(r["gains"], r["reseeded"])[0, 1] for r in rows])
+        print(f"the same from the correlation: mean Pearson of the oracle's and the reseeded gains {pearson:.3f}, "
+              f"sqrt {np.sqrt(max(pearson, 0.0)):.3f}")
     objects = np.array([r["object"] for r in rows])
     rand = np.array([r["gains"].mean() for r in rows])
     print("\npick minus random, paired bootstrap 95% interval over objects")
@@ -95,33 +121,28 @@ def print_ceiling(rows: list[dict], names) -> None:
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--data", type=Path, default=Path("data/abc-fresh9"))
-    p.add_argument("--decisions", type=Path, default=Path("results/tune-fresh9-s24"))
-    p.add_argument("--checkpoint", type=Path, default=Path("checkpoints/cpu3d.pt"))
+    add_replay_args(p, "data/abc-fresh9", "results/tune-fresh9-s24", "checkpoints/cpu3d.pt")
+    p.set_defaults(episodes=80)
     p.add_argument("--scorer", type=Path, default=Path("checkpoints/view-scorer.json"))
-    p.add_argument("--episodes", type=int, default=80)
-    p.add_argument("--skip", type=int, default=0, help="start after this many episodes (sorted by name)")
     p.add_argument("--jitter", default="5,15", help="comma-separated pose turns in degrees")
     p.add_argument("--iou-points", type=int, default=20000, help="the search's IoU points (nbv.tune --iou-points)")
-    p.add_argument("--grid", type=int, default=32, help="the decision grid of the search (nbv.tune --grid)")
-    p.add_argument("--out", type=Path, default=None, help="write every decision's gains to this .npz")
+    p.add_argument("--from", dest="from_npz", type=Path, default=None,
+                   help="print the tables of an earlier run's --out instead of measuring")
     args = p.parse_args(argv)
+    if args.from_npz is not None:
+        rows = load_rows(args.from_npz)
+        print_ceiling(rows, [k for k in SIGNALS if k in rows[0]]
+                      + sorted((k for k in rows[0] if k.startswith("jitter-")), key=lambda k: float(k[len("jitter-"):])))
+        return 0
     try:
         jitters = [float(x) for x in args.jitter.split(",") if x.strip()]
     except ValueError:
         fail(f"--jitter {args.jitter!r}: give degrees, e.g. 5,15")
-    from model.checkpoint import CheckpointError, load_model
     from model.inference import iou
     from nbv.run import capture_at
-    from nbv.scorer import FEATURES, ScorerError, load_scorer
+    from nbv.scorer import FEATURES
     from render.camera import stable_seed
-    files = episode_files(args.decisions, args.skip, args.episodes)
-    try:
-        model, _ = load_model(args.checkpoint)
-        scorer = load_scorer(args.scorer)
-    except (CheckpointError, ScorerError) as exc:
-        fail(str(exc))
-    torch.set_num_threads(2)
+    files, model, scorer = load_replay(args, args.scorer)
     n = args.iou_points
     rows = []
     for _, d, field_, cands, ep, init in replay_decisions(files, args.data, model, args.grid, iou_points=2 * n):
@@ -148,8 +169,7 @@ def main(argv=None) -> int:
         if off > GAIN_TOLERANCE:
             fail(f"{d['object']} init {init} step {d['step']}: re-measured gains differ from the saved ones by {off:.1e}")
         reseeded = gains_of(lambda c: ep.capture(c, stable_seed(ep.object_id, init, "capture-reseeded", *np.round(c, 6))))
-        x = np.array(d["features"], np.float64)
-        x = np.concatenate([x, np.full((len(x), len(FEATURES) - x.shape[1]), np.nan)], 1)   # recorded before session 22
+        x = saved_features(d)
         row = {"gains": oracle[0], "points": oracle[1], "reseeded": reseeded[1], "reseeded_same_points": reseeded[0],
                "u_tuned": x[:, FEATURES.index("u_tuned")], "scorer": scorer.score(x),
                "step": d["step"], "object": d["object"]}
@@ -159,7 +179,7 @@ def main(argv=None) -> int:
             by_cand = {tuple(np.round(c, 9)): t for c, t in zip(cands, turned_cands)}
             row[f"jitter-{deg:g}"] = gains_of(lambda c: capture_at(ep, init, by_cand[tuple(np.round(c, 9))]))[1]
         rows.append(row)
-    names = ["u_tuned", "scorer", "points", "reseeded", "reseeded_same_points"] + [f"jitter-{deg:g}" for deg in jitters]
+    names = list(SIGNALS) + [f"jitter-{deg:g}" for deg in jitters]
     print_ceiling(rows, names)
     save_rows(rows, args.out)
     return 0

@@ -119,25 +119,48 @@ def replay_decisions(files: list[Path], data: Path, model, grid: int, iou_points
         print(f"{f.name}: {done} decisions, {time.perf_counter() - t0:.0f} s", flush=True)
 
 
-def main(argv=None) -> int:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--data", type=Path, default=Path("data/abc-probe"))
-    p.add_argument("--decisions", type=Path, default=Path("results/tune2d-probe-psnr-s19-s21"))
-    p.add_argument("--checkpoint", type=Path, default=Path("checkpoints/cpu2d.pt"))
+def add_replay_args(p: argparse.ArgumentParser, data: str, decisions: str, checkpoint: str) -> None:
+    """The arguments of every replay exploration: where the decisions, their parts and the model are,
+    which episodes, the search's decision grid and the .npz to write."""
+    p.add_argument("--data", type=Path, default=Path(data))
+    p.add_argument("--decisions", type=Path, default=Path(decisions))
+    p.add_argument("--checkpoint", type=Path, default=Path(checkpoint))
     p.add_argument("--episodes", type=int, default=10)
     p.add_argument("--skip", type=int, default=0, help="start after this many episodes (sorted by name)")
-    p.add_argument("--out", type=Path, default=None, help="write every decision's signals and gains to this .npz")
-    p.add_argument("--resolution", type=int, default=32)
     p.add_argument("--grid", type=int, default=32, help="the decision grid of the search (nbv.tune --grid)")
-    args = p.parse_args(argv)
+    p.add_argument("--out", type=Path, default=None, help="write every decision's signals and gains to this .npz")
+
+
+def load_replay(args, scorer: Path | None = None):
+    """(the episode files, the model, the scorer or None) of :func:`add_replay_args`' ``args``; a
+    one-line error for a bad checkpoint or scorer. Sets two threads."""
     from model.checkpoint import CheckpointError, load_model
-    from nbv.scorer import FEATURES
+    from nbv.scorer import ScorerError, load_scorer
     files = episode_files(args.decisions, args.skip, args.episodes)
     try:
         model, _ = load_model(args.checkpoint)
-    except CheckpointError as exc:
+        scorer_ = load_scorer(scorer) if scorer is not None else None
+    except (CheckpointError, ScorerError) as exc:
         fail(str(exc))
     torch.set_num_threads(2)
+    return files, model, scorer_
+
+
+def saved_features(decision: dict) -> np.ndarray:
+    """(20, F) a saved decision's features in this version's nbv.scorer.FEATURES, NaN for those
+    recorded after it was searched."""
+    from nbv.scorer import FEATURES
+    x = np.array(decision["features"], np.float64)
+    return np.concatenate([x, np.full((len(x), len(FEATURES) - x.shape[1]), np.nan)], 1)
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    add_replay_args(p, "data/abc-probe", "results/tune2d-probe-psnr-s19-s21", "checkpoints/cpu2d.pt")
+    p.add_argument("--resolution", type=int, default=32)
+    args = p.parse_args(argv)
+    from nbv.scorer import FEATURES
+    files, model, _ = load_replay(args)
     rows = []
     n = args.grid
     c = torch.linspace(-0.4, 0.4, n)
@@ -153,7 +176,7 @@ def main(argv=None) -> int:
                 base.pop_view()
                 change.append(float((after - before).abs().mean()))
                 flips.append(float(((after > 0.5) != (before > 0.5)).double().mean()))
-        x = np.array(d["features"])
+        x = saved_features(d)
         rows.append({"gains": np.array(d["gains"]), "psnr": np.array(d["psnr_gains"]), "change": np.array(change),
                      "flips": np.array(flips), "u_tuned": x[:, FEATURES.index("u_tuned")],
                      "u_sil": x[:, FEATURES.index("u_sil")], "step": d["step"], "object": d["object"]})

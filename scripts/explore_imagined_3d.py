@@ -34,7 +34,8 @@ import torch
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from explore_hallucination import episode_files, print_signal_table, replay_decisions, save_rows  # noqa: E402
+from explore_hallucination import (add_replay_args, load_replay, print_signal_table, replay_decisions,  # noqa: E402
+                                   save_rows, saved_features)
 from render.cli import fail  # noqa: E402
 
 GREY = 0.5
@@ -76,33 +77,20 @@ def warped_image(field_, position: np.ndarray, resolution: int, samples: int) ->
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--data", type=Path, default=Path("data/abc-probe"))
-    p.add_argument("--decisions", type=Path, default=Path("results/tune-probe-s16-s21"))
-    p.add_argument("--checkpoint", type=Path, default=Path("checkpoints/cpu3d.pt"))
+    add_replay_args(p, "data/abc-probe", "results/tune-probe-s16-s21", "checkpoints/cpu3d.pt")
     p.add_argument("--scorer", type=Path, default=Path("checkpoints/view-scorer.json"))
-    p.add_argument("--episodes", type=int, default=10)
-    p.add_argument("--skip", type=int, default=0, help="start after this many episodes (sorted by name)")
     p.add_argument("--resolution", type=int, default=32)
     p.add_argument("--samples", type=int, default=64)
-    p.add_argument("--grid", type=int, default=32, help="the decision grid of the search (nbv.tune --grid)")
-    p.add_argument("--out", type=Path, default=None, help="write every decision's signals and gains to this .npz")
     p.add_argument("--imagine", choices=("warp", "model"), default="warp",
                    help="warp: the acquired images through the predicted surface; model: the checkpoint's own render "
                         "(a 3d+colour checkpoint)")
     args = p.parse_args(argv)
-    from model.checkpoint import CheckpointError, load_model
     from nbv.imagined import GridChange, ImaginedViews
-    from nbv.scorer import FEATURES, ScorerError, load_scorer
-    files = episode_files(args.decisions, args.skip, args.episodes)
-    try:
-        model, _ = load_model(args.checkpoint)
-        scorer = load_scorer(args.scorer)
-    except (CheckpointError, ScorerError) as exc:
-        fail(str(exc))
+    from nbv.scorer import FEATURES
+    files, model, scorer = load_replay(args, args.scorer)
     if args.imagine == "model" and not model.cfg.colour_head:
         fail(f"--imagine model: {args.checkpoint} has no colour head (train one: python -m model.train --supervision 2d "
              f"--colour-only --init checkpoints/cpu3d.pt)")
-    torch.set_num_threads(2)
     rows = []
     for _, d, field_, cands, *_ in replay_decisions(files, args.data, model, args.grid):
         if args.imagine == "model":
@@ -111,8 +99,7 @@ def main(argv=None) -> int:
         else:
             grid_change = GridChange(field_)
             signals = [grid_change.change(*warped_image(field_, c, args.resolution, args.samples)) for c in cands]
-        x = np.array(d["features"], np.float64)
-        x = np.concatenate([x, np.full((len(x), len(FEATURES) - x.shape[1]), np.nan)], 1)   # recorded before session 22
+        x = saved_features(d)
         rows.append({"gains": np.array(d["gains"]), "psnr": np.full(len(cands), np.nan),
                      "imagined_change": np.array([s["imagined_change"] for s in signals]),
                      "imagined_flips": np.array([s["imagined_flips"] for s in signals]),
