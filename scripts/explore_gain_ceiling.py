@@ -85,6 +85,18 @@ def ceiling_rows(rows: list[dict], names) -> list[tuple]:
     return out
 
 
+def share_interval(rows: list[dict], name: str, resamples: int = 2000, seed: int = 0) -> tuple[float, float]:
+    """95 % interval of ``name``'s share of the gap, objects resampled (the share of the resampled means)."""
+    objects = sorted({r["object"] for r in rows})
+    per = {o: [r for r in rows if r["object"] == o] for o in objects}
+    sums = np.array([[sum(r["gains"][int(np.argmax(r[name]))] for r in per[o]), sum(r["gains"].mean() for r in per[o]),
+                      sum(r["gains"].max() for r in per[o])] for o in objects])            # (O, 3): pick, random, oracle
+    rng = np.random.default_rng(seed)
+    boot = sums[rng.integers(0, len(objects), size=(resamples, len(objects)))].sum(1)    # (B, 3)
+    shares = (boot[:, 0] - boot[:, 1]) / (boot[:, 2] - boot[:, 1])
+    return float(np.percentile(shares, 2.5)), float(np.percentile(shares, 97.5))
+
+
 def print_ceiling(rows: list[dict], names) -> None:
     """The table of :func:`ceiling_rows`, and each pick minus random with a paired bootstrap over objects."""
     from nbv.learn import per_object_diffs
@@ -103,6 +115,9 @@ def print_ceiling(rows: list[dict], names) -> None:
         print(f"{n:>14}{p:>+9.4f}{100 * g:>6.1f}%{rho:>+7.3f}" + "".join(f"{by[(n, s)][0]:>+9.4f}{100 * by[(n, s)][1]:>6.1f}%" for s in steps))
     if "reseeded" in names:
         share = by[("reseeded", "all")][1]
+        lo, hi = share_interval(rows, "reseeded")
+        print(f"\nreseeded share of the gap {share:.3f}, 95% interval over objects [{lo:.3f}, {hi:.3f}]"
+              f" (sqrt: [{np.sqrt(max(lo, 0.0)):.3f}, {np.sqrt(max(hi, 0.0)):.3f}])", end="")
         print(f"\nGaussian model: a pick by one independent realisation closes rho of the gap, the expected gain known "
               f"exactly sqrt(rho): ceiling of a policy that does not see the capture ~ sqrt({share:.3f}) = "
               f"{np.sqrt(max(share, 0.0)):.3f}" + "".join(f"; step {s}: {np.sqrt(max(by[('reseeded', s)][1], 0.0)):.3f}"
