@@ -231,11 +231,14 @@ def main(argv=None) -> int:
         train_cfg = replace(train_cfg, lr=args.lr)
     if args.lr_decay:
         train_cfg = replace(train_cfg, lr_decay_start=args.lr_decay[0], lr_decay_end=args.lr_decay[1])
+    from render.dataset import read_manifest
+    try:
+        manifest = read_manifest(args.data)    # before --out is created: a wrong --data leaves nothing behind
+    except (FileNotFoundError, ValueError) as exc:
+        fail(str(exc))
     if rank == 0:
         check_writable_dir(args.out, "--out")
     try:
-        from render.dataset import read_manifest
-        manifest = read_manifest(args.data)
         train_objs = load_split(args.data, "train", args.train_objects, progress=rank == 0 and not args.no_progress)
         extra_info = extra_datasets(args.data, manifest, args.extra_data)
         for root in args.extra_data:

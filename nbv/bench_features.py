@@ -15,13 +15,13 @@ from pathlib import Path
 
 import numpy as np
 
-from render.cli import fail, peak_memory_mib
+from render.cli import fail, peak_memory_mib, shipped_path
 
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="python -m nbv.bench_features", description=__doc__.splitlines()[0])
     p.add_argument("--data", type=Path, default=Path("data/abc"))
-    p.add_argument("--checkpoint", type=Path, default=Path("checkpoints/cpu3d.pt"))
+    p.add_argument("--checkpoint", type=Path, default=shipped_path("checkpoints/cpu3d.pt"))
     p.add_argument("--split", default="test", help="the objects to replay: train, val, test or all")
     p.add_argument("--episodes", type=int, default=2)
     p.add_argument("--budget", type=int, default=5, help="decisions per episode = budget - 1 (K = 1..budget-1)")

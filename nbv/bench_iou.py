@@ -20,13 +20,13 @@ from pathlib import Path
 
 import numpy as np
 
-from render.cli import peak_memory_mib
+from render.cli import peak_memory_mib, shipped_path
 
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="python -m nbv.bench_iou", description=__doc__.splitlines()[0])
     p.add_argument("--data", type=Path, default=Path("data/abc"))
-    p.add_argument("--checkpoint", type=Path, default=Path("checkpoints/cpu3d.pt"))
+    p.add_argument("--checkpoint", type=Path, default=shipped_path("checkpoints/cpu3d.pt"))
     p.add_argument("--episodes", type=int, default=4, help="test objects, one episode each")
     p.add_argument("--budget", type=int, default=5)
     p.add_argument("--grid", type=int, default=32)

@@ -27,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-from render.cli import margin_arg, peak_memory_mib, positive_int
+from render.cli import margin_arg, peak_memory_mib, positive_int, shipped_path
 
 
 def _ints(text: str) -> list[int]:
@@ -83,7 +83,7 @@ def spin_table(args, captures: int = 12, points: int = 5000) -> int:
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="python -m nbv.bench_oracle", description=__doc__.splitlines()[0])
     p.add_argument("--data", type=Path, default=Path("data/abc"))
-    p.add_argument("--checkpoint", type=Path, default=Path("checkpoints/cpu3d.pt"))
+    p.add_argument("--checkpoint", type=Path, default=shipped_path("checkpoints/cpu3d.pt"))
     p.add_argument("--episodes", type=positive_int, default=10, help="test objects, one episode each")
     p.add_argument("--budget", type=positive_int, default=5)
     p.add_argument("--oracle-points", type=positive_int, default=20000)

@@ -21,13 +21,13 @@ from pathlib import Path
 
 import numpy as np
 
-from render.cli import fail, peak_memory_mib
+from render.cli import fail, peak_memory_mib, shipped_path
 
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="python -m nbv.bench_psnr", description=__doc__.splitlines()[0])
     p.add_argument("--data", type=Path, default=Path("data/abc"))
-    p.add_argument("--checkpoint", type=Path, default=Path("checkpoints/cpu2d.pt"))
+    p.add_argument("--checkpoint", type=Path, default=shipped_path("checkpoints/cpu2d.pt"))
     p.add_argument("--episodes", type=int, default=2, help="test objects, one episode each")
     p.add_argument("--inputs", default="1,2,3", help="K: acquired views before the candidates, comma-separated")
     p.add_argument("--candidates", type=int, default=4, help="candidates per reconstruction")

@@ -21,7 +21,7 @@ import numpy as np
 import torch
 
 from nbv.policies import CANDIDATES, POLICIES
-from render.cli import check_writable_dir, fail, margin_arg, positive_int, shard_arg
+from render.cli import check_writable_dir, fail, margin_arg, positive_int, shard_arg, shipped_path
 
 FIELDS = ["object", "init", "policy", "step", "iou", "seconds", "x", "y", "z", "uncertainty",
           "candidate_uncertainty", "psnr"]   # psnr: 2D models only (empty for 3D)
@@ -32,7 +32,7 @@ MAX_BUDGET = 40  # the candidate pool (20 of 1000 draws, spaced) stays meaningfu
 def parse_args(argv=None):
     p = argparse.ArgumentParser(prog="python -m nbv.run", description=__doc__.splitlines()[0])
     p.add_argument("--data", type=Path, default=Path("data/abc"))
-    p.add_argument("--checkpoint", type=Path, default=Path("checkpoints/cpu3d.pt"))
+    p.add_argument("--checkpoint", type=Path, default=shipped_path("checkpoints/cpu3d.pt"))
     p.add_argument("--split", default="test", choices=("train", "val", "test", "all"))
     p.add_argument("--policies", default="candidate,gradient,random,even,odd,oracle")
     p.add_argument("--inits", type=positive_int, default=10)

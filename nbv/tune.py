@@ -51,7 +51,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from render.cli import check_writable_dir, fail, positive_int
+from render.cli import check_writable_dir, fail, positive_int, shipped_path
 
 GRID = {"lambda_s": (0.5, 1.0, 2.0, 4.0), "lambda_u": (1.0, 2.0, 4.0, 6.0), "lambda_t": (2.0, 4.0, 8.0),
         "lambda_d": (0.2, 0.5, 2.0, 10.0), "lam": (0.0, 1.0)}
@@ -78,7 +78,7 @@ def parse_search(spec: str | None) -> dict:
 def parse_args(argv=None):
     p = argparse.ArgumentParser(prog="python -m nbv.tune", description=__doc__.splitlines()[0])
     p.add_argument("--data", type=Path, default=Path("data/abc"))
-    p.add_argument("--checkpoint", type=Path, default=Path("checkpoints/cpu3d.pt"))
+    p.add_argument("--checkpoint", type=Path, default=shipped_path("checkpoints/cpu3d.pt"))
     p.add_argument("--split", default="val", choices=("train", "val", "test", "all"))
     p.add_argument("--objects", type=positive_int, default=5)
     p.add_argument("--inits", type=positive_int, default=1)

@@ -119,11 +119,11 @@ def write_manifest(root: Path, config: dict) -> dict:
 
 def main(argv=None) -> int:
     args = parse_args(argv)
-    check_writable_dir(args.out, "--out")
     try:
-        specs = object_specs(args)
+        specs = object_specs(args)    # before --out is created: a wrong --source leaves nothing behind
     except (FileNotFoundError, ValueError) as exc:
         fail(str(exc))
+    check_writable_dir(args.out, "--out")
     config = build_config(args)
     old = args.out / "manifest.json"
     if old.is_file():

@@ -6,6 +6,7 @@ three poses (the table behind the test in tests/test_pose_grad.py).
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
 import numpy as np
 
@@ -20,10 +21,15 @@ def main(argv=None) -> int:
     args = p.parse_args(argv)
     import tempfile
 
-    import trimesh
-
+    from render.cli import fail
+    from render.meshes import MeshRejected, load_mesh
     from render.pose_grad import PoseRenderer, finite_difference, mse_to, weighted_sum
-    mesh = trimesh.load(args.mesh, force="mesh")
+    if not Path(args.mesh).is_file():
+        fail(f"--mesh {args.mesh}: file not found")
+    try:
+        mesh = load_mesh(Path(args.mesh))
+    except MeshRejected as exc:
+        fail(f"--mesh {exc}")
     mesh.apply_scale(args.scale)
     ply = tempfile.NamedTemporaryFile(suffix=".ply", delete=False).name
     mesh.export(ply)

@@ -7,6 +7,21 @@ import sys
 from pathlib import Path
 
 
+PROJECT_DIR = Path(__file__).resolve().parents[1]
+"""The project's folder (where ``checkpoints/`` ships)."""
+
+
+def shipped_path(relative: str) -> Path:
+    """The default path of a file shipped in the project's folder (``checkpoints/cpu3d.pt``):
+    ``relative`` itself where it exists from the working directory (the README's commands run in
+    the project's folder), else the same path under the project's folder when it exists there, so
+    the defaults also work from any other directory; else ``relative`` (whose error names it)."""
+    path = Path(relative)
+    if path.exists() or not (PROJECT_DIR / path).exists():
+        return path
+    return PROJECT_DIR / path
+
+
 def fail(message: str, code: int = 2):
     """Print ``error: message`` (one line, no traceback) and exit."""
     print(f"error: {message}", file=sys.stderr)

@@ -84,6 +84,7 @@ def test_bad_arguments(tmp_path, args, needle):
 def test_missing_and_empty_source(tmp_path):
     assert "does not exist" in one_line_error(run_module("render.build_abc", "--out", str(tmp_path / "o"),
                                                          "--source", str(tmp_path / "nope")))
+    assert not (tmp_path / "o").exists()   # a wrong --source leaves no output folder behind
     (tmp_path / "empty").mkdir()
     assert "no mesh files" in one_line_error(run_module("render.build_abc", "--out", str(tmp_path / "o"),
                                                         "--source", str(tmp_path / "empty")))

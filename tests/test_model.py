@@ -165,6 +165,7 @@ def test_train_resume_continues_exactly(small_dataset, tmp_path):
 def test_train_bad_input(small_dataset, tmp_path):
     r = run_module("model.train", "--data", str(tmp_path / "nope"), "--out", str(tmp_path / "o"), *TRAIN)
     assert r.returncode != 0 and "no manifest.json" in r.stderr and "Traceback" not in r.stderr
+    assert not (tmp_path / "o").exists()   # a wrong --data leaves no output folder behind
     r = run_module("model.train", "--data", str(small_dataset), "--out", str(tmp_path / "o2"), "--resume", *TRAIN)
     assert r.returncode != 0 and "--resume" in r.stderr and "Traceback" not in r.stderr
 

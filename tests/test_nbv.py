@@ -747,3 +747,29 @@ def test_compare_takes_the_psnr_column_and_skips_rows_without_it():
     assert psnr["n"] == 1 and np.isclose(psnr["mean_diff"], 1.5)
     (iou,) = compare(a, b)
     assert iou["n"] == 2 and np.isclose(iou["mean_diff"], 0.15)
+
+
+def test_shipped_defaults_are_found_from_any_directory(tmp_path, monkeypatch, small_dataset):
+    from pathlib import Path
+
+    from nbv.run import parse_args
+    from render.cli import PROJECT_DIR, shipped_path
+    assert PROJECT_DIR == ROOT
+    monkeypatch.chdir(ROOT)
+    assert parse_args([]).checkpoint == Path("checkpoints/cpu3d.pt")        # as given, in the project's folder
+    monkeypatch.chdir(tmp_path)
+    assert parse_args([]).checkpoint == ROOT / "checkpoints" / "cpu3d.pt"   # elsewhere: the shipped file
+    assert shipped_path("checkpoints/none.pt") == Path("checkpoints/none.pt")  # not shipped: as given
+    (tmp_path / "checkpoints").mkdir()
+    (tmp_path / "checkpoints" / "cpu3d.pt").write_bytes(b"x")
+    assert parse_args([]).checkpoint == Path("checkpoints/cpu3d.pt")        # the working directory's own wins
+    # end to end from another directory: the default checkpoint loads, the run gets as far as its output
+    other = tmp_path / "elsewhere"
+    other.mkdir()
+    out = other / "runs"
+    (out).write_text("a file where the output folder should be")
+    r = subprocess.run([sys.executable, "-m", "nbv.run", "--data", str(small_dataset), "--split", "all", "--out", str(out)],
+                       cwd=other,
+                       env={**os.environ, "PYTHONPATH": str(ROOT)}, capture_output=True, text=True, timeout=300)
+    assert r.returncode != 0 and "Traceback" not in r.stderr, r.stderr
+    assert "checkpoint not found" not in r.stderr and "--out" in r.stderr, r.stderr

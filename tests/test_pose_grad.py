@@ -33,3 +33,13 @@ def test_gradient_matches_finite_differences(mesh_ply, mode, pose):
         _, g = r.loss_and_grad(loss, spp=512)
         assert np.linalg.norm(g) > 1e-4, "zero gradient"
         assert np.linalg.norm(g - fd) / np.linalg.norm(fd) <= 0.10, (g, fd)
+
+
+def test_check_pose_grad_bad_mesh(tmp_path):
+    from conftest import run_module
+    r = run_module("render.check_pose_grad", "--mesh", str(tmp_path / "nope.ply"))
+    assert r.returncode != 0 and "Traceback" not in r.stderr and "nope.ply: file not found" in r.stderr
+    bad = tmp_path / "bad.obj"
+    bad.write_text("not a mesh\n")
+    r = run_module("render.check_pose_grad", "--mesh", str(bad))
+    assert r.returncode != 0 and "Traceback" not in r.stderr and "bad.obj" in r.stderr
