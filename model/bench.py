@@ -15,7 +15,7 @@ import time
 
 import torch
 
-from render.cli import peak_memory_mib
+from render.cli import fail, peak_memory_mib, positive_int_list
 
 
 def main(argv=None) -> int:
@@ -23,7 +23,7 @@ def main(argv=None) -> int:
     p.add_argument("--profiles", default="cpu,paper")
     p.add_argument("--repeats", type=int, default=3)
     p.add_argument("--two-d", action="store_true", help="also measure 2D training (rays/s)")
-    p.add_argument("--iou-chunks", default="", help="e.g. 65536,8192: time nbv's IoU evaluation per chunk size")
+    p.add_argument("--iou-chunks", type=positive_int_list, default=[], help="e.g. 65536,8192: time nbv's IoU evaluation per chunk size")
     p.add_argument("--iou-points", type=int, default=100000)
     args = p.parse_args(argv)
     from model.config import PROFILES
@@ -31,7 +31,11 @@ def main(argv=None) -> int:
     from model.train import occupancy_loss
     from render import camera
     rows, rays = [], []
-    for name in args.profiles.split(","):
+    names = [n.strip() for n in args.profiles.split(",") if n.strip()]
+    unknown = [n for n in names if n not in PROFILES]
+    if unknown or not names:
+        fail(f"--profiles: unknown {', '.join(unknown) or '(empty)'}; choose from {', '.join(PROFILES)}")
+    for name in names:
         mcfg, tcfg = PROFILES[name]
         model = OccupancyNetwork(mcfg)
         opt = torch.optim.Adam(model.parameters(), lr=1e-4)
@@ -68,7 +72,7 @@ def main(argv=None) -> int:
     for r in rows:
         print(f"{r[0]:<8}{r[1]:>11,}{r[2]:>21,.0f}{r[3]:>17,.0f}{r[4]:>10.0f}")
     if args.iou_chunks:
-        _print_iou_chunks([int(c) for c in args.iou_chunks.split(",")], args.iou_points)
+        _print_iou_chunks(args.iou_chunks, args.iou_points)
     if rays:
         print(f"\n2D supervision: {'profile':<8}{'rays/step':>10}{'samples':>9}{'train rays/s':>14}")
         for name, per_step, samples, rps in rays:

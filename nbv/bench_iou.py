@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from render.cli import peak_memory_mib, shipped_path
+from render.cli import margin_list, peak_memory_mib, shipped_path
 
 
 def main(argv=None) -> int:
@@ -31,7 +31,7 @@ def main(argv=None) -> int:
     p.add_argument("--budget", type=int, default=5)
     p.add_argument("--grid", type=int, default=32)
     p.add_argument("--points", type=int, default=100000)
-    p.add_argument("--margins", default="0.05,0.1,0.2,0.3")
+    p.add_argument("--margins", type=margin_list, default=[0.05, 0.1, 0.2, 0.3])
     args = p.parse_args(argv)
     import torch
     from model.checkpoint import load_model
@@ -40,7 +40,7 @@ def main(argv=None) -> int:
     from nbv.run import Episode
     from render.dataset import load_views, object_ids
 
-    margins = [float(m) for m in args.margins.split(",")]
+    margins = args.margins
     model, _ = load_model(args.checkpoint)
     ids = object_ids(args.data, "test")
     rows = []  # (object, K, exact s, grid s, exact IoU, [(asked, differing, IoU, s) per margin])

@@ -27,15 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-from render.cli import margin_arg, peak_memory_mib, positive_int, shipped_path
-
-
-def _ints(text: str) -> list[int]:
-    return [positive_int(t) for t in text.split(",")]
-
-
-def _margins(text: str) -> list[float]:
-    return [margin_arg(t) for t in text.split(",")]
+from render.cli import margin_list, peak_memory_mib, positive_int, positive_int_list, shipped_path
 
 
 def spin_table(args, captures: int = 12, points: int = 5000) -> int:
@@ -87,9 +79,9 @@ def main(argv=None) -> int:
     p.add_argument("--episodes", type=positive_int, default=10, help="test objects, one episode each")
     p.add_argument("--budget", type=positive_int, default=5)
     p.add_argument("--oracle-points", type=positive_int, default=20000)
-    p.add_argument("--screens", type=_ints, default=[1000, 2000, 5000])
-    p.add_argument("--finalists", type=_ints, default=[1, 2, 3, 4, 6])
-    p.add_argument("--bands", type=_margins, default=[0.2, 0.3, 0.4], help="margins of the band screen")
+    p.add_argument("--screens", type=positive_int_list, default=[1000, 2000, 5000])
+    p.add_argument("--finalists", type=positive_int_list, default=[1, 2, 3, 4, 6])
+    p.add_argument("--bands", type=margin_list, default=[0.2, 0.3, 0.4], help="margins of the band screen")
     p.add_argument("--spin", action="store_true",
                    help="instead: the network's time right after a Mitsuba render vs after an idle pause")
     args = p.parse_args(argv)

@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from render.cli import fail, peak_memory_mib, shipped_path
+from render.cli import fail, peak_memory_mib, positive_int_list, shipped_path
 
 
 def main(argv=None) -> int:
@@ -29,7 +29,7 @@ def main(argv=None) -> int:
     p.add_argument("--data", type=Path, default=Path("data/abc"))
     p.add_argument("--checkpoint", type=Path, default=shipped_path("checkpoints/cpu2d.pt"))
     p.add_argument("--episodes", type=int, default=2, help="test objects, one episode each")
-    p.add_argument("--inputs", default="1,2,3", help="K: acquired views before the candidates, comma-separated")
+    p.add_argument("--inputs", type=positive_int_list, default=[1, 2, 3], help="K: acquired views before the candidates, comma-separated")
     p.add_argument("--candidates", type=int, default=4, help="candidates per reconstruction")
     from nbv.run import add_psnr_args
     add_psnr_args(p)
@@ -44,7 +44,7 @@ def main(argv=None) -> int:
     model, _ = load_model(args.checkpoint)
     if not model.cfg.colour_head:
         fail(f"--checkpoint {args.checkpoint}: a 3D checkpoint (no colour head): PSNR needs a 2D one")
-    ks = [int(k) for k in args.inputs.split(",")]
+    ks = args.inputs
     ids = object_ids(args.data, "test")
     rows = []  # (K, reuse s per candidate, direct s per candidate, max |dPSNR|)
     for e in range(args.episodes):

@@ -59,6 +59,16 @@ def margin_arg(text: str) -> float:
     return value
 
 
+def positive_int_list(text: str) -> list[int]:
+    """Comma-separated integers >= 1 (``65536,8192``)."""
+    return [positive_int(t) for t in text.split(",") if t.strip()]
+
+
+def margin_list(text: str) -> list[float]:
+    """Comma-separated numbers in [0, 0.5] (``0.1,0.2``)."""
+    return [margin_arg(t) for t in text.split(",") if t.strip()]
+
+
 def shard_arg(text: str) -> tuple[int, int]:
     """'I/N' with 0 <= I < N."""
     try:

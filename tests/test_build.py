@@ -128,3 +128,24 @@ def test_source_meshes_good_and_bad(tmp_path):
         assert mesh.is_watertight and mesh.volume > 0
         assert np.abs(mesh.bounds).max() <= 0.4 + 1e-9
     assert not list((out / ".partial").glob("*")), "no half-written object may remain"
+
+
+@pytest.mark.parametrize("module, args, needle", [
+    ("model.bench", ["--iou-chunks", "65536,x"], "--iou-chunks"),
+    ("model.bench", ["--profiles", "cpu,bogus"], "--profiles: unknown bogus"),
+    ("nbv.bench_iou", ["--margins", "0.1,0.9"], "--margins"),
+    ("nbv.bench_psnr", ["--inputs", "1,0"], "--inputs"),
+])
+def test_benchmark_list_arguments(module, args, needle):
+    assert needle in one_line_error(run_module(module, *args))
+
+
+def test_list_argument_types():
+    import argparse
+
+    from render.cli import margin_list, positive_int_list
+    assert positive_int_list("65536, 8192,") == [65536, 8192]
+    assert margin_list("0.05,0.5") == [0.05, 0.5]
+    for parse, text in ((positive_int_list, "3,-1"), (margin_list, "0.6")):
+        with pytest.raises(argparse.ArgumentTypeError):
+            parse(text)
