@@ -738,6 +738,9 @@ for s in "${steps[@]}"; do
     gain-ceiling-s25)  # how much of the one-step gap a policy that does not see the capture can reach: 40 fresh9 episodes
       python3 scripts/explore_gain_ceiling.py --data data/abc-fresh9 --decisions results/tune-fresh9-s24 --episodes 40 \
         --jitter 5,15 --out results/gain-ceiling-fresh9-0-40.npz > results/logs/gain-ceiling-s25.txt 2>&1 ;;
+    gain-ceiling-rep-s25)  # the same on the next 20 fresh9 episodes (10 other parts): does the refutation replicate?
+      python3 scripts/explore_gain_ceiling.py --data data/abc-fresh9 --decisions results/tune-fresh9-s24 --skip 40 --episodes 20 \
+        --jitter 5,15 --out results/gain-ceiling-fresh9-40-60.npz > results/logs/gain-ceiling-rep-s25.txt 2>&1 ;;
     psnr-split-s19)  # where the shipped 2D checkpoint's PSNR error lies (6 test objects x 3 targets, K = 5)
       python3 scripts/psnr_error_split.py --data data/abc --checkpoint checkpoints/cpu2d.pt --split test --objects 6 \
         > results/logs/psnr-split-s19.txt 2>&1 ;;
