@@ -117,8 +117,8 @@ def print_ceiling(rows: list[dict], names) -> None:
         share = by[("reseeded", "all")][1]
         lo, hi = share_interval(rows, "reseeded")
         print(f"\nreseeded share of the gap {share:.3f}, 95% interval over objects [{lo:.3f}, {hi:.3f}]"
-              f" (sqrt: [{np.sqrt(max(lo, 0.0)):.3f}, {np.sqrt(max(hi, 0.0)):.3f}])", end="")
-        print(f"\nGaussian model: a pick by one independent realisation closes rho of the gap, the expected gain known "
+              f" (sqrt: [{np.sqrt(max(lo, 0.0)):.3f}, {np.sqrt(max(hi, 0.0)):.3f}])")
+        print(f"Gaussian model: a pick by one independent realisation closes rho of the gap, the expected gain known "
               f"exactly sqrt(rho): ceiling of a policy that does not see the capture ~ sqrt({share:.3f}) = "
               f"{np.sqrt(max(share, 0.0)):.3f}" + "".join(f"; step {s}: {np.sqrt(max(by[('reseeded', s)][1], 0.0)):.3f}"
                                                         for s in steps))
@@ -171,10 +171,10 @@ def main(argv=None) -> int:
 
         before = both_ious()
 
-        def gains_of(capture):  # (2, 20): the gain on each point set of acquiring capture(candidate)
+        def gains_of(capture, positions=cands):  # (2, 20): the gain on each point set of acquiring capture(position)
             out = []
-            for cand in cands:
-                field_.add_view(*capture(cand))
+            for pos in positions:
+                field_.add_view(*capture(pos))
                 out.append(np.subtract(both_ious(), before))
                 field_.pop_view()
             return np.array(out).T
@@ -190,9 +190,7 @@ def main(argv=None) -> int:
                "step": d["step"], "object": d["object"]}
         for deg in jitters:
             rng = np.random.default_rng(stable_seed(ep.object_id, init, d["step"], "jitter", deg))
-            turned_cands = [turned(c, deg, rng) for c in cands]
-            by_cand = {tuple(np.round(c, 9)): t for c, t in zip(cands, turned_cands)}
-            row[f"jitter-{deg:g}"] = gains_of(lambda c: capture_at(ep, init, by_cand[tuple(np.round(c, 9))]))[1]
+            row[f"jitter-{deg:g}"] = gains_of(lambda c: capture_at(ep, init, c), [turned(c, deg, rng) for c in cands])[1]
         rows.append(row)
     names = list(SIGNALS) + [f"jitter-{deg:g}" for deg in jitters]
     print_ceiling(rows, names)
