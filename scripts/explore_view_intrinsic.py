@@ -65,6 +65,7 @@ def position_features(p: np.ndarray, acquired: np.ndarray) -> np.ndarray:
 def regenerate(path: Path, seed: int = 0) -> dict:
     """Replay one exported search's trajectories from their seeds. Returns its arrays plus
     ``positions`` (D, 20, 3), ``inits`` (D,) and ``object_ids`` (D,) (without the set prefix).
+    ``acquired`` (D,) object array of each decision's acquired cameras (K, 3).
     Rows are episodes in file-name order (object, then init), each its decisions by step."""
     z = np.load(path)
     names = [str(n) for n in z["feature_names"]]
@@ -75,6 +76,7 @@ def regenerate(path: Path, seed: int = 0) -> dict:
     per_episode = budget - 1
     positions = np.zeros((len(steps), CANDIDATES, 3))
     inits = np.zeros(len(steps), np.int64)
+    acquired_at = np.empty(len(steps), object)
     row = 0
     while row < len(steps):
         oid = ids[row]
@@ -90,13 +92,13 @@ def regenerate(path: Path, seed: int = 0) -> dict:
             if off > TOLERANCE:
                 fail(f"{path}: {oid} init {init} step {step}: regenerated candidates differ from the saved ones "
                      f"(position features off by {off:.2e})")
-            positions[row], inits[row] = cands, init
+            positions[row], inits[row], acquired_at[row] = cands, init, np.array(acquired)
             acquired.append(cands[int(rng.integers(len(cands)))])
             row += 1
         if row % per_episode:
             fail(f"{path}: episode of {oid} is incomplete")
     return {"x": x, "gains": z["gains"], "steps": steps, "objects": objects, "object_ids": ids, "names": names,
-            "positions": positions, "inits": inits}
+            "positions": positions, "inits": inits, "acquired": acquired_at}
 
 
 def zscores(g: np.ndarray) -> np.ndarray:
