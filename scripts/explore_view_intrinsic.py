@@ -142,6 +142,17 @@ def donor_rows(data: dict, d: int, kind: str) -> np.ndarray:
 KINDS = ("other init, same step", "other init, every step", "same init, other steps", "other objects, same step")
 
 
+def by_object(values: np.ndarray, objects: np.ndarray) -> np.ndarray:
+    """(O, max per object) per-decision values (D,) in rows by object, NaN-padded: the layout
+    nbv.report.paired_bootstrap resamples by object."""
+    ids = sorted(set(objects))
+    out = np.full((len(ids), max(int((objects == o).sum()) for o in ids)), np.nan)
+    for i, o in enumerate(ids):
+        v = values[objects == o]
+        out[i, :len(v)] = v
+    return out
+
+
 def evaluate(scores: np.ndarray, gains: np.ndarray, valid: np.ndarray, objects: np.ndarray) -> dict:
     """Over the valid decisions: the mean within-decision Spearman, the gap share of picking the top
     score, and its gain over a random pick with a 95 % interval resampling objects
@@ -150,12 +161,7 @@ def evaluate(scores: np.ndarray, gains: np.ndarray, valid: np.ndarray, objects: 
     rho = [spearman(a, b) for a, b in zip(s, g)]
     pick = g[np.arange(len(g)), s.argmax(1)]
     share = (pick - g.mean(1)).sum() / (g.max(1) - g.mean(1)).sum()
-    ids = sorted(set(objects))
-    table = np.full((len(ids), max(int((objects == o).sum()) for o in ids)), np.nan)
-    for i, o in enumerate(ids):
-        v = (pick - g.mean(1))[objects == o]
-        table[i, :len(v)] = v
-    m, lo, hi = paired_bootstrap(table)
+    m, lo, hi = paired_bootstrap(by_object(pick - g.mean(1), objects))
     return {"decisions": int(valid.sum()), "spearman": float(np.nanmean(rho)), "gap_share": float(share),
             "pick_minus_random": m, "ci_low": lo, "ci_high": hi}
 
