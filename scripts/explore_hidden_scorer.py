@@ -1,0 +1,81 @@
+"""Exploration: does the reconstruction's hidden material improve the 3D scorer held out?
+
+    python scripts/explore_hidden_scorer.py [--hidden results/hidden-material-s26.npz] [--feature pred_hidden]
+
+The four committed 3D decision sets with every scorer feature (``docs/results/decisions-s21/``'s
+three and ``decisions-s24/tune-fresh9-s24.npz``; 1200 decisions) are joined, decision by decision
+(checked by their gains), to one of explore_hidden_material's features. Each set is held out in
+turn: the shipped design (the 19 features, z-scores within decisions, ``listwise``, penalty
+cross-validated over object folds; ``nbv.learn.fit_cross_validated``) is fitted on the other three
+with and without the new feature, and both picks are scored on the held-out set. The new feature
+rides in the ``imagined_change`` column, which 3D decisions never record (a 3D model has no colour
+head), so nbv.learn's fitting code is used unchanged; nothing ships.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from explore_view_intrinsic import by_object  # noqa: E402
+from nbv.learn import fit_cross_validated, learned_picks, load_decisions  # noqa: E402
+from nbv.report import paired_bootstrap  # noqa: E402
+from nbv.scorer import FEATURES, Design  # noqa: E402
+from render.cli import fail  # noqa: E402
+
+SETS = ("docs/results/decisions-s21/tune-probe-s16.npz", "docs/results/decisions-s21/tune-features-s16.npz",
+        "docs/results/decisions-s21/tune-fresh5-s17.npz", "docs/results/decisions-s24/tune-fresh9-s24.npz")
+F19 = list(FEATURES[:19])
+CARRIER = "imagined_change"
+FOLDS = 5
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--hidden", type=Path, default=Path("results/hidden-material-s26.npz"))
+    p.add_argument("--feature", default="pred_hidden")
+    args = p.parse_args(argv)
+    if not args.hidden.is_file():
+        fail(f"{args.hidden}: missing (run scripts/explore_hidden_material.py --out {args.hidden})")
+    h = np.load(args.hidden)
+    names = [str(n) for n in h["names"]]
+    if args.feature not in names:
+        fail(f"--feature {args.feature}: not in {args.hidden} ({', '.join(names)})")
+    parts = [load_decisions([Path(s)]) for s in SETS]
+    offset = 0
+    for s, part in zip(SETS, parts):
+        n = len(part["gains"])
+        if offset + n > len(h["gains"]) or not np.allclose(h["gains"][offset:offset + n], part["gains"]):
+            fail(f"{args.hidden}: its decisions {offset}..{offset + n} are not {s}'s (gains differ)")
+        part["x"][..., FEATURES.index(CARRIER)] = h["new"][offset:offset + n, :, names.index(args.feature)]
+        offset += n
+    design = Design()
+    print(f"held out by set; the {len(F19)} shipped features with and without {args.feature}; listwise, {FOLDS} object folds")
+    print(f"{'held out':34s} {'decisions':>9s} {'random':>8s} {'19':>8s} {'19 + new':>8s} {'oracle':>8s}  "
+          "new - 19 [95 % over parts]   gap 19 -> new")
+    diffs = []
+    for i, s in enumerate(SETS):
+        train = {k: np.concatenate([q[k] for j, q in enumerate(parts) if j != i]) for k in parts[0]}
+        test = parts[i]
+        picks = {}
+        for label, feats in (("19", F19), ("new", F19 + [CARRIER])):
+            w, _, _ = fit_cross_validated(train, feats, FOLDS, "listwise", design)
+            picks[label] = learned_picks(w, design, test)
+        g = test["gains"]
+        rnd, orc = g.mean(1).mean(), g.max(1).mean()
+        m, lo, hi = paired_bootstrap(by_object(picks["new"] - picks["19"], test["objects"]))
+        diffs.append(m)
+        gap = lambda v: 100 * (v.mean() - rnd) / (orc - rnd)  # noqa: E731
+        print(f"{Path(s).stem:34s} {len(g):9d} {rnd:+8.4f} {picks['19'].mean():+8.4f} {picks['new'].mean():+8.4f} "
+              f"{orc:+8.4f}  {m:+.4f} [{lo:+.4f}, {hi:+.4f}]   {gap(picks['19']):.1f} % -> {gap(picks['new']):.1f} %")
+    print(f"mean over the four held-out sets of (19 + {args.feature}) - 19: {np.mean(diffs):+.4f}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
