@@ -58,19 +58,21 @@ def load_decisions(sources: list[Path]) -> dict:
     return {k: np.concatenate([p[k] for p in parts]) for k in ("x", "gains", "psnr_gains", "objects", "steps")}
 
 
-def check_recorded(names, where) -> int:
-    """How many features a source recorded, given their names: FEATURES itself or one of its
-    earlier versions (a leading part of it); exits with a one-line error naming ``where`` otherwise."""
+def check_recorded(names, where) -> list[int]:
+    """The FEATURES columns a source recorded, given their names: any of FEATURES in its order (a
+    leading part for earlier versions; a 3D search records no imagined views but the later features);
+    exits with a one-line error naming ``where`` otherwise."""
     names = list(names)
-    if not names or names != list(FEATURES[:len(names)]):
+    columns = [FEATURES.index(n) if n in FEATURES else -1 for n in names]
+    if not names or -1 in columns or columns != sorted(set(columns)):
         fail(f"{where}: searched without --features (or with other features than {', '.join(FEATURES)})")
-    return len(names)
+    return columns
 
 
-def full_width(x: np.ndarray) -> np.ndarray:
-    """(D, N, f) features of an earlier version -> (D, N, F): NaN in the columns it did not record."""
+def full_width(x: np.ndarray, columns: list[int]) -> np.ndarray:
+    """(D, N, f) features recorded in FEATURES ``columns`` -> (D, N, F): NaN in the columns not recorded."""
     out = np.full(x.shape[:-1] + (len(FEATURES),), np.nan)
-    out[..., :x.shape[-1]] = x
+    out[..., columns] = x
     return out
 
 
@@ -87,14 +89,14 @@ def load_tune_output(folder: Path) -> dict:
         fail(f"{folder}: no episodes/*.json (not an nbv.tune output)")
     for f in files:
         saved = json.loads(f.read_text())
-        check_recorded(saved.get("feature_names") or [], f)
+        columns = check_recorded(saved.get("feature_names") or [], f)
         for d in saved["decisions"]:
-            xs.append(d["features"])
+            xs.append(full_width(np.array(d["features"], np.float64), columns))
             gains.append(d["gains"])
             psnr_gains.append(d.get("psnr_gains", [np.nan] * len(d["gains"])))
             objects.append(f"{folder.name}/{d['object']}")
             steps.append(d["step"])
-    return {"x": full_width(np.array(xs, np.float64)), "gains": np.array(gains, np.float64),
+    return {"x": np.array(xs, np.float64), "gains": np.array(gains, np.float64),
             "psnr_gains": np.array(psnr_gains, np.float64), "objects": np.array(objects), "steps": np.array(steps, np.int64)}
 
 
@@ -104,7 +106,8 @@ def export_decisions(data: dict, path: Path) -> None:
     one from the folders."""
     names = available(data)
     tmp = path.with_name(path.name + ".tmp.npz")
-    np.savez_compressed(tmp, x=data["x"][..., :len(names)], gains=data["gains"], psnr_gains=data["psnr_gains"],
+    columns = [FEATURES.index(n) for n in names]
+    np.savez_compressed(tmp, x=data["x"][..., columns], gains=data["gains"], psnr_gains=data["psnr_gains"],
                         objects=data["objects"].astype(str), steps=data["steps"], feature_names=np.array(names))
     tmp.replace(path)
 
@@ -117,11 +120,11 @@ def load_exported(path: Path) -> dict:
             saved["psnr_gains"] = f["psnr_gains"] if "psnr_gains" in f else np.full(saved["gains"].shape, np.nan)
     except (OSError, ValueError, KeyError) as exc:
         fail(f"{path}: not a decisions file of nbv.learn --export ({exc})")
-    recorded = check_recorded(saved["feature_names"], path)
+    columns = check_recorded(saved["feature_names"], path)
     d, n, f = saved["x"].shape
-    if f != recorded or saved["gains"].shape != (d, n) or saved["psnr_gains"].shape != (d, n) or saved["objects"].shape != (d,) or saved["steps"].shape != (d,):
+    if f != len(columns) or saved["gains"].shape != (d, n) or saved["psnr_gains"].shape != (d, n) or saved["objects"].shape != (d,) or saved["steps"].shape != (d,):
         fail(f"{path}: inconsistent array shapes")
-    return {"x": full_width(saved["x"].astype(np.float64)), "gains": saved["gains"].astype(np.float64),
+    return {"x": full_width(saved["x"].astype(np.float64), columns), "gains": saved["gains"].astype(np.float64),
             "psnr_gains": saved["psnr_gains"].astype(np.float64), "objects": saved["objects"], "steps": saved["steps"].astype(np.int64)}
 
 

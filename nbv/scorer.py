@@ -27,7 +27,7 @@ from render.camera import CUBE_HALF, RADIUS
 FEATURES = ("u_tuned", "u_paper", "u_sil", "u_depth", "silhouette", "boundary", "surface", "haze", "hull",
             "hull_excess", "hull_gap", "min_dist", "mean_dist", "min_antipode_dist", "elevation",
             "u_q90", "hull_depth", "outline", "depth_edges", "unseen", "seen_once", "photo_spread",
-            "imagined_change", "imagined_flips")
+            "imagined_change", "imagined_flips", "pred_occluded")
 """Per candidate view (means over its rays unless said): ``u_tuned``, ``u_paper``: the view
 uncertainty of presets tuned-3d and paper-3d; ``u_sil``: silhouette uncertainty (lambda_s = 2);
 ``u_depth``: tuned-3d's depth uncertainty; ``silhouette``: s = 1 - T; ``boundary``: share of rays
@@ -57,7 +57,10 @@ surface or its appearance is wrong (specular highlights, a misplaced depth). Sin
 for a model with a colour head (NaN otherwise), what the candidate's view as the model itself
 imagines it would change in the predicted occupancy if it were acquired (:mod:`nbv.imagined`):
 ``imagined_change`` (the mean |change| over the decision grid) and ``imagined_flips`` (the share of
-grid points that cross 0.5)."""
+grid points that cross 0.5). Since session 26: ``pred_occluded``, the share of the predicted
+material along the view's rays that lies behind predicted material, sum of o (1 - T) over sum of o
+with T the transmittance before the sample (:func:`occluded_share`; low for a view along the
+part's thin directions, which sees most of its material at the front)."""
 
 FEATURES_BEFORE_S18 = FEATURES[:15]
 """The features recorded before session 18 (decisions of that time hold only these)."""
@@ -68,6 +71,9 @@ the costly ones)."""
 
 IMAGINED = FEATURES[22:24]
 """The features of :mod:`nbv.imagined` (since session 22; a render and a grid band per candidate)."""
+
+OCCLUSION_FEATURES = FEATURES[24:25]
+"""The features of :func:`occluded_share` (since session 26)."""
 
 
 def view_features(points: torch.Tensor, occ: torch.Tensor, t: torch.Tensor, position, acquired: np.ndarray,
@@ -126,6 +132,7 @@ def view_features(points: torch.Tensor, occ: torch.Tensor, t: torch.Tensor, posi
         "outline": outline, "depth_edges": depth_edges,
         **visibility_features(points, occ, step, views, occupancy),
         **(imagined if imagined is not None else dict.fromkeys(IMAGINED, float("nan"))),
+        "pred_occluded": occluded_share(occ),
     }
     return np.array([values[k] for k in FEATURES])
 
@@ -207,6 +214,16 @@ def surface_visibility(points: torch.Tensor, occ: torch.Tensor, step: float, vie
 
 DEPTH_EDGE = 0.1
 """A depth edge: neighbouring first-surface depths more than this many cube sides apart."""
+
+
+def occluded_share(occ: torch.Tensor) -> float:
+    """sum over the view's samples of o * (1 - T) / sum of o: the share of the predicted material
+    that lies behind predicted material. occ (M, S) along M rays, near to far; T the transmittance
+    before each sample, prod over earlier samples of (1 - o). 0 for a view that sees nothing."""
+    occ = occ.to(torch.float64)
+    before = torch.cumprod(torch.cat([torch.ones_like(occ[:, :1]), 1 - occ[:, :-1]], 1), 1)
+    total = occ.sum()
+    return float((occ * (1 - before)).sum() / total) if total > 0 else 0.0
 
 
 def grid_edges(hit: torch.Tensor, depth: torch.Tensor) -> tuple[float, float]:

@@ -36,7 +36,7 @@ def model():
 
 
 def test_names_match_the_scorer_columns():
-    assert IMAGINED == IMAGINED_FEATURES and FEATURES[-2:] == IMAGINED
+    assert IMAGINED == IMAGINED_FEATURES and FEATURES[22:24] == IMAGINED
 
 
 def test_multi_channel_grid_lookup_is_the_scalar_lookup_per_channel():

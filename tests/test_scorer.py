@@ -11,7 +11,7 @@ from conftest import run_module
 from nbv.learn import design_of, fit_listwise, fit_listwise_pooled, fit_ridge, pick_gains, scores_of
 from nbv.policies import candidate_policy
 from nbv.scorer import (FEATURES, FEATURES_BEFORE_S18, IMAGINED, Design, LearnedScorer, ScorerError, average_ranks, grid_edges,
-                        load_scorer, standardise, view_features)
+                        load_scorer, occluded_share, standardise, view_features)
 from nbv.uncertainty import PRESETS, ray_uncertainty, view_uncertainty
 from test_nbv import SoftBoxField
 
@@ -44,6 +44,20 @@ def test_view_features_by_hand():
     assert f["u_q90"] == pytest.approx(float(u.min() + 0.9 * (u.max() - u.min())))   # two rays: interpolated
     assert f["hull_depth"] == pytest.approx(4 * 0.1 / 0.8)           # every sample of both rays in the cube
     assert f["outline"] == 0.0 and f["depth_edges"] == 0.0           # two rays are not a grid
+    # occluded share: ray 1's T before its samples 1, 0.9, 0.36, 0.288; ray 2's 1, 0.7, 0.49, 0.343
+    behind = 0.6 * 0.1 + 0.2 * 0.64 + 0.3 * (0.3 + 0.51 + 0.657)
+    assert f["pred_occluded"] == pytest.approx(behind / (0.9 + 1.2))
+
+
+def test_occluded_share_by_hand():
+    """Material behind material: a thin wall seen face-on is barely occluded, the same wall seen
+    along its length mostly; nothing at all is 0."""
+    face_on = torch.tensor([[0.0, 1.0, 0.0, 0.0, 0.0]] * 4, dtype=torch.float64)
+    along = torch.tensor([[1.0, 1.0, 1.0, 1.0, 0.0]], dtype=torch.float64)
+    assert occluded_share(face_on) == 0.0                            # every ray's material is its front
+    assert occluded_share(along) == pytest.approx(3 / 4)            # three of its four samples lie behind the first
+    assert occluded_share(torch.tensor([[0.5, 0.5, 0.0]])) == pytest.approx(0.25 / 1.0)
+    assert occluded_share(torch.zeros(3, 4)) == 0.0
 
 
 def test_grid_edges_by_hand():
@@ -225,6 +239,36 @@ def test_visibility_features_are_traced_only_for_a_scorer_that_uses_them():
     assert seeing.uses_visibility and "seen_once" in seeing.used_features()
     with pytest.raises(ValueError, match="NaN"):
         seeing.score(cheap)
+
+
+def test_learn_export_keeps_features_recorded_after_a_gap(tmp_path):
+    """A 3D search records no imagined views but the features after them: the file names what was
+    recorded, reloads to the same matrix (NaN in the gap), and a scorer of a later feature fits."""
+    from nbv.learn import load_decisions
+    rng = np.random.default_rng(4)
+    k = FEATURES.index("pred_occluded")
+    _fake_tune_output(tmp_path / "a", 6, rng, gain_of=lambda x: -0.05 * x[:, k])
+    for f in (tmp_path / "a" / "episodes").glob("*.json"):      # as a 3D search writes them: NaN imagined columns
+        saved = json.loads(f.read_text())
+        for d in saved["decisions"]:
+            d["features"] = [[float("nan") if n in IMAGINED else v for n, v in zip(FEATURES, row)] for row in d["features"]]
+        f.write_text(json.dumps(saved))
+    npz = tmp_path / "a.npz"
+    assert run_module("nbv.learn", "--train", str(tmp_path / "a"), "--export", str(npz)).returncode == 0
+    names = list(np.load(npz)["feature_names"])
+    assert names == [n for n in FEATURES if n not in IMAGINED]
+    folder, file = load_decisions([tmp_path / "a"]), load_decisions([npz])
+    np.testing.assert_array_equal(folder["x"], file["x"])           # NaN where nothing was recorded, both ways
+    out = tmp_path / "s.json"
+    proc = run_module("nbv.learn", "--train", str(npz), "--features", "u_tuned,pred_occluded", "--folds", "3",
+                      "--out", str(out))
+    assert proc.returncode == 0, proc.stderr
+    w = load_scorer(out).weights
+    assert w[k] < 0 and abs(w[k]) > abs(w[FEATURES.index("u_tuned")])
+    (tmp_path / "a" / "episodes" / "obj0-0.json").write_text(json.dumps(
+        {**saved, "feature_names": ["pred_occluded", "u_tuned"]}))               # out of order: not this version's
+    proc = run_module("nbv.learn", "--train", str(tmp_path / "a"), "--export", str(tmp_path / "b.npz"))
+    assert proc.returncode == 2 and "obj0-0.json" in proc.stderr and "Traceback" not in proc.stderr
 
 
 def test_load_scorer_names_the_file_on_bad_input(tmp_path):
@@ -413,7 +457,8 @@ def test_tune_features_learn_and_run_with_the_scorer(small_dataset, tiny_checkpo
         for d in saved["decisions"]:
             x = np.array(d["features"])
             # a 3D model imagines no views: those two are NaN, every other feature is finite
-            assert x.shape == (20, len(FEATURES)) and np.isfinite(x[:, :-2]).all() and np.isnan(x[:, -2:]).all()
+            imagined = np.isin(FEATURES, IMAGINED)
+            assert x.shape == (20, len(FEATURES)) and np.isfinite(x[:, ~imagined]).all() and np.isnan(x[:, imagined]).all()
             # the feature u_tuned is the grid's (tuned-3d) uncertainty of the same candidates
             assert np.allclose(x[:, FEATURES.index("u_tuned")], d["uncertainty"][0], rtol=1e-6)
     scorer = tmp_path / "scorer.json"
