@@ -42,7 +42,8 @@ import trimesh
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from explore_view_intrinsic import BESIDE_WIDTH, KINDS, evaluate, kernel_predictions, regenerate, zscores  # noqa: E402
+from explore_view_intrinsic import (BESIDE_WIDTH, KINDS, evaluate, kernel_predictions, print_rows,  # noqa: E402
+                                    regenerate, zscores)
 from model.visual_hull import visual_hull  # noqa: E402
 from render.camera import CUBE_HALF, FAR, NEAR, camera_rays, look_at  # noqa: E402
 from render.cli import fail  # noqa: E402
@@ -182,10 +183,7 @@ def main(argv=None) -> int:
                          **evaluate(score, data["gains"], has_other & (data["steps"] == step), data["objects"])})
     print(f"\n{len(z)} decisions of {len(set(data['objects']))} objects ({time.perf_counter() - t0:.0f} s); "
           "steps: decisions with a second init")
-    print(f"{'predictor':62s} {'decisions':>9s} {'Spearman':>9s} {'gap share':>9s}  pick - random [95 % over objects]")
-    for r in rows:
-        print(f"{r['predictor']:62s} {r['decisions']:9d} {r['spearman']:+9.3f} {100 * r['gap_share']:8.1f}%"
-              f"  {r['pick_minus_random']:+.4f} [{r['ci_low']:+.4f}, {r['ci_high']:+.4f}]")
+    print_rows(rows, 62)
     if args.out:
         args.out.parent.mkdir(parents=True, exist_ok=True)
         np.savez_compressed(args.out.with_suffix(".tmp.npz"), descriptors=values, names=np.array(DESCRIPTORS),

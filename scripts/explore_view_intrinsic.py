@@ -196,6 +196,14 @@ def scorer_scores(scorer, part: dict) -> np.ndarray:
         return np.full(x.shape[:2], np.nan)
 
 
+def print_rows(rows: list[dict], width: int) -> None:
+    """The table of :func:`evaluate` rows (each with its ``predictor``), predictor names ``width`` wide."""
+    print(f"{'predictor':{width}s} {'decisions':>9s} {'Spearman':>9s} {'gap share':>9s}  pick - random [95 % over objects]")
+    for r in rows:
+        print(f"{r['predictor']:{width}s} {r['decisions']:9d} {r['spearman']:+9.3f} {100 * r['gap_share']:8.1f}%"
+              f"  {r['pick_minus_random']:+.4f} [{r['ci_low']:+.4f}, {r['ci_high']:+.4f}]")
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("sets", nargs="*", type=Path, default=[Path(s) for s in DEFAULT_SETS])
@@ -249,10 +257,7 @@ def main(argv=None) -> int:
         rows.append({"predictor": f"feature {n} (decisions with a second init)",
                      **evaluate(data["x"][n], data["gains"], two_inits, data["objects"])})
     print(f"\n{D} decisions of {len(set(data['objects']))} objects; gap share = sum(pick - mean) / sum(max - mean)")
-    print(f"{'predictor':58s} {'decisions':>9s} {'Spearman':>9s} {'gap share':>9s}  pick - random [95 % over objects]")
-    for r in rows:
-        print(f"{r['predictor']:58s} {r['decisions']:9d} {r['spearman']:+9.3f} {100 * r['gap_share']:8.1f}%"
-              f"  {r['pick_minus_random']:+.4f} [{r['ci_low']:+.4f}, {r['ci_high']:+.4f}]")
+    print_rows(rows, 58)
     if args.out:
         args.out.parent.mkdir(parents=True, exist_ok=True)
         tmp = args.out.with_suffix(".tmp")
