@@ -151,8 +151,9 @@ def test_tune_with_a_2d_checkpoint_measures_each_candidates_psnr_gain(run2d, sma
     episodes = sorted((tmp_path / "t" / "episodes").glob("*.json"))
     d = json.loads(episodes[0].read_text())["decisions"][0]
     assert len(d["psnr_gains"]) == 20 and np.isfinite(d["psnr_gains"]).all() and np.ptp(d["psnr_gains"]) > 0
+    from nbv.scorer import FEATURES
     x = np.array(d["features"])                                          # a 2D model imagines views: all finite
-    assert np.isfinite(x).all() and np.ptp(x[:, -2]) > 0
+    assert np.isfinite(x).all() and np.ptp(x[:, FEATURES.index("imagined_change")]) > 0
     model, _ = load_model(run2d / "best.pt")
     ep = Episode(small_dataset / "objects" / d["object"], 1000, 2, 50)
     field_ = ModelField(model)
