@@ -23,6 +23,7 @@ import torch
 from model.visual_hull import visual_hull
 from nbv.uncertainty import PRESETS, inside_cube, ray_uncertainty, silhouette_uncertainty, view_uncertainty
 from render.camera import CUBE_HALF, RADIUS
+from render.volume import transmittance
 
 FEATURES = ("u_tuned", "u_paper", "u_sil", "u_depth", "silhouette", "boundary", "surface", "haze", "hull",
             "hull_excess", "hull_gap", "min_dist", "mean_dist", "min_antipode_dist", "elevation",
@@ -71,9 +72,6 @@ the costly ones)."""
 
 IMAGINED = FEATURES[22:24]
 """The features of :mod:`nbv.imagined` (since session 22; a render and a grid band per candidate)."""
-
-OCCLUSION_FEATURES = FEATURES[24:25]
-"""The features of :func:`occluded_share` (since session 26)."""
 
 
 def view_features(points: torch.Tensor, occ: torch.Tensor, t: torch.Tensor, position, acquired: np.ndarray,
@@ -221,9 +219,8 @@ def occluded_share(occ: torch.Tensor) -> float:
     that lies behind predicted material. occ (M, S) along M rays, near to far; T the transmittance
     before each sample, prod over earlier samples of (1 - o). 0 for a view that sees nothing."""
     occ = occ.to(torch.float64)
-    before = torch.cumprod(torch.cat([torch.ones_like(occ[:, :1]), 1 - occ[:, :-1]], 1), 1)
     total = occ.sum()
-    return float((occ * (1 - before)).sum() / total) if total > 0 else 0.0
+    return float((occ * (1 - transmittance(occ))).sum() / total) if total > 0 else 0.0
 
 
 def grid_edges(hit: torch.Tensor, depth: torch.Tensor) -> tuple[float, float]:

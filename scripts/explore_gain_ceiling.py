@@ -1,7 +1,7 @@
 """Exploration: how much of the random-to-oracle gap can a policy reach that does not see the capture?
 
     python scripts/explore_gain_ceiling.py [--data data/abc-fresh9] [--decisions results/tune-fresh9-s24]
-                                           [--checkpoint checkpoints/cpu3d.pt] [--scorer checkpoints/view-scorer.json]
+                                           [--checkpoint checkpoints/cpu3d.pt] [--scorer docs/results/learn-features-s18/view-scorer-s18.json]
                                            [--episodes 80] [--skip 0] [--jitter 5,15] [--out SIGNALS.npz]
 
 The one-step oracle picks the candidate whose actual capture gives the highest IoU, measured on the
@@ -33,7 +33,8 @@ import torch
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from explore_hallucination import add_replay_args, load_replay, replay_decisions, save_rows, saved_features  # noqa: E402
+from explore_hallucination import (SCORER_OF_THE_SAVED_DECISIONS, add_replay_args, load_replay,  # noqa: E402
+                                   replay_decisions, save_rows, saved_features)
 from render.cli import fail  # noqa: E402
 
 GAIN_TOLERANCE = 1e-6
@@ -138,7 +139,7 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     add_replay_args(p, "data/abc-fresh9", "results/tune-fresh9-s24", "checkpoints/cpu3d.pt")
     p.set_defaults(episodes=80)
-    p.add_argument("--scorer", type=Path, default=Path("checkpoints/view-scorer.json"))
+    p.add_argument("--scorer", type=Path, default=SCORER_OF_THE_SAVED_DECISIONS)
     p.add_argument("--jitter", default="5,15", help="comma-separated pose turns in degrees")
     p.add_argument("--iou-points", type=int, default=20000, help="the search's IoU points (nbv.tune --iou-points)")
     p.add_argument("--from", dest="from_npz", type=Path, default=None,

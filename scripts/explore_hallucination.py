@@ -87,6 +87,11 @@ def save_rows(rows: list[dict], out: Path | None) -> None:
         print(f"signals -> {out}")
 
 
+SCORER_OF_THE_SAVED_DECISIONS = Path("docs/results/learn-features-s18/view-scorer-s18.json")
+"""The 3D scorer the replays compare with (shipped in sessions 18-25): it uses only features the
+saved decisions recorded; session 26's shipped scorer also weights ``pred_occluded``, which they lack."""
+
+
 def replay_decisions(files: list[Path], data: Path, model, grid: int, iou_points: int = 1000):
     """Replay nbv.tune --features episodes (saved ``files``) from their seeds: yields, per decision,
     (file, the saved decision, the decision field (a CachedField, the acquired views in), its

@@ -36,9 +36,12 @@ import torch
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
+from explore_hallucination import SCORER_OF_THE_SAVED_DECISIONS  # noqa: E402
 from explore_true_view import DEFAULT_SETS, parse_sets  # noqa: E402
-from explore_view_intrinsic import by_object, evaluate, regenerate, scorer_scores, zscores  # noqa: E402
+from explore_view_intrinsic import evaluate, regenerate, scorer_scores, zscores  # noqa: E402
 from eval.decisions import spearman  # noqa: E402
+from nbv.learn import per_object_diffs, pick_gains  # noqa: E402
+from nbv.scorer import occluded_share  # noqa: E402
 from render.cli import fail  # noqa: E402
 
 NEW = ("pred_hidden", "pred_occluded", "pred_layers")
@@ -52,24 +55,18 @@ def hidden_features(occ: torch.Tensor) -> dict[str, float]:
     step_in = ~inside[:, :-1] & inside[:, 1:]
     exited = torch.cat([torch.zeros_like(inside[:, :1]), step_out.cumsum(1) > 0], 1)
     hidden = (inside & exited).sum() / inside.sum().clamp_min(1)
-    T = torch.cumprod(torch.cat([torch.ones_like(occ[:, :1]), 1 - occ[:, :-1]], 1), 1)
-    occluded = (occ * (1 - T)).sum() / occ.sum().clamp_min(1e-12)
     entries = step_in.sum(1) + inside[:, 0].long()
     entering = entries > 0
     layers = entries[entering].double().mean() if entering.any() else torch.tensor(0.0)
-    return {"pred_hidden": float(hidden), "pred_occluded": float(occluded), "pred_layers": float(layers)}
-
-
-def pick_gains(scores: np.ndarray, gains: np.ndarray) -> np.ndarray:
-    """(D,) the gain of each decision's top-scored candidate; scores, gains (D, N)."""
-    return gains[np.arange(len(gains)), scores.argmax(1)]
+    return {"pred_hidden": float(hidden), "pred_occluded": occluded_share(occ), "pred_layers": float(layers)}
 
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--sets", default=None, help="NPZ=DATA,...: committed decisions and the dataset of their parts")
     p.add_argument("--checkpoint", type=Path, default=Path("checkpoints/cpu3d.pt"))
-    p.add_argument("--scorer", type=Path, default=Path("checkpoints/view-scorer.json"))
+    p.add_argument("--scorer", type=Path, default=SCORER_OF_THE_SAVED_DECISIONS,
+                   help="the scorer to add the features to (default: the one shipped when the decisions were saved)")
     p.add_argument("--grid", type=int, default=32, help="the searches' decision grid")
     p.add_argument("--episodes", type=int, default=None, help="at most this many episodes per set (a quick look)")
     p.add_argument("--true-view", type=Path, default=Path("results/true-view-s26.npz"),
@@ -153,8 +150,8 @@ def main(argv=None) -> int:
         from nbv.report import paired_bootstrap
         base_pick = pick_gains(filled, gains)
         for i, k in enumerate(NEW):
-            diff = pick_gains(zscores(filled) + zscores(-new[..., i]), gains) - base_pick
-            m, lo, hi = paired_bootstrap(by_object(diff[has], objects[has]))
+            pick = pick_gains(zscores(filled) + zscores(-new[..., i]), gains)
+            m, lo, hi = paired_bootstrap(per_object_diffs(pick[has], base_pick[has], objects[has]))
             print(f"shipped scorer + -{k} minus the shipped scorer, per decision: {m:+.4f} [{lo:+.4f}, {hi:+.4f}]")
     if args.true_view.is_file():
         tv = np.load(args.true_view)

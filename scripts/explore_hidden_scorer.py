@@ -22,8 +22,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from explore_view_intrinsic import by_object  # noqa: E402
-from nbv.learn import fit_cross_validated, learned_picks, load_decisions  # noqa: E402
+from nbv.learn import fit_cross_validated, learned_picks, load_decisions, per_object_diffs  # noqa: E402
 from nbv.report import paired_bootstrap  # noqa: E402
 from nbv.scorer import FEATURES, Design  # noqa: E402
 from render.cli import fail  # noqa: E402
@@ -68,7 +67,7 @@ def main(argv=None) -> int:
             picks[label] = learned_picks(w, design, test)
         g = test["gains"]
         rnd, orc = g.mean(1).mean(), g.max(1).mean()
-        m, lo, hi = paired_bootstrap(by_object(picks["new"] - picks["19"], test["objects"]))
+        m, lo, hi = paired_bootstrap(per_object_diffs(picks["new"], picks["19"], test["objects"]))
         diffs.append(m)
         gap = lambda v: 100 * (v.mean() - rnd) / (orc - rnd)  # noqa: E731
         print(f"{Path(s).stem:34s} {len(g):9d} {rnd:+8.4f} {picks['19'].mean():+8.4f} {picks['new'].mean():+8.4f} "

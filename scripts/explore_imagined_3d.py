@@ -34,8 +34,8 @@ import torch
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from explore_hallucination import (add_replay_args, load_replay, print_signal_table, replay_decisions,  # noqa: E402
-                                   save_rows, saved_features)
+from explore_hallucination import (SCORER_OF_THE_SAVED_DECISIONS, add_replay_args, load_replay,  # noqa: E402
+                                   print_signal_table, replay_decisions, save_rows, saved_features)
 from render.cli import fail  # noqa: E402
 
 GREY = 0.5
@@ -78,7 +78,7 @@ def warped_image(field_, position: np.ndarray, resolution: int, samples: int) ->
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     add_replay_args(p, "data/abc-probe", "results/tune-probe-s16-s21", "checkpoints/cpu3d.pt")
-    p.add_argument("--scorer", type=Path, default=Path("checkpoints/view-scorer.json"))
+    p.add_argument("--scorer", type=Path, default=SCORER_OF_THE_SAVED_DECISIONS)
     p.add_argument("--resolution", type=int, default=32)
     p.add_argument("--samples", type=int, default=64)
     p.add_argument("--imagine", choices=("warp", "model"), default="warp",

@@ -61,12 +61,11 @@ def ray_hits(mesh: trimesh.Trimesh, origins: np.ndarray, dirs: np.ndarray) -> li
     """Per ray (M,) the sorted distances of every crossing of the mesh's surface."""
     loc, ray, _ = mesh.ray.intersects_location(origins, dirs, multiple_hits=True)
     t = ((loc - origins[ray]) * dirs[ray]).sum(1)
-    out = [np.empty(0)] * len(origins)
     order = np.lexsort((t, ray))
     ray, t = ray[order], t[order]
     starts = np.searchsorted(ray, np.arange(len(origins)))
     ends = np.searchsorted(ray, np.arange(len(origins)), side="right")
-    return [t[a:b] for a, b in zip(starts, ends)] if len(t) else out
+    return [t[a:b] for a, b in zip(starts, ends)]
 
 
 def true_mask(mesh: trimesh.Trimesh, position: np.ndarray, resolution: int) -> np.ndarray:

@@ -38,8 +38,11 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from eval.decisions import spearman  # noqa: E402
+from explore_hallucination import SCORER_OF_THE_SAVED_DECISIONS  # noqa: E402
+from nbv.learn import per_object_diffs, pick_gains  # noqa: E402
 from nbv.policies import admissible_positions  # noqa: E402
 from nbv.report import paired_bootstrap  # noqa: E402
 from nbv.scorer import FEATURES, ScorerError, load_scorer  # noqa: E402
@@ -142,26 +145,15 @@ def donor_rows(data: dict, d: int, kind: str) -> np.ndarray:
 KINDS = ("other init, same step", "other init, every step", "same init, other steps", "other objects, same step")
 
 
-def by_object(values: np.ndarray, objects: np.ndarray) -> np.ndarray:
-    """(O, max per object) per-decision values (D,) in rows by object, NaN-padded: the layout
-    nbv.report.paired_bootstrap resamples by object."""
-    ids = sorted(set(objects))
-    out = np.full((len(ids), max(int((objects == o).sum()) for o in ids)), np.nan)
-    for i, o in enumerate(ids):
-        v = values[objects == o]
-        out[i, :len(v)] = v
-    return out
-
-
 def evaluate(scores: np.ndarray, gains: np.ndarray, valid: np.ndarray, objects: np.ndarray) -> dict:
     """Over the valid decisions: the mean within-decision Spearman, the gap share of picking the top
     score, and its gain over a random pick with a 95 % interval resampling objects
     (nbv.report.paired_bootstrap). scores, gains (D, N); valid, objects (D,)."""
     s, g, objects = scores[valid], gains[valid], objects[valid]
     rho = [spearman(a, b) for a, b in zip(s, g)]
-    pick = g[np.arange(len(g)), s.argmax(1)]
+    pick = pick_gains(s, g)
     share = (pick - g.mean(1)).sum() / (g.max(1) - g.mean(1)).sum()
-    m, lo, hi = paired_bootstrap(by_object(pick - g.mean(1), objects))
+    m, lo, hi = paired_bootstrap(per_object_diffs(pick, g.mean(1), objects))
     return {"decisions": int(valid.sum()), "spearman": float(np.nanmean(rho)), "gap_share": float(share),
             "pick_minus_random": m, "ci_low": lo, "ci_high": hi}
 
@@ -208,8 +200,9 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("sets", nargs="*", type=Path, default=[Path(s) for s in DEFAULT_SETS])
     p.add_argument("--widths", type=positive_int_list, default=[10, 20, 30, 45], help="kernel widths in degrees")
-    p.add_argument("--scorer", type=Path, default=Path("checkpoints/view-scorer.json"),
-                   help="a 3D scorer to score beside the kernels, on the sets that recorded its features")
+    p.add_argument("--scorer", type=Path, default=SCORER_OF_THE_SAVED_DECISIONS,
+                   help="a 3D scorer to score beside the kernels, on the sets that recorded its features "
+                        "(default: the one shipped when the decisions were saved)")
     p.add_argument("--out", type=Path, default=None, help="write the table as JSON here")
     args = p.parse_args(argv)
     for s in args.sets:
