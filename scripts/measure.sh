@@ -741,6 +741,22 @@ for s in "${steps[@]}"; do
     gain-ceiling-rep-s25)  # the same on the next 20 fresh9 episodes (10 other parts): does the refutation replicate?
       python3 scripts/explore_gain_ceiling.py --data data/abc-fresh9 --decisions results/tune-fresh9-s24 --skip 40 --episodes 20 \
         --jitter 5,15 --out results/gain-ceiling-fresh9-40-60.npz > results/logs/gain-ceiling-rep-s25.txt 2>&1 ;;
+    nbv3d-full-s27)  # the whole default benchmark (all six policies, 20 x 10) with the shipped 3D scorer, timed on this machine
+      /usr/bin/time -f "wall %e s, max RSS %M KiB" python3 -m nbv.run --preset tuned-3d --scorer checkpoints/view-scorer.json \
+        --out results/nbv-full-s27 > results/logs/nbv-full-s27.log 2>&1
+      python3 -m nbv.compare docs/results/nbv-default-s14 results/nbv-full-s27 > results/logs/compare-s14-s27.txt 2>&1
+      python3 -m nbv.compare docs/results/nbv-scorer-occluded-s26 results/nbv-full-s27 --policies candidate \
+        > results/logs/compare-s26-s27.txt 2>&1 ;;
+    nbv3d-baselines-s27)  # random, even and odd on the whole test split on this machine (the scorer's run of session 26 pairs
+      # with them without crossing machines), then candidate (session 26's scorer run) against each
+      /usr/bin/time -f "wall %e s, max RSS %M KiB" python3 -m nbv.run --preset tuned-3d --policies random,even,odd \
+        --out results/nbv-baselines-s27 > results/logs/nbv-baselines-s27.log 2>&1
+      for a in random even odd; do
+        python3 -m nbv.compare results/nbv-baselines-s27 docs/results/nbv-scorer-occluded-s26 --policies candidate --a-policy $a \
+          > results/logs/compare-scorer-s26-vs-$a-s27.txt 2>&1
+        python3 -m nbv.compare docs/results/nbv-default-s14 results/nbv-baselines-s27 --policies $a \
+          > results/logs/compare-$a-xeon-s14-vs-epyc-s27.txt 2>&1
+      done ;;
     psnr-split-s19)  # where the shipped 2D checkpoint's PSNR error lies (6 test objects x 3 targets, K = 5)
       python3 scripts/psnr_error_split.py --data data/abc --checkpoint checkpoints/cpu2d.pt --split test --objects 6 \
         > results/logs/psnr-split-s19.txt 2>&1 ;;
