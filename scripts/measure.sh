@@ -757,6 +757,13 @@ for s in "${steps[@]}"; do
         python3 -m nbv.compare docs/results/nbv-default-s14 results/nbv-baselines-s27 --policies $a \
           > results/logs/compare-$a-xeon-s14-vs-epyc-s27.txt 2>&1
       done ;;
+    nbv3d-gradient-s27)  # the gradient policy on the whole test split on this machine: do its means pair with the Xeon's?
+      /usr/bin/time -f "wall %e s, max RSS %M KiB" python3 -m nbv.run --preset tuned-3d --policies gradient \
+        --out results/nbv-gradient-s27 > results/logs/nbv-gradient-s27.log 2>&1
+      python3 -m nbv.compare docs/results/nbv-default-s14 results/nbv-gradient-s27 --policies gradient \
+        > results/logs/compare-gradient-xeon-s14-vs-epyc-s27-all.txt 2>&1
+      python3 -m nbv.compare results/nbv-baselines-s27 results/nbv-gradient-s27 --policies gradient --a-policy random \
+        > results/logs/compare-gradient-vs-random-s27.txt 2>&1 ;;
     psnr-split-s19)  # where the shipped 2D checkpoint's PSNR error lies (6 test objects x 3 targets, K = 5)
       python3 scripts/psnr_error_split.py --data data/abc --checkpoint checkpoints/cpu2d.pt --split test --objects 6 \
         > results/logs/psnr-split-s19.txt 2>&1 ;;
