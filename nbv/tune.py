@@ -139,6 +139,18 @@ the same float32 computation, but not always bit for bit (one CI run under CPU c
 exact-to-1e-6 check); another trajectory, checkpoint or base differs by orders of magnitude more."""
 
 
+def grid_uncertainties(occ: list[torch.Tensor], t: torch.Tensor, cfgs: list) -> list[list[float]]:
+    """(G, N) view uncertainties of N candidates (occupancy (M, S) each along their rays, t (S,)) under
+    G settings: each candidate's terms are computed once per distinct exponent (nbv.uncertainty.TermCache),
+    the same numbers as one view_uncertainty per setting and candidate."""
+    from nbv.uncertainty import TermCache, view_uncertainty
+    per_candidate = []
+    for o in occ:
+        cache = TermCache()
+        per_candidate.append([float(view_uncertainty(o, t, cfg, cache)) for cfg in cfgs])
+    return [list(row) for row in zip(*per_candidate)]
+
+
 def replay_difference(now: list[list[float]], saved: list[list[float]]) -> float:
     """Largest relative difference |now - saved| / |saved| over the settings both grids hold (0 if none)."""
     if not now:
@@ -185,6 +197,7 @@ def tune_episode(ep, init: int, base_field, decision_field, base_cfg, grid: list
     from nbv.policies import admissible_positions
     from nbv.run import acquire, first_position, policy_rng
     from nbv.uncertainty import EPISTEMIC_VARIANTS, ablations, epistemic_view_scores, view_uncertainty
+    cfgs = [replace(base_cfg, **g) for g in grid]
     rng = policy_rng(ep.object_id, init, "tune", args.seed)
     decision_field.reset()
     first = first_position(ep.object_id, init, args.seed)
@@ -198,7 +211,7 @@ def tune_episode(ep, init: int, base_field, decision_field, base_cfg, grid: list
     for i, step in enumerate(range(2, args.budget + 1)):
         cands = admissible_positions(rng, np.array(acquired), 20)
         occ, t = candidate_samples(decision_field, cands, base_cfg)
-        u = [[float(view_uncertainty(o, t, replace(base_cfg, **g))) for o in occ] for g in grid]
+        u = grid_uncertainties(occ, t, cfgs)
         if known is not None:
             saved = known[0][i]
             if saved["step"] != step or ("candidates" in saved and not np.allclose(saved["candidates"], cands)):

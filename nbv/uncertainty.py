@@ -124,31 +124,61 @@ def depth_transmittance(o: torch.Tensor, cfg: UncertaintyConfig) -> torch.Tensor
     return uncertainty_transmittance(o, cfg.lambda_t) if cfg.uncertainty_transmittance else transmittance(o)
 
 
-def depth_uncertainty(o: torch.Tensor, t: torch.Tensor, cfg: UncertaintyConfig) -> torch.Tensor:
-    """u_depth = sum_k T_u(t_k) d(t_k) u_p(t_k) (optionally * t^2 / t_max^2). (M, S) -> (M,)."""
-    u = depth_transmittance(o, cfg) * point_uncertainty(o, cfg.lambda_u)
-    if cfg.rate_of_change:
-        u = u * rate_of_change(o, float(cfg.lambda_d))
-    if cfg.depth_weight_t2:
-        u = u * (t / t[-1]) ** 2
-    return u.sum(-1)
+class TermCache:
+    """The terms of one view's rays (one ``o`` (M, S) and ``t`` (S,)), each kept for the values of the
+    exponents it depends on. Passed to :func:`ray_uncertainty` for many settings of the same view
+    (``nbv.tune``'s grid of 384), every term is computed once per distinct exponent instead of once per
+    setting; the numbers are those computed without it (the same operations in the same order, tested)."""
+
+    def __init__(self):
+        self._terms: dict[tuple, torch.Tensor] = {}
+
+    def get(self, key: tuple, compute) -> torch.Tensor:
+        """The term named ``key`` (its name and every setting it depends on), computed by ``compute()`` once."""
+        if key not in self._terms:
+            self._terms[key] = compute()
+        return self._terms[key]
 
 
-def ray_uncertainty(o: torch.Tensor, t: torch.Tensor, cfg: UncertaintyConfig) -> dict[str, torch.Tensor]:
+def depth_uncertainty(o: torch.Tensor, t: torch.Tensor, cfg: UncertaintyConfig,
+                      cache: TermCache | None = None) -> torch.Tensor:
+    """u_depth = sum_k T_u(t_k) d(t_k) u_p(t_k) (optionally * t^2 / t_max^2). (M, S) -> (M,).
+    ``cache``: terms of the same o and t kept across settings (:class:`TermCache`)."""
+    c = cache or TermCache()
+    T_key = ("T_u", cfg.lambda_t) if cfg.uncertainty_transmittance else ("T",)
+    d_key = ("d", cfg.lambda_d) if cfg.rate_of_change else None
+
+    def total():
+        u = c.get(T_key, lambda: depth_transmittance(o, cfg)) * c.get(("u_p", cfg.lambda_u), lambda: point_uncertainty(o, cfg.lambda_u))
+        if d_key:
+            u = u * c.get(d_key, lambda: rate_of_change(o, float(cfg.lambda_d)))
+        if cfg.depth_weight_t2:
+            u = u * c.get(("t2",), lambda: (t / t[-1]) ** 2)
+        return u.sum(-1)
+    return c.get(("u_depth", T_key, cfg.lambda_u, d_key, cfg.depth_weight_t2), total)
+
+
+def ray_uncertainty(o: torch.Tensor, t: torch.Tensor, cfg: UncertaintyConfig,
+                    cache: TermCache | None = None) -> dict[str, torch.Tensor]:
     """Per-ray terms: ``silhouette`` (M,), ``u_sil`` (M,), ``u_depth`` (M,), ``u`` (M,) = (u_sil + lam) u_depth.
 
     Without the silhouette term ``u`` is u_depth alone (lam u_depth ranks views alike for lam > 0,
-    and would be 0 everywhere for lam = 0); without the depth term it is u_sil + lam."""
-    s = silhouette(o)
-    u_sil = silhouette_uncertainty(s, cfg.lambda_s) if cfg.use_silhouette else torch.zeros_like(s)
-    u_depth = depth_uncertainty(o, t, cfg) if cfg.use_depth else torch.ones_like(s)
+    and would be 0 everywhere for lam = 0); without the depth term it is u_sil + lam.
+    ``cache``: terms of the same o and t kept across settings (:class:`TermCache`)."""
+    c = cache or TermCache()
+    s = c.get(("silhouette",), lambda: silhouette(o))
+    u_sil = c.get(("u_sil", cfg.lambda_s), lambda: silhouette_uncertainty(s, cfg.lambda_s)) if cfg.use_silhouette \
+        else torch.zeros_like(s)
+    u_depth = depth_uncertainty(o, t, cfg, c) if cfg.use_depth else torch.ones_like(s)
     u = (u_sil + cfg.lam) * u_depth if cfg.use_silhouette else u_depth
     return {"silhouette": s, "u_sil": u_sil, "u_depth": u_depth, "u": u}
 
 
-def view_uncertainty(o: torch.Tensor, t: torch.Tensor, cfg: UncertaintyConfig) -> torch.Tensor:
-    """u(v) = mean over rays of (u_sil + lambda) * u_depth. o: (M, S) occupancy along the view's rays."""
-    return ray_uncertainty(o, t, cfg)["u"].mean()
+def view_uncertainty(o: torch.Tensor, t: torch.Tensor, cfg: UncertaintyConfig,
+                     cache: TermCache | None = None) -> torch.Tensor:
+    """u(v) = mean over rays of (u_sil + lambda) * u_depth. o: (M, S) occupancy along the view's rays.
+    ``cache``: terms of the same o and t kept across settings (:class:`TermCache`)."""
+    return ray_uncertainty(o, t, cfg, cache)["u"].mean()
 
 
 EPISTEMIC_VARIANTS = ("mean", "variance", "std", "bald", "silhouette-variance", "variance-unweighted")

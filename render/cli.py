@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import argparse
+import ctypes
 import os
 import sys
 from pathlib import Path
@@ -9,6 +10,35 @@ from pathlib import Path
 
 PROJECT_DIR = Path(__file__).resolve().parents[1]
 """The project's folder (where ``checkpoints/`` ships)."""
+
+DEFAULT_MALLOC_ENV = "AVT_DEFAULT_MALLOC"
+"""Set to 1 to leave glibc's malloc at its defaults (:func:`keep_freed_memory` does nothing)."""
+
+
+def keep_freed_memory() -> bool:
+    """Ask glibc's malloc to keep freed memory for reuse instead of handing it back to the system.
+
+    With glibc's defaults a tensor of 128 KiB to 32 MiB is often mmap'd and unmapped again on every
+    free (or the heap top trimmed), so each torch op on such tensors page-faults fresh zeroed
+    memory: the view-uncertainty terms (a few hundred elementwise ops on (1024, 128) tensors per
+    view) ran 2-5x slower and ``nbv.tune`` spent most of its time in the kernel (docs/RESULTS.md,
+    session 28). Called when this module is imported, i.e. by every command-line tool. The heap
+    keeps its peak size afterwards (peak memory is unchanged). Returns whether it applied: False
+    off glibc, or with ``AVT_DEFAULT_MALLOC=1``.
+    """
+    if os.environ.get(DEFAULT_MALLOC_ENV) == "1":
+        return False
+    try:
+        mallopt = ctypes.CDLL("libc.so.6").mallopt
+    except (OSError, AttributeError):
+        return False
+    m_trim_threshold, m_top_pad, m_mmap_threshold = -1, -2, -3   # <malloc.h>
+    settings = ((m_mmap_threshold, 32 << 20),   # glibc's maximum: larger blocks are always mmap'd
+                (m_trim_threshold, 2 ** 31 - 1), (m_top_pad, 64 << 20))
+    return all(mallopt(key, value) == 1 for key, value in settings)
+
+
+MALLOC_TUNED = keep_freed_memory()
 
 
 def shipped_path(relative: str) -> Path:

@@ -8,6 +8,8 @@ from pathlib import Path
 
 import pytest
 
+import render.cli  # noqa: F401  (its import keeps freed memory for reuse, as in every tool: keep_freed_memory)
+
 ROOT = Path(__file__).resolve().parents[1]
 SMALL_BUILD = ["--objects", "3", "--views", "6", "--resolution", "64", "--spp", "4"]
 

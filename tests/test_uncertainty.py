@@ -120,3 +120,33 @@ def test_the_papers_ablations_switch_one_term_each():
     assert U.load_preset("paper-3d:standard-T") == replace(U.PRESETS["paper-3d"], uncertainty_transmittance=False)
     with pytest.raises(ValueError, match="no-rate-of-change"):
         U.load_preset("tuned-3d:no-such-term")
+
+
+
+def test_tools_keep_freed_memory_so_the_terms_stop_page_faulting():
+    """Every tool imports render.cli, which keeps glibc's freed memory for reuse: the uncertainty
+    terms then fault in (almost) no fresh memory per view; AVT_DEFAULT_MALLOC=1 leaves the defaults."""
+    from nbv.bench_tune import measure
+    kept, defaults = measure("per-setting", False, 1, 100, 1), measure("per-setting", True, 1, 100, 1)
+    assert kept["tuned"] is True and defaults["tuned"] is False
+    assert kept["values"] == defaults["values"]                   # allocation never changes a number
+    assert kept["faults"] < 100 * 25, kept                        # < 100 KiB of fresh pages per view (one view's terms: ~20 MiB)
+
+
+def test_term_cache_gives_the_uncached_numbers_for_every_setting():
+    """A grid search's shared terms (TermCache) against one uncached evaluation per setting: equal to
+    the last bit, over exponents, lam and every switch of the ablations and the authors' t^2 weight."""
+    from nbv.tune import GRID, grid_uncertainties, settings
+    g = torch.Generator().manual_seed(3)
+    occ = [torch.rand(64, 32, dtype=torch.float64, generator=g) ** 3 for _ in range(3)]
+    t = torch.linspace(0.4, 1.2, 32, dtype=torch.float64)
+    bases = [U.PRESETS["paper-3d"], U.PRESETS["code-3d"], *U.ablations(U.PRESETS["tuned-3d"]).values()]
+    cfgs = [replace(b, **s) for b in bases for s in settings(GRID)[::7]]
+    got = grid_uncertainties(occ, t, cfgs)
+    want = [[float(U.view_uncertainty(o, t, c)) for o in occ] for c in cfgs]
+    assert got == want
+    cache = U.TermCache()
+    for c in cfgs:                                                 # every term of ray_uncertainty, not only the mean
+        cached, direct = U.ray_uncertainty(occ[0], t, c, cache), U.ray_uncertainty(occ[0], t, c)
+        assert all(torch.equal(cached[k], direct[k]) for k in direct), c
+    assert len({round(v, 12) for row in got for v in row}) > len(cfgs)   # the settings do give different numbers
