@@ -196,7 +196,7 @@ def tune_episode(ep, init: int, base_field, decision_field, base_cfg, grid: list
     measured otherwise."""
     from nbv.policies import admissible_positions
     from nbv.run import acquire, first_position, policy_rng
-    from nbv.uncertainty import EPISTEMIC_VARIANTS, ablations, epistemic_view_scores, view_uncertainty
+    from nbv.uncertainty import EPISTEMIC_VARIANTS, ablations, epistemic_view_scores
     cfgs = [replace(base_cfg, **g) for g in grid]
     rng = policy_rng(ep.object_id, init, "tune", args.seed)
     decision_field.reset()
@@ -233,8 +233,8 @@ def tune_episode(ep, init: int, base_field, decision_field, base_cfg, grid: list
         if psnr_gains is not None:
             out[-1]["psnr_gains"] = psnr_gains
         if ablation_cfg is not None:
-            out[-1]["ablation"] = {name: [float(view_uncertainty(o, t, c)) for o in occ]
-                                   for name, c in ablations(ablation_cfg.for_selection(step - 1)).items()}
+            variants = ablations(ablation_cfg.for_selection(step - 1))
+            out[-1]["ablation"] = dict(zip(variants, grid_uncertainties(occ, t, list(variants.values()))))
         if args.true_error:
             errors = [candidate_true_error(ep, decision_field, c, base_cfg) for c in cands]
             out[-1]["true_error"] = {k: [e[k] for e in errors] for k in TRUE_ERRORS}
