@@ -23,8 +23,8 @@ def keep_freed_memory() -> bool:
     memory: the view-uncertainty terms (a few hundred elementwise ops on (1024, 128) tensors per
     view) ran 2-5x slower and ``nbv.tune`` spent most of its time in the kernel (docs/RESULTS.md,
     session 28). Called when this module is imported, i.e. by every command-line tool. The heap
-    keeps its peak size afterwards (peak memory is unchanged). Returns whether it applied: False
-    off glibc, or with ``AVT_DEFAULT_MALLOC=1``.
+    keeps its peak size afterwards (peak memory 3 % higher on a short nbv.run, session 28). Returns
+    whether it applied: False off glibc, or with ``AVT_DEFAULT_MALLOC=1``.
     """
     if os.environ.get(DEFAULT_MALLOC_ENV) == "1":
         return False

@@ -122,7 +122,6 @@ def test_the_papers_ablations_switch_one_term_each():
         U.load_preset("tuned-3d:no-such-term")
 
 
-
 def test_tools_keep_freed_memory_so_the_terms_stop_page_faulting():
     """Every tool imports render.cli, which keeps glibc's freed memory for reuse: the uncertainty
     terms then fault in (almost) no fresh memory per view; AVT_DEFAULT_MALLOC=1 leaves the defaults."""
