@@ -34,6 +34,16 @@ def spearman(a, b) -> float:
     return float(stats.spearmanr(a, b).statistic)
 
 
+def finite_mean(values, axis: int | None = None):
+    """Mean over ``axis`` of the finite entries; nan (without numpy's warning) where there are none,
+    e.g. the Spearman correlations of decisions whose candidates all scored the same."""
+    a = np.asarray(values, np.float64)
+    ok = np.isfinite(a)
+    total, count = np.where(ok, a, 0.0).sum(axis), ok.sum(axis)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return total / count
+
+
 def evaluate_candidate(ep, field_, position, cfg, resolution: int) -> tuple[dict, dict]:
     """(scalars, images) of the true error of the view at ``position`` for the current field."""
     with torch.no_grad():

@@ -315,15 +315,15 @@ def per_selection(decisions: list[dict], grid: list[dict], chosen: int) -> list[
     """Per step: the bounds, the chosen setting's gain and the best setting's at that step alone, and
     how well view uncertainty ranks the candidates by IoU gain (Spearman per decision, averaged):
     the chosen setting's and the best any setting reaches at that step."""
-    from eval.decisions import spearman
+    from eval.decisions import finite_mean, spearman
     rows = []
     for step in sorted({d["step"] for d in decisions}):
         ds = [d for d in decisions if d["step"] == step]
         s = score(ds, len(grid))
-        rho = np.nanmean([[spearman(d["uncertainty"][g], d["gains"]) for d in ds] for g in range(len(grid))], 1)
+        rho = finite_mean([[spearman(d["uncertainty"][g], d["gains"]) for d in ds] for g in range(len(grid))], 1)
         rows.append({"step": step, "decisions": len(ds), "random_gain": s["random_gain"], "oracle_gain": s["oracle_gain"],
                      "chosen_gain": s["setting_gain"][chosen], "best_gain_here": max(s["setting_gain"]),
-                     "chosen_spearman": float(rho[chosen]), "best_spearman_here": float(np.nanmax(rho))})
+                     "chosen_spearman": float(rho[chosen]), "best_spearman_here": float(np.nanmax(rho)) if np.isfinite(rho).any() else float("nan")})
     return rows
 
 
@@ -346,15 +346,15 @@ def error_chain(decisions: list[dict], grid: list[dict], settings_: dict[str, in
     """Why a ranking by uncertainty gains what it gains (decisions searched with --true-error): per
     step, the mean Spearman per decision of each named setting's uncertainty (``settings_``: name ->
     grid index) with the true view error, and of the true view error with the IoU gain. None without."""
-    from eval.decisions import spearman
+    from eval.decisions import finite_mean, spearman
     if not decisions or any("true_error" not in d for d in decisions):
         return None
     rows = []
     for step in sorted({d["step"] for d in decisions}):
         ds = [d for d in decisions if d["step"] == step]
-        row = {"step": step, "error_vs_gain": float(np.nanmean([spearman(d["true_error"]["view_error"], d["gains"]) for d in ds]))}
+        row = {"step": step, "error_vs_gain": float(finite_mean([spearman(d["true_error"]["view_error"], d["gains"]) for d in ds]))}
         for name, index in settings_.items():
-            row[f"{name}_vs_error"] = float(np.nanmean([spearman(d["uncertainty"][index], d["true_error"]["view_error"]) for d in ds]))
+            row[f"{name}_vs_error"] = float(finite_mean([spearman(d["uncertainty"][index], d["true_error"]["view_error"]) for d in ds]))
         rows.append(row)
     return rows
 

@@ -14,11 +14,59 @@ ROOT = Path(__file__).resolve().parents[1]
 SMALL_BUILD = ["--objects", "3", "--views", "6", "--resolution", "64", "--spp", "4"]
 
 
-def run_module(module: str, *args: str, timeout: float = 600, **kw) -> subprocess.CompletedProcess:
-    """Run ``python -m module args`` from the repository root; returns the completed process."""
-    env = {**os.environ, "PYTHONPATH": str(ROOT)}
-    return subprocess.run([sys.executable, "-m", module, *args], cwd=ROOT, env=env, capture_output=True,
-                          text=True, timeout=timeout, **kw)
+# Tools whose ``main(argv)`` the tests call inside this process: a fresh interpreter would pay torch's
+# import (and torch._dynamo's, which the first optimizer pulls in) again for every run, about 5 s each.
+IN_PROCESS = {"model.train", "nbv.run", "nbv.tune", "nbv.learn", "nbv.report", "nbv.compare", "nbv.bench_features",
+              "eval.recon", "eval.analyse", "eval.report", "render.check_pose_grad"}
+
+
+def run_module(module: str, *args: str, timeout: float = 600, fresh: bool = False,
+               **kw) -> subprocess.CompletedProcess:
+    """Run ``python -m module args`` from the repository root; returns the completed process.
+
+    Modules in ``IN_PROCESS`` run as ``module.main(args)`` in this interpreter (unless ``fresh`` or other
+    subprocess arguments are given), with what ``python -m`` would show: stdout and stderr captured, the
+    exit code of ``SystemExit``, an uncaught exception printed as a traceback with code 1. The working
+    directory, ``sys.argv`` and the thread counts of torch and Dr.Jit (``--threads`` sets them) are
+    restored afterwards."""
+    if fresh or kw or module not in IN_PROCESS:
+        env = {**os.environ, "PYTHONPATH": str(ROOT)}
+        return subprocess.run([sys.executable, "-m", module, *args], cwd=ROOT, env=env, capture_output=True,
+                              text=True, timeout=timeout, **kw)
+    return run_in_process(module, [str(a) for a in args])
+
+
+def run_in_process(module: str, args: list[str]) -> subprocess.CompletedProcess:
+    """``module.main(args)`` as a command line run (see ``run_module``)."""
+    import contextlib
+    import importlib
+    import io
+    import traceback
+
+    import torch
+    out, err = io.StringIO(), io.StringIO()
+    threads, argv = torch.get_num_threads(), sys.argv
+    drjit = sys.modules.get("drjit")
+    dr_threads = drjit.thread_count() if drjit is not None else None
+    sys.argv = [module, *args]
+    try:
+        with contextlib.chdir(ROOT), contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+            try:
+                code = importlib.import_module(module).main(args)
+            except SystemExit as exc:
+                code = exc.code
+            except Exception:  # as the interpreter would: the traceback on stderr, exit code 1
+                traceback.print_exc()
+                code = 1
+            if code is not None and not isinstance(code, int):   # sys.exit("message")
+                print(code, file=sys.stderr)
+                code = 1
+    finally:
+        sys.argv = argv
+        torch.set_num_threads(threads)
+        if "drjit" in sys.modules:   # imported by the run itself: its default is the core count
+            sys.modules["drjit"].set_thread_count(dr_threads or os.cpu_count())
+    return subprocess.CompletedProcess([sys.executable, "-m", module, *args], code or 0, out.getvalue(), err.getvalue())
 
 
 @pytest.fixture(scope="session")

@@ -10,7 +10,7 @@ import torch
 
 from conftest import run_module
 from eval.calibration import average_calibration_error, beta_table, recalibrate
-from eval.decisions import spearman
+from eval.decisions import finite_mean, spearman
 from eval.view_error import ause, error_images, render_prediction, sparsification, true_geometry, view_error
 from nbv.fields import Field
 from nbv.uncertainty import PRESETS
@@ -91,6 +91,15 @@ def test_spearman_edge_cases():
     assert spearman([1, 2, 3, 4], [10, 20, 30, 40]) == pytest.approx(1.0)
     assert spearman([1, 2, 3, 4], [4, 3, 2, 1]) == pytest.approx(-1.0)
     assert np.isnan(spearman([1, 1, 1], [1, 2, 3]))
+
+
+def test_finite_mean_skips_nan_and_warns_not_where_nothing_is_left():
+    import warnings
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")   # numpy's nanmean would warn "Mean of empty slice" on the second row
+        rows = finite_mean([[0.5, np.nan, 1.0], [np.nan, np.nan, np.nan]], 1)
+        assert np.isclose(rows[0], 0.75) and np.isnan(rows[1])
+        assert finite_mean([np.nan, 2.0, np.inf]) == 2.0
 
 
 def test_calibration_recovers_a_known_exponent():

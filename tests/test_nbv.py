@@ -6,6 +6,7 @@ import signal
 import subprocess
 import sys
 import time
+import warnings
 from dataclasses import replace
 
 import numpy as np
@@ -320,6 +321,11 @@ def test_tune_per_selection_table_by_hand():
     assert np.isclose(two["chosen_spearman"], -0.5) and np.isclose(two["best_spearman_here"], 1.0)
     assert np.isclose(three["chosen_gain"], 0.0) and np.isclose(three["best_gain_here"], 0.4)
     assert np.isclose(three["chosen_spearman"], -0.5) and np.isclose(three["best_spearman_here"], 0.5)
+    flat = [dict(d, uncertainty=[[1, 1, 1], [2, 2, 2]]) for d in decisions]   # no setting ranks: nan, not a warning
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        rows = per_selection(flat, [{}, {}], chosen=1)
+    assert all(np.isnan(r["chosen_spearman"]) and np.isnan(r["best_spearman_here"]) for r in rows)
 
 
 def test_tune_held_out_picks_each_fold_by_the_other_folds():
