@@ -31,20 +31,21 @@ def main(argv=None) -> int:
     except MeshRejected as exc:
         fail(f"--mesh {exc}")
     mesh.apply_scale(args.scale)
-    ply = tempfile.NamedTemporaryFile(suffix=".ply", delete=False).name
-    mesh.export(ply)
     R = args.resolution
-    print(f"{'mode':<11}{'pose':<22}{'loss':<6}{'|grad|':>9}{'rel. error':>12}")
-    for mode in ("silhouette", "depth"):
-        for pose in POSES:
-            pos = np.array(pose) * 0.8 / np.linalg.norm(pose)
-            r = PoseRenderer(ply, pos, resolution=R, mode=mode)
-            target = r.render(pos + np.array([0.05, -0.03, 0.04]), spp=128)
-            for name, loss in (("mse", mse_to(target)), ("ramp", weighted_sum(np.tile(np.linspace(-1, 1, R), (R, 1))))):
-                fd = finite_difference(r, loss, eps=0.01, spp=768)
-                _, g = r.loss_and_grad(loss, spp=512)
-                print(f"{mode:<11}{str(pose):<22}{name:<6}{np.linalg.norm(g):>9.4f}"
-                      f"{np.linalg.norm(g - fd) / np.linalg.norm(fd):>12.3f}", flush=True)
+    with tempfile.TemporaryDirectory() as tmp:   # the scaled copy is removed afterwards
+        ply = str(Path(tmp) / "scaled.ply")
+        mesh.export(ply)
+        print(f"{'mode':<11}{'pose':<22}{'loss':<6}{'|grad|':>9}{'rel. error':>12}")
+        for mode in ("silhouette", "depth"):
+            for pose in POSES:
+                pos = np.array(pose) * 0.8 / np.linalg.norm(pose)
+                r = PoseRenderer(ply, pos, resolution=R, mode=mode)
+                target = r.render(pos + np.array([0.05, -0.03, 0.04]), spp=128)
+                for name, loss in (("mse", mse_to(target)), ("ramp", weighted_sum(np.tile(np.linspace(-1, 1, R), (R, 1))))):
+                    fd = finite_difference(r, loss, eps=0.01, spp=768)
+                    _, g = r.loss_and_grad(loss, spp=512)
+                    print(f"{mode:<11}{str(pose):<22}{name:<6}{np.linalg.norm(g):>9.4f}"
+                          f"{np.linalg.norm(g - fd) / np.linalg.norm(fd):>12.3f}", flush=True)
     return 0
 
 

@@ -14,6 +14,8 @@ Two renderings are offered, each a real capture of the object:
 """
 from __future__ import annotations
 
+import tempfile
+from pathlib import Path
 from typing import Callable
 
 import numpy as np
@@ -48,20 +50,20 @@ def _scene(mesh_ply: str, c2w_ref: np.ndarray, resolution: int, mode: str) -> di
             "object": obj, **extra}
 
 
-def _isotropic_copy(mesh_ply: str) -> str:
-    """Isotropically remeshed copy (sharp features kept) in a temporary file.
+def _isotropic_copy(mesh_ply: str, folder: str) -> str:
+    """Isotropically remeshed copy (sharp features kept) written into ``folder``; returns its path.
 
     Mitsuba's interpolation of a vertex attribute returned NaN on the long sliver triangles that
     CAD booleans produce; well-shaped triangles avoid that. The geometry is unchanged to ~1e-3.
+    Only positions and faces are written (Mitsuba warns about pymeshlab's per-vertex quality).
     """
-    import tempfile
-
     import pymeshlab
     ms = pymeshlab.MeshSet()
     ms.load_new_mesh(mesh_ply)
     ms.meshing_isotropic_explicit_remeshing(iterations=3, targetlen=pymeshlab.PercentageValue(1.5), featuredeg=30)
-    out = tempfile.NamedTemporaryFile(suffix=".ply", delete=False).name
-    ms.save_current_mesh(out)
+    out = str(Path(folder) / "isotropic.ply")
+    ms.save_current_mesh(out, save_vertex_quality=False, save_face_quality=False, save_vertex_color=False,
+                         save_face_color=False)
     return out
 
 
@@ -80,9 +82,10 @@ class PoseRenderer:
         self.dr = dr
         self.p_ref = np.asarray(position_ref, dtype=np.float64)
         self.c2w_ref = camera.look_at(torch.as_tensor(self.p_ref)).numpy()
-        if mode == "depth":
-            mesh_ply = _isotropic_copy(mesh_ply)
-        self.scene = mi.load_dict(_scene(mesh_ply, self.c2w_ref, resolution, mode))
+        with tempfile.TemporaryDirectory() as tmp:   # the scene holds the mesh once loaded: no file is left behind
+            if mode == "depth":
+                mesh_ply = _isotropic_copy(mesh_ply, tmp)
+            self.scene = mi.load_dict(_scene(mesh_ply, self.c2w_ref, resolution, mode))
         self.params = mi.traverse(self.scene)
         self.key = "object.vertex_positions"
         self.v0 = dr.unravel(mi.Point3f, self.params[self.key])

@@ -43,3 +43,15 @@ def test_check_pose_grad_bad_mesh(tmp_path):
     bad.write_text("not a mesh\n")
     r = run_module("render.check_pose_grad", "--mesh", str(bad))
     assert r.returncode != 0 and "Traceback" not in r.stderr and "bad.obj" in r.stderr
+
+
+def test_depth_renderer_leaves_no_temporary_mesh(mesh_ply, tmp_path, monkeypatch):
+    """The depth mode renders an isotropically remeshed copy; it is gone once the scene holds it."""
+    import tempfile
+    scratch = tmp_path / "tmp"
+    scratch.mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(scratch))
+    p = np.array(POSES[0]) * 0.8 / np.linalg.norm(POSES[0])
+    r = PoseRenderer(mesh_ply, p, resolution=16, mode="depth")
+    assert list(scratch.iterdir()) == []
+    assert np.isfinite(r.render(p, spp=4)).all()
