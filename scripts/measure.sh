@@ -775,6 +775,10 @@ for s in "${steps[@]}"; do
       cmp results/tune-speed-before-s28/tune.json results/tune-speed-after-s28/tune.json >> results/logs/tune-speed-after-s28.log 2>&1 \
         && echo "tune.json: identical" >> results/logs/tune-speed-after-s28.log
       git worktree remove --force /tmp/wt-s27 ;;
+    nbv3d-full-s29)  # the whole default benchmark (tuned preset, as session 14's) timed on this machine, then against session 14's Xeon run
+      /usr/bin/time -f "wall %e s, max RSS %M KiB" python3 -m nbv.run --preset tuned-3d --out results/nbv-default-s29 \
+        > results/logs/nbv-default-s29.log 2>&1
+      python3 -m nbv.compare docs/results/nbv-default-s14 results/nbv-default-s29 > results/logs/compare-s14-s29.txt 2>&1 ;;
     psnr-split-s19)  # where the shipped 2D checkpoint's PSNR error lies (6 test objects x 3 targets, K = 5)
       python3 scripts/psnr_error_split.py --data data/abc --checkpoint checkpoints/cpu2d.pt --split test --objects 6 \
         > results/logs/psnr-split-s19.txt 2>&1 ;;

@@ -170,8 +170,8 @@ def test_analyse_and_report_end_to_end_and_deterministic(nbv_results, small_data
     extra = [] if {"val", "test"} <= splits else ["--skip-calibration"]
     copy = tmp_path / "copy"
     shutil.copytree(nbv_results, copy)
-    for folder in (nbv_results, copy):
-        r = run_module("eval.analyse", str(folder), *ANALYSE, *extra)
+    for folder, fresh in ((nbv_results, False), (copy, True)):   # in-process, then a fresh interpreter: the same decisions
+        r = run_module("eval.analyse", str(folder), *ANALYSE, *extra, fresh=fresh)
         assert r.returncode == 0, r.stderr[-3000:]
     a = (nbv_results / "analysis" / "decisions.csv").read_text()
     _assert_same_decisions(a, (copy / "analysis" / "decisions.csv").read_text())
@@ -179,7 +179,7 @@ def test_analyse_and_report_end_to_end_and_deterministic(nbv_results, small_data
     summary = json.loads((nbv_results / "analysis" / "analysis.json").read_text())
     assert summary["decisions"]["replay_max_abs_diff"] < 1e-4   # the replay is the run
     assert summary["gradients"]["n"] >= 1
-    r = run_module("eval.report", str(nbv_results))
+    r = run_module("eval.report", str(nbv_results), fresh=True)   # (one real command line of each tool end to end)
     assert r.returncode == 0, r.stderr[-2000:]
     page = (nbv_results / "report.html").read_text()
     assert "data:image/png;base64" in page and "Does uncertainty predict error" in page

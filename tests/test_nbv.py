@@ -658,7 +658,7 @@ def test_report_cli_rewrites_the_summary_and_per_object_table(tmp_path):
     data.mkdir()
     (data / "manifest.json").write_text(json.dumps({"objects": {o: {"family": f"fam_{o}"} for o in "abc"}}))
     (tmp_path / "config.json").write_text(json.dumps({"data": str(data)}))
-    r = run_module("nbv.report", str(tmp_path))
+    r = run_module("nbv.report", str(tmp_path), fresh=True)
     assert r.returncode == 0, r.stderr
     summary = json.loads((tmp_path / "summary.json").read_text())
     vs = summary["vs_random"]["candidate"]["2"]
@@ -735,7 +735,7 @@ def test_compare_pools_runs_of_different_datasets_keeping_equal_object_ids_apart
     write(tmp_path / "a1", [("part0", 0.6)]), write(tmp_path / "b1", [("part0", 0.5)])
     pooled = load_pooled([tmp_path / "a0", tmp_path / "a1"])
     assert sorted(k[0] for k in pooled) == ["0:part0", "1:part0"]
-    r = run_module("nbv.compare", f"{tmp_path / 'a0'},{tmp_path / 'a1'}", f"{tmp_path / 'b0'},{tmp_path / 'b1'}")
+    r = run_module("nbv.compare", f"{tmp_path / 'a0'},{tmp_path / 'a1'}", f"{tmp_path / 'b0'},{tmp_path / 'b1'}", fresh=True)
     assert r.returncode == 0, r.stderr
     header, columns, line = r.stdout.splitlines()                       # one step: step 2, two rows
     assert header.startswith("2 shared rows") and line.split()[:2] == ["2", "2"] and "+5.00e-02" in line and line.endswith("1/2")

@@ -16,7 +16,8 @@ def test_recon_writes_complete_results(small_dataset, tmp_path):
     save_checkpoint(ckpt, OccupancyNetwork(replace(PROFILES["tiny"][0], resolution=64)), step=0)
     out = tmp_path / "recon"
     r = run_module("eval.recon", "--data", str(small_dataset), "--checkpoint", str(ckpt), "--split", "all",
-                   "--out", str(out), "--points", "3000", "--max-views", "3", "--mc-resolution", "16", "--meshes", "1")
+                   "--out", str(out), "--points", "3000", "--max-views", "3", "--mc-resolution", "16", "--meshes", "1",
+                   fresh=True)   # one real command line end to end (the others run in-process: conftest.run_module)
     assert r.returncode == 0, r.stderr[-2000:]
     res = json.loads((out / "recon.json").read_text())
     for method in ("model", "visual_hull"):

@@ -447,7 +447,7 @@ def test_tune_features_learn_and_run_with_the_scorer(small_dataset, tiny_checkpo
     common = ["--data", str(small_dataset), "--checkpoint", str(tiny_checkpoint), "--split", "all", "--objects", "2",
               "--budget", "3", "--iou-points", "1000", "--grid", "16", "--search",
               "lambda_s=4;lambda_u=1;lambda_t=8;lambda_d=0.5;lam=0"]
-    r = run_module("nbv.tune", *common, "--out", str(tmp_path / "plain"))
+    r = run_module("nbv.tune", *common, "--out", str(tmp_path / "plain"), fresh=True)   # a real command line; the next run replays it in-process
     assert r.returncode == 0, r.stderr[-3000:]
     r = run_module("nbv.tune", *common, "--features", "--gains-from", str(tmp_path / "plain"), "--out", str(tmp_path / "t"))
     assert r.returncode == 0, r.stderr[-3000:]
@@ -462,7 +462,7 @@ def test_tune_features_learn_and_run_with_the_scorer(small_dataset, tiny_checkpo
             # the feature u_tuned is the grid's (tuned-3d) uncertainty of the same candidates
             assert np.allclose(x[:, FEATURES.index("u_tuned")], d["uncertainty"][0], rtol=1e-6)
     scorer = tmp_path / "scorer.json"
-    r = run_module("nbv.learn", "--train", str(tmp_path / "t"), "--folds", "2", "--out", str(scorer))
+    r = run_module("nbv.learn", "--train", str(tmp_path / "t"), "--folds", "2", "--out", str(scorer), fresh=True)
     assert r.returncode == 0, r.stderr[-3000:]
     run = ["--data", str(small_dataset), "--checkpoint", str(tiny_checkpoint), *RUN, "--policies", "candidate",
            "--threads", "1", "--objects", "1", "--inits", "1"]
@@ -508,7 +508,7 @@ def test_learn_reads_decisions_recorded_before_the_session_18_features(tmp_path)
 
 def test_bench_features_runs_and_checks_the_features_both_ways(small_dataset, tiny_checkpoint):
     r = run_module("nbv.bench_features", "--data", str(small_dataset), "--checkpoint", str(tiny_checkpoint),
-                   "--split", "all", "--episodes", "1", "--budget", "3", "--grid", "16")
+                   "--split", "all", "--episodes", "1", "--budget", "3", "--grid", "16", fresh=True)
     assert r.returncode == 0, r.stderr[-3000:]
     mean = [line for line in r.stdout.splitlines() if line.startswith("mean")]
     assert len(mean) == 1 and mean[0].endswith("x") and "peak memory" in r.stdout
