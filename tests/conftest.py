@@ -48,8 +48,7 @@ def run_in_process(module: str, args: list[str]) -> subprocess.CompletedProcess:
     import torch
     out, err = io.StringIO(), io.StringIO()
     threads, argv = torch.get_num_threads(), sys.argv
-    drjit = sys.modules.get("drjit")
-    dr_threads = drjit.thread_count() if drjit is not None else None
+    dr_threads = sys.modules["drjit"].thread_count() if "drjit" in sys.modules else os.cpu_count()   # (its default)
     sys.argv = [module, *args]
     try:
         with contextlib.chdir(ROOT), contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
@@ -66,8 +65,8 @@ def run_in_process(module: str, args: list[str]) -> subprocess.CompletedProcess:
     finally:
         sys.argv = argv
         torch.set_num_threads(threads)
-        if "drjit" in sys.modules:   # imported by the run itself: its default is the core count
-            sys.modules["drjit"].set_thread_count(dr_threads or os.cpu_count())
+        if "drjit" in sys.modules:
+            sys.modules["drjit"].set_thread_count(dr_threads)
     return subprocess.CompletedProcess([sys.executable, "-m", module, *args], code or 0, out.getvalue(), err.getvalue())
 
 
