@@ -7,7 +7,9 @@ the exact oracle's unless the exact best misses the cut. Two screens:
 
 * ``S`` points: the IoU on the first S of the oracle's points (a random subset);
 * ``band m`` (nbv.run's): the network only where the current views' decision grid cannot decide
-  a point by margin m (the points one more view is most likely to change), the grid elsewhere.
+  a point by margin m (the points one more view is most likely to change), the grid elsewhere;
+  ``band m @ s spp``: the same given a capture rendered with s samples per pixel instead of the
+  dataset's (cheaper, noisier; the finalists are still scored on full captures).
 
 On real decisions (test objects, init 0; each episode goes on with the exact oracle's choice, so
 the states are the oracle's own) every candidate is scored by every screen and on all points;
@@ -27,7 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
-from render.cli import margin_list, peak_memory_mib, positive_int, positive_int_list, shipped_path
+from render.cli import margin_list, nonnegative_int_list, peak_memory_mib, positive_int, positive_int_list, shipped_path
 
 
 def spin_table(args, captures: int = 12, points: int = 5000) -> int:
@@ -82,6 +84,8 @@ def main(argv=None) -> int:
     p.add_argument("--screens", type=positive_int_list, default=[1000, 2000, 5000])
     p.add_argument("--finalists", type=positive_int_list, default=[1, 2, 3, 4, 6])
     p.add_argument("--bands", type=margin_list, default=[0.2, 0.3, 0.4], help="margins of the band screen")
+    p.add_argument("--screen-spp", type=nonnegative_int_list, default=[4, 2],
+                   help="samples per pixel of the band screen's captures, at nbv.run's margin (0: the dataset's)")
     p.add_argument("--spin", action="store_true",
                    help="instead: the network's time right after a Mitsuba render vs after an idle pause")
     args = p.parse_args(argv)
@@ -137,6 +141,17 @@ def main(argv=None) -> int:
                     t0 = time.perf_counter()
                     band[m][k] = screen_fn(c)
                     t_band[m] += time.perf_counter() - t0
+            low = {spp: np.zeros(n_cand) for spp in args.screen_spp}
+            t_low_capture, t_low = dict.fromkeys(args.screen_spp, 0.0), dict.fromkeys(args.screen_spp, 0.0)
+            for spp in args.screen_spp:
+                t0 = time.perf_counter()
+                capture_all(ep, init, cands, spp)       # rendered first, as nbv.run's prefetch does
+                t_low_capture[spp] = time.perf_counter() - t0
+                screen_fn = oracle_band_screen(ep, field, base, init, P, defaults.oracle_screen, spp)
+                for k, c in enumerate(cands):
+                    t0 = time.perf_counter()
+                    low[spp][k] = screen_fn(c)
+                    t_low[spp] += time.perf_counter() - t0
 
             def timed_call(screened: bool, prefetch: bool = True):  # the policy as nbv.run calls it, captures not kept yet
                 ep._captures.clear()
@@ -159,6 +174,8 @@ def main(argv=None) -> int:
             if not np.allclose(pos_exact, cands[best]):
                 raise RuntimeError("the timed exact oracle chose another view than the scored one")
             decisions.append({"band": band, "band_s": {m: t / n_cand for m, t in t_band.items()}, "screen": screen,
+                              "low": low, "low_s": {spp: t / n_cand for spp, t in t_low.items()},
+                              "low_capture": {spp: t / n_cand for spp, t in t_low_capture.items()},
                               "screen_s": {S: t / n_cand for S, t in t_screen.items()}, "full": full,
                               "capture": t_capture / n_cand, "full_s": t_full / n_cand, "exact_s": t_exact,
                               "default_s": t_default, "no_prefetch_s": t_no_prefetch,
@@ -178,19 +195,23 @@ def main(argv=None) -> int:
     print(f"{'screen S':>9}{'finalists':>10}{'same view':>10}{'IoU lost mean':>14}{'worst':>8}{'model s':>8}{'vs exact':>9}")
     exact_model = n_cand * (cap + t_full)
     print(f"{'(exact)':>9}{n_cand:>10}{'100%':>10}{0:>14.4f}{0:>8.4f}{exact_model:>8.2f}{1:>8.1f}x")
-    def rows(label: str, scores: str, seconds: str, key) -> None:
-        """One table row per finalist count for the screen ``decisions[*][scores][key]``."""
+    def rows(label: str, scores: str, seconds: str, key, capture_s: float = cap, final_capture_s: float = 0.0) -> None:
+        """One table row per finalist count for the screen ``decisions[*][scores][key]`` (its captures
+        ``capture_s`` each; a finalist needs a full capture of ``final_capture_s`` more)."""
         t_s = np.mean([d[seconds][key] for d in decisions])
         for M in args.finalists:
             lost = np.array([d["full"].max() - d["full"][np.argsort(-d[scores][key], kind="stable")[:M]].max()
                              for d in decisions])
-            model_s = n_cand * (cap + t_s) + M * t_full
+            model_s = n_cand * (capture_s + t_s) + M * (t_full + final_capture_s)
             print(f"{label:>9}{M:>10}{np.mean(lost == 0):>10.0%}{lost.mean():>14.4f}{lost.max():>8.4f}{model_s:>8.2f}"
                   f"{exact_model / model_s:>8.1f}x")
     for S in args.screens:
         rows(str(S), "screen", "screen_s", S)
     for m in args.bands:
         rows(f"band {m}", "band", "band_s", m)
+    for spp in args.screen_spp:  # the band screen's time includes adding the view; the capture is its own
+        rows(f"band {defaults.oracle_screen} @ {spp or 'full'} spp", "low", "low_s", spp,
+             np.mean([d["low_capture"][spp] for d in decisions]), cap if spp else 0.0)
     t_exact = np.mean([d["exact_s"] for d in decisions])
     t_default = np.mean([d["default_s"] for d in decisions])
     print(f"\nreal calls: exact oracle {t_exact:.2f} s per decision; nbv.run's default (band {defaults.oracle_screen}, "

@@ -108,15 +108,16 @@ class Episode:
                 pix = rng.integers(0, R * R, size=psnr_pixels)
                 self.psnr_targets.append((views["c2w"][t], pix, views["rgb"][t].reshape(-1, 3)[pix] / 255.0))
 
-    def capture(self, position: np.ndarray, seed: int):
-        """(rgb uint8, mask bool, c2w) of a Mitsuba capture at ``position`` (shared: not to be modified).
-        The last few are kept: the oracle's finalists and its choice are captured once, not again."""
-        key = (seed, *np.asarray(position, np.float64).tolist())
+    def capture(self, position: np.ndarray, seed: int, spp: int = 0):
+        """(rgb uint8, mask bool, c2w) of a Mitsuba capture at ``position`` (shared: not to be modified),
+        with ``spp`` samples per pixel (0: the dataset's). The last few are kept: the oracle's
+        finalists and its choice are captured once, not again."""
+        key = (seed, spp, *np.asarray(position, np.float64).tolist())
         if key not in self._captures:
             from render import camera
             from render.capture import linear_to_srgb8
             c2w = camera.look_at(torch.as_tensor(position, dtype=torch.float64)).numpy()
-            rgb = linear_to_srgb8(self.capturer.rgb(c2w, seed))
+            rgb = linear_to_srgb8(self.capturer.rgb(c2w, seed, spp or None))
             mask = self.capturer.geometry(c2w[None])["mask"][0]
             self._captures[key] = (rgb, mask, c2w.astype(np.float32))
             while len(self._captures) > CAPTURES_KEPT:
@@ -164,16 +165,17 @@ def first_position(object_id: str, init: int, seed: int) -> np.ndarray:
     return sphere_positions(1, stable_seed(object_id, init, "first-view", seed))[0]
 
 
-def capture_at(ep: "Episode", init: int, position):
-    """The Mitsuba capture of ``position`` in an episode of ``init`` (seeded by object, init and pose)."""
+def capture_at(ep: "Episode", init: int, position, spp: int = 0):
+    """The Mitsuba capture of ``position`` in an episode of ``init`` (seeded by object, init and pose;
+    ``spp`` samples per pixel, 0: the dataset's)."""
     from render.camera import stable_seed
-    return ep.capture(position, stable_seed(ep.object_id, init, "capture", *np.round(position, 6)))
+    return ep.capture(position, stable_seed(ep.object_id, init, "capture", *np.round(position, 6)), spp)
 
 
-def capture_all(ep: "Episode", init: int, positions) -> None:
+def capture_all(ep: "Episode", init: int, positions, spp: int = 0) -> None:
     """Render (and keep) the captures of ``positions`` in a row: the oracle's prefetch."""
     for pos in positions:
-        capture_at(ep, init, pos)
+        capture_at(ep, init, pos, spp)
 
 
 def acquire(ep: "Episode", field_, init: int, position) -> None:
@@ -197,12 +199,14 @@ def iou_after_each(ep: "Episode", field_, base_field, init: int, positions, n_po
     return measured_after_each(ep, field_, init, positions, lambda: ep.iou(base_field, n_points))
 
 
-def oracle_band_screen(ep: "Episode", grid_field, base_field, init: int, n_points: int, margin: float):
+def oracle_band_screen(ep: "Episode", grid_field, base_field, init: int, n_points: int, margin: float,
+                       spp: int = 0):
     """The oracle's screen for one decision: ``screen(position) -> IoU`` on the oracle's first
     ``n_points`` points, with the network asked only in the band that the current views' decision
     grid (``grid_field``, a CachedField) cannot decide by ``margin`` (the points one more view is
-    most likely to change) and the grid's sure labels elsewhere. The band is found at the first
-    call, inside the decision."""
+    most likely to change) and the grid's sure labels elsewhere, given a capture of the position
+    with ``spp`` samples per pixel (0: the dataset's). The band is found at the first call, inside
+    the decision."""
     from model.inference import iou
     pts, labels = ep.points[:n_points], ep.labels[:n_points]
     band = []
@@ -211,7 +215,7 @@ def oracle_band_screen(ep: "Episode", grid_field, base_field, init: int, n_point
         if not band:
             band.extend(grid_field.band(pts, margin))
         sure_in, ask = band
-        acquire(ep, grid_field, init, pos)
+        grid_field.add_view(*capture_at(ep, init, pos, spp))
         pred = sure_in.clone()
         if len(ask):
             pred[ask] = base_field.occupancy_fixed(f"oracle-band-{len(pts)}-{margin}", pts, ask) > 0.5

@@ -86,20 +86,24 @@ class Capturer:
         self.scene = self.mi.load_dict(scene_dict(mesh_ply, cfg))
         self.params = self.mi.traverse(self.scene)
 
-    def rgb(self, c2w: np.ndarray, seed: int) -> np.ndarray:
-        """(R, R, 3) float32 linear RGB for an OpenGL camera-to-world."""
+    def rgb(self, c2w: np.ndarray, seed: int, spp: int | None = None) -> np.ndarray:
+        """(R, R, 3) float32 linear RGB for an OpenGL camera-to-world, with ``spp`` samples per pixel
+        (default: the config's; fewer give a noisier image of the same expectation, faster)."""
+        spp = self.cfg.spp if spp is None else spp
+        if spp < 1:
+            raise ValueError(f"spp {spp}: expected at least 1")
         self.params["sensor.to_world"] = self.mi.Transform4f(camera.opengl_to_mitsuba(c2w).tolist())
         self.params.update()
         if self.cfg.integrator == "direct":
-            return self._direct(seed % (2 ** 31))
-        img = self.mi.render(self.scene, spp=self.cfg.spp, seed=seed % (2 ** 31))
+            return self._direct(seed % (2 ** 31), spp)
+        img = self.mi.render(self.scene, spp=spp, seed=seed % (2 ** 31))
         return np.asarray(img, dtype=np.float32)[..., :3]
 
-    def _direct(self, seed: int) -> np.ndarray:
+    def _direct(self, seed: int, spp: int) -> np.ndarray:
         """The ``direct`` integrator (module doc): (R, R, 3) float32 linear RGB of the current sensor."""
         mi, cfg = self.mi, self.cfg
         import drjit as dr
-        R, spp = cfg.resolution, cfg.spp
+        R = cfg.resolution
         sensor = self.scene.sensors()[0]
         n = R * R * spp
         pixel = dr.arange(mi.UInt32, n) // spp                  # spp consecutive samples per pixel

@@ -58,14 +58,22 @@ def fail(message: str, code: int = 2):
     raise SystemExit(code)
 
 
-def positive_int(text: str) -> int:
+def _int_at_least(text: str, low: int) -> int:
     try:
         value = int(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"'{text}' is not an integer") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"{value} must be >= 1")
+    if value < low:
+        raise argparse.ArgumentTypeError(f"{value} must be >= {low}")
     return value
+
+
+def positive_int(text: str) -> int:
+    return _int_at_least(text, 1)
+
+
+def nonnegative_int(text: str) -> int:
+    return _int_at_least(text, 0)
 
 
 def positive_float(text: str) -> float:
@@ -92,6 +100,11 @@ def margin_arg(text: str) -> float:
 def positive_int_list(text: str) -> list[int]:
     """Comma-separated integers >= 1 (``65536,8192``)."""
     return [positive_int(t) for t in text.split(",") if t.strip()]
+
+
+def nonnegative_int_list(text: str) -> list[int]:
+    """Comma-separated integers >= 0 (``0,4``)."""
+    return [nonnegative_int(t) for t in text.split(",") if t.strip()]
 
 
 def margin_list(text: str) -> list[float]:

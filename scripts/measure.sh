@@ -779,6 +779,13 @@ for s in "${steps[@]}"; do
       /usr/bin/time -f "wall %e s, max RSS %M KiB" python3 -m nbv.run --preset tuned-3d --out results/nbv-default-s29 \
         > results/logs/nbv-default-s29.log 2>&1
       python3 -m nbv.compare docs/results/nbv-default-s14 results/nbv-default-s29 > results/logs/compare-s14-s29.txt 2>&1 ;;
+    bench-oracle-spp-s30)  # the oracle's band screen given captures of fewer samples per pixel (20 decisions)
+      python3 -m nbv.bench_oracle --episodes 5 --screens 2000 --finalists 1,2,3,4 --bands 0.3 --screen-spp 8,4,2 \
+        > results/logs/bench-oracle-spp-s30.txt 2>&1 ;;
+    nbv3d-full-s30)  # the whole default benchmark timed again on this session's EPYC, then against session 29's run
+      /usr/bin/time -f "wall %e s, max RSS %M KiB" python3 -m nbv.run --preset tuned-3d --out results/nbv-default-s30 \
+        > results/logs/nbv-default-s30.log 2>&1
+      python3 -m nbv.compare docs/results/nbv-default-s29 results/nbv-default-s30 > results/logs/compare-s29-s30.txt 2>&1 ;;
     psnr-split-s19)  # where the shipped 2D checkpoint's PSNR error lies (6 test objects x 3 targets, K = 5)
       python3 scripts/psnr_error_split.py --data data/abc --checkpoint checkpoints/cpu2d.pt --split test --objects 6 \
         > results/logs/psnr-split-s19.txt 2>&1 ;;

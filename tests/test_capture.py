@@ -101,6 +101,28 @@ def test_direct_integrator_has_the_expectation_of_mitsuba_path(objects):
     assert (images["direct"][~on_object] == images["path"][~on_object]).mean() > 0.9   # exact white background
 
 
+@pytest.mark.parametrize("integrator", ["path", "direct"])
+def test_rgb_with_fewer_samples_per_pixel_is_a_noisier_image_of_the_same_scene(objects, integrator):
+    """Capturer.rgb(spp=s) (bench_oracle's cheap screen captures): the config's spp by default, the
+    same expectation with fewer samples (more noise, not another image), and spp < 1 refused."""
+    import torch
+    from dataclasses import replace
+    from render import camera
+    from render.capture import CaptureConfig, Capturer
+    c2w = camera.look_at(torch.tensor([0.45, -0.5, 0.4], dtype=torch.float64)).numpy()
+    cap = Capturer(str(objects[0] / "mesh.ply"), CaptureConfig(resolution=32, spp=64, integrator=integrator))
+    full, default, few = cap.rgb(c2w, 3), cap.rgb(c2w, 3, spp=None), cap.rgb(c2w, 3, spp=4)
+    assert np.array_equal(full, default)
+    on_object = full.mean(-1) < 0.99
+    assert on_object.mean() > 0.1
+    assert not np.array_equal(few[on_object], full[on_object])
+    assert abs(few[on_object].mean() - full[on_object].mean()) < 0.01           # same expectation
+    noise = [np.abs(cap.rgb(c2w, seed, spp=n) - cap.rgb(c2w, seed + 100, spp=n))[on_object].mean() for n, seed in ((4, 5), (64, 7))]
+    assert noise[0] > 2 * noise[1], noise                                        # 16x the samples: about 4x less noise
+    with pytest.raises(ValueError, match="spp 0"):
+        cap.rgb(c2w, 3, spp=0)
+
+
 def test_legacy_datasets_read_as_built_with_path(small_dataset):
     from render.dataset import capture_config_of, with_legacy_defaults
     old = {"capture": {"spp": 16}, "views": 25}
