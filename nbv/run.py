@@ -178,9 +178,9 @@ def capture_all(ep: "Episode", init: int, positions, spp: int = 0) -> None:
         capture_at(ep, init, pos, spp)
 
 
-def acquire(ep: "Episode", field_, init: int, position) -> None:
-    """Capture the view at ``position`` into the field."""
-    field_.add_view(*capture_at(ep, init, position))
+def acquire(ep: "Episode", field_, init: int, position, spp: int = 0) -> None:
+    """Capture the view at ``position`` into the field (``spp`` samples per pixel, 0: the dataset's)."""
+    field_.add_view(*capture_at(ep, init, position, spp))
 
 
 def measured_after_each(ep: "Episode", field_, init: int, positions, measure) -> list:
@@ -215,7 +215,7 @@ def oracle_band_screen(ep: "Episode", grid_field, base_field, init: int, n_point
         if not band:
             band.extend(grid_field.band(pts, margin))
         sure_in, ask = band
-        grid_field.add_view(*capture_at(ep, init, pos, spp))
+        acquire(ep, grid_field, init, pos, spp)
         pred = sure_in.clone()
         if len(ask):
             pred[ask] = base_field.occupancy_fixed(f"oracle-band-{len(pts)}-{margin}", pts, ask) > 0.5
