@@ -6,7 +6,7 @@ that IoU cheaply for every candidate and only its best M are scored on all point
 the exact oracle's unless the exact best misses the cut. Two screens:
 
 * ``S`` points: the IoU on the first S of the oracle's points (a random subset);
-* ``band m`` (nbv.run's): the network only where the current views' decision grid cannot decide
+* ``band m`` (nbv.run's): the network only where the current views' band grid cannot decide
   a point by margin m (the points one more view is most likely to change), the grid elsewhere;
   ``band m @ s spp``: the same given a capture rendered with s samples per pixel instead of the
   dataset's (cheaper, noisier; the finalists are still scored on full captures).
@@ -86,6 +86,8 @@ def main(argv=None) -> int:
     p.add_argument("--bands", type=margin_list, default=[0.2, 0.3, 0.4], help="margins of the band screen")
     p.add_argument("--screen-spp", type=nonnegative_int_list, default=[4, 2],
                    help="samples per pixel of the band screen's captures, at nbv.run's margin (0: the dataset's)")
+    p.add_argument("--band-grid", type=positive_int, default=None,
+                   help="resolution of the grid that bands the screen (default: nbv.run's --band-grid)")
     p.add_argument("--spin", action="store_true",
                    help="instead: the network's time right after a Mitsuba render vs after an idle pause")
     args = p.parse_args(argv)
@@ -111,7 +113,7 @@ def main(argv=None) -> int:
         oid, init = ids[e % len(ids)], e // len(ids)
         ep = Episode(args.data / "objects" / oid, P)
         base = ModelField(model)
-        field = CachedField(base, defaults.grid)  # the decision field of nbv.run
+        field = CachedField(base, defaults.grid, band_resolution=args.band_grid or defaults.band_grid)  # nbv.run's
         acquired = [first_position(oid, init, 0)]
         acquire(ep, field, init, acquired[0])
         rng = policy_rng(oid, init, "oracle", 0)
@@ -134,7 +136,7 @@ def main(argv=None) -> int:
                 full[k] = ep.iou(base, P)
                 t_full += time.perf_counter() - t0
                 field.pop_view()
-            field.grid()  # as after nbv.run's IoU measurement: the grid of the current views
+            field.grid(field.band_resolution)  # as after nbv.run's IoU measurement: the band grid of the current views
             for m in args.bands:
                 screen_fn = oracle_band_screen(ep, field, base, init, P, m)
                 for k, c in enumerate(cands):  # captures kept from above: this times the screen itself
@@ -155,7 +157,7 @@ def main(argv=None) -> int:
 
             def timed_call(screened: bool, prefetch: bool = True):  # the policy as nbv.run calls it, captures not kept yet
                 ep._captures.clear()
-                field.grid()
+                field.grid(field.band_resolution)
                 rng.bit_generator.state = state
 
                 def score(pos):

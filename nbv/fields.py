@@ -244,17 +244,23 @@ class CachedField(Field):
 
     The predicted occupancy does not depend on the candidate view, so this replaces
     (candidates x rays x samples) network queries by G^3 of them.
+
+    A second, coarser grid (``band_resolution``, default: the same grid) can band the point sets
+    whose labels only need the side of 0.5 (:meth:`occupied`, :meth:`band`: the IoU points, the
+    oracle's screen): it finds the points near the surface that go to the wrapped field, so
+    measuring an IoU after a view that no decision reads does not build the finer decision grid.
+    Both grids are built on first use after a view change.
     """
 
-    def __init__(self, field: Field, resolution: int = 64, reuse_view_features: bool = True):
+    def __init__(self, field: Field, resolution: int = 64, reuse_view_features: bool = True,
+                 band_resolution: int | None = None):
         super().__init__()
         self.field, self.resolution = field, resolution
+        self.band_resolution = band_resolution or resolution
         self.reuse_view_features = reuse_view_features  # False: the whole grid recomputed (benchmark baseline)
-        self._grid: torch.Tensor | None = None
-        self._changes = 0      # bumped by every add/pop/reset: the grid is stale when it differs
-        self._grid_at = -1
-        self.build_seconds = 0.0  # time of building the current grid
-        self.reads = 0            # occupancy queries answered from the grid (by policies)
+        self._changes = 0      # bumped by every add/pop/reset: a grid is stale when it was built at another value
+        self._grids: dict[int, tuple[torch.Tensor, int, float]] = {}  # resolution -> (grid, built at, seconds)
+        self.reads = dict.fromkeys({resolution, self.band_resolution}, 0)  # queries answered per grid (by policies)
 
     @property
     def views(self):
@@ -277,40 +283,51 @@ class CachedField(Field):
         self._changes += 1
 
     def snapshot(self):
-        return self.field.snapshot(), (self._grid, self.build_seconds) if self.is_fresh() else None
+        return self.field.snapshot(), self.fresh_grids(with_grid=True)
 
     def restore(self, snap) -> None:
-        inner, grid = snap
+        inner, grids = snap
         self.field.restore(inner)
         self._changes += 1
-        if grid is not None:  # the grid of those views, and what it cost to build
-            (self._grid, self.build_seconds), self._grid_at = grid, self._changes
+        for n, (grid, seconds) in grids.items():  # the grids of those views, and what they cost to build
+            self._grids[n] = (grid, self._changes, seconds)
 
-    def is_fresh(self) -> bool:
-        """Whether the grid of the current views is built already."""
-        return self._grid is not None and self._grid_at == self._changes
+    def fresh_grids(self, with_grid: bool = False) -> dict:
+        """The grids of the current views built already: resolution -> build seconds (``with_grid``:
+        -> (grid, build seconds))."""
+        return {n: ((g, s) if with_grid else s) for n, (g, at, s) in self._grids.items() if at == self._changes}
 
-    def grid(self) -> torch.Tensor:
-        if not self.is_fresh():
+    def is_fresh(self, resolution: int | None = None) -> bool:
+        """Whether the grid (the decision grid, or that of ``resolution``) of the current views is built already."""
+        return (resolution or self.resolution) in self.fresh_grids()
+
+    def grid(self, resolution: int | None = None) -> torch.Tensor:
+        """(G, G, G) occupancy at :func:`grid_points` of the decision grid (or of ``resolution``)."""
+        n = resolution or self.resolution
+        if not self.is_fresh(n):
             t0 = time.perf_counter()
-            n = self.resolution
             pts = grid_points(n)
             with torch.no_grad():
-                occ = self.field.occupancy_fixed("cached-grid", pts) if self.reuse_view_features else self.field.occupancy(pts)
-                self._grid = occ.reshape(n, n, n)
-            self._grid_at = self._changes
-            self.build_seconds = time.perf_counter() - t0
-        return self._grid
+                occ = self.field.occupancy_fixed(self.grid_key(n), pts) if self.reuse_view_features \
+                    else self.field.occupancy(pts)
+            self._grids[n] = (occ.reshape(n, n, n), self._changes, time.perf_counter() - t0)
+        return self._grids[n][0]
+
+    def grid_key(self, resolution: int | None = None) -> str:
+        """The recurring point set (:meth:`Field.occupancy_fixed`) of a grid's corners: the decision
+        grid's is "cached-grid" (its kept per-view features are shared by nbv.imagined)."""
+        n = resolution or self.resolution
+        return "cached-grid" if n == self.resolution else f"band-grid-{n}"
 
     def _occupancy(self, points: torch.Tensor) -> torch.Tensor:
-        self.reads += 1
+        self.reads[self.resolution] += 1
         return _sample_grid(self.grid(), points)
 
     def _band(self, flat: torch.Tensor, margin: float) -> tuple[torch.Tensor, torch.Tensor]:
-        """(N,) bools for (N, 3) points: sure inside by the grid, and to be asked (the band)."""
+        """(N,) bools for (N, 3) points: sure inside by the band grid, and to be asked (the band)."""
         inside_cube = (flat.abs() <= CUBE_HALF).all(-1)
-        n = self.resolution
-        g = self.grid()[None, None]
+        n = self.band_resolution
+        g = self.grid(n)[None, None]
         cell_hi = F.max_pool3d(g, 2, stride=1)[0, 0]          # (n-1)^3: max over each cell's 8 corners
         cell_lo = -F.max_pool3d(-g, 2, stride=1)[0, 0]
         ijk = ((flat / CUBE_HALF + 1) / 2 * (n - 1)).floor().long().clamp(0, n - 2)
@@ -320,17 +337,18 @@ class CachedField(Field):
         return sure_in, ask
 
     def band(self, points: torch.Tensor, margin: float) -> tuple[torch.Tensor, torch.Tensor]:
-        """For a policy (counted in :attr:`reads`): which (N, 3) points the grid of the current views
-        says are inside by more than ``margin`` (N,) bool, and the indices (M,) of those it cannot
-        decide: the band around the surface where one more view can change the answer most."""
-        self.reads += 1
+        """For a policy (counted in :attr:`reads` of the band grid): which (N, 3) points the band grid
+        of the current views says are inside by more than ``margin`` (N,) bool, and the indices (M,)
+        of those it cannot decide: the band around the surface where one more view can change the
+        answer most."""
+        self.reads[self.band_resolution] += 1
         sure_in, ask = self._band(points.reshape(-1, 3), margin)
         return sure_in, ask.nonzero()[:, 0]
 
     def occupied(self, points: torch.Tensor, margin: float, key: str | None = None) -> tuple[torch.Tensor, int]:
         """Whether the *wrapped* field's occupancy exceeds 0.5 at (N, 3) points, asking it only near
-        the surface: a point is decided by the grid when all 8 corners of its grid cell lie on the
-        same side of 0.5 by more than ``margin``; every other point goes to the wrapped field.
+        the surface: a point is decided by the band grid when all 8 corners of its grid cell lie on
+        the same side of 0.5 by more than ``margin``; every other point goes to the wrapped field.
 
         Returns ((N,) bool, how many points the wrapped field answered). ``margin >= 0.5`` asks it
         for every point (the exact answer); how often a smaller margin differs from it is measured

@@ -50,14 +50,17 @@ def parse_args(argv=None):
                    help="a learned view scorer (python -m nbv.learn): the candidate policies rank views by it "
                         "instead of the preset's uncertainty")
     p.add_argument("--grid", type=positive_int, default=32, help="fast-path grid resolution")
+    p.add_argument("--band-grid", type=positive_int, default=16,
+                   help="resolution of the grid that bands the IoU points and the oracle's screen (session 31; "
+                        "before: --grid's); python -m nbv.bench_iou --grid N and nbv.bench_oracle --band-grid N measure it")
     p.add_argument("--direct", action="store_true", help="query the network at every ray sample (slow path)")
     p.add_argument("--iou-points", type=positive_int, default=100000)
     p.add_argument("--iou-margin", type=margin_arg, default=0.3,
-                   help="the decision grid labels IoU points whose grid cell is on one side of 0.5 by more than this; "
+                   help="the band grid (--band-grid) labels IoU points whose grid cell is on one side of 0.5 by more than this; "
                         "the network the rest (0.5: the network at every point; python -m nbv.bench_iou measures the difference)")
     p.add_argument("--oracle-points", type=positive_int, default=20000, help="IoU points the oracle scores its finalists on")
     p.add_argument("--oracle-screen", type=margin_arg, default=0.3,
-                   help="the oracle screens every candidate on the band of its points that the decision grid cannot "
+                   help="the oracle screens every candidate on the band of its points that the band grid cannot "
                         "decide by this margin and scores only the best --oracle-finalists on all its points "
                         "(0.5: every candidate on all points; python -m nbv.bench_oracle measures the difference)")
     p.add_argument("--oracle-finalists", type=positive_int, default=2)
@@ -245,8 +248,8 @@ def run_episode(ep: Episode, init: int, policy: str, base_field, decision_field,
         return ep.iou(base_field, grid_field=grid_field, margin=args.iou_margin)
 
     if ep.first_state is not None and ep.first_state[0] == init:
-        # every policy of (object, init) starts from the same capture: its features, decision grid
-        # and IoU are computed once (the same numbers as computing them again)
+        # every policy of (object, init) starts from the same capture: its features, grids and IoU
+        # are computed once (the same numbers as computing them again)
         decision_field.restore(ep.first_state[1])
         acquired.append(np.asarray(first, dtype=np.float64))
     else:
@@ -256,8 +259,8 @@ def run_episode(ep: Episode, init: int, policy: str, base_field, decision_field,
     iou1, psnr1 = ep.first_state[2:]
     rows.append(_row(ep, init, policy, 1, iou1, 0.0, first, float("nan"), [], psnr1))
     for step in range(2, args.budget + 1):
-        prebuilt = grid_field is not None and grid_field.is_fresh()  # built for the IoU just measured
-        reads = grid_field.reads if grid_field is not None else 0
+        prebuilt = grid_field.fresh_grids() if grid_field is not None else {}  # built for the IoU just measured
+        reads = dict(grid_field.reads) if grid_field is not None else {}
         screen = None
         if policy == "oracle" and grid_field is not None and oracle_screening(args)["oracle_finalists"]:
             screen = oracle_band_screen(ep, grid_field, base_field, init, args.oracle_points, args.oracle_screen)
@@ -265,9 +268,10 @@ def run_episode(ep: Episode, init: int, policy: str, base_field, decision_field,
                    score_fn=oracle_score, gradient_steps=args.gradient_steps, screen_fn=screen,
                    finalists=args.oracle_finalists, prefetch=lambda cands: capture_all(ep, init, cands),
                    scorer=getattr(args, "view_scorer", None))
-        seconds = d.seconds
-        if prebuilt and grid_field.reads > reads:  # the decision used that grid: its cost is the decision's
-            seconds += grid_field.build_seconds
+        seconds = d.seconds + sum(s for n, s in prebuilt.items() if grid_field.reads[n] > reads[n])
+        # (a grid built before the decision and read by it: its cost is the decision's)
+        if step == 2 and grid_field is not None and set(grid_field.fresh_grids()) - set(prebuilt):
+            ep.first_state = (init, decision_field.snapshot(), iou1, psnr1)  # share the grid it built too
         acquire_here(d.position)
         rows.append(_row(ep, init, policy, step, measured_iou(), seconds, d.position, d.uncertainty,
                          d.candidate_uncertainty.tolist(), ep.psnr(base_field)))
@@ -281,7 +285,7 @@ class EpisodeRunner:
         from nbv.fields import CachedField, ModelField
         self.args, self.cfg, self.two_d = args, cfg, two_d
         self.base = ModelField(model)
-        self.decision_field = self.base if args.direct else CachedField(self.base, args.grid)
+        self.decision_field = self.base if args.direct else CachedField(self.base, args.grid, band_resolution=args.band_grid)
         self.current: Episode | None = None
 
     def __call__(self, task: tuple[str, int, str]) -> list[dict]:
@@ -375,10 +379,11 @@ def append_rows(path: Path, rows: list[dict], fields: list[str] = FIELDS) -> Non
         os.fsync(f.fileno())
 
 
-RESUME_KEYS = ("dataset_checksum", "checkpoint_sha256", "preset", "uncertainty", "scorer", "grid", "direct",
+RESUME_KEYS = ("dataset_checksum", "checkpoint_sha256", "preset", "uncertainty", "scorer", "grid", "band_grid", "direct",
                "iou_points", "iou_margin", "oracle_points", "oracle_screen", "oracle_finalists", "seed", "gradient_steps", "psnr_views", "budget")
-# settings that config.json files of older runs do not record (they ran the exact oracle)
-LEGACY_RUN = {"oracle_points": 20000, "iou_margin": 0.5, "oracle_screen": 0.5, "oracle_finalists": None}
+# settings that config.json files of older runs do not record (they ran the exact oracle and banded
+# the IoU on the decision grid)
+LEGACY_RUN = {"band_grid": None, "oracle_points": 20000, "iou_margin": 0.5, "oracle_screen": 0.5, "oracle_finalists": None}
 
 
 def oracle_screening(args) -> dict:
@@ -458,7 +463,7 @@ def main(argv=None) -> int:
         "budget": args.budget, "preset": preset, "uncertainty": {k: v for k, v in vars(cfg).items()},
         "scorer": None if args.view_scorer is None else args.view_scorer.digest(),
         "scorer_file": None if args.scorer is None else str(args.scorer),
-        "grid": args.grid,
+        "grid": args.grid, "band_grid": None if args.direct or args.band_grid in (None, args.grid) else args.band_grid,
         "direct": args.direct, "iou_points": args.iou_points, "iou_margin": args.iou_margin, "oracle_points": args.oracle_points,
         **oracle_screening(args), "seed": args.seed, "supervision": "2d" if two_d else "3d",
         "gradient_steps": args.gradient_steps, "psnr_views": args.psnr_views if two_d else 0}

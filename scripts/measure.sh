@@ -786,6 +786,15 @@ for s in "${steps[@]}"; do
       /usr/bin/time -f "wall %e s, max RSS %M KiB" python3 -m nbv.run --preset tuned-3d --out results/nbv-default-s30 \
         > results/logs/nbv-default-s30.log 2>&1
       python3 -m nbv.compare docs/results/nbv-default-s29 results/nbv-default-s30 > results/logs/compare-s29-s30.txt 2>&1 ;;
+    nbv3d-full-s31)  # the whole default benchmark with the 16^3 band grid (session 31), then against session 30's run
+      /usr/bin/time -f "wall %e s, max RSS %M KiB" python3 -m nbv.run --preset tuned-3d --out results/nbv-default-s31 \
+        > results/logs/nbv-default-s31.log 2>&1
+      python3 -m nbv.compare docs/results/nbv-default-s30 results/nbv-default-s31 > results/logs/compare-s30-s31.txt 2>&1 ;;
+    bench-oracle-band-s31)  # the oracle's band screen on the 16^3 band grid and on the 32^3 decision grid
+      for g in 16 32; do
+        /usr/bin/time -f "wall %e s, max RSS %M KiB" python3 -m nbv.bench_oracle --episodes 5 --screens 2000 \
+          --finalists 1,2,3 --bands 0.2,0.3,0.4 --screen-spp 0 --band-grid $g > results/logs/bench-oracle-band$g-s31.txt 2>&1
+      done ;;
     psnr-split-s19)  # where the shipped 2D checkpoint's PSNR error lies (6 test objects x 3 targets, K = 5)
       python3 scripts/psnr_error_split.py --data data/abc --checkpoint checkpoints/cpu2d.pt --split test --objects 6 \
         > results/logs/psnr-split-s19.txt 2>&1 ;;

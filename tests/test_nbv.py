@@ -84,6 +84,43 @@ def test_banded_iou_misses_a_feature_thinner_than_a_grid_cell_unless_exact():
     assert torch.equal(CachedField(field, resolution=32).occupied(pts, 0.5)[0], exact)   # ... margin 0.5 is not
 
 
+def test_a_coarser_band_grid_bands_without_building_the_decision_grid(tiny_checkpoint):
+    """band_resolution: occupied()/band() answer as a field of that resolution does, the decision
+    grid as one of the decision resolution does (bitwise), each built only when it is asked, both
+    stale after a view change and both carried by snapshot/restore."""
+    from model.checkpoint import load_model
+    from nbv.fields import ModelField
+    from render import camera
+    model, _ = load_model(tiny_checkpoint)
+    rng = np.random.default_rng(7)
+    pts = torch.as_tensor(rng.uniform(-0.4, 0.4, (1200, 3)), dtype=torch.float32)
+    R = model.cfg.resolution
+    views = [(rng.integers(0, 256, (R, R, 3), dtype=np.uint8), np.zeros((R, R), bool),
+              camera.look_at(torch.as_tensor(camera.sphere_positions(1, k)[0])).numpy()) for k in range(2)]
+    two = CachedField(ModelField(model, chunk=500), resolution=12, band_resolution=6)
+    coarse, fine = (CachedField(ModelField(model, chunk=500), resolution=n) for n in (6, 12))
+    for k, v in enumerate(views, 1):
+        for f in (two, coarse, fine):
+            f.add_view(*v)
+        labels, asked = two.occupied(pts, 0.3, key="iou")
+        assert two.is_fresh(6) and not two.is_fresh()             # the IoU built the band grid only
+        want, want_asked = coarse.occupied(pts, 0.3, key="iou")
+        assert torch.equal(labels, want) and asked == want_asked
+        sure_in, ask = two.band(pts, 0.3)
+        assert torch.equal(sure_in, coarse.band(pts, 0.3)[0]) and torch.equal(ask, coarse.band(pts, 0.3)[1])
+        assert torch.equal(two.occupancy(pts), fine.occupancy(pts))   # the decision grid is the fine one
+        assert two.reads == {12: k, 6: k} and set(two.fresh_grids()) == {6, 12}
+    snap = two.snapshot()
+    two.pop_view()
+    assert two.fresh_grids() == {}                                 # a view change: both stale
+    two.restore(snap)
+    assert set(two.fresh_grids()) == {6, 12} and torch.equal(two.grid(6), coarse.grid())
+    same = CachedField(ModelField(model, chunk=500), resolution=12)  # no band_resolution: one grid
+    same.add_view(*views[0])
+    same.occupied(pts, 0.3)
+    assert set(same.fresh_grids()) == {12} and same.reads == {12: 0}
+
+
 def test_model_field_feature_cache_matches_direct_queries(tiny_checkpoint):
     """occupancy_fixed reuses per-view features across acquisitions and undos: same answers."""
     from model.checkpoint import load_model
@@ -238,11 +275,11 @@ def test_run_and_resume_after_kill(small_dataset, tiny_checkpoint, tmp_path):
     full = tmp_path / "full"
     args = ["--data", str(small_dataset), "--checkpoint", str(tiny_checkpoint), *RUN,
             "--policies", "candidate,random,even,odd,gradient,oracle", "--threads", "1",
-            "--oracle-screen", "0.3", "--oracle-finalists", "2"]
+            "--oracle-screen", "0.3", "--oracle-finalists", "2", "--band-grid", "8"]
     r = run_module("nbv.run", *args, "--out", str(full))
     assert r.returncode == 0, r.stderr[-3000:]
     config = json.loads((full / "config.json").read_text())
-    assert (config["oracle_screen"], config["oracle_finalists"]) == (0.3, 2)
+    assert (config["oracle_screen"], config["oracle_finalists"], config["band_grid"]) == (0.3, 2, 8)
     oracle_scores = [json.loads(row["candidate_uncertainty"]) for row in read_csv(full / "episodes.csv")
                      if row["policy"] == "oracle" and row["step"] != "1"]
     assert oracle_scores and all(np.isfinite(s).sum() == 2 for s in oracle_scores)   # only the finalists scored
