@@ -5,9 +5,9 @@ same reconstructions (test objects, dataset views added one at a time, K = 1..bu
 
 * ``exact``: the network at every point (per-view features kept across acquisitions) — the
   protocol as written;
-* ``banded``: a G^3 grid (``--grid``: nbv.run's band grid, 16^3 since session 31; the 32^3 decision
-  grid before) decides every point whose grid cell lies wholly on one side of 0.5 by more than the
-  margin, the network the rest.
+* ``banded``: a G^3 grid (``--grid``: nbv.run's band grid, by default its 32^3 decision grid)
+  decides every point whose grid cell lies wholly on one side of 0.5 by more than the margin, the
+  network the rest.
 
 For each margin the table gives the share of points the network still answered, the points whose
 label differs from exact (worst and total over all reconstructions), the largest |IoU difference|,
@@ -30,7 +30,7 @@ def main(argv=None) -> int:
     p.add_argument("--checkpoint", type=Path, default=shipped_path("checkpoints/cpu3d.pt"))
     p.add_argument("--episodes", type=int, default=4, help="test objects, one episode each")
     p.add_argument("--budget", type=int, default=5)
-    p.add_argument("--grid", type=int, default=16, help="the band grid (default: nbv.run's --band-grid)")
+    p.add_argument("--grid", type=int, default=32, help="the band grid (nbv.run's default: its 32^3 decision grid)")
     p.add_argument("--points", type=int, default=100000)
     p.add_argument("--margins", type=margin_list, default=[0.05, 0.1, 0.2, 0.3])
     args = p.parse_args(argv)

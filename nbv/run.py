@@ -50,9 +50,10 @@ def parse_args(argv=None):
                    help="a learned view scorer (python -m nbv.learn): the candidate policies rank views by it "
                         "instead of the preset's uncertainty")
     p.add_argument("--grid", type=positive_int, default=32, help="fast-path grid resolution")
-    p.add_argument("--band-grid", type=positive_int, default=16,
-                   help="resolution of the grid that bands the IoU points and the oracle's screen (session 31; "
-                        "before: --grid's); python -m nbv.bench_iou --grid N and nbv.bench_oracle --band-grid N measure it")
+    p.add_argument("--band-grid", type=positive_int, default=None,
+                   help="resolution of the grid that bands the IoU points and the oracle's screen (default: --grid's, "
+                        "the decision grid); 16 takes 7%% off the default benchmark and moves IoUs by up to 4e-3 "
+                        "(docs/RESULTS.md, session 31; python -m nbv.bench_iou --grid N measures it)")
     p.add_argument("--direct", action="store_true", help="query the network at every ray sample (slow path)")
     p.add_argument("--iou-points", type=positive_int, default=100000)
     p.add_argument("--iou-margin", type=margin_arg, default=0.3,

@@ -787,9 +787,13 @@ for s in "${steps[@]}"; do
         > results/logs/nbv-default-s30.log 2>&1
       python3 -m nbv.compare docs/results/nbv-default-s29 results/nbv-default-s30 > results/logs/compare-s29-s30.txt 2>&1 ;;
     nbv3d-full-s31)  # the whole default benchmark with the 16^3 band grid (session 31), then against session 30's run
-      /usr/bin/time -f "wall %e s, max RSS %M KiB" python3 -m nbv.run --preset tuned-3d --out results/nbv-default-s31 \
+      /usr/bin/time -f "wall %e s, max RSS %M KiB" python3 -m nbv.run --preset tuned-3d --band-grid 16 --out results/nbv-default-s31 \
         > results/logs/nbv-default-s31.log 2>&1
-      python3 -m nbv.compare docs/results/nbv-default-s30 results/nbv-default-s31 > results/logs/compare-s30-s31.txt 2>&1 ;;
+      python3 -m nbv.compare results/nbv-default-s30 results/nbv-default-s31 > results/logs/compare-s30-s31.txt 2>&1
+      python3 docs/results/speed-s31/instance_control.py results/logs/nbv-default-s30.log results/nbv-default-s30/episodes.csv \
+        results/logs/nbv-default-s31.log results/nbv-default-s31/episodes.csv > results/logs/instance-control-s30-s31.txt 2>&1
+      python3 docs/results/speed-s31/exact_check.py results/nbv-default-s30 results/nbv-default-s31 --rows 6 \
+        > results/logs/exact-check-s30-s31.txt 2>&1 ;;
     bench-oracle-band-s31)  # the oracle's band screen on the 16^3 band grid and on the 32^3 decision grid
       for g in 16 32; do
         /usr/bin/time -f "wall %e s, max RSS %M KiB" python3 -m nbv.bench_oracle --episodes 5 --screens 2000 \
