@@ -84,19 +84,26 @@ def test_banded_iou_misses_a_feature_thinner_than_a_grid_cell_unless_exact():
     assert torch.equal(CachedField(field, resolution=32).occupied(pts, 0.5)[0], exact)   # ... margin 0.5 is not
 
 
+def _model_points_views(checkpoint, seed: int, n_points: int, n_views: int):
+    """The tiny model, (n_points, 3) random points in the cube and n_views random views
+    (rgb, empty mask, c2w on the sphere), all from ``seed``."""
+    from model.checkpoint import load_model
+    from render import camera
+    model, _ = load_model(checkpoint)
+    rng = np.random.default_rng(seed)
+    pts = torch.as_tensor(rng.uniform(-0.4, 0.4, (n_points, 3)), dtype=torch.float32)
+    R = model.cfg.resolution
+    views = [(rng.integers(0, 256, (R, R, 3), dtype=np.uint8), np.zeros((R, R), bool),
+              camera.look_at(torch.as_tensor(camera.sphere_positions(1, k)[0])).numpy()) for k in range(n_views)]
+    return model, pts, views
+
+
 def test_a_coarser_band_grid_bands_without_building_the_decision_grid(tiny_checkpoint):
     """band_resolution: occupied()/band() answer as a field of that resolution does, the decision
     grid as one of the decision resolution does (bitwise), each built only when it is asked, both
     stale after a view change and both carried by snapshot/restore."""
-    from model.checkpoint import load_model
     from nbv.fields import ModelField
-    from render import camera
-    model, _ = load_model(tiny_checkpoint)
-    rng = np.random.default_rng(7)
-    pts = torch.as_tensor(rng.uniform(-0.4, 0.4, (1200, 3)), dtype=torch.float32)
-    R = model.cfg.resolution
-    views = [(rng.integers(0, 256, (R, R, 3), dtype=np.uint8), np.zeros((R, R), bool),
-              camera.look_at(torch.as_tensor(camera.sphere_positions(1, k)[0])).numpy()) for k in range(2)]
+    model, pts, views = _model_points_views(tiny_checkpoint, seed=7, n_points=1200, n_views=2)
     two = CachedField(ModelField(model, chunk=500), resolution=12, band_resolution=6)
     coarse, fine = (CachedField(ModelField(model, chunk=500), resolution=n) for n in (6, 12))
     for k, v in enumerate(views, 1):
@@ -164,15 +171,8 @@ def test_model_field_feature_cache_matches_direct_queries(tiny_checkpoint):
 def test_snapshot_restore_gives_the_answers_of_a_fresh_field(tiny_checkpoint):
     """Every policy of an (object, init) starts from one snapshot after the first view: restoring it
     (twice, with lazily filled features and views added in between) answers like computing afresh."""
-    from model.checkpoint import load_model
     from nbv.fields import ModelField
-    from render import camera
-    model, _ = load_model(tiny_checkpoint)
-    rng = np.random.default_rng(5)
-    pts = torch.as_tensor(rng.uniform(-0.4, 0.4, (1500, 3)), dtype=torch.float32)
-    R = model.cfg.resolution
-    views = [(rng.integers(0, 256, (R, R, 3), dtype=np.uint8), np.zeros((R, R), bool),
-              camera.look_at(torch.as_tensor(camera.sphere_positions(1, k)[0])).numpy()) for k in range(3)]
+    model, pts, views = _model_points_views(tiny_checkpoint, seed=5, n_points=1500, n_views=3)
     field = CachedField(ModelField(model, chunk=400), resolution=8)
     field.add_view(*views[0])
     first = field.occupied(pts, 0.3, key="iou")[0]

@@ -1,5 +1,6 @@
 #!/bin/bash
-# A/B: the session's start (worktree) and the band grid (16^3 and = grid), back to back, same data
+# A/B: the session's start (a worktree of e83cbe6 at /tmp/s31/wt-old: git worktree add /tmp/s31/wt-old e83cbe6) and the band
+# grid (16^3 and = grid), back to back, same data; as run in session 31
 set -e
 for round in 1 2; do
   for side in old same 16; do
