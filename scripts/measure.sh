@@ -794,6 +794,10 @@ for s in "${steps[@]}"; do
         results/logs/nbv-default-s31.log results/nbv-default-s31/episodes.csv > results/logs/instance-control-s30-s31.txt 2>&1
       python3 docs/results/speed-s31/exact_check.py results/nbv-default-s30 results/nbv-default-s31 --rows 6 \
         > results/logs/exact-check-s30-s31.txt 2>&1 ;;
+    bench-iou-20objects-s31)  # the banded IoU on every test object (dataset views K = 1..5), 16^3 and 32^3 band grids
+      for g in 16 32; do
+        python3 -m nbv.bench_iou --episodes 20 --grid $g --margins 0.3 > docs/results/speed-s31/bench-iou-20objects-grid$g.txt 2>&1
+      done ;;
     bench-oracle-band-s31)  # the oracle's band screen on the 16^3 band grid and on the 32^3 decision grid
       for g in 16 32; do
         /usr/bin/time -f "wall %e s, max RSS %M KiB" python3 -m nbv.bench_oracle --episodes 5 --screens 2000 \
