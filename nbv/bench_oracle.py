@@ -6,8 +6,9 @@ that IoU cheaply for every candidate and only its best M are scored on all point
 the exact oracle's unless the exact best misses the cut. Two screens:
 
 * ``S`` points: the IoU on the first S of the oracle's points (a random subset);
-* ``band m`` (nbv.run's): the network only where the current views' band grid (the decision grid unless --band-grid) cannot decide
-  a point by margin m (the points one more view is most likely to change), the grid elsewhere;
+* ``band m`` (nbv.run's): the network only where the current views' band grid (the decision grid
+  unless ``--band-grid``) cannot decide a point by margin m (the points one more view is most
+  likely to change), the grid elsewhere;
   ``band m @ s spp``: the same given a capture rendered with s samples per pixel instead of the
   dataset's (cheaper, noisier; the finalists are still scored on full captures).
 
