@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from model.device import DEVICE_HELP, device_arg
 from render.cli import check_writable_dir, fail, positive_int
 
 METHODS = ("model", "visual_hull")
@@ -38,6 +39,7 @@ def parse_args(argv=None):
     p.add_argument("--psnr-views", type=positive_int, default=20, help="2D models: target views per object")
     p.add_argument("--psnr-pixels", type=positive_int, default=200, help="2D models: random pixels per target view")
     p.add_argument("--psnr-samples", type=positive_int, default=128, help="2D models: samples per ray")
+    p.add_argument("--device", type=device_arg, default="auto", help="where the network runs: " + DEVICE_HELP)
     return p.parse_args(argv)
 
 
@@ -212,7 +214,13 @@ def render_grid(model, obj_dirs: list[Path], args, path: Path) -> None:
 def main(argv=None) -> int:
     args = parse_args(argv)
     from model.cli import open_checkpoint_and_split
+    from model.device import DeviceError, describe, resolve_device
     model, state, ids, manifest = open_checkpoint_and_split(args.checkpoint, args.data, args.split, args.objects)
+    try:
+        device = resolve_device(args.device)
+    except DeviceError as exc:
+        fail(str(exc))
+    model.to(device)
     check_writable_dir(args.out.parent if args.out.parent != Path("") else Path("."), "--out")
     from tqdm import tqdm
     tmp = Path(tempfile.mkdtemp(prefix=args.out.name + ".partial-", dir=args.out.parent))
@@ -232,6 +240,7 @@ def main(argv=None) -> int:
         table = print_table(summary, args.max_views)
         result = {**summary, "split": args.split, "objects": len(ids), "points": args.points,
                   "checkpoint": str(args.checkpoint), "checkpoint_step": state.get("step"),
+                  "device": describe(device),
                   "dataset_checksum": manifest["checksum"], "table": table}
         (tmp / "recon.json").write_text(json.dumps(result, indent=1))
         with open(tmp / "recon.csv", "w", newline="") as f:

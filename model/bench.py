@@ -7,6 +7,8 @@ per second, forward + backward + Adam step, K = 3) and occupancy queries per sec
 profile's rays and samples per object); with ``--iou-chunks``, the next-best-view IoU evaluation
 (100k points, views arriving one at a time, per-view decoder features kept) for several
 point-chunk sizes, each against the first (the old default), with the largest output difference.
+``--device`` runs the training and query rows on a GPU (``model.device``; the IoU rows stay on the
+CPU, where nbv runs); peak memory is then the GPU's.
 """
 from __future__ import annotations
 
@@ -15,6 +17,7 @@ import time
 
 import torch
 
+from model.device import device_arg
 from render.cli import fail, peak_memory_mib, positive_int_list
 
 
@@ -25,7 +28,13 @@ def main(argv=None) -> int:
     p.add_argument("--two-d", action="store_true", help="also measure 2D training (rays/s)")
     p.add_argument("--iou-chunks", type=positive_int_list, default=[], help="e.g. 65536,8192: time nbv's IoU evaluation per chunk size")
     p.add_argument("--iou-points", type=int, default=100000)
+    p.add_argument("--device", type=device_arg, default="cpu", help="cpu (default), auto, cuda or cuda:N")
     args = p.parse_args(argv)
+    from model.device import DeviceError, describe, resolve_device, synchronize
+    try:
+        device = resolve_device(args.device)
+    except DeviceError as exc:
+        fail(str(exc))
     from model.config import PROFILES
     from model.network import OccupancyNetwork
     from model.train import occupancy_loss
@@ -37,37 +46,42 @@ def main(argv=None) -> int:
         fail(f"--profiles: unknown {', '.join(unknown) or '(empty)'}; choose from {', '.join(PROFILES)}")
     for name in names:
         mcfg, tcfg = PROFILES[name]
-        model = OccupancyNetwork(mcfg)
+        model = OccupancyNetwork(mcfg).to(device)
         opt = torch.optim.Adam(model.parameters(), lr=1e-4)
         B, K, N, R = tcfg.batch_objects, 3, tcfg.points_per_object, mcfg.resolution
-        images = torch.randint(0, 256, (B, K, R, R, 3), dtype=torch.uint8)
-        c2w = camera.look_at(torch.tensor(camera.sphere_positions(B * K, 0), dtype=torch.float32)).reshape(B, K, 4, 4)
-        pts = (torch.rand(B, N, 3) - 0.5) * 0.8
-        labels = (torch.rand(B, N) > 0.8).float()
+        images = torch.randint(0, 256, (B, K, R, R, 3), dtype=torch.uint8).to(device)
+        c2w = camera.look_at(torch.tensor(camera.sphere_positions(B * K, 0), dtype=torch.float32)).reshape(B, K, 4, 4).to(device)
+        pts = ((torch.rand(B, N, 3) - 0.5) * 0.8).to(device)
+        labels = (torch.rand(B, N) > 0.8).float().to(device)
         times = []
         for r in range(args.repeats + 1):
+            synchronize(device)
             t0 = time.perf_counter()
             loss = occupancy_loss(model.occupancy_logits(model.encode_views(images), c2w, pts), labels, 1.0, 0.1)
             opt.zero_grad()
             loss.backward()
             opt.step()
+            synchronize(device)
             if r:
                 times.append(time.perf_counter() - t0)
         train_pv = B * K * N / (sum(times) / len(times))
         model.eval()
-        q = torch.rand(1, 50000, 3) * 0.8 - 0.4
-        cams = camera.look_at(torch.tensor(camera.sphere_positions(5, 1), dtype=torch.float32))[None]
+        q = (torch.rand(1, 50000, 3) * 0.8 - 0.4).to(device)
+        cams = camera.look_at(torch.tensor(camera.sphere_positions(5, 1), dtype=torch.float32))[None].to(device)
         with torch.no_grad():
-            maps = model.encode_views(torch.randint(0, 256, (1, 5, R, R, 3), dtype=torch.uint8))
+            maps = model.encode_views(torch.randint(0, 256, (1, 5, R, R, 3), dtype=torch.uint8).to(device))
             model.occupancy_logits(maps, cams, q[:, :1000])
+            synchronize(device)
             t0 = time.perf_counter()
             model.occupancy_logits(maps, cams, q)
+            synchronize(device)
             qps = q.shape[1] / (time.perf_counter() - t0)
         params = sum(p.numel() for p in model.parameters())
-        rows.append((name, params, train_pv, qps, peak_memory_mib()))
+        peak = torch.cuda.max_memory_allocated(device) / 2 ** 20 if device.type == "cuda" else peak_memory_mib()
+        rows.append((name, params, train_pv, qps, peak))
         if args.two_d:
-            rays.append((name, *_rays_per_second(name, args.repeats)))
-    print(f"\ntorch {torch.__version__}, {torch.get_num_threads()} threads")
+            rays.append((name, *_rays_per_second(name, args.repeats, device)))
+    print(f"\ntorch {torch.__version__}, {describe(device)}, {torch.get_num_threads()} CPU threads")
     print(f"{'profile':<8}{'params':>11}{'train point-views/s':>21}{'queries/s (K=5)':>17}{'peak MiB':>10}")
     for r in rows:
         print(f"{r[0]:<8}{r[1]:>11,}{r[2]:>21,.0f}{r[3]:>17,.0f}{r[4]:>10.0f}")
@@ -111,33 +125,37 @@ def _print_iou_chunks(chunks: list[int], n_points: int, views: int = 5) -> None:
               f"{(out - base_out).abs().max().item():>12.1e}")
 
 
-def _rays_per_second(name: str, repeats: int) -> tuple[int, int, float]:
-    """(rays per step, samples per ray, rays/s) of 2D training steps on random inputs (K = 3)."""
+def _rays_per_second(name: str, repeats: int, device) -> tuple[int, int, float]:
+    """(rays per step, samples per ray, rays/s) of 2D training steps on random inputs (K = 3) on ``device``."""
     from dataclasses import replace
 
     from model.config import PROFILES, TRAIN_2D
+    from model.device import synchronize
     from model.network import OccupancyNetwork
     from model.train import RenderModule, rendering_loss
     from render import camera
     mcfg, tcfg = PROFILES[name]
     mcfg, tcfg = replace(mcfg, colour_head=True), replace(tcfg, **TRAIN_2D[name])
-    net = OccupancyNetwork(mcfg)
+    net = OccupancyNetwork(mcfg).to(device)
     module = RenderModule(net, tcfg.ray_samples)
     opt = torch.optim.Adam(net.parameters(), lr=1e-4)
     B, K, M, R = tcfg.batch_objects, 3, tcfg.rays_per_object, mcfg.resolution
-    images = torch.randint(0, 256, (B, K, R, R, 3), dtype=torch.uint8)
-    c2w = camera.look_at(torch.tensor(camera.sphere_positions(B * K, 0), dtype=torch.float32)).reshape(B, K, 4, 4)
+    images = torch.randint(0, 256, (B, K, R, R, 3), dtype=torch.uint8).to(device)
+    c2w = camera.look_at(torch.tensor(camera.sphere_positions(B * K, 0), dtype=torch.float32)).reshape(B, K, 4, 4).to(device)
     target = camera.look_at(torch.tensor(camera.sphere_positions(B, 2), dtype=torch.float32))
     o, d, _ = camera.camera_rays(target[0], R)
-    batch = {"colour": torch.rand(B, M, 3), "mask": torch.zeros(B, M)}
+    o, d, target = o.to(device), d.to(device), target.to(device)
+    batch = {"colour": torch.rand(B, M, 3, device=device), "mask": torch.zeros(B, M, device=device)}
     times = []
     for r in range(repeats + 1):
+        synchronize(device)
         t0 = time.perf_counter()
         colour, sil = module(images, c2w, o[None, :M].expand(B, M, 3), d[None, :M].expand(B, M, 3), target)
         loss = rendering_loss(colour, sil, batch, 0.0)
         opt.zero_grad()
         loss.backward()
         opt.step()
+        synchronize(device)
         if r:
             times.append(time.perf_counter() - t0)
     return B * M, tcfg.ray_samples, B * M / (sum(times) / len(times))

@@ -4,6 +4,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
+from model.device import module_device
 from model.network import OccupancyNetwork
 
 # Points per network call: (K, chunk, hidden) activations of ~4 MB per view stay in cache and in the
@@ -13,21 +14,28 @@ POINT_CHUNK = 8192
 
 
 @torch.no_grad()
+def occupancy_probabilities(model: OccupancyNetwork, images: np.ndarray, c2w: np.ndarray, points: np.ndarray,
+                            chunk: int = POINT_CHUNK) -> torch.Tensor:
+    """:func:`predict_occupancy` as a (N,) float32 tensor on the model's device."""
+    dev = module_device(model)
+    maps = model.encode_views(torch.as_tensor(images, device=dev)[None])
+    cams = torch.as_tensor(c2w, dtype=torch.float32, device=dev)[None]
+    pts = torch.as_tensor(points, dtype=torch.float32, device=dev)
+    out = [torch.sigmoid(model.occupancy_logits(maps, cams, pts[i:i + chunk][None]))[0]
+           for i in range(0, len(pts), chunk)]
+    return torch.cat(out)
+
+
 def predict_occupancy(model: OccupancyNetwork, images: np.ndarray, c2w: np.ndarray, points: np.ndarray,
                       chunk: int = POINT_CHUNK) -> np.ndarray:
-    """Occupancy probabilities of one object from K views.
+    """Occupancy probabilities of one object from K views (the network on its own device).
 
     Args:
         images: (K, R, R, 3) uint8; c2w: (K, 4, 4); points: (N, 3).
     Returns:
         (N,) float32 probabilities.
     """
-    maps = model.encode_views(torch.as_tensor(images)[None])
-    cams = torch.as_tensor(c2w, dtype=torch.float32)[None]
-    pts = torch.as_tensor(points, dtype=torch.float32)
-    out = [torch.sigmoid(model.occupancy_logits(maps, cams, pts[i:i + chunk][None]))[0]
-           for i in range(0, len(pts), chunk)]
-    return torch.cat(out).numpy()
+    return occupancy_probabilities(model, images, c2w, points, chunk).cpu().numpy()
 
 
 def iou(pred: np.ndarray, label: np.ndarray) -> float:
@@ -37,9 +45,28 @@ def iou(pred: np.ndarray, label: np.ndarray) -> float:
 
 
 @torch.no_grad()
+def rendered_colours(model: OccupancyNetwork, images: np.ndarray, c2w: np.ndarray, target_c2w: np.ndarray,
+                     pixels: np.ndarray | None, samples: int = 128, chunk: int = 256) -> torch.Tensor:
+    """:func:`render_pixels` as a (P, 3) float32 tensor on the model's device."""
+    from model.render2d import render_rays
+    from render.camera import camera_rays
+    R = images.shape[1]
+    dev = module_device(model)
+    maps = model.encode_views(torch.as_tensor(images, device=dev)[None])
+    cams = torch.as_tensor(c2w, dtype=torch.float32, device=dev)[None]
+    target = torch.as_tensor(target_c2w, dtype=torch.float32)
+    o, d, _ = camera_rays(target, R)               # on the CPU, then the pixels asked for to the device
+    if pixels is not None:
+        o, d = o[torch.as_tensor(pixels)], d[torch.as_tensor(pixels)]
+    o, d, target = o.to(dev), d.to(dev), target.to(dev)
+    out = [render_rays(model, maps, cams, o[i:i + chunk][None], d[i:i + chunk][None], target[None], samples)["colour"][0]
+           for i in range(0, len(o), chunk)]
+    return torch.cat(out)
+
+
 def render_pixels(model: OccupancyNetwork, images: np.ndarray, c2w: np.ndarray, target_c2w: np.ndarray,
                   pixels: np.ndarray | None, samples: int = 128, chunk: int = 256) -> np.ndarray:
-    """Colours of a 2D model at pixels of a target camera.
+    """Colours of a 2D model at pixels of a target camera (the network on its own device).
 
     Args:
         images: (K, R, R, 3) uint8 inputs; c2w: (K, 4, 4); target_c2w: (4, 4);
@@ -47,15 +74,4 @@ def render_pixels(model: OccupancyNetwork, images: np.ndarray, c2w: np.ndarray, 
     Returns:
         (P, 3) float32 colours in [0, 1] ((R*R, 3) for the whole image).
     """
-    from model.render2d import render_rays
-    from render.camera import camera_rays
-    R = images.shape[1]
-    maps = model.encode_views(torch.as_tensor(images)[None])
-    cams = torch.as_tensor(c2w, dtype=torch.float32)[None]
-    target = torch.as_tensor(target_c2w, dtype=torch.float32)
-    o, d, _ = camera_rays(target, R)
-    if pixels is not None:
-        o, d = o[torch.as_tensor(pixels)], d[torch.as_tensor(pixels)]
-    out = [render_rays(model, maps, cams, o[i:i + chunk][None], d[i:i + chunk][None], target[None], samples)["colour"][0]
-           for i in range(0, len(o), chunk)]
-    return torch.cat(out).numpy()
+    return rendered_colours(model, images, c2w, target_c2w, pixels, samples, chunk).cpu().numpy()

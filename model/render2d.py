@@ -31,9 +31,9 @@ def render_rays(model, maps, c2w: torch.Tensor, origins: torch.Tensor, direction
         sel = inside.reshape(-1)
         logits_in, colour_in = model.occupancy_and_colour(maps, c2w, pts.reshape(-1, 3)[sel][None],
                                                           dirs.reshape(-1, 3)[sel][None], target_c2w)
-        occ = torch.zeros(M * S, dtype=logits_in.dtype)
+        occ = torch.zeros(M * S, dtype=logits_in.dtype, device=logits_in.device)
         occ[sel] = torch.sigmoid(logits_in[0])
-        colour = torch.zeros(M * S, 3, dtype=colour_in.dtype)
+        colour = torch.zeros(M * S, 3, dtype=colour_in.dtype, device=colour_in.device)
         colour[sel] = colour_in[0]
         occ, colour = occ.reshape(B, M, S), colour.reshape(B, M, S, 3)
     else:

@@ -8,7 +8,9 @@ adds a BCE term of the rendered silhouette to the exact mask; off by default).
 Writes RUN/best.pt (best mean validation IoU over K = 1..5; mean PSNR for 2D), RUN/last.pt (resumable: optimizer and
 RNG state), RUN/curve.csv, RUN/tb (TensorBoard) and RUN/train.json (command, dataset checksum).
 Under ``torchrun --nproc_per_node N`` it trains with DistributedDataParallel (gloo on CPU, nccl
-on GPUs); each rank draws its own batches, gradients are averaged.
+on GPUs); each rank draws its own batches, gradients are averaged. ``--device`` (default auto: a GPU
+when torch sees one, ``model.device``) says where the network trains; the batches are drawn on the
+CPU and moved there, and checkpoints hold CPU tensors wherever it trained.
 """
 from __future__ import annotations
 
@@ -30,6 +32,7 @@ import torch.nn.functional as F
 from model.checkpoint import CheckpointError, read_checkpoint, save_checkpoint
 from model.config import PROFILES, TRAIN_2D, config_to_dict
 from model.data import grid_points, load_split, sample_batch, sample_ray_batch
+from model.device import DEVICE_HELP, DeviceError, describe, device_arg, resolve_device, to_device
 from model.inference import iou, predict_occupancy
 from model.network import OccupancyNetwork
 from render.camera import stable_seed
@@ -58,6 +61,7 @@ def parse_args(argv=None):
     p.add_argument("--val-split", default="val", help="split used for validation (default val)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--threads", type=positive_int, help="torch CPU threads")
+    p.add_argument("--device", type=device_arg, default="auto", help=DEVICE_HELP)
     p.add_argument("--mask-loss", type=float, nargs="?", const=0.1, default=None, metavar="W",
                    help="2D only: add W * BCE(rendered silhouette, exact mask) (default W 0.1; off unless given)")
     p.add_argument("--lr", type=positive_float,
@@ -153,6 +157,17 @@ class RenderModule(torch.nn.Module):
         return out["colour"], out["silhouette"]
 
 
+def batch_loss(module: torch.nn.Module, batch: dict, two_d: bool, train_cfg) -> torch.Tensor:
+    """The training loss of one batch (on the module's device): the rendering loss of the target rays
+    (2D) or the occupancy loss of the query points (3D). ``module``: a :class:`RenderModule` or
+    :class:`LogitsModule` (or either in DistributedDataParallel)."""
+    if two_d:
+        colour, sil = module(batch["images"], batch["c2w"], batch["origins"], batch["directions"], batch["target_c2w"])
+        return rendering_loss(colour, sil, batch, train_cfg.mask_weight)
+    logits = module(batch["images"], batch["c2w"], batch["points"])
+    return occupancy_loss(logits, batch["labels"], train_cfg.bce_weight, train_cfg.iou_weight)
+
+
 def rendering_loss(colour, silhouette, batch, mask_weight: float) -> torch.Tensor:
     loss = F.mse_loss(colour, batch["colour"])
     if mask_weight:
@@ -194,10 +209,13 @@ class Validator:
         return out
 
 
-def setup_distributed() -> tuple[int, int]:
+def setup_distributed(device: torch.device) -> tuple[int, int]:
+    """(rank, world size); under torchrun the process group, nccl when training on GPUs, else gloo."""
     world = int(os.environ.get("WORLD_SIZE", "1"))
     if world > 1 and not dist.is_initialized():
-        dist.init_process_group("nccl" if torch.cuda.is_available() else "gloo")
+        if device.type == "cuda":
+            torch.cuda.set_device(device)
+        dist.init_process_group("nccl" if device.type == "cuda" else "gloo")
     return (dist.get_rank(), world) if world > 1 else (0, 1)
 
 
@@ -210,7 +228,13 @@ def main(argv=None) -> int:
         fail("--colour-only: needs --supervision 2d and --init CKPT (a 3D checkpoint whose occupancy stays frozen)")
     if args.colour_only and args.mask_loss is not None:
         fail("--colour-only: --mask-loss would train nothing (the occupancy is frozen)")
-    rank, world = setup_distributed()
+    try:
+        device = resolve_device(args.device)
+    except DeviceError as exc:
+        fail(str(exc))
+    if args.device.startswith("cuda:") and int(os.environ.get("WORLD_SIZE", "1")) > 1:
+        fail(f"--device {args.device}: under torchrun each process takes its LOCAL_RANK's GPU; pass --device cuda")
+    rank, world = setup_distributed(device)
     if args.threads:
         torch.set_num_threads(args.threads)
     model_cfg, train_cfg = PROFILES[args.profile]
@@ -252,6 +276,7 @@ def main(argv=None) -> int:
     model = OccupancyNetwork(model_cfg)
     init_info = (_load_init(model, args.init, args.supervision, args.colour_only) if args.init and not args.resume
                  else _recorded_init(args.out) if args.resume else None)
+    model.to(device)    # before the optimizer and any resumed state: they live where the parameters do
     if args.colour_only:
         for name, param in model.named_parameters():
             param.requires_grad_(name.startswith("colour_head."))
@@ -277,7 +302,7 @@ def main(argv=None) -> int:
         step, best, stale, history = state["step"], state["best"], state["stale"], json.loads(state["history"])
     ddp = RenderModule(model, train_cfg.ray_samples) if two_d else LogitsModule(model)
     if world > 1:
-        ddp = torch.nn.parallel.DistributedDataParallel(ddp)
+        ddp = torch.nn.parallel.DistributedDataParallel(ddp, device_ids=[device.index] if device.type == "cuda" else None)
     validator = (Validator(val_objs, train_cfg.val_points, train_cfg.max_views,
                            samples=train_cfg.ray_samples if two_d else None, pixels=200) if rank == 0 else None)
     writer = None
@@ -286,7 +311,7 @@ def main(argv=None) -> int:
         writer = SummaryWriter(str(args.out / "tb"))
         (args.out / "train.json").write_text(json.dumps({
             "command": "python -m model.train " + " ".join(sys.argv[1:] if argv is None else argv),
-            "world_size": world, "profile": args.profile, "supervision": supervision, "dataset": str(args.data),
+            "world_size": world, "device": describe(device), "profile": args.profile, "supervision": supervision, "dataset": str(args.data),
             "dataset_checksum": manifest["checksum"], "extra_data": extra_info, "train_objects": len(train_objs),
             "init": init_info,
             "model_config": config_to_dict(model_cfg), "train_config": config_to_dict(train_cfg)}, indent=1))
@@ -314,15 +339,12 @@ def main(argv=None) -> int:
         k = int(rng.integers(1, train_cfg.max_views + 1))
         if two_d:
             batch = sample_ray_batch(train_objs, rng, train_cfg.batch_objects, train_cfg.rays_per_object, k)
-            colour, sil = ddp(batch["images"], batch["c2w"], batch["origins"], batch["directions"], batch["target_c2w"])
-            loss = rendering_loss(colour, sil, batch, train_cfg.mask_weight)
             units = batch["origins"].shape[0] * batch["origins"].shape[1] * world   # rays
         else:
             batch = sample_batch(train_objs, rng, train_cfg.batch_objects, train_cfg.points_per_object,
                                  train_cfg.surface_fraction, k)
-            logits = ddp(batch["images"], batch["c2w"], batch["points"])
-            loss = occupancy_loss(logits, batch["labels"], train_cfg.bce_weight, train_cfg.iou_weight)
             units = batch["points"].numel() // 3 * k * world                         # point-view pairs
+        loss = batch_loss(ddp, to_device(batch, device), two_d, train_cfg)
         if not torch.isfinite(loss):
             bar.close()
             fail(f"loss became {loss.item()} at step {step}; stopped, {last_path} keeps the last good state", code=3)
