@@ -20,8 +20,11 @@ which imports OpenEXR, trimesh and manifold3d. So, here, first:
 
 then, on the device machine (the ``run`` tool, ``carry: [".device"]``):
 
-    python3 -m pip install -q --no-index --no-deps --target /tmp/site .device/wheels/*.whl && \\
-      PYTHONPATH=/tmp/site:. PYTHONUNBUFFERED=1 python3 scripts/device_check.py run --out $OUT
+    python3 -m pip install -q --no-index --no-deps --no-compile --no-cache-dir --upgrade --target /tmp/site \\
+      .device/wheels/*.whl && PYTHONPATH=/tmp/site:. PYTHONUNBUFFERED=1 python3 scripts/device_check.py run --out $OUT
+
+(timeout_s 600 leaves room: about 4 minutes on this CPU with ``--device cpu``.) What travels is the
+working tree (52 MB tracked in session 32) plus ``.device`` (10 MB): under the tool's 64 MiB.
 
 ``run --device cpu`` runs the same steps on this machine (what the script itself was checked with).
 Writes OUT/device_check.json and prints each step's result; a failed step is reported, and the rest
