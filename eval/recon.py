@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from model.device import DEVICE_HELP, device_arg
-from render.cli import check_writable_dir, fail, positive_int
+from render.cli import check_writable_dir, positive_int
 
 METHODS = ("model", "visual_hull")
 
@@ -214,12 +214,9 @@ def render_grid(model, obj_dirs: list[Path], args, path: Path) -> None:
 def main(argv=None) -> int:
     args = parse_args(argv)
     from model.cli import open_checkpoint_and_split
-    from model.device import DeviceError, describe, resolve_device
+    from model.device import describe, resolve_or_fail
     model, state, ids, manifest = open_checkpoint_and_split(args.checkpoint, args.data, args.split, args.objects)
-    try:
-        device = resolve_device(args.device)
-    except DeviceError as exc:
-        fail(str(exc))
+    device = resolve_or_fail(args.device)
     model.to(device)
     check_writable_dir(args.out.parent if args.out.parent != Path("") else Path("."), "--out")
     from tqdm import tqdm

@@ -30,11 +30,8 @@ def main(argv=None) -> int:
     p.add_argument("--iou-points", type=int, default=100000)
     p.add_argument("--device", type=device_arg, default="cpu", help="cpu (default), auto, cuda or cuda:N")
     args = p.parse_args(argv)
-    from model.device import DeviceError, describe, resolve_device, synchronize
-    try:
-        device = resolve_device(args.device)
-    except DeviceError as exc:
-        fail(str(exc))
+    from model.device import describe, resolve_or_fail, synchronize
+    device = resolve_or_fail(args.device)
     from model.config import PROFILES
     from model.network import OccupancyNetwork
     from model.train import occupancy_loss
@@ -53,18 +50,10 @@ def main(argv=None) -> int:
         c2w = camera.look_at(torch.tensor(camera.sphere_positions(B * K, 0), dtype=torch.float32)).reshape(B, K, 4, 4).to(device)
         pts = ((torch.rand(B, N, 3) - 0.5) * 0.8).to(device)
         labels = (torch.rand(B, N) > 0.8).float().to(device)
-        times = []
-        for r in range(args.repeats + 1):
-            synchronize(device)
-            t0 = time.perf_counter()
-            loss = occupancy_loss(model.occupancy_logits(model.encode_views(images), c2w, pts), labels, 1.0, 0.1)
-            opt.zero_grad()
-            loss.backward()
-            opt.step()
-            synchronize(device)
-            if r:
-                times.append(time.perf_counter() - t0)
-        train_pv = B * K * N / (sum(times) / len(times))
+        seconds = step_seconds(
+            lambda: occupancy_loss(model.occupancy_logits(model.encode_views(images), c2w, pts), labels, 1.0, 0.1),
+            opt, args.repeats, device)
+        train_pv = B * K * N / seconds
         model.eval()
         q = (torch.rand(1, 50000, 3) * 0.8 - 0.4).to(device)
         cams = camera.look_at(torch.tensor(camera.sphere_positions(5, 1), dtype=torch.float32))[None].to(device)
@@ -125,12 +114,29 @@ def _print_iou_chunks(chunks: list[int], n_points: int, views: int = 5) -> None:
               f"{(out - base_out).abs().max().item():>12.1e}")
 
 
+def step_seconds(loss_fn, opt, repeats: int, device) -> float:
+    """Mean seconds of ``repeats`` training steps (``loss_fn()``, backward, ``opt.step()``) after one
+    untimed warm-up step, the device synchronised around each."""
+    from model.device import synchronize
+    times = []
+    for r in range(repeats + 1):
+        synchronize(device)
+        t0 = time.perf_counter()
+        loss = loss_fn()
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+        synchronize(device)
+        if r:
+            times.append(time.perf_counter() - t0)
+    return sum(times) / len(times)
+
+
 def _rays_per_second(name: str, repeats: int, device) -> tuple[int, int, float]:
     """(rays per step, samples per ray, rays/s) of 2D training steps on random inputs (K = 3) on ``device``."""
     from dataclasses import replace
 
     from model.config import PROFILES, TRAIN_2D
-    from model.device import synchronize
     from model.network import OccupancyNetwork
     from model.train import RenderModule, rendering_loss
     from render import camera
@@ -146,19 +152,10 @@ def _rays_per_second(name: str, repeats: int, device) -> tuple[int, int, float]:
     o, d, _ = camera.camera_rays(target[0], R)
     o, d, target = o.to(device), d.to(device), target.to(device)
     batch = {"colour": torch.rand(B, M, 3, device=device), "mask": torch.zeros(B, M, device=device)}
-    times = []
-    for r in range(repeats + 1):
-        synchronize(device)
-        t0 = time.perf_counter()
+    def loss():
         colour, sil = module(images, c2w, o[None, :M].expand(B, M, 3), d[None, :M].expand(B, M, 3), target)
-        loss = rendering_loss(colour, sil, batch, 0.0)
-        opt.zero_grad()
-        loss.backward()
-        opt.step()
-        synchronize(device)
-        if r:
-            times.append(time.perf_counter() - t0)
-    return B * M, tcfg.ray_samples, B * M / (sum(times) / len(times))
+        return rendering_loss(colour, sil, batch, 0.0)
+    return B * M, tcfg.ray_samples, B * M / step_seconds(loss, opt, repeats, device)
 
 
 if __name__ == "__main__":

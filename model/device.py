@@ -44,6 +44,15 @@ def resolve_device(name: str, local_rank: int | None = None) -> torch.device:
     return torch.device("cuda", index)
 
 
+def resolve_or_fail(name: str) -> torch.device:
+    """:func:`resolve_device` for a command line: a :class:`DeviceError` becomes its one-line error and exit code 2."""
+    from render.cli import fail
+    try:
+        return resolve_device(name)
+    except DeviceError as exc:
+        fail(str(exc))
+
+
 def describe(device: torch.device) -> str:
     """``cpu`` or e.g. ``cuda:0 (NVIDIA H100 80GB HBM3)``: what train.json and the benchmarks record."""
     import torch

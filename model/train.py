@@ -32,7 +32,7 @@ import torch.nn.functional as F
 from model.checkpoint import CheckpointError, read_checkpoint, save_checkpoint
 from model.config import PROFILES, TRAIN_2D, config_to_dict
 from model.data import grid_points, load_split, sample_batch, sample_ray_batch
-from model.device import DEVICE_HELP, DeviceError, describe, device_arg, resolve_device, to_device
+from model.device import DEVICE_HELP, describe, device_arg, resolve_or_fail, to_device
 from model.inference import iou, predict_occupancy
 from model.network import OccupancyNetwork
 from render.camera import stable_seed
@@ -228,10 +228,7 @@ def main(argv=None) -> int:
         fail("--colour-only: needs --supervision 2d and --init CKPT (a 3D checkpoint whose occupancy stays frozen)")
     if args.colour_only and args.mask_loss is not None:
         fail("--colour-only: --mask-loss would train nothing (the occupancy is frozen)")
-    try:
-        device = resolve_device(args.device)
-    except DeviceError as exc:
-        fail(str(exc))
+    device = resolve_or_fail(args.device)
     if args.device.startswith("cuda:") and int(os.environ.get("WORLD_SIZE", "1")) > 1:
         fail(f"--device {args.device}: under torchrun each process takes its LOCAL_RANK's GPU; pass --device cuda")
     rank, world = setup_distributed(device)
@@ -243,16 +240,9 @@ def main(argv=None) -> int:
         train_cfg = replace(train_cfg, **TRAIN_2D[args.profile])
         if args.mask_loss is not None:
             train_cfg = replace(train_cfg, mask_weight=args.mask_loss)
-    if args.steps:
-        train_cfg = replace(train_cfg, max_steps=args.steps)
-    if args.max_minutes:
-        train_cfg = replace(train_cfg, max_minutes=args.max_minutes)
-    if args.val_every:
-        train_cfg = replace(train_cfg, val_every=args.val_every)
-    if args.patience:
-        train_cfg = replace(train_cfg, patience=args.patience)
-    if args.lr:
-        train_cfg = replace(train_cfg, lr=args.lr)
+    overrides = {"max_steps": args.steps, "max_minutes": args.max_minutes, "val_every": args.val_every,
+                 "patience": args.patience, "lr": args.lr}
+    train_cfg = replace(train_cfg, **{k: v for k, v in overrides.items() if v})
     if args.lr_decay:
         train_cfg = replace(train_cfg, lr_decay_start=args.lr_decay[0], lr_decay_end=args.lr_decay[1])
     from render.dataset import read_manifest
