@@ -146,7 +146,8 @@ def train_cli(device_name: str, work: Path) -> dict:
 
 
 def torchrun(device_name: str, work: Path) -> dict:
-    proc = _python(["-m", "torch.distributed.run", "--nproc_per_node", "1", "-m", "model.train",
+    proc = _python(["-m", "torch.distributed.run", "--nproc_per_node", "1", "--rdzv-backend", "c10d",
+                    "--rdzv-endpoint", "localhost:0", "--nnodes", "1", "-m", "model.train",
                     "--data", str(PREPARED / "abc"), "--profile", "tiny", "--steps", "10", "--val-every", "10",
                     "--no-progress", "--device", device_name, "--out", str(work / "torchrun")])
     info = json.loads((work / "torchrun" / "train.json").read_text()) if proc.returncode == 0 else {}

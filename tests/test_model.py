@@ -240,7 +240,9 @@ def test_torchrun_two_processes(small_dataset, tmp_path):
     from conftest import ROOT
     out = tmp_path / "ddp"
     env = {**os.environ, "PYTHONPATH": str(ROOT), "OMP_NUM_THREADS": "1"}
-    r = subprocess.run([sys.executable, "-m", "torch.distributed.run", "--nproc_per_node", "2", "--master_port", "29533",
+    r = subprocess.run([sys.executable, "-m", "torch.distributed.run", "--nproc_per_node", "2",
+                        # the OS picks a free port: a fixed one can be taken by another run (EADDRINUSE)
+                        "--rdzv-backend", "c10d", "--rdzv-endpoint", "localhost:0", "--nnodes", "1",
                         "-m", "model.train", "--data", str(small_dataset), "--out", str(out), "--steps", "60", "--val-every", "20", *TRAIN],
                        cwd=ROOT, env=env, capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stderr[-2000:]
