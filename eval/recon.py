@@ -160,33 +160,23 @@ def plot_iou(summary: dict, max_views: int, path: Path) -> None:
 
 def image_grid(saved: list[tuple[Path, dict]], max_views: int, path: Path) -> None:
     """Rows: first input view, GT mesh, model meshes for K = 1, 3, max (Mitsuba renders)."""
-    import torch
-
     from render import camera
-    from render.capture import CaptureConfig, Capturer, linear_to_srgb8
+    from render.capture import CaptureConfig, Capturer, linear_to_srgb8, mesh_image
     from render.dataset import load_views
     from render.imageio import write_png
-    c2w = camera.look_at(camera.project_to_sphere(torch.tensor([0.45, -0.5, 0.45], dtype=torch.float64))).numpy()
+    c2w = camera.overview_c2w()
     white = cfg = None
     ks = sorted({1, min(3, max_views), max_views})
     rows = []
-    with tempfile.TemporaryDirectory() as tmp:
-        for obj_dir, meshes in saved:
-            views = load_views(obj_dir)
-            first = views["rgb"][view_order(obj_dir.name, len(views["c2w"]))[0]]
-            if cfg is None:  # tiles at the dataset's resolution, so they line up with the input view
-                cfg = CaptureConfig(resolution=first.shape[0], spp=16)
-                white = np.full_like(first, 255)
-            tiles = [first, linear_to_srgb8(Capturer(str(obj_dir / "mesh.ply"), cfg).rgb(c2w, 0))]
-            for k in ks:
-                m = meshes[("model", k)]
-                if m is None:
-                    tiles.append(white)
-                    continue
-                ply = os.path.join(tmp, f"{obj_dir.name}_{k}.ply")
-                m.export(ply)
-                tiles.append(linear_to_srgb8(Capturer(ply, cfg).rgb(c2w, 0)))
-            rows.append(np.concatenate(tiles, 1))
+    for obj_dir, meshes in saved:
+        views = load_views(obj_dir)
+        first = views["rgb"][view_order(obj_dir.name, len(views["c2w"]))[0]]
+        if cfg is None:  # tiles at the dataset's resolution, so they line up with the input view
+            cfg = CaptureConfig(resolution=first.shape[0], spp=16)
+            white = np.full_like(first, 255)
+        tiles = [first, linear_to_srgb8(Capturer(str(obj_dir / "mesh.ply"), cfg).rgb(c2w, 0))]
+        tiles += [white if meshes[("model", k)] is None else mesh_image(meshes[("model", k)], cfg, c2w) for k in ks]
+        rows.append(np.concatenate(tiles, 1))
     write_png(path, np.concatenate(rows, 0))
 
 

@@ -17,7 +17,8 @@ from render.cli import fail
 
 RUN_PLOTS = [("iou_vs_views.png", "Mean IoU against views acquired"),
              ("improvement_over_random.png", "IoU minus random, paired bootstrap 95% interval"),
-             ("chosen_views.png", "Views chosen by each policy (rows) for the first object and init")]
+             ("chosen_views.png", "Views chosen by each policy for the first object and init, each step's "
+                                  "reconstruction under it (overview camera, the step's IoU; first column: ground truth)")]
 ANALYSIS_PLOTS = [("spearman.png", "Spearman rank correlation per decision between view uncertainty and "
                                    "true view error / IoU gain, over the 20 candidates"),
                   ("ause.png", "Per-view AUSE of the uncertainty image against the true error image"),

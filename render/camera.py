@@ -22,6 +22,8 @@ import torch
 RADIUS = 0.8
 FOV_DEG = 60.0
 CUBE_HALF = 0.4
+# Where figures show a reconstruction from (a three-quarter view from above, the same for every object)
+OVERVIEW_DIRECTION = (0.45, -0.5, 0.45)
 NEAR, FAR = RADIUS - 0.72, RADIUS + 0.72
 _POLE_EPS = 1e-6
 
@@ -148,3 +150,8 @@ def project_points(points: torch.Tensor, c2w: torch.Tensor, resolution: int,
 def opengl_to_mitsuba(c2w: np.ndarray) -> np.ndarray:
     """Mitsuba's sensor frame looks down +z with +x to the image's left: flip x and z."""
     return c2w @ np.diag([-1.0, 1.0, -1.0, 1.0])
+
+
+def overview_c2w() -> np.ndarray:
+    """(4, 4) float64 camera-to-world at :data:`OVERVIEW_DIRECTION` on the sphere, looking at the origin."""
+    return look_at(project_to_sphere(torch.tensor(OVERVIEW_DIRECTION, dtype=torch.float64))).numpy()

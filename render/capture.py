@@ -157,3 +157,14 @@ class Capturer:
         n = np.stack([np.asarray(c) for c in (si.n.x, si.n.y, si.n.z)], -1) * hit[:, None]
         return {"mask": hit.reshape(shape), "depth": depth.reshape(shape),
                 "normal": n.astype(np.float32).reshape(*shape, 3)}
+
+
+def mesh_image(mesh, cfg: CaptureConfig, c2w: np.ndarray, seed: int = 0) -> np.ndarray:
+    """(R, R, 3) uint8 sRGB capture of a ``trimesh.Trimesh`` (e.g. a reconstruction's marching-cubes
+    mesh) under the dataset's material and light, for figures."""
+    import os
+    import tempfile
+    with tempfile.TemporaryDirectory() as tmp:
+        ply = os.path.join(tmp, "mesh.ply")
+        mesh.export(ply)
+        return linear_to_srgb8(Capturer(ply, cfg).rgb(c2w, seed))
