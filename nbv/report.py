@@ -275,7 +275,7 @@ def chosen_views_grid(out: Path, data: Path, rows: list[dict] | None = None, mod
     """chosen_views.png: for the first object and init, each policy's acquired views (columns =
     steps), re-captured with Mitsuba at the recorded poses with the run's capture seeds, and — with
     ``model`` — under each view the reconstruction after that step (marching cubes of the model's
-    occupancy on a ``mesh_resolution``^3 grid, rendered from the overview camera) with the step's
+    occupancy on a ``mesh_resolution``^3 grid, nbv.run's decision grid, rendered from the overview camera) with the step's
     recorded IoU; the first column shows the ground-truth mesh from the same camera.
     chosen_views.txt names the object, init, rows and columns."""
     import torch
@@ -356,17 +356,40 @@ def _tile_figure(policies: list[str], steps: int, tiles: dict, gt: np.ndarray, b
 
 def main(argv=None) -> int:
     """``python -m nbv.report RESULTS``: summary.json, tables.txt, per_object.csv and the plots again
-    from RESULTS/episodes.csv (e.g. for a folder written by an older version)."""
-    from render.cli import fail
+    from RESULTS/episodes.csv (e.g. for a folder written by an older version); with ``--views`` also
+    chosen_views.png, with its reconstructions, from the run's checkpoint and dataset."""
+    from render.cli import fail, shipped_path
     p = argparse.ArgumentParser(prog="python -m nbv.report", description=main.__doc__.splitlines()[0])
     p.add_argument("results", type=Path, help="an nbv.run --out folder")
+    p.add_argument("--views", action="store_true",
+                   help="also draw chosen_views.png again (views and reconstructions; needs the run's dataset and checkpoint)")
+    p.add_argument("--data", type=Path, help="with --views: the dataset (default: the run's config.json)")
+    p.add_argument("--checkpoint", type=Path, help="with --views: the checkpoint (default: the run's config.json)")
     args = p.parse_args(argv)
     if not (args.results / "episodes.csv").is_file():
         fail(f"{args.results}: no episodes.csv (not an nbv.run --out folder)")
     rows = load_rows(args.results)
     if not rows:
         fail(f"{args.results / 'episodes.csv'}: no episodes yet")
+    if args.views:   # checked before anything is rewritten
+        from model.checkpoint import CheckpointError, load_model
+        try:
+            config = json.loads((args.results / "config.json").read_text())
+        except (OSError, ValueError):
+            config = {}
+        data = args.data or (Path(config["data"]) if "data" in config else None)
+        ckpt = args.checkpoint or (shipped_path(config["checkpoint"]) if "checkpoint" in config else None)
+        if data is None or ckpt is None:
+            fail(f"{args.results}: no readable config.json naming the dataset and checkpoint; pass --data and --checkpoint")
+        if not (data / "objects" / rows[0]["object"] / "mesh.ply").is_file():
+            fail(f"--data {data}: no object {rows[0]['object']} (the run's first object)")
+        try:
+            model, _ = load_model(ckpt)
+        except CheckpointError as exc:
+            fail(str(exc))
     print(summarise_run(args.results)["tables"])
+    if args.views:
+        print(f"wrote {chosen_views_grid(args.results, data, rows, model=model, mesh_resolution=config.get('grid', 32))}")
     return 0
 
 

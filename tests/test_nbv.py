@@ -346,6 +346,16 @@ def test_chosen_views_figure_rebuilds_the_runs_reconstructions(small_dataset, ti
         for row in sorted((x for x in rows if x["policy"] == policy), key=lambda x: int(x["step"])):
             acquire(ep, field_, 0, np.array([float(row[c]) for c in "xyz"]))
             assert round(ep.iou(field_), 6) == float(row["iou"]), (policy, row["step"])
+    # nbv.report --views draws it again from the run's config.json: the same figure (up to the rounding of
+    # another torch thread count in the reconstructions: the run had one thread)
+    figure = np.asarray(Image.open(out / "chosen_views.png"), dtype=float)
+    (out / "chosen_views.png").unlink()
+    r = run_module("nbv.report", str(out), "--views")
+    assert r.returncode == 0, r.stderr[-2000:]
+    again = np.asarray(Image.open(out / "chosen_views.png"), dtype=float)
+    assert again.shape == figure.shape and np.abs(again - figure).mean() < 0.01   # (4e-6 when written)
+    r = run_module("nbv.report", str(out), "--views", "--data", str(tmp_path / "nothing"))
+    assert r.returncode == 2 and r.stderr.strip() == f"error: --data {tmp_path / 'nothing'}: no object {rows[0]['object']} (the run's first object)"
 
 
 @pytest.mark.parametrize("extra, needle", [
