@@ -87,12 +87,18 @@ class ModelField(Field):
     to the deep-set layers, which is independent for each view) are also kept, for the points of
     the set asked so far (all of them, or a subset by index: the IoU points near the surface):
     acquiring a view then costs one view's features plus the cross-view layers, not K views' worth.
+
+    The network runs on the model's device (``model.to("cuda")``: its image maps and kept features
+    stay there); points come in and answers go out on the caller's device (the CPU in nbv), so on
+    the CPU nothing is copied.
     """
 
     def __init__(self, model, chunk: int | None = None):
+        from model.device import module_device
         from model.inference import POINT_CHUNK
         super().__init__()
         self.model, self.chunk = model.eval(), chunk or POINT_CHUNK
+        self.device = module_device(model)
         self._maps: list[list[torch.Tensor]] = []
         # key -> (points (N, 3), [(N, H) features per view], [(N,) bool: which rows are computed, per view])
         self._fixed: dict[str, tuple[torch.Tensor, list[torch.Tensor], list[torch.Tensor]]] = {}
@@ -105,7 +111,7 @@ class ModelField(Field):
     def add_view(self, rgb, mask, c2w) -> None:
         super().add_view(rgb, mask, c2w)
         with torch.no_grad():
-            self._maps.append(self.model.encode_views(torch.as_tensor(rgb)[None, None]))
+            self._maps.append(self.model.encode_views(torch.as_tensor(rgb, device=self.device)[None, None]))
 
     def pop_view(self) -> None:
         super().pop_view()
@@ -123,22 +129,23 @@ class ModelField(Field):
 
     def _cached_view_features(self, key: str, flat: torch.Tensor, idx: torch.Tensor) -> list[torch.Tensor]:
         """The per-view decoder features of the recurring point set ``key`` (flat (N, 3) float32),
-        computed for the rows ``idx`` (M,) where not yet: [(N, H) per current view] (rows outside
-        everything asked so far are undefined). No grad."""
+        computed for the rows ``idx`` (M,) where not yet: [(N, H) per current view, on the model's
+        device] (rows outside everything asked so far are undefined). No grad."""
         entry = self._fixed.get(key)
         if entry is None or entry[0].shape != flat.shape or not torch.equal(entry[0], flat):
             entry = self._fixed[key] = (flat.clone(), [], [])
         _, feats, have = entry
         for i in range(len(self.views)):
             if i == len(feats):  # filled lazily: only the points asked so far
-                feats.append(torch.empty(len(flat), self.model.cfg.decoder.hidden))
-                have.append(torch.zeros(len(flat), dtype=torch.bool))
+                feats.append(torch.empty(len(flat), self.model.cfg.decoder.hidden, device=self.device))
+                have.append(torch.zeros(len(flat), dtype=torch.bool))      # (bookkeeping, where flat is)
             missing = idx[~have[i][idx]]
             if len(missing):
-                c2w = torch.as_tensor(self.views[i]["c2w"])[None, None]
-                p = flat[missing]
-                feats[i][missing] = torch.cat([self.model.view_features(self._maps[i], c2w, p[j:j + self.chunk][None])[0, 0]
-                                               for j in range(0, len(p), self.chunk)])
+                c2w = torch.as_tensor(self.views[i]["c2w"], device=self.device)[None, None]
+                p = flat[missing].to(self.device)
+                feats[i][missing.to(self.device)] = torch.cat([
+                    self.model.view_features(self._maps[i], c2w, p[j:j + self.chunk][None])[0, 0]
+                    for j in range(0, len(p), self.chunk)])
                 have[i][missing] = True
         return feats
 
@@ -156,10 +163,10 @@ class ModelField(Field):
             feats = self._cached_view_features(key, flat, idx)
             out = []
             for j in range(0, len(idx), self.chunk):
-                sel = slice(j, j + self.chunk) if index is None else idx[j:j + self.chunk]
+                sel = slice(j, j + self.chunk) if index is None else idx[j:j + self.chunk].to(self.device)
                 h = self.model.pool_views(torch.stack([f[sel] for f in feats])[None])[0]   # (n, H)
                 out.append(torch.sigmoid(self.model.head(h)[:, 0]) if occupancy else h)
-        return torch.cat(out)
+        return torch.cat(out).to(flat.device)
 
     def occupancy_fixed(self, key: str, points: torch.Tensor, index: torch.Tensor | None = None) -> torch.Tensor:
         if points.requires_grad:
@@ -191,25 +198,27 @@ class ModelField(Field):
         idx = torch.nonzero(inside)[:, 0]
         dirs = d[pix][:, None].expand(P, S, 3).reshape(-1, 3)
         occ, colour = torch.zeros(P * S), torch.zeros(P * S, 3)
+        dev = self.device
         with torch.no_grad():
             feats = self._cached_view_features(key, flat, idx)
             for j in range(0, len(idx), self.chunk):
                 sel = idx[j:j + self.chunk]
-                h = self.model.pool_views(torch.stack([f[sel] for f in feats])[None])   # (1, n, H)
-                logits, rgb = self.model.occupancy_and_colour_of_pooled(h, flat[sel][None], dirs[sel][None], target[None])
-                occ[sel], colour[sel] = torch.sigmoid(logits[0]), rgb[0]
+                h = self.model.pool_views(torch.stack([f[sel.to(dev)] for f in feats])[None])   # (1, n, H)
+                logits, rgb = self.model.occupancy_and_colour_of_pooled(h, flat[sel][None].to(dev), dirs[sel][None].to(dev),
+                                                                        target[None].to(dev))
+                occ[sel], colour[sel] = torch.sigmoid(logits[0]).to(occ.device), rgb[0].to(occ.device)
             return composite(occ.reshape(1, P, S), colour.reshape(1, P, S, 3))["colour"][0].numpy()
 
     def _occupancy(self, points: torch.Tensor) -> torch.Tensor:
         if not self.views:
             raise RuntimeError("ModelField: no view acquired yet")
         maps = [torch.cat([m[s] for m in self._maps], 0) for s in range(len(self._maps[0]))]
-        c2w = torch.as_tensor(np.stack([v["c2w"] for v in self.views]))[None]
-        points = points.float()  # the network runs in float32
+        c2w = torch.as_tensor(np.stack([v["c2w"] for v in self.views]), device=self.device)[None]
+        on = points.float().to(self.device)  # the network runs in float32 (differentiable: the gradient policy)
         with torch.set_grad_enabled(points.requires_grad):
-            out = [torch.sigmoid(self.model.occupancy_logits(maps, c2w, points[i:i + self.chunk][None]))[0]
-                   for i in range(0, len(points), self.chunk)]
-        return torch.cat(out)
+            out = [torch.sigmoid(self.model.occupancy_logits(maps, c2w, on[i:i + self.chunk][None]))[0]
+                   for i in range(0, len(on), self.chunk)]
+        return torch.cat(out).to(points.device)
 
 
 def _copy_fixed(fixed: dict) -> dict:

@@ -131,10 +131,12 @@ class ImaginedViews(GridChange):
         flat = pts.reshape(-1, 3)
         sel = (flat.abs() <= CUBE_HALF).all(-1).nonzero()[:, 0]
         dirs = d[pix][:, None].expand(M, S, 3).reshape(-1, 3)
-        logits, rgb = self.model.occupancy_and_colour_of_pooled(_sample_grid(self.volume, flat[sel])[None],
-                                                                flat[sel][None], dirs[sel][None], c2w[None])
+        dev = self.field.device   # the model's; the grid's features and the rays are on the CPU
+        logits, rgb = self.model.occupancy_and_colour_of_pooled(_sample_grid(self.volume, flat[sel])[None].to(dev),
+                                                                flat[sel][None].to(dev), dirs[sel][None].to(dev),
+                                                                c2w[None].to(dev))
         occ, colour = torch.zeros(M * S), torch.zeros(M * S, 3)
-        occ[sel], colour[sel] = torch.sigmoid(logits[0]), rgb[0]
+        occ[sel], colour[sel] = torch.sigmoid(logits[0]).cpu(), rgb[0].cpu()
         small = composite(occ.reshape(M, S), colour.reshape(M, S, 3))["colour"].reshape(self.resolution, self.resolution, 3)
         big = repeat_pixels(small.clamp(0, 1), step)
         return (big * 255 + 0.5).astype(np.uint8), (big <= WHITE).any(-1), c2w.numpy()

@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from model.device import device_arg
 from nbv.policies import CANDIDATES, POLICIES
 from render.cli import check_writable_dir, fail, margin_arg, positive_int, shard_arg, shipped_path
 
@@ -44,6 +45,10 @@ def parse_args(argv=None):
     p.add_argument("--threads", type=positive_int,
                    help="torch and Dr.Jit threads per process (default: torch's thread count / workers); runs with equal "
                         "threads per process give identical episodes for any --workers")
+    p.add_argument("--device", type=device_arg, default="cpu",
+                   help="where the network runs: cpu (the default: the numbers of docs/RESULTS.md), cuda or cuda:N "
+                        "(float rounding differs there, so a run resumes only on the kind it started on); the "
+                        "uncertainty renderer, captures and IoUs stay on the CPU")
     p.add_argument("--shard", type=shard_arg, default=(0, 1))
     p.add_argument("--preset", default=None, help="uncertainty preset (default: paper-3d, or paper-2d for a 2D checkpoint)")
     p.add_argument("--scorer", type=Path, default=None,
@@ -322,8 +327,9 @@ def _init_worker(args, cfg, two_d: bool, threads: int) -> None:
         pass
     set_threads(threads)
     from model.checkpoint import load_model
+    from model.device import resolve_device
     model, _ = load_model(args.checkpoint)
-    _WORKER = EpisodeRunner(args, cfg, two_d, model)
+    _WORKER = EpisodeRunner(args, cfg, two_d, model.to(resolve_device(args.device)))
 
 
 def _run_in_worker(task):
@@ -380,11 +386,11 @@ def append_rows(path: Path, rows: list[dict], fields: list[str] = FIELDS) -> Non
         os.fsync(f.fileno())
 
 
-RESUME_KEYS = ("dataset_checksum", "checkpoint_sha256", "preset", "uncertainty", "scorer", "grid", "band_grid", "direct",
+RESUME_KEYS = ("dataset_checksum", "checkpoint_sha256", "device", "preset", "uncertainty", "scorer", "grid", "band_grid", "direct",
                "iou_points", "iou_margin", "oracle_points", "oracle_screen", "oracle_finalists", "seed", "gradient_steps", "psnr_views", "budget")
 # settings that config.json files of older runs do not record (they ran the exact oracle and banded
 # the IoU on the decision grid)
-LEGACY_RUN = {"band_grid": None, "oracle_points": 20000, "iou_margin": 0.5, "oracle_screen": 0.5, "oracle_finalists": None}
+LEGACY_RUN = {"device": "cpu", "band_grid": None, "oracle_points": 20000, "iou_margin": 0.5, "oracle_screen": 0.5, "oracle_finalists": None}
 
 
 def oracle_screening(args) -> dict:
@@ -443,6 +449,9 @@ def main(argv=None) -> int:
     from model.cli import open_checkpoint_and_split
     from render.dataset import sha256
     model, state, ids, manifest = open_checkpoint_and_split(args.checkpoint, args.data, args.split, args.objects)
+    from model.device import describe, resolve_or_fail
+    device = resolve_or_fail(args.device)
+    model.to(device)
     two_d = state.get("supervision", "3d") == "2d"
     if args.view_scorer is not None and args.view_scorer.uses_imagined:
         if not model.cfg.colour_head:
@@ -460,7 +469,8 @@ def main(argv=None) -> int:
     episodes_path = args.out / "episodes.csv"
     run_config = {
         "data": str(args.data), "dataset_checksum": manifest["checksum"], "checkpoint": str(args.checkpoint),
-        "checkpoint_sha256": sha256(args.checkpoint), "split": args.split, "policies": args.policy_list, "inits": args.inits,
+        "checkpoint_sha256": sha256(args.checkpoint), "device": device.type, "device_name": describe(device),
+        "split": args.split, "policies": args.policy_list, "inits": args.inits,
         "budget": args.budget, "preset": preset, "uncertainty": {k: v for k, v in vars(cfg).items()},
         "scorer": None if args.view_scorer is None else args.view_scorer.digest(),
         "scorer_file": None if args.scorer is None else str(args.scorer),

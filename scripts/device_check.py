@@ -6,6 +6,9 @@ The tools' ``--device`` paths (``model.device``) are tested on PyTorch's meta de
 1. parity: the shipped checkpoints on the CPU and on the GPU, same inputs: the 3D model's occupancy
    at the GT grid's points (largest |difference|, labels that flip, IoU both ways) and the 2D model's
    colours at target pixels (largest |difference|, PSNR both ways), K = 1..5 views;
+   and nbv's field (``nbv.fields.ModelField``, what ``nbv.run --device`` uses) on both: its 32³ grid,
+   kept-feature queries of a point subset and (2D) pixels, K = 1..3 dataset views (nbv.run itself
+   needs Mitsuba for its captures, which the device machine lacks);
 2. ``model.train --device DEV`` (3D and 2D, tiny profile, a few steps) through the real command line,
    its best.pt then opened on the CPU (a GPU-trained checkpoint must load anywhere);
 3. ``torchrun --nproc_per_node 1 -m model.train --device DEV``: the launcher's LOCAL_RANK picks the
@@ -118,9 +121,34 @@ def parity(device) -> dict:
         worst = {key: max(r[key] for r in rows) for key in rows[0] if key.endswith("diff") or key == "labels_flipped"}
         mean_gap = {f"{m}_mean_abs_gap": float(np.mean([abs(r[f"{m}_cpu"] - r[f"{m}_device"]) for r in rows]))
                     for m in ("iou", "psnr") if f"{m}_cpu" in rows[0]}
-        out[name] = {"worst": worst, **mean_gap, "points": 20000 * len(rows), "rows": rows}
-        print(f"parity {name}: {worst} {mean_gap}", flush=True)
+        out[name] = {"worst": worst, **mean_gap, "points": 20000 * len(rows), "rows": rows,
+                     "nbv_field": field_parity(cpu_model, dev_model, objects)}
+        print(f"parity {name}: {worst} {mean_gap}; nbv field: {out[name]['nbv_field']}", flush=True)
     return out
+
+
+def field_parity(cpu_model, dev_model, objects) -> dict:
+    """nbv's ModelField with the model on the CPU and on the device, the same dataset views: largest
+    |difference| of the 32³ grid, of kept-feature answers on a point subset, and (2D) of pixel colours."""
+    import numpy as np
+    import torch
+
+    from nbv.fields import CachedField, ModelField
+    worst = {"grid": 0.0, "points": 0.0}
+    for o in objects:
+        fields = [CachedField(ModelField(m), 32) for m in (cpu_model, dev_model)]
+        pts = torch.rand(5000, 3, generator=torch.Generator().manual_seed(0)) * 0.8 - 0.4
+        for k in range(3):
+            for f in fields:
+                f.add_view(o.rgb[k], o.mask[k], o.c2w[k])
+            a, b = (f.grid() for f in fields)
+            worst["grid"] = max(worst["grid"], float((a - b).abs().max()))
+            a, b = (f.field.occupancy_fixed("points", pts, torch.arange(0, 5000, 3)) for f in fields)
+            worst["points"] = max(worst["points"], float((a - b).abs().max()))
+            if cpu_model.cfg.colour_head:
+                a, b = (f.field.render_pixels_fixed("pixels", o.c2w[5], np.arange(0, 16384, 97)) for f in fields)
+                worst["pixels"] = max(worst.get("pixels", 0.0), float(np.abs(a - b).max()))
+    return worst
 
 
 def train_cli(device_name: str, work: Path) -> dict:

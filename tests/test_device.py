@@ -51,7 +51,9 @@ def test_device_names_resolve_and_a_missing_gpu_is_named(monkeypatch):
 @pytest.mark.skipif(torch.cuda.is_available(), reason="a GPU is visible: --device cuda is valid here")
 def test_cuda_without_a_gpu_is_a_one_line_error_that_writes_nothing(small_dataset, tiny_checkpoint, tmp_path):
     for module, args in (("model.train", ["--data", str(small_dataset), "--profile", "tiny", "--steps", "1"]),
-                         ("eval.recon", ["--data", str(small_dataset), "--checkpoint", str(tiny_checkpoint), "--split", "all"])):
+                         ("eval.recon", ["--data", str(small_dataset), "--checkpoint", str(tiny_checkpoint), "--split", "all"]),
+                         ("nbv.run", ["--data", str(small_dataset), "--checkpoint", str(tiny_checkpoint), "--split", "all",
+                                      "--objects", "1", "--inits", "1", "--budget", "2"])):
         out = tmp_path / module
         r = run_module(module, *args, "--out", str(out), "--device", "cuda")
         assert r.returncode != 0 and "Traceback" not in r.stderr, r.stderr
@@ -119,3 +121,28 @@ def test_inference_runs_on_the_models_device(objects, monkeypatch):
     assert occ.device == colours.device == whole.device == META
     assert occ.shape == on_cpu.shape == (300,) and colours.shape == colours_cpu.shape == (40, 3)
     assert whole.shape == (o.rgb.shape[1] ** 2, 3)
+
+
+def test_the_nbv_field_runs_the_network_where_the_model_is(objects):
+    """nbv's ModelField with the model on the meta device and the caller's points on the CPU: the
+    views are encoded there and every query gets as far as copying its answer back to the CPU (the
+    one step a meta tensor cannot do: it has no data). A point set, camera or index left on the CPU
+    would have failed earlier, with a device mismatch."""
+    from nbv.fields import CachedField, ModelField
+    o = objects[0]
+    net = OccupancyNetwork(replace(PROFILES["tiny"][0], resolution=int(o.rgb.shape[1]), colour_head=True)).to(META)
+    field_ = ModelField(net)
+    for k in range(2):
+        field_.add_view(o.rgb[k], o.mask[k], o.c2w[k])
+    assert all(m.device == META for maps in field_._maps for m in maps)
+    points = torch.rand(300, 3) * 0.8 - 0.4
+    queries = {"kept features": lambda: field_.occupancy_fixed("all", points),
+               "kept features, some rows": lambda: field_.occupancy_fixed("some", points, torch.arange(0, 300, 7)),
+               "pooled features": lambda: field_.pooled_fixed("pooled", points),
+               "direct": lambda: field_.occupancy(points),
+               "direct, differentiable": lambda: field_.occupancy(points.clone().requires_grad_()),
+               "2D pixels": lambda: field_.render_pixels_fixed("pixels", o.c2w[2], np.arange(30), samples=8),
+               "grid": lambda: CachedField(field_, 8).grid()}
+    for name, query in queries.items():
+        with pytest.raises(NotImplementedError, match="Cannot copy out of meta tensor"):
+            query()
