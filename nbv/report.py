@@ -326,8 +326,8 @@ def _tile_figure(policies: list[str], steps: int, tiles: dict, gt: np.ndarray, b
     import matplotlib.pyplot as plt
     with_recon = any(t[1] is not None for t in tiles.values())
     per = 2 if with_recon else 1
-    fig, axes = plt.subplots(len(policies) * per, steps + 1, figsize=(1.25 * (steps + 1), 1.3 * per * len(policies)),
-                             squeeze=False)
+    fig, axes = plt.subplots(len(policies) * per, steps + 1, squeeze=False,
+                             figsize=(max(1.25 * (steps + 1), 3.2), 1.3 * per * len(policies) + 0.3))
     for ax in axes.flat:
         ax.set_xticks([])
         ax.set_yticks([])
@@ -347,9 +347,9 @@ def _tile_figure(policies: list[str], steps: int, tiles: dict, gt: np.ndarray, b
             if with_recon:
                 axes[i * per + 1][s].imshow(recon)
                 axes[i * per + 1][s].set_xlabel(f"IoU {iou:.3f}", fontsize=6, labelpad=1)
-    fig.suptitle(f"views chosen for {first[0]}, init {first[1]}" + (" and the reconstruction after each" if with_recon else ""),
+    fig.suptitle(f"{first[0]}, init {first[1]}: the views chosen" + ("\nand the reconstruction after each" if with_recon else ""),
                  fontsize=8)
-    fig.tight_layout(pad=0.3, h_pad=0.2, w_pad=0.2, rect=(0, 0, 1, 1 - 0.25 / (per * len(policies))))
+    fig.tight_layout(pad=0.3, h_pad=0.2, w_pad=0.2, rect=(0, 0, 1, 1 - 0.45 / fig.get_figheight()))
     fig.savefig(path, dpi=110)
     plt.close(fig)
 
