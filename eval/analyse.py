@@ -24,6 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
+from model.device import device_arg
 from render.cli import fail, positive_int
 
 GRADIENT_FIELDS = ["object", "init", "step", "iterate", "x", "y", "z", "uncertainty", "true_error",
@@ -42,6 +43,9 @@ def parse_args(argv=None):
     p.add_argument("--skip-calibration", action="store_true")
     p.add_argument("--data", type=Path, help="override the dataset of config.json")
     p.add_argument("--checkpoint", type=Path, help="override the checkpoint of config.json")
+    p.add_argument("--device", type=device_arg, default=None,
+                   help="where the network runs (default: the run's, from config.json: cpu for older runs); another "
+                        "device than the run's replays it up to float rounding")
     return p.parse_args(argv)
 
 
@@ -135,6 +139,8 @@ def main(argv=None) -> int:
     checkpoint = args.checkpoint or Path(run_cfg["checkpoint"])
     from model.cli import open_checkpoint_and_split
     model, state, _, manifest = open_checkpoint_and_split(checkpoint, data, run_cfg["split"], None)
+    from model.device import resolve_or_fail
+    model.to(resolve_or_fail(args.device or run_cfg.get("device", "cpu")))
     if manifest["checksum"] != run_cfg.get("dataset_checksum", manifest["checksum"]):
         fail(f"{data}: dataset checksum differs from the one the run in {args.results} used")
     from eval.decisions import CANDIDATE_FIELDS, replay_episode, summarise_decisions, write_json_atomic

@@ -193,3 +193,19 @@ def test_missing_inputs_are_one_line_errors(module, tmp_path):
     (tmp_path / "half").mkdir()
     r = run_module(module, str(tmp_path / "half"))
     assert r.returncode != 0 and "Traceback" not in r.stderr and "nbv.run" in r.stderr, r.stderr
+
+
+@pytest.mark.skipif(__import__("torch").cuda.is_available(), reason="a GPU is visible: a cuda run replays here")
+def test_a_run_replays_on_its_own_device(nbv_results, tmp_path):
+    """eval.analyse runs the network where the run did (config.json's device; cpu for older runs): a
+    run recorded on a GPU, replayed on a machine without one, is a one-line error that names the way
+    out (--device cpu), before anything is written."""
+    import shutil
+    run = tmp_path / "run"
+    shutil.copytree(nbv_results, run, ignore=shutil.ignore_patterns("analysis"))
+    config = json.loads((run / "config.json").read_text())
+    assert config["device"] == "cpu"
+    (run / "config.json").write_text(json.dumps({**config, "device": "cuda"}))
+    r = run_module("eval.analyse", str(run), *ANALYSE)
+    assert r.returncode == 2 and r.stderr.strip().startswith("error: --device cuda:") and "use --device cpu" in r.stderr
+    assert not (run / "analysis").exists()
