@@ -270,16 +270,17 @@ def plot(out: Path, summary: dict, policies: list[str], steps: int) -> None:
                       out / f"{prefix}improvement_over_random.png")
 
 
-def chosen_views_grid(out: Path, data: Path, rows: list[dict] | None = None, model=None,
+def chosen_views_grid(out: Path, data: Path, model, rows: list[dict] | None = None,
                       mesh_resolution: int = 32) -> Path:
     """chosen_views.png: for the first object and init, each policy's acquired views (columns =
-    steps), re-captured with Mitsuba at the recorded poses with the run's capture seeds, and — with
-    ``model`` — under each view the reconstruction after that step (marching cubes of the model's
+    steps), re-captured with Mitsuba at the recorded poses with the run's capture seeds, and under
+    each view the reconstruction after that step by ``model`` (marching cubes of the model's
     occupancy on a ``mesh_resolution``^3 grid, nbv.run's decision grid, rendered from the overview camera) with the step's
     recorded IoU; the first column shows the ground-truth mesh from the same camera.
     chosen_views.txt names the object, init, rows and columns."""
     import torch
 
+    from eval.metrics import occupancy_to_mesh
     from nbv.fields import CachedField, ModelField
     from nbv.run import Episode, capture_at
     from render import camera
@@ -294,61 +295,54 @@ def chosen_views_grid(out: Path, data: Path, rows: list[dict] | None = None, mod
     overview = camera.overview_c2w()
     blank = np.full((R, R, 3), 255, np.uint8)
     gt = linear_to_srgb8(ep.capturer.rgb(overview, 0))
-    tiles = {}     # (policy, step) -> (view, reconstruction or None, IoU)
+    tiles = {}     # (policy, step) -> (view, reconstruction, IoU)
     recons = {}    # the poses acquired so far -> reconstruction image (the shared first view's once)
     for p in policies:
-        field_, poses = (CachedField(ModelField(model), mesh_resolution) if model is not None else None), ()
+        field_, poses = CachedField(ModelField(model), mesh_resolution), ()
         for r in sorted((x for x in sel if x["policy"] == p), key=lambda x: int(x["step"])):
             pos = np.array([float(r["x"]), float(r["y"]), float(r["z"])])
             rgb, mask, c2w = capture_at(ep, int(first[1]), pos)
             poses += (tuple(pos),)
-            if field_ is not None:
-                field_.add_view(rgb, mask, c2w)
-                if poses not in recons:
-                    from eval.metrics import occupancy_to_mesh
-                    with torch.no_grad():
-                        mesh = occupancy_to_mesh(field_.grid().numpy())
-                    recons[poses] = blank if mesh is None else mesh_image(mesh, cfg, overview)
-            tiles[(p, int(r["step"]))] = (rgb, recons.get(poses), float(r["iou"]))
+            field_.add_view(rgb, mask, c2w)
+            if poses not in recons:
+                with torch.no_grad():
+                    mesh = occupancy_to_mesh(field_.grid().numpy())
+                recons[poses] = blank if mesh is None else mesh_image(mesh, cfg, overview)
+            tiles[(p, int(r["step"]))] = (rgb, recons[poses], float(r["iou"]))
     path = out / "chosen_views.png"
     _tile_figure(policies, steps, tiles, gt, blank, first, path)
     (out / "chosen_views.txt").write_text(
-        f"object {first[0]}, init {first[1]}; rows: {', '.join(policies)}"
-        + (" (each: the acquired view, then the reconstruction after it from the overview camera, with the step's IoU; "
-           "first column: the ground-truth mesh)" if model is not None else "") + f"; columns: steps 1..{steps}\n")
+        f"object {first[0]}, init {first[1]}; rows: {', '.join(policies)} (each: the acquired view, then the "
+        "reconstruction after it from the overview camera, with the step's IoU; first column: the ground-truth mesh); "
+        f"columns: steps 1..{steps}\n")
     return path
 
 
 def _tile_figure(policies: list[str], steps: int, tiles: dict, gt: np.ndarray, blank: np.ndarray, first, path: Path) -> None:
-    """The labelled grid of :func:`chosen_views_grid`: per policy a row of views (and a row of reconstructions)."""
+    """The labelled grid of :func:`chosen_views_grid`: per policy a row of views and a row of reconstructions."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    with_recon = any(t[1] is not None for t in tiles.values())
-    per = 2 if with_recon else 1
-    fig, axes = plt.subplots(len(policies) * per, steps + 1, squeeze=False,
-                             figsize=(max(1.25 * (steps + 1), 3.2), 1.3 * per * len(policies) + 0.3))
+    fig, axes = plt.subplots(2 * len(policies), steps + 1, squeeze=False,
+                             figsize=(max(1.25 * (steps + 1), 3.2), 2.6 * len(policies) + 0.3))
     for ax in axes.flat:
         ax.set_xticks([])
         ax.set_yticks([])
         for spine in ax.spines.values():
             spine.set_visible(False)
     for i, p in enumerate(policies):
-        top = axes[i * per]
+        top, bottom = axes[2 * i], axes[2 * i + 1]
         top[0].text(0.5, 0.5, p, ha="center", va="center", fontsize=9, weight="bold", transform=top[0].transAxes)
-        if with_recon:
-            axes[i * per + 1][0].imshow(gt)
-            axes[i * per + 1][0].set_xlabel("ground truth", fontsize=6, labelpad=1)
+        bottom[0].imshow(gt)
+        bottom[0].set_xlabel("ground truth", fontsize=6, labelpad=1)
         for s in range(1, steps + 1):
-            view, recon, iou = tiles.get((p, s), (blank, blank if with_recon else None, float("nan")))
+            view, recon, iou = tiles.get((p, s), (blank, blank, float("nan")))
             top[s].imshow(view)
             if i == 0:
                 top[s].set_title(f"step {s}", fontsize=8)
-            if with_recon:
-                axes[i * per + 1][s].imshow(recon)
-                axes[i * per + 1][s].set_xlabel(f"IoU {iou:.3f}", fontsize=6, labelpad=1)
-    fig.suptitle(f"{first[0]}, init {first[1]}: the views chosen" + ("\nand the reconstruction after each" if with_recon else ""),
-                 fontsize=8)
+            bottom[s].imshow(recon)
+            bottom[s].set_xlabel(f"IoU {iou:.3f}", fontsize=6, labelpad=1)
+    fig.suptitle(f"{first[0]}, init {first[1]}: the views chosen\nand the reconstruction after each", fontsize=8)
     fig.tight_layout(pad=0.3, h_pad=0.2, w_pad=0.2, rect=(0, 0, 1, 1 - 0.45 / fig.get_figheight()))
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -389,7 +383,7 @@ def main(argv=None) -> int:
             fail(str(exc))
     print(summarise_run(args.results)["tables"])
     if args.views:
-        print(f"wrote {chosen_views_grid(args.results, data, rows, model=model, mesh_resolution=config.get('grid', 32))}")
+        print(f"wrote {chosen_views_grid(args.results, data, model, rows, mesh_resolution=config.get('grid', 32))}")
     return 0
 
 

@@ -506,7 +506,7 @@ def main(argv=None) -> int:
     bar.close()
     from nbv.report import chosen_views_grid, summarise_run
     summary = summarise_run(args.out, args.budget)
-    chosen_views_grid(args.out, args.data, model=model, mesh_resolution=args.grid)
+    chosen_views_grid(args.out, args.data, model, mesh_resolution=args.grid)
     print(summary["tables"])
     print(f"{len(todo)} episodes in {time.time() - start:.0f} s ({len(done)} already done); results in {args.out}")
     return 0

@@ -86,7 +86,7 @@ def parity(device) -> dict:
     import numpy as np
 
     from model.checkpoint import load_model
-    from model.data import load_split
+    from model.data import grid_points, load_split
     from model.inference import iou, predict_occupancy, render_pixels
     from model.render2d import psnr
     objects = load_split(PREPARED / "abc", "test", progress=False)
@@ -100,8 +100,7 @@ def parity(device) -> dict:
             rng = np.random.default_rng(0)
             order = rng.permutation(len(o.c2w))
             flat = rng.integers(0, o.occupancy.size, 20000)
-            n = o.occupancy.shape[0]
-            pts = np.stack(np.unravel_index(flat, (n,) * 3), -1).astype(np.float32) / (n - 1) * 0.8 - 0.4
+            pts = grid_points(flat, o.occupancy.shape[0])           # the GT grid's points: exact labels
             labels = o.occupancy.reshape(-1)[flat]
             pix = rng.integers(0, o.rgb.shape[1] ** 2, 200)
             for k in range(1, 6):
