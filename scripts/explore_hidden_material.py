@@ -61,6 +61,34 @@ def hidden_features(occ: torch.Tensor) -> dict[str, float]:
     return {"pred_hidden": float(hidden), "pred_occluded": occluded_share(occ), "pred_layers": float(layers)}
 
 
+def replay_sets(sets: dict, field_, episodes: int | None = None):
+    """Replay the committed decisions of ``sets`` ({npz: dataset folder}) with the model of ``field_``
+    (a CachedField): candidates and random picks regenerated from the searches' seeds
+    (explore_view_intrinsic.regenerate), each acquired view captured again with Mitsuba with the
+    searches' capture seeds. Yields (npz, the regenerated set, its row) per decision, ``field_``
+    then holding that decision's acquired views; at most ``episodes`` episodes per set. Prints progress."""
+    from nbv.run import Episode, acquire
+    t0 = time.perf_counter()
+    for npz, data in sets.items():
+        if not Path(npz).is_file() or not (Path(data) / "objects").is_dir():
+            fail(f"{npz} or {data}: missing (build the dataset with render.build_abc)")
+        part = regenerate(Path(npz))
+        starts = [r for r in range(len(part["steps"])) if part["steps"][r] == 2]
+        for e, start in enumerate(starts[:episodes]):
+            oid, init = part["object_ids"][start], int(part["inits"][start])
+            ep = Episode(Path(data) / "objects" / oid, 1)
+            field_.reset()
+            acquire(ep, field_, init, part["acquired"][start][0])
+            row = start
+            while row < len(part["steps"]) and part["object_ids"][row] == oid and part["inits"][row] == init:
+                yield npz, part, row
+                if row + 1 < len(part["steps"]) and part["steps"][row + 1] > part["steps"][row]:
+                    acquire(ep, field_, init, part["acquired"][row + 1][-1])
+                row += 1
+            if (e + 1) % 10 == 0:
+                print(f"{npz}: {e + 1} episodes, {time.perf_counter() - t0:.0f} s", flush=True)
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--sets", default=None, help="NPZ=DATA,...: committed decisions and the dataset of their parts")
@@ -75,7 +103,6 @@ def main(argv=None) -> int:
     args = p.parse_args(argv)
     from model.checkpoint import CheckpointError, load_model
     from nbv.fields import CachedField, ModelField
-    from nbv.run import Episode, acquire
     from nbv.scorer import ScorerError, load_scorer
     from nbv.tune import candidate_samples
     from nbv.uncertainty import PRESETS, ray_uncertainty
@@ -90,38 +117,22 @@ def main(argv=None) -> int:
     field_ = CachedField(ModelField(model), args.grid)
     rows = {k: [] for k in ("new", "gains", "objects", "steps", "x", "scorer", "u_off", "s_off", "row")}
     t0 = time.perf_counter()
-    for npz, data in sets.items():
-        if not Path(npz).is_file() or not (Path(data) / "objects").is_dir():
-            fail(f"{npz} or {data}: missing (build the dataset with render.build_abc)")
-        part = regenerate(Path(npz))
-        sc = scorer_scores(scorer, part)
-        names = part["names"]
-        starts = [r for r in range(len(part["steps"])) if part["steps"][r] == 2]
-        for e, start in enumerate(starts[:args.episodes]):
-            oid, init = part["object_ids"][start], int(part["inits"][start])
-            ep = Episode(Path(data) / "objects" / oid, 1)
-            field_.reset()
-            acquired = part["acquired"][start]
-            acquire(ep, field_, init, acquired[0])
-            row = start
-            while row < len(part["steps"]) and part["object_ids"][row] == oid and part["inits"][row] == init:
-                occ, t = candidate_samples(field_, part["positions"][row], cfg)
-                u = np.array([float(ray_uncertainty(o.to(torch.float64), t, cfg)["u"].mean()) for o in occ])
-                s = np.array([float((1 - torch.prod(1 - o.to(torch.float64), -1)).mean()) for o in occ])
-                rows["u_off"].append(np.abs(u - part["x"][row][:, names.index("u_tuned")]).max())
-                rows["s_off"].append(np.abs(s - part["x"][row][:, names.index("silhouette")]).max())
-                rows["new"].append([[hidden_features(o)[k] for k in NEW] for o in occ])
-                rows["gains"].append(part["gains"][row])
-                rows["objects"].append(part["objects"][row])
-                rows["steps"].append(part["steps"][row])
-                rows["x"].append(part["x"][row][:, names.index("u_tuned")])
-                rows["scorer"].append(sc[row])
-                rows["row"].append(f"{npz}:{row}")
-                if row + 1 < len(part["steps"]) and part["steps"][row + 1] > part["steps"][row]:
-                    acquire(ep, field_, init, part["acquired"][row + 1][-1])
-                row += 1
-            if (e + 1) % 10 == 0:
-                print(f"{npz}: {e + 1} episodes, {time.perf_counter() - t0:.0f} s", flush=True)
+    part, sc = None, None
+    for npz, part_now, row in replay_sets(sets, field_, args.episodes):
+        if part_now is not part:
+            part, sc, names = part_now, scorer_scores(scorer, part_now), part_now["names"]
+        occ, t = candidate_samples(field_, part["positions"][row], cfg)
+        u = np.array([float(ray_uncertainty(o.to(torch.float64), t, cfg)["u"].mean()) for o in occ])
+        s = np.array([float((1 - torch.prod(1 - o.to(torch.float64), -1)).mean()) for o in occ])
+        rows["u_off"].append(np.abs(u - part["x"][row][:, names.index("u_tuned")]).max())
+        rows["s_off"].append(np.abs(s - part["x"][row][:, names.index("silhouette")]).max())
+        rows["new"].append([[hidden_features(o)[k] for k in NEW] for o in occ])
+        rows["gains"].append(part["gains"][row])
+        rows["objects"].append(part["objects"][row])
+        rows["steps"].append(part["steps"][row])
+        rows["x"].append(part["x"][row][:, names.index("u_tuned")])
+        rows["scorer"].append(sc[row])
+        rows["row"].append(f"{npz}:{row}")
     new = np.array(rows["new"])
     gains, objects, steps = np.array(rows["gains"]), np.array(rows["objects"]), np.array(rows["steps"])
     scores = np.array(rows["scorer"])

@@ -1,6 +1,7 @@
 """Exploration: do a part's principal axes tell which directions are worth a view?
 
     python scripts/explore_shape_axes.py [--sets NPZ=DATA,...] [--out TABLE.json]
+    python scripts/explore_shape_axes.py --predicted [--checkpoint checkpoints/cpu3d.pt] [--episodes N] [--out FEATURES.npz]
 
 Session 26 found that a candidate's IoU gain is largely a property of the part and the direction
 (another trajectory's gains of the same part predict it: Spearman +0.31, 40 % of the gap) and that
@@ -32,6 +33,28 @@ Hypothesis and reading, written (and committed) before the run:
 * Reading: if it does, the same quantities from the *predicted* occupancy (moments of the decision
   grid) are the next feature to test, held out by set as in session 26; if not, principal axes
   are not pursued (the gain's part-specific component is finer than the part's overall shape).
+
+Result (session 33, 17 s): ``-var_along`` +0.242, 23.1 % of the gap; ``thin_align`` +0.198, 23.1 %;
+the shipped scorer plus ``-var_along`` on fresh9 31.1 % against 26.9 %. H6 holds (narrowly).
+
+``--predicted`` (session 33): the same descriptors from the reconstruction at each decision, the
+decisions replayed with the model as in explore_hidden_material (every acquired view captured again),
+C the moments of the 32^3 decision grid: ``pred_var_along`` / ``pred_thin_align`` /
+``pred_long_align`` weighted by the predicted occupancy o, and ``hard_var_along`` by o > 0.5; the
+ground-truth ``var_along`` beside them. Hypothesis and reading, written (and committed) before that run:
+
+* H7a: ``-pred_var_along`` ranks the gains at a mean Spearman of at least +0.15 over the 1200
+  decisions (from 1-4 views the reconstruction's moments are rougher than the truth's +0.24).
+* H7b: on fresh9 (the only set with every feature of the shipped scorer), the shipped scorer plus
+  ``-pred_var_along`` (within-decision z-scores summed) picks better than the scorer alone, the
+  paired 95 % interval over parts above 0.
+* Reading: both hold -> the held-out refit (scripts/explore_hidden_scorer.py with the shipped 20
+  features as the base, each set held out in turn) and, if the mean of its four held-out
+  differences is above 0, the test-split rule of session 26 (the refitted scorer's candidate runs
+  on the test split; it ships if its mean IoU minus the shipped scorer's, over steps 2-5 on the
+  same seeds, is above 0). H7a only -> the scorer's features already carry it; not pursued.
+  (A smoke run of the first episode of each set, 16 decisions of 4 parts, was seen before the run;
+  it decides nothing.)
 """
 from __future__ import annotations
 
@@ -49,21 +72,28 @@ from explore_hallucination import SCORER_OF_THE_SAVED_DECISIONS  # noqa: E402
 from explore_true_view import DEFAULT_SETS, parse_sets  # noqa: E402
 from explore_view_intrinsic import (BESIDE_WIDTH, evaluate, kernel_predictions, regenerate,  # noqa: E402
                                     scorer_scores, zscores)
+from eval.decisions import spearman  # noqa: E402
 from render.cli import fail  # noqa: E402
 
 DESCRIPTORS = ("var_along", "thin_align", "long_align")
 
 
+PREDICTED = ("pred_var_along", "pred_thin_align", "pred_long_align", "hard_var_along", "var_along")
+
+
 def second_moments(occupancy: np.ndarray) -> np.ndarray:
-    """(3, 3) second-moment matrix about the centroid of the occupied cells of an (n, n, n) grid
-    at k / (n - 1) * 0.8 - 0.4 (render.occupancy's layout; the scale does not matter here)."""
+    """(3, 3) second-moment matrix about the centroid of an (n, n, n) grid at k / (n - 1) * 0.8 - 0.4
+    ([ix, iy, iz] order, as render.occupancy and nbv.fields.grid_points; the scale does not matter
+    here), each cell weighted by its value (bool: the occupied cells)."""
     n = occupancy.shape[0]
-    idx = np.argwhere(occupancy).astype(np.float64)
-    if len(idx) < 2:
-        raise ValueError("empty occupancy")
-    p = idx / (n - 1) * 0.8 - 0.4
-    p -= p.mean(0)
-    return p.T @ p / len(p)
+    w = occupancy.astype(np.float64).reshape(-1)
+    if w.sum() <= 0:
+        return np.eye(3)              # nothing predicted: no direction preferred
+    c = np.linspace(-0.4, 0.4, n)
+    p = np.stack(np.meshgrid(c, c, c, indexing="ij"), -1).reshape(-1, 3)
+    mean = w @ p / w.sum()
+    q = p - mean
+    return (q * w[:, None]).T @ q / w.sum()
 
 
 def axis_descriptors(C: np.ndarray, positions: np.ndarray) -> np.ndarray:
@@ -74,14 +104,99 @@ def axis_descriptors(C: np.ndarray, positions: np.ndarray) -> np.ndarray:
     return np.stack([var_along, (d @ v[:, 0]) ** 2, (d @ v[:, -1]) ** 2], 1)
 
 
+def predicted(args, sets: dict) -> int:
+    """--predicted: the descriptors of the reconstruction at every replayed decision (module doc)."""
+    import time
+
+    import torch
+    from explore_hidden_material import replay_sets
+    from model.checkpoint import CheckpointError, load_model
+    from nbv.fields import CachedField, ModelField
+    from nbv.scorer import ScorerError, load_scorer
+    from render.occupancy import load_occupancy
+    try:
+        model, _ = load_model(args.checkpoint)
+        scorer = load_scorer(SCORER_OF_THE_SAVED_DECISIONS)
+    except (CheckpointError, ScorerError) as exc:
+        fail(str(exc))
+    torch.set_num_threads(2)
+    field_ = CachedField(ModelField(model), 32)
+    rows = {k: [] for k in ("new", "gains", "objects", "steps", "scorer")}
+    part, sc, truth = None, None, {}
+    t0 = time.perf_counter()
+    for npz, part_now, row in replay_sets(sets, field_, args.episodes):
+        if part_now is not part:
+            part, sc = part_now, scorer_scores(scorer, part_now)
+        oid, cands = part["object_ids"][row], part["positions"][row]
+        if (npz, oid) not in truth:
+            truth[(npz, oid)] = second_moments(load_occupancy(Path(sets[npz]) / "objects" / oid / "occupancy.npz"))
+        grid = field_.grid().numpy()
+        soft = axis_descriptors(second_moments(grid), cands)
+        hard = axis_descriptors(second_moments(grid > 0.5), cands)[:, :1]
+        rows["new"].append(np.concatenate([soft, hard, axis_descriptors(truth[(npz, oid)], cands)[:, :1]], 1))
+        rows["gains"].append(part["gains"][row])
+        rows["objects"].append(part["objects"][row])
+        rows["steps"].append(part["steps"][row])
+        rows["scorer"].append(sc[row])
+    new, gains, objects, steps, scores = (np.array(rows[k]) for k in ("new", "gains", "objects", "steps", "scorer"))
+    print(f"\n{len(gains)} decisions replayed in {time.perf_counter() - t0:.0f} s, {len(set(objects))} parts\n")
+    everyone = np.ones(len(gains), bool)
+    table = [(f"-{k}", -new[..., i], everyone) for i, k in enumerate(PREDICTED)]
+    table += [("pred_thin_align", new[..., 1], everyone), ("-pred_long_align", -new[..., 2], everyone)]
+    has = np.isfinite(scores).all(1)
+    if has.any():
+        filled = np.where(has[:, None], scores, 0)
+        table += [("shipped scorer", filled, has)]
+        table += [(f"shipped scorer + -{k}", zscores(filled) + zscores(-new[..., i]), has)
+                  for i, k in enumerate(PREDICTED)]
+    print_table(table, gains, objects, steps)
+    if has.any():
+        from nbv.learn import per_object_diffs, pick_gains
+        from nbv.report import paired_bootstrap
+        base = pick_gains(filled, gains)
+        for i, k in enumerate(PREDICTED):
+            pick = pick_gains(zscores(filled) + zscores(-new[..., i]), gains)
+            m, lo, hi = paired_bootstrap(per_object_diffs(pick[has], base[has], objects[has]))
+            print(f"shipped scorer + -{k} minus the shipped scorer, per decision (fresh9): {m:+.4f} [{lo:+.4f}, {hi:+.4f}]")
+    rho = np.nanmean([spearman(a, b) for a, b in zip(new[..., 0], new[..., 4])])
+    print(f"Spearman of pred_var_along with the truth's var_along within decisions: {rho:+.3f}")
+    if args.out:
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        tmp = args.out.with_name(args.out.stem + ".tmp.npz")
+        np.savez_compressed(tmp, new=new, names=np.array(PREDICTED), gains=gains, objects=objects.astype(str),
+                            steps=steps, scorer=scores)
+        tmp.replace(args.out)
+    return 0
+
+
+def print_table(table: list, gains: np.ndarray, objects: np.ndarray, steps: np.ndarray) -> list[dict]:
+    """Print (and return) :func:`evaluate`'s row of every (name, scores (D, N), decisions kept (D,))."""
+    out = []
+    print(f"{'score':44s} {'decisions':>9s} {'Spearman':>9s} {'gap share':>9s}  pick - random [95 % over parts]   "
+          "gap share at steps 2 / 3 / 4 / 5")
+    for name, score, keep in table:
+        r = evaluate(score, gains, keep, objects)
+        per = [100 * evaluate(score, gains, keep & (steps == k), objects)["gap_share"] for k in sorted(set(steps))]
+        print(f"{name:44s} {r['decisions']:9d} {r['spearman']:+9.3f} {100 * r['gap_share']:8.1f}%  "
+              f"{r['pick_minus_random']:+.4f} [{r['ci_low']:+.4f}, {r['ci_high']:+.4f}]   "
+              + " / ".join(f"{v:.1f}" for v in per))
+        out.append({"score": name, **r, "gap_share_per_step": per})
+    return out
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--sets", default=None, help="NPZ=DATA,...: committed decisions and the dataset of their parts")
-    p.add_argument("--out", type=Path, default=None, help="write the table here (.json)")
+    p.add_argument("--predicted", action="store_true", help="the descriptors of the reconstruction (replayed)")
+    p.add_argument("--checkpoint", type=Path, default=Path("checkpoints/cpu3d.pt"))
+    p.add_argument("--episodes", type=int, default=None, help="--predicted: at most this many episodes per set")
+    p.add_argument("--out", type=Path, default=None, help="write the table (.json; --predicted: the features, .npz) here")
     args = p.parse_args(argv)
+    sets = parse_sets(args.sets) if args.sets else dict(DEFAULT_SETS)
+    if args.predicted:
+        return predicted(args, sets)
     from nbv.scorer import ScorerError, load_scorer
     from render.occupancy import load_occupancy
-    sets = parse_sets(args.sets) if args.sets else dict(DEFAULT_SETS)
     try:
         scorer = load_scorer(SCORER_OF_THE_SAVED_DECISIONS)
     except ScorerError as exc:
@@ -112,17 +227,8 @@ def main(argv=None) -> int:
     for i, k in enumerate(DESCRIPTORS):
         for sign, name in ((1, k), (-1, f"-{k}")):
             table += [(f"shipped scorer + {name} (fresh9)", zscores(filled) + zscores(sign * desc[..., i]), has)]
-    out = []
     print(f"{len(gains)} decisions, {len(set(objects))} parts\n")
-    print(f"{'score':44s} {'decisions':>9s} {'Spearman':>9s} {'gap share':>9s}  pick - random [95 % over parts]   "
-          "gap share at steps 2 / 3 / 4 / 5")
-    for name, score, keep in table:
-        r = evaluate(score, gains, keep, objects)
-        per = [100 * evaluate(score, gains, keep & (steps == k), objects)["gap_share"] for k in sorted(set(steps))]
-        print(f"{name:44s} {r['decisions']:9d} {r['spearman']:+9.3f} {100 * r['gap_share']:8.1f}%  "
-              f"{r['pick_minus_random']:+.4f} [{r['ci_low']:+.4f}, {r['ci_high']:+.4f}]   "
-              + " / ".join(f"{v:.1f}" for v in per))
-        out.append({"score": name, **r, "gap_share_per_step": per})
+    out = print_table(table, gains, objects, steps)
     if args.out:
         args.out.parent.mkdir(parents=True, exist_ok=True)
         tmp = args.out.with_name(args.out.name + ".tmp")
