@@ -55,6 +55,21 @@ ground-truth ``var_along`` beside them. Hypothesis and reading, written (and com
   same seeds, is above 0). H7a only -> the scorer's features already carry it; not pursued.
   (A smoke run of the first episode of each set, 16 decisions of 4 parts, was seen before the run;
   it decides nothing.)
+
+Result (session 33, 834 s; docs/results/explore-s33/shape-axes-pred-s33.txt): ``-pred_var_along``
++0.249, **31.1 %** of the gap (39.7 % at step 2), the strongest single feature measured so far
+(``-pred_occluded`` 28.8 %); it follows the truth's var_along at +0.955 within decisions. H7a holds.
+H7b fails by a hair: scorer + ``-pred_var_along`` minus the scorer on fresh9 +0.0031 [-0.0001, +0.0067].
+
+Amended after that result (so what follows was decided after seeing all 1200 decisions, the held-out
+sets among them, as session 26 did for pred_occluded: the held-out test is optimistic; the test split,
+in no decision set, is the independent one): the held-out refit is run anyway
+(``explore_hidden_scorer.py --hidden docs/results/explore-s33/shape-axes-pred-s33.npz --feature
+pred_var_along --base 20``); if the mean of its four held-out differences is above 0,
+``pred_var_along`` becomes a feature of nbv.scorer, the 21-feature scorer is fitted on all four sets
+and runs ``candidate`` on the test split (20 parts x 10 inits, budget 5); it replaces
+checkpoints/view-scorer.json if its mean IoU minus the shipped scorer's on the same seeds
+(docs/results/nbv-scorer-occluded-s26), averaged over steps 2-5, is above 0.
 """
 from __future__ import annotations
 
