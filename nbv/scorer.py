@@ -28,7 +28,7 @@ from render.volume import transmittance
 FEATURES = ("u_tuned", "u_paper", "u_sil", "u_depth", "silhouette", "boundary", "surface", "haze", "hull",
             "hull_excess", "hull_gap", "min_dist", "mean_dist", "min_antipode_dist", "elevation",
             "u_q90", "hull_depth", "outline", "depth_edges", "unseen", "seen_once", "photo_spread",
-            "imagined_change", "imagined_flips", "pred_occluded")
+            "imagined_change", "imagined_flips", "pred_occluded", "pred_var_along")
 """Per candidate view (means over its rays unless said): ``u_tuned``, ``u_paper``: the view
 uncertainty of presets tuned-3d and paper-3d; ``u_sil``: silhouette uncertainty (lambda_s = 2);
 ``u_depth``: tuned-3d's depth uncertainty; ``silhouette``: s = 1 - T; ``boundary``: share of rays
@@ -61,7 +61,12 @@ imagines it would change in the predicted occupancy if it were acquired (:mod:`n
 grid points that cross 0.5). Since session 26: ``pred_occluded``, the share of the predicted
 material along the view's rays that lies behind predicted material, sum of o (1 - T) over sum of o
 with T the transmittance before the sample (:func:`occluded_share`; low for a view along the
-part's thin directions, which sees most of its material at the front)."""
+part's thin directions, which sees most of its material at the front). Since session 33:
+``pred_var_along``, the predicted part's spread along the viewing direction, d^T C d / tr(C) for the
+unit direction d from the origin to the camera and C the second moments of the decision grid's
+occupancy about its centroid (:func:`occupancy_moments`, :func:`spread_along`; small: a view along
+the part's thinnest direction, where plates, flanges and gears have their holes and profiles;
+scripts/explore_shape_axes.py). NaN where the field has no grid to take it from."""
 
 FEATURES_BEFORE_S18 = FEATURES[:15]
 """The features recorded before session 18 (decisions of that time hold only these)."""
@@ -75,7 +80,8 @@ IMAGINED = FEATURES[22:24]
 
 
 def view_features(points: torch.Tensor, occ: torch.Tensor, t: torch.Tensor, position, acquired: np.ndarray,
-                  views: list[dict], occupancy=None, imagined: dict | None = None) -> np.ndarray:
+                  views: list[dict], occupancy=None, imagined: dict | None = None,
+                  moments: np.ndarray | None = None) -> np.ndarray:
     """The :data:`FEATURES` of one candidate view.
 
     Args:
@@ -84,7 +90,8 @@ def view_features(points: torch.Tensor, occ: torch.Tensor, t: torch.Tensor, posi
         views: the field's acquired views (``mask`` (R, R) bool, ``c2w`` (4, 4) and ``rgb`` (R, R, 3)
         uint8 each), for the hull and :func:`visibility_features`;
         occupancy: the field's (N, 3) -> (N,) occupancy, for the visibility features (NaN without it);
-        imagined: the :data:`IMAGINED` features of the view (nbv.imagined; NaN without them).
+        imagined: the :data:`IMAGINED` features of the view (nbv.imagined; NaN without them);
+        moments: (3, 3) :func:`occupancy_moments` of the field, for ``pred_var_along`` (NaN without them).
     Returns:
         (F,) float64.
     """
@@ -131,6 +138,7 @@ def view_features(points: torch.Tensor, occ: torch.Tensor, t: torch.Tensor, posi
         **visibility_features(points, occ, step, views, occupancy),
         **(imagined if imagined is not None else dict.fromkeys(IMAGINED, float("nan"))),
         "pred_occluded": occluded_share(occ),
+        "pred_var_along": float(spread_along(moments, p[None])[0]) if moments is not None else float("nan"),
     }
     return np.array([values[k] for k in FEATURES])
 
@@ -221,6 +229,37 @@ def occluded_share(occ: torch.Tensor) -> float:
     occ = occ.to(torch.float64)
     total = occ.sum()
     return float((occ * (1 - transmittance(occ))).sum() / total) if total > 0 else 0.0
+
+
+def occupancy_moments(grid: np.ndarray) -> np.ndarray:
+    """(3, 3) second moments about the centroid of an (n, n, n) grid over the cube ([ix, iy, iz] order,
+    :func:`nbv.fields.grid_points`), each corner weighted by its value (a bool grid: the occupied
+    ones); the identity for an empty grid (no direction preferred). In units of the cube's half side."""
+    n = grid.shape[0]
+    w = np.asarray(grid, np.float64).reshape(-1)
+    if w.sum() <= 0:
+        return np.eye(3)
+    c = np.linspace(-1.0, 1.0, n)
+    q = np.stack(np.meshgrid(c, c, c, indexing="ij"), -1).reshape(-1, 3)
+    q = q - w @ q / w.sum()
+    return (q * w[:, None]).T @ q / w.sum()
+
+
+def spread_along(moments: np.ndarray, positions: np.ndarray) -> np.ndarray:
+    """(N,) d^T C d / tr(C) for the unit directions d of cameras at ``positions`` (N, 3) and C =
+    ``moments`` (3, 3): the share of the part's spread along each viewing direction, in [0, 1]."""
+    d = positions / np.linalg.norm(positions, axis=1, keepdims=True)
+    return np.einsum("ni,ij,nj->n", d, moments, d) / np.trace(moments)
+
+
+def field_moments(field_, resolution: int = 32) -> np.ndarray:
+    """:func:`occupancy_moments` of a field: its decision grid when it keeps one (nbv.fields.CachedField),
+    else its occupancy at a ``resolution``^3 grid of the cube."""
+    from nbv.fields import grid_points
+    with torch.no_grad():
+        grid = field_.grid() if hasattr(field_, "grid") else \
+            field_.occupancy(grid_points(resolution)).reshape(resolution, resolution, resolution)
+    return occupancy_moments(grid.numpy())
 
 
 def grid_edges(hit: torch.Tensor, depth: torch.Tensor) -> tuple[float, float]:
@@ -391,6 +430,7 @@ def candidate_features(field_, positions: np.ndarray, acquired: np.ndarray, cfg,
     from nbv.imagined import ImaginedViews, supports_imagined
     from nbv.uncertainty import rays_from_position, sample_points
     out = []
+    moments = field_moments(field_)
     with torch.no_grad():
         imagine = ImaginedViews(field_) if imagined and supports_imagined(field_) else None
         for pos in positions:
@@ -398,5 +438,5 @@ def candidate_features(field_, positions: np.ndarray, acquired: np.ndarray, cfg,
             pts, t = sample_points(o, d, cfg.samples)
             occ = field_.occupancy(pts).to(t.dtype)
             out.append(view_features(pts, occ, t, pos, acquired, field_.views, field_.occupancy if visibility else None,
-                                     None if imagine is None else imagine.features(pos)))
+                                     None if imagine is None else imagine.features(pos), moments))
     return np.array(out)

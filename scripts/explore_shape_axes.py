@@ -2,6 +2,7 @@
 
     python scripts/explore_shape_axes.py [--sets NPZ=DATA,...] [--out TABLE.json]
     python scripts/explore_shape_axes.py --predicted [--checkpoint checkpoints/cpu3d.pt] [--episodes N] [--out FEATURES.npz]
+    python scripts/explore_shape_axes.py --add-to NPZ,... --features FEATURES.npz --out DIR
 
 Session 26 found that a candidate's IoU gain is largely a property of the part and the direction
 (another trajectory's gains of the same part predict it: Spearman +0.31, 40 % of the gap) and that
@@ -12,7 +13,7 @@ thinnest axis. This asks whether the part's principal axes alone rank the gains.
 
 Every committed decision is regenerated as in explore_view_intrinsic (seeded streams, checked
 against the saved position features). For each part the second-moment matrix C of its solid
-(the dataset's exact 128^3 occupancy, about its centroid) gives, for a candidate at unit direction
+(the dataset's exact 128^3 occupancy, about its centroid: nbv.scorer.occupancy_moments) gives, for a candidate at unit direction
 d from the origin:
 
 * ``var_along`` = d^T C d / tr(C): the part's spread along the viewing direction (small: looking
@@ -64,7 +65,7 @@ H7b fails by a hair: scorer + ``-pred_var_along`` minus the scorer on fresh9 +0.
 Amended after that result (so what follows was decided after seeing all 1200 decisions, the held-out
 sets among them, as session 26 did for pred_occluded: the held-out test is optimistic; the test split,
 in no decision set, is the independent one): the held-out refit is run anyway
-(``explore_hidden_scorer.py --hidden docs/results/explore-s33/shape-axes-pred-s33.npz --feature
+(``explore_hidden_scorer.py --hidden results/shape-axes-pred-s33.npz --feature
 pred_var_along --base 20``); if the mean of its four held-out differences is above 0,
 ``pred_var_along`` becomes a feature of nbv.scorer, the 21-feature scorer is fitted on all four sets
 and runs ``candidate`` on the test split (20 parts x 10 inits, budget 5); it replaces
@@ -88,6 +89,7 @@ from explore_true_view import DEFAULT_SETS, parse_sets  # noqa: E402
 from explore_view_intrinsic import (BESIDE_WIDTH, evaluate, kernel_predictions, regenerate,  # noqa: E402
                                     scorer_scores, zscores)
 from eval.decisions import spearman  # noqa: E402
+from nbv.scorer import occupancy_moments as second_moments, spread_along  # noqa: E402
 from render.cli import fail  # noqa: E402
 
 DESCRIPTORS = ("var_along", "thin_align", "long_align")
@@ -96,27 +98,11 @@ DESCRIPTORS = ("var_along", "thin_align", "long_align")
 PREDICTED = ("pred_var_along", "pred_thin_align", "pred_long_align", "hard_var_along", "var_along")
 
 
-def second_moments(occupancy: np.ndarray) -> np.ndarray:
-    """(3, 3) second-moment matrix about the centroid of an (n, n, n) grid at k / (n - 1) * 0.8 - 0.4
-    ([ix, iy, iz] order, as render.occupancy and nbv.fields.grid_points; the scale does not matter
-    here), each cell weighted by its value (bool: the occupied cells)."""
-    n = occupancy.shape[0]
-    w = occupancy.astype(np.float64).reshape(-1)
-    if w.sum() <= 0:
-        return np.eye(3)              # nothing predicted: no direction preferred
-    c = np.linspace(-0.4, 0.4, n)
-    p = np.stack(np.meshgrid(c, c, c, indexing="ij"), -1).reshape(-1, 3)
-    mean = w @ p / w.sum()
-    q = p - mean
-    return (q * w[:, None]).T @ q / w.sum()
-
-
 def axis_descriptors(C: np.ndarray, positions: np.ndarray) -> np.ndarray:
     """(N, 3) DESCRIPTORS of candidates at positions (N, 3) for a part of moments C (3, 3)."""
     d = positions / np.linalg.norm(positions, axis=1, keepdims=True)
     w, v = np.linalg.eigh(C)                      # ascending eigenvalues
-    var_along = np.einsum("ni,ij,nj->n", d, C, d) / np.trace(C)
-    return np.stack([var_along, (d @ v[:, 0]) ** 2, (d @ v[:, -1]) ** 2], 1)
+    return np.stack([spread_along(C, positions), (d @ v[:, 0]) ** 2, (d @ v[:, -1]) ** 2], 1)
 
 
 def predicted(args, sets: dict) -> int:
@@ -184,6 +170,33 @@ def predicted(args, sets: dict) -> int:
     return 0
 
 
+def add_feature(targets: list[Path], features: Path, out: Path) -> int:
+    """--add-to: copies of nbv.learn --export files (the decision sets, in the order --predicted
+    replayed them) with ``pred_var_along`` of ``features`` (a --predicted output) appended as a
+    column, each checked against its decisions by the gains; written to ``out`` as NAME-var-along.npz."""
+    f = np.load(features)
+    column = f["new"][..., list(f["names"]).index("pred_var_along")]
+    out.mkdir(parents=True, exist_ok=True)
+    offset = 0
+    for path in targets:
+        with np.load(path) as z:
+            saved = {k: z[k] for k in z.files}
+        n = len(saved["gains"])
+        if offset + n > len(f["gains"]) or not np.array_equal(f["gains"][offset:offset + n], saved["gains"]):
+            fail(f"{features}: its decisions {offset}..{offset + n} are not {path}'s (gains differ)")
+        saved["x"] = np.concatenate([saved["x"], column[offset:offset + n, :, None]], -1)
+        saved["feature_names"] = np.append(saved["feature_names"], "pred_var_along")
+        target = out / f"{path.stem}-var-along.npz"
+        tmp = target.with_name(target.stem + ".tmp.npz")
+        np.savez_compressed(tmp, **saved)
+        tmp.replace(target)
+        offset += n
+        print(f"{target}: {n} decisions")
+    if offset != len(f["gains"]):
+        fail(f"{features}: {len(f['gains'])} decisions, the sets {offset}")
+    return 0
+
+
 def print_table(table: list, gains: np.ndarray, objects: np.ndarray, steps: np.ndarray) -> list[dict]:
     """Print (and return) :func:`evaluate`'s row of every (name, scores (D, N), decisions kept (D,))."""
     out = []
@@ -205,8 +218,15 @@ def main(argv=None) -> int:
     p.add_argument("--predicted", action="store_true", help="the descriptors of the reconstruction (replayed)")
     p.add_argument("--checkpoint", type=Path, default=Path("checkpoints/cpu3d.pt"))
     p.add_argument("--episodes", type=int, default=None, help="--predicted: at most this many episodes per set")
-    p.add_argument("--out", type=Path, default=None, help="write the table (.json; --predicted: the features, .npz) here")
+    p.add_argument("--add-to", default=None, help="NPZ,...: nbv.learn --export files to add pred_var_along to")
+    p.add_argument("--features", type=Path, default=None, help="--add-to: the --predicted output to take it from")
+    p.add_argument("--out", type=Path, default=None,
+                   help="write the table (.json; --predicted: the features, .npz; --add-to: the new files' folder) here")
     args = p.parse_args(argv)
+    if args.add_to:
+        if not args.features or not args.out:
+            fail("--add-to needs --features and --out")
+        return add_feature([Path(t) for t in args.add_to.split(",")], args.features, args.out)
     sets = parse_sets(args.sets) if args.sets else dict(DEFAULT_SETS)
     if args.predicted:
         return predicted(args, sets)

@@ -11,7 +11,7 @@ from conftest import run_module
 from nbv.learn import design_of, fit_listwise, fit_listwise_pooled, fit_ridge, pick_gains, scores_of
 from nbv.policies import candidate_policy
 from nbv.scorer import (FEATURES, FEATURES_BEFORE_S18, IMAGINED, Design, LearnedScorer, ScorerError, average_ranks, grid_edges,
-                        load_scorer, occluded_share, standardise, view_features)
+                        load_scorer, occluded_share, occupancy_moments, spread_along, standardise, view_features)
 from nbv.uncertainty import PRESETS, ray_uncertainty, view_uncertainty
 from test_nbv import SoftBoxField
 
@@ -58,6 +58,42 @@ def test_occluded_share_by_hand():
     assert occluded_share(along) == pytest.approx(3 / 4)            # three of its four samples lie behind the first
     assert occluded_share(torch.tensor([[0.5, 0.5, 0.0]])) == pytest.approx(0.25 / 1.0)
     assert occluded_share(torch.zeros(3, 4)) == 0.0
+
+
+def test_spread_along_a_box_by_hand():
+    """A solid box's second moments about its centre are diagonal, each the variance of its grid
+    points' coordinates along that axis (computed here one axis at a time); the share of the spread
+    along a camera's direction is d^T C d / tr C, wherever the box sits; an empty grid prefers none."""
+    c = np.linspace(-1, 1, 81)
+    inside = [np.abs(c - 0.2) <= 0.5, np.abs(c) <= 0.3, np.abs(c + 0.1) <= 0.1]       # x, y, z sides of a plate
+    box = inside[0][:, None, None] & inside[1][None, :, None] & inside[2][None, None, :]
+    var = [np.var(c[m]) for m in inside]
+    C = occupancy_moments(box)
+    assert np.allclose(C, np.diag(var), atol=1e-12)
+    share = spread_along(C, np.array([[0.8, 0, 0], [0, 0, -0.8], [0.5, 0.5, 0]]))
+    assert np.allclose(share, [var[0] / sum(var), var[2] / sum(var), (var[0] + var[1]) / 2 / sum(var)])
+    assert share[1] < 0.05 < 0.5 < share[0]                # looking along the plate's thin side: little spread
+    weighted = occupancy_moments(np.where(box, 0.5, 0.0))    # a uniform weight changes nothing
+    assert np.allclose(weighted, C)
+    assert np.array_equal(occupancy_moments(np.zeros((4, 4, 4))), np.eye(3))
+
+
+def test_pred_var_along_comes_from_the_decision_grid():
+    """candidate_features takes pred_var_along from a CachedField's decision grid, and for a field
+    without one from its occupancy on the same grid's points: the same numbers; a box thin in z
+    gives the camera above it the least spread."""
+    from nbv.fields import CachedField, grid_points
+    from nbv.scorer import candidate_features
+    cfg = replace(PRESETS["tuned-3d"], resolution=8, samples=32)
+    cands, acquired = np.array([[0.8, 0, 0], [0, 0.8, 0], [0, 0, 0.8]]), np.zeros((0, 3))
+    cached = CachedField(SoftBoxField(), 32)
+    j = FEATURES.index("pred_var_along")
+    with_grid = candidate_features(cached, cands, acquired, cfg, visibility=False)[:, j]
+    by_hand = spread_along(occupancy_moments(SoftBoxField().occupancy(grid_points(32)).reshape(32, 32, 32).numpy()), cands)
+    assert np.allclose(with_grid, by_hand, rtol=1e-12)
+    direct = candidate_features(SoftBoxField(), cands, acquired, cfg, visibility=False)[:, j]
+    assert np.allclose(direct, with_grid, rtol=1e-12)
+    assert with_grid[2] < with_grid[1] < with_grid[0]      # half sides 0.1 (z) < 0.15 (y) < 0.25 (x)
 
 
 def test_grid_edges_by_hand():
