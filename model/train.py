@@ -250,6 +250,7 @@ def main(argv=None) -> int:
         manifest = read_manifest(args.data)    # before --out is created: a wrong --data leaves nothing behind
     except (FileNotFoundError, ValueError) as exc:
         fail(str(exc))
+    init_state = _read_init(args.init, args.supervision, args.colour_only) if args.init and not args.resume else None
     if rank == 0:
         check_writable_dir(args.out, "--out")
     try:
@@ -264,7 +265,7 @@ def main(argv=None) -> int:
 
     torch.manual_seed(args.seed)
     model = OccupancyNetwork(model_cfg)
-    init_info = (_load_init(model, args.init, args.supervision, args.colour_only) if args.init and not args.resume
+    init_info = (_load_init(model, args.init, init_state, args.colour_only) if init_state is not None
                  else _recorded_init(args.out) if args.resume else None)
     model.to(device)    # before the optimizer and any resumed state: they live where the parameters do
     if args.colour_only:
@@ -393,12 +394,9 @@ def main(argv=None) -> int:
     return 0
 
 
-def _load_init(model: OccupancyNetwork, path: Path, supervision: str, colour_only: bool = False) -> dict:
-    """Load ``--init``'s weights into ``model`` (one-line error when they do not fit); what train.json records.
-
-    ``colour_only``: ``path`` is a 3D checkpoint without a colour head; everything but ``model``'s
-    colour head is loaded from it (the head keeps its fresh initialisation)."""
-    from render.dataset import sha256
+def _read_init(path: Path, supervision: str, colour_only: bool = False) -> dict:
+    """``--init``'s checkpoint state, read before anything is written: a one-line error when it cannot be
+    read or is of the other setting (``colour_only``: it must be a 3D one)."""
     try:
         state = read_checkpoint(path)
     except CheckpointError as exc:
@@ -407,6 +405,16 @@ def _load_init(model: OccupancyNetwork, path: Path, supervision: str, colour_onl
     if state.get("supervision", "3d") != wanted:
         fail(f"--init {path}: a {state.get('supervision', '3d')} checkpoint, this run "
              + ("(--colour-only) needs a 3d one" if colour_only else f"is --supervision {supervision}"))
+    return state
+
+
+def _load_init(model: OccupancyNetwork, path: Path, state: dict, colour_only: bool = False) -> dict:
+    """Load ``--init``'s weights (``state``, :func:`_read_init`) into ``model`` (one-line error when they
+    do not fit); what train.json records.
+
+    ``colour_only``: ``path`` is a 3D checkpoint without a colour head; everything but ``model``'s
+    colour head is loaded from it (the head keeps its fresh initialisation)."""
+    from render.dataset import sha256
     own = config_to_dict(replace(model.cfg, colour_head=False) if colour_only else model.cfg)
     if state["model_config"] != own:
         fail(f"--init {path}: its model config differs from this --profile's (dataset resolution included)")

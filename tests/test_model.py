@@ -190,12 +190,14 @@ def test_train_init_starts_from_a_checkpoint(small_dataset, tmp_path):
     r = run_module("model.train", "--data", str(small_dataset), "--out", str(tmp_path / "d"), "--supervision", "2d",
                    "--init", str(tmp_path / "a" / "last.pt"), *TRAIN)
     assert r.returncode != 0 and "--init" in r.stderr and "3d checkpoint" in r.stderr and "Traceback" not in r.stderr
+    assert not (tmp_path / "d").exists()          # refused before --out is made
     r = run_module("model.train", "--data", str(small_dataset), "--out", str(tmp_path / "e"), "--profile", "cpu",
                    "--init", str(tmp_path / "a" / "last.pt"), "--val-split", "all", "--no-progress", "--threads", "1")
     assert r.returncode != 0 and "model config differs" in r.stderr and "Traceback" not in r.stderr
     r = run_module("model.train", "--data", str(small_dataset), "--out", str(tmp_path / "f"),
                    "--init", str(tmp_path / "nope.pt"), *TRAIN)
     assert r.returncode != 0 and "--init" in r.stderr and "not found" in r.stderr and "Traceback" not in r.stderr
+    assert not (tmp_path / "f").exists()
 
 
 def test_train_colour_only_gives_a_3d_checkpoint_a_colour_head_and_freezes_the_rest(small_dataset, tmp_path):
