@@ -803,6 +803,27 @@ for s in "${steps[@]}"; do
         /usr/bin/time -f "wall %e s, max RSS %M KiB" python3 -m nbv.bench_oracle --episodes 5 --screens 2000 \
           --finalists 1,2,3 --bands 0.2,0.3,0.4 --screen-spp 0 --band-grid $g > results/logs/bench-oracle-band$g-s31.txt 2>&1
       done ;;
+    shape-axes-s33)  # the principal-axis descriptors of the truth (H6), of the reconstruction replayed (H7), the
+      # four decision sets with pred_var_along, and the held-out refit on the shipped 20 features
+      python3 scripts/explore_shape_axes.py --out results/shape-axes-s33.json > results/logs/shape-axes-truth-s33.txt 2>&1
+      python3 scripts/explore_shape_axes.py --predicted --out results/shape-axes-pred-s33.npz > results/logs/shape-axes-pred-s33.txt 2>&1
+      S26=docs/results/decisions-s26
+      python3 scripts/explore_shape_axes.py --features results/shape-axes-pred-s33.npz --out results/decisions-s33 \
+        --add-to $S26/tune-probe-s16-occluded.npz,$S26/tune-features-s16-occluded.npz,$S26/tune-fresh5-s17-occluded.npz,$S26/tune-fresh9-s24-occluded.npz
+      python3 scripts/explore_hidden_scorer.py --hidden results/shape-axes-pred-s33.npz --feature pred_var_along --base 20 \
+        > results/logs/heldout-var-along-s33.txt 2>&1 ;;
+    nbv3d-scorer-var-along-s33)  # the 21-feature scorer fitted on the four sets, then candidate on the test split
+      D=docs/results/decisions-s33
+      python3 -m nbv.learn --train $D/tune-probe-s16-occluded-var-along.npz,$D/tune-features-s16-occluded-var-along.npz,$D/tune-fresh5-s17-occluded-var-along.npz,$D/tune-fresh9-s24-occluded-var-along.npz \
+        --features $F19,pred_occluded,pred_var_along --out results/learn-var-along-s33/view-scorer.json > results/logs/learn-var-along-s33.txt 2>&1
+      python3 -m nbv.run --preset tuned-3d --scorer results/learn-var-along-s33/view-scorer.json --policies candidate \
+        --out results/nbv-scorer-var-along-s33 > results/logs/nbv-scorer-var-along-s33.log 2>&1
+      python3 -m nbv.compare docs/results/nbv-scorer-occluded-s26 results/nbv-scorer-var-along-s33 --policies candidate \
+        > results/logs/compare-var-along-vs-s26-scorer.txt 2>&1
+      for a in random even odd; do
+        python3 -m nbv.compare docs/results/nbv-baselines-s27 results/nbv-scorer-var-along-s33 --policies candidate --a-policy $a \
+          > results/logs/compare-var-along-vs-$a.txt 2>&1
+      done ;;
     psnr-split-s19)  # where the shipped 2D checkpoint's PSNR error lies (6 test objects x 3 targets, K = 5)
       python3 scripts/psnr_error_split.py --data data/abc --checkpoint checkpoints/cpu2d.pt --split test --objects 6 \
         > results/logs/psnr-split-s19.txt 2>&1 ;;

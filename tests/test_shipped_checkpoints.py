@@ -44,7 +44,8 @@ def test_shipped_view_scorers_load_and_record_how_they_were_fitted(name):
     assert "test" not in info or info["test"]["decisions"] > 0
 
 
-@pytest.mark.parametrize("scorer, run", [("checkpoints/view-scorer.json", "nbv-scorer-occluded-s26"),
+@pytest.mark.parametrize("scorer, run", [("checkpoints/view-scorer.json", "nbv-scorer-var-along-s33"),
+                                         ("docs/results/learn-occluded-s26/view-scorer-s26.json", "nbv-scorer-occluded-s26"),
                                          ("docs/results/learn-features-s18/view-scorer-s18.json", "nbv-scorer-z19-s18"),
                                          ("docs/results/learn-s17/view-scorer-s17.json", "nbv-scorer-s17"),
                                          ("checkpoints/view-scorer-2d.json", "nbv2d-scorer-both-s22"),
@@ -61,11 +62,12 @@ def test_scorer_digests_are_the_ones_their_test_split_runs_recorded(scorer, run)
 
 
 @pytest.mark.parametrize("path", ["checkpoints/view-scorer.json", "checkpoints/view-scorer-2d.json",
+                                  "docs/results/learn-occluded-s26/view-scorer-s26.json",
                                   "docs/results/learn-features-s18/view-scorer-s18.json",
                                   "docs/results/learn2d-s20/both-2.json", "docs/results/learn2d-s19/both.json"])
 def test_view_scorers_refit_from_their_committed_decisions(path):
-    """The shipped 3D and 2D scorers (the 3D one since session 26: the 19 features and the occluded
-    share; session 18's before it; the 2D one since session 24: session 22's fit to IoU and PSNR
+    """The shipped 3D and 2D scorers (the 3D one since session 33: the 19 features, the occluded share
+    and the spread along the view; session 26's, without the spread, before it, and session 18's before that; the 2D one since session 24: session 22's fit to IoU and PSNR
     gains alike, with the imagined-view features), session 20's 2D scorer (IoU gains weighted twice)
     and session 19's IoU-and-PSNR 2D scorer are nbv.learn's listwise fits
     of the decisions they name (committed as nbv.learn --export files), to their targets: refitting
