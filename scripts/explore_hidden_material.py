@@ -61,6 +61,19 @@ def hidden_features(occ: torch.Tensor) -> dict[str, float]:
     return {"pred_hidden": float(hidden), "pred_occluded": occluded_share(occ), "pred_layers": float(layers)}
 
 
+def print_scorer_plus_each(scores: np.ndarray, new: np.ndarray, names, gains: np.ndarray, objects: np.ndarray,
+                           keep: np.ndarray, label: str = "shipped scorer", where: str = "") -> None:
+    """For each feature k of ``new`` (D, N, len(names)): the pick of the scorer plus -k (within-decision
+    z-scores summed) minus the scorer's pick (``scores`` (D, N)), per decision, with a paired 95 %
+    interval over parts, on the ``keep`` (D,) decisions."""
+    from nbv.report import paired_bootstrap
+    base = pick_gains(scores, gains)
+    for i, k in enumerate(names):
+        pick = pick_gains(zscores(scores) + zscores(-new[..., i]), gains)
+        m, lo, hi = paired_bootstrap(per_object_diffs(pick[keep], base[keep], objects[keep]))
+        print(f"{label} + -{k} minus the {label}, per decision{where}: {m:+.4f} [{lo:+.4f}, {hi:+.4f}]")
+
+
 def replay_sets(sets: dict, field_, episodes: int | None = None):
     """Replay the committed decisions of ``sets`` ({npz: dataset folder}) with the model of ``field_``
     (a CachedField): candidates and random picks regenerated from the searches' seeds
@@ -158,12 +171,7 @@ def main(argv=None) -> int:
         print(f"{name:36s} {r['decisions']:9d} {r['spearman']:+9.3f} {100 * r['gap_share']:8.1f}%  "
               f"{r['pick_minus_random']:+.4f} [{r['ci_low']:+.4f}, {r['ci_high']:+.4f}]   {per}")
     if has.any():
-        from nbv.report import paired_bootstrap
-        base_pick = pick_gains(filled, gains)
-        for i, k in enumerate(NEW):
-            pick = pick_gains(zscores(filled) + zscores(-new[..., i]), gains)
-            m, lo, hi = paired_bootstrap(per_object_diffs(pick[has], base_pick[has], objects[has]))
-            print(f"shipped scorer + -{k} minus the shipped scorer, per decision: {m:+.4f} [{lo:+.4f}, {hi:+.4f}]")
+        print_scorer_plus_each(filled, new, NEW, gains, objects, has)
     if args.true_view.is_file():
         tv = np.load(args.true_view)
         tv_names = list(tv["names"])

@@ -61,6 +61,8 @@ Result (session 33, 834 s; docs/results/explore-s33/shape-axes-pred-s33.txt): ``
 +0.249, **31.1 %** of the gap (39.7 % at step 2), the strongest single feature measured so far
 (``-pred_occluded`` 28.8 %); it follows the truth's var_along at +0.955 within decisions. H7a holds.
 H7b fails by a hair: scorer + ``-pred_var_along`` minus the scorer on fresh9 +0.0031 [-0.0001, +0.0067].
+(The "shipped scorer" of these tables is the one shipped when the decisions were saved, session 18's
+19-feature scorer: explore_hallucination.SCORER_OF_THE_SAVED_DECISIONS.)
 
 Amended after that result (so what follows was decided after seeing all 1200 decisions, the held-out
 sets among them, as session 26 did for pred_occluded: the held-out test is optimistic; the test split,
@@ -110,7 +112,7 @@ def predicted(args, sets: dict) -> int:
     import time
 
     import torch
-    from explore_hidden_material import replay_sets
+    from explore_hidden_material import print_scorer_plus_each, replay_sets
     from model.checkpoint import CheckpointError, load_model
     from nbv.fields import CachedField, ModelField
     from nbv.scorer import ScorerError, load_scorer
@@ -152,13 +154,7 @@ def predicted(args, sets: dict) -> int:
                   for i, k in enumerate(PREDICTED)]
     print_table(table, gains, objects, steps)
     if has.any():
-        from nbv.learn import per_object_diffs, pick_gains
-        from nbv.report import paired_bootstrap
-        base = pick_gains(filled, gains)
-        for i, k in enumerate(PREDICTED):
-            pick = pick_gains(zscores(filled) + zscores(-new[..., i]), gains)
-            m, lo, hi = paired_bootstrap(per_object_diffs(pick[has], base[has], objects[has]))
-            print(f"shipped scorer + -{k} minus the shipped scorer, per decision (fresh9): {m:+.4f} [{lo:+.4f}, {hi:+.4f}]")
+        print_scorer_plus_each(filled, new, PREDICTED, gains, objects, has, where=" (fresh9)")
     rho = np.nanmean([spearman(a, b) for a, b in zip(new[..., 0], new[..., 4])])
     print(f"Spearman of pred_var_along with the truth's var_along within decisions: {rho:+.3f}")
     if args.out:
