@@ -32,16 +32,15 @@ def main(argv=None) -> int:
     p.add_argument("--skip-direct", action="store_true")
     args = p.parse_args(argv)
     import torch
-    from model.checkpoint import load_model
+    from nbv.bench_inputs import model_and_objects
     from nbv.fields import CachedField, ModelField
     from nbv.policies import candidate_policy
     from nbv.uncertainty import PRESETS
     from render.camera import stable_seed
-    from render.dataset import load_views, object_ids
+    from render.dataset import load_views
 
-    model, _ = load_model(args.checkpoint)
+    model, ids = model_and_objects(args.checkpoint, args.data)
     cfg = PRESETS["paper-3d"]
-    ids = object_ids(args.data, "test")
     rows = []
     for e in range(args.episodes):
         oid = ids[e % len(ids)]

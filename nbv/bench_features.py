@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from render.cli import fail, peak_memory_mib, shipped_path
+from render.cli import peak_memory_mib, shipped_path
 
 
 def main(argv=None) -> int:
@@ -28,20 +28,16 @@ def main(argv=None) -> int:
     p.add_argument("--grid", type=int, default=32, help="the decision grid (nbv.run's default)")
     args = p.parse_args(argv)
     import torch
-    from model.checkpoint import load_model
+    from nbv.bench_inputs import model_and_objects
     from nbv.fields import CachedField, ModelField
     from nbv.policies import admissible_positions
     from nbv.imagined import supports_imagined
     from nbv.scorer import FEATURES, IMAGINED, VISIBILITY_FEATURES, candidate_features
     from nbv.uncertainty import PRESETS
     from render.camera import stable_seed
-    from render.dataset import load_views, object_ids
+    from render.dataset import load_views
 
-    try:
-        model, _ = load_model(args.checkpoint)
-        ids = object_ids(args.data, args.split)
-    except (FileNotFoundError, ValueError) as exc:           # a CheckpointError is a ValueError
-        fail(str(exc))
+    model, ids = model_and_objects(args.checkpoint, args.data, args.split)
     cfg = PRESETS["tuned-3d"]
     traced = [FEATURES.index(n) for n in VISIBILITY_FEATURES]
     imagined = [FEATURES.index(n) for n in IMAGINED]

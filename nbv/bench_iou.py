@@ -35,15 +35,14 @@ def main(argv=None) -> int:
     p.add_argument("--margins", type=margin_list, default=[0.05, 0.1, 0.2, 0.3])
     args = p.parse_args(argv)
     import torch
-    from model.checkpoint import load_model
+    from nbv.bench_inputs import model_and_objects
     from model.inference import iou
     from nbv.fields import CachedField, ModelField
     from nbv.run import Episode
-    from render.dataset import load_views, object_ids
+    from render.dataset import load_views
 
     margins = args.margins
-    model, _ = load_model(args.checkpoint)
-    ids = object_ids(args.data, "test")
+    model, ids = model_and_objects(args.checkpoint, args.data)
     rows = []  # (object, K, exact s, grid s, exact IoU, [(asked, differing, IoU, s) per margin])
     for e in range(args.episodes):
         oid = ids[e % len(ids)]

@@ -39,15 +39,14 @@ def spin_table(args, captures: int = 12, points: int = 5000) -> int:
     threads as torch and on one (medians over ``captures`` fresh captures each)."""
     import torch
     import drjit as dr
-    from model.checkpoint import load_model
+    from nbv.bench_inputs import model_and_objects
     from nbv.fields import ModelField
     from nbv.run import Episode, capture_at, set_threads
     from render.camera import sphere_positions
-    from render.dataset import object_ids
     threads = torch.get_num_threads()
     set_threads(threads)
-    model, _ = load_model(args.checkpoint)
-    ep = Episode(args.data / "objects" / object_ids(args.data, "test")[0], points)
+    model, ids = model_and_objects(args.checkpoint, args.data)
+    ep = Episode(args.data / "objects" / ids[0], points)
     field = ModelField(model)
     field.add_view(*capture_at(ep, 0, sphere_positions(1, 0)[0]))
 
@@ -95,18 +94,16 @@ def main(argv=None) -> int:
     if args.spin:
         return spin_table(args)
     import torch
-    from model.checkpoint import load_model
+    from nbv.bench_inputs import model_and_objects
     from nbv.fields import CachedField, ModelField
     from nbv.policies import CANDIDATES, admissible_positions, oracle_policy
     from nbv.run import (Episode, acquire, capture_all, first_position, iou_after_each, oracle_band_screen,
                          parse_args as run_defaults, policy_rng, set_threads)
-    from render.dataset import object_ids
     from tqdm import tqdm
 
     defaults = run_defaults([])
     set_threads(torch.get_num_threads())
-    model, _ = load_model(args.checkpoint)
-    ids = object_ids(args.data, "test")
+    model, ids = model_and_objects(args.checkpoint, args.data)
     P, n_cand = args.oracle_points, CANDIDATES
     decisions = []  # per decision: screen scores {S: (20,)}, full (20,), times
     bar = tqdm(total=args.episodes * (args.budget - 1), desc="decisions", unit="dec", dynamic_ncols=True)

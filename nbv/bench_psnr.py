@@ -34,18 +34,17 @@ def main(argv=None) -> int:
     from nbv.run import add_psnr_args
     add_psnr_args(p)
     args = p.parse_args(argv)
-    from model.checkpoint import load_model
+    from nbv.bench_inputs import model_and_objects
     from nbv.fields import ModelField
     from nbv.run import Episode
     from render.camera import sphere_positions, stable_seed
-    from render.dataset import load_views, object_ids
+    from render.dataset import load_views
     import torch
 
-    model, _ = load_model(args.checkpoint)
+    model, ids = model_and_objects(args.checkpoint, args.data)
     if not model.cfg.colour_head:
         fail(f"--checkpoint {args.checkpoint}: a 3D checkpoint (no colour head): PSNR needs a 2D one")
     ks = args.inputs
-    ids = object_ids(args.data, "test")
     rows = []  # (K, reuse s per candidate, direct s per candidate, max |dPSNR|)
     for e in range(args.episodes):
         oid = ids[e % len(ids)]

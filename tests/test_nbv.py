@@ -378,6 +378,26 @@ def test_run_bad_input(small_dataset, tiny_checkpoint, tmp_path, extra, needle):
     assert r.returncode != 0 and needle in r.stderr and "Traceback" not in r.stderr, r.stderr[-2000:]
 
 
+
+@pytest.mark.parametrize("module", ["nbv.bench", "nbv.bench_iou", "nbv.bench_psnr", "nbv.bench_oracle",
+                                    "nbv.bench_features"])
+def test_benchmarks_bad_input_one_line(small_dataset, tiny_checkpoint, tmp_path, module):
+    """Every nbv benchmark names a missing checkpoint, a folder without a dataset and a dataset
+    without the test split in one line, before any work (no traceback)."""
+    from conftest import run_in_process
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    manifest = json.loads((small_dataset / "manifest.json").read_text())
+    (empty / "manifest.json").write_text(json.dumps({**manifest, "objects": {}}))
+    cases = [(["--checkpoint", str(tmp_path / "none.pt"), "--data", str(small_dataset)], f"error: {tmp_path / 'none.pt'}: checkpoint not found"),
+             (["--checkpoint", str(tiny_checkpoint), "--data", str(tmp_path / "nodata")], f"error: {tmp_path / 'nodata'}: no manifest.json"),
+             (["--checkpoint", str(tiny_checkpoint), "--data", str(empty)], "no objects in split 'test'")]
+    if module == "nbv.bench_oracle":
+        cases.append((["--spin", "--checkpoint", str(tiny_checkpoint), "--data", str(tmp_path / "nodata")], "no manifest.json"))
+    for args, needle in cases:
+        r = run_in_process(module, args)
+        assert r.returncode == 2 and needle in r.stderr and len(r.stderr.strip().splitlines()) == 1, (args, r.stderr[-2000:])
+
 def test_tune_score_picks_by_uncertainty():
     from nbv.tune import score
     decisions = [{"gains": [0.1, 0.5, 0.0], "uncertainty": [[1, 2, 0], [3, 0, 0]]},
