@@ -270,6 +270,11 @@ def plot(out: Path, summary: dict, policies: list[str], steps: int) -> None:
                       out / f"{prefix}improvement_over_random.png")
 
 
+def row_position(row: dict) -> np.ndarray:
+    """(3,) float64 camera position of an episodes.csv row (the pose the step acquired)."""
+    return np.array([float(row["x"]), float(row["y"]), float(row["z"])])
+
+
 def chosen_views_grid(out: Path, data: Path, model, rows: list[dict] | None = None,
                       mesh_resolution: int = 32) -> Path:
     """chosen_views.png: for the first object and init, each policy's acquired views (columns =
@@ -300,7 +305,7 @@ def chosen_views_grid(out: Path, data: Path, model, rows: list[dict] | None = No
     for p in policies:
         field_, poses = CachedField(ModelField(model), mesh_resolution), ()
         for r in sorted((x for x in sel if x["policy"] == p), key=lambda x: int(x["step"])):
-            pos = np.array([float(r["x"]), float(r["y"]), float(r["z"])])
+            pos = row_position(r)
             rgb, mask, c2w = capture_at(ep, int(first[1]), pos)
             poses += (tuple(pos),)
             field_.add_view(rgb, mask, c2w)

@@ -76,6 +76,39 @@ def source_mesh(spec: ObjectSpec):
     return normalise(mesh, spec.path or spec.object_id), info
 
 
+def write_frame(folder: Path, name: str, rgb: np.ndarray, mask: np.ndarray, depth: np.ndarray,
+                normal: np.ndarray, c2w: np.ndarray, **extra) -> dict:
+    """Write one view's files under ``folder`` (rgb/NAME.png, mask/NAME.png, depth/NAME.exr,
+    normal/NAME.exr) and return its ``transforms.json`` frame (``extra`` keys added to it).
+
+    Args:
+        rgb: (R, R, 3) uint8 sRGB; mask: (R, R) bool; depth: (R, R) float32 z-depth;
+        normal: (R, R, 3) float32; c2w: (4, 4) OpenGL camera-to-world.
+    """
+    for sub in ("rgb", "mask", "depth", "normal"):
+        (folder / sub).mkdir(exist_ok=True)
+    write_png(folder / f"rgb/{name}.png", rgb)
+    write_png(folder / f"mask/{name}.png", np.asarray(mask).astype(np.uint8) * 255)
+    write_exr(folder / f"depth/{name}.exr", depth, "Z")
+    write_exr(folder / f"normal/{name}.exr", normal, "N")
+    return {"file_path": f"rgb/{name}.png", "mask_path": f"mask/{name}.png",
+            "depth_file_path": f"depth/{name}.exr", "normal_file_path": f"normal/{name}.exr",
+            "transform_matrix": np.asarray(c2w, dtype=np.float64).tolist(), **extra}
+
+
+def write_transforms(folder: Path, resolution: int, frames: list[dict], **extra) -> Path:
+    """``folder/transforms.json``: the cameras (nerfstudio / instant-ngp: OPENCV intrinsics without
+    distortion, OpenGL camera-to-world) and the frames of :func:`write_frame`; ``extra`` top-level keys."""
+    transforms = {"camera_model": "OPENCV", **camera.intrinsics(resolution),
+                  "k1": 0.0, "k2": 0.0, "p1": 0.0, "p2": 0.0,
+                  "depth_unit_scale_factor": 1.0, "background_depth": 0.0,
+                  "convention": "OpenGL camera-to-world; z-depth; pixel centres at +0.5",
+                  **extra, "frames": frames}
+    path = folder / "transforms.json"
+    path.write_text(json.dumps(transforms, indent=1))
+    return path
+
+
 def build_object(spec: ObjectSpec, root: Path, views: int, cfg: CaptureConfig) -> dict:
     """Build one object into ``root/objects/<id>`` atomically; returns its meta dict.
 
@@ -92,24 +125,11 @@ def build_object(spec: ObjectSpec, root: Path, views: int, cfg: CaptureConfig) -
         positions = view_positions(spec.object_id, views)
         c2ws = camera.look_at(torch.as_tensor(positions)).numpy()
         geo = cap.geometry(c2ws)
-        for sub in ("rgb", "mask", "depth", "normal"):
-            (tmp / sub).mkdir()
         frames = []
         for i, c2w in enumerate(c2ws):
-            rgb = cap.rgb(c2w, camera.stable_seed(spec.object_id, "rgb", i))
-            write_png(tmp / f"rgb/{i:03d}.png", linear_to_srgb8(rgb))
-            write_png(tmp / f"mask/{i:03d}.png", geo["mask"][i].astype(np.uint8) * 255)
-            write_exr(tmp / f"depth/{i:03d}.exr", geo["depth"][i], "Z")
-            write_exr(tmp / f"normal/{i:03d}.exr", geo["normal"][i], "N")
-            frames.append({"file_path": f"rgb/{i:03d}.png", "mask_path": f"mask/{i:03d}.png",
-                           "depth_file_path": f"depth/{i:03d}.exr", "normal_file_path": f"normal/{i:03d}.exr",
-                           "transform_matrix": c2w.tolist()})
-        transforms = {"camera_model": "OPENCV", **camera.intrinsics(cfg.resolution),
-                      "k1": 0.0, "k2": 0.0, "p1": 0.0, "p2": 0.0,
-                      "depth_unit_scale_factor": 1.0, "background_depth": 0.0,
-                      "convention": "OpenGL camera-to-world; z-depth; pixel centres at +0.5",
-                      "frames": frames}
-        (tmp / "transforms.json").write_text(json.dumps(transforms, indent=1))
+            rgb = linear_to_srgb8(cap.rgb(c2w, camera.stable_seed(spec.object_id, "rgb", i)))
+            frames.append(write_frame(tmp, f"{i:03d}", rgb, geo["mask"][i], geo["depth"][i], geo["normal"][i], c2w))
+        write_transforms(tmp, cfg.resolution, frames)
         save_occupancy(tmp / "occupancy.npz", occupancy_grid(cap.scene))
         del cap
         files = sorted(p for p in tmp.rglob("*") if p.is_file())
