@@ -8,7 +8,7 @@ and the run's recorded ``iou``, and ``psnr`` for a 2D run) and ``rgb/``, ``mask/
 ``normal/`` per step (``step1`` ...). The views are captured again with Mitsuba at the recorded poses
 with the run's capture seeds: the very images the episode acquired. ``--meshes`` adds
 ``recon/stepN.ply``, the reconstruction after each step (marching cubes of the run's checkpoint
-conditioned on the views so far, on a ``--mesh-resolution``^3 grid). ``DIR/<object>/ground_truth.ply``
+conditioned on the views so far, on a ``--mesh-resolution``^3 grid, by default the run's decision grid). ``DIR/<object>/ground_truth.ply``
 is the dataset's watertight mesh, ``DIR/episodes.csv`` lists what was exported.
 
 An episode is written to ``.partial-*`` beside its folder and renamed when complete; a re-run skips
@@ -47,7 +47,7 @@ def _selection(text: str | None, flag: str, known: list, cast=str) -> list | Non
     return values
 
 
-def export_episode(ep, init: int, rows: list[dict], dest: Path, model=None, mesh_resolution: int = 64) -> None:
+def export_episode(ep, init: int, rows: list[dict], dest: Path, model=None, mesh_resolution: int = 32) -> None:
     """Write one episode's acquired views (and, with ``model``, its reconstructions) into ``dest``.
 
     Args:
@@ -141,7 +141,9 @@ def main(argv=None) -> int:
     p.add_argument("--objects", default=None, help="comma-separated object ids (default: every object of the run)")
     p.add_argument("--inits", default=None, help="comma-separated inits (default: every init of the run)")
     p.add_argument("--meshes", action="store_true", help="also the reconstruction after each step (recon/stepN.ply)")
-    p.add_argument("--mesh-resolution", type=positive_int, default=64, help="--meshes: grid of the marching cubes")
+    p.add_argument("--mesh-resolution", type=positive_int, default=None,
+                   help="--meshes: grid of the marching cubes (default: the run's decision grid, 32 by default; "
+                        "64 gives finer meshes at about 7x the time)")
     p.add_argument("--data", type=Path, help="the dataset (default: the run's config.json)")
     p.add_argument("--checkpoint", type=Path, help="--meshes: the checkpoint (default: the run's config.json)")
     args = p.parse_args(argv)
@@ -185,7 +187,8 @@ def main(argv=None) -> int:
     from tqdm import tqdm
 
     from nbv.run import Episode
-    resolution = args.mesh_resolution if args.meshes else None
+    mesh_resolution = args.mesh_resolution or int(config.get("grid", 32))
+    resolution = mesh_resolution if args.meshes else None
     ep, done = None, 0
     for oid, init, policy in tqdm(chosen, desc="episodes", unit="ep", dynamic_ncols=True):
         dest = args.out / oid / f"init{init}-{policy}"
@@ -199,7 +202,7 @@ def main(argv=None) -> int:
                 gt.parent.mkdir(parents=True, exist_ok=True)
                 shutil.copyfile(data / "objects" / oid / "mesh.ply", gt.with_suffix(".ply.tmp"))
                 os.replace(gt.with_suffix(".ply.tmp"), gt)
-        export_episode(ep, init, episodes[(oid, init, policy)], dest, model, args.mesh_resolution)
+        export_episode(ep, init, episodes[(oid, init, policy)], dest, model, mesh_resolution)
     index = write_index(args.out)
     print(f"{len(chosen)} episodes ({done} already exported) in {args.out}; index {index}")
     return 0
