@@ -355,6 +355,8 @@ def main(argv=None) -> int:
             writer.add_scalar("train/lr", lr, step)
         minutes = (time.time() - start) / 60
         out_of_time = minutes > train_cfg.max_minutes
+        if world > 1:   # rank 0's clock decides: ranks that disagreed would enter the collectives below apart
+            out_of_time = bool(_from_rank0([out_of_time])[0])
         if step % train_cfg.val_every == 0 or step == train_cfg.max_steps or out_of_time:
             if rank == 0:
                 scores = validator(model)
@@ -378,20 +380,28 @@ def main(argv=None) -> int:
             checkpoint(last_path, with_state=True)
             flags = torch.tensor([stale >= train_cfg.patience, out_of_time], dtype=torch.int32)
             if world > 1:
-                dist.broadcast(flags, 0)
+                flags = _from_rank0(flags.tolist())
             if flags[0]:
                 stop_reason = f"early stopping (no improvement in {train_cfg.patience} validations)"
                 break
             if flags[1]:
-                stop_reason = f"time limit ({train_cfg.max_minutes:.0f} min)"
+                stop_reason = f"time limit ({train_cfg.max_minutes:g} min)"
                 break
     bar.close()
     if rank == 0:
         writer.close()
         print(f"done: {step} steps, {stop_reason}; best mean val {'PSNR' if two_d else 'IoU'} {best:.4f} -> {best_path}")
     if world > 1:
+        dist.barrier()   # no rank tears its connections down while another still uses them
         dist.destroy_process_group()
     return 0
+
+
+def _from_rank0(values: list) -> torch.Tensor:
+    """Rank 0's ``values`` (a few flags or integers) on every rank, as an int32 tensor."""
+    flags = torch.tensor([int(v) for v in values], dtype=torch.int32)
+    dist.broadcast(flags, 0)
+    return flags
 
 
 def _read_init(path: Path, supervision: str, colour_only: bool = False) -> dict:

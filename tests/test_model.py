@@ -236,18 +236,29 @@ def test_train_colour_only_gives_a_3d_checkpoint_a_colour_head_and_freezes_the_r
 
 
 def test_torchrun_two_processes(small_dataset, tmp_path):
-    """DDP with gloo on 2 CPU processes trains and its loss falls like the single-process run."""
+    """DDP with gloo on 2 CPU processes trains and its loss falls like the single-process run; a
+    time limit ends both ranks together."""
     import subprocess
     import sys
     from conftest import ROOT
     out = tmp_path / "ddp"
     env = {**os.environ, "PYTHONPATH": str(ROOT), "OMP_NUM_THREADS": "1"}
-    r = subprocess.run([sys.executable, "-m", "torch.distributed.run", "--nproc_per_node", "2",
-                        # the OS picks a free port: a fixed one can be taken by another run (EADDRINUSE)
-                        "--rdzv-backend", "c10d", "--rdzv-endpoint", "localhost:0", "--nnodes", "1",
-                        "-m", "model.train", "--data", str(small_dataset), "--out", str(out), "--steps", "60", "--val-every", "20", *TRAIN],
-                       cwd=ROOT, env=env, capture_output=True, text=True, timeout=600)
-    assert r.returncode == 0, r.stderr[-2000:]
+
+
+    def torchrun(*args, timeout=600):
+        return subprocess.run([sys.executable, "-m", "torch.distributed.run", "--nproc_per_node", "2",
+                               # the OS picks a free port: a fixed one can be taken by another run (EADDRINUSE)
+                               "--rdzv-backend", "c10d", "--rdzv-endpoint", "localhost:0", "--nnodes", "1",
+                               "-m", "model.train", "--data", str(small_dataset), *args, *TRAIN],
+                              cwd=ROOT, env=env, capture_output=True, text=True, timeout=timeout)
+    r = torchrun("--out", str(out), "--steps", "60", "--val-every", "20")
+    # (the ranks' own messages come before torchrun's summary of a failure: both are shown)
+    assert r.returncode == 0, r.stderr[:4000] + "\n...\n" + r.stderr[-1500:]
+    # a time limit stops both ranks at the same step (each rank's own clock had them part ways:
+    # rank 1, which loads no validation objects, ran out of time first and the two hung in different collectives)
+    r = torchrun("--out", str(tmp_path / "ddp-timed"), "--steps", "100000", "--val-every", "1000", "--max-minutes", "0.05",
+                 timeout=240)
+    assert r.returncode == 0 and "time limit (0.05 min)" in r.stdout, r.stderr[:4000] + "\n...\n" + r.stderr[-1500:]
     single = tmp_path / "single"
     s = run_module("model.train", "--data", str(small_dataset), "--out", str(single), "--steps", "60", "--val-every", "20",
                    *TRAIN)
