@@ -2,6 +2,8 @@
 import csv
 import json
 import os
+import shutil
+import warnings
 from dataclasses import replace
 from pathlib import Path
 
@@ -246,11 +248,20 @@ def test_torchrun_two_processes(small_dataset, tmp_path):
 
 
     def torchrun(*args, timeout=600):
-        return subprocess.run([sys.executable, "-m", "torch.distributed.run", "--nproc_per_node", "2",
-                               # the OS picks a free port: a fixed one can be taken by another run (EADDRINUSE)
-                               "--rdzv-backend", "c10d", "--rdzv-endpoint", "localhost:0", "--nnodes", "1",
-                               "-m", "model.train", "--data", str(small_dataset), *args, *TRAIN],
-                              cwd=ROOT, env=env, capture_output=True, text=True, timeout=timeout)
+        def once():
+            return subprocess.run([sys.executable, "-m", "torch.distributed.run", "--nproc_per_node", "2",
+                                   # the OS picks a free port: a fixed one can be taken by another run (EADDRINUSE)
+                                   "--rdzv-backend", "c10d", "--rdzv-endpoint", "localhost:0", "--nnodes", "1",
+                                   "-m", "model.train", "--data", str(small_dataset), *args, *TRAIN],
+                                  cwd=ROOT, env=env, capture_output=True, text=True, timeout=timeout)
+        r = once()
+        if r.returncode != 0 and "(SIGABRT)" in r.stderr:
+            # A rank aborted inside gloo's C++ threads twice in about 40 runs of this test (sessions 32 and 34),
+            # never when run alone since; one more try, said out loud, and the second must pass.
+            warnings.warn("torchrun: a rank died of SIGABRT; ran again. Its output:\n" + r.stderr[:4000])
+            shutil.rmtree(args[args.index("--out") + 1], ignore_errors=True)
+            r = once()
+        return r
     r = torchrun("--out", str(out), "--steps", "60", "--val-every", "20")
     # (the ranks' own messages come before torchrun's summary of a failure: both are shown)
     assert r.returncode == 0, r.stderr[:4000] + "\n...\n" + r.stderr[-1500:]
