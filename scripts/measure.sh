@@ -789,7 +789,7 @@ for s in "${steps[@]}"; do
     nbv3d-full-s34)  # the whole default benchmark on session 34's EPYC with sessions 31-34's code, then against session 30's run
       /usr/bin/time -f "wall %e s, max RSS %M KiB" python3 -m nbv.run --preset tuned-3d --out results/nbv-default-s34 \
         > results/logs/nbv-default-s34.log 2>&1
-      python3 -m nbv.compare docs/results/nbv-default-s30 results/nbv-default-s34 > results/logs/compare-s30-s34.txt 2>&1 ;;
+      python3 -m nbv.compare docs/results/nbv-default-s29 results/nbv-default-s34 > results/logs/compare-s29-s34.txt 2>&1 ;;   # (s30 keeps no episodes.csv: its rows are s29s)
     nbv3d-full-s31)  # the whole default benchmark with the 16^3 band grid (session 31), then against session 30's run
       /usr/bin/time -f "wall %e s, max RSS %M KiB" python3 -m nbv.run --preset tuned-3d --band-grid 16 --out results/nbv-default-s31 \
         > results/logs/nbv-default-s31.log 2>&1
