@@ -25,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-from render.cli import check_writable_dir, fail, positive_int, shipped_path
+from render.cli import check_writable_dir, fail, positive_int
 
 
 def episode_rows(rows: list[dict]) -> dict[tuple[str, int, str], list[dict]]:
@@ -147,16 +147,13 @@ def main(argv=None) -> int:
     p.add_argument("--data", type=Path, help="the dataset (default: the run's config.json)")
     p.add_argument("--checkpoint", type=Path, help="--meshes: the checkpoint (default: the run's config.json)")
     args = p.parse_args(argv)
-    from nbv.report import load_rows
+    from nbv.report import load_rows, run_config, run_model
     if not (args.results / "episodes.csv").is_file():
         fail(f"{args.results}: no episodes.csv (not an nbv.run --out folder)")
     episodes = episode_rows(load_rows(args.results))
     if not episodes:
         fail(f"{args.results / 'episodes.csv'}: no episodes yet")
-    try:
-        config = json.loads((args.results / "config.json").read_text())
-    except (OSError, ValueError):
-        config = {}
+    config = run_config(args.results)
     policies = _selection(args.policies, "--policies", list(dict.fromkeys(k[2] for k in episodes)))
     objects = _selection(args.objects, "--objects", list(dict.fromkeys(k[0] for k in episodes)))
     try:
@@ -173,16 +170,7 @@ def main(argv=None) -> int:
     for oid in dict.fromkeys(k[0] for k in chosen):
         if not (data / "objects" / oid / "mesh.ply").is_file():
             fail(f"--data {data}: no object {oid} (in the run)")
-    model = None
-    if args.meshes:
-        from model.checkpoint import CheckpointError, load_model
-        ckpt = args.checkpoint or (shipped_path(config["checkpoint"]) if "checkpoint" in config else None)
-        if ckpt is None:
-            fail(f"{args.results}: no readable config.json naming the checkpoint; pass --checkpoint")
-        try:
-            model, _ = load_model(ckpt)
-        except CheckpointError as exc:
-            fail(str(exc))
+    model = run_model(args.results, config, args.checkpoint) if args.meshes else None
     check_writable_dir(args.out, "--out")
     from tqdm import tqdm
 

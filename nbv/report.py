@@ -270,6 +270,27 @@ def plot(out: Path, summary: dict, policies: list[str], steps: int) -> None:
                       out / f"{prefix}improvement_over_random.png")
 
 
+def run_config(results: Path) -> dict:
+    """An nbv.run folder's config.json ({} when it is missing or unreadable)."""
+    try:
+        return json.loads((results / "config.json").read_text())
+    except (OSError, ValueError):
+        return {}
+
+
+def run_model(results: Path, config: dict, checkpoint: Path | None):
+    """The model of ``checkpoint``, else of the checkpoint the run's ``config`` names; one-line errors."""
+    from model.checkpoint import CheckpointError, load_model
+    from render.cli import fail, shipped_path
+    ckpt = checkpoint or (shipped_path(config["checkpoint"]) if "checkpoint" in config else None)
+    if ckpt is None:
+        fail(f"{results}: no readable config.json naming the checkpoint; pass --checkpoint")
+    try:
+        return load_model(ckpt)[0]
+    except CheckpointError as exc:
+        fail(str(exc))
+
+
 def row_position(row: dict) -> np.ndarray:
     """(3,) float64 camera position of an episodes.csv row (the pose the step acquired)."""
     return np.array([float(row["x"]), float(row["y"]), float(row["z"])])
@@ -357,7 +378,7 @@ def main(argv=None) -> int:
     """``python -m nbv.report RESULTS``: summary.json, tables.txt, per_object.csv and the plots again
     from RESULTS/episodes.csv (e.g. for a folder written by an older version); with ``--views`` also
     chosen_views.png, with its reconstructions, from the run's checkpoint and dataset."""
-    from render.cli import fail, shipped_path
+    from render.cli import fail
     p = argparse.ArgumentParser(prog="python -m nbv.report", description=main.__doc__.splitlines()[0])
     p.add_argument("results", type=Path, help="an nbv.run --out folder")
     p.add_argument("--views", action="store_true",
@@ -371,21 +392,13 @@ def main(argv=None) -> int:
     if not rows:
         fail(f"{args.results / 'episodes.csv'}: no episodes yet")
     if args.views:   # checked before anything is rewritten
-        from model.checkpoint import CheckpointError, load_model
-        try:
-            config = json.loads((args.results / "config.json").read_text())
-        except (OSError, ValueError):
-            config = {}
+        config = run_config(args.results)
         data = args.data or (Path(config["data"]) if "data" in config else None)
-        ckpt = args.checkpoint or (shipped_path(config["checkpoint"]) if "checkpoint" in config else None)
-        if data is None or ckpt is None:
+        if data is None or (args.checkpoint or config.get("checkpoint")) is None:
             fail(f"{args.results}: no readable config.json naming the dataset and checkpoint; pass --data and --checkpoint")
         if not (data / "objects" / rows[0]["object"] / "mesh.ply").is_file():
             fail(f"--data {data}: no object {rows[0]['object']} (the run's first object)")
-        try:
-            model, _ = load_model(ckpt)
-        except CheckpointError as exc:
-            fail(str(exc))
+        model = run_model(args.results, config, args.checkpoint)
     print(summarise_run(args.results)["tables"])
     if args.views:
         print(f"wrote {chosen_views_grid(args.results, data, model, rows, mesh_resolution=config.get('grid', 32))}")
