@@ -143,7 +143,7 @@ def main(argv=None) -> int:
     p.add_argument("--meshes", action="store_true", help="also the reconstruction after each step (recon/stepN.ply)")
     p.add_argument("--mesh-resolution", type=positive_int, default=None,
                    help="--meshes: grid of the marching cubes (default: the run's decision grid, 32 by default; "
-                        "64 gives finer meshes at about 7x the time)")
+                        "64 gives finer meshes at about 6x the time)")
     p.add_argument("--data", type=Path, help="the dataset (default: the run's config.json)")
     p.add_argument("--checkpoint", type=Path, help="--meshes: the checkpoint (default: the run's config.json)")
     args = p.parse_args(argv)
