@@ -1,6 +1,7 @@
 """Exploration: does a small non-linear scorer pick better than the linear one, held out?
 
     python scripts/explore_mlp_scorer.py SET_A.npz[,...] SET_B.npz[,...] ... [--features NAMES] [--target iou|both:2]
+                                         [--absolute] [--hidden H]
 
 Each set (comma-joined files count as one) held out in turn, both scorers fitted on the others with the same listwise objective
 (softmax expected per-decision standardised gain, nbv.learn): the shipped linear design
@@ -10,6 +11,11 @@ object-fold cross validation inside the training sets; Adam, 400 full-batch step
 Prints the held-out mean IoU gain of each pick, random's and the oracle's, and MLP minus linear with a
 paired bootstrap 95 % interval over objects; for 2D decisions the same for the PSNR gain. An
 exploration (no scorer file is written).
+
+``--absolute`` (session 35) gives the MLP, besides the per-decision z-scores, each feature's raw value
+standardised over all the training candidates (mean and std of the training sets, applied unchanged to
+the held-out set): the per-decision columns hide how uncertain the reconstruction is as a whole, which
+a non-linear score can use to weigh the features differently from decision to decision.
 """
 from __future__ import annotations
 
@@ -27,7 +33,8 @@ from nbv.learn import (available, design_of, fit_cross_validated, load_decisions
 from nbv.report import paired_bootstrap  # noqa: E402
 from nbv.scorer import FEATURES, Design, standardise  # noqa: E402
 
-DECAYS, HIDDEN, STEPS, SEEDS, INNER_FOLDS = (1e-3, 1e-2, 1e-1), 16, 400, 3, 3
+DECAYS, STEPS, SEEDS, INNER_FOLDS = (1e-3, 1e-2, 1e-1), 400, 3, 3
+HIDDEN = 16
 
 
 def fit_mlp(z: np.ndarray, gains: np.ndarray, decay: float, seed: int) -> torch.nn.Module:
@@ -74,6 +81,9 @@ def main(argv=None) -> int:
     p.add_argument("sets", nargs="+", help="two or more sets of decisions (.npz, comma-joined files: one set)")
     p.add_argument("--features", default=None, help="comma-separated (default: all the sets recorded)")
     p.add_argument("--target", default="iou")
+    p.add_argument("--absolute", action="store_true",
+                   help="also give the MLP the raw features standardised over the training candidates")
+    p.add_argument("--hidden", type=int, default=16, help="the MLP's hidden units")
     args = p.parse_args(argv)
     if len(args.sets) < 2:
         p.error("at least two sets (each held out in turn)")
@@ -82,14 +92,22 @@ def main(argv=None) -> int:
     features = args.features.split(",") if args.features else sorted(set.intersection(*(set(available(d)) for d in sets)),
                                                                       key=FEATURES.index)
     columns = [FEATURES.index(n) for n in features]
+    global HIDDEN
+    HIDDEN = args.hidden
     torch.set_num_threads(2)
-    print(f"{len(features)} features; target {args.target}; columns: z-scores per decision")
+    print(f"{len(features)} features; target {args.target}; MLP of {HIDDEN} units; its columns: z-scores per decision"
+          + (" and z-scores over the training candidates" if args.absolute else ""))
     print(f"{'held out':>28}{'gain':>6}{'random':>9}{'linear':>9}{'MLP':>9}{'oracle':>9}  MLP - linear, 95 % (objects)  decay")
     for i, held in enumerate(files):
         train = load_decisions([f for j, s in enumerate(files) if j != i for f in s])
         test = sets[i]
         w, _, _ = fit_cross_validated(train, features, 5, "listwise", Design(), args.target)
         z_train, z_test = (design_of(d["x"], Design(), columns) for d in (train, test))
+        if args.absolute:
+            raw = train["x"][..., columns].reshape(-1, len(columns))
+            mean, sd = raw.mean(0), np.where(raw.std(0) > 1e-12, raw.std(0), 1.0)
+            z_train, z_test = (np.concatenate([z, (d["x"][..., columns] - mean) / sd], -1)
+                               for z, d in ((z_train, train), (z_test, test)))
         models, decay = fit_mlp_cross_validated(train, z_train, target_of(train, args.target))
         lin_scores, mlp_scores_ = scores_of(w, design_of(test["x"], Design())), mlp_scores(models, z_test)
         for gain, fmt in (("gains", "+9.4f"), ("psnr_gains", "+9.3f")):
