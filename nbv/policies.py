@@ -164,10 +164,14 @@ def oracle_policy(field_, acquired, rng, cfg, score_fn, n: int = CANDIDATES, scr
 
 
 def decide(name: str, field_, acquired: np.ndarray, rng, cfg, score_fn=None, gradient_steps: int = 5,
-           screen_fn=None, finalists: int = 2, prefetch=None, scorer=None) -> Decision:
-    """One decision of policy ``name``; ``scorer``: a learned view scorer for the candidate policies."""
+           screen_fn=None, finalists: int = 2, prefetch=None, scorer=None, user=None) -> Decision:
+    """One decision of policy ``name``; ``scorer``: a learned view scorer for the candidate policies;
+    ``user``: an nbv.user_policy.UserPolicy, a policy of one's own, named ``name``."""
     t0 = time.perf_counter()
-    if name == "candidate":
+    if user is not None:
+        from nbv.user_policy import user_decision
+        d = user_decision(user, field_, acquired, rng, cfg)
+    elif name == "candidate":
         d = candidate_policy(field_, acquired, rng, cfg, scorer=scorer)
     elif name == "candidate_antipodal":
         d = candidate_policy(field_, acquired, rng, cfg, avoid_antipodes=True, scorer=scorer)

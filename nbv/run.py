@@ -4,7 +4,8 @@ For every object of the split and every initialisation, each policy starts from 
 first view and acquires views up to the budget; every acquisition is a new Mitsuba capture at the
 chosen pose (RGB + exact mask), the reconstruction is updated and its IoU measured (uniform points
 seeded per object, labels from the exact inside test of the GT mesh). Finished episodes are
-appended to episodes.csv atomically, so a re-run after a kill skips them.
+appended to episodes.csv atomically, so a re-run after a kill skips them. ``--policies`` also takes
+policies of one's own, ``[NAME=]FILE.py:FUNCTION`` (nbv.user_policy).
 """
 from __future__ import annotations
 
@@ -35,7 +36,9 @@ def parse_args(argv=None):
     p.add_argument("--data", type=Path, default=Path("data/abc"))
     p.add_argument("--checkpoint", type=Path, default=shipped_path("checkpoints/cpu3d.pt"))
     p.add_argument("--split", default="test", choices=("train", "val", "test", "all"))
-    p.add_argument("--policies", default="candidate,gradient,random,even,odd,oracle")
+    p.add_argument("--policies", default="candidate,gradient,random,even,odd,oracle",
+                   help=f"comma-separated: {', '.join(POLICIES)}, or a policy of your own as [NAME=]FILE.py:FUNCTION "
+                        "or [NAME=]MODULE:FUNCTION (nbv.user_policy; examples/policies.py)")
     p.add_argument("--inits", type=positive_int, default=10)
     p.add_argument("--budget", type=positive_int, default=5)
     p.add_argument("--out", type=Path, default=Path("results/nbv"))
@@ -76,10 +79,24 @@ def parse_args(argv=None):
     p.add_argument("--move-other-run", action="store_true",
                    help="when --out holds a run with other settings, rename it to OUT.old (never deleted) and start afresh")
     args = p.parse_args(argv)
-    args.policy_list = [s.strip() for s in args.policies.split(",") if s.strip()]
-    unknown = [s for s in args.policy_list if s not in POLICIES]
+    from nbv.user_policy import UserPolicyError, is_user_spec, parse_user_policy
+    args.policy_list, args.user_policies = [], {}
+    for spec in (s.strip() for s in args.policies.split(",")):
+        if spec and not is_user_spec(spec):
+            args.policy_list.append(spec)
+        elif spec:
+            try:
+                user = parse_user_policy(spec, POLICIES)
+            except UserPolicyError as exc:
+                p.error(f"--policies: {exc}")
+            args.user_policies[user.name] = user
+            args.policy_list.append(user.name)
+    unknown = [s for s in args.policy_list if s not in POLICIES and s not in args.user_policies]
     if unknown or not args.policy_list:
-        p.error(f"--policies: unknown {', '.join(unknown) or '(empty)'}; choose from {', '.join(POLICIES)}")
+        p.error(f"--policies: unknown {', '.join(unknown) or '(empty)'}; choose from {', '.join(POLICIES)} "
+                f"or give one of your own as [NAME=]FILE.py:FUNCTION")
+    if len(set(args.policy_list)) != len(args.policy_list):
+        p.error(f"--policies: {', '.join(sorted({n for n in args.policy_list if args.policy_list.count(n) > 1}))} given twice")
     if args.budget > MAX_BUDGET:
         p.error(f"--budget {args.budget}: at most {MAX_BUDGET} (20 candidates spaced apart among 1000 draws)")
     return args
@@ -273,7 +290,7 @@ def run_episode(ep: Episode, init: int, policy: str, base_field, decision_field,
         d = decide(policy, decision_field, np.array(acquired), rng, cfg.for_selection(step - 1),
                    score_fn=oracle_score, gradient_steps=args.gradient_steps, screen_fn=screen,
                    finalists=args.oracle_finalists, prefetch=lambda cands: capture_all(ep, init, cands),
-                   scorer=getattr(args, "view_scorer", None))
+                   scorer=getattr(args, "view_scorer", None), user=getattr(args, "user_policies", {}).get(policy))
         seconds = d.seconds + sum(s for n, s in prebuilt.items() if grid_field.reads[n] > reads[n])
         # (a grid built before the decision and read by it: its cost is the decision's)
         if step == 2 and grid_field is not None and set(grid_field.fresh_grids()) - set(prebuilt):
@@ -436,6 +453,38 @@ def _policies_so_far(path: Path, policies: list[str]) -> list[str]:
     return list(dict.fromkeys([*old, *policies]))
 
 
+def run_tasks(todo: list[tuple], args, cfg, two_d: bool, model, threads: int, episodes_path: Path, bar) -> None:
+    """Every (object, init, policy) episode of ``todo``, each appended to episodes.csv as it finishes."""
+    if args.workers == 1:
+        set_threads(threads)
+        runner = EpisodeRunner(args, cfg, two_d, model)
+        for task in todo:
+            append_rows(episodes_path, runner(task))
+            bar.update(1)
+    elif todo:
+        import multiprocessing as mp
+        with mp.get_context("spawn").Pool(args.workers, _init_worker, (args, cfg, two_d, threads)) as pool:
+            # tasks stay in object order, so a worker mostly keeps its Episode between tasks
+            for rows in pool.imap_unordered(_run_in_worker, todo):
+                append_rows(episodes_path, rows)     # one writer: the parent
+                bar.update(1)
+
+
+def _user_policies_so_far(path: Path, policies: list) -> dict:
+    """config.json's record of the policies of one's own (nbv.user_policy.record) after this run: those of
+    earlier runs into the folder, then the new ones; exits if one of ``policies`` ran there with other code."""
+    from nbv.user_policy import UserPolicyError, check_same_code, record
+    try:
+        old = json.loads(path.read_text()).get("user_policies") or {} if path.is_file() else {}
+    except json.JSONDecodeError:
+        old = {}
+    try:
+        check_same_code(old, policies, path.parent)
+    except UserPolicyError as exc:
+        fail(str(exc))
+    return {**old, **record(policies)}
+
+
 def main(argv=None) -> int:
     args = parse_args(argv)
     args.view_scorer = None
@@ -480,6 +529,9 @@ def main(argv=None) -> int:
         "gradient_steps": args.gradient_steps, "psnr_views": args.psnr_views if two_d else 0}
     _check_same_run(args.out / "config.json", run_config, args.move_other_run)
     run_config["policies"] = _policies_so_far(args.out / "config.json", args.policy_list)
+    user_policies = _user_policies_so_far(args.out / "config.json", list(args.user_policies.values()))
+    if user_policies:
+        run_config["user_policies"] = user_policies
     try:
         done = {(r["object"], int(r["init"]), r["policy"]) for r in read_episodes(episodes_path, args.budget)}
     except ValueError as exc:
@@ -490,19 +542,12 @@ def main(argv=None) -> int:
     bar = tqdm(total=len(todo), desc="episodes", unit="ep", dynamic_ncols=True)
     start = time.time()
     threads = args.threads or max(1, torch.get_num_threads() // args.workers)  # honours OMP_NUM_THREADS
-    if args.workers == 1:
-        set_threads(threads)
-        runner = EpisodeRunner(args, cfg, two_d, model)
-        for task in todo:
-            append_rows(episodes_path, runner(task))
-            bar.update(1)
-    elif todo:
-        import multiprocessing as mp
-        with mp.get_context("spawn").Pool(args.workers, _init_worker, (args, cfg, two_d, threads)) as pool:
-            # tasks stay in object order, so a worker mostly keeps its Episode between tasks
-            for rows in pool.imap_unordered(_run_in_worker, todo):
-                append_rows(episodes_path, rows)     # one writer: the parent
-                bar.update(1)
+    from nbv.user_policy import UserPolicyError
+    try:
+        run_tasks(todo, args, cfg, two_d, model, threads, episodes_path, bar)
+    except UserPolicyError as exc:   # a policy of one's own failed: the finished episodes stay
+        bar.close()
+        fail(str(exc))
     bar.close()
     from nbv.report import chosen_views_grid, summarise_run
     summary = summarise_run(args.out, args.budget)

@@ -1,0 +1,36 @@
+"""Two next-best-view policies of one's own, to run beside the built-in ones (nbv.user_policy):
+
+    python -m nbv.run --policies candidate,random,examples/policies.py:max_entropy,examples/policies.py:opposite \
+        --objects 2 --inits 2 --out results/my-policies
+
+Each is called once per decision as ``policy(field, acquired, rng, cfg)`` and answers a camera position
+(or an nbv.policies.Decision): see nbv/user_policy.py for what the arguments hold.
+"""
+import numpy as np
+import torch
+
+from nbv.policies import CANDIDATES, Decision, admissible_positions
+from nbv.uncertainty import rays_from_position, sample_points
+
+
+def opposite(field, acquired, rng, cfg):
+    """Of the candidate policy's pool (20 admissible random views), the one looking from the side most
+    opposite the acquired views' mean direction. Ignores the reconstruction."""
+    cands = admissible_positions(rng, acquired, CANDIDATES)
+    return cands[int(np.argmin(cands @ acquired.mean(0)))]
+
+
+def max_entropy(field, acquired, rng, cfg, rays: int = 16, samples: int = 64):
+    """Of the candidate policy's pool (20 admissible random views), the one whose rays cross the most
+    undecided occupancy: the mean binary entropy of the predicted occupancy over a rays x rays image of
+    ``samples`` points per ray. The paper's view uncertainty without its silhouette and depth terms."""
+    cands = admissible_positions(rng, acquired, CANDIDATES)
+    scores = []
+    with torch.no_grad():
+        for c in cands:
+            o, d = rays_from_position(torch.as_tensor(c), rays)
+            points, _ = sample_points(o, d, samples)
+            p = field.occupancy(points).double().clamp(1e-6, 1 - 1e-6)
+            scores.append(float(-(p * p.log() + (1 - p) * (1 - p).log()).mean()))
+    best = int(np.argmax(scores))
+    return Decision(cands[best], scores[best], cands, np.array(scores))
