@@ -136,6 +136,9 @@ def main(argv=None) -> int:
     args = parse_args(argv)
     run_cfg, rows = read_run(args.results)
     data = args.data or Path(run_cfg["data"])
+    if run_cfg.get("field") and args.checkpoint is None:
+        fail(f"{args.results}: a run of --field {run_cfg['field']['field']}, not of a checkpoint: the analysis replays "
+             "the network's uncertainty (pass --checkpoint to analyse a network on the run's episodes)")
     checkpoint = args.checkpoint or Path(run_cfg["checkpoint"])
     from model.cli import open_checkpoint_and_split
     model, state, _, manifest = open_checkpoint_and_split(checkpoint, data, run_cfg["split"], None)

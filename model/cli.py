@@ -9,11 +9,17 @@ from render.cli import fail
 def open_checkpoint_and_split(checkpoint: Path, data: Path, split: str, limit: int | None):
     """(model, checkpoint dict, object ids of the split (first ``limit``), dataset manifest)."""
     from model.checkpoint import CheckpointError, load_model
-    from render.dataset import object_ids, read_manifest
     try:
         model, state = load_model(checkpoint)
-        ids = object_ids(data, split)[:limit]
-        manifest = read_manifest(data)
     except (CheckpointError, FileNotFoundError, ValueError) as exc:
         fail(str(exc))
-    return model, state, ids, manifest
+    return (model, state, *open_split(data, split, limit))
+
+
+def open_split(data: Path, split: str, limit: int | None):
+    """(object ids of the split (first ``limit``), dataset manifest), one-line errors."""
+    from render.dataset import object_ids, read_manifest
+    try:
+        return object_ids(data, split)[:limit], read_manifest(data)
+    except (FileNotFoundError, ValueError) as exc:
+        fail(str(exc))

@@ -47,8 +47,9 @@ def _selection(text: str | None, flag: str, known: list, cast=str) -> list | Non
     return values
 
 
-def export_episode(ep, init: int, rows: list[dict], dest: Path, model=None, mesh_resolution: int = 32) -> None:
-    """Write one episode's acquired views (and, with ``model``, its reconstructions) into ``dest``.
+def export_episode(ep, init: int, rows: list[dict], dest: Path, make_field=None, mesh_resolution: int = 32) -> None:
+    """Write one episode's acquired views (and, with ``make_field``, a function making fresh base fields
+    of the run (nbv.report.run_field_factory), its reconstructions) into ``dest``.
 
     Args:
         ep: the object's ``nbv.run.Episode`` (capturer and capture cache); rows: the episode's
@@ -65,9 +66,9 @@ def export_episode(ep, init: int, rows: list[dict], dest: Path, model=None, mesh
     tmp.mkdir(parents=True)
     try:
         field_ = None
-        if model is not None:
-            from nbv.fields import CachedField, ModelField
-            field_ = CachedField(ModelField(model), mesh_resolution)
+        if make_field is not None:
+            from nbv.fields import CachedField
+            field_ = CachedField(make_field(), mesh_resolution)
             (tmp / "recon").mkdir()
         frames = []
         for r in rows:
@@ -84,7 +85,7 @@ def export_episode(ep, init: int, rows: list[dict], dest: Path, model=None, mesh
                 _write_reconstruction(field_, rgb, mask, c2w, tmp / "recon" / f"step{step}.ply")
         write_transforms(tmp, ep.capturer.cfg.resolution, frames,
                          episode={"object": ep.object_id, "init": init, "policy": rows[0]["policy"],
-                                  "reconstruction_resolution": mesh_resolution if model is not None else None})
+                                  "reconstruction_resolution": mesh_resolution if make_field is not None else None})
         if dest.exists():
             shutil.rmtree(dest)
         os.replace(tmp, dest)
@@ -147,7 +148,7 @@ def main(argv=None) -> int:
     p.add_argument("--data", type=Path, help="the dataset (default: the run's config.json)")
     p.add_argument("--checkpoint", type=Path, help="--meshes: the checkpoint (default: the run's config.json)")
     args = p.parse_args(argv)
-    from nbv.report import load_rows, run_config, run_model
+    from nbv.report import load_rows, run_config, run_field_factory
     if not (args.results / "episodes.csv").is_file():
         fail(f"{args.results}: no episodes.csv (not an nbv.run --out folder)")
     episodes = episode_rows(load_rows(args.results))
@@ -170,7 +171,7 @@ def main(argv=None) -> int:
     for oid in dict.fromkeys(k[0] for k in chosen):
         if not (data / "objects" / oid / "mesh.ply").is_file():
             fail(f"--data {data}: no object {oid} (in the run)")
-    model = run_model(args.results, config, args.checkpoint) if args.meshes else None
+    make_field = run_field_factory(args.results, config, args.checkpoint) if args.meshes else None
     check_writable_dir(args.out, "--out")
     from tqdm import tqdm
 
@@ -190,7 +191,7 @@ def main(argv=None) -> int:
                 gt.parent.mkdir(parents=True, exist_ok=True)
                 shutil.copyfile(data / "objects" / oid / "mesh.ply", gt.with_suffix(".ply.tmp"))
                 os.replace(gt.with_suffix(".ply.tmp"), gt)
-        export_episode(ep, init, episodes[(oid, init, policy)], dest, model, mesh_resolution)
+        export_episode(ep, init, episodes[(oid, init, policy)], dest, make_field, mesh_resolution)
     index = write_index(args.out)
     print(f"{len(chosen)} episodes ({done} already exported) in {args.out}; index {index}")
     return 0

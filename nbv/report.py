@@ -278,15 +278,25 @@ def run_config(results: Path) -> dict:
         return {}
 
 
-def run_model(results: Path, config: dict, checkpoint: Path | None):
-    """The model of ``checkpoint``, else of the checkpoint the run's ``config`` names; one-line errors."""
+def run_field_factory(results: Path, config: dict, checkpoint: Path | None):
+    """A function making fresh base fields of the run: the network of ``checkpoint``, else of the
+    checkpoint the run's ``config`` names, or the run's ``--field`` (nbv.user_field); one-line errors."""
     from model.checkpoint import CheckpointError, load_model
+    from nbv.run import base_field_factory
+    from nbv.user_field import FieldError, field_spec_of, make_field
     from render.cli import fail, shipped_path
-    ckpt = checkpoint or (shipped_path(config["checkpoint"]) if "checkpoint" in config else None)
+    if config.get("field") and checkpoint is None:
+        spec = field_spec_of(config["field"])
+        try:
+            make_field(spec)   # fails here, in one line, rather than inside the drawing
+        except FieldError as exc:
+            fail(str(exc))
+        return base_field_factory(None, spec)
+    ckpt = checkpoint or (shipped_path(config["checkpoint"]) if config.get("checkpoint") else None)
     if ckpt is None:
         fail(f"{results}: no readable config.json naming the checkpoint; pass --checkpoint")
     try:
-        return load_model(ckpt)[0]
+        return base_field_factory(load_model(ckpt)[0], None)
     except CheckpointError as exc:
         fail(str(exc))
 
@@ -296,18 +306,18 @@ def row_position(row: dict) -> np.ndarray:
     return np.array([float(row["x"]), float(row["y"]), float(row["z"])])
 
 
-def chosen_views_grid(out: Path, data: Path, model, rows: list[dict] | None = None,
+def chosen_views_grid(out: Path, data: Path, make_field, rows: list[dict] | None = None,
                       mesh_resolution: int = 32) -> Path:
     """chosen_views.png: for the first object and init, each policy's acquired views (columns =
     steps), re-captured with Mitsuba at the recorded poses with the run's capture seeds, and under
-    each view the reconstruction after that step by ``model`` (marching cubes of the model's
-    occupancy on a ``mesh_resolution``^3 grid, nbv.run's decision grid, rendered from the overview camera) with the step's
+    each view the reconstruction after that step by a fresh field of ``make_field()`` (nbv.run.base_field_factory:
+    marching cubes of its occupancy on a ``mesh_resolution``^3 grid, nbv.run's decision grid, rendered from the overview camera) with the step's
     recorded IoU; the first column shows the ground-truth mesh from the same camera.
     chosen_views.txt names the object, init, rows and columns."""
     import torch
 
     from eval.metrics import occupancy_to_mesh
-    from nbv.fields import CachedField, ModelField
+    from nbv.fields import CachedField
     from nbv.run import Episode, capture_at
     from render import camera
     from render.capture import linear_to_srgb8, mesh_image
@@ -324,7 +334,7 @@ def chosen_views_grid(out: Path, data: Path, model, rows: list[dict] | None = No
     tiles = {}     # (policy, step) -> (view, reconstruction, IoU)
     recons = {}    # the poses acquired so far -> reconstruction image (the shared first view's once)
     for p in policies:
-        field_, poses = CachedField(ModelField(model), mesh_resolution), ()
+        field_, poses = CachedField(make_field(), mesh_resolution), ()
         for r in sorted((x for x in sel if x["policy"] == p), key=lambda x: int(x["step"])):
             pos = row_position(r)
             rgb, mask, c2w = capture_at(ep, int(first[1]), pos)
@@ -394,14 +404,14 @@ def main(argv=None) -> int:
     if args.views:   # checked before anything is rewritten
         config = run_config(args.results)
         data = args.data or (Path(config["data"]) if "data" in config else None)
-        if data is None or (args.checkpoint or config.get("checkpoint")) is None:
+        if data is None or (args.checkpoint or config.get("checkpoint") or config.get("field")) is None:
             fail(f"{args.results}: no readable config.json naming the dataset and checkpoint; pass --data and --checkpoint")
         if not (data / "objects" / rows[0]["object"] / "mesh.ply").is_file():
             fail(f"--data {data}: no object {rows[0]['object']} (the run's first object)")
-        model = run_model(args.results, config, args.checkpoint)
+        make_field = run_field_factory(args.results, config, args.checkpoint)
     print(summarise_run(args.results)["tables"])
     if args.views:
-        print(f"wrote {chosen_views_grid(args.results, data, model, rows, mesh_resolution=config.get('grid', 32))}")
+        print(f"wrote {chosen_views_grid(args.results, data, make_field, rows, mesh_resolution=config.get('grid', 32))}")
     return 0
 
 

@@ -5,7 +5,8 @@ first view and acquires views up to the budget; every acquisition is a new Mitsu
 chosen pose (RGB + exact mask), the reconstruction is updated and its IoU measured (uniform points
 seeded per object, labels from the exact inside test of the GT mesh). Finished episodes are
 appended to episodes.csv atomically, so a re-run after a kill skips them. ``--policies`` also takes
-policies of one's own, ``[NAME=]FILE.py:FUNCTION`` (nbv.user_policy).
+policies of one's own, ``[NAME=]FILE.py:FUNCTION`` (nbv.user_policy); ``--field`` replaces the network
+by the visual hull or a reconstruction of one's own (nbv.user_field).
 """
 from __future__ import annotations
 
@@ -54,6 +55,10 @@ def parse_args(argv=None):
                         "uncertainty renderer, captures and IoUs stay on the CPU")
     p.add_argument("--shard", type=shard_arg, default=(0, 1))
     p.add_argument("--preset", default=None, help="uncertainty preset (default: paper-3d, or paper-2d for a 2D checkpoint)")
+    p.add_argument("--field", default="model",
+                   help="the reconstruction the policies drive: model (the default: --checkpoint's network), visual-hull "
+                        "(space carving of the exact masks, no checkpoint) or one of your own, FILE.py:FACTORY or "
+                        "MODULE:FACTORY returning an nbv.fields.Field (nbv.user_field; examples/fields.py)")
     p.add_argument("--scorer", type=Path, default=None,
                    help="a learned view scorer (python -m nbv.learn): the candidate policies rank views by it "
                         "instead of the preset's uncertainty")
@@ -99,6 +104,11 @@ def parse_args(argv=None):
         p.error(f"--policies: {', '.join(sorted({n for n in args.policy_list if args.policy_list.count(n) > 1}))} given twice")
     if args.budget > MAX_BUDGET:
         p.error(f"--budget {args.budget}: at most {MAX_BUDGET} (20 candidates spaced apart among 1000 draws)")
+    from nbv.user_field import FieldError, parse_field
+    try:
+        args.field_spec = parse_field(args.field)
+    except FieldError as exc:
+        p.error(str(exc))
     return args
 
 
@@ -306,8 +316,10 @@ class EpisodeRunner:
 
     def __init__(self, args, cfg, two_d: bool, model):
         from nbv.fields import CachedField, ModelField
+        from nbv.user_field import make_field
         self.args, self.cfg, self.two_d = args, cfg, two_d
-        self.base = ModelField(model)
+        spec = getattr(args, "field_spec", None)
+        self.base = ModelField(model) if spec is None else make_field(spec)
         self.decision_field = self.base if args.direct else CachedField(self.base, args.grid, band_resolution=args.band_grid)
         self.current: Episode | None = None
 
@@ -343,10 +355,12 @@ def _init_worker(args, cfg, two_d: bool, threads: int) -> None:
     except OSError:
         pass
     set_threads(threads)
-    from model.checkpoint import load_model
-    from model.device import resolve_device
-    model, _ = load_model(args.checkpoint)
-    _WORKER = EpisodeRunner(args, cfg, two_d, model.to(resolve_device(args.device)))
+    model = None
+    if getattr(args, "field_spec", None) is None:
+        from model.checkpoint import load_model
+        from model.device import resolve_device
+        model = load_model(args.checkpoint)[0].to(resolve_device(args.device))
+    _WORKER = EpisodeRunner(args, cfg, two_d, model)
 
 
 def _run_in_worker(task):
@@ -403,11 +417,11 @@ def append_rows(path: Path, rows: list[dict], fields: list[str] = FIELDS) -> Non
         os.fsync(f.fileno())
 
 
-RESUME_KEYS = ("dataset_checksum", "checkpoint_sha256", "device", "preset", "uncertainty", "scorer", "grid", "band_grid", "direct",
+RESUME_KEYS = ("dataset_checksum", "checkpoint_sha256", "field", "device", "preset", "uncertainty", "scorer", "grid", "band_grid", "direct",
                "iou_points", "iou_margin", "oracle_points", "oracle_screen", "oracle_finalists", "seed", "gradient_steps", "psnr_views", "budget")
 # settings that config.json files of older runs do not record (they ran the exact oracle and banded
 # the IoU on the decision grid)
-LEGACY_RUN = {"device": "cpu", "band_grid": None, "oracle_points": 20000, "iou_margin": 0.5, "oracle_screen": 0.5, "oracle_finalists": None}
+LEGACY_RUN = {"field": None, "device": "cpu", "band_grid": None, "oracle_points": 20000, "iou_margin": 0.5, "oracle_screen": 0.5, "oracle_finalists": None}
 
 
 def oracle_screening(args) -> dict:
@@ -453,6 +467,13 @@ def _policies_so_far(path: Path, policies: list[str]) -> list[str]:
     return list(dict.fromkeys([*old, *policies]))
 
 
+def base_field_factory(model, spec):
+    """A function making fresh base fields: the model's, or those of a --field (nbv.user_field.FieldSpec)."""
+    from nbv.fields import ModelField
+    from nbv.user_field import make_field
+    return (lambda: ModelField(model)) if spec is None else (lambda: make_field(spec))
+
+
 def run_tasks(todo: list[tuple], args, cfg, two_d: bool, model, threads: int, episodes_path: Path, bar) -> None:
     """Every (object, init, policy) episode of ``todo``, each appended to episodes.csv as it finishes."""
     if args.workers == 1:
@@ -495,15 +516,26 @@ def main(argv=None) -> int:
         except ScorerError as exc:
             fail(f"--scorer {exc}")
     from nbv.uncertainty import resolve_preset
-    from model.cli import open_checkpoint_and_split
+    from model.cli import open_checkpoint_and_split, open_split
     from render.dataset import sha256
-    model, state, ids, manifest = open_checkpoint_and_split(args.checkpoint, args.data, args.split, args.objects)
+    if args.field_spec is None:
+        model, state, ids, manifest = open_checkpoint_and_split(args.checkpoint, args.data, args.split, args.objects)
+    else:   # a field that is not the network: no checkpoint is opened
+        model, state, (ids, manifest) = None, {}, open_split(args.data, args.split, args.objects)
+        from nbv.user_field import FieldError, make_field
+        try:
+            make_field(args.field_spec)   # a factory that fails does so before anything is written
+        except FieldError as exc:
+            fail(str(exc))
+        if args.device.startswith("cuda"):
+            fail(f"--device {args.device}: only the model (--field model) runs on a GPU; --field {args.field} runs on the CPU")
     from model.device import describe, resolve_or_fail
     device = resolve_or_fail(args.device)
-    model.to(device)
+    if model is not None:
+        model.to(device)
     two_d = state.get("supervision", "3d") == "2d"
     if args.view_scorer is not None and args.view_scorer.uses_imagined:
-        if not model.cfg.colour_head:
+        if model is None or not model.cfg.colour_head:
             fail(f"--scorer {args.scorer}: it weights imagined views, which need a checkpoint with a colour head "
                  f"(2D); {args.checkpoint} has none")
         if args.direct:
@@ -517,8 +549,8 @@ def main(argv=None) -> int:
     ids = [oid for k, oid in enumerate(ids) if k % shard_n == shard_i]
     episodes_path = args.out / "episodes.csv"
     run_config = {
-        "data": str(args.data), "dataset_checksum": manifest["checksum"], "checkpoint": str(args.checkpoint),
-        "checkpoint_sha256": sha256(args.checkpoint), "device": device.type, "device_name": describe(device),
+        "data": str(args.data), "dataset_checksum": manifest["checksum"], "checkpoint": str(args.checkpoint) if model is not None else None,
+        "checkpoint_sha256": sha256(args.checkpoint) if model is not None else None, "device": device.type, "device_name": describe(device),
         "split": args.split, "policies": args.policy_list, "inits": args.inits,
         "budget": args.budget, "preset": preset, "uncertainty": {k: v for k, v in vars(cfg).items()},
         "scorer": None if args.view_scorer is None else args.view_scorer.digest(),
@@ -527,6 +559,8 @@ def main(argv=None) -> int:
         "direct": args.direct, "iou_points": args.iou_points, "iou_margin": args.iou_margin, "oracle_points": args.oracle_points,
         **oracle_screening(args), "seed": args.seed, "supervision": "2d" if two_d else "3d",
         "gradient_steps": args.gradient_steps, "psnr_views": args.psnr_views if two_d else 0}
+    if args.field_spec is not None:   # (runs of the model record no "field": their configs stay as they were)
+        run_config["field"] = args.field_spec.record()
     _check_same_run(args.out / "config.json", run_config, args.move_other_run)
     run_config["policies"] = _policies_so_far(args.out / "config.json", args.policy_list)
     user_policies = _user_policies_so_far(args.out / "config.json", list(args.user_policies.values()))
@@ -542,16 +576,19 @@ def main(argv=None) -> int:
     bar = tqdm(total=len(todo), desc="episodes", unit="ep", dynamic_ncols=True)
     start = time.time()
     threads = args.threads or max(1, torch.get_num_threads() // args.workers)  # honours OMP_NUM_THREADS
-    from nbv.user_policy import UserPolicyError
+    from nbv.plugin import PluginError
     try:
         run_tasks(todo, args, cfg, two_d, model, threads, episodes_path, bar)
-    except UserPolicyError as exc:   # a policy of one's own failed: the finished episodes stay
+    except PluginError as exc:   # a policy or field of one's own failed: the finished episodes stay
         bar.close()
         fail(str(exc))
     bar.close()
     from nbv.report import chosen_views_grid, summarise_run
     summary = summarise_run(args.out, args.budget)
-    chosen_views_grid(args.out, args.data, model, mesh_resolution=args.grid)
+    try:
+        chosen_views_grid(args.out, args.data, base_field_factory(model, args.field_spec), mesh_resolution=args.grid)
+    except PluginError as exc:
+        fail(str(exc))
     print(summary["tables"])
     print(f"{len(todo)} episodes in {time.time() - start:.0f} s ({len(done)} already done); results in {args.out}")
     return 0

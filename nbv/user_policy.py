@@ -27,21 +27,18 @@ with the same code for a policy it already ran.
 """
 from __future__ import annotations
 
-import hashlib
-import importlib
-import importlib.util
 import re
-import sys
 from dataclasses import dataclass
-from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
 
+from nbv.plugin import PluginError, load_function, split_target
+
 NAME = re.compile(r"[A-Za-z][A-Za-z0-9_-]*")
 
 
-class UserPolicyError(ValueError):
+class UserPolicyError(PluginError):
     """A policy of one's own that cannot be used or failed; the message is one line naming it."""
 
 
@@ -66,53 +63,17 @@ def parse_user_policy(spec: str, builtin: tuple[str, ...]) -> UserPolicy:
     """``[NAME=]TARGET:FUNCTION`` -> a UserPolicy whose function loads and is callable; raises
     UserPolicyError with a one-line reason."""
     name, _, rest = spec.partition("=") if "=" in spec.split(":", 1)[0] else ("", "", spec)
-    target, _, function = rest.rpartition(":")
-    if not target or not function.isidentifier():
-        raise UserPolicyError(f"policy {spec!r}: expected [NAME=]FILE.py:FUNCTION or [NAME=]MODULE:FUNCTION")
-    if target.endswith(".py"):
-        path = Path(target).expanduser().resolve()
-        if not path.is_file():
-            raise UserPolicyError(f"policy {spec!r}: {target}: no such file")
-        target = str(path)
-    name = name or function
-    if not NAME.fullmatch(name):
-        raise UserPolicyError(f"policy {spec!r}: name {name!r}: use letters, digits, _ and - (starting with a letter)")
-    if name in builtin:
-        raise UserPolicyError(f"policy {spec!r}: {name!r} is a built-in policy's name; give it another (NAME=...)")
-    fn, source = _load(target, function, spec)
-    return UserPolicy(name, target, function, hashlib.sha256(source.read_bytes()).hexdigest())
-
-
-def _load(target: str, function: str, spec: str):
-    """(the function, its source file) of TARGET:FUNCTION; UserPolicyError naming ``spec`` otherwise."""
     try:
-        module = _module(target)
-    except Exception as exc:   # whatever the user's module raises on import
-        raise UserPolicyError(f"policy {spec!r}: importing {target} failed: {type(exc).__name__}: {exc}") from None
-    fn = getattr(module, function, None)
-    if not callable(fn):
-        raise UserPolicyError(f"policy {spec!r}: {target} has no function {function!r}")
-    source = getattr(module, "__file__", None)
-    if source is None:
-        raise UserPolicyError(f"policy {spec!r}: {target} has no source file to record")
-    return fn, Path(source)
-
-
-@lru_cache(maxsize=None)
-def _module(target: str):
-    """The module of a .py path (imported under a name of its own) or of a module name."""
-    if not target.endswith(".py"):
-        return importlib.import_module(target)
-    name = "avt_user_policy_" + hashlib.sha256(target.encode()).hexdigest()[:12]
-    spec = importlib.util.spec_from_file_location(name, target)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[name] = module
-    try:
-        spec.loader.exec_module(module)
-    except BaseException:
-        del sys.modules[name]
-        raise
-    return module
+        target, function = split_target(f"policy {spec!r}", rest)
+        name = name or function
+        if not NAME.fullmatch(name):
+            raise PluginError(f"policy {spec!r}: name {name!r}: use letters, digits, _ and - (starting with a letter)")
+        if name in builtin:
+            raise PluginError(f"policy {spec!r}: {name!r} is a built-in policy's name; give it another (NAME=...)")
+        _, sha = load_function(target, function, f"policy {spec!r}")
+    except PluginError as exc:
+        raise UserPolicyError(str(exc)) from None
+    return UserPolicy(name, target, function, sha)
 
 
 def user_decision(policy: UserPolicy, field_, acquired: np.ndarray, rng, cfg):
@@ -121,7 +82,10 @@ def user_decision(policy: UserPolicy, field_, acquired: np.ndarray, rng, cfg):
     is a UserPolicyError naming it."""
     from nbv.policies import Decision
     from render.camera import RADIUS
-    fn, _ = _load(policy.target, policy.function, policy.spec)
+    try:
+        fn, _ = load_function(policy.target, policy.function, f"policy {policy.spec!r}")
+    except PluginError as exc:
+        raise UserPolicyError(str(exc)) from None
     try:
         out = fn(field_, acquired.copy(), rng, cfg)
     except Exception as exc:   # the user's code: one line naming the policy, not a traceback of the run

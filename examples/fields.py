@@ -1,0 +1,28 @@
+"""A reconstruction of one's own for nbv.run (nbv.user_field):
+
+    python -m nbv.run --field examples/fields.py:soft_hull --policies candidate,random,even,oracle \
+        --objects 2 --inits 2 --out results/soft-hull
+
+``soft_hull()`` makes a Field whose occupancy is the share of the acquired masks that contain the point's
+projection, to the power SHARPNESS: a visual hull that one wrong silhouette dents rather than carves, and
+whose values between 0 and 1 give the uncertainty renderer something to weigh. A Field keeps the acquired
+views in ``self.views`` (dicts of ``rgb``, ``mask``, ``c2w``); a subclass need only answer ``_occupancy``.
+"""
+import numpy as np
+import torch
+
+from model.visual_hull import visual_hull
+from nbv.fields import Field
+
+SHARPNESS = 4.0
+
+
+class SoftHull(Field):
+    def _occupancy(self, points: torch.Tensor) -> torch.Tensor:      # (N, 3) -> (N,)
+        pts = points.detach().numpy()
+        inside = [visual_hull(v["mask"][None], v["c2w"][None], pts) for v in self.views]   # per view, (N,) in {0, 1}
+        return torch.as_tensor(np.mean(inside, 0) ** SHARPNESS, dtype=torch.float32)
+
+
+def soft_hull():
+    return SoftHull()
