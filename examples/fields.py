@@ -4,9 +4,10 @@
         --objects 2 --inits 2 --out results/soft-hull
 
 ``soft_hull()`` makes a Field whose occupancy is the share of the acquired masks that contain the point's
-projection, to the power SHARPNESS: a visual hull that one wrong silhouette dents rather than carves, and
-whose values between 0 and 1 give the uncertainty renderer something to weigh. A Field keeps the acquired
-views in ``self.views`` (dicts of ``rgb``, ``mask``, ``c2w``); a subclass need only answer ``_occupancy``.
+projection, to the power SHARPNESS. Its surface (occupancy > 0.5: a share above 0.84) is the visual hull's
+up to 6 views, so its IoU is the hull's; what differs is what the uncertainty renderer sees: graded values
+that say how many views carved a point, where the hull has only 0 and 1. A Field keeps the acquired views
+in ``self.views`` (dicts of ``rgb``, ``mask``, ``c2w``); a subclass need only answer ``_occupancy``.
 """
 import numpy as np
 import torch
