@@ -109,6 +109,9 @@ def parse_args(argv=None):
         args.field_spec = parse_field(args.field)
     except FieldError as exc:
         p.error(str(exc))
+    if args.field_spec is not None and args.direct and "gradient" in args.policy_list:
+        p.error(f"--direct: the gradient policy needs the occupancy's gradient, which --field {args.field} need not have; "
+                "drop --direct (the fast-path grid interpolates it differentiably)")
     return args
 
 

@@ -86,21 +86,26 @@ def user_decision(policy: UserPolicy, field_, acquired: np.ndarray, rng, cfg):
         fn, _ = load_function(policy.target, policy.function, f"policy {policy.spec!r}")
     except PluginError as exc:
         raise UserPolicyError(str(exc)) from None
+    label = f"policy {policy.name} ({policy.target}:{policy.function})"
+    views = len(field_.views)
     try:
         out = fn(field_, acquired.copy(), rng, cfg)
     except Exception as exc:   # the user's code: one line naming the policy, not a traceback of the run
-        raise UserPolicyError(f"policy {policy.name} ({policy.target}:{policy.function}) failed after "
-                              f"{len(acquired)} acquired views: {type(exc).__name__}: {exc}") from None
-    d = out if isinstance(out, Decision) else Decision(np.asarray(out, dtype=np.float64).copy(), float("nan"))
-    p = np.asarray(d.position, dtype=np.float64)
+        raise UserPolicyError(f"{label} failed after {len(acquired)} acquired views: {type(exc).__name__}: {exc}") from None
+    if len(field_.views) != views:
+        raise UserPolicyError(f"{label} changed the field's views ({views} -> {len(field_.views)}); a policy only "
+                              "reads the reconstruction (pop every view it adds)")
+    try:
+        d = out if isinstance(out, Decision) else Decision(np.asarray(out, dtype=np.float64).copy(), float("nan"))
+        p = np.asarray(d.position, dtype=np.float64)
+        candidates = np.asarray(d.candidates, dtype=np.float64).reshape(-1, 3)
+        scores = np.asarray(d.candidate_uncertainty, dtype=np.float64).reshape(-1)
+        uncertainty = float(d.uncertainty)
+    except (TypeError, ValueError) as exc:
+        raise UserPolicyError(f"{label} answered {out!r}: not a (3,) camera position or a Decision ({exc})") from None
     if p.shape != (3,) or not np.isfinite(p).all() or np.linalg.norm(p) < 1e-9:
-        raise UserPolicyError(f"policy {policy.name} ({policy.target}:{policy.function}) answered {out!r}: "
-                              "expected a finite, non-zero (3,) camera position")
-    d.position = RADIUS * p / np.linalg.norm(p)
-    d.candidates = np.asarray(d.candidates, dtype=np.float64).reshape(-1, 3)
-    d.candidate_uncertainty = np.asarray(d.candidate_uncertainty, dtype=np.float64).reshape(-1)
-    d.uncertainty = float(d.uncertainty)
-    return d
+        raise UserPolicyError(f"{label} answered {out!r}: expected a finite, non-zero (3,) camera position")
+    return Decision(RADIUS * p / np.linalg.norm(p), uncertainty, candidates, scores)
 
 
 def check_same_code(recorded: dict, policies: list[UserPolicy], where: Path) -> None:

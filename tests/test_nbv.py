@@ -463,6 +463,11 @@ def fails(field, acquired, rng, cfg):
 
 def not_a_position(field, acquired, rng, cfg):
     return [np.nan, 0.0, 1.0]
+
+
+def adds_a_view(field, acquired, rng, cfg):
+    field.add_view(*field.views[-1].values())
+    return -acquired[-1]
 """
 
 
@@ -542,6 +547,8 @@ def test_own_policy_that_fails_stops_the_run_in_one_line_and_keeps_the_finished_
     assert [x["policy"] for x in done] == ["random"] * 3       # the first episode, whole; none of the failing one
     r = run_module("nbv.run", *args, "--policies", f"random,{mine}:not_a_position")
     assert r.returncode != 0 and "expected a finite, non-zero (3,) camera position" in r.stderr, r.stderr[-2000:]
+    r = run_module("nbv.run", *args, "--policies", f"random,{mine}:adds_a_view")
+    assert r.returncode != 0 and "changed the field's views (1 -> 2)" in r.stderr, r.stderr[-2000:]
     mine.write_text(OWN_POLICIES.replace("boom", "fixed"))
     r = run_module("nbv.run", *args, "--policies", f"random,{mine}:fails")
     assert r.returncode != 0 and "policy fails ran there with other code" in r.stderr, r.stderr[-2000:]
@@ -618,12 +625,13 @@ def test_run_drives_a_field_other_than_the_network(small_dataset, tmp_path):
     ("bogus", "choose model or visual-hull"),
     ("OWN:nothere", "has no function 'nothere'"),
     ("OWN:not_a_field", "not_a_field() returned a int, not an nbv.fields.Field"),
+    ("visual-hull --direct --policies gradient", "the gradient policy needs the occupancy's gradient"),
 ])
 def test_run_bad_field_one_line(small_dataset, tmp_path, field, needle):
     own = tmp_path / "own.py"
     own.write_text(OWN_FIELDS)
     r = run_module("nbv.run", "--data", str(small_dataset), *RUN, "--policies", "random", "--field",
-                   field.replace("OWN", str(own)), "--out", str(tmp_path / "o"))
+                   *field.replace("OWN", str(own)).split(), "--out", str(tmp_path / "o"))
     assert r.returncode == 2 and needle in r.stderr and "Traceback" not in r.stderr, r.stderr[-2000:]
     assert not (tmp_path / "o").exists()
 
