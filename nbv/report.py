@@ -206,8 +206,8 @@ def format_tables(summary: dict, policies: list[str], steps: int) -> str:
                 out.append(f"{p:<{w}}" + "".join(
                     f"{d[str(s)]['diff_mean']:>+9.4f} [{d[str(s)]['ci_low']:+.4f},{d[str(s)]['ci_high']:+.4f}]"
                     for s in range(2, steps + 1)))
-            out += [f"\nobjects on which the policy beats random over its inits: wins/objects, median per-object "
-                    f"difference (two-sided sign test p)", f"{'policy':<{w}}" + "".join(
+            out += ["\nobjects on which the policy beats random over its inits: wins/objects, median per-object "
+                    "difference (two-sided sign test p)", f"{'policy':<{w}}" + "".join(
                         f"{'step ' + str(s):>26}" for s in range(2, steps + 1))]
             for p, d in vs.items():
                 out.append(f"{p:<{w}}" + "".join(
