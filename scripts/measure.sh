@@ -790,6 +790,14 @@ for s in "${steps[@]}"; do
       /usr/bin/time -f "wall %e s, max RSS %M KiB" python3 -m nbv.run --preset tuned-3d --out results/nbv-default-s34 \
         > results/logs/nbv-default-s34.log 2>&1
       python3 -m nbv.compare docs/results/nbv-default-s29 results/nbv-default-s34 > results/logs/compare-s29-s34.txt 2>&1 ;;   # (s30 keeps no episodes.csv: its rows are s29s)
+    nbv-hull-s35)  # the visual hull instead of the network (--field visual-hull): five policies on the test split, then the
+      # network's run of the same seeds (session 29: random, even and odd acquire the very same views) against it
+      python3 -m nbv.run --field visual-hull --policies candidate,random,even,odd,oracle --out results/nbv-hull-s35 \
+        > results/logs/nbv-hull-s35.log 2>&1
+      for p in random even odd; do
+        python3 -m nbv.compare docs/results/nbv-default-s29 results/nbv-hull-s35 --policies $p \
+          > results/logs/compare-network-s29-vs-hull-$p.txt 2>&1
+      done ;;
     nbv3d-full-s31)  # the whole default benchmark with the 16^3 band grid (session 31), then against session 30's run
       /usr/bin/time -f "wall %e s, max RSS %M KiB" python3 -m nbv.run --preset tuned-3d --band-grid 16 --out results/nbv-default-s31 \
         > results/logs/nbv-default-s31.log 2>&1
