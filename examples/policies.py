@@ -1,7 +1,10 @@
-"""Two next-best-view policies of one's own, to run beside the built-in ones (nbv.user_policy):
+"""Next-best-view policies of one's own, to run beside the built-in ones (nbv.user_policy):
 
     python -m nbv.run --policies candidate,random,examples/policies.py:max_entropy,examples/policies.py:opposite \
         --objects 2 --inits 2 --out results/my-policies
+
+``visible_entropy`` is the classical volumetric information gain (occlusion-aware, as in octree-based NBV
+planners): the entropy the view would see, each sample weighted by the chance that the ray reaches it.
 
 Each is called once per decision as ``policy(field, acquired, rng, cfg)`` and answers a camera position
 (or an nbv.policies.Decision): see nbv/user_policy.py for what the arguments hold.
@@ -32,5 +35,24 @@ def max_entropy(field, acquired, rng, cfg, rays: int = 16, samples: int = 64):
             points, _ = sample_points(o, d, samples)
             p = field.occupancy(points).double().clamp(1e-6, 1 - 1e-6)
             scores.append(float(-(p * p.log() + (1 - p) * (1 - p).log()).mean()))
+    best = int(np.argmax(scores))
+    return Decision(cands[best], scores[best], cands, np.array(scores))
+
+
+def visible_entropy(field, acquired, rng, cfg, rays: int = 32, samples: int = 128):
+    """Of the candidate policy's pool (20 admissible random views), the one with the largest expected
+    information gain: per ray the sum over its samples of the binary entropy of the predicted occupancy,
+    weighted by the transmittance prod(1 - p) of the samples before it (the chance the ray gets there),
+    averaged over a rays x rays image; the rays and samples of the candidate policy."""
+    cands = admissible_positions(rng, acquired, CANDIDATES)
+    scores = []
+    with torch.no_grad():
+        for c in cands:
+            o, d = rays_from_position(torch.as_tensor(c), rays)
+            points, _ = sample_points(o, d, samples)
+            p = field.occupancy(points).double().clamp(1e-6, 1 - 1e-6)           # (rays * rays, samples)
+            entropy = -(p * p.log() + (1 - p) * (1 - p).log())
+            reach = torch.cumprod(torch.cat([torch.ones_like(p[:, :1]), 1 - p[:, :-1]], 1), 1)
+            scores.append(float((reach * entropy).sum(1).mean()))
     best = int(np.argmax(scores))
     return Decision(cands[best], scores[best], cands, np.array(scores))
