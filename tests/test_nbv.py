@@ -511,6 +511,38 @@ def test_policies_of_ones_own_run_beside_the_built_in_ones(small_dataset, tiny_c
     assert sorted(map(key, read_csv(tmp_path / "b" / "episodes.csv"))) == sorted(map(key, rows))
 
 
+def test_example_visible_entropy_by_hand():
+    """examples/policies.py's visible_entropy on a field that is 0.5 everywhere: every ray's score is
+    sum_i ln2 * 0.5^i over its samples (entropy ln2, reached with probability 0.5^i), so every candidate
+    scores ln2 * (1 - 0.5^S) / 0.5; a field that is 0.9 in front of the camera's half-way point and 0.5
+    behind scores less (the nearer samples hide the farther ones)."""
+    import importlib.util
+    spec = importlib.util.spec_from_file_location("example_policies", ROOT / "examples" / "policies.py")
+    examples = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(examples)
+
+    class Half:
+        def occupancy(self, points):
+            return torch.full(points.shape[:-1], 0.5, dtype=torch.float64)
+
+    S = 16
+    d = examples.visible_entropy(Half(), np.array([[0.0, 0.0, 0.8]]), np.random.default_rng(0), None, rays=4, samples=S)
+    expected = np.log(2) * (1 - 0.5 ** S) / 0.5
+    assert len(d.candidate_uncertainty) == 20 and np.allclose(d.candidate_uncertainty, expected, rtol=0, atol=1e-9)
+
+    class Front:
+        def occupancy(self, points):
+            p = torch.full(points.shape[:-1], 0.5, dtype=torch.float64)
+            p[..., : S // 2] = 0.9
+            return p
+
+    d = examples.visible_entropy(Front(), np.array([[0.0, 0.0, 0.8]]), np.random.default_rng(0), None, rays=4, samples=S)
+    h = lambda q: -(q * np.log(q) + (1 - q) * np.log(1 - q))
+    reach = np.cumprod([1.0] + [0.1] * (S // 2) + [0.5] * (S // 2 - 1))
+    by_hand = sum(reach[i] * (h(0.9) if i < S // 2 else h(0.5)) for i in range(S))
+    assert np.allclose(d.candidate_uncertainty, by_hand, rtol=0, atol=1e-9) and by_hand < expected
+
+
 @pytest.mark.parametrize("entry, needle", [
     ("NOFILE.py:antipode", "no such file"),
     ("MINE:nothere", "has no function 'nothere'"),
