@@ -790,6 +790,14 @@ for s in "${steps[@]}"; do
       /usr/bin/time -f "wall %e s, max RSS %M KiB" python3 -m nbv.run --preset tuned-3d --out results/nbv-default-s34 \
         > results/logs/nbv-default-s34.log 2>&1
       python3 -m nbv.compare docs/results/nbv-default-s29 results/nbv-default-s34 > results/logs/compare-s29-s34.txt 2>&1 ;;   # (s30 keeps no episodes.csv: its rows are s29s)
+    nbv-visible-entropy-s35)  # examples/policies.py's visible_entropy (classical occlusion-aware information gain) on the test
+      # split, paired with session 29's random and candidate (tuned-3d) rows: same first views and capture seeds
+      python3 -m nbv.run --policies examples/policies.py:visible_entropy --out results/nbv-visible-entropy-s35 \
+        > results/logs/nbv-visible-entropy-s35.log 2>&1
+      for a in random candidate even odd; do
+        python3 -m nbv.compare docs/results/nbv-default-s29 results/nbv-visible-entropy-s35 --policies visible_entropy \
+          --a-policy $a > results/logs/compare-visible-entropy-vs-$a.txt 2>&1
+      done ;;
     nbv-hull-s35)  # the visual hull instead of the network (--field visual-hull): five policies on the test split, then the
       # network's run of the same seeds (session 29: random, even and odd acquire the very same views) against it
       python3 -m nbv.run --field visual-hull --policies candidate,random,even,odd,oracle --out results/nbv-hull-s35 \
