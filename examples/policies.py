@@ -27,16 +27,7 @@ def max_entropy(field, acquired, rng, cfg, rays: int = 16, samples: int = 64):
     """Of the candidate policy's pool (20 admissible random views), the one whose rays cross the most
     undecided occupancy: the mean binary entropy of the predicted occupancy over a rays x rays image of
     ``samples`` points per ray. The paper's view uncertainty without its silhouette and depth terms."""
-    cands = admissible_positions(rng, acquired, CANDIDATES)
-    scores = []
-    with torch.no_grad():
-        for c in cands:
-            o, d = rays_from_position(torch.as_tensor(c), rays)
-            points, _ = sample_points(o, d, samples)
-            p = field.occupancy(points).double().clamp(1e-6, 1 - 1e-6)
-            scores.append(float(-(p * p.log() + (1 - p) * (1 - p).log()).mean()))
-    best = int(np.argmax(scores))
-    return Decision(cands[best], scores[best], cands, np.array(scores))
+    return best_of_pool(field, acquired, rng, rays, samples, lambda p: float(binary_entropy(p).mean()))
 
 
 def visible_entropy(field, acquired, rng, cfg, rays: int = 32, samples: int = 128):
@@ -44,15 +35,26 @@ def visible_entropy(field, acquired, rng, cfg, rays: int = 32, samples: int = 12
     information gain: per ray the sum over its samples of the binary entropy of the predicted occupancy,
     weighted by the transmittance prod(1 - p) of the samples before it (the chance the ray gets there),
     averaged over a rays x rays image; the rays and samples of the candidate policy."""
+    def gain(p):
+        reach = torch.cumprod(torch.cat([torch.ones_like(p[:, :1]), 1 - p[:, :-1]], 1), 1)
+        return float((reach * binary_entropy(p)).sum(1).mean())
+    return best_of_pool(field, acquired, rng, rays, samples, gain)
+
+
+def binary_entropy(p: torch.Tensor) -> torch.Tensor:
+    return -(p * p.log() + (1 - p) * (1 - p).log())
+
+
+def best_of_pool(field, acquired, rng, rays: int, samples: int, score):
+    """The candidate policy's pool (20 admissible random views) scored by ``score(p)``, p (rays * rays,
+    samples) the predicted occupancy along each candidate's rays (float64, kept off 0 and 1): the best, as a
+    Decision with every candidate's score."""
     cands = admissible_positions(rng, acquired, CANDIDATES)
     scores = []
     with torch.no_grad():
         for c in cands:
             o, d = rays_from_position(torch.as_tensor(c), rays)
             points, _ = sample_points(o, d, samples)
-            p = field.occupancy(points).double().clamp(1e-6, 1 - 1e-6)           # (rays * rays, samples)
-            entropy = -(p * p.log() + (1 - p) * (1 - p).log())
-            reach = torch.cumprod(torch.cat([torch.ones_like(p[:, :1]), 1 - p[:, :-1]], 1), 1)
-            scores.append(float((reach * entropy).sum(1).mean()))
+            scores.append(score(field.occupancy(points).double().clamp(1e-6, 1 - 1e-6)))
     best = int(np.argmax(scores))
     return Decision(cands[best], scores[best], cands, np.array(scores))
