@@ -22,7 +22,7 @@ not be a built-in policy's name. The function is called once per decision:
 The position is moved radially onto the camera sphere (radius 0.8, looking at the origin, z up) and
 acquired as a new Mitsuba capture, as every policy's is; a ``Decision`` may also carry the candidates it
 considered and their scores, recorded in the ``candidate_uncertainty`` column. ``examples/policies.py``
-has three. The policy's source file is hashed into the run's ``config.json``: a folder is resumed only
+has four. The policy's source file is hashed into the run's ``config.json``: a folder is resumed only
 with the same code for a policy it already ran.
 """
 from __future__ import annotations

@@ -798,6 +798,14 @@ for s in "${steps[@]}"; do
         python3 -m nbv.compare docs/results/nbv-default-s29 results/nbv-visible-entropy-s35 --policies visible_entropy \
           --a-policy $a > results/logs/compare-visible-entropy-vs-$a.txt 2>&1
       done ;;
+    nbv-coverage-gain-s36)  # examples/policies.py's coverage_gain (surface no acquired view sees, as coverage planners score
+      # views) on the test split, paired with session 29's random, candidate (tuned-3d), even and odd rows
+      python3 -m nbv.run --policies examples/policies.py:coverage_gain --out results/nbv-coverage-gain-s36 \
+        > results/logs/nbv-coverage-gain-s36.log 2>&1
+      for a in random candidate even odd; do
+        python3 -m nbv.compare docs/results/nbv-default-s29 results/nbv-coverage-gain-s36 --policies coverage_gain \
+          --a-policy $a > results/logs/compare-coverage-gain-vs-$a.txt 2>&1
+      done ;;
     nbv-hull-s35)  # the visual hull instead of the network (--field visual-hull): five policies on the test split, then the
       # network's run of the same seeds (session 29: random, even and odd acquire the very same views) against it
       python3 -m nbv.run --field visual-hull --policies candidate,random,even,odd,oracle --out results/nbv-hull-s35 \
