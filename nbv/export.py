@@ -23,7 +23,6 @@ import os
 import shutil
 from pathlib import Path
 
-import numpy as np
 
 from render.cli import check_writable_dir, fail, positive_int
 
