@@ -16,6 +16,16 @@ compare2d_candidate() {  # RUN NAME: a 2D candidate run against session 16's 2D 
     done
   done
 }
+example_policy_vs_s29() {  # FUNCTION RUN: examples/policies.py:FUNCTION on the test split into results/RUN (log
+  # results/logs/RUN.log), then against session 29's random, candidate, even and odd rows (compare-FUNCTION-vs-POLICY.txt,
+  # _ written -)
+  local fn=$1 run=$2 a
+  python3 -m nbv.run --policies examples/policies.py:$fn --out results/$run > results/logs/$run.log 2>&1
+  for a in random candidate even odd; do
+    python3 -m nbv.compare docs/results/nbv-default-s29 results/$run --policies $fn --a-policy $a \
+      > results/logs/compare-${fn//_/-}-vs-$a.txt 2>&1
+  done
+}
 F19=u_tuned,u_paper,u_sil,u_depth,silhouette,boundary,surface,haze,hull,hull_excess,hull_gap,min_dist,mean_dist,min_antipode_dist,elevation,u_q90,hull_depth,outline,depth_edges   # the 19 features of sessions 18-20 (the shipped scorers')
 split_tune60() {  # SUFFIX: abc-tune's 60 replayed parts as the two files of before, the first 20 (tune20, fitted on in
   # session 20) and the other 40, exported to docs/results/decisions-SUFFIX
@@ -792,20 +802,10 @@ for s in "${steps[@]}"; do
       python3 -m nbv.compare docs/results/nbv-default-s29 results/nbv-default-s34 > results/logs/compare-s29-s34.txt 2>&1 ;;   # (s30 keeps no episodes.csv: its rows are s29s)
     nbv-visible-entropy-s35)  # examples/policies.py's visible_entropy (classical occlusion-aware information gain) on the test
       # split, paired with session 29's random and candidate (tuned-3d) rows: same first views and capture seeds
-      python3 -m nbv.run --policies examples/policies.py:visible_entropy --out results/nbv-visible-entropy-s35 \
-        > results/logs/nbv-visible-entropy-s35.log 2>&1
-      for a in random candidate even odd; do
-        python3 -m nbv.compare docs/results/nbv-default-s29 results/nbv-visible-entropy-s35 --policies visible_entropy \
-          --a-policy $a > results/logs/compare-visible-entropy-vs-$a.txt 2>&1
-      done ;;
+      example_policy_vs_s29 visible_entropy nbv-visible-entropy-s35 ;;
     nbv-coverage-gain-s36)  # examples/policies.py's coverage_gain (surface no acquired view sees, as coverage planners score
       # views) on the test split, paired with session 29's random, candidate (tuned-3d), even and odd rows
-      python3 -m nbv.run --policies examples/policies.py:coverage_gain --out results/nbv-coverage-gain-s36 \
-        > results/logs/nbv-coverage-gain-s36.log 2>&1
-      for a in random candidate even odd; do
-        python3 -m nbv.compare docs/results/nbv-default-s29 results/nbv-coverage-gain-s36 --policies coverage_gain \
-          --a-policy $a > results/logs/compare-coverage-gain-vs-$a.txt 2>&1
-      done ;;
+      example_policy_vs_s29 coverage_gain nbv-coverage-gain-s36 ;;
     nbv-hull-s35)  # the visual hull instead of the network (--field visual-hull): five policies on the test split, then the
       # network's run of the same seeds (session 29: random, even and odd acquire the very same views) against it
       python3 -m nbv.run --field visual-hull --policies candidate,random,even,odd,oracle --out results/nbv-hull-s35 \
