@@ -134,11 +134,24 @@ def write_per_object(out: Path, arrays: dict[str, dict[str, np.ndarray]], object
 
 def summarise_run(out: Path, budget: int | None = None) -> dict:
     """summary.json: per policy and step ``{m}_mean``, ``{m}_worst``, ``{m}_std`` for m = iou (and psnr);
-    per policy against random ``diff_mean``, ``ci_low``, ``ci_high`` (IoU; ``vs_random_psnr`` for PSNR)."""
+    per policy against random ``diff_mean``, ``ci_low``, ``ci_high`` (IoU; ``vs_random_psnr`` for PSNR).
+    Also writes tables.txt, per_object.csv and the plots."""
     rows, left_out = complete_objects(load_rows(out))
+    summary, arrays, objects = summarise_rows(rows, left_out)
+    policies, steps = list(summary["policies"]), max(int(r["step"]) for r in rows)
+    write_per_object(out, arrays, objects)
+    (out / "summary.json").write_text(json.dumps(summary, indent=1))
+    (out / "tables.txt").write_text(summary["tables"] + "\n")
+    plot(out, summary, policies, steps)
+    return summary
+
+
+def summarise_rows(rows: list[dict], left_out: list[str] | None = None) -> tuple[dict, dict, list[str]]:
+    """The summary of :func:`summarise_run` (with its ``tables`` text) of episodes.csv rows whose every
+    policy has the same episodes; also {metric: :func:`iou_table` arrays} and the object ids."""
     metrics = metrics_of(rows)
     arr, objects, policies, steps = iou_table(rows)
-    summary = {"objects": len(objects), "objects_left_out": left_out,
+    summary = {"objects": len(objects), "objects_left_out": left_out or [],
                "inits": int(next(iter(arr.values())).shape[1]), "metrics": metrics,
                "policies": {p: {str(s + 1): {} for s in range(steps)} for p in policies}}
     arrays = {}
@@ -173,11 +186,7 @@ def summarise_run(out: Path, budget: int | None = None) -> dict:
             gap[str(s + 1)] = float((c_ - r_) / (o_ - r_)) if o_ - r_ > 1e-9 else float("nan")
         summary["candidate_gap_closed"] = gap
     summary["tables"] = format_tables(summary, policies, steps)
-    write_per_object(out, arrays, objects)
-    (out / "summary.json").write_text(json.dumps(summary, indent=1))
-    (out / "tables.txt").write_text(summary["tables"] + "\n")
-    plot(out, summary, policies, steps)
-    return summary
+    return summary, arrays, objects
 
 
 def policy_width(policies) -> int:

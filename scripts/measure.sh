@@ -806,6 +806,10 @@ for s in "${steps[@]}"; do
     nbv-coverage-gain-s36)  # examples/policies.py's coverage_gain (surface no acquired view sees, as coverage planners score
       # views) on the test split, paired with session 29's random, candidate (tuned-3d), even and odd rows
       example_policy_vs_s29 coverage_gain nbv-coverage-gain-s36 ;;
+    leaderboard-s36)  # every policy measured on the default test split with the shipped checkpoint, one ranked table
+      python3 -m nbv.leaderboard docs/results/nbv-default-s29 docs/results/nbv-scorer-var-along-s33:candidate=candidate+scorer \
+        docs/results/nbv-visible-entropy-s35 docs/results/nbv-coverage-gain-s36 --out docs/results/leaderboard-s36 \
+        > results/logs/leaderboard-s36.txt 2>&1 ;;
     nbv-hull-s35)  # the visual hull instead of the network (--field visual-hull): five policies on the test split, then the
       # network's run of the same seeds (session 29: random, even and odd acquire the very same views) against it
       python3 -m nbv.run --field visual-hull --policies candidate,random,even,odd,oracle --out results/nbv-hull-s35 \

@@ -1,0 +1,216 @@
+"""One table of policies from several nbv.run folders: ``python -m nbv.leaderboard RUN[:SPEC] ... --out DIR``.
+
+Runs of the same dataset and split give every policy the same first view and capture seeds per (object,
+init), so policies run at different times (a built-in run, a scorer run, a policy of one's own) pair
+episode by episode. Each entry is a run folder, all its policies, or ``RUN:POLICY[=LABEL],...``: some of
+them, optionally renamed (two runs' ``candidate`` with and without a scorer need different labels). One
+entry must hold ``random``, the reference.
+
+Only the (object, init) episodes that every entry finished, to the same budget, are used. Refused in one
+line: runs of another dataset, split or budget (config.json), entries whose first views differ from
+random's (other seeds), a label given twice.
+
+Prints the ranking (mean over steps 2..budget of each policy's paired difference to random); writes into
+DIR (replaced whole, written aside first): ``leaderboard.md`` (the ranking with mean IoU, the difference
+to random with its paired bootstrap 95% interval over objects at each step, the share of the
+random-to-oracle gap closed when an entry holds ``oracle``, seconds per decision and where each policy's
+rows came from), ``leaderboard.csv`` (a row per policy and step), ``tables.txt`` (nbv.run's tables of
+the pooled episodes) and the plots ``iou_vs_views.png`` and ``improvement_over_random.png``.
+"""
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import shutil
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from render.cli import fail
+
+CONFIG_KEYS = ("dataset_checksum", "split", "budget")
+"""config.json keys every entry must agree on."""
+
+
+@dataclass
+class Entry:
+    run: Path
+    policies: dict[str, str]     # policy in the run -> label in the leaderboard (empty: all, unrenamed)
+    config: dict
+
+
+def parse_entry(text: str) -> tuple[Path, dict[str, str]]:
+    """``RUN`` or ``RUN:POLICY[=LABEL],...`` -> (run, {policy: label})."""
+    run, _, spec = text.partition(":")
+    chosen = {}
+    for item in filter(None, (x.strip() for x in spec.split(","))):
+        policy, _, label = item.partition("=")
+        chosen[policy.strip()] = label.strip() or policy.strip()
+    if spec and not chosen:
+        fail(f"{text}: no policy after ':' (RUN:POLICY[=LABEL],...)")
+    return Path(run), chosen
+
+
+def load_entry(text: str) -> tuple[Entry, list[dict]]:
+    """The entry and its rows (policy renamed to its label, ``source`` added)."""
+    from nbv.report import load_rows
+    run, chosen = parse_entry(text)
+    if not (run / "episodes.csv").is_file():
+        fail(f"{run}: no episodes.csv (not an nbv.run folder)")
+    try:
+        config = json.loads((run / "config.json").read_text()) if (run / "config.json").is_file() else {}
+    except ValueError as exc:
+        fail(f"{run / 'config.json'}: not JSON ({exc})")
+    rows = load_rows(run)
+    present = list(dict.fromkeys(r["policy"] for r in rows))
+    missing = [p for p in chosen if p not in present]
+    if missing:
+        fail(f"{run}: no policy {', '.join(missing)} (it holds {', '.join(present) or 'none'})")
+    labels = chosen or {p: p for p in present}
+    out = [dict(r, policy=labels[r["policy"]], source=str(run)) for r in rows if r["policy"] in labels]
+    return Entry(run, labels, config), out
+
+
+def check_configs(entries: list[Entry]) -> None:
+    """Every entry's config.json agrees on :data:`CONFIG_KEYS` (entries without one are not checked)."""
+    first = next((e for e in entries if e.config), None)
+    for e in entries:
+        for key in CONFIG_KEYS:
+            if e.config and first.config.get(key) != e.config.get(key):
+                fail(f"{e.run}: {key} {e.config.get(key)!r} differs from {first.run}'s {first.config.get(key)!r} "
+                     "(a leaderboard pairs runs of one dataset, split and budget)")
+
+
+def pooled_rows(entries: list[tuple[Entry, list[dict]]]) -> tuple[list[dict], int, int]:
+    """The rows of the (object, init) episodes every label finished (steps 1..budget), after checking
+    that every label's first view equals random's; also how many episodes that is and how many of
+    random's were left out."""
+    labels: dict[str, Path] = {}
+    for entry, _ in entries:
+        for label in entry.policies.values():
+            if label in labels:
+                fail(f"policy {label} given twice ({labels[label]} and {entry.run}): rename one, RUN:POLICY=LABEL")
+            labels[label] = entry.run
+    if "random" not in labels:
+        fail("no entry holds a policy named random: the leaderboard ranks every policy against it")
+    rows = [r for _, rs in entries for r in rs]
+    budget = max(int(r["step"]) for r in rows)
+    steps: dict[tuple, set] = {}
+    for r in rows:
+        steps.setdefault((r["policy"], r["object"], r["init"]), set()).add(int(r["step"]))
+    full = set(range(1, budget + 1))
+    done = {label: {(o, i) for (p, o, i), s in steps.items() if p == label and s == full} for label in labels}
+    episodes = set.intersection(*done.values())
+    if not episodes:
+        fail("no (object, init) episode is finished to step %d by every policy (%s)" % (budget, ", ".join(labels)))
+    first = {(r["policy"], r["object"], r["init"]): np.array([float(r[c]) for c in "xyz"])
+             for r in rows if int(r["step"]) == 1}
+    for label, run in labels.items():
+        differ = sum(not np.allclose(first[(label, o, i)], first[("random", o, i)], rtol=0, atol=1e-9)
+                     for o, i in episodes)
+        if differ:
+            fail(f"{run}: policy {label}'s first view differs from random's in {differ} of {len(episodes)} episodes "
+                 "(not the same seeds: run it with the same --inits on the same dataset)")
+    kept = [r for r in rows if (r["object"], r["init"]) in episodes]
+    return kept, len(episodes), len(done["random"]) - len(episodes)
+
+
+def ranking(summary: dict, budget: int) -> list[dict]:
+    """Per label: mean IoU, the difference to random with its interval, and the gap share at each step
+    2..budget, the mean difference over those steps (the rank key, best first) and seconds per decision."""
+    pols, vs = summary["policies"], summary["vs_random"]
+    steps = [str(s) for s in range(2, budget + 1)]
+    out = []
+    for label, per_step in pols.items():
+        row = {"policy": label, "seconds": per_step["seconds_per_decision"], "steps": {}}
+        for s in steps:
+            d = vs.get(label, {}).get(s, {"diff_mean": 0.0, "ci_low": 0.0, "ci_high": 0.0})
+            gap = float("nan")
+            if "oracle" in pols:
+                span = pols["oracle"][s]["iou_mean"] - pols["random"][s]["iou_mean"]
+                gap = d["diff_mean"] / span if span > 1e-9 else float("nan")
+            row["steps"][s] = {"iou_mean": per_step[s]["iou_mean"], "iou_worst": per_step[s]["iou_worst"],
+                               "iou_std": per_step[s]["iou_std"], "iou_fell": per_step[s]["iou_fell"],
+                               "diff_mean": d["diff_mean"], "ci_low": d["ci_low"], "ci_high": d["ci_high"],
+                               "gap_closed": gap}
+        row["mean_diff"] = float(np.mean([row["steps"][s]["diff_mean"] for s in steps]))
+        out.append(row)
+    return sorted(out, key=lambda r: -r["mean_diff"])
+
+
+def markdown(board: list[dict], sources: dict[str, str], budget: int, episodes: int, objects: int) -> str:
+    steps = [str(s) for s in range(2, budget + 1)]
+    has_gap = any(np.isfinite(r["steps"][s]["gap_closed"]) for r in board for s in steps)
+    head = ["rank", "policy"] + [f"IoU step {s}" for s in steps] + [f"minus random, step {s} [95% CI]" for s in steps]
+    head += (["gap closed, steps " + "/".join(steps)] if has_gap else []) + ["s/decision", "rows from"]
+    lines = [f"{episodes} episodes ({objects} objects) every policy finished, steps 1..{budget}; ranked by the mean "
+             "difference to random over steps 2..%d (paired: the same first views and capture seeds)." % budget, "",
+             "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for k, r in enumerate(board, start=1):
+        cells = [str(k), r["policy"]] + [f"{r['steps'][s]['iou_mean']:.4f}" for s in steps]
+        cells += [f"{r['steps'][s]['diff_mean']:+.4f} [{r['steps'][s]['ci_low']:+.4f}, {r['steps'][s]['ci_high']:+.4f}]"
+                  if r["policy"] != "random" else "0" for s in steps]
+        if has_gap:
+            cells.append(" / ".join(f"{r['steps'][s]['gap_closed']:.0%}".replace("-0%", "0%") for s in steps)
+                         if r["policy"] not in ("random", "oracle") else "")
+        cells += [f"{r['seconds']:.2f}", sources[r["policy"]]]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def write_csv(board: list[dict], sources: dict[str, str], path: Path) -> None:
+    cols = ["policy", "rank", "step", "iou_mean", "iou_worst", "iou_std", "iou_fell", "diff_mean", "ci_low", "ci_high",
+            "gap_closed", "seconds_per_decision", "source"]
+    with path.open("w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(cols)
+        for k, r in enumerate(board, start=1):
+            for s, v in r["steps"].items():
+                w.writerow([r["policy"], k, s] + [f"{v[c]:.6f}" for c in cols[3:11]] + [f"{r['seconds']:.3f}", sources[r["policy"]]])
+
+
+def build(entries_text: list[str], out: Path | None) -> str:
+    """Check, pool, rank; write ``out`` (when given) aside and move it into place; the markdown table."""
+    from nbv.report import plot, summarise_rows
+    entries = [load_entry(t) for t in entries_text]
+    check_configs([e for e, _ in entries])
+    rows, episodes, left_out = pooled_rows(entries)
+    summary, _, objects = summarise_rows(rows)
+    budget = max(int(r["step"]) for r in rows)
+    sources = {label: str(e.run) for e, _ in entries for label in e.policies.values()}
+    board = ranking(summary, budget)
+    table = markdown(board, sources, budget, episodes, len(objects))
+    if left_out:
+        table += f"\n\n({left_out} of random's episodes left out: not every policy finished them.)"
+    if out is not None:
+        tmp = out.with_name(out.name + ".tmp")
+        shutil.rmtree(tmp, ignore_errors=True)
+        tmp.mkdir(parents=True)
+        (tmp / "leaderboard.md").write_text(table + "\n")
+        write_csv(board, sources, tmp / "leaderboard.csv")
+        (tmp / "tables.txt").write_text(summary["tables"] + "\n")
+        plot(tmp, summary, list(summary["policies"]), budget)
+        shutil.rmtree(out, ignore_errors=True)
+        tmp.rename(out)
+    return table
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(prog="python -m nbv.leaderboard", description=__doc__.splitlines()[0])
+    p.add_argument("entries", nargs="+", metavar="RUN[:POLICY[=LABEL],...]",
+                   help="an nbv.run folder, or some of its policies, optionally renamed")
+    p.add_argument("--out", type=Path, help="folder for leaderboard.md/.csv, tables.txt and the plots (replaced)")
+    args = p.parse_args(argv)
+    if args.out is not None and args.out.exists() and not args.out.is_dir():
+        fail(f"--out {args.out}: exists and is not a folder")
+    print(build(args.entries, args.out))
+    if args.out is not None:
+        print(f"written to {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

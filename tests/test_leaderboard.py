@@ -1,0 +1,112 @@
+"""nbv.leaderboard: policies of several nbv.run folders in one ranked table (synthetic runs whose
+differences are known, the committed runs against nbv.compare, and every refusal)."""
+import csv
+import json
+
+import numpy as np
+import pytest
+
+from conftest import ROOT, run_module
+
+COLUMNS = ["object", "init", "policy", "step", "iou", "seconds", "x", "y", "z"]
+OFFSET = {"random": 0.0, "candidate": 0.01, "oracle": 0.1, "mine": -0.005, "scored": 0.02}
+"""Each synthetic policy's IoU minus random's at every step after the first."""
+
+
+def base_iou(o: int, i: int, s: int) -> float:
+    return 0.3 + 0.1 * s + 0.01 * o + 0.003 * i * (s % 2)
+
+
+def write_run(path, policies, objects=3, inits=2, budget=3, config=None, first_view=None, drop=()):
+    """An nbv.run folder: episodes.csv (IoU base_iou + OFFSET[policy] from step 2; the first view at
+    ``first_view(o, i)``, the same for every policy by default) and config.json."""
+    path.mkdir(parents=True)
+    first_view = first_view or (lambda o, i: (0.8, 0.0, 0.0) if (o + i) % 2 else (0.0, 0.8, 0.0))
+    with open(path / "episodes.csv", "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(COLUMNS)
+        for p in policies:
+            name = "candidate" if p == "scored" else p
+            for o in range(objects):
+                for i in range(inits):
+                    for s in range(1, budget + 1):
+                        if (p, o, i, s) in drop:
+                            continue
+                        iou = base_iou(o, i, s) + (OFFSET[p] if s > 1 else 0.0)
+                        x, y, z = first_view(o, i) if s == 1 else (0.0, 0.0, 0.8)
+                        w.writerow([f"part{o:03d}", i, name, s, f"{iou:.6f}", 0.5 if s > 1 else 0.0, x, y, z])
+    (path / "config.json").write_text(json.dumps(config or {"dataset_checksum": "abc", "split": "test", "budget": budget}))
+    return path
+
+
+def read_board(out):
+    with open(out / "leaderboard.csv", newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def test_leaderboard_ranks_known_differences(tmp_path):
+    """Two runs (one with random, candidate and oracle; one with a scored candidate renamed and a policy
+    of one's own): every difference to random, the gap share and the ranking come out as constructed;
+    an episode one policy did not finish is left out for all of them."""
+    a = write_run(tmp_path / "a", ["random", "candidate", "oracle"])
+    b = write_run(tmp_path / "b", ["scored", "mine"], drop={("mine", 2, 1, 3)})
+    out = tmp_path / "board"
+    r = run_module("nbv.leaderboard", str(a), f"{b}:candidate=candidate+scorer,mine", "--out", str(out))
+    assert r.returncode == 0, r.stderr[-2000:]
+    rows = read_board(out)
+    order = list(dict.fromkeys(x["policy"] for x in rows))
+    assert order == ["oracle", "candidate+scorer", "candidate", "random", "mine"]
+    want = {"oracle": 0.1, "candidate+scorer": 0.02, "candidate": 0.01, "random": 0.0, "mine": -0.005}
+    for x in rows:
+        assert abs(float(x["diff_mean"]) - want[x["policy"]]) < 2e-6
+        if x["policy"] in ("candidate+scorer", "candidate", "mine"):
+            assert abs(float(x["gap_closed"]) - want[x["policy"]] / 0.1) < 1e-4
+            assert float(x["ci_low"]) <= float(x["diff_mean"]) <= float(x["ci_high"])
+    assert {x["step"] for x in rows} == {"2", "3"}
+    assert {x["source"] for x in rows if x["policy"] == "mine"} == {str(b)}
+    assert "5 episodes (3 objects)" in r.stdout and "1 of random's episodes left out" in r.stdout
+    for name in ("leaderboard.md", "tables.txt", "iou_vs_views.png", "improvement_over_random.png"):
+        assert (out / name).stat().st_size > 0
+    assert not (tmp_path / "board.tmp").exists()
+
+
+def test_leaderboard_equals_nbv_compare_on_the_committed_runs(tmp_path):
+    """On the committed test-split runs (session 29's six policies, session 36's coverage_gain), the
+    leaderboard's paired differences to random are nbv.compare's, which pairs rows by key instead of
+    through per-policy arrays."""
+    from nbv.compare import as_policy, compare, load
+    s29, s36 = ROOT / "docs/results/nbv-default-s29", ROOT / "docs/results/nbv-coverage-gain-s36"
+    r = run_module("nbv.leaderboard", str(s29), str(s36), "--out", str(tmp_path / "b"))
+    assert r.returncode == 0, r.stderr[-2000:]
+    board = {(x["policy"], int(x["step"])): x for x in read_board(tmp_path / "b")}
+    for policy, run in (("coverage_gain", s36), ("candidate", s29), ("odd", s29)):
+        for step in compare(as_policy(load(s29), "random", [policy]), load(run), [policy]):
+            if step["step"] == 1:
+                continue
+            x = board[(policy, step["step"])]
+            for key in ("mean_diff", "ci_low", "ci_high"):
+                assert abs(float(x["diff_mean" if key == "mean_diff" else key]) - step[key]) < 1e-6, (policy, step)
+
+
+@pytest.mark.parametrize("case, needle", [
+    ("clash", "policy candidate given twice"),
+    ("no-random", "no entry holds a policy named random"),
+    ("first-view", "policy mine's first view differs from random's in 2 of 6 episodes"),
+    ("split", "split 'val' differs"),
+    ("unknown", "no policy nope (it holds candidate)"),
+    ("not-a-run", "no episodes.csv"),
+])
+def test_leaderboard_refuses_in_one_line(tmp_path, case, needle):
+    a = write_run(tmp_path / "a", ["random", "candidate"])
+    b = {"clash": lambda: write_run(tmp_path / "b", ["scored"]),
+         "no-random": lambda: write_run(tmp_path / "b", ["mine"]),
+         "first-view": lambda: write_run(tmp_path / "b", ["mine"], first_view=lambda o, i: (0.0, 0.0, -0.8) if o % 2
+                                          else ((0.8, 0.0, 0.0) if (o + i) % 2 else (0.0, 0.8, 0.0))),
+         "split": lambda: write_run(tmp_path / "b", ["mine"], config={"dataset_checksum": "abc", "split": "val", "budget": 3}),
+         "unknown": lambda: write_run(tmp_path / "b", ["scored"]),
+         "not-a-run": lambda: (tmp_path / "b").mkdir() or tmp_path / "b"}[case]()
+    entries = {"no-random": [f"{b}"], "unknown": [str(a), f"{b}:nope"]}.get(case, [str(a), str(b)])
+    r = run_module("nbv.leaderboard", *entries, "--out", str(tmp_path / "board"))
+    assert r.returncode == 2 and "Traceback" not in r.stderr, r.stderr[-2000:]
+    assert len(r.stderr.strip().splitlines()) == 1 and needle in r.stderr, r.stderr
+    assert not (tmp_path / "board").exists()
