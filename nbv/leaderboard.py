@@ -10,7 +10,8 @@ Only the (object, init) episodes that every entry finished, to the same budget, 
 line: runs of another dataset, split or budget (config.json), entries whose first views differ from
 random's (other seeds), a label given twice.
 
-Prints the ranking (mean over steps 2..budget of each policy's paired difference to random); writes into
+Prints the ranking (mean over steps 2..budget of each policy's paired difference to random in IoU, or
+with ``--metric psnr`` in a 2D model's PSNR); writes into
 DIR (replaced whole, written aside first): ``leaderboard.md`` (the ranking with mean IoU, the difference
 to random with its paired bootstrap 95% interval over objects at each step, the share of the
 random-to-oracle gap closed when an entry holds ``oracle``, seconds per decision and where each policy's
@@ -118,10 +119,12 @@ def pooled_rows(entries: list[tuple[Entry, list[dict]]]) -> tuple[list[dict], in
     return kept, len(episodes), len(done["random"]) - len(episodes)
 
 
-def ranking(summary: dict, budget: int) -> list[dict]:
-    """Per label: mean IoU, the difference to random with its interval, and the gap share at each step
-    2..budget, the mean difference over those steps (the rank key, best first) and seconds per decision."""
-    pols, vs = summary["policies"], summary["vs_random"]
+def ranking(summary: dict, budget: int, metric: str = "iou") -> list[dict]:
+    """Per label: the mean ``metric`` (iou, or psnr for 2D runs), the difference to random with its interval,
+    and the gap share at each step 2..budget, the mean difference over those steps (the rank key, best first)
+    and seconds per decision. The row keys say ``iou_*`` whichever the metric."""
+    pols, vs = summary["policies"], summary["vs_random" if metric == "iou" else f"vs_random_{metric}"]
+    m = metric
     steps = [str(s) for s in range(2, budget + 1)]
     out = []
     for label, per_step in pols.items():
@@ -130,10 +133,10 @@ def ranking(summary: dict, budget: int) -> list[dict]:
             d = vs.get(label, {}).get(s, {"diff_mean": 0.0, "ci_low": 0.0, "ci_high": 0.0})
             gap = float("nan")
             if "oracle" in pols:
-                span = pols["oracle"][s]["iou_mean"] - pols["random"][s]["iou_mean"]
+                span = pols["oracle"][s][f"{m}_mean"] - pols["random"][s][f"{m}_mean"]
                 gap = d["diff_mean"] / span if span > 1e-9 else float("nan")
-            row["steps"][s] = {"iou_mean": per_step[s]["iou_mean"], "iou_worst": per_step[s]["iou_worst"],
-                               "iou_std": per_step[s]["iou_std"], "iou_fell": per_step[s]["iou_fell"],
+            row["steps"][s] = {"iou_mean": per_step[s][f"{m}_mean"], "iou_worst": per_step[s][f"{m}_worst"],
+                               "iou_std": per_step[s][f"{m}_std"], "iou_fell": per_step[s][f"{m}_fell"],
                                "diff_mean": d["diff_mean"], "ci_low": d["ci_low"], "ci_high": d["ci_high"],
                                "gap_closed": gap}
         row["mean_diff"] = float(np.mean([row["steps"][s]["diff_mean"] for s in steps]))
@@ -141,17 +144,20 @@ def ranking(summary: dict, budget: int) -> list[dict]:
     return sorted(out, key=lambda r: -r["mean_diff"])
 
 
-def markdown(board: list[dict], sources: dict[str, str], budget: int, episodes: int, objects: int) -> str:
+def markdown(board: list[dict], sources: dict[str, str], budget: int, episodes: int, objects: int,
+             metric: str = "iou") -> str:
     steps = [str(s) for s in range(2, budget + 1)]
+    name, digits = ("PSNR", 2) if metric == "psnr" else ("IoU", 4)
     has_gap = any(np.isfinite(r["steps"][s]["gap_closed"]) for r in board for s in steps)
-    head = ["rank", "policy"] + [f"IoU step {s}" for s in steps] + [f"minus random, step {s} [95% CI]" for s in steps]
+    head = ["rank", "policy"] + [f"{name} step {s}" for s in steps] + [f"minus random, step {s} [95% CI]" for s in steps]
     head += (["gap closed, steps " + "/".join(steps)] if has_gap else []) + ["s/decision", "rows from"]
     lines = [f"{episodes} episodes ({objects} objects) every policy finished, steps 1..{budget}; ranked by the mean "
              "difference to random over steps 2..%d (paired: the same first views and capture seeds)." % budget, "",
              "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for k, r in enumerate(board, start=1):
-        cells = [str(k), r["policy"]] + [f"{r['steps'][s]['iou_mean']:.4f}" for s in steps]
-        cells += [f"{r['steps'][s]['diff_mean']:+.4f} [{r['steps'][s]['ci_low']:+.4f}, {r['steps'][s]['ci_high']:+.4f}]"
+        cells = [str(k), r["policy"]] + [f"{r['steps'][s]['iou_mean']:.{digits}f}" for s in steps]
+        cells += [f"{r['steps'][s]['diff_mean']:+.{digits}f} [{r['steps'][s]['ci_low']:+.{digits}f}, "
+                  f"{r['steps'][s]['ci_high']:+.{digits}f}]"
                   if r["policy"] != "random" else "0" for s in steps]
         if has_gap:
             cells.append(" / ".join(f"{r['steps'][s]['gap_closed']:.0%}".replace("-0%", "0%") for s in steps)
@@ -161,18 +167,19 @@ def markdown(board: list[dict], sources: dict[str, str], budget: int, episodes: 
     return "\n".join(lines)
 
 
-def write_csv(board: list[dict], sources: dict[str, str], path: Path) -> None:
+def write_csv(board: list[dict], sources: dict[str, str], path: Path, metric: str = "iou") -> None:
     cols = ["policy", "rank", "step", "iou_mean", "iou_worst", "iou_std", "iou_fell", "diff_mean", "ci_low", "ci_high",
             "gap_closed", "seconds_per_decision", "source"]
+    header = [c.replace("iou_", f"{metric}_") for c in cols]
     with path.open("w", newline="") as f:
         w = csv.writer(f)
-        w.writerow(cols)
+        w.writerow(header)
         for k, r in enumerate(board, start=1):
             for s, v in r["steps"].items():
                 w.writerow([r["policy"], k, s] + [f"{v[c]:.6f}" for c in cols[3:11]] + [f"{r['seconds']:.3f}", sources[r["policy"]]])
 
 
-def build(entries_text: list[str], out: Path | None) -> str:
+def build(entries_text: list[str], out: Path | None, metric: str = "iou") -> str:
     """Check, pool, rank; write ``out`` (when given) aside and move it into place; the markdown table."""
     from nbv.report import plot, summarise_rows
     entries = [load_entry(t) for t in entries_text]
@@ -181,8 +188,10 @@ def build(entries_text: list[str], out: Path | None) -> str:
     summary, _, objects = summarise_rows(rows)
     budget = max(int(r["step"]) for r in rows)
     sources = {label: str(e.run) for e, _ in entries for label in e.policies.values()}
-    board = ranking(summary, budget)
-    table = markdown(board, sources, budget, episodes, len(objects))
+    if metric not in summary["metrics"]:
+        fail(f"the runs have no {metric} values (a 2D model's runs measure psnr)")
+    board = ranking(summary, budget, metric)
+    table = markdown(board, sources, budget, episodes, len(objects), metric)
     if left_out:
         table += f"\n\n({left_out} of random's episodes left out: not every policy finished them.)"
     if out is not None:
@@ -190,7 +199,7 @@ def build(entries_text: list[str], out: Path | None) -> str:
         shutil.rmtree(tmp, ignore_errors=True)
         tmp.mkdir(parents=True)
         (tmp / "leaderboard.md").write_text(table + "\n")
-        write_csv(board, sources, tmp / "leaderboard.csv")
+        write_csv(board, sources, tmp / "leaderboard.csv", metric)
         (tmp / "tables.txt").write_text(summary["tables"] + "\n")
         plot(tmp, summary, list(summary["policies"]), budget)
         shutil.rmtree(out, ignore_errors=True)
@@ -202,11 +211,12 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="python -m nbv.leaderboard", description=__doc__.splitlines()[0])
     p.add_argument("entries", nargs="+", metavar="RUN[:POLICY[=LABEL],...]",
                    help="an nbv.run folder, or some of its policies, optionally renamed")
+    p.add_argument("--metric", default="iou", choices=("iou", "psnr"), help="what ranks (psnr: 2D runs)")
     p.add_argument("--out", type=Path, help="folder for leaderboard.md/.csv, tables.txt and the plots (replaced)")
     args = p.parse_args(argv)
     if args.out is not None and args.out.exists() and not args.out.is_dir():
         fail(f"--out {args.out}: exists and is not a folder")
-    print(build(args.entries, args.out))
+    print(build(args.entries, args.out, args.metric))
     if args.out is not None:
         print(f"written to {args.out}")
     return 0

@@ -17,14 +17,15 @@ def base_iou(o: int, i: int, s: int) -> float:
     return 0.3 + 0.1 * s + 0.01 * o + 0.003 * i * (s % 2)
 
 
-def write_run(path, policies, objects=3, inits=2, budget=3, config=None, first_view=None, drop=()):
-    """An nbv.run folder: episodes.csv (IoU base_iou + OFFSET[policy] from step 2; the first view at
-    ``first_view(o, i)``, the same for every policy by default) and config.json."""
+def write_run(path, policies, objects=3, inits=2, budget=3, config=None, first_view=None, drop=(), psnr=False):
+    """An nbv.run folder: episodes.csv (IoU base_iou + OFFSET[policy] from step 2; with ``psnr`` a PSNR
+    column, 20 dB + 10 x IoU minus 20 x OFFSET: the reverse order; the first view at ``first_view(o, i)``,
+    the same for every policy by default) and config.json."""
     path.mkdir(parents=True)
     first_view = first_view or (lambda o, i: (0.8, 0.0, 0.0) if (o + i) % 2 else (0.0, 0.8, 0.0))
     with open(path / "episodes.csv", "w", newline="") as f:
         w = csv.writer(f)
-        w.writerow(COLUMNS)
+        w.writerow(COLUMNS + ["psnr"] * psnr)
         for p in policies:
             name = "candidate" if p == "scored" else p
             for o in range(objects):
@@ -34,7 +35,9 @@ def write_run(path, policies, objects=3, inits=2, budget=3, config=None, first_v
                             continue
                         iou = base_iou(o, i, s) + (OFFSET[p] if s > 1 else 0.0)
                         x, y, z = first_view(o, i) if s == 1 else (0.0, 0.0, 0.8)
-                        w.writerow([f"part{o:03d}", i, name, s, f"{iou:.6f}", 0.5 if s > 1 else 0.0, x, y, z])
+                        row = [f"part{o:03d}", i, name, s, f"{iou:.6f}", 0.5 if s > 1 else 0.0, x, y, z]
+                        dp = -20 * OFFSET[p] if s > 1 else 0.0
+                        w.writerow(row + [f"{20 + 10 * base_iou(o, i, s) + dp:.6f}"] * psnr)
     (path / "config.json").write_text(json.dumps(config or {"dataset_checksum": "abc", "split": "test", "budget": budget}))
     return path
 
@@ -68,6 +71,22 @@ def test_leaderboard_ranks_known_differences(tmp_path):
     for name in ("leaderboard.md", "tables.txt", "iou_vs_views.png", "improvement_over_random.png"):
         assert (out / name).stat().st_size > 0
     assert not (tmp_path / "board.tmp").exists()
+
+
+def test_leaderboard_ranks_2d_runs_by_psnr(tmp_path):
+    """--metric psnr ranks by a 2D run's PSNR (here the reverse of its IoU order); runs without PSNR are
+    refused in one line."""
+    a = write_run(tmp_path / "a", ["random", "candidate", "mine"], psnr=True)
+    r = run_module("nbv.leaderboard", str(a), "--metric", "psnr", "--out", str(tmp_path / "board"))
+    assert r.returncode == 0, r.stderr[-2000:]
+    rows = read_board(tmp_path / "board")
+    assert list(dict.fromkeys(x["policy"] for x in rows)) == ["mine", "random", "candidate"]
+    want = {"mine": 0.1, "random": 0.0, "candidate": -0.2}
+    assert all(abs(float(x["diff_mean"]) - want[x["policy"]]) < 2e-5 for x in rows) and "psnr_mean" in rows[0]
+    assert "PSNR step 2" in r.stdout
+    b = write_run(tmp_path / "b", ["random", "candidate"])
+    r = run_module("nbv.leaderboard", str(b), "--metric", "psnr")
+    assert r.returncode == 2 and r.stderr.strip().endswith("the runs have no psnr values (a 2D model's runs measure psnr)")
 
 
 def test_leaderboard_equals_nbv_compare_on_the_committed_runs(tmp_path):
