@@ -9,6 +9,10 @@ from __future__ import annotations
 
 import os
 import re
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:       # annotations only: torch is imported where it is used, so --help stays fast
+    import torch
 
 DEVICE_HELP = ("auto (a GPU when torch sees one, else the CPU), cpu, cuda or cuda:N; under torchrun each "
                "process takes the GPU of its LOCAL_RANK")

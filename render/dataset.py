@@ -30,7 +30,7 @@ import torch
 from render import camera
 from render.capture import CaptureConfig, Capturer, linear_to_srgb8
 from render.imageio import read_exr, read_png, write_exr, write_png
-from render.meshes import MeshRejected, load_mesh, make_watertight, normalise
+from render.meshes import load_mesh, make_watertight, normalise
 from render.occupancy import occupancy_grid, save_occupancy, load_occupancy
 from render.shapes import make_part
 

@@ -155,7 +155,7 @@ def _scalar(x) -> float:
 def finite_difference(renderer: PoseRenderer, loss_fn: Callable, position=None, eps: float = 0.01,
                       spp: int = 256, seed: int = 0) -> np.ndarray:
     """(3,) central finite differences of the same loss (same seed on both sides)."""
-    dr, mi = renderer.dr, renderer.mi
+    mi = renderer.mi
     position = renderer.p_ref if position is None else np.asarray(position, dtype=np.float64)
     grad = np.zeros(3)
     for k in range(3):

@@ -106,7 +106,6 @@ def test_rgb_with_fewer_samples_per_pixel_is_a_noisier_image_of_the_same_scene(o
     """Capturer.rgb(spp=s) (bench_oracle's cheap screen captures): the config's spp by default, the
     same expectation with fewer samples (more noise, not another image), and spp < 1 refused."""
     import torch
-    from dataclasses import replace
     from render import camera
     from render.capture import CaptureConfig, Capturer
     c2w = camera.look_at(torch.tensor([0.45, -0.5, 0.4], dtype=torch.float64)).numpy()

@@ -3,7 +3,6 @@ differences are known, the committed runs against nbv.compare, and every refusal
 import csv
 import json
 
-import numpy as np
 import pytest
 
 from conftest import ROOT, run_module
