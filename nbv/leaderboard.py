@@ -167,6 +167,23 @@ def markdown(board: list[dict], sources: dict[str, str], budget: int, episodes: 
     return "\n".join(lines)
 
 
+def provenance(config: dict) -> str:
+    """What a run's policies drove and with which settings, from its config.json (one line)."""
+    if not config:
+        return "no config.json"
+    field = (config.get("field") or {}).get("field", "model") if isinstance(config.get("field"), dict) else "model"
+    if field == "model":
+        sha = config.get("checkpoint_sha256") or ""
+        what = f"network {config.get('checkpoint')} ({sha[:12]})" if config.get("checkpoint") else "network"
+    else:
+        target = config["field"].get("target")
+        what = f"field {field}" + (f" ({target}:{config['field'].get('function')})" if target else "")
+    extra = [f"preset {config['preset']}"] if config.get("preset") else []
+    if config.get("scorer_file"):
+        extra.append(f"scorer {config['scorer_file']} ({config.get('scorer')})")
+    return ", ".join([what] + extra)
+
+
 def write_csv(board: list[dict], sources: dict[str, str], path: Path, metric: str = "iou") -> None:
     cols = ["policy", "rank", "step", "iou_mean", "iou_worst", "iou_std", "iou_fell", "diff_mean", "ci_low", "ci_high",
             "gap_closed", "seconds_per_decision", "source"]
@@ -194,6 +211,7 @@ def build(entries_text: list[str], out: Path | None, metric: str = "iou") -> str
     table = markdown(board, sources, budget, episodes, len(objects), metric)
     if left_out:
         table += f"\n\n({left_out} of random's episodes left out: not every policy finished them.)"
+    table += "\n\n" + "\n".join(f"- {e.run}: {provenance(e.config)}" for e, _ in entries)
     if out is not None:
         tmp = out.with_name(out.name + ".tmp")
         shutil.rmtree(tmp, ignore_errors=True)

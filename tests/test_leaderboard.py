@@ -70,6 +70,17 @@ def test_leaderboard_ranks_known_differences(tmp_path):
     for name in ("leaderboard.md", "tables.txt", "iou_vs_views.png", "improvement_over_random.png"):
         assert (out / name).stat().st_size > 0
     assert not (tmp_path / "board.tmp").exists()
+    assert f"- {a}: network" in r.stdout and f"- {b}: network" in r.stdout
+
+
+def test_leaderboard_names_what_each_run_drove():
+    from nbv.leaderboard import provenance
+    assert provenance({"field": {"field": "visual-hull", "target": None}, "preset": "paper-3d"}) == \
+        "field visual-hull, preset paper-3d"
+    assert provenance({"field": {"field": "mine", "target": "/x/f.py", "function": "ball"}}) == "field mine (/x/f.py:ball)"
+    assert provenance({"field": None, "checkpoint": "c.pt", "checkpoint_sha256": "0123456789abcdef", "preset": "tuned-3d",
+                       "scorer_file": "s.json", "scorer": "ff"}) == "network c.pt (0123456789ab), preset tuned-3d, scorer s.json (ff)"
+    assert provenance({}) == "no config.json"
 
 
 def test_leaderboard_ranks_2d_runs_by_psnr(tmp_path):
