@@ -7,8 +7,9 @@ them, optionally renamed (two runs' ``candidate`` with and without a scorer need
 entry must hold ``random``, the reference.
 
 Only the (object, init) episodes that every entry finished, to the same budget, are used. Refused in one
-line: runs of another dataset, split or budget (config.json), entries whose first views differ from
-random's (other seeds), a label given twice.
+line: runs of another split or budget (config.json), entries whose first views differ from random's (other
+seeds), entries of the same reconstruction whose first views' IoU differ (other objects under the same ids),
+a label given twice. Dataset checksums may differ (the same dataset rebuilt on another CPU): noted.
 
 Prints the ranking (mean over steps 2..budget of each policy's paired difference to random in IoU, or
 with ``--metric psnr`` in a 2D model's PSNR); writes into
@@ -32,8 +33,15 @@ import numpy as np
 
 from render.cli import fail
 
-CONFIG_KEYS = ("dataset_checksum", "split", "budget")
-"""config.json keys every entry must agree on."""
+CONFIG_KEYS = ("split", "budget")
+"""config.json keys every entry must agree on. The dataset checksum may differ: the same dataset built on
+another CPU differs bit-wise (Dr.Jit compiles for the CPU it runs on); entries of the same reconstruction
+are checked to agree on their first views' IoU instead."""
+
+SAME_OBJECTS_IOU = 0.01
+"""Largest mean |step-1 IoU difference| of two entries with the same reconstruction on the same first views
+that still counts as the same objects. Measured: 1.9e-3 between the Intel Xeon's and the AMD EPYC's renders
+of the default dataset (session 29 against session 14, docs/RESULTS.md); other objects differ by tenths."""
 
 
 @dataclass
@@ -83,6 +91,44 @@ def check_configs(entries: list[Entry]) -> None:
             if e.config and first.config.get(key) != e.config.get(key):
                 fail(f"{e.run}: {key} {e.config.get(key)!r} differs from {first.run}'s {first.config.get(key)!r} "
                      "(a leaderboard pairs runs of one dataset, split and budget)")
+
+
+def reconstruction(config: dict) -> tuple:
+    """What an entry's policies drove, as a key: entries with equal keys must give equal first-view IoUs."""
+    field = config.get("field") if isinstance(config.get("field"), dict) else None
+    if field is not None:
+        return ("field", field.get("field"), field.get("sha256"))
+    return ("network", config.get("checkpoint_sha256"), config.get("device", "cpu"))
+
+
+def check_same_objects(entries: list[Entry], rows: list[dict]) -> str:
+    """Entries of the same reconstruction (config.json) must give the same step-1 IoU on the episodes they
+    share, or their objects differ under the same ids (another generated set); refused in one line. Returns
+    a note when the dataset checksums differ (else "")."""
+    first_iou, spread = {}, []
+    for r in rows:
+        if int(r["step"]) == 1:
+            first_iou.setdefault(r["source"], {})[(r["object"], r["init"])] = float(r["iou"])
+    configured = [e for e in entries if e.config]
+    for k, a in enumerate(configured):
+        for b in configured[k + 1:]:
+            if reconstruction(a.config) != reconstruction(b.config):
+                continue
+            ia, ib = first_iou.get(str(a.run), {}), first_iou.get(str(b.run), {})
+            shared = set(ia) & set(ib)
+            d = np.array([abs(ia[e] - ib[e]) for e in shared])
+            if len(d) and d.mean() > SAME_OBJECTS_IOU:
+                fail(f"{b.run}: its first views' IoU differs from {a.run}'s by {d.mean():.4f} on average with the same "
+                     "reconstruction: not the same objects (another dataset under the same ids?)")
+            spread += list(d)
+    sums = {e.config.get("dataset_checksum") for e in configured} - {None}
+    if len(sums) > 1:
+        checked = (f"the same objects by their first views' IoU, mean |difference| {np.mean(spread):.1e}, largest "
+                   f"{np.max(spread):.1e}: render noise the pairing carries" if spread else "not checked: no two entries "
+                   "of the same reconstruction")
+        return ("datasets differ bit-wise (checksums " + ", ".join(sorted(x[:12] for x in sums)) + ", as another CPU's "
+                f"rebuild does); {checked}")
+    return ""
 
 
 def pooled_rows(entries: list[tuple[Entry, list[dict]]]) -> tuple[list[dict], int, int]:
@@ -202,6 +248,7 @@ def build(entries_text: list[str], out: Path | None, metric: str = "iou") -> str
     entries = [load_entry(t) for t in entries_text]
     check_configs([e for e, _ in entries])
     rows, episodes, left_out = pooled_rows(entries)
+    note = check_same_objects([e for e, _ in entries], rows)
     summary, _, objects = summarise_rows(rows)
     budget = max(int(r["step"]) for r in rows)
     sources = {label: str(e.run) for e, _ in entries for label in e.policies.values()}
@@ -211,6 +258,8 @@ def build(entries_text: list[str], out: Path | None, metric: str = "iou") -> str
     table = markdown(board, sources, budget, episodes, len(objects), metric)
     if left_out:
         table += f"\n\n({left_out} of random's episodes left out: not every policy finished them.)"
+    if note:
+        table += f"\n\n({note}.)"
     table += "\n\n" + "\n".join(f"- {e.run}: {provenance(e.config)}" for e, _ in entries)
     if out is not None:
         tmp = out.with_name(out.name + ".tmp")

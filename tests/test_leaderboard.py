@@ -16,10 +16,11 @@ def base_iou(o: int, i: int, s: int) -> float:
     return 0.3 + 0.1 * s + 0.01 * o + 0.003 * i * (s % 2)
 
 
-def write_run(path, policies, objects=3, inits=2, budget=3, config=None, first_view=None, drop=(), psnr=False):
+def write_run(path, policies, objects=3, inits=2, budget=3, config=None, first_view=None, drop=(), psnr=False,
+              first_iou=lambda o, i: 0.0):
     """An nbv.run folder: episodes.csv (IoU base_iou + OFFSET[policy] from step 2; with ``psnr`` a PSNR
     column, 20 dB + 10 x IoU minus 20 x OFFSET: the reverse order; the first view at ``first_view(o, i)``,
-    the same for every policy by default) and config.json."""
+    the same for every policy by default, its IoU shifted by ``first_iou(o, i)``) and config.json."""
     path.mkdir(parents=True)
     first_view = first_view or (lambda o, i: (0.8, 0.0, 0.0) if (o + i) % 2 else (0.0, 0.8, 0.0))
     with open(path / "episodes.csv", "w", newline="") as f:
@@ -32,7 +33,7 @@ def write_run(path, policies, objects=3, inits=2, budget=3, config=None, first_v
                     for s in range(1, budget + 1):
                         if (p, o, i, s) in drop:
                             continue
-                        iou = base_iou(o, i, s) + (OFFSET[p] if s > 1 else 0.0)
+                        iou = base_iou(o, i, s) + (OFFSET[p] if s > 1 else first_iou(o, i))
                         x, y, z = first_view(o, i) if s == 1 else (0.0, 0.0, 0.8)
                         row = [f"part{o:03d}", i, name, s, f"{iou:.6f}", 0.5 if s > 1 else 0.0, x, y, z]
                         dp = -20 * OFFSET[p] if s > 1 else 0.0
@@ -71,6 +72,17 @@ def test_leaderboard_ranks_known_differences(tmp_path):
         assert (out / name).stat().st_size > 0
     assert not (tmp_path / "board.tmp").exists()
     assert f"- {a}: network" in r.stdout and f"- {b}: network" in r.stdout
+
+
+def test_leaderboard_pairs_a_rebuild_on_another_cpu(tmp_path):
+    """A run on the same dataset rebuilt on another CPU (another checksum, first-view IoUs a little apart)
+    pairs, with a note saying so; its render noise is in the differences."""
+    a = write_run(tmp_path / "a", ["random", "candidate"])
+    b = write_run(tmp_path / "b", ["mine"], first_iou=lambda o, i: 0.002 * (-1) ** (o + i),
+                  config={"dataset_checksum": "xyz", "split": "test", "budget": 3})
+    r = run_module("nbv.leaderboard", str(a), str(b))
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert "datasets differ bit-wise (checksums abc, xyz" in r.stdout and "mean |difference| 2.0e-03" in r.stdout
 
 
 def test_leaderboard_names_what_each_run_drove():
@@ -122,6 +134,7 @@ def test_leaderboard_equals_nbv_compare_on_the_committed_runs(tmp_path):
     ("no-random", "no entry holds a policy named random"),
     ("first-view", "policy mine's first view differs from random's in 2 of 6 episodes"),
     ("split", "split 'val' differs"),
+    ("other-objects", "first views' IoU differs from"),
     ("unknown", "no policy nope (it holds candidate)"),
     ("not-a-run", "no episodes.csv"),
 ])
@@ -131,6 +144,8 @@ def test_leaderboard_refuses_in_one_line(tmp_path, case, needle):
          "no-random": lambda: write_run(tmp_path / "b", ["mine"]),
          "first-view": lambda: write_run(tmp_path / "b", ["mine"], first_view=lambda o, i: (0.0, 0.0, -0.8) if o % 2
                                           else ((0.8, 0.0, 0.0) if (o + i) % 2 else (0.0, 0.8, 0.0))),
+         "other-objects": lambda: write_run(tmp_path / "b", ["mine"], first_iou=lambda o, i: 0.1 * (o + 1),
+                                            config={"dataset_checksum": "xyz", "split": "test", "budget": 3}),
          "split": lambda: write_run(tmp_path / "b", ["mine"], config={"dataset_checksum": "abc", "split": "val", "budget": 3}),
          "unknown": lambda: write_run(tmp_path / "b", ["scored"]),
          "not-a-run": lambda: (tmp_path / "b").mkdir() or tmp_path / "b"}[case]()
