@@ -810,6 +810,12 @@ for s in "${steps[@]}"; do
       python3 -m nbv.leaderboard docs/results/nbv-default-s29 docs/results/nbv-scorer-var-along-s33:candidate=candidate+scorer \
         docs/results/nbv-visible-entropy-s35 docs/results/nbv-coverage-gain-s36 --out docs/results/leaderboard-s36 \
         > results/logs/leaderboard-s36.txt 2>&1 ;;
+    leaderboard2d-s36)  # the 2D checkpoint's policies on the test split (sessions 15, 16 and the shipped 2D scorer, session 22's both.json), by PSNR and IoU
+      for m in psnr iou; do
+        python3 -m nbv.leaderboard docs/results/nbv2d-20x10-s15 docs/results/nbv2d-even-odd-s16 \
+          docs/results/nbv2d-scorer-both-s22:candidate=candidate+scorer --metric $m --out docs/results/leaderboard2d-$m-s36 \
+          > results/logs/leaderboard2d-$m-s36.txt 2>&1
+      done ;;
     nbv-hull-s35)  # the visual hull instead of the network (--field visual-hull): five policies on the test split, then the
       # network's run of the same seeds (session 29: random, even and odd acquire the very same views) against it
       python3 -m nbv.run --field visual-hull --policies candidate,random,even,odd,oracle --out results/nbv-hull-s35 \
