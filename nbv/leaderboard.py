@@ -98,7 +98,7 @@ def reconstruction(config: dict) -> tuple:
     field = config.get("field") if isinstance(config.get("field"), dict) else None
     if field is not None:
         return ("field", field.get("field"), field.get("sha256"))
-    return ("network", config.get("checkpoint_sha256"), config.get("device", "cpu"))
+    return ("network", config.get("checkpoint_sha256"), config.get("device") or "cpu")   # None: runs before --device
 
 
 def check_same_objects(entries: list[Entry], rows: list[dict]) -> str:
