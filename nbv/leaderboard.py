@@ -11,6 +11,9 @@ line: runs of another split or budget (config.json), entries whose first views d
 seeds), entries of the same reconstruction whose first views' IoU differ (other objects under the same ids),
 a label given twice. Dataset checksums may differ (the same dataset rebuilt on another CPU): noted.
 
+``--published 3d`` (or ``2d``) adds the committed test-split runs of the shipped checkpoints, so
+``python -m nbv.leaderboard results/my-run --published 3d`` says where a new policy stands.
+
 Prints the ranking (mean over steps 2..budget of each policy's paired difference to random in IoU, or
 with ``--metric psnr`` in a 2D model's PSNR); writes into
 DIR (replaced whole, written aside first): ``leaderboard.md`` (the ranking with mean IoU, the difference
@@ -42,6 +45,15 @@ SAME_OBJECTS_IOU = 0.01
 """Largest mean |step-1 IoU difference| of two entries with the same reconstruction on the same first views
 that still counts as the same objects. Measured: 1.9e-3 between the Intel Xeon's and the AMD EPYC's renders
 of the default dataset (session 29 against session 14, docs/RESULTS.md); other objects differ by tenths."""
+
+
+PUBLISHED = {
+    "3d": ("docs/results/nbv-default-s29", "docs/results/nbv-scorer-var-along-s33:candidate=candidate+scorer",
+           "docs/results/nbv-visible-entropy-s35", "docs/results/nbv-coverage-gain-s36"),
+    "2d": ("docs/results/nbv2d-20x10-s15", "docs/results/nbv2d-even-odd-s16",
+           "docs/results/nbv2d-scorer-both-s22:candidate=candidate+scorer"),
+}
+"""``--published``: the committed test-split runs of the shipped 3D and 2D checkpoints (docs/RESULTS.md)."""
 
 
 @dataclass
@@ -242,10 +254,27 @@ def write_csv(board: list[dict], sources: dict[str, str], path: Path, metric: st
                 w.writerow([r["policy"], k, s] + [f"{v[c]:.6f}" for c in cols[3:11]] + [f"{r['seconds']:.3f}", sources[r["policy"]]])
 
 
-def build(entries_text: list[str], out: Path | None, metric: str = "iou") -> str:
+def published_entries(which: str, taken: set[str]) -> list[tuple[Entry, list[dict]]]:
+    """:data:`PUBLISHED` runs of ``which``, without the labels in ``taken`` (the user's own run of a
+    policy, random included, stands for it); entries left with no label are dropped."""
+    from render.cli import shipped_path
+    out = []
+    for text in PUBLISHED[which]:
+        run, chosen = parse_entry(text)
+        entry, rows = load_entry(str(shipped_path(str(run))) + (":" + ",".join(f"{p}={q}" for p, q in chosen.items())
+                                                               if chosen else ""))
+        keep = {p: q for p, q in entry.policies.items() if q not in taken}
+        if keep:
+            out.append((Entry(entry.run, keep, entry.config), [r for r in rows if r["policy"] in keep.values()]))
+    return out
+
+
+def build(entries_text: list[str], out: Path | None, metric: str = "iou", published: str | None = None) -> str:
     """Check, pool, rank; write ``out`` (when given) aside and move it into place; the markdown table."""
     from nbv.report import plot, summarise_rows
     entries = [load_entry(t) for t in entries_text]
+    if published:
+        entries += published_entries(published, {q for e, _ in entries for q in e.policies.values()})
     check_configs([e for e, _ in entries])
     rows, episodes, left_out = pooled_rows(entries)
     note = check_same_objects([e for e, _ in entries], rows)
@@ -276,14 +305,19 @@ def build(entries_text: list[str], out: Path | None, metric: str = "iou") -> str
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="python -m nbv.leaderboard", description=__doc__.splitlines()[0])
-    p.add_argument("entries", nargs="+", metavar="RUN[:POLICY[=LABEL],...]",
+    p.add_argument("entries", nargs="*", metavar="RUN[:POLICY[=LABEL],...]",
                    help="an nbv.run folder, or some of its policies, optionally renamed")
+    p.add_argument("--published", choices=sorted(PUBLISHED),
+                   help="add the committed test-split runs of the shipped 3d or 2d checkpoint (a policy you ran "
+                        "yourself, random too, stands for theirs)")
     p.add_argument("--metric", default="iou", choices=("iou", "psnr"), help="what ranks (psnr: 2D runs)")
     p.add_argument("--out", type=Path, help="folder for leaderboard.md/.csv, tables.txt and the plots (replaced)")
     args = p.parse_args(argv)
+    if not args.entries and not args.published:
+        fail("no run given (RUN[:POLICY[=LABEL],...] ..., or --published 3d|2d)")
     if args.out is not None and args.out.exists() and not args.out.is_dir():
         fail(f"--out {args.out}: exists and is not a folder")
-    print(build(args.entries, args.out, args.metric))
+    print(build(args.entries, args.out, args.metric, args.published))
     if args.out is not None:
         print(f"written to {args.out}")
     return 0

@@ -2,6 +2,7 @@
 differences are known, the committed runs against nbv.compare, and every refusal)."""
 import csv
 import json
+import shutil
 
 import pytest
 
@@ -114,6 +115,41 @@ def test_leaderboard_ranks_2d_runs_by_psnr(tmp_path):
     assert r.returncode == 2 and r.stderr.strip().endswith("the runs have no psnr values (a 2D model's runs measure psnr)")
 
 
+def test_leaderboard_published_runs_around_ones_own(tmp_path):
+    """--published 3d adds the committed runs around one's own: a run holding session 36's coverage_gain rows
+    of inits 0 and 1 as policy 'mine' ranks on those 40 episodes, with exactly coverage_gain's numbers; a
+    policy one ran oneself (here random) replaces the published one."""
+    src = ROOT / "docs/results/nbv-coverage-gain-s36"
+    run = tmp_path / "mine"
+    run.mkdir()
+    shutil.copy(src / "config.json", run / "config.json")
+    with open(src / "episodes.csv", newline="") as f:
+        rows = [r for r in csv.DictReader(f) if r["init"] in ("0", "1")]
+    with open(run / "episodes.csv", "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(dict(r, policy="mine") for r in rows)
+    r = run_module("nbv.leaderboard", str(run), "--published", "3d", "--out", str(tmp_path / "b"))
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert "40 episodes (20 objects)" in r.stdout
+    board = {(x["policy"], x["step"]): x for x in read_board(tmp_path / "b")}
+    assert {p for p, _ in board} == {"mine", "coverage_gain", "random", "candidate", "gradient", "even", "odd", "oracle",
+                                     "candidate+scorer", "visible_entropy"}
+    for step in "2345":
+        assert board[("mine", step)]["diff_mean"] == board[("coverage_gain", step)]["diff_mean"]
+        assert board[("mine", step)]["ci_low"] == board[("coverage_gain", step)]["ci_low"]
+    own_random = tmp_path / "random"
+    shutil.copytree(run, own_random)
+    text = (own_random / "episodes.csv").read_text().replace(",mine,", ",random,")
+    (own_random / "episodes.csv").write_text(text)
+    r = run_module("nbv.leaderboard", str(own_random), "--published", "3d")
+    assert r.returncode == 0, r.stderr[-2000:]
+    line = next(x for x in r.stdout.splitlines() if x.startswith("| ") and "| coverage_gain |" in x)
+    cells = [c.strip() for c in line.split("|")]
+    assert cells[7:11] == ["+0.0000 [+0.0000, +0.0000]"] * 4      # against its own rows: the published random is out
+    assert cells[-2].endswith("nbv-coverage-gain-s36")
+
+
 def test_leaderboard_equals_nbv_compare_on_the_committed_runs(tmp_path):
     """On the committed test-split runs (session 29's six policies, session 36's coverage_gain), the
     leaderboard's paired differences to random are nbv.compare's, which pairs rows by key instead of
@@ -157,3 +193,8 @@ def test_leaderboard_refuses_in_one_line(tmp_path, case, needle):
     assert r.returncode == 2 and "Traceback" not in r.stderr, r.stderr[-2000:]
     assert len(r.stderr.strip().splitlines()) == 1 and needle in r.stderr, r.stderr
     assert not (tmp_path / "board").exists()
+
+
+def test_leaderboard_without_runs_says_so():
+    r = run_module("nbv.leaderboard")
+    assert r.returncode == 2 and r.stderr.strip() == "error: no run given (RUN[:POLICY[=LABEL],...] ..., or --published 3d|2d)"
