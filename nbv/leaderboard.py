@@ -86,6 +86,8 @@ def load_entry(text: str) -> tuple[Entry, list[dict]]:
     except ValueError as exc:
         fail(f"{run / 'config.json'}: not JSON ({exc})")
     rows = load_rows(run)
+    if not rows:
+        fail(f"{run / 'episodes.csv'}: no episodes yet")
     present = list(dict.fromkeys(r["policy"] for r in rows))
     missing = [p for p in chosen if p not in present]
     if missing:

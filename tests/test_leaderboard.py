@@ -176,6 +176,7 @@ def test_leaderboard_equals_nbv_compare_on_the_committed_runs(tmp_path):
     ("other-objects", "first views' IoU differs from"),
     ("unknown", "no policy nope (it holds candidate)"),
     ("not-a-run", "no episodes.csv"),
+    ("empty", "episodes.csv: no episodes yet"),
 ])
 def test_leaderboard_refuses_in_one_line(tmp_path, case, needle):
     a = write_run(tmp_path / "a", ["random", "candidate"])
@@ -187,7 +188,8 @@ def test_leaderboard_refuses_in_one_line(tmp_path, case, needle):
                                             config={"dataset_checksum": "xyz", "split": "test", "budget": 3}),
          "split": lambda: write_run(tmp_path / "b", ["mine"], config={"dataset_checksum": "abc", "split": "val", "budget": 3}),
          "unknown": lambda: write_run(tmp_path / "b", ["scored"]),
-         "not-a-run": lambda: (tmp_path / "b").mkdir() or tmp_path / "b"}[case]()
+         "not-a-run": lambda: (tmp_path / "b").mkdir() or tmp_path / "b",
+         "empty": lambda: write_run(tmp_path / "b", [])}[case]()
     entries = {"no-random": [f"{b}"], "unknown": [str(a), f"{b}:nope"]}.get(case, [str(a), str(b)])
     r = run_module("nbv.leaderboard", *entries, "--out", str(tmp_path / "board"))
     assert r.returncode == 2 and "Traceback" not in r.stderr, r.stderr[-2000:]
