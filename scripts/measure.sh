@@ -806,10 +806,9 @@ for s in "${steps[@]}"; do
     nbv-coverage-gain-s36)  # examples/policies.py's coverage_gain (surface no acquired view sees, as coverage planners score
       # views) on the test split, paired with session 29's random, candidate (tuned-3d), even and odd rows
       example_policy_vs_s29 coverage_gain nbv-coverage-gain-s36 ;;
-    nbv-example-baselines-s36)  # examples/policies.py's max_entropy (the paper's uncertainty without its silhouette and depth
-      # terms) and opposite (the pool's view most opposite the acquired ones) on the test split, against session 29's rows
-      example_policy_vs_s29 max_entropy nbv-max-entropy-s36
-      example_policy_vs_s29 opposite nbv-opposite-s36 ;;
+    nbv-max-entropy-s36)  # examples/policies.py's max_entropy (the mean occupancy entropy along the view's rays: the paper's
+      # uncertainty without its silhouette and depth terms) on the test split, against session 29's rows
+      example_policy_vs_s29 max_entropy nbv-max-entropy-s36 ;;
     leaderboard-s36)  # every policy measured on the default test split with the shipped checkpoint, one ranked table
       python3 -m nbv.leaderboard docs/results/nbv-default-s29 docs/results/nbv-scorer-var-along-s33:candidate=candidate+scorer \
         docs/results/nbv-visible-entropy-s35 docs/results/nbv-coverage-gain-s36 --out docs/results/leaderboard-s36 \
