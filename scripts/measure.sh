@@ -809,6 +809,9 @@ for s in "${steps[@]}"; do
     nbv-max-entropy-s36)  # examples/policies.py's max_entropy (the mean occupancy entropy along the view's rays: the paper's
       # uncertainty without its silhouette and depth terms) on the test split, against session 29's rows
       example_policy_vs_s29 max_entropy nbv-max-entropy-s36 ;;
+    nbv-opposite-s36)  # examples/policies.py's opposite (the pool's view most opposite the acquired views' mean direction,
+      # ignoring the reconstruction) on the test split, against session 29's rows
+      example_policy_vs_s29 opposite nbv-opposite-s36 ;;
     leaderboard-s36)  # every policy measured on the default test split with the shipped checkpoint, one ranked table
       python3 -m nbv.leaderboard docs/results/nbv-default-s29 docs/results/nbv-scorer-var-along-s33:candidate=candidate+scorer \
         docs/results/nbv-visible-entropy-s35 docs/results/nbv-coverage-gain-s36 docs/results/nbv-max-entropy-s36 \
