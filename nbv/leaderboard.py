@@ -49,7 +49,8 @@ of the default dataset (session 29 against session 14, docs/RESULTS.md); other o
 
 PUBLISHED = {
     "3d": ("docs/results/nbv-default-s29", "docs/results/nbv-scorer-var-along-s33:candidate=candidate+scorer",
-           "docs/results/nbv-visible-entropy-s35", "docs/results/nbv-coverage-gain-s36", "docs/results/nbv-max-entropy-s36"),
+           "docs/results/nbv-visible-entropy-s35", "docs/results/nbv-coverage-gain-s36", "docs/results/nbv-max-entropy-s36",
+           "docs/results/nbv-opposite-s36"),
     "2d": ("docs/results/nbv2d-20x10-s15", "docs/results/nbv2d-even-odd-s16",
            "docs/results/nbv2d-scorer-both-s22:candidate=candidate+scorer"),
 }

@@ -815,7 +815,7 @@ for s in "${steps[@]}"; do
     leaderboard-s36)  # every policy measured on the default test split with the shipped checkpoint, one ranked table
       python3 -m nbv.leaderboard docs/results/nbv-default-s29 docs/results/nbv-scorer-var-along-s33:candidate=candidate+scorer \
         docs/results/nbv-visible-entropy-s35 docs/results/nbv-coverage-gain-s36 docs/results/nbv-max-entropy-s36 \
-        --out docs/results/leaderboard-s36 \
+        docs/results/nbv-opposite-s36 --out docs/results/leaderboard-s36 \
         > results/logs/leaderboard-s36.txt 2>&1 ;;
     leaderboard2d-s36)  # the 2D checkpoint's policies on the test split (sessions 15, 16 and the shipped 2D scorer, session 22's both.json), by PSNR and IoU
       for m in psnr iou; do

@@ -134,7 +134,7 @@ def test_leaderboard_published_runs_around_ones_own(tmp_path):
     assert "40 episodes (20 objects)" in r.stdout
     board = {(x["policy"], x["step"]): x for x in read_board(tmp_path / "b")}
     assert {p for p, _ in board} == {"mine", "coverage_gain", "random", "candidate", "gradient", "even", "odd", "oracle",
-                                     "candidate+scorer", "visible_entropy", "max_entropy"}
+                                     "candidate+scorer", "visible_entropy", "max_entropy", "opposite"}
     for step in "2345":
         assert board[("mine", step)]["diff_mean"] == board[("coverage_gain", step)]["diff_mean"]
         assert board[("mine", step)]["ci_low"] == board[("coverage_gain", step)]["ci_low"]
