@@ -77,9 +77,14 @@ def parse_entry(text: str) -> tuple[Path, dict[str, str]]:
 
 
 def load_entry(text: str) -> tuple[Entry, list[dict]]:
-    """The entry and its rows (policy renamed to its label, ``source`` added)."""
+    """The entry ``RUN[:POLICY[=LABEL],...]`` and its rows (see :func:`load_run`)."""
+    return load_run(*parse_entry(text))
+
+
+def load_run(run: Path, chosen: dict[str, str]) -> tuple[Entry, list[dict]]:
+    """The entry of ``run``'s policies ``chosen`` ({policy: label}; empty: all, unrenamed) and their rows
+    (policy renamed to its label, ``source`` added)."""
     from nbv.report import load_rows
-    run, chosen = parse_entry(text)
     if not (run / "episodes.csv").is_file():
         fail(f"{run}: no episodes.csv (not an nbv.run folder)")
     try:
@@ -92,7 +97,7 @@ def load_entry(text: str) -> tuple[Entry, list[dict]]:
     present = list(dict.fromkeys(r["policy"] for r in rows))
     missing = [p for p in chosen if p not in present]
     if missing:
-        fail(f"{run}: no policy {', '.join(missing)} (it holds {', '.join(present) or 'none'})")
+        fail(f"{run}: no policy {', '.join(missing)} (it holds {', '.join(present)})")
     labels = chosen or {p: p for p in present}
     out = [dict(r, policy=labels[r["policy"]], source=str(run)) for r in rows if r["policy"] in labels]
     return Entry(run, labels, config), out
@@ -108,9 +113,14 @@ def check_configs(entries: list[Entry]) -> None:
                      "(a leaderboard pairs runs of one dataset, split and budget)")
 
 
+def field_record(config: dict) -> dict | None:
+    """config.json's ``field`` of a run with ``--field`` (nbv.user_field's record); None for the network."""
+    return config.get("field") if isinstance(config.get("field"), dict) else None
+
+
 def reconstruction(config: dict) -> tuple:
     """What an entry's policies drove, as a key: entries with equal keys must give equal first-view IoUs."""
-    field = config.get("field") if isinstance(config.get("field"), dict) else None
+    field = field_record(config)
     if field is not None:
         return ("field", field.get("field"), field.get("sha256"))
     return ("network", config.get("checkpoint_sha256"), config.get("device") or "cpu")   # None: runs before --device
@@ -232,13 +242,13 @@ def provenance(config: dict) -> str:
     """What a run's policies drove and with which settings, from its config.json (one line)."""
     if not config:
         return "no config.json"
-    field = (config.get("field") or {}).get("field", "model") if isinstance(config.get("field"), dict) else "model"
-    if field == "model":
+    field = field_record(config)
+    if field is None or field.get("field") == "model":
         sha = config.get("checkpoint_sha256") or ""
         what = f"network {config.get('checkpoint')} ({sha[:12]})" if config.get("checkpoint") else "network"
     else:
-        target = config["field"].get("target")
-        what = f"field {field}" + (f" ({target}:{config['field'].get('function')})" if target else "")
+        target = field.get("target")
+        what = f"field {field.get('field')}" + (f" ({target}:{field.get('function')})" if target else "")
     extra = [f"preset {config['preset']}"] if config.get("preset") else []
     if config.get("scorer_file"):
         extra.append(f"scorer {config['scorer_file']} ({config.get('scorer')})")
@@ -264,8 +274,7 @@ def published_entries(which: str, taken: set[str]) -> list[tuple[Entry, list[dic
     out = []
     for text in PUBLISHED[which]:
         run, chosen = parse_entry(text)
-        entry, rows = load_entry(str(shipped_path(str(run))) + (":" + ",".join(f"{p}={q}" for p, q in chosen.items())
-                                                               if chosen else ""))
+        entry, rows = load_run(shipped_path(str(run)), chosen)
         keep = {p: q for p, q in entry.policies.items() if q not in taken}
         if keep:
             out.append((Entry(entry.run, keep, entry.config), [r for r in rows if r["policy"] in keep.values()]))
