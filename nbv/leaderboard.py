@@ -44,17 +44,17 @@ are checked to agree on their first views' IoU instead."""
 SAME_OBJECTS_IOU = 0.01
 """Largest mean |step-1 IoU difference| of two entries with the same reconstruction on the same first views
 that still counts as the same objects. Measured: 1.9e-3 between the Intel Xeon's and the AMD EPYC's renders
-of the default dataset (session 29 against session 14, docs/RESULTS.md); other objects differ by tenths."""
+of the default dataset (reference/nbv-test-3d against a rebuild on the other CPU); other objects differ by tenths."""
 
 
 PUBLISHED = {
-    "3d": ("docs/results/nbv-default-s29", "docs/results/nbv-scorer-var-along-s33:candidate=candidate+scorer",
-           "docs/results/nbv-visible-entropy-s35", "docs/results/nbv-coverage-gain-s36", "docs/results/nbv-max-entropy-s36",
-           "docs/results/nbv-opposite-s36"),
-    "2d": ("docs/results/nbv2d-20x10-s15", "docs/results/nbv2d-even-odd-s16",
-           "docs/results/nbv2d-scorer-both-s22:candidate=candidate+scorer"),
+    "3d": ("reference/nbv-test-3d", "reference/nbv-test-3d-scorer:candidate=candidate+scorer",
+           "reference/nbv-test-3d-visible-entropy", "reference/nbv-test-3d-coverage-gain",
+           "reference/nbv-test-3d-max-entropy", "reference/nbv-test-3d-opposite"),
+    "2d": ("reference/nbv-test-2d", "reference/nbv-test-2d-even-odd",
+           "reference/nbv-test-2d-scorer:candidate=candidate+scorer"),
 }
-"""``--published``: the committed test-split runs of the shipped 3D and 2D checkpoints (docs/RESULTS.md)."""
+"""``--published``: the reference test-split runs of the shipped 3D and 2D checkpoints (reference/README.md)."""
 
 
 @dataclass

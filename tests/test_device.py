@@ -5,7 +5,7 @@ No GPU is lent to these sessions, so the device paths are checked on PyTorch's `
 tensor there has a shape and no data, and an operation that mixes it with a CPU tensor (an addition,
 a concatenation, a feature lookup) raises, as it would with a GPU tensor. A tensor left on the CPU
 by the training step or the inference helpers therefore fails these tests. (Matrix products of meta
-and CPU tensors do not raise, so the check is not complete; ``scripts/device_check.py`` is the real
+and CPU tensors do not raise, so the check is not complete; ``benchmarks/device_check.py`` is the real
 one, for a machine with a GPU.)
 """
 import argparse

@@ -116,10 +116,10 @@ def test_leaderboard_ranks_2d_runs_by_psnr(tmp_path):
 
 
 def test_leaderboard_published_runs_around_ones_own(tmp_path):
-    """--published 3d adds the committed runs around one's own: a run holding session 36's coverage_gain rows
+    """--published 3d adds the committed runs around one's own: a run holding the reference coverage_gain rows
     of inits 0 and 1 as policy 'mine' ranks on those 40 episodes, with exactly coverage_gain's numbers; a
     policy one ran oneself (here random) replaces the published one."""
-    src = ROOT / "docs/results/nbv-coverage-gain-s36"
+    src = ROOT / "reference/nbv-test-3d-coverage-gain"
     run = tmp_path / "mine"
     run.mkdir()
     shutil.copy(src / "config.json", run / "config.json")
@@ -147,20 +147,20 @@ def test_leaderboard_published_runs_around_ones_own(tmp_path):
     line = next(x for x in r.stdout.splitlines() if x.startswith("| ") and "| coverage_gain |" in x)
     cells = [c.strip() for c in line.split("|")]
     assert cells[7:11] == ["+0.0000 [+0.0000, +0.0000]"] * 4      # against its own rows: the published random is out
-    assert cells[-2].endswith("nbv-coverage-gain-s36")
+    assert cells[-2].endswith("nbv-test-3d-coverage-gain")
 
 
 def test_leaderboard_equals_nbv_compare_on_the_committed_runs(tmp_path):
-    """On the committed test-split runs (session 29's six policies, session 36's coverage_gain), the
+    """On the committed test-split runs (the six policies of reference/nbv-test-3d, coverage_gain), the
     leaderboard's paired differences to random are nbv.compare's, which pairs rows by key instead of
     through per-policy arrays."""
     from nbv.compare import as_policy, compare, load
-    s29, s36 = ROOT / "docs/results/nbv-default-s29", ROOT / "docs/results/nbv-coverage-gain-s36"
-    r = run_module("nbv.leaderboard", str(s29), str(s36), "--out", str(tmp_path / "b"))
+    default, coverage = ROOT / "reference/nbv-test-3d", ROOT / "reference/nbv-test-3d-coverage-gain"
+    r = run_module("nbv.leaderboard", str(default), str(coverage), "--out", str(tmp_path / "b"))
     assert r.returncode == 0, r.stderr[-2000:]
     board = {(x["policy"], int(x["step"])): x for x in read_board(tmp_path / "b")}
-    for policy, run in (("coverage_gain", s36), ("candidate", s29), ("odd", s29)):
-        for step in compare(as_policy(load(s29), "random", [policy]), load(run), [policy]):
+    for policy, run in (("coverage_gain", coverage), ("candidate", default), ("odd", default)):
+        for step in compare(as_policy(load(default), "random", [policy]), load(run), [policy]):
             if step["step"] == 1:
                 continue
             x = board[(policy, step["step"])]

@@ -44,34 +44,21 @@ def test_shipped_view_scorers_load_and_record_how_they_were_fitted(name):
     assert "test" not in info or info["test"]["decisions"] > 0
 
 
-@pytest.mark.parametrize("scorer, run", [("checkpoints/view-scorer.json", "nbv-scorer-var-along-s33"),
-                                         ("docs/results/learn-occluded-s26/view-scorer-s26.json", "nbv-scorer-occluded-s26"),
-                                         ("docs/results/learn-features-s18/view-scorer-s18.json", "nbv-scorer-z19-s18"),
-                                         ("docs/results/learn-s17/view-scorer-s17.json", "nbv-scorer-s17"),
-                                         ("checkpoints/view-scorer-2d.json", "nbv2d-scorer-both-s22"),
-                                         ("docs/results/learn2d-s20/both-2.json", "nbv2d-scorer-both-2-s20"),
-                                         ("docs/results/learn2d-s16/probe-to-tune-2d.json", "nbv2d-scorer-s16"),
-                                         ("docs/results/learn-s18/view-scorer.json", "nbv-scorer-s18"),
-                                         ("docs/results/learn2d-s19/both.json", "nbv2d-scorer-both-s19")])
+@pytest.mark.parametrize("scorer, run", [("checkpoints/view-scorer.json", "nbv-test-3d-scorer"),
+                                         ("checkpoints/view-scorer-2d.json", "nbv-test-2d-scorer")])
 def test_scorer_digests_are_the_ones_their_test_split_runs_recorded(scorer, run):
-    """nbv.run records the scorer's digest (a resumed run must match it): scorers still hash to what
-    their committed runs recorded, features and designs added since notwithstanding."""
+    """nbv.run records the scorer's digest (a resumed run must match it): the shipped scorers hash to
+    what their reference test-split runs recorded, whatever features were added after them."""
     from nbv.scorer import load_scorer
-    config = json.loads((ROOT / "docs" / "results" / run / "config.json").read_text())
+    config = json.loads((ROOT / "reference" / run / "config.json").read_text())
     assert load_scorer(ROOT / scorer).digest() == config["scorer"]
 
 
-@pytest.mark.parametrize("path", ["checkpoints/view-scorer.json", "checkpoints/view-scorer-2d.json",
-                                  "docs/results/learn-occluded-s26/view-scorer-s26.json",
-                                  "docs/results/learn-features-s18/view-scorer-s18.json",
-                                  "docs/results/learn2d-s20/both-2.json", "docs/results/learn2d-s19/both.json"])
+@pytest.mark.parametrize("path", ["checkpoints/view-scorer.json", "checkpoints/view-scorer-2d.json"])
 def test_view_scorers_refit_from_their_committed_decisions(path):
-    """The shipped 3D and 2D scorers (the 3D one since session 33: the 19 features, the occluded share
-    and the spread along the view; session 26's, without the spread, before it, and session 18's before that; the 2D one since session 24: session 22's fit to IoU and PSNR
-    gains alike, with the imagined-view features), session 20's 2D scorer (IoU gains weighted twice)
-    and session 19's IoU-and-PSNR 2D scorer are nbv.learn's listwise fits
-    of the decisions they name (committed as nbv.learn --export files), to their targets: refitting
-    at their cross-validated penalties gives their weights."""
+    """The shipped 3D and 2D scorers are nbv.learn's listwise fits of the decisions they name
+    (reference/scorer-decisions-*/, nbv.learn --export files), to their targets: refitting at their
+    cross-validated penalties gives their weights."""
     import numpy as np
 
     from nbv.learn import fit_at, load_decisions
