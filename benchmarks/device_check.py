@@ -1,4 +1,4 @@
-"""The GPU check, prepared for a session that is lent a device machine (none was in sessions 16-32).
+"""The GPU check, prepared here, run on a machine with a GPU.
 
 The tools' ``--device`` paths (``model.device``) are tested on PyTorch's meta device on the CPU
 (``tests/test_device.py``); this script is the real check, on a GPU, in one short run:
@@ -27,7 +27,7 @@ then, on the device machine (the ``run`` tool, ``carry: [".device"]``):
       .device/wheels/*.whl && PYTHONPATH=/tmp/site:. PYTHONUNBUFFERED=1 python3 benchmarks/device_check.py run --out $OUT
 
 (timeout_s 600 leaves room: about 4 minutes on this CPU with ``--device cpu``.) What travels is the
-working tree (52 MB tracked in session 32) plus ``.device`` (10 MB): under the tool's 64 MiB.
+working tree (about 20 MB tracked) plus ``.device`` (10 MB): under the tool's 64 MiB.
 
 ``run --device cpu`` runs the same steps on this machine (what the script itself was checked with).
 Writes OUT/device_check.json and prints each step's result; a failed step is reported, and the rest

@@ -17,8 +17,8 @@ the states are the oracle's own) every candidate is scored by every screen and o
 the table gives, for each screen and M, how often the choice equals the exact one, the IoU (on
 the oracle's points) given up when it does not (mean, worst), and the seconds of a decision
 modelled from the measured parts (20 x (capture + screen) + M x full score; the band screen's
-time includes adding the view again, so it is an upper bound). The exact oracle (as before
-session 7: each capture rendered just before its evaluation) and nbv.run's default (captures of
+time includes adding the view again, so it is an upper bound). The exact oracle (no screen:
+each capture rendered just before its evaluation) and nbv.run's default (captures of
 all 20 rendered first, then the screen) are also timed as real calls of the policy, captures not
 kept from before, and the default once more without rendering the captures first.
 """
@@ -167,7 +167,7 @@ def main(argv=None) -> int:
                                   prefetch=(lambda cands: capture_all(ep, init, cands)) if prefetch else None)
                 return time.perf_counter() - t0, d.position
 
-            t_exact, pos_exact = timed_call(False, prefetch=False)   # as before session 7
+            t_exact, pos_exact = timed_call(False, prefetch=False)   # no screen, no prefetch
             t_default, pos_default = timed_call(True)
             t_no_prefetch, _ = timed_call(True, prefetch=False)
             best = int(np.argmax(full))

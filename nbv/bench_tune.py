@@ -3,7 +3,7 @@
 ``python -m nbv.bench_tune [--candidates N] [--settings N] [--threads T]``
 
 * ``per setting, glibc defaults``: one view_uncertainty per (setting, candidate), glibc's malloc at
-  its defaults (``AVT_DEFAULT_MALLOC=1``): the way of sessions 1-27;
+  its defaults (``AVT_DEFAULT_MALLOC=1``): the naive way;
 * ``per setting, kept memory``: the same with freed memory kept for reuse (render.cli.keep_freed_memory,
   which every tool now applies);
 * ``term cache``: nbv.tune.grid_uncertainties, every term computed once per distinct exponent

@@ -136,7 +136,7 @@ def design_of(x: np.ndarray, design: Design, columns: list[int] | None = None) -
 
 
 def has_psnr(data: dict) -> bool:
-    """Whether every decision of ``data`` holds PSNR gains (a 2D model's, searched since session 19)."""
+    """Whether every decision of ``data`` holds PSNR gains (a 2D model's)."""
     return len(data["psnr_gains"]) > 0 and not np.isnan(data["psnr_gains"]).any()
 
 
@@ -433,7 +433,7 @@ def main(argv=None) -> int:
                      "; leave them out of --features and --interact")
     if args.target != "iou" and not has_psnr(train):
         fail(f"--target {args.target}: the --train decisions hold no PSNR gains (those of a 2D checkpoint, searched by "
-             "nbv.tune since session 19)")
+             "nbv.tune)")
     weights, alpha, cv = fit_cross_validated(train, args.feature_list, args.folds, args.objective, design, args.target)
     info = {"train": args.train, "train_decisions": int(len(train["x"])), "train_objects": int(len(set(train["objects"]))),
             "features_used": args.feature_list, "objective": args.objective, "alpha": alpha, "cv_gain": {str(k): v for k, v in cv.items()},

@@ -10,7 +10,7 @@ authors' code).
 acquired too. Seen from -p an object's silhouette is the mirror image of its silhouette from p
 (exactly so for an orthographic camera, nearly so for this one), so a view near an antipode adds
 little silhouette information, yet it looks at the side the reconstruction knows least and so
-tends to have the highest uncertainty (docs/RESULTS.md, "Why step 2 fails").
+tends to have the highest uncertainty (docs/results.md).
 """
 from __future__ import annotations
 
@@ -146,7 +146,7 @@ def oracle_policy(field_, acquired, rng, cfg, score_fn, n: int = CANDIDATES, scr
     unless its best candidate misses the cut (how often: ``python -m nbv.bench_oracle``). The
     candidates' scores are returned, NaN for those that did not reach the final. ``prefetch(cands)``
     renders every candidate's capture first: Mitsuba's worker threads keep spinning for a while
-    after a render and slow the network evaluation that follows (measured in docs/RESULTS.md), so
+    after a render and slow the network evaluation that follows (measured by python -m benchmarks.oracle), so
     20 renders in a row then 20 evaluations beat 20 alternations.
     """
     cands = admissible_positions(rng, acquired, n)

@@ -50,7 +50,7 @@ def parse_args(argv=None):
                    help="torch and Dr.Jit threads per process (default: torch's thread count / workers); runs with equal "
                         "threads per process give identical episodes for any --workers")
     p.add_argument("--device", type=device_arg, default="cpu",
-                   help="where the network runs: cpu (the default: the numbers of docs/RESULTS.md), cuda or cuda:N "
+                   help="where the network runs: cpu (the default: the numbers of docs/results.md), cuda or cuda:N "
                         "(float rounding differs there, so a run resumes only on the kind it started on); the "
                         "uncertainty renderer, captures and IoUs stay on the CPU")
     p.add_argument("--shard", type=shard_arg, default=(0, 1))
@@ -66,7 +66,7 @@ def parse_args(argv=None):
     p.add_argument("--band-grid", type=positive_int, default=None,
                    help="resolution of the grid that bands the IoU points and the oracle's screen (default: --grid's, "
                         "the decision grid); 16 takes 7%% off the default benchmark and moves IoUs by up to 4e-3 "
-                        "(docs/RESULTS.md, session 31; python -m nbv.bench_iou --grid N measures it)")
+                        "(python -m benchmarks.iou --grid N measures it)")
     p.add_argument("--direct", action="store_true", help="query the network at every ray sample (slow path)")
     p.add_argument("--iou-points", type=positive_int, default=100000)
     p.add_argument("--iou-margin", type=margin_arg, default=0.3,

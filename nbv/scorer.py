@@ -38,15 +38,14 @@ masks; ``hull_excess``: share through the hull that miss the predicted surface (
 carve or find); ``hull_gap``: mean over rays hitting both of (first surface sample - first hull
 sample) / cube side (hidden concavity in front of the surface); ``min_dist``, ``mean_dist``,
 ``min_antipode_dist``: camera distance to the nearest acquired view, to all of them on average,
-to the nearest antipode of one, / radius; ``elevation``: |z| / radius. Since session 18:
+to the nearest antipode of one, / radius; ``elevation``: |z| / radius.
 ``u_q90``: the 90th percentile over rays of tuned-3d's per-ray uncertainty (a view with a few very
 uncertain rays); ``hull_depth``: mean length of the rays inside the visual hull / cube side (how
 much of the hull the view looks through, not only how many rays); on the view's R x R ray grid,
 over the pairs of neighbouring rays (rows and columns): ``outline``: share of pairs of which
 exactly one ray hits the predicted surface (the predicted silhouette's perimeter: a complex
 outline), ``depth_edges``: share of pairs both hitting whose first surface depths differ by more
-than a tenth of the cube side (occlusion edges: the view looks past an edge into depth). Since
-session 21, from what the acquired views see of the candidate's predicted surface (the last sample
+than a tenth of the cube side (occlusion edges: the view looks past an edge into depth). From what the acquired views see of the candidate's predicted surface (the last sample
 before a ray's rendered opacity exceeds 0.5, seen by an acquired camera when it projects into its
 image and the segment to it keeps a transmittance above half the candidate ray's there:
 :func:`visibility_features`), as shares of all the view's rays:
@@ -54,29 +53,27 @@ image and the segment to it keeps a transmittance above half the candidate ray's
 (no second view to pin its depth: what the 2D model lacks); ``photo_spread``: the acquired images'
 colours at the projections of a surface point seen by two or more, their std over those views
 (mean over channels, in [0, 1]; 0 for the other rays): photo-inconsistency, where the predicted
-surface or its appearance is wrong (specular highlights, a misplaced depth). Since session 22,
-for a model with a colour head (NaN otherwise), what the candidate's view as the model itself
+surface or its appearance is wrong (specular highlights, a misplaced depth). For a model with a colour head (NaN otherwise), what the candidate's view as the model itself
 imagines it would change in the predicted occupancy if it were acquired (:mod:`nbv.imagined`):
 ``imagined_change`` (the mean |change| over the decision grid) and ``imagined_flips`` (the share of
-grid points that cross 0.5). Since session 26: ``pred_occluded``, the share of the predicted
+grid points that cross 0.5). ``pred_occluded``, the share of the predicted
 material along the view's rays that lies behind predicted material, sum of o (1 - T) over sum of o
 with T the transmittance before the sample (:func:`occluded_share`; low for a view along the
-part's thin directions, which sees most of its material at the front). Since session 33:
+part's thin directions, which sees most of its material at the front).
 ``pred_var_along``, the predicted part's spread along the viewing direction, d^T C d / tr(C) for the
 unit direction d from the origin to the camera and C the second moments of the decision grid's
 occupancy about its centroid (:func:`occupancy_moments`, :func:`spread_along`; small: a view along
-the part's thinnest direction, where plates, flanges and gears have their holes and profiles;
-scripts/explore_shape_axes.py). NaN where the field has no grid to take it from."""
+the part's thinnest direction, where plates, flanges and gears have their holes and profiles).
+NaN where the field has no grid to take it from."""
 
-FEATURES_BEFORE_S18 = FEATURES[:15]
-"""The features recorded before session 18 (decisions of that time hold only these)."""
+BASE_FEATURES = FEATURES[:15]
+"""The first fifteen features: the geometric ones every decision file holds (older files hold only these)."""
 
 VISIBILITY_FEATURES = FEATURES[19:22]
-"""The features of :func:`visibility_features` (since session 21; traced to the acquired cameras:
-the costly ones)."""
+"""The features of :func:`visibility_features` (traced to the acquired cameras: the costly ones)."""
 
 IMAGINED = FEATURES[22:24]
-"""The features of :mod:`nbv.imagined` (since session 22; a render and a grid band per candidate)."""
+"""The features of :mod:`nbv.imagined` (a render and a grid band per candidate)."""
 
 
 def view_features(points: torch.Tensor, occ: torch.Tensor, t: torch.Tensor, position, acquired: np.ndarray,
@@ -382,9 +379,9 @@ class LearnedScorer:
 
     def digest(self) -> str:
         """A short hash of the design and weights (what a run must match to resume); a scorer of
-        the default design that uses none of the session-18 features hashes as it did before them."""
+        the default design that uses none of the features after :data:`BASE_FEATURES` hashes as it did before they existed."""
         n = len(self.features)
-        while n > len(FEATURES_BEFORE_S18) and self.weights[n - 1] == 0:   # later features it does not use
+        while n > len(BASE_FEATURES) and self.weights[n - 1] == 0:   # later features it does not use
             n -= 1
         used = np.concatenate([self.weights[:n], self.weights[len(self.features):]])   # then the pairs' weights
         body = {"features": list(self.features[:n]), "weights": [float(w) for w in used]}

@@ -446,7 +446,7 @@ def main(argv=None) -> int:
                 earlier = json.loads(earlier_path.read_text())
                 if (earlier.get("budget"), earlier.get("seed", 0)) != (args.budget, args.seed):
                     fail(f"--gains-from {args.gains_from}: {oid}-{init} was searched with another --budget or --seed")
-                if earlier.get("base", base_name) != base_name:      # files before session 11 say nothing: the replay check decides
+                if earlier.get("base", base_name) != base_name:      # older files say nothing: the replay check decides
                     fail(f"--gains-from {args.gains_from}: {oid}-{init} was searched on base {earlier['base']}, "
                          f"this search's base is {base_name}")
                 if earlier.get("psnr_targets") != search_id_saved["psnr_targets"]:   # other PSNR targets: measured again

@@ -46,11 +46,9 @@ PRESETS: dict[str, UncertaintyConfig] = {
     "paper-2d": UncertaintyConfig(lambda_s=0.5, lambda_u=4.0, lambda_d=(10.0, 2.0, 0.5, 0.2), lam=0.0),
     "code-2d": UncertaintyConfig(lambda_s=0.5, lambda_u=1.0, lambda_d=(10.0, 2.0, 0.5, 0.2), lam=0.0,
                                  depth_weight_t2=True),
-    # python -m nbv.tune on 3 validation objects with the step-4000 cpu3d.pt (docs/results/tune/preset.json);
-    # confirmed for the checkpoints of sessions 5-11, lastly on 60 fresh parts (first of 384 and of 120 on a
-    # widened grid; docs/results/tune-fresh60*-s10) and for session 12's (rank 2 of 384, 8e-5 below the best,
-    # which differs only in lambda_t; docs/results/tune-fresh60-s12); on the test split it beat random at
-    # steps 3-5 where paper-3d did not (docs/RESULTS.md)
+    # the best of python -m nbv.tune's grid on validation objects, confirmed for several CPU checkpoints
+    # on 60 fresh parts (first of 384, and of 120 on a widened grid); on the test split it beats random at
+    # steps 3-5 where paper-3d does not (docs/results.md)
     "tuned-3d": UncertaintyConfig(lambda_s=4.0, lambda_u=1.0, lambda_t=8.0, lambda_d=0.5, lam=0.0),
 }
 

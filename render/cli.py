@@ -21,9 +21,10 @@ def keep_freed_memory() -> bool:
     With glibc's defaults a tensor of 128 KiB to 32 MiB is often mmap'd and unmapped again on every
     free (or the heap top trimmed), so each torch op on such tensors page-faults fresh zeroed
     memory: the view-uncertainty terms (a few hundred elementwise ops on (1024, 128) tensors per
-    view) ran 2-5x slower and ``nbv.tune`` spent most of its time in the kernel (docs/RESULTS.md,
-    session 28). Called when this module is imported, i.e. by every command-line tool. The heap
-    keeps its peak size afterwards (peak memory 3 % higher on a short nbv.run, session 28). Returns
+    view) ran 2-5x slower and ``nbv.tune`` spent most of its time in the kernel
+    (``python -m benchmarks.tune`` measures both ways). Called when this module is imported, i.e. by
+    every command-line tool. The heap keeps its peak size afterwards (peak memory 3 % higher on a
+    short nbv.run). Returns
     whether it applied: False off glibc, or with ``AVT_DEFAULT_MALLOC=1``.
     """
     if os.environ.get(DEFAULT_MALLOC_ENV) == "1":

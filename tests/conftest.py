@@ -1,4 +1,4 @@
-"""Shared fixtures: a small dataset built once per test session with the real CLI."""
+"""Shared fixtures: a small dataset built once per test run with the real CLI."""
 from __future__ import annotations
 
 import os

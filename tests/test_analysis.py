@@ -145,7 +145,7 @@ ANALYSE = ["--episodes", "1", "--gradient-episodes", "1", "--iou-points", "1000"
 
 
 # Columns computed in float32 from the network along rendered rays: torch's CPU kernels are not
-# bit-reproducible across processes on this machine (session 9: relative differences up to 1.4e-4,
+# bit-reproducible across processes on this machine (measured: relative differences up to 1.4e-4,
 # one pixel of a surface error, in 3 of 8 runs of this test), so these are compared to a relative 1e-3; every
 # other column (seeded candidates, choice, IoUs) must match exactly.
 FLOAT_NOISE_COLUMNS = {"uncertainty", "view_error", "silhouette_error", "depth_error", "view_error_surface",

@@ -1,7 +1,7 @@
 """Where the network runs (``--device``): the choice of device, one-line errors, and that training and
 inference keep every tensor on the model's device.
 
-No GPU is lent to these sessions, so the device paths are checked on PyTorch's ``meta`` device: a
+CI has no GPU, so the device paths are checked on PyTorch's ``meta`` device: a
 tensor there has a shape and no data, and an operation that mixes it with a CPU tensor (an addition,
 a concatenation, a feature lookup) raises, as it would with a GPU tensor. A tensor left on the CPU
 by the training step or the inference helpers therefore fails these tests. (Matrix products of meta

@@ -256,7 +256,7 @@ def test_torchrun_two_processes(small_dataset, tmp_path):
                                   cwd=ROOT, env=env, capture_output=True, text=True, timeout=timeout)
         r = once()
         if r.returncode != 0 and "(SIGABRT)" in r.stderr:
-            # A rank aborted inside gloo's C++ threads twice in about 40 runs of this test (sessions 32 and 34),
+            # A rank aborted inside gloo's C++ threads twice in about 40 runs of this test,
             # never when run alone since; one more try, said out loud, and the second must pass.
             warnings.warn("torchrun: a rank died of SIGABRT; ran again. Its output:\n" + r.stderr[:4000])
             shutil.rmtree(args[args.index("--out") + 1], ignore_errors=True)

@@ -1008,7 +1008,7 @@ def test_resume_check_takes_old_configs_for_the_exact_oracle(tmp_path, capsys):
     from nbv.run import RESUME_KEYS, _check_same_run
     exact = {k: 1 for k in RESUME_KEYS} | {"oracle_screen": 0.5, "oracle_finalists": None}
     cfg = tmp_path / "config.json"
-    cfg.write_text(json.dumps({k: v for k, v in exact.items() if k not in ("oracle_screen", "oracle_finalists")}))  # session 6
+    cfg.write_text(json.dumps({k: v for k, v in exact.items() if k not in ("oracle_screen", "oracle_finalists")}))  # as written before the oracle screen existed
     _check_same_run(cfg, exact)
     with pytest.raises(SystemExit):
         _check_same_run(cfg, exact | {"oracle_screen": 0.3, "oracle_finalists": 2})

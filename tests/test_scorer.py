@@ -10,7 +10,7 @@ import torch
 from conftest import run_module
 from nbv.learn import design_of, fit_listwise, fit_listwise_pooled, fit_ridge, pick_gains, scores_of
 from nbv.policies import candidate_policy
-from nbv.scorer import (FEATURES, FEATURES_BEFORE_S18, IMAGINED, Design, LearnedScorer, ScorerError, average_ranks, grid_edges,
+from nbv.scorer import (FEATURES, BASE_FEATURES, IMAGINED, Design, LearnedScorer, ScorerError, average_ranks, grid_edges,
                         load_scorer, occluded_share, occupancy_moments, spread_along, standardise, view_features)
 from nbv.uncertainty import PRESETS, ray_uncertainty, view_uncertainty
 from test_nbv import SoftBoxField
@@ -514,26 +514,26 @@ def test_tune_features_learn_and_run_with_the_scorer(small_dataset, tiny_checkpo
     assert r.returncode != 0 and "scorer" in r.stderr and "Traceback" not in r.stderr
 
 
-def test_learn_reads_decisions_recorded_before_the_session_18_features(tmp_path):
+def test_learn_reads_decisions_that_hold_only_the_base_features(tmp_path):
     """Files and folders of the 15 features of before: they load (the new columns missing), the
     default fit uses what they recorded, and naming a missing feature is a one-line error."""
     rng = np.random.default_rng(6)
     _fake_tune_output(tmp_path / "new", 6, rng)
     for f in (tmp_path / "new" / "episodes").glob("*.json"):    # rewrite as an earlier version recorded it
         saved = json.loads(f.read_text())
-        saved["feature_names"] = list(FEATURES_BEFORE_S18)
+        saved["feature_names"] = list(BASE_FEATURES)
         for d in saved["decisions"]:
-            d["features"] = [row[:len(FEATURES_BEFORE_S18)] for row in d["features"]]
+            d["features"] = [row[:len(BASE_FEATURES)] for row in d["features"]]
         f.write_text(json.dumps(saved))
     npz = tmp_path / "old.npz"
     assert run_module("nbv.learn", "--train", str(tmp_path / "new"), "--export", str(npz)).returncode == 0
-    assert list(np.load(npz)["feature_names"]) == list(FEATURES_BEFORE_S18)
+    assert list(np.load(npz)["feature_names"]) == list(BASE_FEATURES)
     out = tmp_path / "s.json"
     proc = run_module("nbv.learn", "--train", str(npz), "--test", str(tmp_path / "new"), "--folds", "3", "--out", str(out))
     assert proc.returncode == 0, proc.stderr
     scorer = load_scorer(out)
-    assert scorer.info["features_used"] == list(FEATURES_BEFORE_S18)
-    assert not scorer.weights[len(FEATURES_BEFORE_S18):len(FEATURES)].any()
+    assert scorer.info["features_used"] == list(BASE_FEATURES)
+    assert not scorer.weights[len(BASE_FEATURES):len(FEATURES)].any()
     proc = run_module("nbv.learn", "--train", str(npz), "--features", "u_tuned,outline", "--out", str(tmp_path / "x.json"))
     assert proc.returncode == 2 and "lack features outline" in proc.stderr and not (tmp_path / "x.json").exists()
     full = LearnedScorer(FEATURES, np.ones(len(FEATURES)), {})
