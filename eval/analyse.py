@@ -24,8 +24,8 @@ from pathlib import Path
 
 import numpy as np
 
+from common.cli import fail, positive_int
 from model.device import device_arg
-from render.cli import fail, positive_int
 
 GRADIENT_FIELDS = ["object", "init", "step", "iterate", "x", "y", "z", "uncertainty", "true_error",
                    "cosine", "grad_u_x", "grad_u_y", "grad_u_z", "grad_e_x", "grad_e_y", "grad_e_z",
@@ -128,7 +128,7 @@ def run_replays(kind: str, episodes, folder: Path, make_rows) -> list[dict]:
 
 
 def write_csv(path: Path, rows: list[dict], fields: list[str]) -> None:
-    from nbv.run import write_rows_atomic
+    from common.io import write_rows_atomic
     write_rows_atomic(path, [{k: r.get(k) for k in fields} for r in rows], fields)
 
 
@@ -146,7 +146,12 @@ def main(argv=None) -> int:
     model.to(resolve_or_fail(args.device or run_cfg.get("device", "cpu")))
     if manifest["checksum"] != run_cfg.get("dataset_checksum", manifest["checksum"]):
         fail(f"{data}: dataset checksum differs from the one the run in {args.results} used")
-    from eval.decisions import CANDIDATE_FIELDS, replay_episode, summarise_decisions, write_json_atomic
+    from eval.decisions import (
+        CANDIDATE_FIELDS,
+        replay_episode,
+        summarise_decisions,
+        write_json_atomic,
+    )
     from eval.error_gradients import TrueErrorGradient
     from nbv.fields import CachedField, ModelField
     from nbv.run import Episode

@@ -16,7 +16,13 @@ import numpy as np
 import torch
 from scipy import stats
 
-from eval.view_error import ause, error_images, render_prediction, true_geometry, view_error
+from eval.view_error import (
+    ause,
+    error_images,
+    render_prediction,
+    true_geometry,
+    view_error,
+)
 
 CANDIDATE_FIELDS = ["object", "init", "step", "candidate", "x", "y", "z", "chosen", "uncertainty",
                     "recorded_uncertainty", "view_error", "silhouette_error", "depth_error", "view_error_surface",

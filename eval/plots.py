@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from nbv.report import new_axes, save_axes
+from common.plotting import new_axes, save_axes
 
 
 def spearman_plot(summary: dict, path: Path) -> None:

@@ -19,8 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
+from common.cli import check_writable_dir, positive_int
 from model.device import DEVICE_HELP, device_arg
-from render.cli import check_writable_dir, positive_int
 
 METHODS = ("model", "visual_hull")
 
@@ -45,13 +45,13 @@ def parse_args(argv=None):
 
 def view_order(object_id: str, n_views: int) -> np.ndarray:
     """The input views used for K = 1..n, seeded per object: K views are the first K."""
-    from render.camera import stable_seed
+    from common.hashing import stable_seed
     return np.random.default_rng(stable_seed(object_id, "recon-views")).permutation(n_views)
 
 
 def psnr_targets(object_id: str, order: np.ndarray, max_views: int, n_views: int, pixels: int, resolution: int):
     """Target views (never among the first ``max_views`` inputs of ``order``) and their pixels, seeded per object."""
-    from render.camera import stable_seed
+    from common.hashing import stable_seed
     rng = np.random.default_rng(stable_seed(object_id, "psnr-targets"))
     pool = order[max_views:]
     targets = rng.permutation(pool)[:n_views]
@@ -67,9 +67,10 @@ def evaluate_object(model, obj_dir: Path, args) -> tuple[list[dict], dict]:
     """
     import trimesh
 
-    from eval.metrics import grid_points, occupancy_to_mesh, surface_distances
-    from model.visual_hull import visual_hull
+    from common.grid import grid_points_np, occupancy_to_mesh
+    from eval.metrics import surface_distances
     from model.inference import iou, predict_occupancy
+    from model.visual_hull import visual_hull
     from render.capture import Capturer
     from render.dataset import load_views
     from render.occupancy import points_inside, uniform_points
@@ -79,7 +80,7 @@ def evaluate_object(model, obj_dir: Path, args) -> tuple[list[dict], dict]:
     gt_mesh = trimesh.load(obj_dir / "mesh.ply", force="mesh")
     pts = uniform_points(oid, args.points)
     labels = points_inside(Capturer(str(obj_dir / "mesh.ply")).scene, pts)
-    grid = grid_points(args.mc_resolution)
+    grid = grid_points_np(args.mc_resolution)
     order = view_order(oid, len(views["c2w"]))
     two_d = model.cfg.colour_head
     targets = psnr_targets(oid, order, args.max_views, args.psnr_views, args.psnr_pixels,
@@ -149,7 +150,7 @@ def print_table(summary: dict, max_views: int) -> str:
 
 
 def plot_iou(summary: dict, max_views: int, path: Path) -> None:
-    from nbv.report import new_axes, save_axes
+    from common.plotting import new_axes, save_axes
     ks = list(range(1, max_views + 1))
     fig, ax = new_axes((4.5, 3.2))
     for method in METHODS:

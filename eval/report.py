@@ -13,7 +13,7 @@ import json
 import sys
 from pathlib import Path
 
-from render.cli import fail
+from common.cli import fail
 
 RUN_PLOTS = [("iou_vs_views.png", "Mean IoU against views acquired"),
              ("improvement_over_random.png", "IoU minus random, paired bootstrap 95% interval"),

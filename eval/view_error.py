@@ -24,11 +24,12 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
+from common.protocol import CUBE_HALF
 from nbv.uncertainty import UncertaintyConfig, ray_uncertainty
 from render import camera
 from render.volume import composite, sample_points
 
-CUBE_SIZE = 2 * camera.CUBE_HALF
+CUBE_SIZE = 2 * CUBE_HALF
 
 
 @dataclass

@@ -17,8 +17,8 @@ import time
 
 import torch
 
+from common.cli import fail, peak_memory_mib, positive_int_list
 from model.device import device_arg
-from render.cli import fail, peak_memory_mib, positive_int_list
 
 
 def main(argv=None) -> int:

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from render.cli import fail
+from common.cli import fail
 
 
 def open_checkpoint_and_split(checkpoint: Path, data: Path, split: str, limit: int | None):

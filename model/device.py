@@ -50,7 +50,7 @@ def resolve_device(name: str, local_rank: int | None = None) -> torch.device:
 
 def resolve_or_fail(name: str) -> torch.device:
     """:func:`resolve_device` for a command line: a :class:`DeviceError` becomes its one-line error and exit code 2."""
-    from render.cli import fail
+    from common.cli import fail
     try:
         return resolve_device(name)
     except DeviceError as exc:

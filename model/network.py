@@ -8,8 +8,9 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from common.protocol import RADIUS
 from model.config import DecoderConfig, EncoderConfig, ModelConfig
-from render.camera import RADIUS, camera_to_pixels, world_to_camera
+from render.camera import camera_to_pixels, world_to_camera
 
 
 def positional_encoding(x: torch.Tensor, frequencies: int) -> torch.Tensor:

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import torch
 
-from render.camera import CUBE_HALF
+from common.protocol import CUBE_HALF
 from render.volume import composite, sample_points
 
 

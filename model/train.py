@@ -29,14 +29,14 @@ import torch
 import torch.distributed as dist
 import torch.nn.functional as F
 
+from common.cli import check_writable_dir, fail, positive_float, positive_int
+from common.hashing import stable_seed
 from model.checkpoint import CheckpointError, read_checkpoint, save_checkpoint
 from model.config import PROFILES, TRAIN_2D, config_to_dict
 from model.data import grid_points, load_split, sample_batch, sample_ray_batch
 from model.device import DEVICE_HELP, describe, device_arg, resolve_or_fail, to_device
 from model.inference import iou, predict_occupancy
 from model.network import OccupancyNetwork
-from render.camera import stable_seed
-from render.cli import check_writable_dir, fail, positive_float, positive_int
 
 
 def parse_args(argv=None):
@@ -424,7 +424,7 @@ def _load_init(model: OccupancyNetwork, path: Path, state: dict, colour_only: bo
 
     ``colour_only``: ``path`` is a 3D checkpoint without a colour head; everything but ``model``'s
     colour head is loaded from it (the head keeps its fresh initialisation)."""
-    from render.dataset import sha256
+    from common.hashing import sha256
     own = config_to_dict(replace(model.cfg, colour_head=False) if colour_only else model.cfg)
     if state["model_config"] != own:
         fail(f"--init {path}: its model config differs from this --profile's (dataset resolution included)")

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from render.cli import peak_memory_mib, shipped_path
+from common.cli import peak_memory_mib, shipped_path
 
 
 def main(argv=None) -> int:
@@ -32,11 +32,12 @@ def main(argv=None) -> int:
     p.add_argument("--skip-direct", action="store_true")
     args = p.parse_args(argv)
     import torch
+
+    from common.hashing import stable_seed
     from nbv.bench_inputs import model_and_objects
     from nbv.fields import CachedField, ModelField
     from nbv.policies import candidate_policy
     from nbv.uncertainty import PRESETS
-    from render.camera import stable_seed
     from render.dataset import load_views
 
     model, ids = model_and_objects(args.checkpoint, args.data)

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from render.cli import peak_memory_mib, shipped_path
+from common.cli import peak_memory_mib, shipped_path
 
 
 def main(argv=None) -> int:
@@ -28,13 +28,14 @@ def main(argv=None) -> int:
     p.add_argument("--grid", type=int, default=32, help="the decision grid (nbv.run's default)")
     args = p.parse_args(argv)
     import torch
+
+    from common.hashing import stable_seed
     from nbv.bench_inputs import model_and_objects
     from nbv.fields import CachedField, ModelField
-    from nbv.policies import admissible_positions
     from nbv.imagined import supports_imagined
+    from nbv.policies import admissible_positions
     from nbv.scorer import FEATURES, IMAGINED, VISIBILITY_FEATURES, candidate_features
     from nbv.uncertainty import PRESETS
-    from render.camera import stable_seed
     from render.dataset import load_views
 
     model, ids = model_and_objects(args.checkpoint, args.data, args.split)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from render.cli import fail
+from common.cli import fail
 
 
 def model_and_objects(checkpoint: Path, data: Path, split: str = "test"):

@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from render.cli import margin_list, peak_memory_mib, shipped_path
+from common.cli import margin_list, peak_memory_mib, shipped_path
 
 
 def main(argv=None) -> int:
@@ -35,8 +35,9 @@ def main(argv=None) -> int:
     p.add_argument("--margins", type=margin_list, default=[0.05, 0.1, 0.2, 0.3])
     args = p.parse_args(argv)
     import torch
-    from nbv.bench_inputs import model_and_objects
+
     from model.inference import iou
+    from nbv.bench_inputs import model_and_objects
     from nbv.fields import CachedField, ModelField
     from nbv.run import Episode
     from render.dataset import load_views

@@ -30,15 +30,23 @@ from pathlib import Path
 
 import numpy as np
 
-from render.cli import margin_list, nonnegative_int_list, peak_memory_mib, positive_int, positive_int_list, shipped_path
+from common.cli import (
+    margin_list,
+    nonnegative_int_list,
+    peak_memory_mib,
+    positive_int,
+    positive_int_list,
+    shipped_path,
+)
 
 
 def spin_table(args, captures: int = 12, points: int = 5000) -> int:
     """Why the oracle renders its captures first: seconds of one view's network evaluation on
     ``points`` IoU points right after a capture and after 50 ms idle, with Dr.Jit on as many
     threads as torch and on one (medians over ``captures`` fresh captures each)."""
-    import torch
     import drjit as dr
+    import torch
+
     from nbv.bench_inputs import model_and_objects
     from nbv.fields import ModelField
     from nbv.run import Episode, capture_at, set_threads
@@ -94,12 +102,22 @@ def main(argv=None) -> int:
     if args.spin:
         return spin_table(args)
     import torch
+    from tqdm import tqdm
+
     from nbv.bench_inputs import model_and_objects
     from nbv.fields import CachedField, ModelField
     from nbv.policies import CANDIDATES, admissible_positions, oracle_policy
-    from nbv.run import (Episode, acquire, capture_all, first_position, iou_after_each, oracle_band_screen,
-                         parse_args as run_defaults, policy_rng, set_threads)
-    from tqdm import tqdm
+    from nbv.run import (
+        Episode,
+        acquire,
+        capture_all,
+        first_position,
+        iou_after_each,
+        oracle_band_screen,
+        policy_rng,
+        set_threads,
+    )
+    from nbv.run import parse_args as run_defaults
 
     defaults = run_defaults([])
     set_threads(torch.get_num_threads())

@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from render.cli import fail, peak_memory_mib, positive_int_list, shipped_path
+from common.cli import fail, peak_memory_mib, positive_int_list, shipped_path
 
 
 def main(argv=None) -> int:
@@ -34,12 +34,14 @@ def main(argv=None) -> int:
     from nbv.run import add_psnr_args
     add_psnr_args(p)
     args = p.parse_args(argv)
+    import torch
+
+    from common.hashing import stable_seed
     from nbv.bench_inputs import model_and_objects
     from nbv.fields import ModelField
     from nbv.run import Episode
-    from render.camera import sphere_positions, stable_seed
+    from render.camera import sphere_positions
     from render.dataset import load_views
-    import torch
 
     model, ids = model_and_objects(args.checkpoint, args.data)
     if not model.cfg.colour_head:

@@ -4,7 +4,7 @@
 
 * ``per setting, glibc defaults``: one view_uncertainty per (setting, candidate), glibc's malloc at
   its defaults (``AVT_DEFAULT_MALLOC=1``): the naive way;
-* ``per setting, kept memory``: the same with freed memory kept for reuse (render.cli.keep_freed_memory,
+* ``per setting, kept memory``: the same with freed memory kept for reuse (common.cli.keep_freed_memory,
   which every tool now applies);
 * ``term cache``: nbv.tune.grid_uncertainties, every term computed once per distinct exponent
   (nbv.uncertainty.TermCache), kept memory.
@@ -22,12 +22,12 @@ import os
 import subprocess
 import sys
 
-from render.cli import DEFAULT_MALLOC_ENV, PROJECT_DIR, fail, positive_int
+from common.cli import DEFAULT_MALLOC_ENV, PROJECT_DIR, fail, positive_int
 
 CHILD = """
 import json, resource, sys, time
 from dataclasses import replace
-import render.cli
+import common.cli
 import torch
 from nbv.tune import GRID, grid_uncertainties, settings
 from nbv.uncertainty import PRESETS, view_uncertainty
@@ -45,7 +45,7 @@ view_uncertainty(occ[0], t, cfgs[0])
 r0, t0 = resource.getrusage(resource.RUSAGE_SELF), time.perf_counter()
 values = run()
 wall, r1 = time.perf_counter() - t0, resource.getrusage(resource.RUSAGE_SELF)
-print(json.dumps({{"tuned": render.cli.MALLOC_TUNED, "seconds": wall, "sys": r1.ru_stime - r0.ru_stime,
+print(json.dumps({{"tuned": common.cli.MALLOC_TUNED, "seconds": wall, "sys": r1.ru_stime - r0.ru_stime,
                   "faults": r1.ru_minflt - r0.ru_minflt, "values": values}}))
 """
 

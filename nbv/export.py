@@ -23,8 +23,7 @@ import os
 import shutil
 from pathlib import Path
 
-
-from render.cli import check_writable_dir, fail, positive_int
+from common.cli import check_writable_dir, fail, positive_int
 
 
 def episode_rows(rows: list[dict]) -> dict[tuple[str, int, str], list[dict]]:
@@ -99,7 +98,7 @@ def _write_reconstruction(field_, rgb, mask, c2w, path: Path) -> None:
     import torch
     import trimesh
 
-    from eval.metrics import occupancy_to_mesh
+    from common.grid import occupancy_to_mesh
     field_.add_view(rgb, mask, c2w)
     with torch.no_grad():
         mesh = occupancy_to_mesh(field_.grid().numpy())

@@ -12,7 +12,8 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
-from render.camera import CUBE_HALF
+from common.grid import grid_points
+from common.protocol import CUBE_HALF
 
 
 class Field:
@@ -62,12 +63,6 @@ class Field:
 def _zero_outside_cube(flat: torch.Tensor, occ: torch.Tensor) -> torch.Tensor:
     """(N,) occupancy of (N, 3) points, set to 0 outside the cube (protocol)."""
     return torch.where((flat.abs() <= CUBE_HALF).all(-1), occ, torch.zeros_like(occ))
-
-
-def grid_points(n: int) -> torch.Tensor:
-    """(n^3, 3) float32 corners of the fast-path grid over the cube, flat in [ix, iy, iz] order."""
-    c = torch.linspace(-CUBE_HALF, CUBE_HALF, n)
-    return torch.stack(torch.meshgrid(c, c, c, indexing="ij"), -1).reshape(-1, 3)
 
 
 def _sample_grid(volume: torch.Tensor, points: torch.Tensor) -> torch.Tensor:

@@ -22,9 +22,10 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from nbv.fields import CachedField, ModelField, _sample_grid, grid_points
+from common.grid import grid_points
+from common.protocol import CUBE_HALF
+from nbv.fields import CachedField, ModelField, _sample_grid
 from render import camera
-from render.camera import CUBE_HALF
 from render.volume import composite, sample_points
 
 IMAGINED_FEATURES = ("imagined_change", "imagined_flips")

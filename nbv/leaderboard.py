@@ -34,7 +34,7 @@ from pathlib import Path
 
 import numpy as np
 
-from render.cli import fail
+from common.cli import fail
 
 CONFIG_KEYS = ("split", "budget")
 """config.json keys every entry must agree on. The dataset checksum may differ: the same dataset built on
@@ -270,7 +270,7 @@ def write_csv(board: list[dict], sources: dict[str, str], path: Path, metric: st
 def published_entries(which: str, taken: set[str]) -> list[tuple[Entry, list[dict]]]:
     """:data:`PUBLISHED` runs of ``which``, without the labels in ``taken`` (the user's own run of a
     policy, random included, stands for it); entries left with no label are dropped."""
-    from render.cli import shipped_path
+    from common.cli import shipped_path
     out = []
     for text in PUBLISHED[which]:
         run, chosen = parse_entry(text)

@@ -39,9 +39,9 @@ from pathlib import Path
 
 import numpy as np
 
-from nbv.report import paired_bootstrap
+from common.cli import fail
+from common.stats import paired_bootstrap
 from nbv.scorer import FEATURES, TRANSFORMS, Design, LearnedScorer, standardise
-from render.cli import fail
 
 TARGETS = ("iou", "psnr", "both")
 ALPHAS = {"ridge": (0.01, 0.1, 1.0, 10.0, 100.0, 1000.0), "listwise": (0.001, 0.01, 0.1, 1.0)}

@@ -20,9 +20,15 @@ from dataclasses import dataclass, field
 import numpy as np
 import torch
 
+from common.protocol import RADIUS
 from nbv.fields import Field
-from nbv.uncertainty import UncertaintyConfig, rays_from_position, sample_points, view_uncertainty
-from render.camera import RADIUS, project_to_sphere, sphere_positions
+from nbv.uncertainty import (
+    UncertaintyConfig,
+    rays_from_position,
+    sample_points,
+    view_uncertainty,
+)
+from render.camera import project_to_sphere, sphere_positions
 
 POLICIES = ("candidate", "candidate_antipodal", "gradient", "random", "even", "odd", "oracle")
 DRAWS = 1000

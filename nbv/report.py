@@ -4,13 +4,12 @@ from __future__ import annotations
 import argparse
 import csv
 import json
-import math
-import warnings
 from pathlib import Path
 
 import numpy as np
 
-BOOTSTRAP = 2000
+from common.plotting import new_axes, save_axes
+from common.stats import paired_bootstrap, per_object_wins, share_fell
 
 
 def load_rows(out: Path) -> list[dict]:
@@ -45,54 +44,6 @@ def complete_objects(rows: list[dict]) -> tuple[list[dict], list[str]]:
     if not keep:
         return rows, []
     return [r for r in rows if r["object"] in keep], sorted(set(objects) - keep)
-
-
-def per_object_means(diff: np.ndarray) -> np.ndarray:
-    """(objects, inits) paired differences -> (n,) mean over each object's finished inits, objects
-    with none left out."""
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)      # an object with no finished init: nan, dropped
-        per_object = np.nanmean(diff, axis=1)
-    return per_object[np.isfinite(per_object)]
-
-
-def paired_bootstrap(diff: np.ndarray, seed: int = 0) -> tuple[float, float, float]:
-    """Mean and 95% interval of (objects, inits) paired differences, resampling objects."""
-    per_object = per_object_means(diff)
-    if len(per_object) == 0:
-        return float("nan"), float("nan"), float("nan")
-    rng = np.random.default_rng(seed)
-    boots = rng.choice(per_object, size=(BOOTSTRAP, len(per_object)), replace=True).mean(1)
-    return float(per_object.mean()), float(np.percentile(boots, 2.5)), float(np.percentile(boots, 97.5))
-
-
-def sign_test(wins: int, n: int) -> float:
-    """Two-sided exact sign test: the probability of a split at least as uneven as ``wins`` of ``n``
-    under a fair coin (objects with a zero difference are left out of ``n`` by the caller)."""
-    if n == 0:
-        return float("nan")
-    k = min(wins, n - wins)
-    return min(1.0, 2.0 * sum(math.comb(n, j) for j in range(k + 1)) / 2 ** n)
-
-
-def per_object_wins(diff: np.ndarray) -> dict:
-    """(objects, inits) paired differences -> how many objects the policy wins on average over
-    their inits, the median per-object difference and the sign test of wins against losses: whether
-    a mean is carried by most objects or by a few large ones."""
-    per_object = per_object_means(diff)
-    wins, losses = int((per_object > 0).sum()), int((per_object < 0).sum())
-    return {"wins": wins, "losses": losses, "objects": int(len(per_object)),
-            "median": float(np.median(per_object)) if len(per_object) else float("nan"),
-            "sign_p": sign_test(wins, wins + losses)}
-
-
-def share_fell(a: np.ndarray) -> list[float]:
-    """(objects, inits, steps) metric -> per step 2..steps the share of episodes whose metric is lower
-    than at the step before (an acquired view that made the reconstruction worse)."""
-    d = a[:, :, 1:] - a[:, :, :-1]
-    ok = np.isfinite(d)
-    return [float((d[:, :, s][ok[:, :, s]] < 0).mean()) if ok[:, :, s].any() else float("nan")
-            for s in range(d.shape[2])]
 
 
 def object_families(out: Path) -> dict[str, str]:
@@ -235,27 +186,6 @@ def format_tables(summary: dict, policies: list[str], steps: int) -> str:
     return "\n".join(out)
 
 
-def new_axes(size=(5, 3.4)):
-    """A (figure, axes) pair on the non-interactive backend."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    return plt.subplots(figsize=size)
-
-
-def save_axes(fig, ax, xlabel: str, ylabel: str, xticks: list[int], path: Path) -> None:
-    """Label, grid, legend, save at 150 dpi and close."""
-    import matplotlib.pyplot as plt
-    ax.set_xlabel(xlabel)
-    ax.set_ylabel(ylabel)
-    ax.set_xticks(xticks)
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(path, dpi=150)
-    plt.close(fig)
-
-
 def plot(out: Path, summary: dict, policies: list[str], steps: int) -> None:
     """iou_vs_views.png and improvement_over_random.png (psnr_* too when the run measured PSNR)."""
     xs = list(range(1, steps + 1))
@@ -290,10 +220,10 @@ def run_config(results: Path) -> dict:
 def run_field_factory(results: Path, config: dict, checkpoint: Path | None):
     """A function making fresh base fields of the run: the network of ``checkpoint``, else of the
     checkpoint the run's ``config`` names, or the run's ``--field`` (nbv.user_field); one-line errors."""
+    from common.cli import fail, shipped_path
     from model.checkpoint import CheckpointError, load_model
     from nbv.run import base_field_factory
     from nbv.user_field import FieldError, field_spec_of, make_field
-    from render.cli import fail, shipped_path
     if config.get("field") and checkpoint is None:
         spec = field_spec_of(config["field"])
         try:
@@ -325,7 +255,7 @@ def chosen_views_grid(out: Path, data: Path, make_field, rows: list[dict] | None
     chosen_views.txt names the object, init, rows and columns."""
     import torch
 
-    from eval.metrics import occupancy_to_mesh
+    from common.grid import occupancy_to_mesh
     from nbv.fields import CachedField
     from nbv.run import Episode, capture_at
     from render import camera
@@ -397,7 +327,7 @@ def main(argv=None) -> int:
     """``python -m nbv.report RESULTS``: summary.json, tables.txt, per_object.csv and the plots again
     from RESULTS/episodes.csv (e.g. for a folder written by an older version); with ``--views`` also
     chosen_views.png, with its reconstructions, from the run's checkpoint and dataset."""
-    from render.cli import fail
+    from common.cli import fail
     p = argparse.ArgumentParser(prog="python -m nbv.report", description=main.__doc__.splitlines()[0])
     p.add_argument("results", type=Path, help="an nbv.run --out folder")
     p.add_argument("--views", action="store_true",

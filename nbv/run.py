@@ -14,7 +14,6 @@ import argparse
 import csv
 import io
 import json
-import os
 import sys
 import time
 from pathlib import Path
@@ -22,9 +21,17 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from common.cli import (
+    check_writable_dir,
+    fail,
+    margin_arg,
+    positive_int,
+    shard_arg,
+    shipped_path,
+)
+from common.io import append_rows, write_rows_atomic
 from model.device import device_arg
 from nbv.policies import CANDIDATES, POLICIES
-from render.cli import check_writable_dir, fail, margin_arg, positive_int, shard_arg, shipped_path
 
 FIELDS = ["object", "init", "policy", "step", "iou", "seconds", "x", "y", "z", "uncertainty",
           "candidate_uncertainty", "psnr"]   # psnr: 2D models only (empty for 3D)
@@ -138,7 +145,7 @@ class Episode:
         self._captures: dict[tuple, tuple] = {}  # (seed, x, y, z) -> capture, oldest first
         self.psnr_targets = []
         if psnr_views:  # 2D models: seeded dataset views (exact Mitsuba captures) and pixels
-            from render.camera import stable_seed
+            from common.hashing import stable_seed
             from render.dataset import load_views
             views = load_views(obj_dir)
             rng = np.random.default_rng(stable_seed(self.object_id, "nbv-psnr"))
@@ -194,20 +201,21 @@ class Episode:
 
 def policy_rng(object_id: str, init: int, policy: str, seed: int) -> np.random.Generator:
     """The random stream of one episode's policy (distinct for every object, init and policy)."""
-    from render.camera import stable_seed
+    from common.hashing import stable_seed
     return np.random.default_rng(stable_seed(object_id, init, policy, "policy", seed))
 
 
 def first_position(object_id: str, init: int, seed: int) -> np.ndarray:
     """(3,) the random first view of (object, init), shared by every policy."""
-    from render.camera import sphere_positions, stable_seed
+    from common.hashing import stable_seed
+    from render.camera import sphere_positions
     return sphere_positions(1, stable_seed(object_id, init, "first-view", seed))[0]
 
 
 def capture_at(ep: "Episode", init: int, position, spp: int = 0):
     """The Mitsuba capture of ``position`` in an episode of ``init`` (seeded by object, init and pose;
     ``spp`` samples per pixel, 0: the dataset's)."""
-    from render.camera import stable_seed
+    from common.hashing import stable_seed
     return ep.capture(position, stable_seed(ep.object_id, init, "capture", *np.round(position, 6)), spp)
 
 
@@ -393,31 +401,8 @@ def read_episodes(path: Path, budget: int) -> list[dict]:
         groups.setdefault((r["object"], r["init"], r["policy"]), []).append(r)
     complete = [r for g in groups.values() if sorted(int(x["step"]) for x in g) == list(range(1, budget + 1)) for r in g]
     if torn or len(complete) != len(rows):
-        write_rows_atomic(path, complete)
+        write_rows_atomic(path, complete, FIELDS)
     return complete
-
-
-def write_rows_atomic(path: Path, rows: list[dict], fields: list[str] = FIELDS) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=fields)
-        w.writeheader()
-        w.writerows(rows)
-    os.replace(tmp, path)
-
-
-def append_rows(path: Path, rows: list[dict], fields: list[str] = FIELDS) -> None:
-    """One write per episode, flushed and synced: an episode is on disk whole or not at all."""
-    new = not path.exists()
-    buf = io.StringIO()
-    w = csv.DictWriter(buf, fieldnames=fields)
-    if new:
-        w.writeheader()
-    w.writerows(rows)
-    with open(path, "a", newline="") as f:
-        f.write(buf.getvalue())
-        f.flush()
-        os.fsync(f.fileno())
 
 
 RESUME_KEYS = ("dataset_checksum", "checkpoint_sha256", "field", "device", "preset", "uncertainty", "scorer", "grid", "band_grid", "direct",
@@ -483,14 +468,14 @@ def run_tasks(todo: list[tuple], args, cfg, two_d: bool, model, threads: int, ep
         set_threads(threads)
         runner = EpisodeRunner(args, cfg, two_d, model)
         for task in todo:
-            append_rows(episodes_path, runner(task))
+            append_rows(episodes_path, runner(task), FIELDS)
             bar.update(1)
     elif todo:
         import multiprocessing as mp
         with mp.get_context("spawn").Pool(args.workers, _init_worker, (args, cfg, two_d, threads)) as pool:
             # tasks stay in object order, so a worker mostly keeps its Episode between tasks
             for rows in pool.imap_unordered(_run_in_worker, todo):
-                append_rows(episodes_path, rows)     # one writer: the parent
+                append_rows(episodes_path, rows, FIELDS)     # one writer: the parent
                 bar.update(1)
 
 
@@ -518,9 +503,9 @@ def main(argv=None) -> int:
             args.view_scorer = load_scorer(args.scorer)
         except ScorerError as exc:
             fail(f"--scorer {exc}")
-    from nbv.uncertainty import resolve_preset
+    from common.hashing import sha256
     from model.cli import open_checkpoint_and_split, open_split
-    from render.dataset import sha256
+    from nbv.uncertainty import resolve_preset
     if args.field_spec is None:
         model, state, ids, manifest = open_checkpoint_and_split(args.checkpoint, args.data, args.split, args.objects)
     else:   # a field that is not the network: no checkpoint is opened

@@ -20,9 +20,15 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from common.protocol import CUBE_HALF, RADIUS
 from model.visual_hull import visual_hull
-from nbv.uncertainty import PRESETS, inside_cube, ray_uncertainty, silhouette_uncertainty, view_uncertainty
-from render.camera import CUBE_HALF, RADIUS
+from nbv.uncertainty import (
+    PRESETS,
+    inside_cube,
+    ray_uncertainty,
+    silhouette_uncertainty,
+    view_uncertainty,
+)
 from render.volume import transmittance
 
 FEATURES = ("u_tuned", "u_paper", "u_sil", "u_depth", "silhouette", "boundary", "surface", "haze", "hull",
@@ -252,7 +258,7 @@ def spread_along(moments: np.ndarray, positions: np.ndarray) -> np.ndarray:
 def field_moments(field_, resolution: int = 32) -> np.ndarray:
     """:func:`occupancy_moments` of a field: its decision grid when it keeps one (nbv.fields.CachedField),
     else its occupancy at a ``resolution``^3 grid of the cube."""
-    from nbv.fields import grid_points
+    from common.grid import grid_points
     with torch.no_grad():
         grid = field_.grid() if hasattr(field_, "grid") else \
             field_.occupancy(grid_points(resolution)).reshape(resolution, resolution, resolution)

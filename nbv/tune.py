@@ -51,7 +51,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from render.cli import check_writable_dir, fail, positive_int, shipped_path
+from common.cli import check_writable_dir, fail, positive_int, shipped_path
 
 GRID = {"lambda_s": (0.5, 1.0, 2.0, 4.0), "lambda_u": (1.0, 2.0, 4.0, 6.0), "lambda_t": (2.0, 4.0, 8.0),
         "lambda_d": (0.2, 0.5, 2.0, 10.0), "lam": (0.0, 1.0)}

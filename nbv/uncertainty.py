@@ -9,6 +9,7 @@ from dataclasses import dataclass, replace
 
 import torch
 
+from common.protocol import CUBE_HALF
 from render import camera
 from render.volume import sample_points, transmittance  # noqa: F401  (part of this module's API)
 
@@ -81,7 +82,7 @@ def rays_from_position(position: torch.Tensor, resolution: int) -> tuple[torch.T
 
 def inside_cube(points: torch.Tensor) -> torch.Tensor:
     """(..., 3) -> (...) bool: samples outside the cube have occupancy 0 by protocol."""
-    return (points.abs() <= camera.CUBE_HALF).all(-1)
+    return (points.abs() <= CUBE_HALF).all(-1)
 
 
 def occupancy_uncertainty(o: torch.Tensor, beta: float) -> torch.Tensor:

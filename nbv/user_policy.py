@@ -80,8 +80,8 @@ def user_decision(policy: UserPolicy, field_, acquired: np.ndarray, rng, cfg):
     """One decision of ``policy``: its function's answer as an nbv.policies.Decision on the camera
     sphere. A policy that raises, or answers something that is not a finite non-zero (3,) position,
     is a UserPolicyError naming it."""
+    from common.protocol import RADIUS
     from nbv.policies import Decision
-    from render.camera import RADIUS
     try:
         fn, _ = load_function(policy.target, policy.function, f"policy {policy.spec!r}")
     except PluginError as exc:

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from render.cli import peak_memory_mib
+from common.cli import peak_memory_mib
 
 
 def median_seconds(fn, repeats: int) -> float:
@@ -36,13 +36,14 @@ def main(argv=None) -> int:
     p.add_argument("--spp", type=int, default=16)
     p.add_argument("--repeats", type=int, default=3, help="each timing is the median of this many runs")
     args = p.parse_args(argv)
+    from dataclasses import replace
+
+    from common.hashing import stable_seed
     from render import camera
     from render.capture import CaptureConfig, Capturer
     from render.meshes import normalise
     from render.occupancy import grid_coords, occupancy_grid
     from render.shapes import make_part
-
-    from dataclasses import replace
     cfg = CaptureConfig(resolution=args.resolution, spp=args.spp)
     integrators = ("direct", "path")
     c = grid_coords()
@@ -50,7 +51,7 @@ def main(argv=None) -> int:
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         for k in range(args.objects):
-            mesh, family = make_part(camera.stable_seed("bench", k))
+            mesh, family = make_part(stable_seed("bench", k))
             mesh = normalise(mesh)
             ply = str(Path(tmp) / f"{k}.ply")
             mesh.export(ply)

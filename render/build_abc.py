@@ -18,7 +18,7 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from importlib import metadata
 from pathlib import Path
 
-from render.cli import fail, positive_int, shard_arg, check_writable_dir
+from common.cli import check_writable_dir, fail, positive_int, shard_arg
 
 DEFAULT_OBJECTS = 200
 
@@ -46,7 +46,7 @@ def parse_args(argv=None) -> argparse.Namespace:
 
 
 def object_specs(args):
-    from render.camera import stable_seed
+    from common.hashing import stable_seed
     from render.dataset import ObjectSpec
     from render.meshes import find_source_meshes, object_id_for
     if args.source is None:
@@ -132,6 +132,7 @@ def main(argv=None) -> int:
         if previous != config:
             fail(f"--out {args.out}: holds a dataset built with other settings ({_diff(previous, config)}); use a new folder")
     from tqdm import tqdm
+
     from render.dataset import is_complete
     shard_i, shard_n = args.shard
     mine = [s for k, s in enumerate(specs) if k % shard_n == shard_i]

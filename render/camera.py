@@ -13,29 +13,17 @@ camera position; numpy callers wrap with ``torch.as_tensor``.
 """
 from __future__ import annotations
 
-import hashlib
 import math
 
 import numpy as np
 import torch
 
-RADIUS = 0.8
-FOV_DEG = 60.0
-CUBE_HALF = 0.4
+from common.protocol import FOV_DEG, RADIUS
+
 # Where figures show a reconstruction from (a three-quarter view from above, the same for every object)
 OVERVIEW_DIRECTION = (0.45, -0.5, 0.45)
 NEAR, FAR = RADIUS - 0.72, RADIUS + 0.72
 _POLE_EPS = 1e-6
-
-
-def stable_seed(*parts: object) -> int:
-    """A 63-bit seed from any tuple of parts (object id, init index, purpose...).
-
-    Hashing the parts, rather than adding small integers, means seeds never collide across
-    objects and initialisations.
-    """
-    digest = hashlib.sha256("\x1f".join(map(str, parts)).encode()).digest()
-    return int.from_bytes(digest[:8], "little") >> 1
 
 
 def focal_length(resolution: int, fov_deg: float = FOV_DEG) -> float:

@@ -21,7 +21,7 @@ def main(argv=None) -> int:
     args = p.parse_args(argv)
     import tempfile
 
-    from render.cli import fail
+    from common.cli import fail
     from render.meshes import MeshRejected, load_mesh
     from render.pose_grad import PoseRenderer, finite_difference, mse_to, weighted_sum
     if not Path(args.mesh).is_file():

@@ -27,11 +27,12 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from common.hashing import sha256, stable_seed
 from render import camera
 from render.capture import CaptureConfig, Capturer, linear_to_srgb8
 from render.imageio import read_exr, read_png, write_exr, write_png
 from render.meshes import load_mesh, make_watertight, normalise
-from render.occupancy import occupancy_grid, save_occupancy, load_occupancy
+from render.occupancy import load_occupancy, occupancy_grid, save_occupancy
 from render.shapes import make_part
 
 SPLITS = ("train", "val", "test")
@@ -47,21 +48,13 @@ class ObjectSpec:
 
 def split_of(object_id: str) -> str:
     """Deterministic split from the id: 80% train, 10% val, 10% test."""
-    k = camera.stable_seed(object_id, "split") % 10
+    k = stable_seed(object_id, "split") % 10
     return "train" if k < 8 else ("val" if k == 8 else "test")
 
 
 def view_positions(object_id: str, views: int) -> np.ndarray:
     """(V, 3) camera positions on the sphere, deterministic per object id."""
-    return camera.sphere_positions(views, camera.stable_seed(object_id, "views"))
-
-
-def sha256(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
+    return camera.sphere_positions(views, stable_seed(object_id, "views"))
 
 
 def source_mesh(spec: ObjectSpec):
@@ -127,7 +120,7 @@ def build_object(spec: ObjectSpec, root: Path, views: int, cfg: CaptureConfig) -
         geo = cap.geometry(c2ws)
         frames = []
         for i, c2w in enumerate(c2ws):
-            rgb = linear_to_srgb8(cap.rgb(c2w, camera.stable_seed(spec.object_id, "rgb", i)))
+            rgb = linear_to_srgb8(cap.rgb(c2w, stable_seed(spec.object_id, "rgb", i)))
             frames.append(write_frame(tmp, f"{i:03d}", rgb, geo["mask"][i], geo["depth"][i], geo["normal"][i], c2w))
         write_transforms(tmp, cfg.resolution, frames)
         save_occupancy(tmp / "occupancy.npz", occupancy_grid(cap.scene))

@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
-from render.camera import CUBE_HALF
+from common.protocol import CUBE_HALF
 
 MESH_SUFFIXES = (".obj", ".stl", ".ply", ".off")
 # Largest half-extent after normalisation: slightly inside the cube so no surface lies exactly on

@@ -9,7 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from render.camera import CUBE_HALF, stable_seed
+from common.hashing import stable_seed
+from common.protocol import CUBE_HALF
 
 GRID = 128
 MAX_CROSSINGS = 64

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-import render.cli  # noqa: F401  (its import keeps freed memory for reuse, as in every tool: keep_freed_memory)
+import common.cli  # noqa: F401  (its import keeps freed memory for reuse, as in every tool: keep_freed_memory)
 
 ROOT = Path(__file__).resolve().parents[1]
 SMALL_BUILD = ["--objects", "3", "--views", "6", "--resolution", "64", "--spp", "4"]
@@ -81,8 +81,9 @@ def small_dataset(tmp_path_factory) -> Path:
 @pytest.fixture(scope="session")
 def tiny_checkpoint(tmp_path_factory) -> Path:
     """An untrained tiny 3D model at 64 px (the pipeline's plumbing, not its quality)."""
-    import torch
     from dataclasses import replace
+
+    import torch
 
     from model.checkpoint import save_checkpoint
     from model.config import PROFILES

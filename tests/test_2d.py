@@ -5,8 +5,8 @@ from dataclasses import replace
 import numpy as np
 import pytest
 import torch
-
 from conftest import run_module
+
 from model.config import PROFILES
 from model.network import OccupancyNetwork
 from model.render2d import psnr, render_rays

@@ -7,11 +7,18 @@ from dataclasses import replace
 import numpy as np
 import pytest
 import torch
-
 from conftest import run_module
+
 from eval.calibration import average_calibration_error, beta_table, recalibrate
 from eval.decisions import finite_mean, spearman
-from eval.view_error import ause, error_images, render_prediction, sparsification, true_geometry, view_error
+from eval.view_error import (
+    ause,
+    error_images,
+    render_prediction,
+    sparsification,
+    true_geometry,
+    view_error,
+)
 from nbv.fields import Field
 from nbv.uncertainty import PRESETS
 from render import camera

@@ -10,7 +10,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 import trimesh
-
 from conftest import ROOT, SMALL_BUILD, run_module
 
 
@@ -143,7 +142,7 @@ def test_benchmark_list_arguments(module, args, needle):
 def test_list_argument_types():
     import argparse
 
-    from render.cli import margin_list, positive_int_list
+    from common.cli import margin_list, positive_int_list
     assert positive_int_list("65536, 8192,") == [65536, 8192]
     assert margin_list("0.05,0.5") == [0.05, 0.5]
     for parse, text in ((positive_int_list, "3,-1"), (margin_list, "0.6")):

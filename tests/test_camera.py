@@ -3,6 +3,7 @@ import math
 import numpy as np
 import torch
 
+from common.hashing import stable_seed
 from render import camera
 
 
@@ -42,6 +43,6 @@ def test_projection_inverts_pixel_rays():
 
 
 def test_stable_seed_separates_parts():
-    seeds = {camera.stable_seed("obj", i, j) for i in range(30) for j in range(30)}
+    seeds = {stable_seed("obj", i, j) for i in range(30) for j in range(30)}
     assert len(seeds) == 900
-    assert camera.stable_seed("a", 1) == camera.stable_seed("a", 1)
+    assert stable_seed("a", 1) == stable_seed("a", 1)

@@ -85,8 +85,10 @@ def test_normals_are_unit_on_object(objects):
 def test_direct_integrator_has_the_expectation_of_mitsuba_path(objects):
     """The one-kernel ``direct`` RGB integrator against Mitsuba's ``path`` (max depth 2) at 512 spp:
     the same image up to Monte Carlo noise, no bias in the image mean or per channel."""
-    import torch
     from dataclasses import replace
+
+    import torch
+
     from render import camera
     from render.capture import CaptureConfig, Capturer
     c2w = camera.look_at(torch.tensor([0.45, -0.5, 0.4], dtype=torch.float64)).numpy()
@@ -106,6 +108,7 @@ def test_rgb_with_fewer_samples_per_pixel_is_a_noisier_image_of_the_same_scene(o
     """Capturer.rgb(spp=s) (bench_oracle's cheap screen captures): the config's spp by default, the
     same expectation with fewer samples (more noise, not another image), and spp < 1 refused."""
     import torch
+
     from render import camera
     from render.capture import CaptureConfig, Capturer
     c2w = camera.look_at(torch.tensor([0.45, -0.5, 0.4], dtype=torch.float64)).numpy()

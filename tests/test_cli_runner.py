@@ -4,7 +4,6 @@ import textwrap
 
 import pytest
 import torch
-
 from conftest import IN_PROCESS, ROOT, run_in_process, run_module
 
 

@@ -15,8 +15,8 @@ from dataclasses import replace
 import numpy as np
 import pytest
 import torch
-
 from conftest import run_module
+
 from model.config import PROFILES, TRAIN_2D
 from model.data import load_split, sample_batch, sample_ray_batch
 from model.device import DeviceError, describe, device_arg, resolve_device, to_device

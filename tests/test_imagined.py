@@ -6,12 +6,13 @@ from dataclasses import replace
 import numpy as np
 import pytest
 import torch
-
 from conftest import run_module
+
+from common.grid import grid_points
 from model.config import PROFILES
 from model.inference import predict_occupancy, render_pixels
 from model.network import OccupancyNetwork
-from nbv.fields import CachedField, ModelField, _sample_grid, grid_points
+from nbv.fields import CachedField, ModelField, _sample_grid
 from nbv.imagined import IMAGINED_FEATURES, ImaginedViews, supports_imagined
 from nbv.scorer import FEATURES, IMAGINED, LearnedScorer, candidate_features
 from nbv.uncertainty import PRESETS

@@ -10,9 +10,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
-
 from conftest import run_module
-from model.checkpoint import FORMAT_VERSION, CheckpointError, load_model, save_checkpoint
+
+from common.hashing import stable_seed
+from model.checkpoint import (
+    FORMAT_VERSION,
+    CheckpointError,
+    load_model,
+    save_checkpoint,
+)
 from model.config import PROFILES
 from model.data import grid_points, load_split, sample_batch
 from model.inference import iou, predict_occupancy
@@ -75,7 +81,7 @@ def hex_nut(tmp_path_factory):
     from render.capture import CaptureConfig
     from render.dataset import ObjectSpec, build_object
     root = tmp_path_factory.mktemp("nut")
-    meta = build_object(ObjectSpec("part00012", seed=camera.stable_seed("part", 0, 12)), root, 6,
+    meta = build_object(ObjectSpec("part00012", seed=stable_seed("part", 0, 12)), root, 6,
                         CaptureConfig(resolution=64, spp=4))
     assert meta["family"] == "hex_nut"
     (root / "manifest.json").write_text(json.dumps({"objects": {"part00012": {"split": "train"}}, "checksum": "-"}))
@@ -242,6 +248,7 @@ def test_torchrun_two_processes(small_dataset, tmp_path):
     time limit ends both ranks together."""
     import subprocess
     import sys
+
     from conftest import ROOT
     out = tmp_path / "ddp"
     env = {**os.environ, "PYTHONPATH": str(ROOT), "OMP_NUM_THREADS": "1"}

@@ -13,12 +13,17 @@ from dataclasses import replace
 import numpy as np
 import pytest
 import torch
-
 from conftest import ROOT, run_module
+
 from nbv.fields import CachedField, Field, GridField
-from nbv.policies import admissible_positions, candidate_policy, decide, gradient_policy
+from nbv.policies import (
+    admissible_positions,
+    candidate_policy,
+    decide,
+    gradient_policy,
+    position_uncertainty,
+)
 from nbv.uncertainty import PRESETS, rays_from_position
-from nbv.policies import position_uncertainty
 
 CFG = replace(PRESETS["paper-3d"], resolution=16, samples=64)
 
@@ -1061,7 +1066,7 @@ def test_summary_compares_policies_on_the_objects_all_of_them_finished(tmp_path)
 
 
 def test_per_object_wins_sign_test_and_fell_by_hand(tmp_path):
-    from nbv.report import per_object_wins, share_fell, sign_test
+    from common.stats import per_object_wins, share_fell, sign_test
     assert sign_test(16, 20) == pytest.approx(2 * (1 + 20 + 190 + 1140 + 4845) / 2 ** 20)   # 0.0118
     assert sign_test(10, 20) == 1.0 and sign_test(0, 3) == pytest.approx(0.25) and sign_test(3, 3) == pytest.approx(0.25)
     diff = np.array([[0.1, -0.05], [-0.2, -0.2], [0.01, 0.03], [0.0, 0.0], [np.nan, np.nan]])  # 5 objects x 2 inits
@@ -1122,8 +1127,8 @@ def test_compare_reports_iou_and_pose_differences_per_step():
 
 
 def test_compare_interval_and_wins_are_per_object():
+    from common.stats import paired_bootstrap
     from nbv.compare import by_object, compare
-    from nbv.report import paired_bootstrap
 
     def row(iou):
         return {"iou": str(iou), "x": "0", "y": "0", "z": "1"}
@@ -1187,8 +1192,8 @@ def test_compare_takes_the_psnr_column_and_skips_rows_without_it():
 def test_shipped_defaults_are_found_from_any_directory(tmp_path, monkeypatch, small_dataset):
     from pathlib import Path
 
+    from common.cli import PROJECT_DIR, shipped_path
     from nbv.run import parse_args
-    from render.cli import PROJECT_DIR, shipped_path
     assert PROJECT_DIR == ROOT
     monkeypatch.chdir(ROOT)
     assert parse_args([]).checkpoint == Path("checkpoints/cpu3d.pt")        # as given, in the project's folder

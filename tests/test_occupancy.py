@@ -5,7 +5,13 @@ import trimesh
 from manifold3d import Manifold
 
 from render.capture import Capturer
-from render.occupancy import GRID, grid_coords, load_occupancy, occupancy_grid, save_occupancy
+from render.occupancy import (
+    GRID,
+    grid_coords,
+    load_occupancy,
+    occupancy_grid,
+    save_occupancy,
+)
 
 CELL = (grid_coords()[1] - grid_coords()[0])
 

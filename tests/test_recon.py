@@ -3,7 +3,6 @@ import json
 from dataclasses import replace
 
 import torch
-
 from conftest import run_module
 
 

@@ -6,14 +6,35 @@ from dataclasses import replace
 import numpy as np
 import pytest
 import torch
-
 from conftest import run_module
-from nbv.learn import design_of, fit_listwise, fit_listwise_pooled, fit_ridge, pick_gains, scores_of
-from nbv.policies import candidate_policy
-from nbv.scorer import (FEATURES, BASE_FEATURES, IMAGINED, Design, LearnedScorer, ScorerError, average_ranks, grid_edges,
-                        load_scorer, occluded_share, occupancy_moments, spread_along, standardise, view_features)
-from nbv.uncertainty import PRESETS, ray_uncertainty, view_uncertainty
 from test_nbv import SoftBoxField
+
+from nbv.learn import (
+    design_of,
+    fit_listwise,
+    fit_listwise_pooled,
+    fit_ridge,
+    pick_gains,
+    scores_of,
+)
+from nbv.policies import candidate_policy
+from nbv.scorer import (
+    BASE_FEATURES,
+    FEATURES,
+    IMAGINED,
+    Design,
+    LearnedScorer,
+    ScorerError,
+    average_ranks,
+    grid_edges,
+    load_scorer,
+    occluded_share,
+    occupancy_moments,
+    spread_along,
+    standardise,
+    view_features,
+)
+from nbv.uncertainty import PRESETS, ray_uncertainty, view_uncertainty
 
 
 def _two_rays():
@@ -82,7 +103,8 @@ def test_pred_var_along_comes_from_the_decision_grid():
     """candidate_features takes pred_var_along from a CachedField's decision grid, and for a field
     without one from its occupancy on the same grid's points: the same numbers; a box thin in z
     gives the camera above it the least spread."""
-    from nbv.fields import CachedField, grid_points
+    from common.grid import grid_points
+    from nbv.fields import CachedField
     from nbv.scorer import candidate_features
     cfg = replace(PRESETS["tuned-3d"], resolution=8, samples=32)
     cands, acquired = np.array([[0.8, 0, 0], [0, 0.8, 0], [0, 0, 0.8]]), np.zeros((0, 3))

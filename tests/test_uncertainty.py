@@ -123,7 +123,7 @@ def test_the_papers_ablations_switch_one_term_each():
 
 
 def test_tools_keep_freed_memory_so_the_terms_stop_page_faulting():
-    """Every tool imports render.cli, which keeps glibc's freed memory for reuse: the uncertainty
+    """Every tool imports common.cli, which keeps glibc's freed memory for reuse: the uncertainty
     terms then fault in (almost) no fresh memory per view; AVT_DEFAULT_MALLOC=1 leaves the defaults."""
     from nbv.bench_tune import measure
     kept, defaults = measure("per-setting", False, 1, 100, 1), measure("per-setting", True, 1, 100, 1)

@@ -7,7 +7,6 @@ import os
 import sys
 from pathlib import Path
 
-
 PROJECT_DIR = Path(__file__).resolve().parents[1]
 """The project's folder (where ``checkpoints/`` ships)."""
 

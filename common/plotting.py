@@ -1,0 +1,25 @@
+"""Matplotlib axes on the non-interactive backend, labelled and saved the same way everywhere."""
+from __future__ import annotations
+
+from pathlib import Path
+
+
+def new_axes(size=(5, 3.4)):
+    """A (figure, axes) pair on the non-interactive backend."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    return plt.subplots(figsize=size)
+
+
+def save_axes(fig, ax, xlabel: str, ylabel: str, xticks: list[int], path: Path) -> None:
+    """Label, grid, legend, save at 150 dpi and close."""
+    import matplotlib.pyplot as plt
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.set_xticks(xticks)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=150)
+    plt.close(fig)

@@ -1,0 +1,61 @@
+"""Paired statistics over objects: bootstrap intervals, sign tests, wins and falls.
+
+Arrays are (objects, inits) paired differences, or (objects, inits, steps) metrics; objects are
+the unit of resampling, since the inits of one object are not independent.
+"""
+from __future__ import annotations
+
+import math
+import warnings
+
+import numpy as np
+
+BOOTSTRAP = 2000
+
+
+def per_object_means(diff: np.ndarray) -> np.ndarray:
+    """(objects, inits) paired differences -> (n,) mean over each object's finished inits, objects
+    with none left out."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)      # an object with no finished init: nan, dropped
+        per_object = np.nanmean(diff, axis=1)
+    return per_object[np.isfinite(per_object)]
+
+
+def paired_bootstrap(diff: np.ndarray, seed: int = 0) -> tuple[float, float, float]:
+    """Mean and 95% interval of (objects, inits) paired differences, resampling objects."""
+    per_object = per_object_means(diff)
+    if len(per_object) == 0:
+        return float("nan"), float("nan"), float("nan")
+    rng = np.random.default_rng(seed)
+    boots = rng.choice(per_object, size=(BOOTSTRAP, len(per_object)), replace=True).mean(1)
+    return float(per_object.mean()), float(np.percentile(boots, 2.5)), float(np.percentile(boots, 97.5))
+
+
+def sign_test(wins: int, n: int) -> float:
+    """Two-sided exact sign test: the probability of a split at least as uneven as ``wins`` of ``n``
+    under a fair coin (objects with a zero difference are left out of ``n`` by the caller)."""
+    if n == 0:
+        return float("nan")
+    k = min(wins, n - wins)
+    return min(1.0, 2.0 * sum(math.comb(n, j) for j in range(k + 1)) / 2 ** n)
+
+
+def per_object_wins(diff: np.ndarray) -> dict:
+    """(objects, inits) paired differences -> how many objects the policy wins on average over
+    their inits, the median per-object difference and the sign test of wins against losses: whether
+    a mean is carried by most objects or by a few large ones."""
+    per_object = per_object_means(diff)
+    wins, losses = int((per_object > 0).sum()), int((per_object < 0).sum())
+    return {"wins": wins, "losses": losses, "objects": int(len(per_object)),
+            "median": float(np.median(per_object)) if len(per_object) else float("nan"),
+            "sign_p": sign_test(wins, wins + losses)}
+
+
+def share_fell(a: np.ndarray) -> list[float]:
+    """(objects, inits, steps) metric -> per step 2..steps the share of episodes whose metric is lower
+    than at the step before (an acquired view that made the reconstruction worse)."""
+    d = a[:, :, 1:] - a[:, :, :-1]
+    ok = np.isfinite(d)
+    return [float((d[:, :, s][ok[:, :, s]] < 0).mean()) if ok[:, :, s].any() else float("nan")
+            for s in range(d.shape[2])]
