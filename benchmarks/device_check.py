@@ -14,7 +14,7 @@ The tools' ``--device`` paths (``model.device``) are tested on PyTorch's meta de
 3. ``torchrun --nproc_per_node 1 -m model.train --device DEV``: the launcher's LOCAL_RANK picks the
    GPU (one process forms no process group: DistributedDataParallel over nccl needs a machine of
    several GPUs, which the lent kinds are not);
-4. ``model.bench --device DEV --profiles cpu,paper --two-d``: training throughput per profile.
+4. ``benchmarks.training --device DEV --profiles cpu,paper --two-d``: training throughput per profile.
 
 The device machine has PyTorch but not this project's renderer packages; training reads a dataset,
 which imports OpenEXR, trimesh and manifold3d. So, here, first:
@@ -186,10 +186,10 @@ def torchrun(device_name: str, work: Path) -> dict:
 
 
 def bench(device_name: str) -> dict:
-    proc = _python(["-m", "model.bench", "--device", device_name, "--profiles", "cpu,paper", "--two-d"])
+    proc = _python(["-m", "benchmarks.training", "--device", device_name, "--profiles", "cpu,paper", "--two-d"])
     print(proc.stdout, flush=True)
     if proc.returncode:
-        raise RuntimeError(f"model.bench failed: {proc.stderr.strip()[-500:]}")
+        raise RuntimeError(f"benchmarks.training failed: {proc.stderr.strip()[-500:]}")
     return {"table": proc.stdout}
 
 

@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import numpy as np
 import torch
-import trimesh
 
 from common.protocol import CUBE_HALF
 
@@ -18,8 +17,11 @@ def grid_points_np(n: int) -> np.ndarray:
     return np.stack(np.meshgrid(c, c, c, indexing="ij"), -1).reshape(-1, 3)
 
 
-def occupancy_to_mesh(values: np.ndarray, level: float = 0.5) -> trimesh.Trimesh | None:
-    """Marching cubes of an (n, n, n) occupancy over the cube; None when there is no surface."""
+def occupancy_to_mesh(values: np.ndarray, level: float = 0.5):
+    """Marching cubes of an (n, n, n) occupancy over the cube: a trimesh.Trimesh, None when there is no surface."""
+    # imported here, not at the top: trimesh and scikit-image take seconds to import, and most
+    # users of this module (the fast-path grid) never mesh
+    import trimesh
     from skimage import measure
     n = values.shape[0]
     if values.max() <= level or values.min() >= level:

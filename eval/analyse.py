@@ -58,7 +58,7 @@ def read_run(results: Path) -> tuple[dict, list[dict]]:
         cfg = json.loads(cfg_path.read_text())
     except json.JSONDecodeError as exc:
         fail(f"{cfg_path}: not valid JSON ({exc.msg})")
-    from nbv.run import read_episodes
+    from nbv.run_folder import read_episodes
     return cfg, read_episodes(ep_path, int(cfg["budget"]))
 
 
@@ -74,17 +74,17 @@ def episodes_of(rows: list[dict], policy: str, limit: int) -> list[tuple[str, in
 def replay_gradient_episode(ep, init, episode_rows, decision_field, cfg_base, run_cfg, teg) -> list[dict]:
     """Rows for every iterate of every decision of one gradient episode."""
     from eval.error_gradients import cosine, tangent, uncertainty_gradient
-    from nbv.policies import decide
-    from nbv.run import acquire, first_position, policy_rng
+    from nbv.episode import acquire, first_position, policy_rng
+    from nbv.policies import GradientConfig, PolicySettings, builtin_policy, decide
     rng = policy_rng(ep.object_id, init, "gradient", run_cfg["seed"])
     decision_field.reset()
     first = first_position(ep.object_id, init, run_cfg["seed"])
     acquire(ep, decision_field, init, first)
     acquired, out = [first], []
+    gradient = builtin_policy("gradient", PolicySettings(gradient=GradientConfig(steps=int(run_cfg.get("gradient_steps", 5)))))
     for step in range(2, run_cfg["budget"] + 1):
         cfg = cfg_base.for_selection(step - 1)
-        d = decide("gradient", decision_field, np.array(acquired), rng, cfg,
-                   gradient_steps=int(run_cfg.get("gradient_steps", 5)))
+        d = decide(gradient, decision_field, np.array(acquired), rng, cfg)
         for it, (pos, u) in enumerate(zip(d.candidates, d.candidate_uncertainty)):
             gu = tangent(uncertainty_gradient(decision_field, pos, cfg), pos)
             E, ge = teg.value_and_grad(decision_field, pos, cfg)
@@ -111,7 +111,7 @@ def run_replays(kind: str, episodes, folder: Path, make_rows) -> list[dict]:
     """Rows of every episode, computing (and saving atomically) only those not saved yet."""
     from tqdm import tqdm
 
-    from eval.decisions import write_json_atomic
+    from nbv.decisions import write_json_atomic
     rows = []
     for oid, init, ep_rows in tqdm(episodes, desc=f"{kind} episodes", unit="ep", dynamic_ncols=True):
         path = _episode_file(folder, kind, oid, init)
@@ -146,15 +146,10 @@ def main(argv=None) -> int:
     model.to(resolve_or_fail(args.device or run_cfg.get("device", "cpu")))
     if manifest["checksum"] != run_cfg.get("dataset_checksum", manifest["checksum"]):
         fail(f"{data}: dataset checksum differs from the one the run in {args.results} used")
-    from eval.decisions import (
-        CANDIDATE_FIELDS,
-        replay_episode,
-        summarise_decisions,
-        write_json_atomic,
-    )
     from eval.error_gradients import TrueErrorGradient
+    from nbv.decisions import CANDIDATE_FIELDS, replay_episode, summarise_decisions, write_json_atomic
+    from nbv.episode import Episode
     from nbv.fields import CachedField, ModelField
-    from nbv.run import Episode
     from nbv.uncertainty import load_preset
     try:
         cfg = load_preset(run_cfg["preset"])

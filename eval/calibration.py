@@ -57,7 +57,7 @@ def collect(model, data_root, object_ids: list[str], points: int, max_views: int
 
     from tqdm import tqdm
 
-    from eval.recon import view_order
+    from eval.views import view_order
     from model.inference import predict_occupancy
     from render.capture import Capturer
     from render.dataset import load_views

@@ -1,7 +1,7 @@
 """Gradient of the true view error with respect to camera position: Mitsuba AD for the ground
 truth, PyTorch for the prediction.
 
-A differentiable surrogate of the combined view error of :mod:`eval.view_error`:
+A differentiable surrogate of the combined view error of :mod:`nbv.view_error`:
 
     E(p) = mean_pixels (s(p) - S(p))^2 + mean_pixels (s(p) z(p) - D(p))^2 / CUBE_SIZE^2
 
@@ -16,7 +16,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from eval.view_error import CUBE_SIZE, render_prediction
+from nbv.view_error import CUBE_SIZE, render_prediction
 
 
 class TrueErrorGradient:

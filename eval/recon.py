@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from common.cli import check_writable_dir, positive_int
+from eval.views import psnr_targets, view_order
 from model.device import DEVICE_HELP, device_arg
 
 METHODS = ("model", "visual_hull")
@@ -41,21 +42,6 @@ def parse_args(argv=None):
     p.add_argument("--psnr-samples", type=positive_int, default=128, help="2D models: samples per ray")
     p.add_argument("--device", type=device_arg, default="auto", help="where the network runs: " + DEVICE_HELP)
     return p.parse_args(argv)
-
-
-def view_order(object_id: str, n_views: int) -> np.ndarray:
-    """The input views used for K = 1..n, seeded per object: K views are the first K."""
-    from common.hashing import stable_seed
-    return np.random.default_rng(stable_seed(object_id, "recon-views")).permutation(n_views)
-
-
-def psnr_targets(object_id: str, order: np.ndarray, max_views: int, n_views: int, pixels: int, resolution: int):
-    """Target views (never among the first ``max_views`` inputs of ``order``) and their pixels, seeded per object."""
-    from common.hashing import stable_seed
-    rng = np.random.default_rng(stable_seed(object_id, "psnr-targets"))
-    pool = order[max_views:]
-    targets = rng.permutation(pool)[:n_views]
-    return [(int(t), rng.integers(0, resolution * resolution, size=pixels)) for t in targets]
 
 
 def evaluate_object(model, obj_dir: Path, args) -> tuple[list[dict], dict]:

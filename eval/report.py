@@ -118,7 +118,7 @@ def main(argv=None) -> int:
     if not args.results.is_dir():
         fail(f"{args.results}: not a folder")
     page, report = build_report(args.results)
-    from eval.decisions import write_json_atomic
+    from nbv.decisions import write_json_atomic
     tmp = args.results / "report.html.tmp"
     tmp.write_text(page)
     tmp.replace(args.results / "report.html")

@@ -9,7 +9,7 @@ from model.network import OccupancyNetwork
 
 # Points per network call: (K, chunk, hidden) activations of ~4 MB per view stay in cache and in the
 # allocator's free lists; 8192 was 1.49x faster than 65536 for 100k points
-# (`python -m model.bench --iou-chunks 65536,8192`, docs/results.md).
+# (`python -m benchmarks.training --iou-chunks 65536,8192`, docs/results.md).
 POINT_CHUNK = 8192
 
 

@@ -55,8 +55,8 @@ def export_episode(ep, init: int, rows: list[dict], dest: Path, make_field=None,
     """
     import torch
 
-    from nbv.report import row_position
-    from nbv.run import capture_at
+    from nbv.episode import capture_at
+    from nbv.figures import row_position
     from render import camera
     from render.dataset import write_frame, write_transforms
     tmp = dest.parent / f".partial-{dest.name}"
@@ -146,7 +146,7 @@ def main(argv=None) -> int:
     p.add_argument("--data", type=Path, help="the dataset (default: the run's config.json)")
     p.add_argument("--checkpoint", type=Path, help="--meshes: the checkpoint (default: the run's config.json)")
     args = p.parse_args(argv)
-    from nbv.report import load_rows, run_config, run_field_factory
+    from nbv.run_folder import load_rows, run_config, run_field_factory
     if not (args.results / "episodes.csv").is_file():
         fail(f"{args.results}: no episodes.csv (not an nbv.run --out folder)")
     episodes = episode_rows(load_rows(args.results))
@@ -173,7 +173,7 @@ def main(argv=None) -> int:
     check_writable_dir(args.out, "--out")
     from tqdm import tqdm
 
-    from nbv.run import Episode
+    from nbv.episode import Episode
     mesh_resolution = args.mesh_resolution or int(config.get("grid", 32))
     resolution = mesh_resolution if args.meshes else None
     ep, done = None, 0

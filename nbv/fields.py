@@ -356,7 +356,7 @@ class CachedField(Field):
 
         Returns ((N,) bool, how many points the wrapped field answered). ``margin >= 0.5`` asks it
         for every point (the exact answer); how often a smaller margin differs from it is measured
-        by ``python -m nbv.bench_iou``. With ``key`` the points are a recurring set (the IoU points)
+        by ``python -m benchmarks.iou``. With ``key`` the points are a recurring set (the IoU points)
         and the wrapped field may keep per-view work for the points it was asked (:meth:`occupancy_fixed`).
         """
         flat = points.reshape(-1, 3)

@@ -84,7 +84,7 @@ def load_entry(text: str) -> tuple[Entry, list[dict]]:
 def load_run(run: Path, chosen: dict[str, str]) -> tuple[Entry, list[dict]]:
     """The entry of ``run``'s policies ``chosen`` ({policy: label}; empty: all, unrenamed) and their rows
     (policy renamed to its label, ``source`` added)."""
-    from nbv.report import load_rows
+    from nbv.run_folder import load_rows
     if not (run / "episodes.csv").is_file():
         fail(f"{run}: no episodes.csv (not an nbv.run folder)")
     try:
@@ -283,7 +283,8 @@ def published_entries(which: str, taken: set[str]) -> list[tuple[Entry, list[dic
 
 def build(entries_text: list[str], out: Path | None, metric: str = "iou", published: str | None = None) -> str:
     """Check, pool, rank; write ``out`` (when given) aside and move it into place; the markdown table."""
-    from nbv.report import plot, summarise_rows
+    from nbv.figures import plot
+    from nbv.summary import summarise_rows
     entries = [load_entry(t) for t in entries_text]
     if published:
         entries += published_entries(published, {q for e, _ in entries for q in e.policies.values()})

@@ -407,7 +407,7 @@ def parse_args(argv=None):
 
 def main(argv=None) -> int:
     args = parse_args(argv)
-    from eval.decisions import write_json_atomic
+    from nbv.decisions import write_json_atomic
     if args.evaluate is not None:
         from nbv.scorer import ScorerError, load_scorer
         try:

@@ -15,7 +15,10 @@ tends to have the highest uncertainty (docs/results.md).
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from collections.abc import Callable
+from dataclasses import dataclass, field, replace
+from functools import partial
+from typing import Any
 
 import numpy as np
 import torch
@@ -30,7 +33,6 @@ from nbv.uncertainty import (
 )
 from render.camera import project_to_sphere, sphere_positions
 
-POLICIES = ("candidate", "candidate_antipodal", "gradient", "random", "even", "odd", "oracle")
 DRAWS = 1000
 CANDIDATES = 20  # the pool of a candidate or oracle decision
 MIN_SQ_DIST = 0.7
@@ -43,6 +45,47 @@ class Decision:
     candidates: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))   # (N, 3) considered
     candidate_uncertainty: np.ndarray = field(default_factory=lambda: np.zeros(0))  # (N,)
     seconds: float = 0.0
+
+
+Policy = Callable[[Field, np.ndarray, np.random.Generator, UncertaintyConfig], Decision]
+"""Every policy, built in or one's own: ``policy(field, acquired (K, 3), rng, cfg) -> Decision``."""
+
+
+@dataclass(frozen=True)
+class CandidateConfig:
+    """``candidate``: the best of ``candidates`` admissible random views by the uncertainty, or by
+    ``scorer`` (an nbv.scorer.LearnedScorer) when one is given; ``avoid_antipodes``: the antipodes of
+    the acquired views count as acquired."""
+    candidates: int = CANDIDATES
+    avoid_antipodes: bool = False
+    scorer: Any = None
+
+
+@dataclass(frozen=True)
+class GradientConfig:
+    """``gradient``: ``steps`` Adam steps of rate ``lr`` on the camera position, the uncertainty
+    rendered with ``resolution``² rays."""
+    steps: int = 5
+    lr: float = 0.5
+    resolution: int = 16
+
+
+@dataclass(frozen=True)
+class OracleConfig:
+    """``oracle``: of ``candidates`` admissible random views, the one whose acquisition gives the
+    highest true IoU; with a screen, only the screen's best ``finalists`` are scored exactly."""
+    candidates: int = CANDIDATES
+    finalists: int = 2
+
+
+@dataclass(frozen=True)
+class OracleHooks:
+    """What an episode lends the oracle: ``score(position) -> true IoU`` after acquiring it,
+    optionally a cheaper ``screen`` of the same, and ``prefetch(candidates)``, which renders their
+    captures first."""
+    score: Callable[[np.ndarray], float]
+    screen: Callable[[np.ndarray], float] | None = None
+    prefetch: Callable[[np.ndarray], None] | None = None
 
 
 def admissible_positions(rng: np.random.Generator, acquired: np.ndarray, n: int,
@@ -75,12 +118,12 @@ def with_antipodes(acquired: np.ndarray) -> np.ndarray:
     return np.vstack([acquired, -acquired]) if len(acquired) else acquired
 
 
-def candidate_policy(field_, acquired, rng, cfg: UncertaintyConfig, n: int = CANDIDATES,
-                     avoid_antipodes: bool = False, scorer=None) -> Decision:
-    """The most uncertain of n admissible random views (antipodes of acquired views count as
-    acquired with ``avoid_antipodes``). With ``scorer`` (an nbv.scorer.LearnedScorer) the views are
+def candidate_policy(field_, acquired, rng, cfg: UncertaintyConfig, config: CandidateConfig = CandidateConfig()) -> Decision:
+    """The most uncertain of ``config.candidates`` admissible random views (antipodes of acquired
+    views count as acquired with ``config.avoid_antipodes``). With ``config.scorer`` the views are
     ranked by its score instead (recorded in place of the uncertainty); the pool is the same."""
-    cands = admissible_positions(rng, with_antipodes(acquired) if avoid_antipodes else acquired, n)
+    scorer = config.scorer
+    cands = admissible_positions(rng, with_antipodes(acquired) if config.avoid_antipodes else acquired, config.candidates)
     if scorer is not None:
         from nbv.scorer import candidate_features
         u = scorer.score(candidate_features(field_, cands, acquired, cfg, visibility=scorer.uses_visibility,
@@ -93,25 +136,36 @@ def candidate_policy(field_, acquired, rng, cfg: UncertaintyConfig, n: int = CAN
     return Decision(cands[best], float(u[best]), cands, u)
 
 
-def gradient_policy(field_, acquired, rng, cfg: UncertaintyConfig, steps: int = 5, lr: float = 0.5,
-                    resolution: int = 16) -> Decision:
-    """m Adam steps on the position maximising u - lambda_D * min dist + lambda_S penalty; best seen kept."""
+def gradient_objective(field_: Field, x: torch.Tensor, acquired: torch.Tensor, cfg: UncertaintyConfig,
+                       resolution: int) -> tuple[torch.Tensor, torch.Tensor]:
+    """The gradient policy's loss at the camera position ``x`` (3,) and the view uncertainty u there:
+    loss = -u - lambda_D * (distance to the nearest of the (K, 3) ``acquired``) + lambda_S * |‖x‖ - radius|
+    (the paper's objective: uncertain, far from the acquired views, on the sphere)."""
+    u = position_uncertainty(field_, x, cfg, resolution)
+    dist = (x[None] - acquired).norm(dim=-1).min() if len(acquired) else torch.zeros((), dtype=x.dtype)
+    return -u - cfg.lambda_D * dist + cfg.lambda_S * (x.norm() - RADIUS).abs(), u
+
+
+def gradient_policy(field_, acquired, rng, cfg: UncertaintyConfig, config: GradientConfig = GradientConfig()) -> Decision:
+    """``config.steps`` Adam steps on the camera position minimising :func:`gradient_objective`, each
+    iterate projected onto the sphere; the iterate of highest uncertainty is kept (all are recorded)."""
     start = admissible_positions(rng, acquired, 1)[0]
     x = torch.tensor(start, dtype=torch.float64, requires_grad=True)
-    opt = torch.optim.Adam([x], lr=lr)
+    opt = torch.optim.Adam([x], lr=config.lr)
     acq = torch.as_tensor(acquired, dtype=torch.float64)
     seen_pos, seen_u = [], []
-    for step in range(steps + 1):
-        u = position_uncertainty(field_, x, cfg, resolution)
+    for step in range(config.steps + 1):
+        if step < config.steps:
+            loss, u = gradient_objective(field_, x, acq, cfg, config.resolution)
+        else:   # the last iterate is only scored
+            u = position_uncertainty(field_, x, cfg, config.resolution)
         with torch.no_grad():  # score the projected position (the one that would be acquired)
             p = project_to_sphere(x.detach())
             seen_pos.append(p.numpy().copy())
             seen_u.append(float(u) if torch.allclose(p, x.detach()) else
-                          float(position_uncertainty(field_, p, cfg, resolution)))
-        if step == steps:
+                          float(position_uncertainty(field_, p, cfg, config.resolution)))
+        if step == config.steps:
             break
-        dist = (x[None] - acq).norm(dim=-1).min() if len(acquired) else torch.zeros((), dtype=x.dtype)
-        loss = -u - cfg.lambda_D * dist + cfg.lambda_S * (x.norm() - RADIUS).abs()
         opt.zero_grad()
         loss.backward()
         opt.step()
@@ -142,57 +196,72 @@ def odd_policy(field_, acquired, rng, cfg=None) -> Decision:
     return Decision(_farthest(np.vstack([acquired, skipped[None]]), rng), float("nan"))
 
 
-def oracle_policy(field_, acquired, rng, cfg, score_fn, n: int = CANDIDATES, screen_fn=None,
-                  finalists: int = 2, prefetch=None) -> Decision:
+def oracle_policy(field_, acquired, rng, cfg, hooks: OracleHooks, config: OracleConfig = OracleConfig()) -> Decision:
     """The candidate (same pool as ``candidate``) whose acquisition gives the highest true IoU.
 
-    ``score_fn(position) -> IoU`` acquires the view on a copy of the reconstruction (uses GT).
-    With ``screen_fn`` (a cheaper estimate of the same IoU) every candidate is
-    screened and only the best ``finalists`` of the screen are scored: the exact oracle's choice
-    unless its best candidate misses the cut (how often: ``python -m nbv.bench_oracle``). The
-    candidates' scores are returned, NaN for those that did not reach the final. ``prefetch(cands)``
+    ``hooks.score(position) -> IoU`` acquires the view on a copy of the reconstruction (uses GT).
+    With ``hooks.screen`` (a cheaper estimate of the same IoU) every candidate is
+    screened and only the best ``config.finalists`` of the screen are scored: the exact oracle's choice
+    unless its best candidate misses the cut (how often: ``python -m benchmarks.oracle``). The
+    candidates' scores are returned, NaN for those that did not reach the final. ``hooks.prefetch(cands)``
     renders every candidate's capture first: Mitsuba's worker threads keep spinning for a while
     after a render and slow the network evaluation that follows (measured by python -m benchmarks.oracle), so
     20 renders in a row then 20 evaluations beat 20 alternations.
     """
+    n = config.candidates
     cands = admissible_positions(rng, acquired, n)
-    if prefetch is not None:
-        prefetch(cands)
-    if screen_fn is None or finalists >= n:
-        scores = np.array([score_fn(c) for c in cands])
+    if hooks.prefetch is not None:
+        hooks.prefetch(cands)
+    if hooks.screen is None or config.finalists >= n:
+        scores = np.array([hooks.score(c) for c in cands])
     else:
-        screen = np.array([screen_fn(c) for c in cands])
+        screen = np.array([hooks.screen(c) for c in cands])
         scores = np.full(n, np.nan)
-        for k in np.argsort(-screen, kind="stable")[:finalists]:
-            scores[k] = score_fn(cands[k])
+        for k in np.argsort(-screen, kind="stable")[:config.finalists]:
+            scores[k] = hooks.score(cands[k])
     best = int(np.nanargmax(scores))
     return Decision(cands[best], float("nan"), cands, scores)
 
 
-def decide(name: str, field_, acquired: np.ndarray, rng, cfg, score_fn=None, gradient_steps: int = 5,
-           screen_fn=None, finalists: int = 2, prefetch=None, scorer=None, user=None) -> Decision:
-    """One decision of policy ``name``; ``scorer``: a learned view scorer for the candidate policies;
-    ``user``: an nbv.user_policy.UserPolicy, a policy of one's own, named ``name``."""
-    t0 = time.perf_counter()
-    if user is not None:
-        from nbv.user_policy import user_decision
-        d = user_decision(user, field_, acquired, rng, cfg)
-    elif name == "candidate":
-        d = candidate_policy(field_, acquired, rng, cfg, scorer=scorer)
-    elif name == "candidate_antipodal":
-        d = candidate_policy(field_, acquired, rng, cfg, avoid_antipodes=True, scorer=scorer)
-    elif name == "gradient":
-        d = gradient_policy(field_, acquired, rng, cfg, steps=gradient_steps)
-    elif name == "random":
-        d = random_policy(field_, acquired, rng)
-    elif name == "even":
-        d = even_policy(field_, acquired, rng)
-    elif name == "odd":
-        d = odd_policy(field_, acquired, rng)
-    elif name == "oracle":
-        d = oracle_policy(field_, acquired, rng, cfg, score_fn, screen_fn=screen_fn, finalists=finalists,
-                          prefetch=prefetch)
-    else:
+@dataclass(frozen=True)
+class PolicySettings:
+    """The frozen configuration of every built-in policy of a run."""
+    candidate: CandidateConfig = CandidateConfig()
+    gradient: GradientConfig = GradientConfig()
+    oracle: OracleConfig = OracleConfig()
+
+
+def _oracle(settings: PolicySettings, hooks: OracleHooks | None) -> Policy:
+    if hooks is None:
+        raise ValueError("the oracle needs the episode's ground truth (OracleHooks)")
+    return partial(oracle_policy, hooks=hooks, config=settings.oracle)
+
+
+BUILTIN: dict[str, Callable[[PolicySettings, OracleHooks | None], Policy]] = {
+    "candidate": lambda s, h: partial(candidate_policy, config=s.candidate),
+    "candidate_antipodal": lambda s, h: partial(candidate_policy, config=replace(s.candidate, avoid_antipodes=True)),
+    "gradient": lambda s, h: partial(gradient_policy, config=s.gradient),
+    "random": lambda s, h: random_policy,
+    "even": lambda s, h: even_policy,
+    "odd": lambda s, h: odd_policy,
+    "oracle": _oracle,
+}
+"""The built-in policies by name: each entry makes the policy from the run's settings (and, for the
+oracle, the episode's ground-truth hooks). Policies of one's own are made by nbv.user_policy."""
+
+POLICIES = tuple(BUILTIN)
+
+
+def builtin_policy(name: str, settings: PolicySettings = PolicySettings(), hooks: OracleHooks | None = None) -> Policy:
+    """The built-in policy ``name``; raises ValueError for an unknown name."""
+    if name not in BUILTIN:
         raise ValueError(f"unknown policy {name!r}; expected one of {', '.join(POLICIES)}")
+    return BUILTIN[name](settings, hooks)
+
+
+def decide(policy: Policy, field_, acquired: np.ndarray, rng, cfg: UncertaintyConfig) -> Decision:
+    """One decision of ``policy``, timed (``Decision.seconds``)."""
+    t0 = time.perf_counter()
+    d = policy(field_, acquired, rng, cfg)
     d.seconds = time.perf_counter() - t0
     return d

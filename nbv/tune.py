@@ -21,7 +21,7 @@ the same gains (those of --checkpoint's reconstruction).
 no silhouette term, no depth term, the standard transmittance, no rate-of-change correction) and
 the full preset on the same decisions.
 
-``--true-error`` records every candidate's true view error (eval.view_error: the prediction's
+``--true-error`` records every candidate's true view error (nbv.view_error: the prediction's
 silhouette and depth against Mitsuba's exact ones on the same rays; uses GT) and scores picking
 the largest one: how much any uncertainty that predicted the view error perfectly would gain.
 
@@ -104,7 +104,7 @@ def parse_args(argv=None):
                    help="record each candidate's view features (nbv.scorer.FEATURES): training data of python -m nbv.learn")
     p.add_argument("--folds", type=positive_int, default=5,
                    help="object folds for the held-out estimate of the tuned gain (1: none)")
-    from nbv.run import add_psnr_args
+    from nbv.run_config import add_psnr_args
     add_psnr_args(p)
     return p.parse_args(argv)
 
@@ -161,13 +161,13 @@ def replay_difference(now: list[list[float]], saved: list[list[float]]) -> float
 
 TRUE_ERRORS = ("view_error", "silhouette_error", "depth_error", "view_error_surface", "silhouette_error_surface",
                "depth_error_surface")
-"""eval.decisions' true view errors of a candidate: of the volume-rendered prediction and of its
+"""nbv.decisions' true view errors of a candidate: of the volume-rendered prediction and of its
 thresholded surface (what IoU sees); the depth errors are NaN where no ray hits in both."""
 
 
 def candidate_true_error(ep, field_, position, cfg) -> dict[str, float]:
     """The :data:`TRUE_ERRORS` of the view at ``position`` (3,) for the field's current views."""
-    from eval.decisions import evaluate_candidate
+    from nbv.decisions import evaluate_candidate
     scalars, _ = evaluate_candidate(ep, field_, position, cfg, cfg.resolution)
     return {k: scalars[k] for k in TRUE_ERRORS}
 
@@ -175,7 +175,7 @@ def candidate_true_error(ep, field_, position, cfg) -> dict[str, float]:
 def gains_after_each(ep, field_, init: int, positions, measures) -> list[list[float]]:
     """Per measure (callables of the current reconstruction, e.g. IoU and PSNR), its value after
     acquiring each position in turn (undone before the next) minus its value now: (M, P)."""
-    from nbv.run import measured_after_each
+    from nbv.episode import measured_after_each
     before = [m() for m in measures]
     after = measured_after_each(ep, field_, init, positions, lambda: [m() for m in measures])
     return [[a[i] - b for a in after] for i, b in enumerate(before)]
@@ -194,8 +194,8 @@ def tune_episode(ep, init: int, base_field, decision_field, base_cfg, grid: list
     its ``true_error`` per kind of :data:`TRUE_ERRORS` (20,); with ``args.features`` its ``features``
     (20, F) of nbv.scorer.FEATURES. PSNR gains are reused from ``known`` where it has them and
     measured otherwise."""
+    from nbv.episode import acquire, first_position, policy_rng
     from nbv.policies import admissible_positions
-    from nbv.run import acquire, first_position, policy_rng
     from nbv.uncertainty import EPISTEMIC_VARIANTS, ablations, epistemic_view_scores
     cfgs = [replace(base_cfg, **g) for g in grid]
     rng = policy_rng(ep.object_id, init, "tune", args.seed)
@@ -315,7 +315,7 @@ def per_selection(decisions: list[dict], grid: list[dict], chosen: int) -> list[
     """Per step: the bounds, the chosen setting's gain and the best setting's at that step alone, and
     how well view uncertainty ranks the candidates by IoU gain (Spearman per decision, averaged):
     the chosen setting's and the best any setting reaches at that step."""
-    from eval.decisions import finite_mean, spearman
+    from nbv.decisions import finite_mean, spearman
     rows = []
     for step in sorted({d["step"] for d in decisions}):
         ds = [d for d in decisions if d["step"] == step]
@@ -346,7 +346,7 @@ def error_chain(decisions: list[dict], grid: list[dict], settings_: dict[str, in
     """Why a ranking by uncertainty gains what it gains (decisions searched with --true-error): per
     step, the mean Spearman per decision of each named setting's uncertainty (``settings_``: name ->
     grid index) with the true view error, and of the true view error with the IoU gain. None without."""
-    from eval.decisions import finite_mean, spearman
+    from nbv.decisions import finite_mean, spearman
     if not decisions or any("true_error" not in d for d in decisions):
         return None
     rows = []
@@ -393,8 +393,8 @@ SEARCH_DEFAULTS = {"seed": 0, "true_error": False, "feature_names": None, "psnr_
 def main(argv=None) -> int:
     args = parse_args(argv)
     from model.cli import open_checkpoint_and_split
+    from nbv.episode import Episode
     from nbv.fields import CachedField, ModelField
-    from nbv.run import Episode
     from nbv.scorer import FEATURES
     from nbv.uncertainty import PRESETS, load_preset, resolve_preset
     model, state, ids, manifest = open_checkpoint_and_split(args.checkpoint, args.data, args.split, args.objects)
@@ -415,7 +415,7 @@ def main(argv=None) -> int:
     grid = settings(search)
     from tqdm import tqdm
 
-    from eval.decisions import write_json_atomic
+    from nbv.decisions import write_json_atomic
     base = ModelField(model)
     field_ = CachedField(base, args.grid)
     ensemble_names = None if args.ensemble is None else [x.strip() for x in args.ensemble.split(",") if x.strip()]

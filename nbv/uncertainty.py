@@ -5,6 +5,7 @@ Every term can be switched off or replaced through :class:`UncertaintyConfig` fo
 """
 from __future__ import annotations
 
+import numbers
 from dataclasses import dataclass, replace
 
 import torch
@@ -33,8 +34,11 @@ class UncertaintyConfig:
     samples: int = 128
     resolution: int = 32           # rays per side for the candidate policy (16 for the gradient one)
 
-    def for_selection(self, selection: int) -> "UncertaintyConfig":
-        """Resolve a per-selection lambda_d (selection = 1 for the first chosen view)."""
+    def for_selection(self, selection: int) -> UncertaintyConfig:
+        """Resolve a per-selection lambda_d (selection = 1 for the first chosen view; past the
+        tuple's end its last value). Raises ValueError for a selection below 1."""
+        if isinstance(selection, bool) or not isinstance(selection, numbers.Integral) or selection < 1:
+            raise ValueError(f"for_selection({selection!r}): selections count from 1 (the first chosen view)")
         if isinstance(self.lambda_d, (tuple, list)):
             values = tuple(self.lambda_d)
             return replace(self, lambda_d=float(values[min(selection, len(values)) - 1]))
@@ -45,7 +49,8 @@ PRESETS: dict[str, UncertaintyConfig] = {
     "paper-3d": UncertaintyConfig(),
     "code-3d": UncertaintyConfig(lambda_u=6.0, lambda_D=0.01, depth_weight_t2=True),
     "paper-2d": UncertaintyConfig(lambda_s=0.5, lambda_u=4.0, lambda_d=(10.0, 2.0, 0.5, 0.2), lam=0.0),
-    "code-2d": UncertaintyConfig(lambda_s=0.5, lambda_u=1.0, lambda_d=(10.0, 2.0, 0.5, 0.2), lam=0.0,
+    # the authors' configs/ABC_2D_NBV.yml: pow_uncert 1, sil_pow 0.5, dir_dir [10, 2, .5, .2], dist_reg 0.01
+    "code-2d": UncertaintyConfig(lambda_s=0.5, lambda_u=1.0, lambda_d=(10.0, 2.0, 0.5, 0.2), lambda_D=0.01, lam=0.0,
                                  depth_weight_t2=True),
     # the best of python -m nbv.tune's grid on validation objects, confirmed for several CPU checkpoints
     # on 60 fresh parts (first of 384, and of 120 on a widened grid); on the test split it beats random at
@@ -143,6 +148,9 @@ def depth_uncertainty(o: torch.Tensor, t: torch.Tensor, cfg: UncertaintyConfig,
                       cache: TermCache | None = None) -> torch.Tensor:
     """u_depth = sum_k T_u(t_k) d(t_k) u_p(t_k) (optionally * t^2 / t_max^2). (M, S) -> (M,).
     ``cache``: terms of the same o and t kept across settings (:class:`TermCache`)."""
+    if isinstance(cfg.lambda_d, (tuple, list)):
+        raise ValueError(f"lambda_d={tuple(cfg.lambda_d)} holds one value per selection: resolve it with "
+                         "cfg.for_selection(selection) before rendering the uncertainty")
     c = cache or TermCache()
     T_key = ("T_u", cfg.lambda_t) if cfg.uncertainty_transmittance else ("T",)
     d_key = ("d", cfg.lambda_d) if cfg.rate_of_change else None

@@ -29,11 +29,14 @@ from __future__ import annotations
 
 import re
 from dataclasses import dataclass
+from functools import partial
 from pathlib import Path
 
 import numpy as np
 
+from common.protocol import RADIUS
 from nbv.plugin import PluginError, load_function, split_target
+from nbv.policies import Decision, Policy
 
 NAME = re.compile(r"[A-Za-z][A-Za-z0-9_-]*")
 
@@ -76,12 +79,15 @@ def parse_user_policy(spec: str, builtin: tuple[str, ...]) -> UserPolicy:
     return UserPolicy(name, target, function, sha)
 
 
-def user_decision(policy: UserPolicy, field_, acquired: np.ndarray, rng, cfg):
+def as_policy(policy: UserPolicy) -> Policy:
+    """``policy`` with the one signature every policy has (nbv.policies.Policy)."""
+    return partial(user_decision, policy)
+
+
+def user_decision(policy: UserPolicy, field_, acquired: np.ndarray, rng, cfg) -> Decision:
     """One decision of ``policy``: its function's answer as an nbv.policies.Decision on the camera
     sphere. A policy that raises, or answers something that is not a finite non-zero (3,) position,
     is a UserPolicyError naming it."""
-    from common.protocol import RADIUS
-    from nbv.policies import Decision
     try:
         fn, _ = load_function(policy.target, policy.function, f"policy {policy.spec!r}")
     except PluginError as exc:

@@ -140,8 +140,8 @@ def test_tune_with_a_2d_checkpoint_measures_each_candidates_psnr_gain(run2d, sma
     """Every decision holds the 20 candidates' PSNR gains; one of them, recomputed on a fresh field
     (first view, then the candidate), is the same; a replay with --gains-from reuses them."""
     from model.checkpoint import load_model
+    from nbv.episode import Episode, acquire, first_position
     from nbv.fields import ModelField
-    from nbv.run import Episode, acquire, first_position
     common = ["--data", str(small_dataset), "--checkpoint", str(run2d / "best.pt"), "--split", "all", "--objects", "2",
               "--budget", "2", "--iou-points", "1000", "--grid", "16", "--psnr-views", "2", "--psnr-pixels", "50",
               "--search", "lambda_s=0.5;lambda_u=1;lambda_t=4;lambda_d=0.5;lam=0", "--features", "--folds", "2"]

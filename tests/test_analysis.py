@@ -10,17 +10,10 @@ import torch
 from conftest import run_module
 
 from eval.calibration import average_calibration_error, beta_table, recalibrate
-from eval.decisions import finite_mean, spearman
-from eval.view_error import (
-    ause,
-    error_images,
-    render_prediction,
-    sparsification,
-    true_geometry,
-    view_error,
-)
+from nbv.decisions import finite_mean, spearman
 from nbv.fields import Field
 from nbv.uncertainty import PRESETS
+from nbv.view_error import ause, error_images, render_prediction, sparsification, true_geometry, view_error
 from render import camera
 
 CFG = replace(PRESETS["paper-3d"], resolution=24, samples=128)

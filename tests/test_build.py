@@ -130,10 +130,10 @@ def test_source_meshes_good_and_bad(tmp_path):
 
 
 @pytest.mark.parametrize("module, args, needle", [
-    ("model.bench", ["--iou-chunks", "65536,x"], "--iou-chunks"),
-    ("model.bench", ["--profiles", "cpu,bogus"], "--profiles: unknown bogus"),
-    ("nbv.bench_iou", ["--margins", "0.1,0.9"], "--margins"),
-    ("nbv.bench_psnr", ["--inputs", "1,0"], "--inputs"),
+    ("benchmarks.training", ["--iou-chunks", "65536,x"], "--iou-chunks"),
+    ("benchmarks.training", ["--profiles", "cpu,bogus"], "--profiles: unknown bogus"),
+    ("benchmarks.iou", ["--margins", "0.1,0.9"], "--margins"),
+    ("benchmarks.psnr", ["--inputs", "1,0"], "--inputs"),
 ])
 def test_benchmark_list_arguments(module, args, needle):
     assert needle in one_line_error(run_module(module, *args))

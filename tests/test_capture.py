@@ -105,7 +105,7 @@ def test_direct_integrator_has_the_expectation_of_mitsuba_path(objects):
 
 @pytest.mark.parametrize("integrator", ["path", "direct"])
 def test_rgb_with_fewer_samples_per_pixel_is_a_noisier_image_of_the_same_scene(objects, integrator):
-    """Capturer.rgb(spp=s) (bench_oracle's cheap screen captures): the config's spp by default, the
+    """Capturer.rgb(spp=s) (benchmarks.oracle's cheap screen captures): the config's spp by default, the
     same expectation with fewer samples (more noise, not another image), and spp < 1 refused."""
     import torch
 

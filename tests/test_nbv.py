@@ -17,7 +17,9 @@ from conftest import ROOT, run_module
 
 from nbv.fields import CachedField, Field, GridField
 from nbv.policies import (
+    GradientConfig,
     admissible_positions,
+    builtin_policy,
     candidate_policy,
     decide,
     gradient_policy,
@@ -254,7 +256,7 @@ def test_candidate_antipodal_keeps_away_from_acquired_views_and_their_antipodes(
     plain = admissible_positions(np.random.default_rng(5), top, 200)
     near_antipode = ((plain + top) ** 2).sum(-1) <= 0.7
     assert near_antipode.any()  # the plain pool does reach the antipode's cap
-    d = decide("candidate_antipodal", SoftBoxField(), top, np.random.default_rng(4), CFG)
+    d = decide(builtin_policy("candidate_antipodal"), SoftBoxField(), top, np.random.default_rng(4), CFG)
     assert len(d.candidates) == 20
     for a in (top[0], -top[0]):
         assert (((d.candidates - a) ** 2).sum(-1) > 0.7).all()
@@ -264,7 +266,7 @@ def test_candidate_antipodal_keeps_away_from_acquired_views_and_their_antipodes(
 def test_gradient_policy_climbs_uncertainty():
     field = SoftBoxField()
     acquired = np.array([[0.0, 0.0, 0.8]])
-    d = gradient_policy(field, acquired, np.random.default_rng(3), CFG, steps=5)
+    d = gradient_policy(field, acquired, np.random.default_rng(3), CFG, GradientConfig(steps=5))
     assert np.isclose(np.linalg.norm(d.position), 0.8)
     assert d.uncertainty >= d.candidate_uncertainty[0]  # best seen >= the start
 
@@ -341,8 +343,8 @@ def test_chosen_views_figure_rebuilds_the_runs_reconstructions(small_dataset, ti
     from PIL import Image
 
     from model.checkpoint import load_model
+    from nbv.episode import Episode, acquire
     from nbv.fields import ModelField
-    from nbv.run import Episode, acquire
     out = tmp_path / "run"
     r = run_module("nbv.run", "--data", str(small_dataset), "--checkpoint", str(tiny_checkpoint), "--split", "all",
                    "--objects", "1", "--inits", "1", "--budget", "3", "--iou-points", "3000", "--grid", "16",
@@ -383,8 +385,8 @@ def test_export_writes_the_views_the_episodes_acquired(small_dataset, tiny_check
     import trimesh
 
     from model.checkpoint import load_model
+    from nbv.episode import Episode
     from nbv.fields import ModelField
-    from nbv.run import Episode
     from render import camera
     from render.dataset import load_views
     out, exp = tmp_path / "run", tmp_path / "export"
@@ -490,7 +492,7 @@ def test_policies_of_ones_own_run_beside_the_built_in_ones(small_dataset, tiny_c
     positions and its episode's seeded stream; its answer, moved onto the sphere, is the view acquired
     (an antipode policy's poses alternate exactly; a seeded one's first answer is the episode stream's
     first normal draw); the first view is shared; examples/policies.py runs; a re-run repeats it all."""
-    from nbv.run import policy_rng
+    from nbv.episode import policy_rng
     mine = tmp_path / "mine.py"
     mine.write_text(OWN_POLICIES)
     example = ROOT / "examples" / "policies.py"
@@ -665,8 +667,8 @@ def test_run_drives_a_field_other_than_the_network(small_dataset, tmp_path):
     ball: the same at every step; the visual hull: rebuilt from the views re-captured at the recorded
     poses), and the report redraws the run's views with its field."""
     from model.inference import iou
+    from nbv.episode import Episode, capture_at
     from nbv.fields import VisualHullField
-    from nbv.run import Episode, capture_at
     own = tmp_path / "own.py"
     own.write_text(OWN_FIELDS)
     common = ["--data", str(small_dataset), "--checkpoint", str(tmp_path / "none.pt"), *RUN, "--iou-margin", "0.5"]
@@ -717,8 +719,8 @@ def test_run_bad_field_one_line(small_dataset, tmp_path, field, needle):
     assert not (tmp_path / "o").exists()
 
 
-@pytest.mark.parametrize("module", ["nbv.bench", "nbv.bench_iou", "nbv.bench_psnr", "nbv.bench_oracle",
-                                    "nbv.bench_features"])
+@pytest.mark.parametrize("module", ["benchmarks.decision", "benchmarks.iou", "benchmarks.psnr", "benchmarks.oracle",
+                                    "benchmarks.features"])
 def test_benchmarks_bad_input_one_line(small_dataset, tiny_checkpoint, tmp_path, module):
     """Every nbv benchmark names a missing checkpoint, a folder without a dataset and a dataset
     without the test split in one line, before any work (no traceback)."""
@@ -730,7 +732,7 @@ def test_benchmarks_bad_input_one_line(small_dataset, tiny_checkpoint, tmp_path,
     cases = [(["--checkpoint", str(tmp_path / "none.pt"), "--data", str(small_dataset)], f"error: {tmp_path / 'none.pt'}: checkpoint not found"),
              (["--checkpoint", str(tiny_checkpoint), "--data", str(tmp_path / "nodata")], f"error: {tmp_path / 'nodata'}: no manifest.json"),
              (["--checkpoint", str(tiny_checkpoint), "--data", str(empty)], "no objects in split 'test'")]
-    if module == "nbv.bench_oracle":
+    if module == "benchmarks.oracle":
         cases.append((["--spin", "--checkpoint", str(tiny_checkpoint), "--data", str(tmp_path / "nodata")], "no manifest.json"))
     for args, needle in cases:
         r = run_in_process(module, args)
@@ -890,7 +892,7 @@ def test_tune_scores_the_papers_ablations_and_the_true_error(small_dataset, tiny
     decisions = json.loads(episode.read_text())["decisions"]
     by_hand = np.mean([d["gains"][int(np.argmax(d["true_error"]["view_error_surface"]))] for d in decisions])
     assert np.isclose(result["true_error"]["view_error_surface"]["gain"], by_hand)
-    from eval.decisions import spearman
+    from nbv.decisions import spearman
     chain = {r["step"]: r for r in result["error_chain"]}
     assert sorted(chain) == [2, 3] and set(chain[2]) == {"step", "error_vs_gain", "best_vs_error", "tuned-3d_vs_error"}
     d2 = next(d for d in decisions if d["step"] == 2)
@@ -970,58 +972,58 @@ def test_run_refuses_to_mix_with_another_run(small_dataset, tiny_checkpoint, tmp
 
 
 def test_another_run_is_moved_aside_only_when_asked(tmp_path, capsys):
-    from nbv.run import RESUME_KEYS, _check_same_run
+    from nbv.run_config import RESUME_KEYS, check_same_run
     run = {k: 1 for k in RESUME_KEYS}
     out = tmp_path / "o"
     out.mkdir()
     (out / "config.json").write_text(json.dumps(run | {"grid": 99}))
     (out / "episodes.csv").write_text("old rows\n")
     with pytest.raises(SystemExit):
-        _check_same_run(out / "config.json", run)
+        check_same_run(out / "config.json", run)
     assert (out / "episodes.csv").is_file()                               # untouched without the flag
     for k in (1, 2):
         (out / "config.json").write_text(json.dumps(run | {"grid": 99}))
-        _check_same_run(out / "config.json", run, move_aside=True)
+        check_same_run(out / "config.json", run, move_aside=True)
         aside = tmp_path / ("o.old" if k == 1 else "o.old-2")
         assert json.loads((aside / "config.json").read_text())["grid"] == 99 and out.is_dir() and not any(out.iterdir())
     assert "moved it to" in capsys.readouterr().err
     (out / "config.json").write_text(json.dumps(run))
-    _check_same_run(out / "config.json", run, move_aside=True)          # the same run: resumed in place
+    check_same_run(out / "config.json", run, move_aside=True)          # the same run: resumed in place
     assert (out / "config.json").is_file() and not (tmp_path / "o.old-3").exists()
 
 
 def test_config_lists_the_policies_of_every_run_into_a_folder(tmp_path):
-    from nbv.run import _policies_so_far
+    from nbv.run_config import policies_so_far
     cfg = tmp_path / "config.json"
-    assert _policies_so_far(cfg, ["candidate", "random"]) == ["candidate", "random"]
+    assert policies_so_far(cfg, ["candidate", "random"]) == ["candidate", "random"]
     cfg.write_text(json.dumps({"policies": ["candidate", "random"]}))
-    assert _policies_so_far(cfg, ["oracle", "random"]) == ["candidate", "random", "oracle"]
+    assert policies_so_far(cfg, ["oracle", "random"]) == ["candidate", "random", "oracle"]
 
 
 def test_resume_check_reads_old_configs_and_refuses_other_oracle_points(tmp_path, capsys):
-    from nbv.run import RESUME_KEYS, _check_same_run
+    from nbv.run_config import RESUME_KEYS, check_same_run
     new = {k: 1 for k in RESUME_KEYS} | {"oracle_points": 20000}
     cfg = tmp_path / "config.json"
     cfg.write_text(json.dumps({k: v for k, v in new.items() if k != "oracle_points"}))  # before it was recorded
-    _check_same_run(cfg, new)                                       # the old default: same run
+    check_same_run(cfg, new)                                       # the old default: same run
     with pytest.raises(SystemExit):
-        _check_same_run(cfg, new | {"oracle_points": 5000})
+        check_same_run(cfg, new | {"oracle_points": 5000})
     assert "oracle_points" in capsys.readouterr().err
 
 
 def test_resume_check_takes_old_configs_for_the_exact_oracle(tmp_path, capsys):
-    from nbv.run import RESUME_KEYS, _check_same_run
+    from nbv.run_config import RESUME_KEYS, check_same_run
     exact = {k: 1 for k in RESUME_KEYS} | {"oracle_screen": 0.5, "oracle_finalists": None}
     cfg = tmp_path / "config.json"
     cfg.write_text(json.dumps({k: v for k, v in exact.items() if k not in ("oracle_screen", "oracle_finalists")}))  # as written before the oracle screen existed
-    _check_same_run(cfg, exact)
+    check_same_run(cfg, exact)
     with pytest.raises(SystemExit):
-        _check_same_run(cfg, exact | {"oracle_screen": 0.3, "oracle_finalists": 2})
+        check_same_run(cfg, exact | {"oracle_screen": 0.3, "oracle_finalists": 2})
     assert "oracle_screen" in capsys.readouterr().err
 
 
 def test_oracle_screening_scores_only_the_finalists_and_keeps_the_best_of_them():
-    from nbv.policies import admissible_positions, oracle_policy
+    from nbv.policies import OracleConfig, OracleHooks, admissible_positions, oracle_policy
     truth = lambda pos: float(pos[0] + 2 * pos[1])                        # the "true IoU" of a view
     noisy = lambda pos: truth(pos) + (0.3 if pos[2] > 0.5 else 0.0)       # a screen that is wrong for some views
     acquired = np.array([[0.0, 0.0, 0.8]])
@@ -1031,23 +1033,23 @@ def test_oracle_screening_scores_only_the_finalists_and_keeps_the_best_of_them()
     def score(pos):
         calls.append(pos)
         return truth(pos)
-    exact = oracle_policy(None, acquired, np.random.default_rng(5), None, score)
+    exact = oracle_policy(None, acquired, np.random.default_rng(5), None, OracleHooks(score))
     assert len(calls) == 20 and np.allclose(exact.position, cands[np.argmax([truth(c) for c in cands])])
     for m in (1, 3, 7):
         calls.clear()
-        d = oracle_policy(None, acquired, np.random.default_rng(5), None, score, screen_fn=noisy, finalists=m)
+        d = oracle_policy(None, acquired, np.random.default_rng(5), None, OracleHooks(score, noisy), OracleConfig(finalists=m))
         top = np.argsort([-noisy(c) for c in cands], kind="stable")[:m]
         assert len(calls) == m and np.isfinite(d.candidate_uncertainty).sum() == m
         assert np.allclose(d.position, cands[top[np.argmax([truth(cands[k]) for k in top])]])
         assert np.allclose(d.candidate_uncertainty[top], [truth(cands[k]) for k in top])
     calls.clear()
-    d = oracle_policy(None, acquired, np.random.default_rng(5), None, score, screen_fn=noisy, finalists=20)
+    d = oracle_policy(None, acquired, np.random.default_rng(5), None, OracleHooks(score, noisy), OracleConfig(finalists=20))
     assert len(calls) == 20 and np.allclose(d.position, exact.position)     # as many finalists as candidates: exact
 
 
 def test_summary_compares_policies_on_the_objects_all_of_them_finished(tmp_path):
-    from nbv.report import summarise_run
-    from nbv.run import FIELDS
+    from nbv.episode import FIELDS
+    from nbv.summary import summarise_run
     with (tmp_path / "episodes.csv").open("w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=FIELDS)
         w.writeheader()
@@ -1078,7 +1080,7 @@ def test_per_object_wins_sign_test_and_fell_by_hand(tmp_path):
 
 
 def test_report_cli_rewrites_the_summary_and_per_object_table(tmp_path):
-    from nbv.run import FIELDS
+    from nbv.episode import FIELDS
     with (tmp_path / "episodes.csv").open("w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=FIELDS)
         w.writeheader()

@@ -17,7 +17,7 @@ from nbv.learn import (
     pick_gains,
     scores_of,
 )
-from nbv.policies import candidate_policy
+from nbv.policies import CandidateConfig, candidate_policy
 from nbv.scorer import (
     BASE_FEATURES,
     FEATURES,
@@ -268,7 +268,7 @@ def test_candidate_policy_with_a_scorer_of_u_tuned_picks_what_tuned_3d_picks():
     acquired = np.array([[0.0, 0.0, 0.8]])
     for seed in range(3):
         a = candidate_policy(SoftBoxField(), acquired, np.random.default_rng(seed), cfg)
-        b = candidate_policy(SoftBoxField(), acquired, np.random.default_rng(seed), cfg, scorer=scorer)
+        b = candidate_policy(SoftBoxField(), acquired, np.random.default_rng(seed), cfg, CandidateConfig(scorer=scorer))
         assert np.allclose(a.candidates, b.candidates) and np.allclose(a.position, b.position)
         assert np.allclose(standardise(a.candidate_uncertainty[:, None])[:, 0], b.candidate_uncertainty)
 
@@ -565,7 +565,7 @@ def test_learn_reads_decisions_that_hold_only_the_base_features(tmp_path):
 
 
 def test_bench_features_runs_and_checks_the_features_both_ways(small_dataset, tiny_checkpoint):
-    r = run_module("nbv.bench_features", "--data", str(small_dataset), "--checkpoint", str(tiny_checkpoint),
+    r = run_module("benchmarks.features", "--data", str(small_dataset), "--checkpoint", str(tiny_checkpoint),
                    "--split", "all", "--episodes", "1", "--budget", "3", "--grid", "16", fresh=True)
     assert r.returncode == 0, r.stderr[-3000:]
     mean = [line for line in r.stdout.splitlines() if line.startswith("mean")]

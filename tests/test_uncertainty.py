@@ -64,6 +64,29 @@ def test_per_selection_lambda_d():
     cfg = U.PRESETS["paper-2d"]
     assert cfg.for_selection(1).lambda_d == 10.0 and cfg.for_selection(4).lambda_d == 0.2
     assert cfg.for_selection(9).lambda_d == 0.2
+    assert U.PRESETS["paper-3d"].for_selection(1) is U.PRESETS["paper-3d"]     # a single value: as it is
+
+
+@pytest.mark.parametrize("selection", [0, -1, 1.5, True])
+def test_selections_count_from_one(selection):
+    with pytest.raises(ValueError, match="selections count from 1"):
+        U.PRESETS["paper-2d"].for_selection(selection)
+
+
+def test_an_unresolved_per_selection_lambda_d_is_refused_by_name():
+    o, t = torch.full((2, 4), 0.6, dtype=torch.float64), torch.linspace(0.1, 0.4, 4, dtype=torch.float64)
+    with pytest.raises(ValueError, match=r"for_selection\(selection\)"):
+        U.view_uncertainty(o, t, U.PRESETS["paper-2d"])
+    assert torch.isfinite(U.view_uncertainty(o, t, U.PRESETS["paper-2d"].for_selection(2)))
+
+
+def test_code_presets_are_the_authors_released_configurations():
+    """configs/ABC_3D_NBV.yml and ABC_2D_NBV.yml of the authors' code: dist_reg 0.01, norm_reg 4,
+    pow_uncert 6 / 1, sil_pow 2 / 0.5, pow_acc 4, dir_dir 0.5 / [10, 2, .5, .2], uncert_lam 1 / 0."""
+    c3, c2 = U.PRESETS["code-3d"], U.PRESETS["code-2d"]
+    assert (c3.lambda_D, c3.lambda_S, c3.lambda_u, c3.lambda_s, c3.lambda_t, c3.lambda_d, c3.lam) == (0.01, 4.0, 6.0, 2.0, 4.0, 0.5, 1.0)
+    assert (c2.lambda_D, c2.lambda_S, c2.lambda_u, c2.lambda_s, c2.lambda_t, c2.lambda_d, c2.lam) == (
+        0.01, 4.0, 1.0, 0.5, 4.0, (10.0, 2.0, 0.5, 0.2), 0.0)
 
 
 def test_confident_rays_have_low_uncertainty():
@@ -125,7 +148,7 @@ def test_the_papers_ablations_switch_one_term_each():
 def test_tools_keep_freed_memory_so_the_terms_stop_page_faulting():
     """Every tool imports common.cli, which keeps glibc's freed memory for reuse: the uncertainty
     terms then fault in (almost) no fresh memory per view; AVT_DEFAULT_MALLOC=1 leaves the defaults."""
-    from nbv.bench_tune import measure
+    from benchmarks.tune import measure
     kept, defaults = measure("per-setting", False, 1, 100, 1), measure("per-setting", True, 1, 100, 1)
     assert kept["tuned"] is True and defaults["tuned"] is False
     assert kept["values"] == defaults["values"]                   # allocation never changes a number

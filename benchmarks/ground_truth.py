@@ -1,4 +1,4 @@
-"""Ground-truth benchmark: ``python -m render.bench [--objects N] [--resolution R] [--spp S]``.
+"""Ground-truth benchmark: ``python -m benchmarks.ground_truth [--objects N] [--resolution R] [--spp S]``.
 
 Prints a table: views/s for RGB + exact mask + depth (+ normals) with each RGB integrator
 (``direct``, and Mitsuba's ``path`` as the reference, same run, same views), seconds per object for
@@ -29,7 +29,7 @@ def median_seconds(fn, repeats: int) -> float:
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(prog="python -m render.bench")
+    p = argparse.ArgumentParser(prog="python -m benchmarks.ground_truth")
     p.add_argument("--objects", type=int, default=4)
     p.add_argument("--views", type=int, default=25)
     p.add_argument("--resolution", type=int, default=128)

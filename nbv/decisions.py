@@ -16,13 +16,7 @@ import numpy as np
 import torch
 from scipy import stats
 
-from eval.view_error import (
-    ause,
-    error_images,
-    render_prediction,
-    true_geometry,
-    view_error,
-)
+from nbv.view_error import ause, error_images, render_prediction, true_geometry, view_error
 
 CANDIDATE_FIELDS = ["object", "init", "step", "candidate", "x", "y", "z", "chosen", "uncertainty",
                     "recorded_uncertainty", "view_error", "silhouette_error", "depth_error", "view_error_surface",
@@ -77,8 +71,8 @@ def replay_episode(ep, init: int, episode_rows: list[dict], base_field, decision
     Args:
         episode_rows: the episode's rows from episodes.csv (steps 1..budget, policy candidate).
     """
-    from nbv.policies import decide
-    from nbv.run import acquire, first_position, iou_after_each, policy_rng
+    from nbv.episode import acquire, first_position, iou_after_each, policy_rng
+    from nbv.policies import builtin_policy, decide
     rows_by_step = {int(r["step"]): r for r in episode_rows}
     rng = policy_rng(ep.object_id, init, "candidate", run_cfg["seed"])
     first = first_position(ep.object_id, init, run_cfg["seed"])
@@ -89,7 +83,7 @@ def replay_episode(ep, init: int, episode_rows: list[dict], base_field, decision
     resolution = cfg_base.resolution
     for step in range(2, run_cfg["budget"] + 1):
         cfg = cfg_base.for_selection(step - 1)
-        d = decide("candidate", decision_field, np.array(acquired), rng, cfg)
+        d = decide(builtin_policy("candidate"), decision_field, np.array(acquired), rng, cfg)
         recorded = json.loads(rows_by_step[step]["candidate_uncertainty"])
         iou_before = ep.iou(base_field, iou_points)
         # all error renderings first: they share the decision's cached occupancy grid, which the

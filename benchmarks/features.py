@@ -1,7 +1,7 @@
-"""What the learned scorer's features cost per decision: ``python -m nbv.bench_features
+"""What the learned scorer's features cost per decision: ``python -m benchmarks.features
 [--data DIR] [--checkpoint CKPT] [--split S] [--episodes E] [--budget B]``.
 
-Replays the start of E episodes (test objects, dataset views added one at a time, as nbv.bench)
+Replays the start of E episodes (test objects, dataset views added one at a time, as benchmarks.decision)
 and times, per decision (20 candidates, 32x32 rays, 128 samples, the fast grid), the candidate
 features of ``nbv.scorer.FEATURES`` without the costly ones (what a scorer that weights none of
 them computes), with the traced visibility features, and (a model with a colour head) with the
@@ -19,7 +19,7 @@ from common.cli import peak_memory_mib, shipped_path
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(prog="python -m nbv.bench_features", description=__doc__.splitlines()[0])
+    p = argparse.ArgumentParser(prog="python -m benchmarks.features", description=__doc__.splitlines()[0])
     p.add_argument("--data", type=Path, default=Path("data/abc"))
     p.add_argument("--checkpoint", type=Path, default=shipped_path("checkpoints/cpu3d.pt"))
     p.add_argument("--split", default="test", help="the objects to replay: train, val, test or all")
@@ -29,8 +29,8 @@ def main(argv=None) -> int:
     args = p.parse_args(argv)
     import torch
 
+    from benchmarks.inputs import model_and_objects
     from common.hashing import stable_seed
-    from nbv.bench_inputs import model_and_objects
     from nbv.fields import CachedField, ModelField
     from nbv.imagined import supports_imagined
     from nbv.policies import admissible_positions
@@ -64,7 +64,7 @@ def main(argv=None) -> int:
                 times.append(time.perf_counter() - t0)
             if any(not np.array_equal(x[:, rest], out[0][:, rest]) for x in out) or not np.isfinite(out[1][:, traced]).all() \
                     or (can_imagine and not np.isfinite(out[2][:, imagined]).all()):
-                raise SystemExit("nbv.bench_features: the features differ with and without the costly ones")
+                raise SystemExit("benchmarks.features: the features differ with and without the costly ones")
             rows.append((oid, k, *times))
             print(f"{oid} K={k}: without {times[0]:.2f} s, with visibility {times[1]:.2f} s, with imagined {times[2]:.2f} s",
                   flush=True)

@@ -1,4 +1,4 @@
-"""IoU benchmark of nbv.run: ``python -m nbv.bench_iou --data DIR --checkpoint CKPT [--episodes E]``.
+"""IoU benchmark of nbv.run: ``python -m benchmarks.iou --data DIR --checkpoint CKPT [--episodes E]``.
 
 nbv.run measures the true IoU after every acquisition on 100k uniform points. Two ways, on the
 same reconstructions (test objects, dataset views added one at a time, K = 1..budget):
@@ -25,7 +25,7 @@ from common.cli import margin_list, peak_memory_mib, shipped_path
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(prog="python -m nbv.bench_iou", description=__doc__.splitlines()[0])
+    p = argparse.ArgumentParser(prog="python -m benchmarks.iou", description=__doc__.splitlines()[0])
     p.add_argument("--data", type=Path, default=Path("data/abc"))
     p.add_argument("--checkpoint", type=Path, default=shipped_path("checkpoints/cpu3d.pt"))
     p.add_argument("--episodes", type=int, default=4, help="test objects, one episode each")
@@ -36,10 +36,10 @@ def main(argv=None) -> int:
     args = p.parse_args(argv)
     import torch
 
+    from benchmarks.inputs import model_and_objects
     from model.inference import iou
-    from nbv.bench_inputs import model_and_objects
+    from nbv.episode import Episode
     from nbv.fields import CachedField, ModelField
-    from nbv.run import Episode
     from render.dataset import load_views
 
     margins = args.margins

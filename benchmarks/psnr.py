@@ -1,4 +1,4 @@
-"""PSNR-gain benchmark of a 2D checkpoint: ``python -m nbv.bench_psnr --data DIR --checkpoint CKPT [--episodes E]``.
+"""PSNR-gain benchmark of a 2D checkpoint: ``python -m benchmarks.psnr --data DIR --checkpoint CKPT [--episodes E]``.
 
 nbv.tune measures, for a 2D checkpoint, the PSNR after acquiring each of a decision's 20
 candidates (nbv.run's PSNR: 5 seeded dataset views x 200 pixels, 128 samples per ray), and
@@ -25,21 +25,21 @@ from common.cli import fail, peak_memory_mib, positive_int_list, shipped_path
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(prog="python -m nbv.bench_psnr", description=__doc__.splitlines()[0])
+    p = argparse.ArgumentParser(prog="python -m benchmarks.psnr", description=__doc__.splitlines()[0])
     p.add_argument("--data", type=Path, default=Path("data/abc"))
     p.add_argument("--checkpoint", type=Path, default=shipped_path("checkpoints/cpu2d.pt"))
     p.add_argument("--episodes", type=int, default=2, help="test objects, one episode each")
     p.add_argument("--inputs", type=positive_int_list, default=[1, 2, 3], help="K: acquired views before the candidates, comma-separated")
     p.add_argument("--candidates", type=int, default=4, help="candidates per reconstruction")
-    from nbv.run import add_psnr_args
+    from nbv.run_config import add_psnr_args
     add_psnr_args(p)
     args = p.parse_args(argv)
     import torch
 
+    from benchmarks.inputs import model_and_objects
     from common.hashing import stable_seed
-    from nbv.bench_inputs import model_and_objects
+    from nbv.episode import Episode
     from nbv.fields import ModelField
-    from nbv.run import Episode
     from render.camera import sphere_positions
     from render.dataset import load_views
 

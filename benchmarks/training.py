@@ -1,4 +1,4 @@
-"""Model benchmark: ``python -m model.bench [--profiles cpu,paper]``.
+"""Model benchmark: ``python -m benchmarks.training [--profiles cpu,paper]``.
 
 For each profile, on random inputs of the dataset's size: training throughput (point-view pairs
 per second, forward + backward + Adam step, K = 3) and occupancy queries per second for K = 5
@@ -22,7 +22,7 @@ from model.device import device_arg
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(prog="python -m model.bench")
+    p = argparse.ArgumentParser(prog="python -m benchmarks.training")
     p.add_argument("--profiles", default="cpu,paper")
     p.add_argument("--repeats", type=int, default=3)
     p.add_argument("--two-d", action="store_true", help="also measure 2D training (rays/s)")

@@ -1,6 +1,6 @@
 """Benchmark: one nbv.tune decision's view uncertainties (20 candidates x the 384-setting grid), three ways, same run.
 
-``python -m nbv.bench_tune [--candidates N] [--settings N] [--threads T]``
+``python -m benchmarks.tune [--candidates N] [--settings N] [--threads T]``
 
 * ``per setting, glibc defaults``: one view_uncertainty per (setting, candidate), glibc's malloc at
   its defaults (``AVT_DEFAULT_MALLOC=1``): the naive way;
@@ -68,7 +68,7 @@ def measure(mode: str, glibc_defaults: bool, candidates: int, settings: int, thr
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(prog="python -m nbv.bench_tune", description=__doc__.splitlines()[0])
+    p = argparse.ArgumentParser(prog="python -m benchmarks.tune", description=__doc__.splitlines()[0])
     p.add_argument("--candidates", type=positive_int, default=20)
     p.add_argument("--settings", type=positive_int, default=384, help="the first N settings of nbv.tune's grid (384)")
     p.add_argument("--threads", type=positive_int, default=2)

@@ -1,4 +1,4 @@
-"""Candidate-decision benchmark: ``python -m nbv.bench --data DIR --checkpoint CKPT [--episodes E]``.
+"""Candidate-decision benchmark: ``python -m benchmarks.decision --data DIR --checkpoint CKPT [--episodes E]``.
 
 Replays the start of E episodes (test objects, dataset views added one at a time) and times each
 ``candidate`` decision (20 candidates, 32x32 rays, 128 samples) three ways on the same decision:
@@ -23,7 +23,7 @@ from common.cli import peak_memory_mib, shipped_path
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(prog="python -m nbv.bench")
+    p = argparse.ArgumentParser(prog="python -m benchmarks.decision")
     p.add_argument("--data", type=Path, default=Path("data/abc"))
     p.add_argument("--checkpoint", type=Path, default=shipped_path("checkpoints/cpu3d.pt"))
     p.add_argument("--episodes", type=int, default=2)
@@ -33,8 +33,8 @@ def main(argv=None) -> int:
     args = p.parse_args(argv)
     import torch
 
+    from benchmarks.inputs import model_and_objects
     from common.hashing import stable_seed
-    from nbv.bench_inputs import model_and_objects
     from nbv.fields import CachedField, ModelField
     from nbv.policies import candidate_policy
     from nbv.uncertainty import PRESETS
@@ -61,7 +61,7 @@ def main(argv=None) -> int:
             fast, t_fast = timed(fast_field)
             regrid, t_regrid = timed(CachedField(base, args.grid, reuse_view_features=False))
             if not np.allclose(fast.candidate_uncertainty, regrid.candidate_uncertainty, rtol=1e-4, atol=1e-6):
-                raise SystemExit("nbv.bench: the incremental grid disagrees with the recomputed one")
+                raise SystemExit("benchmarks.decision: the incremental grid disagrees with the recomputed one")
             same = quality = float("nan")
             t_direct = float("nan")
             if not args.skip_direct:

@@ -1,4 +1,4 @@
-"""Oracle benchmark of nbv.run: ``python -m nbv.bench_oracle --data DIR --checkpoint CKPT [--episodes E]``.
+"""Oracle benchmark of nbv.run: ``python -m benchmarks.oracle --data DIR --checkpoint CKPT [--episodes E]``.
 
 The oracle tries each of the 20 candidates of a decision (Mitsuba capture, reconstruction with
 the view added) and keeps the one with the highest true IoU on 20k points. A screen estimates
@@ -47,9 +47,9 @@ def spin_table(args, captures: int = 12, points: int = 5000) -> int:
     import drjit as dr
     import torch
 
-    from nbv.bench_inputs import model_and_objects
+    from benchmarks.inputs import model_and_objects
+    from nbv.episode import Episode, capture_at, set_threads
     from nbv.fields import ModelField
-    from nbv.run import Episode, capture_at, set_threads
     from render.camera import sphere_positions
     threads = torch.get_num_threads()
     set_threads(threads)
@@ -83,7 +83,7 @@ def spin_table(args, captures: int = 12, points: int = 5000) -> int:
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(prog="python -m nbv.bench_oracle", description=__doc__.splitlines()[0])
+    p = argparse.ArgumentParser(prog="python -m benchmarks.oracle", description=__doc__.splitlines()[0])
     p.add_argument("--data", type=Path, default=Path("data/abc"))
     p.add_argument("--checkpoint", type=Path, default=shipped_path("checkpoints/cpu3d.pt"))
     p.add_argument("--episodes", type=positive_int, default=10, help="test objects, one episode each")
@@ -104,10 +104,8 @@ def main(argv=None) -> int:
     import torch
     from tqdm import tqdm
 
-    from nbv.bench_inputs import model_and_objects
-    from nbv.fields import CachedField, ModelField
-    from nbv.policies import CANDIDATES, admissible_positions, oracle_policy
-    from nbv.run import (
+    from benchmarks.inputs import model_and_objects
+    from nbv.episode import (
         Episode,
         acquire,
         capture_all,
@@ -117,9 +115,11 @@ def main(argv=None) -> int:
         policy_rng,
         set_threads,
     )
-    from nbv.run import parse_args as run_defaults
+    from nbv.fields import CachedField, ModelField
+    from nbv.policies import CANDIDATES, OracleConfig, OracleHooks, admissible_positions, oracle_policy
+    from nbv.run_config import RunConfig
 
-    defaults = run_defaults([])
+    defaults = RunConfig()
     set_threads(torch.get_num_threads())
     model, ids = model_and_objects(args.checkpoint, args.data)
     P, n_cand = args.oracle_points, CANDIDATES
@@ -180,9 +180,8 @@ def main(argv=None) -> int:
                     return iou_after_each(ep, field, base, init, [pos], P)[0]
                 screen_fn = oracle_band_screen(ep, field, base, init, P, defaults.oracle_screen) if screened else None
                 t0 = time.perf_counter()
-                d = oracle_policy(field, np.array(acquired), rng, None, score, screen_fn=screen_fn,
-                                  finalists=defaults.oracle_finalists,
-                                  prefetch=(lambda cands: capture_all(ep, init, cands)) if prefetch else None)
+                hooks = OracleHooks(score, screen_fn, (lambda cands: capture_all(ep, init, cands)) if prefetch else None)
+                d = oracle_policy(field, np.array(acquired), rng, None, hooks, OracleConfig(finalists=defaults.oracle_finalists))
                 return time.perf_counter() - t0, d.position
 
             t_exact, pos_exact = timed_call(False, prefetch=False)   # no screen, no prefetch

@@ -1,0 +1,328 @@
+"""One next-best-view episode: the ground truth and captures of an object, the seeds, acquisition,
+the oracle's screen, and :func:`run_episode`, which drives a policy from the shared first view to
+the budget and returns the episode's rows.
+
+Seeds are hashes of their parts (:func:`common.hashing.stable_seed`): the first view of (object,
+init) is shared by every policy; each policy's draws are its own; a capture is seeded by
+(object, init, pose), so the same pose gives the same image whichever policy chose it.
+"""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from common.io import append_rows
+from nbv.policies import (
+    OracleHooks,
+    Policy,
+    PolicySettings,
+    builtin_policy,
+    decide,
+)
+from nbv.run_config import RunConfig
+from nbv.uncertainty import UncertaintyConfig
+from nbv.user_policy import as_policy
+
+CAPTURES_KEPT = 24  # one decision's candidates and the view chosen
+
+
+class Episode:
+    """Ground truth and capture of one object, shared by all its episodes."""
+
+    def __init__(self, obj_dir: Path, iou_points: int, psnr_views: int = 0, psnr_pixels: int = 200):
+        from render.capture import Capturer
+        from render.dataset import capture_config_of
+        from render.occupancy import points_inside, uniform_points
+        self.object_id = obj_dir.name
+        cfg = capture_config_of(obj_dir.parent.parent)
+        self.capturer = Capturer(str(obj_dir / "mesh.ply"), cfg)
+        self.points = torch.as_tensor(uniform_points(self.object_id, iou_points), dtype=torch.float32)
+        self.labels = points_inside(self.capturer.scene, self.points.numpy().astype(np.float64))
+        # (init, field snapshot, IoU, PSNR) after the first view of the init run last: shared by its policies
+        self.first_state: tuple | None = None
+        self._captures: dict[tuple, tuple] = {}  # (seed, x, y, z) -> capture, oldest first
+        self.psnr_targets = []
+        if psnr_views:  # 2D models: seeded dataset views (exact Mitsuba captures) and pixels
+            from common.hashing import stable_seed
+            from render.dataset import load_views
+            views = load_views(obj_dir)
+            rng = np.random.default_rng(stable_seed(self.object_id, "nbv-psnr"))
+            R = views["rgb"].shape[1]
+            for t in rng.permutation(len(views["c2w"]))[:psnr_views]:
+                pix = rng.integers(0, R * R, size=psnr_pixels)
+                self.psnr_targets.append((views["c2w"][t], pix, views["rgb"][t].reshape(-1, 3)[pix] / 255.0))
+
+    def capture(self, position: np.ndarray, seed: int, spp: int = 0):
+        """(rgb uint8, mask bool, c2w) of a Mitsuba capture at ``position`` (shared: not to be modified),
+        with ``spp`` samples per pixel (0: the dataset's). The last few are kept: the oracle's
+        finalists and its choice are captured once, not again."""
+        key = (seed, spp, *np.asarray(position, np.float64).tolist())
+        if key not in self._captures:
+            from render import camera
+            from render.capture import linear_to_srgb8
+            c2w = camera.look_at(torch.as_tensor(position, dtype=torch.float64)).numpy()
+            rgb = linear_to_srgb8(self.capturer.rgb(c2w, seed, spp or None))
+            mask = self.capturer.geometry(c2w[None])["mask"][0]
+            self._captures[key] = (rgb, mask, c2w.astype(np.float32))
+            while len(self._captures) > CAPTURES_KEPT:
+                self._captures.pop(next(iter(self._captures)))
+        return self._captures[key]
+
+    def psnr(self, field_, reuse: bool = True) -> float | str:
+        """PSNR of the 2D model conditioned on the field's views over the target pixels ("" for 3D).
+        A ModelField keeps the per-view features of the targets' samples across acquisitions
+        (``reuse``; False: every view's features recomputed, the direct way: same numbers, tested)."""
+        if not self.psnr_targets:
+            return ""
+        from model.render2d import psnr
+        if reuse and hasattr(field_, "render_pixels_fixed"):
+            pred = [field_.render_pixels_fixed(f"psnr-{i}", t, pix) for i, (t, pix, _) in enumerate(self.psnr_targets)]
+        else:
+            from model.inference import render_pixels
+            rgb = np.stack([v["rgb"] for v in field_.views])
+            c2w = np.stack([v["c2w"] for v in field_.views])
+            pred = [render_pixels(field_.model, rgb, c2w, t, pix) for t, pix, _ in self.psnr_targets]
+        return round(psnr(np.concatenate(pred), np.concatenate([g for _, _, g in self.psnr_targets])), 4)
+
+    def iou(self, field_, n: int | None = None, grid_field=None, margin: float = 0.5) -> float:
+        """IoU of ``field_`` > 0.5 on the first ``n`` points; with ``grid_field`` (a CachedField
+        wrapping ``field_``) and ``margin`` < 0.5 only points near the surface go to the network."""
+        from model.inference import iou
+        pts = self.points[:n] if n else self.points
+        if grid_field is not None and margin < 0.5:
+            pred = grid_field.occupied(pts, margin, key=f"iou-{len(pts)}")[0].numpy()
+        else:
+            with torch.no_grad():
+                pred = field_.occupancy_fixed(f"iou-{len(pts)}", pts).numpy() > 0.5
+        return iou(pred, self.labels[: len(pts)])
+
+
+def policy_rng(object_id: str, init: int, policy: str, seed: int) -> np.random.Generator:
+    """The random stream of one episode's policy (distinct for every object, init and policy)."""
+    from common.hashing import stable_seed
+    return np.random.default_rng(stable_seed(object_id, init, policy, "policy", seed))
+
+
+def first_position(object_id: str, init: int, seed: int) -> np.ndarray:
+    """(3,) the random first view of (object, init), shared by every policy."""
+    from common.hashing import stable_seed
+    from render.camera import sphere_positions
+    return sphere_positions(1, stable_seed(object_id, init, "first-view", seed))[0]
+
+
+def capture_at(ep: "Episode", init: int, position, spp: int = 0):
+    """The Mitsuba capture of ``position`` in an episode of ``init`` (seeded by object, init and pose;
+    ``spp`` samples per pixel, 0: the dataset's)."""
+    from common.hashing import stable_seed
+    return ep.capture(position, stable_seed(ep.object_id, init, "capture", *np.round(position, 6)), spp)
+
+
+def capture_all(ep: "Episode", init: int, positions, spp: int = 0) -> None:
+    """Render (and keep) the captures of ``positions`` in a row: the oracle's prefetch."""
+    for pos in positions:
+        capture_at(ep, init, pos, spp)
+
+
+def acquire(ep: "Episode", field_, init: int, position, spp: int = 0) -> None:
+    """Capture the view at ``position`` into the field (``spp`` samples per pixel, 0: the dataset's)."""
+    field_.add_view(*capture_at(ep, init, position, spp))
+
+
+def measured_after_each(ep: "Episode", field_, init: int, positions, measure) -> list:
+    """``measure()`` after acquiring each position in turn on the current reconstruction (each
+    acquisition is undone before the next)."""
+    out = []
+    for pos in positions:
+        acquire(ep, field_, init, pos)
+        out.append(measure())
+        field_.pop_view()
+    return out
+
+
+def iou_after_each(ep: "Episode", field_, base_field, init: int, positions, n_points: int) -> list[float]:
+    """True IoU after acquiring each position in turn: the oracle's score and the IoU gain of candidates."""
+    return measured_after_each(ep, field_, init, positions, lambda: ep.iou(base_field, n_points))
+
+
+def oracle_band_screen(ep: "Episode", grid_field, base_field, init: int, n_points: int, margin: float,
+                       spp: int = 0):
+    """The oracle's screen for one decision: ``screen(position) -> IoU`` on the oracle's first
+    ``n_points`` points, with the network asked only in the band that the current views' band grid
+    (of ``grid_field``, a CachedField: its decision grid unless ``--band-grid``) cannot decide by
+    ``margin`` (the points one more view is most likely to change) and the grid's sure labels elsewhere, given a capture of the position
+    with ``spp`` samples per pixel (0: the dataset's). The band is found at the first call, inside
+    the decision."""
+    from model.inference import iou
+    pts, labels = ep.points[:n_points], ep.labels[:n_points]
+    band = []
+
+    def screen(pos):
+        if not band:
+            band.extend(grid_field.band(pts, margin))
+        sure_in, ask = band
+        acquire(ep, grid_field, init, pos, spp)
+        pred = sure_in.clone()
+        if len(ask):
+            pred[ask] = base_field.occupancy_fixed(f"oracle-band-{len(pts)}-{margin}", pts, ask) > 0.5
+        grid_field.pop_view()
+        return iou(pred.numpy(), labels)
+    return screen
+
+
+def make_policy(name: str, settings: PolicySettings, hooks: OracleHooks | None = None, user=None) -> Policy:
+    """The policy ``name`` of a run: a built-in one (nbv.policies.BUILTIN) or, with ``user`` (an
+    nbv.user_policy.UserPolicy), a policy of one's own; both have the one signature of Policy."""
+    return as_policy(user) if user is not None else builtin_policy(name, settings, hooks)
+
+
+def run_episode(ep: Episode, init: int, policy: str, base_field, decision_field, cfg: UncertaintyConfig,
+                run: RunConfig) -> list[dict]:
+    """The rows (steps 1..budget) of ``policy`` from the first view of (object, init) to the budget:
+    each step a decision on ``decision_field`` (the base field, or its fast-path grid), a capture
+    of the chosen view, and the IoU (and PSNR for a 2D model) of ``base_field`` after it."""
+    from nbv.fields import CachedField
+    rng = policy_rng(ep.object_id, init, policy, run.seed)
+    first = first_position(ep.object_id, init, run.seed)
+    settings = run.policy_settings()
+    user = run.user_policies.get(policy)
+    decision_field.reset()  # (the base field too, when it is wrapped)
+    acquired, rows = [], []
+
+    def acquire_here(pos):
+        acquire(ep, decision_field, init, pos)
+        acquired.append(np.asarray(pos, dtype=np.float64))
+
+    def oracle_score(pos):
+        return iou_after_each(ep, decision_field, base_field, init, [pos], run.oracle_points)[0]
+
+    grid_field = decision_field if isinstance(decision_field, CachedField) else None
+
+    def measured_iou():  # the grid it builds is the one the next decision uses
+        return ep.iou(base_field, grid_field=grid_field, margin=run.iou_margin)
+
+    if ep.first_state is not None and ep.first_state[0] == init:
+        # every policy of (object, init) starts from the same capture: its features, grids and IoU
+        # are computed once (the same numbers as computing them again)
+        decision_field.restore(ep.first_state[1])
+        acquired.append(np.asarray(first, dtype=np.float64))
+    else:
+        acquire_here(first)
+        iou1, psnr1 = measured_iou(), ep.psnr(base_field)
+        ep.first_state = (init, decision_field.snapshot(), iou1, psnr1)
+    iou1, psnr1 = ep.first_state[2:]
+    rows.append(_row(ep, init, policy, 1, iou1, 0.0, first, float("nan"), [], psnr1))
+    for step in range(2, run.budget + 1):
+        prebuilt = grid_field.fresh_grids() if grid_field is not None else {}  # built for the IoU just measured
+        reads = dict(grid_field.reads) if grid_field is not None else {}
+        hooks = None
+        if policy == "oracle":
+            screen = None
+            if grid_field is not None and run.oracle_screening()["oracle_finalists"]:
+                screen = oracle_band_screen(ep, grid_field, base_field, init, run.oracle_points, run.oracle_screen)
+            hooks = OracleHooks(oracle_score, screen, lambda cands: capture_all(ep, init, cands))
+        d = decide(make_policy(policy, settings, hooks, user), decision_field, np.array(acquired), rng,
+                   cfg.for_selection(step - 1))
+        seconds = d.seconds + sum(s for n, s in prebuilt.items() if grid_field.reads[n] > reads[n])
+        # (a grid built before the decision and read by it: its cost is the decision's)
+        if step == 2 and grid_field is not None and set(grid_field.fresh_grids()) - set(prebuilt):
+            ep.first_state = (init, decision_field.snapshot(), iou1, psnr1)  # share the grid it built too
+        acquire_here(d.position)
+        rows.append(_row(ep, init, policy, step, measured_iou(), seconds, d.position, d.uncertainty,
+                         d.candidate_uncertainty.tolist(), ep.psnr(base_field)))
+    return rows
+
+
+class EpisodeRunner:
+    """Runs (object, init, policy) episodes, keeping the last object's Episode (GT, capturer)."""
+
+    def __init__(self, run: RunConfig, cfg: UncertaintyConfig, two_d: bool, model):
+        from nbv.fields import CachedField, ModelField
+        from nbv.user_field import make_field
+        self.run, self.cfg, self.two_d = run, cfg, two_d
+        spec = run.field_spec
+        self.base = ModelField(model) if spec is None else make_field(spec)
+        self.decision_field = self.base if run.direct else CachedField(self.base, run.grid, band_resolution=run.band_grid)
+        self.current: Episode | None = None
+
+    def __call__(self, task: tuple[str, int, str]) -> list[dict]:
+        oid, init, policy = task
+        a = self.run
+        if self.current is None or self.current.object_id != oid:
+            self.current = Episode(a.data / "objects" / oid, a.iou_points, a.psnr_views if self.two_d else 0,
+                                   a.psnr_pixels)
+        return run_episode(self.current, init, policy, self.base, self.decision_field, self.cfg, a)
+
+
+_WORKER: EpisodeRunner | None = None
+
+
+def set_threads(n: int) -> None:
+    """Threads of this process for torch and Dr.Jit. (Gradient-policy iterates amplify float
+    rounding, which depends on the thread count; other policies do not notice.)"""
+    torch.set_num_threads(n)
+    from render.backend import mitsuba
+    mitsuba()
+    import drjit as dr
+    dr.set_thread_count(n)
+
+
+def _init_worker(run: RunConfig, cfg: UncertaintyConfig, two_d: bool, threads: int) -> None:
+    """Pool initialiser: die with the parent, share the cores, load the model once."""
+    global _WORKER
+    try:  # Linux: a SIGKILLed parent takes its workers with it (PR_SET_PDEATHSIG)
+        import ctypes
+        import signal
+        ctypes.CDLL("libc.so.6").prctl(1, signal.SIGTERM)
+    except OSError:
+        pass
+    set_threads(threads)
+    model = None
+    if run.field_spec is None:
+        from model.checkpoint import load_model
+        from model.device import resolve_device
+        model = load_model(run.checkpoint)[0].to(resolve_device(run.device))
+    _WORKER = EpisodeRunner(run, cfg, two_d, model)
+
+
+def _run_in_worker(task):
+    return _WORKER(task)
+
+
+def _row(ep, init, policy, step, iou, seconds, pos, u, cand_u, psnr) -> dict:
+    return {"object": ep.object_id, "init": init, "policy": policy, "step": step, "iou": round(iou, 6),
+            "seconds": round(seconds, 4), "x": float(pos[0]), "y": float(pos[1]), "z": float(pos[2]),
+            "uncertainty": u, "candidate_uncertainty": json.dumps([round(float(v), 6) for v in cand_u]), "psnr": psnr}
+
+
+def base_field_factory(model, spec):
+    """A function making fresh base fields: the model's, or those of a --field (nbv.user_field.FieldSpec)."""
+    from nbv.fields import ModelField
+    from nbv.user_field import make_field
+    return (lambda: ModelField(model)) if spec is None else (lambda: make_field(spec))
+
+
+def run_tasks(todo: list[tuple], run: RunConfig, cfg: UncertaintyConfig, two_d: bool, model, threads: int,
+              episodes_path: Path, bar) -> None:
+    """Every (object, init, policy) episode of ``todo``, each appended to episodes.csv as it finishes."""
+    if run.workers == 1:
+        set_threads(threads)
+        runner = EpisodeRunner(run, cfg, two_d, model)
+        for task in todo:
+            append_rows(episodes_path, runner(task), FIELDS)
+            bar.update(1)
+    elif todo:
+        import multiprocessing as mp
+        with mp.get_context("spawn").Pool(run.workers, _init_worker, (run, cfg, two_d, threads)) as pool:
+            # tasks stay in object order, so a worker mostly keeps its Episode between tasks
+            for rows in pool.imap_unordered(_run_in_worker, todo):
+                append_rows(episodes_path, rows, FIELDS)     # one writer: the parent
+                bar.update(1)
+
+
+FIELDS = ["object", "init", "policy", "step", "iou", "seconds", "x", "y", "z", "uncertainty",
+          "candidate_uncertainty", "psnr"]   # psnr: 2D models only (empty for 3D)
+
+

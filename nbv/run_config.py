@@ -1,0 +1,174 @@
+"""The settings of one ``nbv.run``: a frozen :class:`RunConfig`, what config.json records of it, and
+the checks that let a folder be resumed only by the same run.
+
+The episode library (:mod:`nbv.episode`) reads its settings from a RunConfig, never from argparse;
+``nbv.run`` builds one from its flags (:meth:`RunConfig.from_namespace`).
+"""
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import sys
+from dataclasses import dataclass, fields
+from pathlib import Path
+from typing import Any
+
+from common.cli import fail, positive_int
+from nbv.policies import CANDIDATES, CandidateConfig, GradientConfig, OracleConfig, PolicySettings
+from nbv.user_policy import UserPolicyError, check_same_code
+from nbv.user_policy import record as record_user_policies
+
+RESUME_KEYS = ("dataset_checksum", "checkpoint_sha256", "field", "device", "preset", "uncertainty", "scorer", "grid",
+               "band_grid", "direct", "iou_points", "iou_margin", "oracle_points", "oracle_screen", "oracle_finalists",
+               "seed", "gradient_steps", "psnr_views", "budget")
+"""The config.json keys whose values change the episodes: a folder is resumed only when they match."""
+
+LEGACY_RUN = {"field": None, "device": "cpu", "band_grid": None, "oracle_points": 20000, "iou_margin": 0.5,
+              "oracle_screen": 0.5, "oracle_finalists": None}
+"""What config.json files of older runs leave out: they ran the exact oracle, banded the IoU on the
+decision grid and ran the model on the CPU."""
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    """Every setting of a benchmark run (the flags of ``nbv.run``, see docs/usage.md), with the
+    policies of one's own, the field and the view scorer resolved."""
+    data: Path = Path("data/abc")
+    checkpoint: Path = Path("checkpoints/cpu3d.pt")
+    split: str = "test"
+    policies: tuple[str, ...] = ("candidate", "gradient", "random", "even", "odd", "oracle")
+    inits: int = 10
+    budget: int = 5
+    out: Path = Path("results/nbv")
+    objects: int | None = None
+    workers: int = 1
+    threads: int | None = None
+    device: str = "cpu"
+    shard: tuple[int, int] = (0, 1)
+    preset: str | None = None
+    field: str = "model"
+    scorer: Path | None = None
+    grid: int = 32
+    band_grid: int | None = None
+    direct: bool = False
+    iou_points: int = 100000
+    iou_margin: float = 0.3
+    oracle_points: int = 20000
+    oracle_screen: float = 0.3
+    oracle_finalists: int = 2
+    gradient_steps: int = 5
+    psnr_views: int = 5
+    psnr_pixels: int = 200
+    seed: int = 0
+    move_other_run: bool = False
+    user_policies: dict = dataclasses.field(default_factory=dict)   # {name: nbv.user_policy.UserPolicy}
+    field_spec: Any = None                               # nbv.user_field.FieldSpec, None for the model
+    view_scorer: Any = None                              # nbv.scorer.LearnedScorer of --scorer
+
+    @classmethod
+    def from_namespace(cls, ns: argparse.Namespace, **resolved) -> RunConfig:
+        """The RunConfig of parsed flags (``policy_list`` gives the policies), with ``resolved`` parts."""
+        values = {f.name: getattr(ns, f.name) for f in fields(cls) if hasattr(ns, f.name)}
+        values["policies"] = tuple(ns.policy_list)
+        return cls(**{**values, **resolved})
+
+    def oracle_screening(self) -> dict:
+        """How the oracle screens, as config.json records it: one spelling for "no screening" (the
+        exact oracle: margin 0.5, as many finalists as candidates, or the direct path, which has no grid)."""
+        if self.oracle_screen < 0.5 and self.oracle_finalists < CANDIDATES and not self.direct:
+            return {"oracle_screen": self.oracle_screen, "oracle_finalists": self.oracle_finalists}
+        return {"oracle_screen": 0.5, "oracle_finalists": None}
+
+    def policy_settings(self) -> PolicySettings:
+        """The built-in policies' configuration of this run."""
+        return PolicySettings(candidate=CandidateConfig(scorer=self.view_scorer),
+                              gradient=GradientConfig(steps=self.gradient_steps),
+                              oracle=OracleConfig(finalists=self.oracle_finalists))
+
+    def record(self, *, dataset_checksum: str, checkpoint_sha256: str | None, device: str, device_name: str,
+               preset: str, uncertainty: dict, two_d: bool) -> dict:
+        """config.json of this run, given what opening the dataset, checkpoint and device found."""
+        with_model = checkpoint_sha256 is not None
+        record = {
+            "data": str(self.data), "dataset_checksum": dataset_checksum,
+            "checkpoint": str(self.checkpoint) if with_model else None, "checkpoint_sha256": checkpoint_sha256,
+            "device": device, "device_name": device_name, "split": self.split, "policies": list(self.policies),
+            "inits": self.inits, "budget": self.budget, "preset": preset, "uncertainty": uncertainty,
+            "scorer": None if self.view_scorer is None else self.view_scorer.digest(),
+            "scorer_file": None if self.scorer is None else str(self.scorer),
+            "grid": self.grid, "band_grid": None if self.direct or self.band_grid in (None, self.grid) else self.band_grid,
+            "direct": self.direct, "iou_points": self.iou_points, "iou_margin": self.iou_margin,
+            "oracle_points": self.oracle_points, **self.oracle_screening(), "seed": self.seed,
+            "supervision": "2d" if two_d else "3d", "gradient_steps": self.gradient_steps,
+            "psnr_views": self.psnr_views if two_d else 0}
+        if self.field_spec is not None:   # (runs of the model record no "field": their configs stay as they were)
+            record["field"] = self.field_spec.record()
+        return record
+
+    def resume_record(self, record: dict) -> dict:
+        """``record`` checked against the folder's config.json (exits, or moves the folder aside with
+        --move-other-run, when another run is there) and merged with it: the folder's policies and
+        policies of one's own after this run."""
+        path = self.out / "config.json"
+        check_same_run(path, record, self.move_other_run)
+        record = {**record, "policies": policies_so_far(path, list(self.policies))}
+        user_policies = user_policies_so_far(path, list(self.user_policies.values()))
+        if user_policies:
+            record["user_policies"] = user_policies
+        return record
+
+
+def check_same_run(path: Path, new: dict, move_aside: bool = False) -> None:
+    """A folder is resumed only by the same run: settings that change results must match. With
+    ``move_aside`` a folder of another run is renamed (OUT.old, OUT.old-2, ...) and OUT started afresh."""
+    if not path.is_file():
+        return
+    try:
+        old = json.loads(path.read_text())
+    except json.JSONDecodeError:
+        return  # never written whole; nothing to protect
+    old = {**LEGACY_RUN, **old}
+    new_json = json.loads(json.dumps(new, default=str))
+    differ = [k for k in RESUME_KEYS if old.get(k) != new_json.get(k)]
+    if differ and not move_aside:
+        fail(f"{path.parent}: holds a run with different {', '.join(differ)}; use a new --out folder "
+             f"(or --move-other-run)")
+    if differ:
+        out = path.parent
+        aside, k = out.with_name(out.name + ".old"), 1
+        while aside.exists():
+            k += 1
+            aside = out.with_name(f"{out.name}.old-{k}")
+        out.rename(aside)
+        out.mkdir()
+        print(f"{out}: held a run with different {', '.join(differ)}; moved it to {aside}", file=sys.stderr)
+
+
+def policies_so_far(path: Path, policies: list[str]) -> list[str]:
+    """The folder's policies after this run: those of earlier runs into it, then the new ones."""
+    try:
+        old = json.loads(path.read_text()).get("policies", []) if path.is_file() else []
+    except json.JSONDecodeError:
+        old = []
+    return list(dict.fromkeys([*old, *policies]))
+
+
+def user_policies_so_far(path: Path, policies: list) -> dict:
+    """config.json's record of the policies of one's own (nbv.user_policy.record) after this run: those of
+    earlier runs into the folder, then the new ones; exits if one of ``policies`` ran there with other code."""
+    try:
+        old = json.loads(path.read_text()).get("user_policies") or {} if path.is_file() else {}
+    except json.JSONDecodeError:
+        old = {}
+    try:
+        check_same_code(old, policies, path.parent)
+    except UserPolicyError as exc:
+        fail(str(exc))
+    return {**old, **record_user_policies(policies)}
+
+
+def add_psnr_args(p: argparse.ArgumentParser) -> None:
+    """The PSNR targets of 2D models (Episode): nbv.run's metric, and nbv.tune's PSNR gains."""
+    p.add_argument("--psnr-views", type=positive_int, default=RunConfig.psnr_views, help="2D models: dataset views rendered for PSNR")
+    p.add_argument("--psnr-pixels", type=positive_int, default=RunConfig.psnr_pixels, help="2D models: random pixels per PSNR view")

@@ -1,0 +1,69 @@
+"""The run folder of ``nbv.run``: episodes.csv (complete episodes only), config.json, and the checks
+that let a folder be resumed only by the same run."""
+from __future__ import annotations
+
+import csv
+import io
+import json
+from pathlib import Path
+
+from common.cli import fail
+from common.io import write_rows_atomic
+from nbv.episode import FIELDS
+
+
+def read_episodes(path: Path, budget: int) -> list[dict]:
+    """Rows of complete episodes only (a torn last write is dropped); the file is rewritten clean."""
+    if not path.is_file():
+        return []
+    text = path.read_text()
+    header = text.split("\n", 1)[0].strip()
+    if header != ",".join(FIELDS):
+        raise ValueError(f"{path}: written by another version of nbv.run (columns differ); use a new --out folder")
+    torn = not text.endswith("\n")  # a write cut short: its last line is incomplete
+    if torn:
+        text = text[: text.rfind("\n") + 1]
+    rows = [r for r in csv.DictReader(io.StringIO(text, newline="")) if r.get("psnr") is not None and r["step"]]
+    groups: dict[tuple, list[dict]] = {}
+    for r in rows:
+        groups.setdefault((r["object"], r["init"], r["policy"]), []).append(r)
+    complete = [r for g in groups.values() if sorted(int(x["step"]) for x in g) == list(range(1, budget + 1)) for r in g]
+    if torn or len(complete) != len(rows):
+        write_rows_atomic(path, complete, FIELDS)
+    return complete
+
+
+def run_config(results: Path) -> dict:
+    """An nbv.run folder's config.json ({} when it is missing or unreadable)."""
+    try:
+        return json.loads((results / "config.json").read_text())
+    except (OSError, ValueError):
+        return {}
+
+
+def run_field_factory(results: Path, config: dict, checkpoint: Path | None):
+    """A function making fresh base fields of the run: the network of ``checkpoint``, else of the
+    checkpoint the run's ``config`` names, or the run's ``--field`` (nbv.user_field); one-line errors."""
+    from common.cli import shipped_path
+    from model.checkpoint import CheckpointError, load_model
+    from nbv.episode import base_field_factory
+    from nbv.user_field import FieldError, field_spec_of, make_field
+    if config.get("field") and checkpoint is None:
+        spec = field_spec_of(config["field"])
+        try:
+            make_field(spec)   # fails here, in one line, rather than inside the drawing
+        except FieldError as exc:
+            fail(str(exc))
+        return base_field_factory(None, spec)
+    ckpt = checkpoint or (shipped_path(config["checkpoint"]) if config.get("checkpoint") else None)
+    if ckpt is None:
+        fail(f"{results}: no readable config.json naming the checkpoint; pass --checkpoint")
+    try:
+        return base_field_factory(load_model(ckpt)[0], None)
+    except CheckpointError as exc:
+        fail(str(exc))
+
+
+def load_rows(out: Path) -> list[dict]:
+    with open(out / "episodes.csv", newline="") as f:
+        return list(csv.DictReader(f))
