@@ -19,7 +19,13 @@ from pathlib import Path
 
 import numpy as np
 
+from benchmarks.inputs import model_and_objects
 from common.cli import peak_memory_mib, shipped_path
+from common.hashing import stable_seed
+from nbv.fields import CachedField, ModelField
+from nbv.policies import candidate_policy
+from nbv.uncertainty import PRESETS
+from render.dataset import load_views
 
 
 def main(argv=None) -> int:
@@ -33,12 +39,6 @@ def main(argv=None) -> int:
     args = p.parse_args(argv)
     import torch
 
-    from benchmarks.inputs import model_and_objects
-    from common.hashing import stable_seed
-    from nbv.fields import CachedField, ModelField
-    from nbv.policies import candidate_policy
-    from nbv.uncertainty import PRESETS
-    from render.dataset import load_views
 
     model, ids = model_and_objects(args.checkpoint, args.data)
     cfg = PRESETS["paper-3d"]
@@ -53,7 +53,7 @@ def main(argv=None) -> int:
             acquired = views["c2w"][:k, :3, 3].astype(np.float64)
             seed = stable_seed("bench", e, k)
 
-            def timed(field_):
+            def timed(field_, acquired=acquired, seed=seed):   # called right away, in this iteration
                 t0 = time.perf_counter()
                 d = candidate_policy(field_, acquired, np.random.default_rng(seed), cfg)
                 return d, time.perf_counter() - t0

@@ -45,6 +45,13 @@ import time
 import traceback
 from pathlib import Path
 
+from model.checkpoint import load_model
+from model.data import grid_points, load_split
+from model.device import describe, resolve_device
+from model.inference import iou, predict_occupancy, render_pixels
+from model.render2d import psnr
+from nbv.fields import CachedField, ModelField
+
 ROOT = Path(__file__).resolve().parents[1]
 PREPARED = ROOT / ".device"
 WHEELS = ("OpenEXR==3.5.3", "trimesh==5.2.5", "manifold3d==4.0.0")   # the versions set up here
@@ -85,10 +92,6 @@ def parity(device) -> dict:
     """The shipped checkpoints on the CPU and on ``device``: same views, points and pixels."""
     import numpy as np
 
-    from model.checkpoint import load_model
-    from model.data import grid_points, load_split
-    from model.inference import iou, predict_occupancy, render_pixels
-    from model.render2d import psnr
     objects = load_split(PREPARED / "abc", "test", progress=False)
     out = {}
     for name in ("cpu3d", "cpu2d"):
@@ -132,7 +135,6 @@ def field_parity(cpu_model, dev_model, objects) -> dict:
     import numpy as np
     import torch
 
-    from nbv.fields import CachedField, ModelField
     worst = {"grid": 0.0, "points": 0.0}
     for o in objects:
         fields = [CachedField(ModelField(m), 32) for m in (cpu_model, dev_model)]
@@ -152,7 +154,6 @@ def field_parity(cpu_model, dev_model, objects) -> dict:
 
 def train_cli(device_name: str, work: Path) -> dict:
     """model.train on the device through its command line (3D and 2D), then best.pt opened on the CPU."""
-    from model.checkpoint import load_model
     out = {}
     for sup in ("3d", "2d"):
         run = work / f"train-{sup}"
@@ -201,7 +202,6 @@ def _python(args: list[str]) -> subprocess.CompletedProcess:
 def run(device_name: str, out: Path) -> int:
     import torch
 
-    from model.device import describe, resolve_device
     out.mkdir(parents=True, exist_ok=True)
     work = Path("/tmp/device-check-work")
     shutil.rmtree(work, ignore_errors=True)

@@ -15,7 +15,15 @@ from pathlib import Path
 
 import numpy as np
 
+from benchmarks.inputs import model_and_objects
 from common.cli import peak_memory_mib, shipped_path
+from common.hashing import stable_seed
+from nbv.fields import CachedField, ModelField
+from nbv.imagined import supports_imagined
+from nbv.policies import admissible_positions
+from nbv.scorer import FEATURES, IMAGINED, VISIBILITY_FEATURES, candidate_features
+from nbv.uncertainty import PRESETS
+from render.dataset import load_views
 
 
 def main(argv=None) -> int:
@@ -29,14 +37,6 @@ def main(argv=None) -> int:
     args = p.parse_args(argv)
     import torch
 
-    from benchmarks.inputs import model_and_objects
-    from common.hashing import stable_seed
-    from nbv.fields import CachedField, ModelField
-    from nbv.imagined import supports_imagined
-    from nbv.policies import admissible_positions
-    from nbv.scorer import FEATURES, IMAGINED, VISIBILITY_FEATURES, candidate_features
-    from nbv.uncertainty import PRESETS
-    from render.dataset import load_views
 
     model, ids = model_and_objects(args.checkpoint, args.data, args.split)
     cfg = PRESETS["tuned-3d"]

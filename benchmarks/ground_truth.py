@@ -10,12 +10,24 @@ from __future__ import annotations
 import argparse
 import tempfile
 import time
+from functools import partial
 from pathlib import Path
 
 import numpy as np
 import torch
 
 from common.cli import peak_memory_mib
+from common.hashing import stable_seed
+from render import camera
+from render.capture import CaptureConfig, Capturer
+from render.meshes import normalise
+from render.occupancy import grid_coords, occupancy_grid
+from render.shapes import make_part
+
+
+def render_all(cap, c2ws) -> list:
+    """RGB captures of every (4, 4) camera of ``c2ws`` with ``cap`` (a render.capture.Capturer)."""
+    return [cap.rgb(c2w, i) for i, c2w in enumerate(c2ws)]
 
 
 def median_seconds(fn, repeats: int) -> float:
@@ -38,12 +50,6 @@ def main(argv=None) -> int:
     args = p.parse_args(argv)
     from dataclasses import replace
 
-    from common.hashing import stable_seed
-    from render import camera
-    from render.capture import CaptureConfig, Capturer
-    from render.meshes import normalise
-    from render.occupancy import grid_coords, occupancy_grid
-    from render.shapes import make_part
     cfg = CaptureConfig(resolution=args.resolution, spp=args.spp)
     integrators = ("direct", "path")
     c = grid_coords()
@@ -60,9 +66,9 @@ def main(argv=None) -> int:
             for name in integrators:
                 cap = Capturer(ply, replace(cfg, integrator=name))
                 cap.rgb(c2ws[0], 0)  # compile the kernels once
-                t_rgb[name] = median_seconds(lambda: [cap.rgb(c2w, i) for i, c2w in enumerate(c2ws)], args.repeats) / args.views
+                t_rgb[name] = median_seconds(partial(render_all, cap, c2ws), args.repeats) / args.views
             cap.geometry(c2ws[:1])
-            t_geo = median_seconds(lambda: cap.geometry(c2ws), args.repeats) / args.views
+            t_geo = median_seconds(partial(cap.geometry, c2ws), args.repeats) / args.views
             t0 = time.perf_counter()
             occ = occupancy_grid(cap.scene)
             t_occ = time.perf_counter() - t0

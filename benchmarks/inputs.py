@@ -5,13 +5,13 @@ from __future__ import annotations
 from pathlib import Path
 
 from common.cli import fail
+from model.checkpoint import load_model
+from render.dataset import object_ids
 
 
 def model_and_objects(checkpoint: Path, data: Path, split: str = "test"):
     """(model, sorted object ids of ``split`` in the dataset ``data``); exits with ``error: ...``
     naming the file or folder when either cannot be opened."""
-    from model.checkpoint import load_model
-    from render.dataset import object_ids
     try:
         model, _ = load_model(checkpoint)
         ids = object_ids(data, split)

@@ -21,7 +21,12 @@ from pathlib import Path
 
 import numpy as np
 
+from benchmarks.inputs import model_and_objects
 from common.cli import margin_list, peak_memory_mib, shipped_path
+from model.inference import iou
+from nbv.episode import Episode
+from nbv.fields import CachedField, ModelField
+from render.dataset import load_views
 
 
 def main(argv=None) -> int:
@@ -36,11 +41,6 @@ def main(argv=None) -> int:
     args = p.parse_args(argv)
     import torch
 
-    from benchmarks.inputs import model_and_objects
-    from model.inference import iou
-    from nbv.episode import Episode
-    from nbv.fields import CachedField, ModelField
-    from render.dataset import load_views
 
     margins = args.margins
     model, ids = model_and_objects(args.checkpoint, args.data)

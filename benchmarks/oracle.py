@@ -30,6 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
+from benchmarks.inputs import model_and_objects
 from common.cli import (
     margin_list,
     nonnegative_int_list,
@@ -38,6 +39,21 @@ from common.cli import (
     positive_int_list,
     shipped_path,
 )
+from nbv.episode import (
+    Episode,
+    acquire,
+    capture_all,
+    capture_at,
+    first_position,
+    iou_after_each,
+    oracle_band_screen,
+    policy_rng,
+    set_threads,
+)
+from nbv.fields import CachedField, ModelField
+from nbv.policies import CANDIDATES, OracleConfig, OracleHooks, admissible_positions, oracle_policy
+from nbv.run_config import RunConfig
+from render.camera import sphere_positions
 
 
 def spin_table(args, captures: int = 12, points: int = 5000) -> int:
@@ -47,10 +63,6 @@ def spin_table(args, captures: int = 12, points: int = 5000) -> int:
     import drjit as dr
     import torch
 
-    from benchmarks.inputs import model_and_objects
-    from nbv.episode import Episode, capture_at, set_threads
-    from nbv.fields import ModelField
-    from render.camera import sphere_positions
     threads = torch.get_num_threads()
     set_threads(threads)
     model, ids = model_and_objects(args.checkpoint, args.data)
@@ -104,20 +116,6 @@ def main(argv=None) -> int:
     import torch
     from tqdm import tqdm
 
-    from benchmarks.inputs import model_and_objects
-    from nbv.episode import (
-        Episode,
-        acquire,
-        capture_all,
-        first_position,
-        iou_after_each,
-        oracle_band_screen,
-        policy_rng,
-        set_threads,
-    )
-    from nbv.fields import CachedField, ModelField
-    from nbv.policies import CANDIDATES, OracleConfig, OracleHooks, admissible_positions, oracle_policy
-    from nbv.run_config import RunConfig
 
     defaults = RunConfig()
     set_threads(torch.get_num_threads())
@@ -171,7 +169,8 @@ def main(argv=None) -> int:
                     low[spp][k] = screen_fn(c)
                     t_low[spp] += time.perf_counter() - t0
 
-            def timed_call(screened: bool, prefetch: bool = True):  # the policy as nbv.run calls it, captures not kept yet
+            def timed_call(screened: bool, prefetch: bool = True, ep=ep, field=field, base=base, init=init, rng=rng,
+                           state=state, acquired=acquired):   # the policy as nbv.run calls it, captures not kept yet
                 ep._captures.clear()
                 field.grid(field.band_resolution)
                 rng.bit_generator.state = state
@@ -180,7 +179,7 @@ def main(argv=None) -> int:
                     return iou_after_each(ep, field, base, init, [pos], P)[0]
                 screen_fn = oracle_band_screen(ep, field, base, init, P, defaults.oracle_screen) if screened else None
                 t0 = time.perf_counter()
-                hooks = OracleHooks(score, screen_fn, (lambda cands: capture_all(ep, init, cands)) if prefetch else None)
+                hooks = OracleHooks(score, screen_fn, (lambda positions: capture_all(ep, init, positions)) if prefetch else None)
                 d = oracle_policy(field, np.array(acquired), rng, None, hooks, OracleConfig(finalists=defaults.oracle_finalists))
                 return time.perf_counter() - t0, d.position
 

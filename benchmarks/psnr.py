@@ -21,7 +21,14 @@ from pathlib import Path
 
 import numpy as np
 
+from benchmarks.inputs import model_and_objects
 from common.cli import fail, peak_memory_mib, positive_int_list, shipped_path
+from common.hashing import stable_seed
+from nbv.episode import Episode
+from nbv.fields import ModelField
+from nbv.run_config import add_psnr_args
+from render.camera import sphere_positions
+from render.dataset import load_views
 
 
 def main(argv=None) -> int:
@@ -31,17 +38,10 @@ def main(argv=None) -> int:
     p.add_argument("--episodes", type=int, default=2, help="test objects, one episode each")
     p.add_argument("--inputs", type=positive_int_list, default=[1, 2, 3], help="K: acquired views before the candidates, comma-separated")
     p.add_argument("--candidates", type=int, default=4, help="candidates per reconstruction")
-    from nbv.run_config import add_psnr_args
     add_psnr_args(p)
     args = p.parse_args(argv)
     import torch
 
-    from benchmarks.inputs import model_and_objects
-    from common.hashing import stable_seed
-    from nbv.episode import Episode
-    from nbv.fields import ModelField
-    from render.camera import sphere_positions
-    from render.dataset import load_views
 
     model, ids = model_and_objects(args.checkpoint, args.data)
     if not model.cfg.colour_head:

@@ -14,11 +14,17 @@ from __future__ import annotations
 
 import argparse
 import time
+from functools import partial
 
 import torch
 
 from common.cli import fail, peak_memory_mib, positive_int_list
-from model.device import device_arg
+from model.config import PROFILES, TRAIN_2D
+from model.device import describe, device_arg, resolve_or_fail, synchronize
+from model.network import OccupancyNetwork
+from model.train import RenderModule, occupancy_loss, rendering_loss
+from nbv.fields import ModelField
+from render import camera
 
 
 def main(argv=None) -> int:
@@ -30,12 +36,7 @@ def main(argv=None) -> int:
     p.add_argument("--iou-points", type=int, default=100000)
     p.add_argument("--device", type=device_arg, default="cpu", help="cpu (default), auto, cuda or cuda:N")
     args = p.parse_args(argv)
-    from model.device import describe, resolve_or_fail, synchronize
     device = resolve_or_fail(args.device)
-    from model.config import PROFILES
-    from model.network import OccupancyNetwork
-    from model.train import occupancy_loss
-    from render import camera
     rows, rays = [], []
     names = [n.strip() for n in args.profiles.split(",") if n.strip()]
     unknown = [n for n in names if n not in PROFILES]
@@ -50,9 +51,7 @@ def main(argv=None) -> int:
         c2w = camera.look_at(torch.tensor(camera.sphere_positions(B * K, 0), dtype=torch.float32)).reshape(B, K, 4, 4).to(device)
         pts = ((torch.rand(B, N, 3) - 0.5) * 0.8).to(device)
         labels = (torch.rand(B, N) > 0.8).float().to(device)
-        seconds = step_seconds(
-            lambda: occupancy_loss(model.occupancy_logits(model.encode_views(images), c2w, pts), labels, 1.0, 0.1),
-            opt, args.repeats, device)
+        seconds = step_seconds(partial(occupancy_step, model, images, c2w, pts, labels), opt, args.repeats, device)
         train_pv = B * K * N / seconds
         model.eval()
         q = (torch.rand(1, 50000, 3) * 0.8 - 0.4).to(device)
@@ -86,10 +85,6 @@ def main(argv=None) -> int:
 def _print_iou_chunks(chunks: list[int], n_points: int, views: int = 5) -> None:
     """Seconds of ModelField.occupancy_fixed on n_points after each of 1..views arriving views
     (cpu profile, random weights and images), per chunk size; ratio against the first chunk."""
-    from model.config import PROFILES
-    from model.network import OccupancyNetwork
-    from nbv.fields import ModelField
-    from render import camera
     torch.manual_seed(0)
     mcfg, _ = PROFILES["cpu"]
     model = OccupancyNetwork(mcfg).eval()
@@ -114,10 +109,14 @@ def _print_iou_chunks(chunks: list[int], n_points: int, views: int = 5) -> None:
               f"{(out - base_out).abs().max().item():>12.1e}")
 
 
+def occupancy_step(model, images, c2w, pts, labels):
+    """The 3D training loss of one batch (what a training step differentiates)."""
+    return occupancy_loss(model.occupancy_logits(model.encode_views(images), c2w, pts), labels, 1.0, 0.1)
+
+
 def step_seconds(loss_fn, opt, repeats: int, device) -> float:
     """Mean seconds of ``repeats`` training steps (``loss_fn()``, backward, ``opt.step()``) after one
     untimed warm-up step, the device synchronised around each."""
-    from model.device import synchronize
     times = []
     for r in range(repeats + 1):
         synchronize(device)
@@ -136,10 +135,6 @@ def _rays_per_second(name: str, repeats: int, device) -> tuple[int, int, float]:
     """(rays per step, samples per ray, rays/s) of 2D training steps on random inputs (K = 3) on ``device``."""
     from dataclasses import replace
 
-    from model.config import PROFILES, TRAIN_2D
-    from model.network import OccupancyNetwork
-    from model.train import RenderModule, rendering_loss
-    from render import camera
     mcfg, tcfg = PROFILES[name]
     mcfg, tcfg = replace(mcfg, colour_head=True), replace(tcfg, **TRAIN_2D[name])
     net = OccupancyNetwork(mcfg).to(device)

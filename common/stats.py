@@ -59,3 +59,14 @@ def share_fell(a: np.ndarray) -> list[float]:
     ok = np.isfinite(d)
     return [float((d[:, :, s][ok[:, :, s]] < 0).mean()) if ok[:, :, s].any() else float("nan")
             for s in range(d.shape[2])]
+
+
+TOO_FEW_DECISIONS = 20
+"""Below this many decisions a mean over per-decision rank correlations means little: per-decision
+Spearman values spread with a standard deviation of about 0.4, so the mean of n < 20 has a standard
+error above 0.09, the size of the effects being measured."""
+
+
+def too_few_note(n: int, what: str = "decisions") -> str:
+    """'' when ``n`` is enough, else a short warning to print next to a number resting on ``n``."""
+    return "" if n >= TOO_FEW_DECISIONS else f"only {n} {what}: too few to mean anything (need {TOO_FEW_DECISIONS}+)"

@@ -25,7 +25,18 @@ from pathlib import Path
 import numpy as np
 
 from common.cli import fail, positive_int
-from model.device import device_arg
+from common.io import write_rows_atomic
+from common.stats import too_few_note
+from eval.error_gradients import TrueErrorGradient, cosine, tangent, uncertainty_gradient
+from eval.plots import analysis_plots
+from model.cli import open_checkpoint_and_split
+from model.device import device_arg, resolve_or_fail
+from nbv.decisions import CANDIDATE_FIELDS, replay_episode, summarise_decisions, write_json_atomic
+from nbv.episode import Episode, acquire, first_position, policy_rng
+from nbv.fields import CachedField, ModelField
+from nbv.policies import GradientConfig, PolicySettings, builtin_policy, decide
+from nbv.run_folder import read_episodes
+from nbv.uncertainty import load_preset
 
 GRADIENT_FIELDS = ["object", "init", "step", "iterate", "x", "y", "z", "uncertainty", "true_error",
                    "cosine", "grad_u_x", "grad_u_y", "grad_u_z", "grad_e_x", "grad_e_y", "grad_e_z",
@@ -58,7 +69,6 @@ def read_run(results: Path) -> tuple[dict, list[dict]]:
         cfg = json.loads(cfg_path.read_text())
     except json.JSONDecodeError as exc:
         fail(f"{cfg_path}: not valid JSON ({exc.msg})")
-    from nbv.run_folder import read_episodes
     return cfg, read_episodes(ep_path, int(cfg["budget"]))
 
 
@@ -73,9 +83,6 @@ def episodes_of(rows: list[dict], policy: str, limit: int) -> list[tuple[str, in
 
 def replay_gradient_episode(ep, init, episode_rows, decision_field, cfg_base, run_cfg, teg) -> list[dict]:
     """Rows for every iterate of every decision of one gradient episode."""
-    from eval.error_gradients import cosine, tangent, uncertainty_gradient
-    from nbv.episode import acquire, first_position, policy_rng
-    from nbv.policies import GradientConfig, PolicySettings, builtin_policy, decide
     rng = policy_rng(ep.object_id, init, "gradient", run_cfg["seed"])
     decision_field.reset()
     first = first_position(ep.object_id, init, run_cfg["seed"])
@@ -111,7 +118,6 @@ def run_replays(kind: str, episodes, folder: Path, make_rows) -> list[dict]:
     """Rows of every episode, computing (and saving atomically) only those not saved yet."""
     from tqdm import tqdm
 
-    from nbv.decisions import write_json_atomic
     rows = []
     for oid, init, ep_rows in tqdm(episodes, desc=f"{kind} episodes", unit="ep", dynamic_ncols=True):
         path = _episode_file(folder, kind, oid, init)
@@ -128,7 +134,6 @@ def run_replays(kind: str, episodes, folder: Path, make_rows) -> list[dict]:
 
 
 def write_csv(path: Path, rows: list[dict], fields: list[str]) -> None:
-    from common.io import write_rows_atomic
     write_rows_atomic(path, [{k: r.get(k) for k in fields} for r in rows], fields)
 
 
@@ -140,17 +145,10 @@ def main(argv=None) -> int:
         fail(f"{args.results}: a run of --field {run_cfg['field']['field']}, not of a checkpoint: the analysis replays "
              "the network's uncertainty (pass --checkpoint to analyse a network on the run's episodes)")
     checkpoint = args.checkpoint or Path(run_cfg["checkpoint"])
-    from model.cli import open_checkpoint_and_split
     model, state, _, manifest = open_checkpoint_and_split(checkpoint, data, run_cfg["split"], None)
-    from model.device import resolve_or_fail
     model.to(resolve_or_fail(args.device or run_cfg.get("device", "cpu")))
     if manifest["checksum"] != run_cfg.get("dataset_checksum", manifest["checksum"]):
         fail(f"{data}: dataset checksum differs from the one the run in {args.results} used")
-    from eval.error_gradients import TrueErrorGradient
-    from nbv.decisions import CANDIDATE_FIELDS, replay_episode, summarise_decisions, write_json_atomic
-    from nbv.episode import Episode
-    from nbv.fields import CachedField, ModelField
-    from nbv.uncertainty import load_preset
     try:
         cfg = load_preset(run_cfg["preset"])
     except ValueError as exc:
@@ -212,7 +210,6 @@ def main(argv=None) -> int:
         summary["calibration"] = {k: v for k, v in cal.items() if k != "reliability"}
     summary["source"] = {"results": str(args.results), "checkpoint": str(checkpoint), "data": str(data),
                          "preset": run_cfg["preset"], "episodes": len(cand_eps), "gradient_episodes": len(grad_eps)}
-    from eval.plots import analysis_plots
     analysis_plots(out, summary, decisions, grads, pictures)
     write_json_atomic(out / "analysis.json", summary)
     print(format_summary(summary))
@@ -227,29 +224,33 @@ def summarise_gradients(rows: list[dict]) -> dict:
     fd = fd[np.isfinite(fd)]
     if not len(cos):
         return {"n": 0}
-    return {"n": int(len(cos)), "cosine_mean": float(cos.mean()), "cosine_median": float(np.median(cos)),
+    decisions = len({(r["object"], r["init"], r["step"]) for r in rows})
+    return {"n": int(len(cos)), "decisions": decisions, "cosine_mean": float(cos.mean()), "cosine_median": float(np.median(cos)),
             "share_positive": float((cos > 0).mean()), "cosines": cos.tolist(),
             "fd_checks": int(len(fd)), "fd_rel_error_max": float(fd.max()) if len(fd) else float("nan"),
             "fd_rel_error_median": float(np.median(fd)) if len(fd) else float("nan")}
 
 
 def format_summary(s: dict) -> str:
-    lines = ["mean Spearman over decisions (n decisions)",
-             "step  u vs error (volume)  u vs error (surface)  u vs IoU gain"]
     d = s["decisions"]
+    lines = [f"mean Spearman over decisions (n decisions); {d['decisions']} decisions of {d['candidates']} candidates in all",
+             "step  u vs error (volume)  u vs error (surface)  u vs IoU gain"]
     for step, e in d["spearman_uncertainty_error"].items():
         cells = [d[k][step] for k in ("spearman_uncertainty_error", "spearman_uncertainty_error_surface",
                                       "spearman_uncertainty_gain")]
+        note = too_few_note(e["n"])
         lines.append(f"{step:>4}  " + "  ".join(f"{c.get('mean', float('nan')):+.3f} (n={c['n']})".ljust(20)
-                                               for c in cells))
+                                               for c in cells) + (f"  [{note}]" if note else ""))
     a = d["ause"]
     lines.append(f"AUSE: uncertainty {a['uncertainty_mean']:.4f}, random {a['random_mean']:.4f}; "
                  f"uncertainty below random on {100 * a['share_below_random']:.0f}% of {a['views']} views")
     lines.append(f"replayed vs recorded candidate uncertainty: max |diff| {d['replay_max_abs_diff']:.2e}")
     g = s["gradients"]
     if g.get("n"):
+        note = too_few_note(g.get("decisions", 0))
         lines.append(f"gradient cosine(u, true error): mean {g['cosine_mean']:+.3f}, median {g['cosine_median']:+.3f}, "
-                     f"positive {100 * g['share_positive']:.0f}% of {g['n']}; true-error gradient vs FD: "
+                     f"positive {100 * g['share_positive']:.0f}% of {g['n']} iterates of {g.get('decisions', '?')} decisions"
+                     + (f" [{note}]" if note else "") + "; true-error gradient vs FD: "
                      f"median rel. error {g['fd_rel_error_median']:.3f} over {g['fd_checks']}")
     c = s.get("calibration")
     if c:

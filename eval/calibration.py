@@ -14,6 +14,12 @@ from __future__ import annotations
 
 import numpy as np
 
+from eval.views import view_order
+from model.inference import predict_occupancy
+from render.capture import Capturer
+from render.dataset import load_views
+from render.occupancy import points_inside, uniform_points
+
 BETAS = tuple(round(0.5 + 0.1 * i, 1) for i in range(10))   # 0.5 .. 1.4, the paper's table
 
 
@@ -57,11 +63,6 @@ def collect(model, data_root, object_ids: list[str], points: int, max_views: int
 
     from tqdm import tqdm
 
-    from eval.views import view_order
-    from model.inference import predict_occupancy
-    from render.capture import Capturer
-    from render.dataset import load_views
-    from render.occupancy import points_inside, uniform_points
     probs, labels = [], []
     for oid in tqdm(object_ids, desc="calibration", unit="obj", disable=not progress, leave=False):
         d = Path(data_root) / "objects" / oid

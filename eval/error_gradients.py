@@ -16,14 +16,15 @@ from __future__ import annotations
 import numpy as np
 import torch
 
+from nbv.policies import position_uncertainty
 from nbv.view_error import CUBE_SIZE, render_prediction
+from render.pose_grad import PoseRenderer, weighted_sum
 
 
 class TrueErrorGradient:
     """E(p) and dE/dp for one object (Mitsuba scenes loaded once, any camera position)."""
 
     def __init__(self, mesh_ply: str, resolution: int = 32, spp: int = 64):
-        from render.pose_grad import PoseRenderer
         ref = np.array([0.0, -0.8, 0.0])
         self.resolution, self.spp = resolution, spp
         self.sil = PoseRenderer(mesh_ply, ref, resolution, "silhouette")
@@ -47,7 +48,6 @@ class TrueErrorGradient:
 
     def value_and_grad(self, field_, position, cfg, seed: int = 0) -> tuple[float, np.ndarray]:
         """(E, (3,) dE/dposition)."""
-        from render.pose_grad import weighted_sum
         position = np.asarray(position, np.float64)
         S, D = self._gt(position, self.spp, seed)
         p = torch.tensor(position, requires_grad=True)
@@ -92,7 +92,6 @@ def cosine(a: np.ndarray, b: np.ndarray) -> float:
 
 def uncertainty_gradient(field_, position, cfg, resolution: int = 16) -> np.ndarray:
     """(3,) d u / d position of the view uncertainty (the gradient policy's ascent direction)."""
-    from nbv.policies import position_uncertainty
     p = torch.tensor(np.asarray(position, np.float64), requires_grad=True)
     position_uncertainty(field_, p, cfg, resolution).backward()
     return p.grad.numpy().copy()

@@ -20,8 +20,20 @@ from pathlib import Path
 import numpy as np
 
 from common.cli import check_writable_dir, positive_int
+from common.grid import grid_points_np, occupancy_to_mesh
+from common.plotting import new_axes, save_axes
+from eval.metrics import surface_distances
 from eval.views import psnr_targets, view_order
-from model.device import DEVICE_HELP, device_arg
+from model.cli import open_checkpoint_and_split
+from model.device import DEVICE_HELP, describe, device_arg, resolve_or_fail
+from model.inference import iou, predict_occupancy, render_pixels
+from model.render2d import psnr
+from model.visual_hull import visual_hull
+from render import camera
+from render.capture import CaptureConfig, Capturer, linear_to_srgb8, mesh_image
+from render.dataset import load_views
+from render.imageio import write_png
+from render.occupancy import points_inside, uniform_points
 
 METHODS = ("model", "visual_hull")
 
@@ -53,13 +65,6 @@ def evaluate_object(model, obj_dir: Path, args) -> tuple[list[dict], dict]:
     """
     import trimesh
 
-    from common.grid import grid_points_np, occupancy_to_mesh
-    from eval.metrics import surface_distances
-    from model.inference import iou, predict_occupancy
-    from model.visual_hull import visual_hull
-    from render.capture import Capturer
-    from render.dataset import load_views
-    from render.occupancy import points_inside, uniform_points
 
     oid = obj_dir.name
     views = load_views(obj_dir)
@@ -93,8 +98,6 @@ def evaluate_object(model, obj_dir: Path, args) -> tuple[list[dict], dict]:
 
 def object_psnr(model, views: dict, inputs: np.ndarray, targets, samples: int) -> float:
     """PSNR (dB) over all target pixels of one object, pooled (one MSE)."""
-    from model.inference import render_pixels
-    from model.render2d import psnr
     pred = [render_pixels(model, views["rgb"][inputs], views["c2w"][inputs], views["c2w"][t], pix, samples)
             for t, pix in targets]
     gt = [views["rgb"][t].reshape(-1, 3)[pix] / 255.0 for t, pix in targets]
@@ -136,7 +139,6 @@ def print_table(summary: dict, max_views: int) -> str:
 
 
 def plot_iou(summary: dict, max_views: int, path: Path) -> None:
-    from common.plotting import new_axes, save_axes
     ks = list(range(1, max_views + 1))
     fig, ax = new_axes((4.5, 3.2))
     for method in METHODS:
@@ -147,10 +149,6 @@ def plot_iou(summary: dict, max_views: int, path: Path) -> None:
 
 def image_grid(saved: list[tuple[Path, dict]], max_views: int, path: Path) -> None:
     """Rows: first input view, GT mesh, model meshes for K = 1, 3, max (Mitsuba renders)."""
-    from render import camera
-    from render.capture import CaptureConfig, Capturer, linear_to_srgb8, mesh_image
-    from render.dataset import load_views
-    from render.imageio import write_png
     c2w = camera.overview_c2w()
     white = cfg = None
     ks = sorted({1, min(3, max_views), max_views})
@@ -169,9 +167,6 @@ def image_grid(saved: list[tuple[Path, dict]], max_views: int, path: Path) -> No
 
 def render_grid(model, obj_dirs: list[Path], args, path: Path) -> None:
     """2D models: per object, a target view's Mitsuba capture then the model's renderings from K = 1, 3, max."""
-    from model.inference import render_pixels
-    from render.dataset import load_views
-    from render.imageio import write_png
     ks = sorted({1, min(3, args.max_views), args.max_views})
     rows = []
     for d in obj_dirs:
@@ -190,8 +185,6 @@ def render_grid(model, obj_dirs: list[Path], args, path: Path) -> None:
 
 def main(argv=None) -> int:
     args = parse_args(argv)
-    from model.cli import open_checkpoint_and_split
-    from model.device import describe, resolve_or_fail
     model, state, ids, manifest = open_checkpoint_and_split(args.checkpoint, args.data, args.split, args.objects)
     device = resolve_or_fail(args.device)
     model.to(device)

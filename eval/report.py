@@ -14,6 +14,8 @@ import sys
 from pathlib import Path
 
 from common.cli import fail
+from common.stats import too_few_note
+from nbv.decisions import write_json_atomic
 
 RUN_PLOTS = [("iou_vs_views.png", "Mean IoU against views acquired"),
              ("improvement_over_random.png", "IoU minus random, paired bootstrap 95% interval"),
@@ -79,11 +81,11 @@ def build_report(results: Path) -> tuple[str, dict]:
             rows.append([step] + [d[k][step].get(stat, float("nan"))
                                   for k in ("spearman_uncertainty_error", "spearman_uncertainty_error_surface",
                                             "spearman_uncertainty_gain") for stat in ("mean", "median")]
-                        + [d["spearman_uncertainty_error"][step]["n"]])
+                        + [d["spearman_uncertainty_error"][step]["n"], too_few_note(d["spearman_uncertainty_error"][step]["n"])])
         parts.append(f"<p>{d['decisions']} decisions, {d['candidates']} candidates replayed (replayed uncertainty "
                      f"matches the recorded one to {d['replay_max_abs_diff']:.1e}).</p>")
         parts.append(_table(["step", "u~error mean", "u~error median", "u~surface error mean",
-                             "u~surface error median", "u~IoU gain mean", "u~IoU gain median", "decisions"], rows))
+                             "u~surface error median", "u~IoU gain mean", "u~IoU gain median", "decisions", "note"], rows))
         a = d["ause"]
         parts.append(f"<p>AUSE (lower is better): uncertainty {a['uncertainty_mean']:.4f}, random "
                      f"{a['random_mean']:.4f}; the uncertainty ordering beats random on "
@@ -92,7 +94,8 @@ def build_report(results: Path) -> tuple[str, dict]:
         if g.get("n"):
             parts.append(f"<p>Gradient policy: cosine between the uncertainty and true-error ascent directions on "
                          f"the sphere, mean {g['cosine_mean']:+.3f}, median {g['cosine_median']:+.3f}, positive at "
-                         f"{100 * g['share_positive']:.0f}% of {g['n']} positions. True-error gradient (Mitsuba AD + "
+                         f"{100 * g['share_positive']:.0f}% of {g['n']} positions of {g.get('decisions', '?')} decisions"
+                         f"{' (' + too_few_note(g.get('decisions', 0)) + ')' if too_few_note(g.get('decisions', 0)) else ''}. True-error gradient (Mitsuba AD + "
                          f"PyTorch) against central finite differences: median relative error "
                          f"{g['fd_rel_error_median']:.3f} over {g['fd_checks']} checks.</p>")
         c = analysis.get("calibration")
@@ -118,7 +121,6 @@ def main(argv=None) -> int:
     if not args.results.is_dir():
         fail(f"{args.results}: not a folder")
     page, report = build_report(args.results)
-    from nbv.decisions import write_json_atomic
     tmp = args.results / "report.html.tmp"
     tmp.write_text(page)
     tmp.replace(args.results / "report.html")

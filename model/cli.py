@@ -4,11 +4,12 @@ from __future__ import annotations
 from pathlib import Path
 
 from common.cli import fail
+from model.checkpoint import CheckpointError, load_model
+from render.dataset import object_ids, read_manifest
 
 
 def open_checkpoint_and_split(checkpoint: Path, data: Path, split: str, limit: int | None):
     """(model, checkpoint dict, object ids of the split (first ``limit``), dataset manifest)."""
-    from model.checkpoint import CheckpointError, load_model
     try:
         model, state = load_model(checkpoint)
     except (CheckpointError, FileNotFoundError, ValueError) as exc:
@@ -18,7 +19,6 @@ def open_checkpoint_and_split(checkpoint: Path, data: Path, split: str, limit: i
 
 def open_split(data: Path, split: str, limit: int | None):
     """(object ids of the split (first ``limit``), dataset manifest), one-line errors."""
-    from render.dataset import object_ids, read_manifest
     try:
         return object_ids(data, split)[:limit], read_manifest(data)
     except (FileNotFoundError, ValueError) as exc:

@@ -14,6 +14,7 @@ import torch
 from scipy import ndimage
 from tqdm import tqdm
 
+from render.camera import camera_rays
 from render.dataset import load_object_occupancy, load_views, object_ids
 from render.occupancy import grid_coords
 
@@ -86,7 +87,6 @@ def sample_ray_batch(objects: list[ObjectData], rng: np.random.Generator, batch:
         directions (B, M, 3) of the target pixels' centre rays, colour (B, M, 3) in [0, 1] and
         mask (B, M) float (the exact mask, for the optional mask term).
     """
-    from render.camera import camera_rays
     idx = rng.choice(len(objects), size=batch, replace=len(objects) < batch)
     imgs, cams, tcams, origins, dirs, colours, masks = [], [], [], [], [], [], []
     for i in idx:

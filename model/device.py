@@ -11,6 +11,8 @@ import os
 import re
 from typing import TYPE_CHECKING
 
+from common.cli import fail
+
 if TYPE_CHECKING:       # annotations only: torch is imported where it is used, so --help stays fast
     import torch
 
@@ -50,7 +52,6 @@ def resolve_device(name: str, local_rank: int | None = None) -> torch.device:
 
 def resolve_or_fail(name: str) -> torch.device:
     """:func:`resolve_device` for a command line: a :class:`DeviceError` becomes its one-line error and exit code 2."""
-    from common.cli import fail
     try:
         return resolve_device(name)
     except DeviceError as exc:

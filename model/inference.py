@@ -6,6 +6,8 @@ import torch
 
 from model.device import module_device
 from model.network import OccupancyNetwork
+from model.render2d import render_rays
+from render.camera import camera_rays
 
 # Points per network call: (K, chunk, hidden) activations of ~4 MB per view stay in cache and in the
 # allocator's free lists; 8192 was 1.49x faster than 65536 for 100k points
@@ -48,8 +50,6 @@ def iou(pred: np.ndarray, label: np.ndarray) -> float:
 def rendered_colours(model: OccupancyNetwork, images: np.ndarray, c2w: np.ndarray, target_c2w: np.ndarray,
                      pixels: np.ndarray | None, samples: int = 128, chunk: int = 256) -> torch.Tensor:
     """:func:`render_pixels` as a (P, 3) float32 tensor on the model's device."""
-    from model.render2d import render_rays
-    from render.camera import camera_rays
     R = images.shape[1]
     dev = module_device(model)
     maps = model.encode_views(torch.as_tensor(images, device=dev)[None])

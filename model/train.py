@@ -30,13 +30,15 @@ import torch.distributed as dist
 import torch.nn.functional as F
 
 from common.cli import check_writable_dir, fail, positive_float, positive_int
-from common.hashing import stable_seed
+from common.hashing import sha256, stable_seed
 from model.checkpoint import CheckpointError, read_checkpoint, save_checkpoint
 from model.config import PROFILES, TRAIN_2D, config_to_dict
 from model.data import grid_points, load_split, sample_batch, sample_ray_batch
 from model.device import DEVICE_HELP, describe, device_arg, resolve_or_fail, to_device
 from model.inference import iou, predict_occupancy
 from model.network import OccupancyNetwork
+from model.render2d import render_rays
+from render.dataset import read_manifest
 
 
 def parse_args(argv=None):
@@ -82,7 +84,6 @@ def extra_datasets(data: Path, manifest: dict, roots: list[Path]) -> list[dict]:
     Raises ValueError (one line, naming the folder) for a folder that is not a dataset, one captured
     with other settings, or one sharing an object with --data (a copy would leak val/test objects)
     or with an earlier --extra-data (a copy would be trained on twice as often)."""
-    from render.dataset import read_manifest
     holder = dict.fromkeys((v["checksum"] for v in manifest["objects"].values()), None)  # checksum -> extra set; None: --data
     out = []
     for root in roots:
@@ -152,7 +153,6 @@ class RenderModule(torch.nn.Module):
         self.net, self.samples = net, samples
 
     def forward(self, images, c2w, origins, directions, target_c2w):
-        from model.render2d import render_rays
         out = render_rays(self.net, self.net.encode_views(images), c2w, origins, directions, target_c2w, self.samples)
         return out["colour"], out["silhouette"]
 
@@ -245,7 +245,6 @@ def main(argv=None) -> int:
     train_cfg = replace(train_cfg, **{k: v for k, v in overrides.items() if v})
     if args.lr_decay:
         train_cfg = replace(train_cfg, lr_decay_start=args.lr_decay[0], lr_decay_end=args.lr_decay[1])
-    from render.dataset import read_manifest
     try:
         manifest = read_manifest(args.data)    # before --out is created: a wrong --data leaves nothing behind
     except (FileNotFoundError, ValueError) as exc:
@@ -424,7 +423,6 @@ def _load_init(model: OccupancyNetwork, path: Path, state: dict, colour_only: bo
 
     ``colour_only``: ``path`` is a 3D checkpoint without a colour head; everything but ``model``'s
     colour head is loaded from it (the head keeps its fresh initialisation)."""
-    from common.hashing import sha256
     own = config_to_dict(replace(model.cfg, colour_head=False) if colour_only else model.cfg)
     if state["model_config"] != own:
         fail(f"--init {path}: its model config differs from this --profile's (dataset resolution included)")

@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from common.cli import fail
+from common.stats import paired_bootstrap, per_object_wins
 
 
 def load(run: Path) -> dict[tuple, dict]:
@@ -64,7 +65,6 @@ def compare(a: dict[tuple, dict], b: dict[tuple, dict], policies: list[str] | No
     poses (to 1e-6), mean IoU difference (b - a) with its paired bootstrap 95% interval over
     objects (``ci_low``, ``ci_high``), and the objects on which B wins over their rows (``wins``
     of ``objects``)."""
-    from common.stats import paired_bootstrap, per_object_wins
     shared = sorted(k for k in set(a) & set(b) if (policies is None or k[2] in policies)
                     and a[k].get(metric, "") != "" and b[k].get(metric, "") != "")
     out = []

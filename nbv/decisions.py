@@ -16,6 +16,8 @@ import numpy as np
 import torch
 from scipy import stats
 
+from nbv.episode import acquire, first_position, iou_after_each, policy_rng
+from nbv.policies import builtin_policy, decide
 from nbv.view_error import ause, error_images, render_prediction, true_geometry, view_error
 
 CANDIDATE_FIELDS = ["object", "init", "step", "candidate", "x", "y", "z", "chosen", "uncertainty",
@@ -71,8 +73,6 @@ def replay_episode(ep, init: int, episode_rows: list[dict], base_field, decision
     Args:
         episode_rows: the episode's rows from episodes.csv (steps 1..budget, policy candidate).
     """
-    from nbv.episode import acquire, first_position, iou_after_each, policy_rng
-    from nbv.policies import builtin_policy, decide
     rows_by_step = {int(r["step"]): r for r in episode_rows}
     rng = policy_rng(ep.object_id, init, "candidate", run_cfg["seed"])
     first = first_position(ep.object_id, init, run_cfg["seed"])

@@ -14,17 +14,28 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from common.hashing import stable_seed
 from common.io import append_rows
+from model.inference import iou
+from model.render2d import psnr
+from nbv.fields import CachedField, ModelField
 from nbv.policies import (
     OracleHooks,
     Policy,
     PolicySettings,
     builtin_policy,
     decide,
+    seed_name,
 )
 from nbv.run_config import RunConfig
 from nbv.uncertainty import UncertaintyConfig
+from nbv.user_field import make_field
 from nbv.user_policy import as_policy
+from render.backend import mitsuba
+from render.camera import sphere_positions
+from render.capture import Capturer
+from render.dataset import capture_config_of
+from render.occupancy import points_inside, uniform_points
 
 CAPTURES_KEPT = 24  # one decision's candidates and the view chosen
 
@@ -33,9 +44,6 @@ class Episode:
     """Ground truth and capture of one object, shared by all its episodes."""
 
     def __init__(self, obj_dir: Path, iou_points: int, psnr_views: int = 0, psnr_pixels: int = 200):
-        from render.capture import Capturer
-        from render.dataset import capture_config_of
-        from render.occupancy import points_inside, uniform_points
         self.object_id = obj_dir.name
         cfg = capture_config_of(obj_dir.parent.parent)
         self.capturer = Capturer(str(obj_dir / "mesh.ply"), cfg)
@@ -77,7 +85,6 @@ class Episode:
         (``reuse``; False: every view's features recomputed, the direct way: same numbers, tested)."""
         if not self.psnr_targets:
             return ""
-        from model.render2d import psnr
         if reuse and hasattr(field_, "render_pixels_fixed"):
             pred = [field_.render_pixels_fixed(f"psnr-{i}", t, pix) for i, (t, pix, _) in enumerate(self.psnr_targets)]
         else:
@@ -90,7 +97,6 @@ class Episode:
     def iou(self, field_, n: int | None = None, grid_field=None, margin: float = 0.5) -> float:
         """IoU of ``field_`` > 0.5 on the first ``n`` points; with ``grid_field`` (a CachedField
         wrapping ``field_``) and ``margin`` < 0.5 only points near the surface go to the network."""
-        from model.inference import iou
         pts = self.points[:n] if n else self.points
         if grid_field is not None and margin < 0.5:
             pred = grid_field.occupied(pts, margin, key=f"iou-{len(pts)}")[0].numpy()
@@ -102,36 +108,32 @@ class Episode:
 
 def policy_rng(object_id: str, init: int, policy: str, seed: int) -> np.random.Generator:
     """The random stream of one episode's policy (distinct for every object, init and policy)."""
-    from common.hashing import stable_seed
     return np.random.default_rng(stable_seed(object_id, init, policy, "policy", seed))
 
 
 def first_position(object_id: str, init: int, seed: int) -> np.ndarray:
     """(3,) the random first view of (object, init), shared by every policy."""
-    from common.hashing import stable_seed
-    from render.camera import sphere_positions
     return sphere_positions(1, stable_seed(object_id, init, "first-view", seed))[0]
 
 
-def capture_at(ep: "Episode", init: int, position, spp: int = 0):
+def capture_at(ep: Episode, init: int, position, spp: int = 0):
     """The Mitsuba capture of ``position`` in an episode of ``init`` (seeded by object, init and pose;
     ``spp`` samples per pixel, 0: the dataset's)."""
-    from common.hashing import stable_seed
     return ep.capture(position, stable_seed(ep.object_id, init, "capture", *np.round(position, 6)), spp)
 
 
-def capture_all(ep: "Episode", init: int, positions, spp: int = 0) -> None:
+def capture_all(ep: Episode, init: int, positions, spp: int = 0) -> None:
     """Render (and keep) the captures of ``positions`` in a row: the oracle's prefetch."""
     for pos in positions:
         capture_at(ep, init, pos, spp)
 
 
-def acquire(ep: "Episode", field_, init: int, position, spp: int = 0) -> None:
+def acquire(ep: Episode, field_, init: int, position, spp: int = 0) -> None:
     """Capture the view at ``position`` into the field (``spp`` samples per pixel, 0: the dataset's)."""
     field_.add_view(*capture_at(ep, init, position, spp))
 
 
-def measured_after_each(ep: "Episode", field_, init: int, positions, measure) -> list:
+def measured_after_each(ep: Episode, field_, init: int, positions, measure) -> list:
     """``measure()`` after acquiring each position in turn on the current reconstruction (each
     acquisition is undone before the next)."""
     out = []
@@ -142,12 +144,12 @@ def measured_after_each(ep: "Episode", field_, init: int, positions, measure) ->
     return out
 
 
-def iou_after_each(ep: "Episode", field_, base_field, init: int, positions, n_points: int) -> list[float]:
+def iou_after_each(ep: Episode, field_, base_field, init: int, positions, n_points: int) -> list[float]:
     """True IoU after acquiring each position in turn: the oracle's score and the IoU gain of candidates."""
     return measured_after_each(ep, field_, init, positions, lambda: ep.iou(base_field, n_points))
 
 
-def oracle_band_screen(ep: "Episode", grid_field, base_field, init: int, n_points: int, margin: float,
+def oracle_band_screen(ep: Episode, grid_field, base_field, init: int, n_points: int, margin: float,
                        spp: int = 0):
     """The oracle's screen for one decision: ``screen(position) -> IoU`` on the oracle's first
     ``n_points`` points, with the network asked only in the band that the current views' band grid
@@ -155,7 +157,6 @@ def oracle_band_screen(ep: "Episode", grid_field, base_field, init: int, n_point
     ``margin`` (the points one more view is most likely to change) and the grid's sure labels elsewhere, given a capture of the position
     with ``spp`` samples per pixel (0: the dataset's). The band is found at the first call, inside
     the decision."""
-    from model.inference import iou
     pts, labels = ep.points[:n_points], ep.labels[:n_points]
     band = []
 
@@ -183,8 +184,7 @@ def run_episode(ep: Episode, init: int, policy: str, base_field, decision_field,
     """The rows (steps 1..budget) of ``policy`` from the first view of (object, init) to the budget:
     each step a decision on ``decision_field`` (the base field, or its fast-path grid), a capture
     of the chosen view, and the IoU (and PSNR for a 2D model) of ``base_field`` after it."""
-    from nbv.fields import CachedField
-    rng = policy_rng(ep.object_id, init, policy, run.seed)
+    rng = policy_rng(ep.object_id, init, seed_name(policy), run.seed)
     first = first_position(ep.object_id, init, run.seed)
     settings = run.policy_settings()
     user = run.user_policies.get(policy)
@@ -239,8 +239,6 @@ class EpisodeRunner:
     """Runs (object, init, policy) episodes, keeping the last object's Episode (GT, capturer)."""
 
     def __init__(self, run: RunConfig, cfg: UncertaintyConfig, two_d: bool, model):
-        from nbv.fields import CachedField, ModelField
-        from nbv.user_field import make_field
         self.run, self.cfg, self.two_d = run, cfg, two_d
         spec = run.field_spec
         self.base = ModelField(model) if spec is None else make_field(spec)
@@ -263,7 +261,6 @@ def set_threads(n: int) -> None:
     """Threads of this process for torch and Dr.Jit. (Gradient-policy iterates amplify float
     rounding, which depends on the thread count; other policies do not notice.)"""
     torch.set_num_threads(n)
-    from render.backend import mitsuba
     mitsuba()
     import drjit as dr
     dr.set_thread_count(n)
@@ -299,8 +296,6 @@ def _row(ep, init, policy, step, iou, seconds, pos, u, cand_u, psnr) -> dict:
 
 def base_field_factory(model, spec):
     """A function making fresh base fields: the model's, or those of a --field (nbv.user_field.FieldSpec)."""
-    from nbv.fields import ModelField
-    from nbv.user_field import make_field
     return (lambda: ModelField(model)) if spec is None else (lambda: make_field(spec))
 
 

@@ -24,6 +24,12 @@ import shutil
 from pathlib import Path
 
 from common.cli import check_writable_dir, fail, positive_int
+from common.grid import occupancy_to_mesh
+from nbv.episode import Episode, capture_at
+from nbv.figures import row_position
+from nbv.run_folder import load_rows, run_config, run_field_factory
+from render import camera
+from render.dataset import write_frame, write_transforms
 
 
 def episode_rows(rows: list[dict]) -> dict[tuple[str, int, str], list[dict]]:
@@ -55,10 +61,6 @@ def export_episode(ep, init: int, rows: list[dict], dest: Path, make_field=None,
     """
     import torch
 
-    from nbv.episode import capture_at
-    from nbv.figures import row_position
-    from render import camera
-    from render.dataset import write_frame, write_transforms
     tmp = dest.parent / f".partial-{dest.name}"
     shutil.rmtree(tmp, ignore_errors=True)
     tmp.mkdir(parents=True)
@@ -98,7 +100,6 @@ def _write_reconstruction(field_, rgb, mask, c2w, path: Path) -> None:
     import torch
     import trimesh
 
-    from common.grid import occupancy_to_mesh
     field_.add_view(rgb, mask, c2w)
     with torch.no_grad():
         mesh = occupancy_to_mesh(field_.grid().numpy())
@@ -146,7 +147,6 @@ def main(argv=None) -> int:
     p.add_argument("--data", type=Path, help="the dataset (default: the run's config.json)")
     p.add_argument("--checkpoint", type=Path, help="--meshes: the checkpoint (default: the run's config.json)")
     args = p.parse_args(argv)
-    from nbv.run_folder import load_rows, run_config, run_field_factory
     if not (args.results / "episodes.csv").is_file():
         fail(f"{args.results}: no episodes.csv (not an nbv.run --out folder)")
     episodes = episode_rows(load_rows(args.results))
@@ -173,7 +173,6 @@ def main(argv=None) -> int:
     check_writable_dir(args.out, "--out")
     from tqdm import tqdm
 
-    from nbv.episode import Episode
     mesh_resolution = args.mesh_resolution or int(config.get("grid", 32))
     resolution = mesh_resolution if args.meshes else None
     ep, done = None, 0

@@ -14,6 +14,11 @@ import torch.nn.functional as F
 
 from common.grid import grid_points
 from common.protocol import CUBE_HALF
+from model.device import module_device
+from model.inference import POINT_CHUNK
+from model.visual_hull import visual_hull
+from render.camera import camera_rays
+from render.volume import composite, sample_points
 
 
 class Field:
@@ -89,8 +94,6 @@ class ModelField(Field):
     """
 
     def __init__(self, model, chunk: int | None = None):
-        from model.device import module_device
-        from model.inference import POINT_CHUNK
         super().__init__()
         self.model, self.chunk = model.eval(), chunk or POINT_CHUNK
         self.device = module_device(model)
@@ -178,8 +181,6 @@ class ModelField(Field):
         ``model.inference.render_pixels`` gives (tested), with the per-view decoder features of the
         rays' in-cube samples kept under ``key`` while views arrive (the samples do not depend on
         the views), so an acquisition costs one view's features plus the cross-view layers and heads."""
-        from render.camera import camera_rays
-        from render.volume import composite, sample_points
         if not self.views:
             raise RuntimeError("ModelField: no view acquired yet")
         R = self.views[0]["rgb"].shape[0]
@@ -225,7 +226,6 @@ class VisualHullField(Field):
     """Visual hull of the exact masks acquired so far (1 inside every view that sees the point)."""
 
     def _occupancy(self, points: torch.Tensor) -> torch.Tensor:
-        from model.visual_hull import visual_hull
         masks = np.stack([v["mask"] for v in self.views])
         c2w = np.stack([v["c2w"] for v in self.views])
         return torch.as_tensor(visual_hull(masks, c2w, points.detach().numpy()))

@@ -6,8 +6,13 @@ from pathlib import Path
 
 import numpy as np
 
+from common.grid import occupancy_to_mesh
 from common.plotting import new_axes, save_axes
+from nbv.episode import Episode, capture_at
+from nbv.fields import CachedField
 from nbv.run_folder import load_rows
+from render import camera
+from render.capture import linear_to_srgb8, mesh_image
 
 
 def plot(out: Path, summary: dict, policies: list[str], steps: int) -> None:
@@ -48,11 +53,6 @@ def chosen_views_grid(out: Path, data: Path, make_field, rows: list[dict] | None
     chosen_views.txt names the object, init, rows and columns."""
     import torch
 
-    from common.grid import occupancy_to_mesh
-    from nbv.episode import Episode, capture_at
-    from nbv.fields import CachedField
-    from render import camera
-    from render.capture import linear_to_srgb8, mesh_image
     rows = rows or load_rows(out)
     first = (rows[0]["object"], rows[0]["init"])
     sel = [r for r in rows if (r["object"], r["init"]) == first]

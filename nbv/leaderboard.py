@@ -34,7 +34,10 @@ from pathlib import Path
 
 import numpy as np
 
-from common.cli import fail
+from common.cli import fail, shipped_path
+from nbv.figures import plot
+from nbv.run_folder import load_rows
+from nbv.summary import summarise_rows
 
 CONFIG_KEYS = ("split", "budget")
 """config.json keys every entry must agree on. The dataset checksum may differ: the same dataset built on
@@ -84,7 +87,6 @@ def load_entry(text: str) -> tuple[Entry, list[dict]]:
 def load_run(run: Path, chosen: dict[str, str]) -> tuple[Entry, list[dict]]:
     """The entry of ``run``'s policies ``chosen`` ({policy: label}; empty: all, unrenamed) and their rows
     (policy renamed to its label, ``source`` added)."""
-    from nbv.run_folder import load_rows
     if not (run / "episodes.csv").is_file():
         fail(f"{run}: no episodes.csv (not an nbv.run folder)")
     try:
@@ -270,7 +272,6 @@ def write_csv(board: list[dict], sources: dict[str, str], path: Path, metric: st
 def published_entries(which: str, taken: set[str]) -> list[tuple[Entry, list[dict]]]:
     """:data:`PUBLISHED` runs of ``which``, without the labels in ``taken`` (the user's own run of a
     policy, random included, stands for it); entries left with no label are dropped."""
-    from common.cli import shipped_path
     out = []
     for text in PUBLISHED[which]:
         run, chosen = parse_entry(text)
@@ -283,8 +284,6 @@ def published_entries(which: str, taken: set[str]) -> list[tuple[Entry, list[dic
 
 def build(entries_text: list[str], out: Path | None, metric: str = "iou", published: str | None = None) -> str:
     """Check, pool, rank; write ``out`` (when given) aside and move it into place; the markdown table."""
-    from nbv.figures import plot
-    from nbv.summary import summarise_rows
     entries = [load_entry(t) for t in entries_text]
     if published:
         entries += published_entries(published, {q for e, _ in entries for q in e.policies.values()})

@@ -41,6 +41,7 @@ import numpy as np
 
 from common.cli import fail
 from common.stats import paired_bootstrap
+from nbv.decisions import write_json_atomic
 from nbv.scorer import FEATURES, TRANSFORMS, Design, LearnedScorer, standardise
 
 TARGETS = ("iou", "psnr", "both")
@@ -407,7 +408,6 @@ def parse_args(argv=None):
 
 def main(argv=None) -> int:
     args = parse_args(argv)
-    from nbv.decisions import write_json_atomic
     if args.evaluate is not None:
         from nbv.scorer import ScorerError, load_scorer
         try:

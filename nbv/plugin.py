@@ -8,7 +8,7 @@ import hashlib
 import importlib
 import importlib.util
 import sys
-from functools import lru_cache
+from functools import cache
 from pathlib import Path
 
 
@@ -46,7 +46,7 @@ def load_function(target: str, function: str, label: str):
     return fn, hashlib.sha256(Path(source).read_bytes()).hexdigest()
 
 
-@lru_cache(maxsize=None)
+@cache
 def import_target(target: str):
     """The module of a .py path (imported under a name of its own) or of a module name."""
     if not target.endswith(".py"):

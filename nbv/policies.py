@@ -225,10 +225,18 @@ def oracle_policy(field_, acquired, rng, cfg, hooks: OracleHooks, config: Oracle
 
 @dataclass(frozen=True)
 class PolicySettings:
-    """The frozen configuration of every built-in policy of a run."""
+    """The frozen configuration of every built-in policy of a run; ``scored`` is that of
+    ``candidate+scorer`` (its ``scorer`` set: a LearnedScorer)."""
     candidate: CandidateConfig = CandidateConfig()
+    scored: CandidateConfig = CandidateConfig()
     gradient: GradientConfig = GradientConfig()
     oracle: OracleConfig = OracleConfig()
+
+
+def _scored(settings: PolicySettings, hooks: OracleHooks | None) -> Policy:
+    if settings.scored.scorer is None:
+        raise ValueError("candidate+scorer needs a learned view scorer (PolicySettings.scored.scorer)")
+    return partial(candidate_policy, config=settings.scored)
 
 
 def _oracle(settings: PolicySettings, hooks: OracleHooks | None) -> Policy:
@@ -239,6 +247,7 @@ def _oracle(settings: PolicySettings, hooks: OracleHooks | None) -> Policy:
 
 BUILTIN: dict[str, Callable[[PolicySettings, OracleHooks | None], Policy]] = {
     "candidate": lambda s, h: partial(candidate_policy, config=s.candidate),
+    "candidate+scorer": _scored,
     "candidate_antipodal": lambda s, h: partial(candidate_policy, config=replace(s.candidate, avoid_antipodes=True)),
     "gradient": lambda s, h: partial(gradient_policy, config=s.gradient),
     "random": lambda s, h: random_policy,
@@ -250,6 +259,15 @@ BUILTIN: dict[str, Callable[[PolicySettings, OracleHooks | None], Policy]] = {
 oracle, the episode's ground-truth hooks). Policies of one's own are made by nbv.user_policy."""
 
 POLICIES = tuple(BUILTIN)
+
+SEEDED_AS = {"candidate+scorer": "candidate"}
+"""Policies that draw the random stream of another: ``candidate+scorer`` ranks the very pool that
+``candidate`` draws, so the two pair episode by episode (:func:`seed_name`)."""
+
+
+def seed_name(policy: str) -> str:
+    """The name a policy's random stream is seeded by (its own, or the one in :data:`SEEDED_AS`)."""
+    return SEEDED_AS.get(policy, policy)
 
 
 def builtin_policy(name: str, settings: PolicySettings = PolicySettings(), hooks: OracleHooks | None = None) -> Policy:

@@ -4,6 +4,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from common.cli import fail
 from nbv.figures import chosen_views_grid
 from nbv.run_folder import load_rows, run_config, run_field_factory
 from nbv.summary import summarise_run
@@ -13,7 +14,6 @@ def main(argv=None) -> int:
     """``python -m nbv.report RESULTS``: summary.json, tables.txt, per_object.csv and the plots again
     from RESULTS/episodes.csv (e.g. for a folder written by an older version); with ``--views`` also
     chosen_views.png, with its reconstructions, from the run's checkpoint and dataset."""
-    from common.cli import fail
     p = argparse.ArgumentParser(prog="python -m nbv.report", description=main.__doc__.splitlines()[0])
     p.add_argument("results", type=Path, help="an nbv.run --out folder")
     p.add_argument("--views", action="store_true",

@@ -14,6 +14,7 @@ import argparse
 import json
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import torch
@@ -34,7 +35,7 @@ from nbv.episode import base_field_factory, run_tasks
 from nbv.figures import chosen_views_grid
 from nbv.plugin import PluginError
 from nbv.policies import POLICIES
-from nbv.run_config import RunConfig, add_psnr_args
+from nbv.run_config import SCORED, SHIPPED_SCORERS, RunConfig, add_psnr_args
 from nbv.run_folder import read_episodes
 from nbv.scorer import ScorerError, load_scorer
 from nbv.summary import summarise_run
@@ -49,16 +50,18 @@ MAX_BUDGET = 40  # the candidate pool (20 of 1000 draws, spaced) stays meaningfu
 
 def parse_args(argv=None):
     p = argparse.ArgumentParser(prog="python -m nbv.run", description=__doc__.splitlines()[0])
-    p.add_argument("--data", type=Path, default=DEFAULT.data)
-    p.add_argument("--checkpoint", type=Path, default=shipped_path(str(DEFAULT.checkpoint)))
-    p.add_argument("--split", default=DEFAULT.split, choices=("train", "val", "test", "all"))
+    p.add_argument("--data", type=Path, default=DEFAULT.data, help="dataset folder (python -m render.build_abc)")
+    p.add_argument("--checkpoint", type=Path, default=shipped_path(str(DEFAULT.checkpoint)),
+                   help="the network's checkpoint (python -m model.train; shipped: checkpoints/cpu3d.pt, cpu2d.pt)")
+    p.add_argument("--split", default=DEFAULT.split, choices=("train", "val", "test", "all"), help="the objects to run on")
     p.add_argument("--policies", default=",".join(DEFAULT.policies),
                    help=f"comma-separated: {', '.join(POLICIES)}, or a policy of your own as [NAME=]FILE.py:FUNCTION "
                         "or [NAME=]MODULE:FUNCTION (nbv.user_policy; examples/policies.py)")
-    p.add_argument("--inits", type=positive_int, default=DEFAULT.inits)
-    p.add_argument("--budget", type=positive_int, default=DEFAULT.budget)
-    p.add_argument("--out", type=Path, default=DEFAULT.out)
-    p.add_argument("--objects", type=positive_int)
+    p.add_argument("--inits", type=positive_int, default=DEFAULT.inits, help="first views (initialisations) per object")
+    p.add_argument("--budget", type=positive_int, default=DEFAULT.budget, help="views per episode, the first one included")
+    p.add_argument("--out", type=Path, default=DEFAULT.out,
+                   help="results folder: episodes.csv, config.json, summary.json, tables.txt, per_object.csv, plots")
+    p.add_argument("--objects", type=positive_int, help="only the first N objects of the split")
     p.add_argument("--workers", type=positive_int, default=DEFAULT.workers,
                    help="worker processes sharing the cores; identical episodes for any W at equal --threads")
     p.add_argument("--threads", type=positive_int,
@@ -68,22 +71,23 @@ def parse_args(argv=None):
                    help="where the network runs: cpu (the default: the numbers of docs/results.md), cuda or cuda:N "
                         "(float rounding differs there, so a run resumes only on the kind it started on); the "
                         "uncertainty renderer, captures and IoUs stay on the CPU")
-    p.add_argument("--shard", type=shard_arg, default=DEFAULT.shard)
+    p.add_argument("--shard", type=shard_arg, default=DEFAULT.shard, help="I/N: only objects with index %% N == I")
     p.add_argument("--preset", default=None, help="uncertainty preset (default: paper-3d, or paper-2d for a 2D checkpoint)")
     p.add_argument("--field", default=DEFAULT.field,
                    help="the reconstruction the policies drive: model (the default: --checkpoint's network), visual-hull "
                         "(space carving of the exact masks, no checkpoint) or one of your own, FILE.py:FACTORY or "
                         "MODULE:FACTORY returning an nbv.fields.Field (nbv.user_field; examples/fields.py)")
     p.add_argument("--scorer", type=Path, default=None,
-                   help="a learned view scorer (python -m nbv.learn): the candidate policies rank views by it "
-                        "instead of the preset's uncertainty")
+                   help="a learned view scorer (python -m nbv.learn): candidate and candidate+scorer rank views by it "
+                        "instead of the preset's uncertainty (default: candidate ranks by the uncertainty, candidate+scorer "
+                        "by the shipped scorer of the checkpoint's supervision, checkpoints/view-scorer[-2d].json)")
     p.add_argument("--grid", type=positive_int, default=DEFAULT.grid, help="fast-path grid resolution")
     p.add_argument("--band-grid", type=positive_int, default=None,
                    help="resolution of the grid that bands the IoU points and the oracle's screen (default: --grid's, "
                         "the decision grid); 16 takes 7%% off the default benchmark and moves IoUs by up to 4e-3 "
                         "(python -m benchmarks.iou --grid N measures it)")
     p.add_argument("--direct", action="store_true", help="query the network at every ray sample (slow path)")
-    p.add_argument("--iou-points", type=positive_int, default=DEFAULT.iou_points)
+    p.add_argument("--iou-points", type=positive_int, default=DEFAULT.iou_points, help="uniform points of the IoU")
     p.add_argument("--iou-margin", type=margin_arg, default=DEFAULT.iou_margin,
                    help="the band grid (--band-grid) labels IoU points whose grid cell is on one side of 0.5 by more than this; "
                         "the network the rest (0.5: the network at every point; python -m benchmarks.iou measures the difference)")
@@ -92,10 +96,11 @@ def parse_args(argv=None):
                    help="the oracle screens every candidate on the band of its points that the band grid cannot "
                         "decide by this margin and scores only the best --oracle-finalists on all its points "
                         "(0.5: every candidate on all points; python -m benchmarks.oracle measures the difference)")
-    p.add_argument("--oracle-finalists", type=positive_int, default=DEFAULT.oracle_finalists)
-    p.add_argument("--gradient-steps", type=positive_int, default=DEFAULT.gradient_steps)
+    p.add_argument("--oracle-finalists", type=positive_int, default=DEFAULT.oracle_finalists,
+                   help="candidates the oracle scores on all its points after the screen")
+    p.add_argument("--gradient-steps", type=positive_int, default=DEFAULT.gradient_steps, help="Adam steps of the gradient policy")
     add_psnr_args(p)
-    p.add_argument("--seed", type=int, default=DEFAULT.seed)
+    p.add_argument("--seed", type=int, default=DEFAULT.seed, help="seed mixed into every first view, draw and capture")
     p.add_argument("--move-other-run", action="store_true",
                    help="when --out holds a run with other settings, rename it to OUT.old (never deleted) and start afresh")
     args = p.parse_args(argv)
@@ -151,12 +156,19 @@ def main(argv=None) -> int:
     if model is not None:
         model.to(device)
     two_d = state.get("supervision", "3d") == "2d"
-    if view_scorer is not None and view_scorer.uses_imagined:
-        if model is None or not model.cfg.colour_head:
-            fail(f"--scorer {run.scorer}: it weights imagined views, which need a checkpoint with a colour head "
-                 f"(2D); {run.checkpoint} has none")
-        if run.direct:
-            fail(f"--scorer {run.scorer}: it weights imagined views, which need the fast-path grid (drop --direct)")
+    scorer_path = run.scorer or shipped_path(SHIPPED_SCORERS["2d" if two_d else "3d"])
+    if SCORED in run.policies:
+        try:
+            run = replace(run, policy_scorer=view_scorer or load_scorer(scorer_path))
+        except ScorerError as exc:
+            fail(f"{SCORED}: {exc}")
+    for scorer in (view_scorer, run.policy_scorer):
+        if scorer is not None and scorer.uses_imagined:
+            if model is None or not model.cfg.colour_head:
+                fail(f"scorer {scorer_path}: it weights imagined views, which need a checkpoint with a colour head "
+                     f"(2D); {run.checkpoint} has none")
+            if run.direct:
+                fail(f"scorer {scorer_path}: it weights imagined views, which need the fast-path grid (drop --direct)")
     try:
         preset, cfg = resolve_preset(run.preset, state)
     except ValueError as exc:

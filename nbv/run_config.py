@@ -19,6 +19,12 @@ from nbv.policies import CANDIDATES, CandidateConfig, GradientConfig, OracleConf
 from nbv.user_policy import UserPolicyError, check_same_code
 from nbv.user_policy import record as record_user_policies
 
+SCORED = "candidate+scorer"
+"""The built-in policy that ranks candidate's pool by a learned view scorer."""
+
+SHIPPED_SCORERS = {"3d": "checkpoints/view-scorer.json", "2d": "checkpoints/view-scorer-2d.json"}
+"""The scorer of candidate+scorer when --scorer is not given, by the checkpoint's supervision."""
+
 RESUME_KEYS = ("dataset_checksum", "checkpoint_sha256", "field", "device", "preset", "uncertainty", "scorer", "grid",
                "band_grid", "direct", "iou_points", "iou_margin", "oracle_points", "oracle_screen", "oracle_finalists",
                "seed", "gradient_steps", "psnr_views", "budget")
@@ -65,6 +71,7 @@ class RunConfig:
     user_policies: dict = dataclasses.field(default_factory=dict)   # {name: nbv.user_policy.UserPolicy}
     field_spec: Any = None                               # nbv.user_field.FieldSpec, None for the model
     view_scorer: Any = None                              # nbv.scorer.LearnedScorer of --scorer
+    policy_scorer: Any = None                            # the LearnedScorer of candidate+scorer
 
     @classmethod
     def from_namespace(cls, ns: argparse.Namespace, **resolved) -> RunConfig:
@@ -83,6 +90,7 @@ class RunConfig:
     def policy_settings(self) -> PolicySettings:
         """The built-in policies' configuration of this run."""
         return PolicySettings(candidate=CandidateConfig(scorer=self.view_scorer),
+                              scored=CandidateConfig(scorer=self.policy_scorer),
                               gradient=GradientConfig(steps=self.gradient_steps),
                               oracle=OracleConfig(finalists=self.oracle_finalists))
 
@@ -104,6 +112,8 @@ class RunConfig:
             "psnr_views": self.psnr_views if two_d else 0}
         if self.field_spec is not None:   # (runs of the model record no "field": their configs stay as they were)
             record["field"] = self.field_spec.record()
+        if self.policy_scorer is not None:   # (only runs of candidate+scorer record it)
+            record["policy_scorers"] = {SCORED: self.policy_scorer.digest()}
         return record
 
     def resume_record(self, record: dict) -> dict:
@@ -116,6 +126,9 @@ class RunConfig:
         user_policies = user_policies_so_far(path, list(self.user_policies.values()))
         if user_policies:
             record["user_policies"] = user_policies
+        scorers = policy_scorers_so_far(path, record.get("policy_scorers", {}))
+        if scorers:
+            record["policy_scorers"] = scorers
         return record
 
 
@@ -143,6 +156,20 @@ def check_same_run(path: Path, new: dict, move_aside: bool = False) -> None:
         out.rename(aside)
         out.mkdir()
         print(f"{out}: held a run with different {', '.join(differ)}; moved it to {aside}", file=sys.stderr)
+
+
+def policy_scorers_so_far(path: Path, scorers: dict) -> dict:
+    """config.json's ``policy_scorers`` ({policy: scorer digest}) after this run: those of earlier runs
+    into the folder, then the new ones; exits if a policy ran there with another scorer."""
+    try:
+        old = json.loads(path.read_text()).get("policy_scorers") or {} if path.is_file() else {}
+    except json.JSONDecodeError:
+        old = {}
+    for policy, digest in scorers.items():
+        if old.get(policy) not in (None, digest):
+            fail(f"{path.parent}: {policy} ran there with another scorer ({old[policy]}, now {digest}); "
+                 "use a new --out folder")
+    return {**old, **scorers}
 
 
 def policies_so_far(path: Path, policies: list[str]) -> list[str]:

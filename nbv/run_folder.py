@@ -7,9 +7,11 @@ import io
 import json
 from pathlib import Path
 
-from common.cli import fail
+from common.cli import fail, shipped_path
 from common.io import write_rows_atomic
-from nbv.episode import FIELDS
+from model.checkpoint import CheckpointError, load_model
+from nbv.episode import FIELDS, base_field_factory
+from nbv.user_field import FieldError, field_spec_of, make_field
 
 
 def read_episodes(path: Path, budget: int) -> list[dict]:
@@ -44,10 +46,6 @@ def run_config(results: Path) -> dict:
 def run_field_factory(results: Path, config: dict, checkpoint: Path | None):
     """A function making fresh base fields of the run: the network of ``checkpoint``, else of the
     checkpoint the run's ``config`` names, or the run's ``--field`` (nbv.user_field); one-line errors."""
-    from common.cli import shipped_path
-    from model.checkpoint import CheckpointError, load_model
-    from nbv.episode import base_field_factory
-    from nbv.user_field import FieldError, field_spec_of, make_field
     if config.get("field") and checkpoint is None:
         spec = field_spec_of(config["field"])
         try:

@@ -20,15 +20,20 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from common.grid import grid_points
 from common.protocol import CUBE_HALF, RADIUS
 from model.visual_hull import visual_hull
+from nbv.imagined import ImaginedViews, supports_imagined
 from nbv.uncertainty import (
     PRESETS,
     inside_cube,
     ray_uncertainty,
+    rays_from_position,
+    sample_points,
     silhouette_uncertainty,
     view_uncertainty,
 )
+from render.camera import project_points
 from render.volume import transmittance
 
 FEATURES = ("u_tuned", "u_paper", "u_sil", "u_depth", "silhouette", "boundary", "surface", "haze", "hull",
@@ -194,8 +199,6 @@ def surface_visibility(points: torch.Tensor, occ: torch.Tensor, step: float, vie
         seen (K, H) bool per acquired view; pix (K, H, 2) long (column, row) pixel of each point in
         each view (clamped into the image; meaningful where seen).
     """
-    from render.camera import project_points
-    from render.volume import transmittance
     T = transmittance(occ)
     opaque = 1 - T * (1 - occ) > 0.5                                         # (M, S): opacity after each sample
     hit = opaque.any(-1)
@@ -258,7 +261,6 @@ def spread_along(moments: np.ndarray, positions: np.ndarray) -> np.ndarray:
 def field_moments(field_, resolution: int = 32) -> np.ndarray:
     """:func:`occupancy_moments` of a field: its decision grid when it keeps one (nbv.fields.CachedField),
     else its occupancy at a ``resolution``^3 grid of the cube."""
-    from common.grid import grid_points
     with torch.no_grad():
         grid = field_.grid() if hasattr(field_, "grid") else \
             field_.occupancy(grid_points(resolution)).reshape(resolution, resolution, resolution)
@@ -430,8 +432,6 @@ def candidate_features(field_, positions: np.ndarray, acquired: np.ndarray, cfg,
     :func:`visibility_features` are NaN, not traced (for a scorer that does not use them);
     ``imagined=False`` likewise for :data:`IMAGINED` (NaN also where the field cannot imagine views:
     :func:`nbv.imagined.supports_imagined`)."""
-    from nbv.imagined import ImaginedViews, supports_imagined
-    from nbv.uncertainty import rays_from_position, sample_points
     out = []
     moments = field_moments(field_)
     with torch.no_grad():

@@ -52,6 +52,26 @@ import numpy as np
 import torch
 
 from common.cli import check_writable_dir, fail, positive_int, shipped_path
+from model.checkpoint import CheckpointError, load_model
+from model.cli import open_checkpoint_and_split
+from nbv.decisions import evaluate_candidate, finite_mean, spearman, write_json_atomic
+from nbv.episode import Episode, acquire, first_position, measured_after_each, policy_rng
+from nbv.fields import CachedField, EnsembleField, ModelField
+from nbv.policies import admissible_positions
+from nbv.run_config import add_psnr_args
+from nbv.scorer import FEATURES
+from nbv.uncertainty import (
+    EPISTEMIC_VARIANTS,
+    PRESETS,
+    TermCache,
+    ablations,
+    epistemic_view_scores,
+    load_preset,
+    rays_from_position,
+    resolve_preset,
+    sample_points,
+    view_uncertainty,
+)
 
 GRID = {"lambda_s": (0.5, 1.0, 2.0, 4.0), "lambda_u": (1.0, 2.0, 4.0, 6.0), "lambda_t": (2.0, 4.0, 8.0),
         "lambda_d": (0.2, 0.5, 2.0, 10.0), "lam": (0.0, 1.0)}
@@ -104,7 +124,6 @@ def parse_args(argv=None):
                    help="record each candidate's view features (nbv.scorer.FEATURES): training data of python -m nbv.learn")
     p.add_argument("--folds", type=positive_int, default=5,
                    help="object folds for the held-out estimate of the tuned gain (1: none)")
-    from nbv.run_config import add_psnr_args
     add_psnr_args(p)
     return p.parse_args(argv)
 
@@ -123,7 +142,6 @@ def grid_index(grid: list[dict], cfg) -> int | None:
 def candidate_samples(field_, positions, cfg, per_member: bool = False) -> tuple[list[torch.Tensor], torch.Tensor]:
     """Occupancy along every candidate's rays, (M, S) each, and the sample distances t (S,).
     ``per_member``: every member's of an EnsembleField, (E, M, S) each."""
-    from nbv.uncertainty import rays_from_position, sample_points
     out = []
     with torch.no_grad():
         for pos in positions:
@@ -143,7 +161,6 @@ def grid_uncertainties(occ: list[torch.Tensor], t: torch.Tensor, cfgs: list) -> 
     """(G, N) view uncertainties of N candidates (occupancy (M, S) each along their rays, t (S,)) under
     G settings: each candidate's terms are computed once per distinct exponent (nbv.uncertainty.TermCache),
     the same numbers as one view_uncertainty per setting and candidate."""
-    from nbv.uncertainty import TermCache, view_uncertainty
     per_candidate = []
     for o in occ:
         cache = TermCache()
@@ -167,7 +184,6 @@ thresholded surface (what IoU sees); the depth errors are NaN where no ray hits 
 
 def candidate_true_error(ep, field_, position, cfg) -> dict[str, float]:
     """The :data:`TRUE_ERRORS` of the view at ``position`` (3,) for the field's current views."""
-    from nbv.decisions import evaluate_candidate
     scalars, _ = evaluate_candidate(ep, field_, position, cfg, cfg.resolution)
     return {k: scalars[k] for k in TRUE_ERRORS}
 
@@ -175,7 +191,6 @@ def candidate_true_error(ep, field_, position, cfg) -> dict[str, float]:
 def gains_after_each(ep, field_, init: int, positions, measures) -> list[list[float]]:
     """Per measure (callables of the current reconstruction, e.g. IoU and PSNR), its value after
     acquiring each position in turn (undone before the next) minus its value now: (M, P)."""
-    from nbv.episode import measured_after_each
     before = [m() for m in measures]
     after = measured_after_each(ep, field_, init, positions, lambda: [m() for m in measures])
     return [[a[i] - b for a in after] for i, b in enumerate(before)]
@@ -194,9 +209,6 @@ def tune_episode(ep, init: int, base_field, decision_field, base_cfg, grid: list
     its ``true_error`` per kind of :data:`TRUE_ERRORS` (20,); with ``args.features`` its ``features``
     (20, F) of nbv.scorer.FEATURES. PSNR gains are reused from ``known`` where it has them and
     measured otherwise."""
-    from nbv.episode import acquire, first_position, policy_rng
-    from nbv.policies import admissible_positions
-    from nbv.uncertainty import EPISTEMIC_VARIANTS, ablations, epistemic_view_scores
     cfgs = [replace(base_cfg, **g) for g in grid]
     rng = policy_rng(ep.object_id, init, "tune", args.seed)
     decision_field.reset()
@@ -298,7 +310,6 @@ def held_out(decisions: list[dict], n_settings: int, folds: int) -> dict:
 def named_presets(grid: list[dict], base_cfg, setting_gain: list[float]) -> dict:
     """The gain of every named preset that lies on the grid (one lambda_d for all selections, the
     other fields equal to the base's)."""
-    from nbv.uncertainty import PRESETS
     out = {}
     for name, cfg in PRESETS.items():
         if isinstance(cfg.lambda_d, (tuple, list)):
@@ -315,7 +326,6 @@ def per_selection(decisions: list[dict], grid: list[dict], chosen: int) -> list[
     """Per step: the bounds, the chosen setting's gain and the best setting's at that step alone, and
     how well view uncertainty ranks the candidates by IoU gain (Spearman per decision, averaged):
     the chosen setting's and the best any setting reaches at that step."""
-    from nbv.decisions import finite_mean, spearman
     rows = []
     for step in sorted({d["step"] for d in decisions}):
         ds = [d for d in decisions if d["step"] == step]
@@ -346,7 +356,6 @@ def error_chain(decisions: list[dict], grid: list[dict], settings_: dict[str, in
     """Why a ranking by uncertainty gains what it gains (decisions searched with --true-error): per
     step, the mean Spearman per decision of each named setting's uncertainty (``settings_``: name ->
     grid index) with the true view error, and of the true view error with the IoU gain. None without."""
-    from nbv.decisions import finite_mean, spearman
     if not decisions or any("true_error" not in d for d in decisions):
         return None
     rows = []
@@ -373,8 +382,6 @@ def open_ensemble(model, paths: list[str] | None, resolution: int):
     does not load."""
     if paths is None:
         return None
-    from model.checkpoint import CheckpointError, load_model
-    from nbv.fields import CachedField, EnsembleField, ModelField
     if not paths:
         fail("--ensemble: no checkpoint given")
     members = [model]
@@ -392,11 +399,6 @@ SEARCH_DEFAULTS = {"seed": 0, "true_error": False, "feature_names": None, "psnr_
 
 def main(argv=None) -> int:
     args = parse_args(argv)
-    from model.cli import open_checkpoint_and_split
-    from nbv.episode import Episode
-    from nbv.fields import CachedField, ModelField
-    from nbv.scorer import FEATURES
-    from nbv.uncertainty import PRESETS, load_preset, resolve_preset
     model, state, ids, manifest = open_checkpoint_and_split(args.checkpoint, args.data, args.split, args.objects)
     two_d = state.get("supervision", "3d") == "2d"   # a 3d+colour checkpoint is judged as 3D (IoU gains)
     try:
@@ -415,7 +417,6 @@ def main(argv=None) -> int:
     grid = settings(search)
     from tqdm import tqdm
 
-    from nbv.decisions import write_json_atomic
     base = ModelField(model)
     field_ = CachedField(base, args.grid)
     ensemble_names = None if args.ensemble is None else [x.strip() for x in args.ensemble.split(",") if x.strip()]

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from nbv.fields import Field, VisualHullField
 from nbv.plugin import PluginError, load_function, split_target
 
 BUILT_IN = ("model", "visual-hull")
@@ -65,7 +66,6 @@ def field_spec_of(record: dict) -> FieldSpec:
 
 def make_field(spec: FieldSpec):
     """A fresh nbv.fields.Field of ``spec``; FieldError when the factory fails or returns something else."""
-    from nbv.fields import Field, VisualHullField
     if spec.target is None:
         return VisualHullField()
     label = f"--field {spec.name!r}"

@@ -19,6 +19,10 @@ from importlib import metadata
 from pathlib import Path
 
 from common.cli import check_writable_dir, fail, positive_int, shard_arg
+from common.hashing import stable_seed
+from render.capture import CaptureConfig
+from render.dataset import ObjectSpec, build_object, config_dict, is_complete, object_checksum
+from render.meshes import MeshRejected, find_source_meshes, object_id_for
 
 DEFAULT_OBJECTS = 200
 
@@ -46,9 +50,6 @@ def parse_args(argv=None) -> argparse.Namespace:
 
 
 def object_specs(args):
-    from common.hashing import stable_seed
-    from render.dataset import ObjectSpec
-    from render.meshes import find_source_meshes, object_id_for
     if args.source is None:
         n = args.objects or DEFAULT_OBJECTS
         return [ObjectSpec(f"part{i:05d}", seed=stable_seed("part", args.seed, i)) for i in range(n)]
@@ -61,8 +62,6 @@ def object_specs(args):
 
 
 def build_config(args) -> dict:
-    from render.capture import CaptureConfig
-    from render.dataset import config_dict
     config = {"capture": config_dict(CaptureConfig(resolution=args.resolution, spp=args.spp,
                                                    integrator=args.integrator)),
               "views": args.views, "seed": args.seed,
@@ -82,9 +81,6 @@ def _versions() -> dict:
 
 def _work(spec, root: str, views: int, capture: dict):
     """Worker entry point: build one object; returns ('built', meta) or ('rejected', reason)."""
-    from render.capture import CaptureConfig
-    from render.dataset import build_object
-    from render.meshes import MeshRejected
     cfg = CaptureConfig(**{k: tuple(v) if isinstance(v, list) else v for k, v in capture.items()})
     try:
         return "built", build_object(spec, Path(root), views, cfg)
@@ -100,7 +96,6 @@ def write_json_atomic(path: Path, data) -> None:
 
 def write_manifest(root: Path, config: dict) -> dict:
     """Manifest of every complete object present (so shards built elsewhere merge)."""
-    from render.dataset import object_checksum
     objects = {}
     for meta_path in sorted((root / "objects").glob("*/meta.json")):
         meta = json.loads(meta_path.read_text())
@@ -133,7 +128,6 @@ def main(argv=None) -> int:
             fail(f"--out {args.out}: holds a dataset built with other settings ({_diff(previous, config)}); use a new folder")
     from tqdm import tqdm
 
-    from render.dataset import is_complete
     shard_i, shard_n = args.shard
     mine = [s for k, s in enumerate(specs) if k % shard_n == shard_i]
     todo = [s for s in mine if not is_complete(args.out, s.object_id)]

@@ -10,6 +10,10 @@ from pathlib import Path
 
 import numpy as np
 
+from common.cli import fail
+from render.meshes import MeshRejected, load_mesh
+from render.pose_grad import PoseRenderer, finite_difference, mse_to, weighted_sum
+
 POSES = ([0.5, 0.4, 0.45], [0.1, -0.7, 0.3], [-0.6, 0.3, -0.4])
 
 
@@ -21,9 +25,6 @@ def main(argv=None) -> int:
     args = p.parse_args(argv)
     import tempfile
 
-    from common.cli import fail
-    from render.meshes import MeshRejected, load_mesh
-    from render.pose_grad import PoseRenderer, finite_difference, mse_to, weighted_sum
     if not Path(args.mesh).is_file():
         fail(f"--mesh {args.mesh}: file not found")
     try:

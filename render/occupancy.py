@@ -11,6 +11,7 @@ import numpy as np
 
 from common.hashing import stable_seed
 from common.protocol import CUBE_HALF
+from render.backend import mitsuba
 
 GRID = 128
 MAX_CROSSINGS = 64
@@ -62,7 +63,6 @@ def _crossings(scene, mi, axis: int, n: int) -> np.ndarray:
 def points_inside(scene, points: np.ndarray) -> np.ndarray:
     """(M,) bool exact inside test of arbitrary points: parity of the crossings of rays from each
     point along +x, +y and +z, majority vote."""
-    from render.backend import mitsuba
     mi = mitsuba()
     votes = sum((np.isfinite(_ray_hits(scene, mi, points, axis)).sum(1) % 2 == 1).astype(np.uint8)
                 for axis in range(3))
@@ -72,7 +72,6 @@ def points_inside(scene, points: np.ndarray) -> np.ndarray:
 def occupancy_grid(scene, n: int = GRID) -> np.ndarray:
     """(n, n, n) bool occupancy indexed [ix, iy, iz] at :func:`grid_coords`, for a Mitsuba scene
     whose only shape is the watertight object."""
-    from render.backend import mitsuba
     mi = mitsuba()
     c = grid_coords(n)
     votes = np.zeros((n, n, n), dtype=np.uint8)

@@ -15,8 +15,8 @@ Two renderings are offered, each a real capture of the object:
 from __future__ import annotations
 
 import tempfile
+from collections.abc import Callable
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 import torch

@@ -6,7 +6,7 @@ and returned as a ``trimesh.Trimesh``; normalisation into the cube happens in :m
 """
 from __future__ import annotations
 
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 import trimesh
