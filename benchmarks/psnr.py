@@ -36,7 +36,8 @@ def main(argv=None) -> int:
     p.add_argument("--data", type=Path, default=Path("data/abc"))
     p.add_argument("--checkpoint", type=Path, default=shipped_path("checkpoints/cpu2d.pt"))
     p.add_argument("--episodes", type=int, default=2, help="test objects, one episode each")
-    p.add_argument("--inputs", type=positive_int_list, default=[1, 2, 3], help="K: acquired views before the candidates, comma-separated")
+    p.add_argument("--inputs", type=positive_int_list, default=[1, 2, 3],
+                   help="K: acquired views before the candidates, comma-separated")
     p.add_argument("--candidates", type=int, default=4, help="candidates per reconstruction")
     add_psnr_args(p)
     args = p.parse_args(argv)

@@ -32,7 +32,8 @@ def main(argv=None) -> int:
     p.add_argument("--profiles", default="cpu,paper")
     p.add_argument("--repeats", type=int, default=3)
     p.add_argument("--two-d", action="store_true", help="also measure 2D training (rays/s)")
-    p.add_argument("--iou-chunks", type=positive_int_list, default=[], help="e.g. 65536,8192: time nbv's IoU evaluation per chunk size")
+    p.add_argument("--iou-chunks", type=positive_int_list, default=[],
+                   help="e.g. 65536,8192: time nbv's IoU evaluation per chunk size")
     p.add_argument("--iou-points", type=int, default=100000)
     p.add_argument("--device", type=device_arg, default="cpu", help="cpu (default), auto, cuda or cuda:N")
     args = p.parse_args(argv)
@@ -103,7 +104,8 @@ def _print_iou_chunks(chunks: list[int], n_points: int, views: int = 5) -> None:
         results[chunk] = (seconds, out)
     base_s, base_out = results[chunks[0]]
     print(f"\nIoU evaluation, {n_points:,} points, cpu profile (seconds after each arriving view)")
-    print(f"{'chunk':>7}" + "".join(f"{'K=' + str(k + 1):>8}" for k in range(views)) + f"{'total':>8}{'speed-up':>10}{'max |diff|':>12}")
+    views_header = "".join(f"{'K=' + str(k + 1):>8}" for k in range(views))
+    print(f"{'chunk':>7}{views_header}{'total':>8}{'speed-up':>10}{'max |diff|':>12}")
     for chunk, (sec, out) in results.items():
         print(f"{chunk:>7}" + "".join(f"{t:>8.2f}" for t in sec) + f"{sum(sec):>8.2f}{sum(base_s) / sum(sec):>9.2f}x"
               f"{(out - base_out).abs().max().item():>12.1e}")

@@ -91,11 +91,12 @@ def build_report(results: Path) -> tuple[str, dict]:
                      f"{a['random_mean']:.4f}; the uncertainty ordering beats random on "
                      f"{100 * a['share_below_random']:.0f}% of {a['views']} views.</p>")
         g = analysis.get("gradients", {})
+        few_gradients = f" ({too_few_note(g.get('decisions', 0))})" if too_few_note(g.get("decisions", 0)) else ""
         if g.get("n"):
             parts.append(f"<p>Gradient policy: cosine between the uncertainty and true-error ascent directions on "
                          f"the sphere, mean {g['cosine_mean']:+.3f}, median {g['cosine_median']:+.3f}, positive at "
                          f"{100 * g['share_positive']:.0f}% of {g['n']} positions of {g.get('decisions', '?')} decisions"
-                         f"{' (' + too_few_note(g.get('decisions', 0)) + ')' if too_few_note(g.get('decisions', 0)) else ''}. True-error gradient (Mitsuba AD + "
+                         f"{few_gradients}. True-error gradient (Mitsuba AD + "
                          f"PyTorch) against central finite differences: median relative error "
                          f"{g['fd_rel_error_median']:.3f} over {g['fd_checks']} checks.</p>")
         c = analysis.get("calibration")

@@ -123,9 +123,9 @@ class DeepSetLayer(nn.Module):
 class OccupancyNetwork(nn.Module):
     """o(x | K posed images): any K >= 1, invariant to the order of the views."""
 
-    def __init__(self, cfg: ModelConfig = ModelConfig()):
+    def __init__(self, cfg: ModelConfig | None = None):
         super().__init__()
-        self.cfg = cfg
+        self.cfg = cfg = cfg if cfg is not None else ModelConfig()
         d: DecoderConfig = cfg.decoder
         self.encoder = ImageEncoder(cfg.encoder)
         point_dim = 3 * (1 + 2 * d.point_frequencies)

@@ -301,7 +301,8 @@ def main(argv=None) -> int:
         writer = SummaryWriter(str(args.out / "tb"))
         (args.out / "train.json").write_text(json.dumps({
             "command": "python -m model.train " + " ".join(sys.argv[1:] if argv is None else argv),
-            "world_size": world, "device": describe(device), "profile": args.profile, "supervision": supervision, "dataset": str(args.data),
+            "world_size": world, "device": describe(device), "profile": args.profile, "supervision": supervision,
+            "dataset": str(args.data),
             "dataset_checksum": manifest["checksum"], "extra_data": extra_info, "train_objects": len(train_objs),
             "init": init_info,
             "model_config": config_to_dict(model_cfg), "train_config": config_to_dict(train_cfg)}, indent=1))

@@ -46,7 +46,7 @@ def by_object(keys: list[tuple], d: np.ndarray) -> np.ndarray:
     """(objects, rows) matrix of the differences ``d`` (one per key), each object's row padded with
     nan: the layout nbv.report's per-object statistics take."""
     objects = sorted({k[0] for k in keys})
-    rows = {o: [x for k, x in zip(keys, d) if k[0] == o] for o in objects}
+    rows = {o: [x for k, x in zip(keys, d, strict=True) if k[0] == o] for o in objects}
     out = np.full((len(objects), max(len(r) for r in rows.values())), np.nan)
     for i, o in enumerate(objects):
         out[i, :len(rows[o])] = rows[o]
@@ -61,7 +61,8 @@ def as_policy(a: dict[tuple, dict], source: str, policies: list[str]) -> dict[tu
 def compare(a: dict[tuple, dict], b: dict[tuple, dict], policies: list[str] | None = None,
             metric: str = "iou") -> list[dict]:
     """Per step over the shared rows (of ``policies`` only, when given): n, mean and max |difference|
-    of ``metric`` (the episodes.csv column: iou, or psnr for 2D runs), share of equal values, max pose difference (largest coordinate), share of equal
+    of ``metric`` (the episodes.csv column: iou,
+                   or psnr for 2D runs), share of equal values, max pose difference (largest coordinate), share of equal
     poses (to 1e-6), mean IoU difference (b - a) with its paired bootstrap 95% interval over
     objects (``ci_low``, ``ci_high``), and the objects on which B wins over their rows (``wins``
     of ``objects``)."""

@@ -154,7 +154,8 @@ def oracle_band_screen(ep: Episode, grid_field, base_field, init: int, n_points:
     """The oracle's screen for one decision: ``screen(position) -> IoU`` on the oracle's first
     ``n_points`` points, with the network asked only in the band that the current views' band grid
     (of ``grid_field``, a CachedField: its decision grid unless ``--band-grid``) cannot decide by
-    ``margin`` (the points one more view is most likely to change) and the grid's sure labels elsewhere, given a capture of the position
+    ``margin`` (the points one more view is most likely to change) and the grid's sure labels
+    elsewhere, given a capture of the position
     with ``spp`` samples per pixel (0: the dataset's). The band is found at the first call, inside
     the decision."""
     pts, labels = ep.points[:n_points], ep.labels[:n_points]

@@ -8,8 +8,8 @@ and the run's recorded ``iou``, and ``psnr`` for a 2D run) and ``rgb/``, ``mask/
 ``normal/`` per step (``step1`` ...). The views are captured again with Mitsuba at the recorded poses
 with the run's capture seeds: the very images the episode acquired. ``--meshes`` adds
 ``recon/stepN.ply``, the reconstruction after each step (marching cubes of the run's checkpoint
-conditioned on the views so far, on a ``--mesh-resolution``^3 grid, by default the run's decision grid). ``DIR/<object>/ground_truth.ply``
-is the dataset's watertight mesh, ``DIR/episodes.csv`` lists what was exported.
+conditioned on the views so far, on a ``--mesh-resolution``^3 grid, by default the run's decision
+grid). ``DIR/<object>/ground_truth.ply`` is the dataset's watertight mesh, ``DIR/episodes.csv`` lists what was exported.
 
 An episode is written to ``.partial-*`` beside its folder and renamed when complete; a re-run skips
 complete episodes (with other ``--meshes`` settings it writes them again).

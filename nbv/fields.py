@@ -405,7 +405,7 @@ class EnsembleField(Field):
         return [m.snapshot() for m in self.members]
 
     def restore(self, snap) -> None:
-        for m, s in zip(self.members, snap):
+        for m, s in zip(self.members, snap, strict=True):
             m.restore(s)
 
     def member_occupancy(self, points: torch.Tensor) -> torch.Tensor:

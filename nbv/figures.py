@@ -47,9 +47,10 @@ def chosen_views_grid(out: Path, data: Path, make_field, rows: list[dict] | None
                       mesh_resolution: int = 32) -> Path:
     """chosen_views.png: for the first object and init, each policy's acquired views (columns =
     steps), re-captured with Mitsuba at the recorded poses with the run's capture seeds, and under
-    each view the reconstruction after that step by a fresh field of ``make_field()`` (nbv.run.base_field_factory:
-    marching cubes of its occupancy on a ``mesh_resolution``^3 grid, nbv.run's decision grid, rendered from the overview camera) with the step's
-    recorded IoU; the first column shows the ground-truth mesh from the same camera.
+    each view the reconstruction after that step by a fresh field of ``make_field()``
+    (nbv.episode.base_field_factory: marching cubes of its occupancy on a ``mesh_resolution``^3
+    grid, nbv.run's decision grid, rendered from the overview camera) with the step's recorded IoU;
+    the first column shows the ground-truth mesh from the same camera.
     chosen_views.txt names the object, init, rows and columns."""
     import torch
 

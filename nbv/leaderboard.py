@@ -179,7 +179,7 @@ def pooled_rows(entries: list[tuple[Entry, list[dict]]]) -> tuple[list[dict], in
     done = {label: {(o, i) for (p, o, i), s in steps.items() if p == label and s == full} for label in labels}
     episodes = set.intersection(*done.values())
     if not episodes:
-        fail("no (object, init) episode is finished to step %d by every policy (%s)" % (budget, ", ".join(labels)))
+        fail(f"no (object, init) episode is finished to step {budget} by every policy ({', '.join(labels)})")
     first = {(r["policy"], r["object"], r["init"]): np.array([float(r[c]) for c in "xyz"])
              for r in rows if int(r["step"]) == 1}
     for label, run in labels.items():
@@ -266,7 +266,8 @@ def write_csv(board: list[dict], sources: dict[str, str], path: Path, metric: st
         w.writerow(header)
         for k, r in enumerate(board, start=1):
             for s, v in r["steps"].items():
-                w.writerow([r["policy"], k, s] + [f"{v[c]:.6f}" for c in cols[3:11]] + [f"{r['seconds']:.3f}", sources[r["policy"]]])
+                values = [f"{v[c]:.6f}" for c in cols[3:11]]
+                w.writerow([r["policy"], k, s, *values, f"{r['seconds']:.3f}", sources[r["policy"]]])
 
 
 def published_entries(which: str, taken: set[str]) -> list[tuple[Entry, list[dict]]]:

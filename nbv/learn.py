@@ -49,6 +49,9 @@ ALPHAS = {"ridge": (0.01, 0.1, 1.0, 10.0, 100.0, 1000.0), "listwise": (0.001, 0.
 ALPHAS["listwise-pooled"] = ALPHAS["listwise"]
 LISTWISE_STEPS, LISTWISE_LR = 3000, 0.1
 
+DEFAULT_DESIGN = Design()
+"""The shipped scorers' design: z-scores within each decision, no interactions."""
+
 
 def load_decisions(sources: list[Path]) -> dict:
     """Decisions of nbv.tune outputs searched with --features, or of files ``--export`` wrote
@@ -123,10 +126,12 @@ def load_exported(path: Path) -> dict:
         fail(f"{path}: not a decisions file of nbv.learn --export ({exc})")
     columns = check_recorded(saved["feature_names"], path)
     d, n, f = saved["x"].shape
-    if f != len(columns) or saved["gains"].shape != (d, n) or saved["psnr_gains"].shape != (d, n) or saved["objects"].shape != (d,) or saved["steps"].shape != (d,):
+    shapes = (saved["gains"].shape, saved["psnr_gains"].shape, saved["objects"].shape, saved["steps"].shape)
+    if f != len(columns) or shapes != ((d, n), (d, n), (d,), (d,)):
         fail(f"{path}: inconsistent array shapes")
     return {"x": full_width(saved["x"].astype(np.float64), columns), "gains": saved["gains"].astype(np.float64),
-            "psnr_gains": saved["psnr_gains"].astype(np.float64), "objects": saved["objects"], "steps": saved["steps"].astype(np.int64)}
+            "psnr_gains": saved["psnr_gains"].astype(np.float64), "objects": saved["objects"],
+            "steps": saved["steps"].astype(np.int64)}
 
 
 def design_of(x: np.ndarray, design: Design, columns: list[int] | None = None) -> np.ndarray:
@@ -168,7 +173,7 @@ def target_of(data: dict, target: str) -> np.ndarray:
     if name == "psnr":
         return data["psnr_gains"]
     return np.stack([w * standardise(g[:, None])[:, 0] + standardise(p[:, None])[:, 0]
-                     for g, p in zip(data["gains"], data["psnr_gains"])])
+                     for g, p in zip(data["gains"], data["psnr_gains"], strict=True)])
 
 
 def target_spec(spec: str) -> str:
@@ -264,7 +269,7 @@ def fit_at(data: dict, features: list[str], objective: str, design: Design, targ
 
 
 def fit_cross_validated(data: dict, features: list[str], folds: int, objective: str,
-                        design: Design = Design(), target: str = "iou") -> tuple:
+                        design: Design = DEFAULT_DESIGN, target: str = "iou") -> tuple:
     """Weights over design.columns (fit_at) at the penalty with the best cross-validated target
     value of the pick; that penalty and every one's value."""
     z = design_of(data["x"], design, fitted_columns(features, design))
@@ -319,7 +324,7 @@ def learned_minus_tuned(picks: dict, objects: np.ndarray) -> dict:
     return {"mean": diff, "ci_low": lo, "ci_high": hi}
 
 
-def evaluate(weights: np.ndarray, data: dict, design: Design = Design()) -> dict:
+def evaluate(weights: np.ndarray, data: dict, design: Design = DEFAULT_DESIGN) -> dict:
     """The learned pick (weights over design.columns), random, the oracle and every single
     feature's pick (all steps and per step): their IoU gains, and (``psnr``) their PSNR gains where
     the decisions hold them, with the PSNR gain of the best candidate by IoU (``iou_oracle``)."""
@@ -436,7 +441,8 @@ def main(argv=None) -> int:
              "nbv.tune)")
     weights, alpha, cv = fit_cross_validated(train, args.feature_list, args.folds, args.objective, design, args.target)
     info = {"train": args.train, "train_decisions": int(len(train["x"])), "train_objects": int(len(set(train["objects"]))),
-            "features_used": args.feature_list, "objective": args.objective, "alpha": alpha, "cv_gain": {str(k): v for k, v in cv.items()},
+            "features_used": args.feature_list, "objective": args.objective, "alpha": alpha,
+            "cv_gain": {str(k): v for k, v in cv.items()},
             "train_fit": evaluate(weights, train, design)}
     if args.target != "iou":   # files of the default target stay as before
         info["target"] = args.target
@@ -448,10 +454,11 @@ def main(argv=None) -> int:
     scorer = LearnedScorer(FEATURES, weights, info, design)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     write_json_atomic(args.out, scorer.to_json())
+    target = "IoU gain" if args.target == "iou" else f"target ({args.target})"
     print(f"trained on {info['train_decisions']} decisions of {info['train_objects']} objects; {args.objective} alpha {alpha:g} "
-          f"(cross-validated {'IoU gain' if args.target == 'iou' else 'target (' + args.target + ')'} of the pick: " + ", ".join(f"{k:g}: {v:+.4f}" for k, v in cv.items()) + ")")
+          f"(cross-validated {target} of the pick: " + ", ".join(f"{k:g}: {v:+.4f}" for k, v in cv.items()) + ")")
     print(f"weights (columns: {design.transform} of the features, standardised per decision):")
-    for n, w in zip(design.columns, weights):
+    for n, w in zip(design.columns, weights, strict=True):
         if n in args.feature_list or "*" in n:
             print(f"  {n:>28} {w:+.3f}")
     for key, title in (("train_fit", "training decisions (in sample)"), ("test", f"test decisions ({args.test})")):

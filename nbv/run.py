@@ -90,15 +90,18 @@ def parse_args(argv=None):
     p.add_argument("--iou-points", type=positive_int, default=DEFAULT.iou_points, help="uniform points of the IoU")
     p.add_argument("--iou-margin", type=margin_arg, default=DEFAULT.iou_margin,
                    help="the band grid (--band-grid) labels IoU points whose grid cell is on one side of 0.5 by more than this; "
-                        "the network the rest (0.5: the network at every point; python -m benchmarks.iou measures the difference)")
-    p.add_argument("--oracle-points", type=positive_int, default=DEFAULT.oracle_points, help="IoU points the oracle scores its finalists on")
+                        "the network the rest (0.5: the network at every point; python -m benchmarks.iou measures "
+                        "the difference)")
+    p.add_argument("--oracle-points", type=positive_int, default=DEFAULT.oracle_points,
+                   help="IoU points the oracle scores its finalists on")
     p.add_argument("--oracle-screen", type=margin_arg, default=DEFAULT.oracle_screen,
                    help="the oracle screens every candidate on the band of its points that the band grid cannot "
                         "decide by this margin and scores only the best --oracle-finalists on all its points "
                         "(0.5: every candidate on all points; python -m benchmarks.oracle measures the difference)")
     p.add_argument("--oracle-finalists", type=positive_int, default=DEFAULT.oracle_finalists,
                    help="candidates the oracle scores on all its points after the screen")
-    p.add_argument("--gradient-steps", type=positive_int, default=DEFAULT.gradient_steps, help="Adam steps of the gradient policy")
+    p.add_argument("--gradient-steps", type=positive_int, default=DEFAULT.gradient_steps,
+                   help="Adam steps of the gradient policy")
     add_psnr_args(p)
     p.add_argument("--seed", type=int, default=DEFAULT.seed, help="seed mixed into every first view, draw and capture")
     p.add_argument("--move-other-run", action="store_true",

@@ -197,5 +197,7 @@ def user_policies_so_far(path: Path, policies: list) -> dict:
 
 def add_psnr_args(p: argparse.ArgumentParser) -> None:
     """The PSNR targets of 2D models (Episode): nbv.run's metric, and nbv.tune's PSNR gains."""
-    p.add_argument("--psnr-views", type=positive_int, default=RunConfig.psnr_views, help="2D models: dataset views rendered for PSNR")
-    p.add_argument("--psnr-pixels", type=positive_int, default=RunConfig.psnr_pixels, help="2D models: random pixels per PSNR view")
+    p.add_argument("--psnr-views", type=positive_int, default=RunConfig.psnr_views,
+                   help="2D models: dataset views rendered for PSNR")
+    p.add_argument("--psnr-pixels", type=positive_int, default=RunConfig.psnr_pixels,
+                   help="2D models: random pixels per PSNR view")

@@ -56,16 +56,18 @@ much of the hull the view looks through, not only how many rays); on the view's 
 over the pairs of neighbouring rays (rows and columns): ``outline``: share of pairs of which
 exactly one ray hits the predicted surface (the predicted silhouette's perimeter: a complex
 outline), ``depth_edges``: share of pairs both hitting whose first surface depths differ by more
-than a tenth of the cube side (occlusion edges: the view looks past an edge into depth). From what the acquired views see of the candidate's predicted surface (the last sample
-before a ray's rendered opacity exceeds 0.5, seen by an acquired camera when it projects into its
+than a tenth of the cube side (occlusion edges: the view looks past an edge into depth). From
+what the acquired views see of the candidate's predicted surface (the last sample before a ray's
+rendered opacity exceeds 0.5, seen by an acquired camera when it projects into its
 image and the segment to it keeps a transmittance above half the candidate ray's there:
 :func:`visibility_features`), as shares of all the view's rays:
 ``unseen``: rays whose surface no acquired view sees (coverage); ``seen_once``: seen by exactly one
 (no second view to pin its depth: what the 2D model lacks); ``photo_spread``: the acquired images'
 colours at the projections of a surface point seen by two or more, their std over those views
 (mean over channels, in [0, 1]; 0 for the other rays): photo-inconsistency, where the predicted
-surface or its appearance is wrong (specular highlights, a misplaced depth). For a model with a colour head (NaN otherwise), what the candidate's view as the model itself
-imagines it would change in the predicted occupancy if it were acquired (:mod:`nbv.imagined`):
+surface or its appearance is wrong (specular highlights, a misplaced depth). For a model with a
+colour head (NaN otherwise), what the candidate's view as the model itself imagines it would change
+in the predicted occupancy if it were acquired (:mod:`nbv.imagined`):
 ``imagined_change`` (the mean |change| over the decision grid) and ``imagined_flips`` (the share of
 grid points that cross 0.5). ``pred_occluded``, the share of the predicted
 material along the view's rays that lies behind predicted material, sum of o (1 - T) over sum of o
@@ -208,7 +210,8 @@ def surface_visibility(points: torch.Tensor, occ: torch.Tensor, step: float, vie
     own = T[rays, front].to(torch.float64)                                   # (H,) T_c
     H = len(p)
     step = step if step > 0 else 2 * CUBE_HALF / 64
-    s = step * torch.arange(1, int(np.ceil(2 * CUBE_HALF * 3 ** 0.5 / step)) + 1, dtype=torch.float64)  # (Q,): the cube's diagonal
+    # (Q,): the cube's diagonal
+    s = step * torch.arange(1, int(np.ceil(2 * CUBE_HALF * 3 ** 0.5 / step)) + 1, dtype=torch.float64)
     seen = torch.zeros(len(views), H, dtype=torch.bool)
     pix = torch.zeros(len(views), H, 2, dtype=torch.long)
     for k, v in enumerate(views):
@@ -364,7 +367,7 @@ class LearnedScorer:
 
     def used_features(self) -> list[str]:
         """The features with a weight, alone or in a pair, in :data:`FEATURES` order."""
-        used = {n for column, w in zip(self.design.columns, self.weights) if w != 0 for n in column.split("*")}
+        used = {n for column, w in zip(self.design.columns, self.weights, strict=True) if w != 0 for n in column.split("*")}
         return [n for n in FEATURES if n in used]
 
     @property
@@ -420,7 +423,7 @@ def load_scorer(path: Path) -> LearnedScorer:
     if len(pair_weights) != len(design.pairs):
         raise ScorerError(f"{path}: {len(pair_weights)} pair weights for {len(design.pairs)} feature pairs")
     w = np.zeros(len(FEATURES))
-    for n, v in zip(names, weights):
+    for n, v in zip(names, weights, strict=True):
         w[FEATURES.index(n)] = float(v)
     return LearnedScorer(FEATURES, np.concatenate([w, np.asarray(pair_weights, np.float64)]), data.get("info", {}), design)
 

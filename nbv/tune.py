@@ -131,7 +131,7 @@ def parse_args(argv=None):
 def settings(grid: dict | None = None) -> list[dict]:
     grid = GRID if grid is None else grid
     keys = list(grid)
-    return [dict(zip(keys, values)) for values in itertools.product(*(grid[k] for k in keys))]
+    return [dict(zip(keys, values, strict=True)) for values in itertools.product(*(grid[k] for k in keys))]
 
 
 def grid_index(grid: list[dict], cfg) -> int | None:
@@ -165,7 +165,7 @@ def grid_uncertainties(occ: list[torch.Tensor], t: torch.Tensor, cfgs: list) -> 
     for o in occ:
         cache = TermCache()
         per_candidate.append([float(view_uncertainty(o, t, cfg, cache)) for cfg in cfgs])
-    return [list(row) for row in zip(*per_candidate)]
+    return [list(row) for row in zip(*per_candidate, strict=True)]
 
 
 def replay_difference(now: list[list[float]], saved: list[list[float]]) -> float:
@@ -201,8 +201,9 @@ def tune_episode(ep, init: int, base_field, decision_field, base_cfg, grid: list
     """Decisions of one random trajectory: the candidates (20, 3), their IoU gains (20,) (for a 2D
     model also their ``psnr_gains`` (20,), dB) and every setting's uncertainties (G, 20).
     ``known``: (decisions, settings) of the same trajectory from an earlier search with another
-    grid; their measured gains are reused and only the uncertainties computed. The trajectory is replayed from the same seeds, and checked: the candidates (where
-    saved) and the uncertainties of the settings both grids hold must be the earlier ones
+    grid; their measured gains are reused and only the uncertainties computed. The trajectory is
+    replayed from the same seeds, and checked: the candidates (where saved) and the uncertainties of
+    the settings both grids hold must be the earlier ones
     (ValueError otherwise). ``ensemble`` (an EnsembleField, or None) follows the trajectory's views;
     each decision then also holds its ``epistemic`` scores per variant (20,); with ``ablation_cfg``
     (a preset) its ``ablation`` scores, per ablation of that preset (20,); with ``args.true_error``
@@ -246,7 +247,7 @@ def tune_episode(ep, init: int, base_field, decision_field, base_cfg, grid: list
             out[-1]["psnr_gains"] = psnr_gains
         if ablation_cfg is not None:
             variants = ablations(ablation_cfg.for_selection(step - 1))
-            out[-1]["ablation"] = dict(zip(variants, grid_uncertainties(occ, t, list(variants.values()))))
+            out[-1]["ablation"] = dict(zip(variants, grid_uncertainties(occ, t, list(variants.values())), strict=True))
         if args.true_error:
             errors = [candidate_true_error(ep, decision_field, c, base_cfg) for c in cands]
             out[-1]["true_error"] = {k: [e[k] for e in errors] for k in TRUE_ERRORS}
@@ -333,7 +334,8 @@ def per_selection(decisions: list[dict], grid: list[dict], chosen: int) -> list[
         rho = finite_mean([[spearman(d["uncertainty"][g], d["gains"]) for d in ds] for g in range(len(grid))], 1)
         rows.append({"step": step, "decisions": len(ds), "random_gain": s["random_gain"], "oracle_gain": s["oracle_gain"],
                      "chosen_gain": s["setting_gain"][chosen], "best_gain_here": max(s["setting_gain"]),
-                     "chosen_spearman": float(rho[chosen]), "best_spearman_here": float(np.nanmax(rho)) if np.isfinite(rho).any() else float("nan")})
+                     "chosen_spearman": float(rho[chosen]),
+                     "best_spearman_here": float(np.nanmax(rho)) if np.isfinite(rho).any() else float("nan")})
     return rows
 
 
@@ -361,16 +363,19 @@ def error_chain(decisions: list[dict], grid: list[dict], settings_: dict[str, in
     rows = []
     for step in sorted({d["step"] for d in decisions}):
         ds = [d for d in decisions if d["step"] == step]
-        row = {"step": step, "error_vs_gain": float(finite_mean([spearman(d["true_error"]["view_error"], d["gains"]) for d in ds]))}
+        error_vs_gain = [spearman(d["true_error"]["view_error"], d["gains"]) for d in ds]
+        row = {"step": step, "error_vs_gain": float(finite_mean(error_vs_gain))}
         for name, index in settings_.items():
-            row[f"{name}_vs_error"] = float(finite_mean([spearman(d["uncertainty"][index], d["true_error"]["view_error"]) for d in ds]))
+            vs_error = [spearman(d["uncertainty"][index], d["true_error"]["view_error"]) for d in ds]
+            row[f"{name}_vs_error"] = float(finite_mean(vs_error))
         rows.append(row)
     return rows
 
 
 def print_variant_table(table: dict, steps: list[int]) -> None:
     """One row per variant of :func:`variant_table`: its gain, its gain per step, its Spearman per step."""
-    print(f"{'variant':>26}{'gain':>9}" + "".join(f"{'g@' + str(k):>9}" for k in steps) + "".join(f"{'rho@' + str(k):>8}" for k in steps))
+    gains, rhos = "".join(f"{'g@' + str(k):>9}" for k in steps), "".join(f"{'rho@' + str(k):>8}" for k in steps)
+    print(f"{'variant':>26}{'gain':>9}{gains}{rhos}")
     for name, row in table.items():
         print(f"{name:>26}{row['gain']:>+9.4f}" + "".join(f"{r['gain']:>+9.4f}" for r in row["per_selection"])
               + "".join(f"{r['spearman']:>+8.3f}" for r in row["per_selection"]))

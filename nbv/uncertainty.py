@@ -156,7 +156,8 @@ def depth_uncertainty(o: torch.Tensor, t: torch.Tensor, cfg: UncertaintyConfig,
     d_key = ("d", cfg.lambda_d) if cfg.rate_of_change else None
 
     def total():
-        u = c.get(T_key, lambda: depth_transmittance(o, cfg)) * c.get(("u_p", cfg.lambda_u), lambda: point_uncertainty(o, cfg.lambda_u))
+        u = c.get(T_key, lambda: depth_transmittance(o, cfg)) * c.get(("u_p", cfg.lambda_u),
+                                                                      lambda: point_uncertainty(o, cfg.lambda_u))
         if d_key:
             u = u * c.get(d_key, lambda: rate_of_change(o, float(cfg.lambda_d)))
         if cfg.depth_weight_t2:

@@ -31,7 +31,8 @@ def parse_args(argv=None) -> argparse.Namespace:
     p = argparse.ArgumentParser(prog="python -m render.build_abc", description=__doc__.splitlines()[0])
     p.add_argument("--out", type=Path, required=True, help="dataset folder (created; re-runs resume)")
     p.add_argument("--source", type=Path, help="folder of real meshes (.obj/.stl/.ply/.off, ABC chunks, objects/<id>.obj)")
-    p.add_argument("--objects", type=positive_int, help=f"number of objects (default {DEFAULT_OBJECTS} procedural, all source meshes)")
+    p.add_argument("--objects", type=positive_int,
+                   help=f"number of objects (default {DEFAULT_OBJECTS} procedural, all source meshes)")
     p.add_argument("--views", type=positive_int, default=25)
     p.add_argument("--resolution", type=positive_int, default=128)
     p.add_argument("--spp", type=positive_int, default=16)

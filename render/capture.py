@@ -31,7 +31,8 @@ BACKGROUND_DEPTH = 0.0  # depth value written where the pixel's centre ray misse
 class CaptureConfig:
     resolution: int = 128
     spp: int = 16
-    max_depth: int = 2                # direct light incl. specular reflection of lights and sky; 3+ adds interreflections at ~1.4x cost
+    # direct light incl. specular reflection of lights and sky; 3+ adds interreflections at ~1.4x cost
+    max_depth: int = 2
     roughness: float = 0.08           # GGX alpha of the rough-plastic coating (specular)
     diffuse: tuple = (0.22, 0.28, 0.40)
     environment: float = 1.0          # constant white environment: the white background

@@ -1,14 +1,17 @@
 """Shared fixtures: a small dataset built once per test run with the real CLI."""
 from __future__ import annotations
 
+import csv
 import os
 import subprocess
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
 
 import common.cli  # noqa: F401  (its import keeps freed memory for reuse, as in every tool: keep_freed_memory)
+from nbv.uncertainty import PRESETS
 
 ROOT = Path(__file__).resolve().parents[1]
 SMALL_BUILD = ["--objects", "3", "--views", "6", "--resolution", "64", "--spp", "4"]
@@ -18,8 +21,8 @@ SMALL_BUILD = ["--objects", "3", "--views", "6", "--resolution", "64", "--spp", 
 # import (and torch._dynamo's, which the first optimizer pulls in) again for every run, about 5 s each.
 # Each still runs as a real command line: a bad option (tests/test_cli_runner.py) and one end-to-end
 # run with ``fresh=True`` (nbv.run and model.train in their SIGKILL and torchrun tests).
-IN_PROCESS = {"model.train", "nbv.run", "nbv.tune", "nbv.learn", "nbv.report", "nbv.compare", "nbv.leaderboard", "benchmarks.features", "nbv.export",
-              "eval.recon", "eval.analyse", "eval.report", "render.check_pose_grad"}
+IN_PROCESS = {"model.train", "nbv.run", "nbv.tune", "nbv.learn", "nbv.report", "nbv.compare", "nbv.leaderboard",
+              "benchmarks.features", "nbv.export", "eval.recon", "eval.analyse", "eval.report", "render.check_pose_grad"}
 
 
 def run_module(module: str, *args: str, timeout: float = 600, fresh: bool = False,
@@ -93,3 +96,26 @@ def tiny_checkpoint(tmp_path_factory) -> Path:
     path = tmp_path_factory.mktemp("ckpt") / "tiny.pt"
     save_checkpoint(path, model, supervision="3d", step=0)
     return path
+
+
+CFG = replace(PRESETS["paper-3d"], resolution=16, samples=64)
+"""The paper's 3D uncertainty on a coarse ray grid: cheap enough for the policy tests."""
+
+
+def load_examples(name: str):
+    """examples/NAME.py as a module (the folder is not a package: nbv.run loads it by path, as here)."""
+    import importlib.util
+    spec = importlib.util.spec_from_file_location(f"example_{name}", ROOT / "examples" / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+RUN = ["--split", "all", "--objects", "2", "--inits", "2", "--budget", "3", "--iou-points", "4000",
+       "--oracle-points", "1000", "--grid", "16"]
+"""nbv.run flags of a short run on the small dataset."""
+
+
+def read_csv(path):
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))

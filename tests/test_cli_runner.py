@@ -15,7 +15,8 @@ def test_in_process_run_answers_as_the_command_line(module, monkeypatch):
     fresh = run_module(module, "--no-such-option", fresh=True)
     here = run_module(module, "--no-such-option")
     assert fresh.returncode == here.returncode == 2, (fresh.stderr, here.stderr)
-    assert fresh.stderr == here.stderr and "error:" in here.stderr and "Traceback" not in fresh.stderr   # (or a missing required one)
+    # (or a missing required one)
+    assert fresh.stderr == here.stderr and "error:" in here.stderr and "Traceback" not in fresh.stderr
     assert fresh.stdout == here.stdout == ""
 
 

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[1]  # the project folder
 
 
 @pytest.mark.parametrize("name, supervision, score", [("cpu3d", "3d", "best_mean_val_iou"),

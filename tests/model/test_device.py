@@ -143,6 +143,6 @@ def test_the_nbv_field_runs_the_network_where_the_model_is(objects):
                "direct, differentiable": lambda: field_.occupancy(points.clone().requires_grad_()),
                "2D pixels": lambda: field_.render_pixels_fixed("pixels", o.c2w[2], np.arange(30), samples=8),
                "grid": lambda: CachedField(field_, 8).grid()}
-    for name, query in queries.items():
+    for query in queries.values():
         with pytest.raises(NotImplementedError, match="Cannot copy out of meta tensor"):
             query()

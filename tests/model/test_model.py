@@ -185,7 +185,8 @@ def test_train_init_starts_from_a_checkpoint(small_dataset, tmp_path):
     b = run_module("model.train", "--data", str(small_dataset), "--out", str(tmp_path / "b"), "--steps", "1",
                    "--init", str(tmp_path / "a" / "last.pt"), "--seed", "1", "--patience", "3", *TRAIN)
     assert b.returncode == 0, b.stderr
-    c = run_module("model.train", "--data", str(small_dataset), "--out", str(tmp_path / "c"), "--steps", "1", "--seed", "1", *TRAIN)
+    c = run_module("model.train", "--data", str(small_dataset), "--out", str(tmp_path / "c"), "--steps", "1", "--seed", "1",
+                   *TRAIN)
     assert c.returncode == 0, c.stderr
     wa, wb, wc = (torch.load(tmp_path / r / "last.pt", weights_only=True)["state_dict"] for r in "abc")
     b_json = json.loads((tmp_path / "b" / "train.json").read_text())
@@ -234,7 +235,8 @@ def test_train_colour_only_gives_a_3d_checkpoint_a_colour_head_and_freezes_the_r
     assert max((wb["state_dict"][k] - w5[k]).abs().max().item() for k in heads) > 0   # the head trained on
     info = json.loads((tmp_path / "b" / "train.json").read_text())["init"]
     assert info["colour_only"] and info["step"] == 20
-    for extra, message in ((["--init", init, "--supervision", "2d"], "--init"),                   # no --colour-only: 3d init refused
+    # without --colour-only a 3D init is refused
+    for extra, message in ((["--init", init, "--supervision", "2d"], "--init"),
                            (["--colour-only", "--supervision", "2d"], "--colour-only: needs"),
                            (["--colour-only", "--init", init], "--colour-only: needs"),
                            (["--colour-only", "--supervision", "2d", "--init", str(tmp_path / "b" / "last.pt")],
@@ -265,7 +267,7 @@ def test_torchrun_two_processes(small_dataset, tmp_path):
         if r.returncode != 0 and "(SIGABRT)" in r.stderr:
             # A rank aborted inside gloo's C++ threads twice in about 40 runs of this test,
             # never when run alone since; one more try, said out loud, and the second must pass.
-            warnings.warn("torchrun: a rank died of SIGABRT; ran again. Its output:\n" + r.stderr[:4000])
+            warnings.warn("torchrun: a rank died of SIGABRT; ran again. Its output:\n" + r.stderr[:4000], stacklevel=1)
             shutil.rmtree(args[args.index("--out") + 1], ignore_errors=True)
             r = once()
         return r
@@ -296,7 +298,7 @@ def test_learning_rate_decay_window():
     lrs = [learning_rate(cfg, s) for s in range(0, 260)]
     assert lrs[0] == lrs[100] == 1e-3 and lrs[200] == lrs[259] == pytest.approx(5e-5)
     assert lrs[150] == pytest.approx(1e-3 * (0.05 + 0.95 * 0.5))        # half way down the cosine
-    assert all(a >= b for a, b in zip(lrs, lrs[1:]))
+    assert all(a >= b for a, b in zip(lrs, lrs[1:], strict=True))
     assert learning_rate(TrainConfig(lr=1e-3), 10 ** 6) == 1e-3         # no window: constant
 
 

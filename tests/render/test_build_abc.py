@@ -63,7 +63,7 @@ def test_shards_merge_into_the_same_dataset(small_dataset, tmp_path):
 def one_line_error(proc: subprocess.CompletedProcess) -> str:
     assert proc.returncode != 0
     assert "Traceback" not in proc.stderr, proc.stderr
-    lines = [l for l in proc.stderr.strip().splitlines() if l.strip()]
+    lines = [line for line in proc.stderr.strip().splitlines() if line.strip()]
     assert lines, "no error message"
     return lines[-1]
 
@@ -119,7 +119,7 @@ def test_source_meshes_good_and_bad(tmp_path):
     m = manifest(out)
     assert sorted(m["objects"]) == ["good_box", "holey"]
     assert m["objects"]["holey"]["repair"] in ("cleaned", "remeshed")
-    rejects = dict(l.split("\t") for l in (out / "rejects.log").read_text().splitlines())
+    rejects = dict(line.split("\t") for line in (out / "rejects.log").read_text().splitlines())
     assert sorted(rejects) == ["corrupt", "empty", "flat", "nan"]
     assert "NaN" in rejects["nan"] and "empty" in rejects["empty"]
     for oid in m["objects"]:

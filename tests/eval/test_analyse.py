@@ -157,7 +157,7 @@ def _assert_same_decisions(a: str, b: str) -> None:
     import io
     ra, rb = list(csv.DictReader(io.StringIO(a))), list(csv.DictReader(io.StringIO(b)))
     assert len(ra) == len(rb) and ra[0].keys() == rb[0].keys()
-    for x, y in zip(ra, rb):
+    for x, y in zip(ra, rb, strict=True):
         for k in x:
             if k in FLOAT_NOISE_COLUMNS:
                 assert float(x[k]) == pytest.approx(float(y[k]), rel=1e-3, abs=1e-9), (k, x[k], y[k])

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 import torch
 from conftest import run_module
-from test_nbv import SoftBoxField
+from fakes import SoftBoxField
 
 from nbv.learn import (
     design_of,
@@ -48,7 +48,7 @@ def _two_rays():
 
 def test_view_features_by_hand():
     points, occ, t = _two_rays()
-    f = dict(zip(FEATURES, view_features(points, occ, t, [0.8, 0, 0], np.array([[0, 0.8, 0]]), [])))
+    f = dict(zip(FEATURES, view_features(points, occ, t, [0.8, 0, 0], np.array([[0, 0.8, 0]]), []), strict=True))
     s1, s2 = 1 - 0.9 * 0.4 * 0.8 * 1.0, 1 - 0.7 ** 4                # 0.712, 0.7599
     assert f["silhouette"] == pytest.approx((s1 + s2) / 2)
     assert f["u_sil"] == pytest.approx(((1 - (2 * (s1 - 0.5)) ** 2) + (1 - (2 * (s2 - 0.5)) ** 2)) / 2)
@@ -133,7 +133,7 @@ def test_hull_features_follow_the_acquired_masks():
     c2w = camera.look_at(torch.tensor([0.0, 0.0, 0.8], dtype=torch.float64)).numpy()
     for fill, hull in ((True, 1.0), (False, 0.0)):
         views = [{"mask": np.full((16, 16), fill), "c2w": c2w}]
-        f = dict(zip(FEATURES, view_features(points, occ, t, [0.8, 0, 0], np.array([[0, 0, 0.8]]), views)))
+        f = dict(zip(FEATURES, view_features(points, occ, t, [0.8, 0, 0], np.array([[0, 0, 0.8]]), views), strict=True))
         assert f["hull"] == hull                                     # seen by the view: carved or not
         assert f["hull_excess"] == (0.5 if fill else 0.0)
 
@@ -145,7 +145,8 @@ def test_visibility_features_of_a_ball():
     twice, with colour std 0.5. No views, or no occupancy to trace: nothing seen, or NaN."""
     from nbv.uncertainty import rays_from_position, sample_points
     from render import camera
-    ball = lambda x: (x.norm(dim=-1) < 0.2).to(x.dtype)
+    def ball(x):
+        return (x.norm(dim=-1) < 0.2).to(x.dtype)
     pos = torch.tensor([0.8, 0.0, 0.0], dtype=torch.float64)
     points, t = sample_points(*rays_from_position(pos, 16), 128)
     occ = ball(points)
@@ -155,7 +156,7 @@ def test_visibility_features_of_a_ball():
                 "rgb": np.full((32, 32, 3), value, np.uint8)}
 
     def features(views, occupancy=ball):
-        f = dict(zip(FEATURES, view_features(points, occ, t, pos.numpy(), np.zeros((0, 3)), views, occupancy)))
+        f = dict(zip(FEATURES, view_features(points, occ, t, pos.numpy(), np.zeros((0, 3)), views, occupancy), strict=True))
         return f["surface"], f["unseen"], f["seen_once"], f["photo_spread"]
 
     surface = float(occ.amax(-1).mean())
@@ -172,9 +173,11 @@ def test_visibility_features_of_a_ball():
 
     # A soft ball (o = 0.2 inside, as a 2D model's haze): a ray's surface is where its opacity passes
     # 0.5, after 4 samples inside (1 - 0.8^3 < 0.5 < 1 - 0.8^4); the camera it came from sees it.
-    soft = lambda x: 0.2 * ball(x)
+    def soft(x):
+        return 0.2 * ball(x)
     occ = soft(points)
-    f = dict(zip(FEATURES, view_features(points, occ, t, pos.numpy(), np.zeros((0, 3)), [view([0.8, 0, 0], 0)], soft)))
+    f = dict(zip(FEATURES, view_features(points, occ, t, pos.numpy(), np.zeros((0, 3)), [view([0.8, 0, 0], 0)], soft),
+                 strict=True))
     deep = float(((occ > 0).sum(-1) >= 4).double().mean())
     assert deep > 0.1 and f["surface"] == 0.0
     assert (f["unseen"], f["seen_once"]) == pytest.approx((0.0, deep))
@@ -309,7 +312,8 @@ def test_learn_export_keeps_features_recorded_after_a_gap(tmp_path):
     for f in (tmp_path / "a" / "episodes").glob("*.json"):      # as a 3D search writes them: NaN imagined columns
         saved = json.loads(f.read_text())
         for d in saved["decisions"]:
-            d["features"] = [[float("nan") if n in IMAGINED else v for n, v in zip(FEATURES, row)] for row in d["features"]]
+            d["features"] = [[float("nan") if n in IMAGINED else v for n, v in zip(FEATURES, row, strict=True)]
+                             for row in d["features"]]
         f.write_text(json.dumps(saved))
     npz = tmp_path / "a.npz"
     assert run_module("nbv.learn", "--train", str(tmp_path / "a"), "--export", str(npz)).returncode == 0
@@ -400,7 +404,8 @@ def test_learn_cli_interactions_fit_a_gain_that_is_a_product(tmp_path):
     pairs = load_scorer(tmp_path / "pairs.json")
     assert pairs.design.columns[int(np.argmax(np.abs(pairs.weights)))] == "hull*min_dist"
     assert gains["pairs"] > gains["plain"] + 0.002
-    proc = run_module("nbv.learn", "--train", str(tmp_path / "train"), "--interact", "hull,bogus", "--out", str(tmp_path / "x.json"))
+    proc = run_module("nbv.learn", "--train", str(tmp_path / "train"), "--interact", "hull,bogus", "--out",
+                      str(tmp_path / "x.json"))
     assert proc.returncode == 2 and "bogus" in proc.stderr and "Traceback" not in proc.stderr
 
 
@@ -501,11 +506,12 @@ def test_learn_export_refits_the_same_scorer_from_the_file(tmp_path):
 
 
 def test_tune_features_learn_and_run_with_the_scorer(small_dataset, tiny_checkpoint, tmp_path):
-    from test_nbv import RUN, read_csv
+    from conftest import RUN, read_csv
     common = ["--data", str(small_dataset), "--checkpoint", str(tiny_checkpoint), "--split", "all", "--objects", "2",
               "--budget", "3", "--iou-points", "1000", "--grid", "16", "--search",
               "lambda_s=4;lambda_u=1;lambda_t=8;lambda_d=0.5;lam=0"]
-    r = run_module("nbv.tune", *common, "--out", str(tmp_path / "plain"), fresh=True)   # a real command line; the next run replays it in-process
+    # a real command line; the next run replays it in-process
+    r = run_module("nbv.tune", *common, "--out", str(tmp_path / "plain"), fresh=True)
     assert r.returncode == 0, r.stderr[-3000:]
     r = run_module("nbv.tune", *common, "--features", "--gains-from", str(tmp_path / "plain"), "--out", str(tmp_path / "t"))
     assert r.returncode == 0, r.stderr[-3000:]

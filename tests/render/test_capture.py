@@ -119,7 +119,8 @@ def test_rgb_with_fewer_samples_per_pixel_is_a_noisier_image_of_the_same_scene(o
     assert on_object.mean() > 0.1
     assert not np.array_equal(few[on_object], full[on_object])
     assert abs(few[on_object].mean() - full[on_object].mean()) < 0.01           # same expectation
-    noise = [np.abs(cap.rgb(c2w, seed, spp=n) - cap.rgb(c2w, seed + 100, spp=n))[on_object].mean() for n, seed in ((4, 5), (64, 7))]
+    noise = [np.abs(cap.rgb(c2w, seed, spp=n) - cap.rgb(c2w, seed + 100, spp=n))[on_object].mean() for n, seed in ((4, 5), (64,
+                                                                                                                            7))]
     assert noise[0] > 2 * noise[1], noise                                        # 16x the samples: about 4x less noise
     with pytest.raises(ValueError, match="spp 0"):
         cap.rgb(c2w, 3, spp=0)

@@ -91,12 +91,14 @@ def test_leaderboard_names_what_each_run_drove():
         "field visual-hull, preset paper-3d"
     assert provenance({"field": {"field": "mine", "target": "/x/f.py", "function": "ball"}}) == "field mine (/x/f.py:ball)"
     assert provenance({"field": None, "checkpoint": "c.pt", "checkpoint_sha256": "0123456789abcdef", "preset": "tuned-3d",
-                       "scorer_file": "s.json", "scorer": "ff"}) == "network c.pt (0123456789ab), preset tuned-3d, scorer s.json (ff)"
+                       "scorer_file": "s.json", "scorer": "ff"}) == \
+        "network c.pt (0123456789ab), preset tuned-3d, scorer s.json (ff)"
     assert provenance({}) == "no config.json"
     from nbv.leaderboard import (
         reconstruction,  # runs from before --device recorded None: the CPU
     )
-    assert reconstruction({"checkpoint_sha256": "x", "device": None}) == reconstruction({"checkpoint_sha256": "x", "device": "cpu"})
+    assert reconstruction({"checkpoint_sha256": "x", "device": None}) == reconstruction({"checkpoint_sha256": "x",
+                                                                                         "device": "cpu"})
     assert reconstruction({"checkpoint_sha256": "x"}) != reconstruction({"checkpoint_sha256": "y"})
 
 

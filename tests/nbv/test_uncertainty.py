@@ -7,7 +7,7 @@ import torch
 
 from nbv import uncertainty as U
 
-O = torch.tensor([[0.1, 0.6, 0.9, 0.3]], dtype=torch.float64)
+OCC = torch.tensor([[0.1, 0.6, 0.9, 0.3]], dtype=torch.float64)
 T = torch.tensor([0.1, 0.2, 0.3, 0.4], dtype=torch.float64)
 CFG = U.PRESETS["paper-3d"]  # lambda_s=2, lambda_u=2, lambda_t=4, lambda_d=0.5, lambda=1
 
@@ -17,7 +17,7 @@ U_SIL = 1 - (2 * (S - 0.5)) ** 2                                 # 0.098263
 U_P = [1 - 0.8 ** 2, 1 - 0.2 ** 2, 1 - 0.8 ** 2, 1 - 0.4 ** 2]   # 0.36 0.96 0.36 0.84
 T_U = [1.0, 1.0, 1 - 0.2 ** 4, (1 - 0.2 ** 4) * (1 - 0.8 ** 4)]  # only o > 0.5 attenuates
 D = [1 - math.sqrt(0.5), 1 - math.sqrt(0.8), 1 - math.sqrt(0.3), 1 - math.sqrt(0.6)]  # |o_{k+1} - o_{k-1}|
-U_DEPTH = sum(a * b * c for a, b, c in zip(T_U, D, U_P))          # 0.480955
+U_DEPTH = sum(a * b * c for a, b, c in zip(T_U, D, U_P, strict=True))          # 0.480955
 
 
 def close(a, b, tol=1e-5):
@@ -25,39 +25,39 @@ def close(a, b, tol=1e-5):
 
 
 def test_silhouette_terms():
-    assert close(U.silhouette(O)[0], S)
-    assert close(U.silhouette_uncertainty(U.silhouette(O), 2.0)[0], U_SIL)
+    assert close(U.silhouette(OCC)[0], S)
+    assert close(U.silhouette_uncertainty(U.silhouette(OCC), 2.0)[0], U_SIL)
 
 
 def test_point_and_transmittance_terms():
-    assert torch.allclose(U.point_uncertainty(O, 2.0)[0], torch.tensor(U_P, dtype=O.dtype), atol=1e-5)
-    assert torch.allclose(U.uncertainty_transmittance(O, 4.0)[0], torch.tensor(T_U, dtype=O.dtype), atol=1e-5)
-    assert torch.allclose(U.rate_of_change(O, 0.5)[0], torch.tensor(D, dtype=O.dtype), atol=1e-5)
-    assert torch.allclose(U.transmittance(O)[0], torch.tensor([1, 0.9, 0.9 * 0.4, 0.9 * 0.4 * 0.1], dtype=O.dtype))
+    assert torch.allclose(U.point_uncertainty(OCC, 2.0)[0], torch.tensor(U_P, dtype=OCC.dtype), atol=1e-5)
+    assert torch.allclose(U.uncertainty_transmittance(OCC, 4.0)[0], torch.tensor(T_U, dtype=OCC.dtype), atol=1e-5)
+    assert torch.allclose(U.rate_of_change(OCC, 0.5)[0], torch.tensor(D, dtype=OCC.dtype), atol=1e-5)
+    assert torch.allclose(U.transmittance(OCC)[0], torch.tensor([1, 0.9, 0.9 * 0.4, 0.9 * 0.4 * 0.1], dtype=OCC.dtype))
 
 
 def test_depth_and_view_uncertainty():
-    assert close(U.depth_uncertainty(O, T, CFG)[0], U_DEPTH)
-    assert close(U.view_uncertainty(O, T, CFG), (U_SIL + 1) * U_DEPTH)
-    two = torch.cat([O, torch.full_like(O, 0.0)])  # an empty ray: certain, no uncertainty
+    assert close(U.depth_uncertainty(OCC, T, CFG)[0], U_DEPTH)
+    assert close(U.view_uncertainty(OCC, T, CFG), (U_SIL + 1) * U_DEPTH)
+    two = torch.cat([OCC, torch.full_like(OCC, 0.0)])  # an empty ray: certain, no uncertainty
     assert close(U.ray_uncertainty(two, T, CFG)["u"][1], 0.0)
     assert close(U.view_uncertainty(two, T, CFG), (U_SIL + 1) * U_DEPTH / 2)
 
 
 def test_ablations():
     no_sil = replace(CFG, use_silhouette=False)
-    assert close(U.view_uncertainty(O, T, no_sil), 1.0 * U_DEPTH)
-    assert close(U.view_uncertainty(O, T, replace(no_sil, lam=0.0)), U_DEPTH)   # lam = 0: u_depth, not 0
+    assert close(U.view_uncertainty(OCC, T, no_sil), 1.0 * U_DEPTH)
+    assert close(U.view_uncertainty(OCC, T, replace(no_sil, lam=0.0)), U_DEPTH)   # lam = 0: u_depth, not 0
     no_depth = replace(CFG, use_depth=False)
-    assert close(U.view_uncertainty(O, T, no_depth), U_SIL + 1)
+    assert close(U.view_uncertainty(OCC, T, no_depth), U_SIL + 1)
     std_T = replace(CFG, uncertainty_transmittance=False)
     T_std = [1, 0.9, 0.36, 0.036]
-    assert close(U.depth_uncertainty(O, T, std_T)[0], sum(a * b * c for a, b, c in zip(T_std, D, U_P)))
+    assert close(U.depth_uncertainty(OCC, T, std_T)[0], sum(a * b * c for a, b, c in zip(T_std, D, U_P, strict=True)))
     no_d = replace(CFG, rate_of_change=False)
-    assert close(U.depth_uncertainty(O, T, no_d)[0], sum(a * c for a, c in zip(T_U, U_P)))
+    assert close(U.depth_uncertainty(OCC, T, no_d)[0], sum(a * c for a, c in zip(T_U, U_P, strict=True)))
     t2 = replace(CFG, depth_weight_t2=True)
     w = [(t / 0.4) ** 2 for t in (0.1, 0.2, 0.3, 0.4)]
-    assert close(U.depth_uncertainty(O, T, t2)[0], sum(a * b * c * e for a, b, c, e in zip(T_U, D, U_P, w)))
+    assert close(U.depth_uncertainty(OCC, T, t2)[0], sum(a * b * c * e for a, b, c, e in zip(T_U, D, U_P, w, strict=True)))
 
 
 def test_per_selection_lambda_d():
@@ -84,7 +84,8 @@ def test_code_presets_are_the_authors_released_configurations():
     """configs/ABC_3D_NBV.yml and ABC_2D_NBV.yml of the authors' code: dist_reg 0.01, norm_reg 4,
     pow_uncert 6 / 1, sil_pow 2 / 0.5, pow_acc 4, dir_dir 0.5 / [10, 2, .5, .2], uncert_lam 1 / 0."""
     c3, c2 = U.PRESETS["code-3d"], U.PRESETS["code-2d"]
-    assert (c3.lambda_D, c3.lambda_S, c3.lambda_u, c3.lambda_s, c3.lambda_t, c3.lambda_d, c3.lam) == (0.01, 4.0, 6.0, 2.0, 4.0, 0.5, 1.0)
+    assert (c3.lambda_D, c3.lambda_S, c3.lambda_u, c3.lambda_s, c3.lambda_t, c3.lambda_d, c3.lam) == (0.01, 4.0, 6.0, 2.0, 4.0,
+                                                                                                      0.5, 1.0)
     assert (c2.lambda_D, c2.lambda_S, c2.lambda_u, c2.lambda_s, c2.lambda_t, c2.lambda_d, c2.lam) == (
         0.01, 4.0, 1.0, 0.5, 4.0, (10.0, 2.0, 0.5, 0.2), 0.0)
 
@@ -136,7 +137,7 @@ def test_the_papers_ablations_switch_one_term_each():
     assert list(abl) == ["full", "no-silhouette", "no-depth", "standard-T", "no-rate-of-change"]
     assert abl["full"] == U.PRESETS["tuned-3d"]
     switches = ("use_silhouette", "use_depth", "uncertainty_transmittance", "rate_of_change")
-    for name, switch in zip(list(abl)[1:], switches):
+    for name, switch in zip(list(abl)[1:], switches, strict=True):
         assert [getattr(abl[name], k) for k in switches] == [k != switch for k in switches], name
         assert replace(abl[name], **{switch: True}) == abl["full"]
     assert U.load_preset("tuned-3d:no-depth") == abl["no-depth"]          # the same ablations by name, for nbv.run --preset
