@@ -18,6 +18,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+import torch
 
 from benchmarks.inputs import model_and_objects
 from common.cli import peak_memory_mib, shipped_path
@@ -37,7 +38,6 @@ def main(argv=None) -> int:
     p.add_argument("--grid", type=int, default=32)
     p.add_argument("--skip-direct", action="store_true")
     args = p.parse_args(argv)
-    import torch
 
 
     model, ids = model_and_objects(args.checkpoint, args.data)

@@ -45,6 +45,9 @@ import time
 import traceback
 from pathlib import Path
 
+import numpy as np
+import torch
+
 from model.checkpoint import load_model
 from model.data import grid_points, load_split
 from model.device import describe, resolve_device
@@ -90,7 +93,6 @@ def prepare(source: Path, out: Path, python_version: str) -> None:
 
 def parity(device) -> dict:
     """The shipped checkpoints on the CPU and on ``device``: same views, points and pixels."""
-    import numpy as np
 
     objects = load_split(PREPARED / "abc", "test", progress=False)
     out = {}
@@ -132,8 +134,6 @@ def parity(device) -> dict:
 def field_parity(cpu_model, dev_model, objects) -> dict:
     """nbv's ModelField with the model on the CPU and on the device, the same dataset views: largest
     |difference| of the 32³ grid, of kept-feature answers on a point subset, and (2D) of pixel colours."""
-    import numpy as np
-    import torch
 
     worst = {"grid": 0.0, "points": 0.0}
     for o in objects:
@@ -200,7 +200,6 @@ def _python(args: list[str]) -> subprocess.CompletedProcess:
 
 
 def run(device_name: str, out: Path) -> int:
-    import torch
 
     out.mkdir(parents=True, exist_ok=True)
     work = Path("/tmp/device-check-work")

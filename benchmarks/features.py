@@ -14,6 +14,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+import torch
 
 from benchmarks.inputs import model_and_objects
 from common.cli import peak_memory_mib, shipped_path
@@ -35,7 +36,6 @@ def main(argv=None) -> int:
     p.add_argument("--budget", type=int, default=5, help="decisions per episode = budget - 1 (K = 1..budget-1)")
     p.add_argument("--grid", type=int, default=32, help="the decision grid (nbv.run's default)")
     args = p.parse_args(argv)
-    import torch
 
 
     model, ids = model_and_objects(args.checkpoint, args.data, args.split)

@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import tempfile
 import time
+from dataclasses import replace
 from functools import partial
 from pathlib import Path
 
@@ -48,7 +49,6 @@ def main(argv=None) -> int:
     p.add_argument("--spp", type=int, default=16)
     p.add_argument("--repeats", type=int, default=3, help="each timing is the median of this many runs")
     args = p.parse_args(argv)
-    from dataclasses import replace
 
     cfg = CaptureConfig(resolution=args.resolution, spp=args.spp)
     integrators = ("direct", "path")

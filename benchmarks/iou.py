@@ -20,6 +20,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+import torch
 
 from benchmarks.inputs import model_and_objects
 from common.cli import margin_list, peak_memory_mib, shipped_path
@@ -39,7 +40,6 @@ def main(argv=None) -> int:
     p.add_argument("--points", type=int, default=100000)
     p.add_argument("--margins", type=margin_list, default=[0.05, 0.1, 0.2, 0.3])
     args = p.parse_args(argv)
-    import torch
 
 
     margins = args.margins

@@ -29,6 +29,8 @@ import time
 from pathlib import Path
 
 import numpy as np
+import torch
+from tqdm import tqdm
 
 from benchmarks.inputs import model_and_objects
 from common.cli import (
@@ -60,8 +62,7 @@ def spin_table(args, captures: int = 12, points: int = 5000) -> int:
     """Why the oracle renders its captures first: seconds of one view's network evaluation on
     ``points`` IoU points right after a capture and after 50 ms idle, with Dr.Jit on as many
     threads as torch and on one (medians over ``captures`` fresh captures each)."""
-    import drjit as dr
-    import torch
+    import drjit as dr  # Dr.Jit is slow to import: loaded only when used
 
     threads = torch.get_num_threads()
     set_threads(threads)
@@ -113,8 +114,6 @@ def main(argv=None) -> int:
     args = p.parse_args(argv)
     if args.spin:
         return spin_table(args)
-    import torch
-    from tqdm import tqdm
 
 
     defaults = RunConfig()

@@ -20,6 +20,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+import torch
 
 from benchmarks.inputs import model_and_objects
 from common.cli import fail, peak_memory_mib, positive_int_list, shipped_path
@@ -41,7 +42,6 @@ def main(argv=None) -> int:
     p.add_argument("--candidates", type=int, default=4, help="candidates per reconstruction")
     add_psnr_args(p)
     args = p.parse_args(argv)
-    import torch
 
 
     model, ids = model_and_objects(args.checkpoint, args.data)

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import time
+from dataclasses import replace
 from functools import partial
 
 import torch
@@ -135,7 +136,6 @@ def step_seconds(loss_fn, opt, repeats: int, device) -> float:
 
 def _rays_per_second(name: str, repeats: int, device) -> tuple[int, int, float]:
     """(rays per step, samples per ray, rays/s) of 2D training steps on random inputs (K = 3) on ``device``."""
-    from dataclasses import replace
 
     mcfg, tcfg = PROFILES[name]
     mcfg, tcfg = replace(mcfg, colour_head=True), replace(tcfg, **TRAIN_2D[name])

@@ -4,6 +4,7 @@ from __future__ import annotations
 import argparse
 import ctypes
 import os
+import resource
 import sys
 from pathlib import Path
 
@@ -139,5 +140,4 @@ def check_writable_dir(path: Path, flag: str) -> None:
 
 def peak_memory_mib() -> float:
     """Peak resident memory of this process so far (max RSS), MiB — what the benchmarks report."""
-    import resource
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024

@@ -19,10 +19,8 @@ def grid_points_np(n: int) -> np.ndarray:
 
 def occupancy_to_mesh(values: np.ndarray, level: float = 0.5):
     """Marching cubes of an (n, n, n) occupancy over the cube: a trimesh.Trimesh, None when there is no surface."""
-    # imported here, not at the top: trimesh and scikit-image take seconds to import, and most
-    # users of this module (the fast-path grid) never mesh
-    import trimesh
-    from skimage import measure
+    import trimesh  # trimesh is slow to import: loaded only when used
+    from skimage import measure  # scikit-image is slow to import: loaded only when used
     n = values.shape[0]
     if values.max() <= level or values.min() >= level:
         return None

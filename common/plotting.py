@@ -6,15 +6,15 @@ from pathlib import Path
 
 def new_axes(size=(5, 3.4)):
     """A (figure, axes) pair on the non-interactive backend."""
-    import matplotlib
+    import matplotlib  # matplotlib is slow to import: loaded only when used
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # matplotlib is slow to import: loaded only when used
     return plt.subplots(figsize=size)
 
 
 def save_axes(fig, ax, xlabel: str, ylabel: str, xticks: list[int], path: Path) -> None:
     """Label, grid, legend, save at 150 dpi and close."""
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # matplotlib is slow to import: loaded only when used
     ax.set_xlabel(xlabel)
     ax.set_ylabel(ylabel)
     ax.set_xticks(xticks)

@@ -23,10 +23,12 @@ import sys
 from pathlib import Path
 
 import numpy as np
+from tqdm import tqdm
 
 from common.cli import fail, positive_int
 from common.io import write_rows_atomic
 from common.stats import too_few_note
+from eval.calibration import calibration_study
 from eval.error_gradients import TrueErrorGradient, cosine, tangent, uncertainty_gradient
 from eval.plots import analysis_plots
 from model.cli import open_checkpoint_and_split
@@ -37,6 +39,7 @@ from nbv.fields import CachedField, ModelField
 from nbv.policies import GradientConfig, PolicySettings, builtin_policy, decide
 from nbv.run_folder import read_episodes
 from nbv.uncertainty import load_preset
+from render.dataset import object_ids
 
 GRADIENT_FIELDS = ["object", "init", "step", "iterate", "x", "y", "z", "uncertainty", "true_error",
                    "cosine", "grad_u_x", "grad_u_y", "grad_u_z", "grad_e_x", "grad_e_y", "grad_e_z",
@@ -116,7 +119,6 @@ def _episode_file(folder: Path, kind: str, object_id: str, init: int) -> Path:
 
 def run_replays(kind: str, episodes, folder: Path, make_rows) -> list[dict]:
     """Rows of every episode, computing (and saving atomically) only those not saved yet."""
-    from tqdm import tqdm
 
     rows = []
     for oid, init, ep_rows in tqdm(episodes, desc=f"{kind} episodes", unit="ep", dynamic_ncols=True):
@@ -195,8 +197,6 @@ def main(argv=None) -> int:
     summary["gradients"] = summarise_gradients(grads)
 
     if not args.skip_calibration:
-        from eval.calibration import calibration_study
-        from render.dataset import object_ids
         cal_path = out / "calibration.json"
         if cal_path.is_file():
             cal = json.loads(cal_path.read_text())

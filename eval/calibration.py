@@ -12,7 +12,10 @@ o_beta in the bin (the paper's choice over ECE because bins are very unevenly fi
 """
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
+from tqdm import tqdm
 
 from eval.views import view_order
 from model.inference import predict_occupancy
@@ -59,9 +62,7 @@ def collect(model, data_root, object_ids: list[str], points: int, max_views: int
     watertight mesh; the input views are eval.recon's seeded view order (K views = the first K).
     Returns (prob (M,), label (M,) bool).
     """
-    from pathlib import Path
 
-    from tqdm import tqdm
 
     probs, labels = [], []
     for oid in tqdm(object_ids, desc="calibration", unit="obj", disable=not progress, leave=False):

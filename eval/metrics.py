@@ -13,7 +13,7 @@ def surface_distances(pred: trimesh.Trimesh | None, gt: trimesh.Trimesh, n: int 
     """Chamfer-L1 (mean of the two mean nearest distances) and F-score at 1% of the cube size."""
     if pred is None or len(pred.faces) == 0:
         return {"chamfer_l1": float("nan"), "fscore": 0.0}
-    from scipy.spatial import cKDTree
+    from scipy.spatial import cKDTree  # SciPy is slow to import: loaded only when used
     a = trimesh.sample.sample_surface(pred, n, seed=seed)[0]
     b = trimesh.sample.sample_surface(gt, n, seed=seed + 1)[0]
     d_ab = cKDTree(b).query(a)[0]

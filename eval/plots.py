@@ -35,7 +35,7 @@ def ause_plot(decisions: list[dict], path: Path) -> None:
     ax.grid(alpha=0.3)
     fig.tight_layout()
     fig.savefig(path, dpi=150)
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # matplotlib is slow to import: loaded only when used
     plt.close(fig)
 
 
@@ -49,9 +49,9 @@ def cosine_plot(grads: list[dict], path: Path) -> None:
 
 
 def reliability_plot(calibration: dict, path: Path) -> None:
-    import matplotlib
+    import matplotlib  # matplotlib is slow to import: loaded only when used
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # matplotlib is slow to import: loaded only when used
     panels = [("val", "validation, beta = 1"), ("test_before", "test, beta = 1"),
               ("test_after", f"test, beta = {calibration['beta']}")]
     fig, axes = plt.subplots(1, 3, figsize=(11, 3.6))
@@ -78,9 +78,9 @@ def reliability_plot(calibration: dict, path: Path) -> None:
 
 
 def error_images_plot(pictures: list[dict], path: Path) -> None:
-    import matplotlib
+    import matplotlib  # matplotlib is slow to import: loaded only when used
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # matplotlib is slow to import: loaded only when used
     cols = [("mask", "Mitsuba mask", "gray"), ("silhouette", "predicted silhouette", "gray"),
             ("error", "true error (combined)", "magma"), ("uncertainty", "view uncertainty", "viridis")]
     fig, axes = plt.subplots(len(pictures), 4, figsize=(8, 2 * len(pictures)), squeeze=False)

@@ -18,6 +18,7 @@ import tempfile
 from pathlib import Path
 
 import numpy as np
+from tqdm import tqdm
 
 from common.cli import check_writable_dir, positive_int
 from common.grid import grid_points_np, occupancy_to_mesh
@@ -63,7 +64,7 @@ def evaluate_object(model, obj_dir: Path, args) -> tuple[list[dict], dict]:
     views that are never inputs (the views after the first ``--max-views`` of the seeded order; all
     of them when the dataset has fewer) x ``--psnr-pixels`` random pixels each, seeded per object.
     """
-    import trimesh
+    import trimesh  # trimesh is slow to import: loaded only when used
 
 
     oid = obj_dir.name
@@ -189,7 +190,6 @@ def main(argv=None) -> int:
     device = resolve_or_fail(args.device)
     model.to(device)
     check_writable_dir(args.out.parent if args.out.parent != Path("") else Path("."), "--out")
-    from tqdm import tqdm
     tmp = Path(tempfile.mkdtemp(prefix=args.out.name + ".partial-", dir=args.out.parent))
     try:
         rows, saved = [], []

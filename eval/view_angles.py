@@ -85,9 +85,9 @@ def band_table(records: list[dict], step: int) -> tuple[list[str], dict[str, lis
 
 
 def plot(path: Path, labels: list[str], table: dict, step: int) -> None:
-    import matplotlib
+    import matplotlib  # matplotlib is slow to import: loaded only when used
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # matplotlib is slow to import: loaded only when used
     fig, ax = plt.subplots(figsize=(7, 4))
     x = np.arange(len(labels))
     for p, cells in table.items():

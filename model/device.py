@@ -7,14 +7,13 @@ CPU nothing is copied and no operation changes. Checkpoints are always written w
 """
 from __future__ import annotations
 
+import argparse
 import os
 import re
-from typing import TYPE_CHECKING
+
+import torch
 
 from common.cli import fail
-
-if TYPE_CHECKING:       # annotations only: torch is imported where it is used, so --help stays fast
-    import torch
 
 DEVICE_HELP = ("auto (a GPU when torch sees one, else the CPU), cpu, cuda or cuda:N; under torchrun each "
                "process takes the GPU of its LOCAL_RANK")
@@ -28,14 +27,12 @@ def device_arg(text: str) -> str:
     """argparse type: one of auto, cpu, cuda, cuda:N (checked against the machine later)."""
     if text in ("auto", "cpu", "cuda") or re.fullmatch(r"cuda:\d+", text):
         return text
-    import argparse
     raise argparse.ArgumentTypeError(f"unknown device {text!r} (auto, cpu, cuda or cuda:N)")
 
 
 def resolve_device(name: str, local_rank: int | None = None) -> torch.device:
     """The torch device for ``--device name``; ``local_rank`` (default: the ``LOCAL_RANK`` that
     torchrun sets, else 0) picks the GPU for ``auto`` and ``cuda``. Raises :class:`DeviceError`."""
-    import torch
     if local_rank is None:
         local_rank = int(os.environ.get("LOCAL_RANK", "0"))
     if name == "cpu" or (name == "auto" and not torch.cuda.is_available()):
@@ -60,7 +57,6 @@ def resolve_or_fail(name: str) -> torch.device:
 
 def describe(device: torch.device) -> str:
     """``cpu`` or e.g. ``cuda:0 (NVIDIA H100 80GB HBM3)``: what train.json and the benchmarks record."""
-    import torch
     if device.type != "cuda":
         return device.type
     return f"{device} ({torch.cuda.get_device_name(device)})"
@@ -73,12 +69,10 @@ def module_device(module: torch.nn.Module) -> torch.device:
 
 def to_device(batch: dict, device: torch.device) -> dict:
     """A batch dict with every tensor on ``device`` (the same tensors when they are there already)."""
-    import torch
     return {k: v.to(device, non_blocking=True) if isinstance(v, torch.Tensor) else v for k, v in batch.items()}
 
 
 def synchronize(device: torch.device) -> None:
     """Wait for the device's queued work (a GPU's kernels run asynchronously): before reading a timer."""
     if device.type == "cuda":
-        import torch
         torch.cuda.synchronize(device)

@@ -28,6 +28,8 @@ import numpy as np
 import torch
 import torch.distributed as dist
 import torch.nn.functional as F
+from torch.utils.tensorboard import SummaryWriter
+from tqdm import tqdm
 
 from common.cli import check_writable_dir, fail, positive_float, positive_int
 from common.hashing import sha256, stable_seed
@@ -35,9 +37,9 @@ from model.checkpoint import CheckpointError, read_checkpoint, save_checkpoint
 from model.config import PROFILES, TRAIN_2D, config_to_dict
 from model.data import grid_points, load_split, sample_batch, sample_ray_batch
 from model.device import DEVICE_HELP, describe, device_arg, resolve_or_fail, to_device
-from model.inference import iou, predict_occupancy
+from model.inference import iou, predict_occupancy, render_pixels
 from model.network import OccupancyNetwork
-from model.render2d import render_rays
+from model.render2d import psnr, render_rays
 from render.dataset import read_manifest
 
 
@@ -200,8 +202,6 @@ class Validator:
                       for o, v, pts, lab, _, _ in self.items]
             out[f"iou_k{k}"] = float(np.mean(scores))
             if self.samples:
-                from model.inference import render_pixels
-                from model.render2d import psnr
                 out[f"psnr_k{k}"] = float(np.mean([
                     psnr(render_pixels(model, o.rgb[v[:k]], o.c2w[v[:k]], o.c2w[t], pix, self.samples),
                          o.rgb[t].reshape(-1, 3)[pix] / 255.0) for o, v, _, _, t, pix in self.items]))
@@ -297,7 +297,6 @@ def main(argv=None) -> int:
                            samples=train_cfg.ray_samples if two_d else None, pixels=200) if rank == 0 else None)
     writer = None
     if rank == 0:
-        from torch.utils.tensorboard import SummaryWriter
         writer = SummaryWriter(str(args.out / "tb"))
         (args.out / "train.json").write_text(json.dumps({
             "command": "python -m model.train " + " ".join(sys.argv[1:] if argv is None else argv),
@@ -320,7 +319,6 @@ def main(argv=None) -> int:
         if rank == 0:
             save_checkpoint(path, model, **extra)
 
-    from tqdm import tqdm
     bar = tqdm(total=train_cfg.max_steps, initial=step, desc="train", unit="step", dynamic_ncols=True,
                disable=rank != 0 or args.no_progress)
     start, seen, loss_ema = time.time(), 0, None

@@ -15,6 +15,7 @@ nothing.
 from __future__ import annotations
 
 import argparse
+import csv
 import sys
 from pathlib import Path
 
@@ -26,7 +27,6 @@ from common.stats import paired_bootstrap, per_object_wins
 
 def load(run: Path) -> dict[tuple, dict]:
     """(object, init, policy, step) -> row of ``run``/episodes.csv."""
-    import csv
     path = run / "episodes.csv"
     if not path.is_file():
         fail(f"{run}: no episodes.csv (not an nbv.run folder)")

@@ -8,7 +8,10 @@ init) is shared by every policy; each policy's draws are its own; a capture is s
 """
 from __future__ import annotations
 
+import ctypes
 import json
+import multiprocessing as mp
+import signal
 from pathlib import Path
 
 import numpy as np
@@ -16,7 +19,9 @@ import torch
 
 from common.hashing import stable_seed
 from common.io import append_rows
-from model.inference import iou
+from model.checkpoint import load_model
+from model.device import resolve_device
+from model.inference import iou, render_pixels
 from model.render2d import psnr
 from nbv.fields import CachedField, ModelField
 from nbv.policies import (
@@ -31,10 +36,11 @@ from nbv.run_config import RunConfig
 from nbv.uncertainty import UncertaintyConfig
 from nbv.user_field import make_field
 from nbv.user_policy import as_policy
+from render import camera
 from render.backend import mitsuba
 from render.camera import sphere_positions
-from render.capture import Capturer
-from render.dataset import capture_config_of
+from render.capture import Capturer, linear_to_srgb8
+from render.dataset import capture_config_of, load_views
 from render.occupancy import points_inside, uniform_points
 
 CAPTURES_KEPT = 24  # one decision's candidates and the view chosen
@@ -54,8 +60,6 @@ class Episode:
         self._captures: dict[tuple, tuple] = {}  # (seed, x, y, z) -> capture, oldest first
         self.psnr_targets = []
         if psnr_views:  # 2D models: seeded dataset views (exact Mitsuba captures) and pixels
-            from common.hashing import stable_seed
-            from render.dataset import load_views
             views = load_views(obj_dir)
             rng = np.random.default_rng(stable_seed(self.object_id, "nbv-psnr"))
             R = views["rgb"].shape[1]
@@ -69,8 +73,6 @@ class Episode:
         finalists and its choice are captured once, not again."""
         key = (seed, spp, *np.asarray(position, np.float64).tolist())
         if key not in self._captures:
-            from render import camera
-            from render.capture import linear_to_srgb8
             c2w = camera.look_at(torch.as_tensor(position, dtype=torch.float64)).numpy()
             rgb = linear_to_srgb8(self.capturer.rgb(c2w, seed, spp or None))
             mask = self.capturer.geometry(c2w[None])["mask"][0]
@@ -88,7 +90,6 @@ class Episode:
         if reuse and hasattr(field_, "render_pixels_fixed"):
             pred = [field_.render_pixels_fixed(f"psnr-{i}", t, pix) for i, (t, pix, _) in enumerate(self.psnr_targets)]
         else:
-            from model.inference import render_pixels
             rgb = np.stack([v["rgb"] for v in field_.views])
             c2w = np.stack([v["c2w"] for v in field_.views])
             pred = [render_pixels(field_.model, rgb, c2w, t, pix) for t, pix, _ in self.psnr_targets]
@@ -263,7 +264,7 @@ def set_threads(n: int) -> None:
     rounding, which depends on the thread count; other policies do not notice.)"""
     torch.set_num_threads(n)
     mitsuba()
-    import drjit as dr
+    import drjit as dr  # Dr.Jit is slow to import: loaded only when used
     dr.set_thread_count(n)
 
 
@@ -271,16 +272,12 @@ def _init_worker(run: RunConfig, cfg: UncertaintyConfig, two_d: bool, threads: i
     """Pool initialiser: die with the parent, share the cores, load the model once."""
     global _WORKER
     try:  # Linux: a SIGKILLed parent takes its workers with it (PR_SET_PDEATHSIG)
-        import ctypes
-        import signal
         ctypes.CDLL("libc.so.6").prctl(1, signal.SIGTERM)
     except OSError:
         pass
     set_threads(threads)
     model = None
     if run.field_spec is None:
-        from model.checkpoint import load_model
-        from model.device import resolve_device
         model = load_model(run.checkpoint)[0].to(resolve_device(run.device))
     _WORKER = EpisodeRunner(run, cfg, two_d, model)
 
@@ -310,7 +307,6 @@ def run_tasks(todo: list[tuple], run: RunConfig, cfg: UncertaintyConfig, two_d: 
             append_rows(episodes_path, runner(task), FIELDS)
             bar.update(1)
     elif todo:
-        import multiprocessing as mp
         with mp.get_context("spawn").Pool(run.workers, _init_worker, (run, cfg, two_d, threads)) as pool:
             # tasks stay in object order, so a worker mostly keeps its Episode between tasks
             for rows in pool.imap_unordered(_run_in_worker, todo):

@@ -23,9 +23,13 @@ import os
 import shutil
 from pathlib import Path
 
+import torch
+from tqdm import tqdm
+
 from common.cli import check_writable_dir, fail, positive_int
 from common.grid import occupancy_to_mesh
 from nbv.episode import Episode, capture_at
+from nbv.fields import CachedField
 from nbv.figures import row_position
 from nbv.run_folder import load_rows, run_config, run_field_factory
 from render import camera
@@ -59,7 +63,6 @@ def export_episode(ep, init: int, rows: list[dict], dest: Path, make_field=None,
         ep: the object's ``nbv.run.Episode`` (capturer and capture cache); rows: the episode's
             episodes.csv rows, steps 1..budget; dest: the episode's folder (replaced atomically).
     """
-    import torch
 
     tmp = dest.parent / f".partial-{dest.name}"
     shutil.rmtree(tmp, ignore_errors=True)
@@ -67,7 +70,6 @@ def export_episode(ep, init: int, rows: list[dict], dest: Path, make_field=None,
     try:
         field_ = None
         if make_field is not None:
-            from nbv.fields import CachedField
             field_ = CachedField(make_field(), mesh_resolution)
             (tmp / "recon").mkdir()
         frames = []
@@ -97,8 +99,7 @@ def export_episode(ep, init: int, rows: list[dict], dest: Path, make_field=None,
 def _write_reconstruction(field_, rgb, mask, c2w, path: Path) -> None:
     """Add the view to ``field_`` (a CachedField) and write the marching-cubes mesh of its grid
     (an empty PLY when nothing is predicted occupied)."""
-    import torch
-    import trimesh
+    import trimesh  # trimesh is slow to import: loaded only when used
 
     field_.add_view(rgb, mask, c2w)
     with torch.no_grad():
@@ -171,7 +172,6 @@ def main(argv=None) -> int:
             fail(f"--data {data}: no object {oid} (in the run)")
     make_field = run_field_factory(args.results, config, args.checkpoint) if args.meshes else None
     check_writable_dir(args.out, "--out")
-    from tqdm import tqdm
 
     mesh_resolution = args.mesh_resolution or int(config.get("grid", 32))
     resolution = mesh_resolution if args.meshes else None

@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+import torch
 
 from common.grid import occupancy_to_mesh
 from common.plotting import new_axes, save_axes
@@ -52,7 +53,6 @@ def chosen_views_grid(out: Path, data: Path, make_field, rows: list[dict] | None
     grid, nbv.run's decision grid, rendered from the overview camera) with the step's recorded IoU;
     the first column shows the ground-truth mesh from the same camera.
     chosen_views.txt names the object, init, rows and columns."""
-    import torch
 
     rows = rows or load_rows(out)
     first = (rows[0]["object"], rows[0]["init"])
@@ -89,9 +89,9 @@ def chosen_views_grid(out: Path, data: Path, make_field, rows: list[dict] | None
 
 def _tile_figure(policies: list[str], steps: int, tiles: dict, gt: np.ndarray, blank: np.ndarray, first, path: Path) -> None:
     """The labelled grid of :func:`chosen_views_grid`: per policy a row of views and a row of reconstructions."""
-    import matplotlib
+    import matplotlib  # matplotlib is slow to import: loaded only when used
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # matplotlib is slow to import: loaded only when used
     fig, axes = plt.subplots(2 * len(policies), steps + 1, squeeze=False,
                              figsize=(max(1.25 * (steps + 1), 3.2), 2.6 * len(policies) + 0.3))
     for ax in axes.flat:

@@ -42,7 +42,7 @@ import numpy as np
 from common.cli import fail
 from common.stats import paired_bootstrap
 from nbv.decisions import write_json_atomic
-from nbv.scorer import FEATURES, TRANSFORMS, Design, LearnedScorer, standardise
+from nbv.scorer import FEATURES, TRANSFORMS, Design, LearnedScorer, ScorerError, load_scorer, standardise
 
 TARGETS = ("iou", "psnr", "both")
 ALPHAS = {"ridge": (0.01, 0.1, 1.0, 10.0, 100.0, 1000.0), "listwise": (0.001, 0.01, 0.1, 1.0)}
@@ -414,7 +414,6 @@ def parse_args(argv=None):
 def main(argv=None) -> int:
     args = parse_args(argv)
     if args.evaluate is not None:
-        from nbv.scorer import ScorerError, load_scorer
         try:
             scorer = load_scorer(args.evaluate)
         except ScorerError as exc:

@@ -25,6 +25,7 @@ import torch
 
 from common.protocol import RADIUS
 from nbv.fields import Field
+from nbv.scorer import candidate_features
 from nbv.uncertainty import (
     UncertaintyConfig,
     rays_from_position,
@@ -125,7 +126,6 @@ def candidate_policy(field_, acquired, rng, cfg: UncertaintyConfig, config: Cand
     scorer = config.scorer
     cands = admissible_positions(rng, with_antipodes(acquired) if config.avoid_antipodes else acquired, config.candidates)
     if scorer is not None:
-        from nbv.scorer import candidate_features
         u = scorer.score(candidate_features(field_, cands, acquired, cfg, visibility=scorer.uses_visibility,
                                             imagined=scorer.uses_imagined))
         best = int(np.argmax(u))

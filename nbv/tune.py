@@ -50,6 +50,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
+from tqdm import tqdm
 
 from common.cli import check_writable_dir, fail, positive_int, shipped_path
 from model.checkpoint import CheckpointError, load_model
@@ -59,7 +60,7 @@ from nbv.episode import Episode, acquire, first_position, measured_after_each, p
 from nbv.fields import CachedField, EnsembleField, ModelField
 from nbv.policies import admissible_positions
 from nbv.run_config import add_psnr_args
-from nbv.scorer import FEATURES
+from nbv.scorer import FEATURES, candidate_features
 from nbv.uncertainty import (
     EPISTEMIC_VARIANTS,
     PRESETS,
@@ -252,7 +253,6 @@ def tune_episode(ep, init: int, base_field, decision_field, base_cfg, grid: list
             errors = [candidate_true_error(ep, decision_field, c, base_cfg) for c in cands]
             out[-1]["true_error"] = {k: [e[k] for e in errors] for k in TRUE_ERRORS}
         if args.features:
-            from nbv.scorer import candidate_features
             out[-1]["features"] = candidate_features(decision_field, cands, np.array(acquired), base_cfg).tolist()
         if ensemble is not None:
             scores = [epistemic_view_scores(m, t, base_cfg) for m in candidate_samples(ensemble, cands, base_cfg, True)[0]]
@@ -420,7 +420,6 @@ def main(argv=None) -> int:
     check_writable_dir(args.out, "--out")
     (args.out / "episodes").mkdir(parents=True, exist_ok=True)
     grid = settings(search)
-    from tqdm import tqdm
 
     base = ModelField(model)
     field_ = CachedField(base, args.grid)

@@ -5,8 +5,10 @@ Every term can be switched off or replaced through :class:`UncertaintyConfig` fo
 """
 from __future__ import annotations
 
+import json
 import numbers
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, fields, replace
+from pathlib import Path
 
 import torch
 
@@ -233,9 +235,6 @@ def load_preset(name_or_path: str) -> UncertaintyConfig:
 
     Raises ValueError with a one-line reason.
     """
-    import json
-    from dataclasses import fields
-    from pathlib import Path
     head, _, ablation = name_or_path.rpartition(":")
     if head and ablation in ABLATIONS:
         return replace(load_preset(head), **ABLATIONS[ablation])

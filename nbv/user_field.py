@@ -8,8 +8,9 @@
   acquired capture (rgb (R, R, 3) uint8, exact mask (R, R) bool, c2w (4, 4) OpenGL camera-to-world, the
   camera at distance 0.8 looking at the origin), ``pop_view()`` forgets the latest (the oracle tries its
   candidates that way), ``reset()`` starts an episode, ``snapshot()``/``restore()`` keep the shared first
-  view's state, and ``_occupancy(points)`` maps (N, 3) float32 points in [-0.5, 0.5]^3 to (N,) occupancy
-  probabilities given the views so far; the base class keeps the views (``self.views``) and implements the
+  view's state, and ``_occupancy(points)`` maps (N, 3) float32 points to (N,) occupancy
+  probabilities given the views so far (the object lies in the cube [-0.4, 0.4]^3; the base class sets
+  the answer to 0 outside it, so only points inside matter); the base class keeps the views (``self.views``) and implements the
   rest, so a subclass that only overrides ``_occupancy`` works. ``examples/fields.py`` has one.
 
 Every policy, the uncertainty renderer, the oracle and the IoU then work on that field as they do on the

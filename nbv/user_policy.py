@@ -10,8 +10,9 @@ not be a built-in policy's name. The function is called once per decision:
         return position          # (3,) camera position, or an nbv.policies.Decision
 
 * ``field``: the reconstruction after the views acquired so far (nbv.fields.Field):
-  ``field.occupancy(points)`` maps (N, 3) float32 points in [-0.5, 0.5]^3 to (N,) occupancy
-  probabilities (on nbv.run's fast-path grid, as the built-in policies see it);
+  ``field.occupancy(points)`` maps (N, 3) float32 points to (N,) occupancy probabilities, 0 outside
+  the cube [-0.4, 0.4]^3 that holds the object (on nbv.run's fast-path grid, as the built-in
+  policies see it);
 * ``acquired``: (K, 3) float64 camera positions acquired so far, the first one shared by every policy
   of the (object, init);
 * ``rng``: a numpy Generator seeded for this (object, init, policy) episode: use it, not global

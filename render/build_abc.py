@@ -18,10 +18,12 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from importlib import metadata
 from pathlib import Path
 
+from tqdm import tqdm
+
 from common.cli import check_writable_dir, fail, positive_int, shard_arg
 from common.hashing import stable_seed
 from render.capture import CaptureConfig
-from render.dataset import ObjectSpec, build_object, config_dict, is_complete, object_checksum
+from render.dataset import ObjectSpec, build_object, config_dict, is_complete, object_checksum, with_legacy_defaults
 from render.meshes import MeshRejected, find_source_meshes, object_id_for
 
 DEFAULT_OBJECTS = 200
@@ -123,11 +125,9 @@ def main(argv=None) -> int:
     config = build_config(args)
     old = args.out / "manifest.json"
     if old.is_file():
-        from render.dataset import with_legacy_defaults
         previous = with_legacy_defaults(json.loads(old.read_text()).get("config"))
         if previous != config:
             fail(f"--out {args.out}: holds a dataset built with other settings ({_diff(previous, config)}); use a new folder")
-    from tqdm import tqdm
 
     shard_i, shard_n = args.shard
     mine = [s for k, s in enumerate(specs) if k % shard_n == shard_i]

@@ -16,6 +16,8 @@ Mask, depth and normals come from one ray per pixel through the pixel centre int
 """
 from __future__ import annotations
 
+import os
+import tempfile
 from dataclasses import dataclass
 
 import numpy as np
@@ -103,7 +105,7 @@ class Capturer:
     def _direct(self, seed: int, spp: int) -> np.ndarray:
         """The ``direct`` integrator (module doc): (R, R, 3) float32 linear RGB of the current sensor."""
         mi, cfg = self.mi, self.cfg
-        import drjit as dr
+        import drjit as dr  # Dr.Jit is slow to import: loaded only when used
         R = cfg.resolution
         sensor = self.scene.sensors()[0]
         n = R * R * spp
@@ -148,7 +150,7 @@ class Capturer:
     def cast(self, o: np.ndarray, d: np.ndarray, z_per_t: np.ndarray, shape: tuple) -> dict[str, np.ndarray]:
         mi = self.mi
         ray = mi.Ray3f(mi.Point3f(*o.T.astype(np.float32)), mi.Vector3f(*d.T.astype(np.float32)))
-        import drjit as dr
+        import drjit as dr  # Dr.Jit is slow to import: loaded only when used
         si = self.scene.ray_intersect(ray, mi.RayFlags.Minimal, False)  # t, position, geometric normal
         valid = si.is_valid()
         dr.eval(valid, si.t, si.n)                               # one intersection kernel, not one per output
@@ -163,8 +165,6 @@ class Capturer:
 def mesh_image(mesh, cfg: CaptureConfig, c2w: np.ndarray, seed: int = 0) -> np.ndarray:
     """(R, R, 3) uint8 sRGB capture of a ``trimesh.Trimesh`` (e.g. a reconstruction's marching-cubes
     mesh) under the dataset's material and light, for figures."""
-    import os
-    import tempfile
     with tempfile.TemporaryDirectory() as tmp:
         ply = os.path.join(tmp, "mesh.ply")
         mesh.export(ply)

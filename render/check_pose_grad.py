@@ -6,6 +6,7 @@ three poses (the table behind the test in tests/test_pose_grad.py).
 from __future__ import annotations
 
 import argparse
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -23,7 +24,6 @@ def main(argv=None) -> int:
     p.add_argument("--scale", type=float, default=0.6, help="shrink so the object stays inside the view")
     p.add_argument("--resolution", type=int, default=48)
     args = p.parse_args(argv)
-    import tempfile
 
     if not Path(args.mesh).is_file():
         fail(f"--mesh {args.mesh}: file not found")

@@ -75,7 +75,7 @@ def _is_solid(mesh: trimesh.Trimesh) -> bool:
 
 
 def _to_meshlab(mesh: trimesh.Trimesh):
-    import pymeshlab
+    import pymeshlab  # pymeshlab is slow to import: loaded only when used
     ms = pymeshlab.MeshSet()
     ms.add_mesh(pymeshlab.Mesh(vertex_matrix=np.asarray(mesh.vertices, np.float64),
                                face_matrix=np.asarray(mesh.faces, np.int32)))
@@ -106,7 +106,7 @@ def _clean(mesh: trimesh.Trimesh) -> trimesh.Trimesh:
 
 def _remesh(mesh: trimesh.Trimesh, cell_fraction: float = 0.006) -> trimesh.Trimesh:
     """Fallback: uniform resampling of an offset surface (marching cubes), watertight by design."""
-    import pymeshlab
+    import pymeshlab  # pymeshlab is slow to import: loaded only when used
     ms = _to_meshlab(mesh)
     ms.generate_resampled_uniform_mesh(cellsize=pymeshlab.PercentageValue(cell_fraction * 100),
                                        offset=pymeshlab.PercentageValue(0.3), mergeclosevert=True,

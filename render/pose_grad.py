@@ -57,7 +57,7 @@ def _isotropic_copy(mesh_ply: str, folder: str) -> str:
     CAD booleans produce; well-shaped triangles avoid that. The geometry is unchanged to ~1e-3.
     Only positions and faces are written (Mitsuba warns about pymeshlab's per-vertex quality).
     """
-    import pymeshlab
+    import pymeshlab  # pymeshlab is slow to import: loaded only when used
     ms = pymeshlab.MeshSet()
     ms.load_new_mesh(mesh_ply)
     ms.meshing_isotropic_explicit_remeshing(iterations=3, targetlen=pymeshlab.PercentageValue(1.5), featuredeg=30)
@@ -78,7 +78,7 @@ class PoseRenderer:
 
     def __init__(self, mesh_ply: str, position_ref, resolution: int = 64, mode: str = "silhouette"):
         self.mi = mi = mitsuba()
-        import drjit as dr
+        import drjit as dr  # Dr.Jit is slow to import: loaded only when used
         self.dr = dr
         self.p_ref = np.asarray(position_ref, dtype=np.float64)
         self.c2w_ref = camera.look_at(torch.as_tensor(self.p_ref)).numpy()
@@ -173,7 +173,7 @@ def mse_to(target: np.ndarray) -> Callable:
     """Loss factory: mean squared difference to a fixed (R, R, 3) target image."""
     def loss(img):
         mi = mitsuba()
-        import drjit as dr
+        import drjit as dr  # Dr.Jit is slow to import: loaded only when used
         return dr.mean(dr.square(img - mi.TensorXf(np.ascontiguousarray(target, dtype=np.float32))), axis=None)
     return loss
 
@@ -182,7 +182,7 @@ def weighted_sum(weights: np.ndarray) -> Callable:
     """Loss factory: sum over pixels of image * weights (R, R), normalised by pixel count."""
     def loss(img):
         mi = mitsuba()
-        import drjit as dr
+        import drjit as dr  # Dr.Jit is slow to import: loaded only when used
         w = np.repeat(np.asarray(weights, np.float32)[..., None], 3, -1)
         return dr.mean(img * mi.TensorXf(np.ascontiguousarray(w)), axis=None)
     return loss
