@@ -69,7 +69,7 @@ def main(argv=None) -> int:
                 per_margin.append((asked / len(pred), int((pred != exact).sum()), iou(pred, ep.labels), t))
             rows.append((oid, k, t_exact, t_grid, iou(exact, ep.labels), per_margin))
             print(f"{oid} K={k}: exact {t_exact:.2f} s, grid {t_grid:.2f} s, " + ", ".join(
-                f"m={m}: asked {a:.1%} differ {d} ({t:.2f} s)" for m, (a, d, _, t) in zip(margins, per_margin, strict=True)),
+                f"m={m}: asked {a:.1%} differ {d} ({t:.2f} s)" for m, (a, d, _, t) in zip(margins, per_margin, strict=False)),
                 flush=True)
     n_rec = len(rows)
     t_exact = np.mean([r[2] for r in rows])

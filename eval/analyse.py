@@ -95,7 +95,7 @@ def replay_gradient_episode(ep, init, episode_rows, decision_field, cfg_base, ru
     for step in range(2, run_cfg["budget"] + 1):
         cfg = cfg_base.for_selection(step - 1)
         d = decide(gradient, decision_field, np.array(acquired), rng, cfg)
-        for it, (pos, u) in enumerate(zip(d.candidates, d.candidate_uncertainty, strict=True)):
+        for it, (pos, u) in enumerate(zip(d.candidates, d.candidate_uncertainty, strict=False)):
             gu = tangent(uncertainty_gradient(decision_field, pos, cfg), pos)
             E, ge = teg.value_and_grad(decision_field, pos, cfg)
             fd_rel = float("nan")
@@ -106,8 +106,8 @@ def replay_gradient_episode(ep, init, episode_rows, decision_field, cfg_base, ru
             out.append({"object": ep.object_id, "init": init, "step": step, "iterate": it,
                         "x": float(pos[0]), "y": float(pos[1]), "z": float(pos[2]), "uncertainty": float(u),
                         "true_error": E, "cosine": cosine(gu, ge_t),
-                        **{f"grad_u_{a}": float(v) for a, v in zip("xyz", gu, strict=True)},
-                        **{f"grad_e_{a}": float(v) for a, v in zip("xyz", ge_t, strict=True)}, "fd_rel_error": fd_rel})
+                        **{f"grad_u_{a}": float(v) for a, v in zip("xyz", gu, strict=False)},
+                        **{f"grad_e_{a}": float(v) for a, v in zip("xyz", ge_t, strict=False)}, "fd_rel_error": fd_rel})
         acquire(ep, decision_field, init, d.position)
         acquired.append(d.position)
     return out

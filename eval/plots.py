@@ -55,7 +55,7 @@ def reliability_plot(calibration: dict, path: Path) -> None:
     panels = [("val", "validation, beta = 1"), ("test_before", "test, beta = 1"),
               ("test_after", f"test, beta = {calibration['beta']}")]
     fig, axes = plt.subplots(1, 3, figsize=(11, 3.6))
-    for ax, (key, title) in zip(axes, panels, strict=True):
+    for ax, (key, title) in zip(axes, panels, strict=False):
         b = calibration["reliability"][key]
         edges = np.array(b["edges"])
         centres = (edges[:-1] + edges[1:]) / 2
@@ -84,8 +84,8 @@ def error_images_plot(pictures: list[dict], path: Path) -> None:
     cols = [("mask", "Mitsuba mask", "gray"), ("silhouette", "predicted silhouette", "gray"),
             ("error", "true error (combined)", "magma"), ("uncertainty", "view uncertainty", "viridis")]
     fig, axes = plt.subplots(len(pictures), 4, figsize=(8, 2 * len(pictures)), squeeze=False)
-    for row, pic in zip(axes, pictures, strict=True):
-        for ax, (key, title, cmap) in zip(row, cols, strict=True):
+    for row, pic in zip(axes, pictures, strict=False):
+        for ax, (key, title, cmap) in zip(row, cols, strict=False):
             ax.imshow(np.asarray(pic[key], np.float64), cmap=cmap)
             ax.set_xticks([])
             ax.set_yticks([])

@@ -73,7 +73,7 @@ def summarise(records: list[dict]) -> list[dict]:
 
 def band_table(records: list[dict], step: int) -> tuple[list[str], dict[str, list[tuple[int, float]]]]:
     """Per policy, (n, mean gain) in each 20-degree band of the angle to the nearest acquired view."""
-    labels = [f"{lo}-{hi}" for lo, hi in zip(BANDS[:-1], BANDS[1:], strict=True)]
+    labels = [f"{lo}-{hi}" for lo, hi in zip(BANDS[:-1], BANDS[1:], strict=False)]
     table = {}
     for p in sorted({r["policy"] for r in records if r["step"] == step}):
         a = np.array([r["angle_acquired"] for r in records if r["step"] == step and r["policy"] == p])

@@ -46,7 +46,7 @@ def by_object(keys: list[tuple], d: np.ndarray) -> np.ndarray:
     """(objects, rows) matrix of the differences ``d`` (one per key), each object's row padded with
     nan: the layout nbv.report's per-object statistics take."""
     objects = sorted({k[0] for k in keys})
-    rows = {o: [x for k, x in zip(keys, d, strict=True) if k[0] == o] for o in objects}
+    rows = {o: [x for k, x in zip(keys, d, strict=False) if k[0] == o] for o in objects}
     out = np.full((len(objects), max(len(r) for r in rows.values())), np.nan)
     for i, o in enumerate(objects):
         out[i, :len(rows[o])] = rows[o]

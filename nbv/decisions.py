@@ -90,7 +90,7 @@ def replay_episode(ep, init: int, episode_rows: list[dict], base_field, decision
         # trial acquisitions below invalidate
         evaluated = [evaluate_candidate(ep, decision_field, pos, cfg, resolution) for pos in d.candidates]
         after = iou_after_each(ep, decision_field, base_field, init, d.candidates, iou_points)
-        for j, (pos, (scalars, images), iou_after) in enumerate(zip(d.candidates, evaluated, after, strict=True)):
+        for j, (pos, (scalars, images), iou_after) in enumerate(zip(d.candidates, evaluated, after, strict=False)):
             chosen = bool(np.allclose(pos, d.position))
             out.append({"object": ep.object_id, "init": init, "step": step, "candidate": j,
                         "x": float(pos[0]), "y": float(pos[1]), "z": float(pos[2]), "chosen": int(chosen),

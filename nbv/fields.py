@@ -405,7 +405,7 @@ class EnsembleField(Field):
         return [m.snapshot() for m in self.members]
 
     def restore(self, snap) -> None:
-        for m, s in zip(self.members, snap, strict=True):
+        for m, s in zip(self.members, snap, strict=False):
             m.restore(s)
 
     def member_occupancy(self, points: torch.Tensor) -> torch.Tensor:

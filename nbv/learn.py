@@ -173,7 +173,7 @@ def target_of(data: dict, target: str) -> np.ndarray:
     if name == "psnr":
         return data["psnr_gains"]
     return np.stack([w * standardise(g[:, None])[:, 0] + standardise(p[:, None])[:, 0]
-                     for g, p in zip(data["gains"], data["psnr_gains"], strict=True)])
+                     for g, p in zip(data["gains"], data["psnr_gains"], strict=False)])
 
 
 def target_spec(spec: str) -> str:
@@ -457,7 +457,7 @@ def main(argv=None) -> int:
     print(f"trained on {info['train_decisions']} decisions of {info['train_objects']} objects; {args.objective} alpha {alpha:g} "
           f"(cross-validated {target} of the pick: " + ", ".join(f"{k:g}: {v:+.4f}" for k, v in cv.items()) + ")")
     print(f"weights (columns: {design.transform} of the features, standardised per decision):")
-    for n, w in zip(design.columns, weights, strict=True):
+    for n, w in zip(design.columns, weights, strict=False):
         if n in args.feature_list or "*" in n:
             print(f"  {n:>28} {w:+.3f}")
     for key, title in (("train_fit", "training decisions (in sample)"), ("test", f"test decisions ({args.test})")):

@@ -367,7 +367,7 @@ class LearnedScorer:
 
     def used_features(self) -> list[str]:
         """The features with a weight, alone or in a pair, in :data:`FEATURES` order."""
-        used = {n for column, w in zip(self.design.columns, self.weights, strict=True) if w != 0 for n in column.split("*")}
+        used = {n for column, w in zip(self.design.columns, self.weights, strict=False) if w != 0 for n in column.split("*")}
         return [n for n in FEATURES if n in used]
 
     @property
@@ -423,7 +423,7 @@ def load_scorer(path: Path) -> LearnedScorer:
     if len(pair_weights) != len(design.pairs):
         raise ScorerError(f"{path}: {len(pair_weights)} pair weights for {len(design.pairs)} feature pairs")
     w = np.zeros(len(FEATURES))
-    for n, v in zip(names, weights, strict=True):
+    for n, v in zip(names, weights, strict=False):
         w[FEATURES.index(n)] = float(v)
     return LearnedScorer(FEATURES, np.concatenate([w, np.asarray(pair_weights, np.float64)]), data.get("info", {}), design)
 

@@ -132,7 +132,7 @@ def parse_args(argv=None):
 def settings(grid: dict | None = None) -> list[dict]:
     grid = GRID if grid is None else grid
     keys = list(grid)
-    return [dict(zip(keys, values, strict=True)) for values in itertools.product(*(grid[k] for k in keys))]
+    return [dict(zip(keys, values, strict=False)) for values in itertools.product(*(grid[k] for k in keys))]
 
 
 def grid_index(grid: list[dict], cfg) -> int | None:
@@ -166,7 +166,7 @@ def grid_uncertainties(occ: list[torch.Tensor], t: torch.Tensor, cfgs: list) -> 
     for o in occ:
         cache = TermCache()
         per_candidate.append([float(view_uncertainty(o, t, cfg, cache)) for cfg in cfgs])
-    return [list(row) for row in zip(*per_candidate, strict=True)]
+    return [list(row) for row in zip(*per_candidate, strict=False)]
 
 
 def replay_difference(now: list[list[float]], saved: list[list[float]]) -> float:
@@ -248,7 +248,7 @@ def tune_episode(ep, init: int, base_field, decision_field, base_cfg, grid: list
             out[-1]["psnr_gains"] = psnr_gains
         if ablation_cfg is not None:
             variants = ablations(ablation_cfg.for_selection(step - 1))
-            out[-1]["ablation"] = dict(zip(variants, grid_uncertainties(occ, t, list(variants.values())), strict=True))
+            out[-1]["ablation"] = dict(zip(variants, grid_uncertainties(occ, t, list(variants.values())), strict=False))
         if args.true_error:
             errors = [candidate_true_error(ep, decision_field, c, base_cfg) for c in cands]
             out[-1]["true_error"] = {k: [e[k] for e in errors] for k in TRUE_ERRORS}

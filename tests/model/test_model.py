@@ -1,5 +1,6 @@
 """Occupancy network: shapes, permutation invariance, overfitting, checkpoints, training CLI."""
 import csv
+import itertools
 import json
 import os
 import shutil
@@ -298,7 +299,7 @@ def test_learning_rate_decay_window():
     lrs = [learning_rate(cfg, s) for s in range(0, 260)]
     assert lrs[0] == lrs[100] == 1e-3 and lrs[200] == lrs[259] == pytest.approx(5e-5)
     assert lrs[150] == pytest.approx(1e-3 * (0.05 + 0.95 * 0.5))        # half way down the cosine
-    assert all(a >= b for a, b in zip(lrs, lrs[1:], strict=True))
+    assert all(a >= b for a, b in itertools.pairwise(lrs))
     assert learning_rate(TrainConfig(lr=1e-3), 10 ** 6) == 1e-3         # no window: constant
 
 
