@@ -21,14 +21,15 @@ import numpy as np
 import torch
 
 from benchmarks.inputs import model_and_objects
-from common.cli import peak_memory_mib, shipped_path
+from common.cli import command, peak_memory_mib, shipped_path
 from common.hashing import stable_seed
 from nbv.fields import CachedField, ModelField
 from nbv.policies import candidate_policy
 from nbv.uncertainty import PRESETS
-from render.dataset import load_views
+from render.dataset import load_views, object_dir
 
 
+@command
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="python -m benchmarks.decision")
     p.add_argument("--data", type=Path, default=Path("data/abc"))
@@ -45,7 +46,7 @@ def main(argv=None) -> int:
     rows = []
     for e in range(args.episodes):
         oid = ids[e % len(ids)]
-        views = load_views(args.data / "objects" / oid)
+        views = load_views(object_dir(args.data, oid))
         base = ModelField(model)
         fast_field = CachedField(base, args.grid)
         for k in range(1, args.budget):

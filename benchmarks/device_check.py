@@ -48,6 +48,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from common.cli import command
 from model.checkpoint import load_model
 from model.data import grid_points, load_split
 from model.device import describe, resolve_device
@@ -224,6 +225,7 @@ def run(device_name: str, out: Path) -> int:
     return 1 if failed else 0
 
 
+@command
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="python benchmarks/device_check.py", description=__doc__.splitlines()[0])
     sub = p.add_subparsers(dest="mode", required=True)

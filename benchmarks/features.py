@@ -17,16 +17,17 @@ import numpy as np
 import torch
 
 from benchmarks.inputs import model_and_objects
-from common.cli import peak_memory_mib, shipped_path
+from common.cli import command, peak_memory_mib, shipped_path
 from common.hashing import stable_seed
 from nbv.fields import CachedField, ModelField
 from nbv.imagined import supports_imagined
 from nbv.policies import admissible_positions
 from nbv.scorer import FEATURES, IMAGINED, VISIBILITY_FEATURES, candidate_features
 from nbv.uncertainty import PRESETS
-from render.dataset import load_views
+from render.dataset import load_views, object_dir
 
 
+@command
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="python -m benchmarks.features", description=__doc__.splitlines()[0])
     p.add_argument("--data", type=Path, default=Path("data/abc"))
@@ -46,7 +47,7 @@ def main(argv=None) -> int:
     rows = []
     for e in range(args.episodes):
         oid = ids[e % len(ids)]
-        views = load_views(args.data / "objects" / oid)
+        views = load_views(object_dir(args.data, oid))
         field_ = CachedField(ModelField(model), args.grid)
         can_imagine = supports_imagined(field_)
         for k in range(1, args.budget):

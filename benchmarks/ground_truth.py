@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from common.cli import peak_memory_mib
+from common.cli import command, peak_memory_mib
 from common.hashing import stable_seed
 from render import camera
 from render.capture import CaptureConfig, Capturer
@@ -41,6 +41,7 @@ def median_seconds(fn, repeats: int) -> float:
     return float(np.median(times))
 
 
+@command
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="python -m benchmarks.ground_truth")
     p.add_argument("--objects", type=int, default=4)

@@ -23,13 +23,14 @@ import numpy as np
 import torch
 
 from benchmarks.inputs import model_and_objects
-from common.cli import margin_list, peak_memory_mib, shipped_path
+from common.cli import command, margin_list, peak_memory_mib, shipped_path
 from model.inference import iou
 from nbv.episode import Episode
 from nbv.fields import CachedField, ModelField
-from render.dataset import load_views
+from render.dataset import load_views, object_dir
 
 
+@command
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="python -m benchmarks.iou", description=__doc__.splitlines()[0])
     p.add_argument("--data", type=Path, default=Path("data/abc"))
@@ -47,8 +48,8 @@ def main(argv=None) -> int:
     rows = []  # (object, K, exact s, grid s, exact IoU, [(asked, differing, IoU, s) per margin])
     for e in range(args.episodes):
         oid = ids[e % len(ids)]
-        ep = Episode(args.data / "objects" / oid, args.points)
-        views = load_views(args.data / "objects" / oid)
+        ep = Episode(object_dir(args.data, oid), args.points)
+        views = load_views(object_dir(args.data, oid))
         base = ModelField(model)
         cached = CachedField(base, args.grid)
         for k in range(1, args.budget + 1):

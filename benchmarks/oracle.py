@@ -34,6 +34,7 @@ from tqdm import tqdm
 
 from benchmarks.inputs import model_and_objects
 from common.cli import (
+    command,
     margin_list,
     nonnegative_int_list,
     peak_memory_mib,
@@ -56,6 +57,7 @@ from nbv.fields import CachedField, ModelField
 from nbv.policies import CANDIDATES, OracleConfig, OracleHooks, admissible_positions, oracle_policy
 from nbv.run_config import RunConfig
 from render.camera import sphere_positions
+from render.dataset import object_dir
 
 
 def spin_table(args, captures: int = 12, points: int = 5000) -> int:
@@ -67,7 +69,7 @@ def spin_table(args, captures: int = 12, points: int = 5000) -> int:
     threads = torch.get_num_threads()
     set_threads(threads)
     model, ids = model_and_objects(args.checkpoint, args.data)
-    ep = Episode(args.data / "objects" / ids[0], points)
+    ep = Episode(object_dir(args.data, ids[0]), points)
     field = ModelField(model)
     field.add_view(*capture_at(ep, 0, sphere_positions(1, 0)[0]))
 
@@ -95,6 +97,7 @@ def spin_table(args, captures: int = 12, points: int = 5000) -> int:
     return 0
 
 
+@command
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="python -m benchmarks.oracle", description=__doc__.splitlines()[0])
     p.add_argument("--data", type=Path, default=Path("data/abc"))
@@ -124,7 +127,7 @@ def main(argv=None) -> int:
     bar = tqdm(total=args.episodes * (args.budget - 1), desc="decisions", unit="dec", dynamic_ncols=True)
     for e in range(args.episodes):
         oid, init = ids[e % len(ids)], e // len(ids)
-        ep = Episode(args.data / "objects" / oid, P)
+        ep = Episode(object_dir(args.data, oid), P)
         base = ModelField(model)
         field = CachedField(base, defaults.grid, band_resolution=args.band_grid or defaults.band_grid)  # nbv.run's
         acquired = [first_position(oid, init, 0)]

@@ -23,15 +23,16 @@ import numpy as np
 import torch
 
 from benchmarks.inputs import model_and_objects
-from common.cli import fail, peak_memory_mib, positive_int_list, shipped_path
+from common.cli import command, fail, peak_memory_mib, positive_int_list, shipped_path
 from common.hashing import stable_seed
 from nbv.episode import Episode
 from nbv.fields import ModelField
 from nbv.run_config import add_psnr_args
 from render.camera import sphere_positions
-from render.dataset import load_views
+from render.dataset import load_views, object_dir
 
 
+@command
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="python -m benchmarks.psnr", description=__doc__.splitlines()[0])
     p.add_argument("--data", type=Path, default=Path("data/abc"))
@@ -51,8 +52,8 @@ def main(argv=None) -> int:
     rows = []  # (K, reuse s per candidate, direct s per candidate, max |dPSNR|)
     for e in range(args.episodes):
         oid = ids[e % len(ids)]
-        ep = Episode(args.data / "objects" / oid, 1000, args.psnr_views, args.psnr_pixels)
-        views = load_views(args.data / "objects" / oid)
+        ep = Episode(object_dir(args.data, oid), 1000, args.psnr_views, args.psnr_pixels)
+        views = load_views(object_dir(args.data, oid))
         rng = np.random.default_rng(stable_seed(oid, "bench-psnr"))
         for k in ks:
             field_ = ModelField(model)

@@ -14,6 +14,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from common.cli import command
 from nbv.leaderboard import build
 
 TABLES = (("3d", "iou", "Shipped 3D checkpoint (`checkpoints/cpu3d.pt`), IoU"),
@@ -30,6 +31,7 @@ def tables() -> list[str]:
     return parts
 
 
+@command
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="python -m benchmarks.report", description=__doc__.splitlines()[0])
     p.add_argument("--check", type=Path, help="exit 1 unless this file holds the tables verbatim")

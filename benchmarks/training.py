@@ -19,7 +19,7 @@ from functools import partial
 
 import torch
 
-from common.cli import fail, peak_memory_mib, positive_int_list
+from common.cli import command, fail, peak_memory_mib, positive_int_list
 from model.config import PROFILES, TRAIN_2D
 from model.device import describe, device_arg, resolve_or_fail, synchronize
 from model.network import OccupancyNetwork
@@ -28,6 +28,7 @@ from nbv.fields import ModelField
 from render import camera
 
 
+@command
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="python -m benchmarks.training")
     p.add_argument("--profiles", default="cpu,paper")

@@ -22,7 +22,7 @@ import os
 import subprocess
 import sys
 
-from common.cli import DEFAULT_MALLOC_ENV, PROJECT_DIR, fail, positive_int
+from common.cli import DEFAULT_MALLOC_ENV, PROJECT_DIR, command, fail, positive_int
 
 CHILD = """
 import json, resource, sys, time
@@ -67,6 +67,7 @@ def measure(mode: str, glibc_defaults: bool, candidates: int, settings: int, thr
     return json.loads(proc.stdout.strip().splitlines()[-1])
 
 
+@command
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="python -m benchmarks.tune", description=__doc__.splitlines()[0])
     p.add_argument("--candidates", type=positive_int, default=20)

@@ -3,10 +3,16 @@ from __future__ import annotations
 
 import argparse
 import ctypes
+import functools
 import os
 import resource
 import sys
 from pathlib import Path
+
+from tqdm import tqdm
+
+from common.files import FileError
+from common.lock import claim_folder, release_all
 
 PROJECT_DIR = Path(__file__).resolve().parents[1]
 """The project's folder (where ``checkpoints/`` ships)."""
@@ -57,6 +63,32 @@ def fail(message: str, code: int = 2):
     """Print ``error: message`` (one line, no traceback) and exit."""
     print(f"error: {message}", file=sys.stderr)
     raise SystemExit(code)
+
+
+def _close_progress_bars() -> None:
+    """End the progress bars still open (an error raised inside a loop), so the error gets a line of its own."""
+    for bar in list(getattr(tqdm, "_instances", ())):   # (tqdm's registry of open bars)
+        bar.close()
+
+
+def command(main):
+    """Decorate a command line's ``main(argv)``: a ``FileError`` (a file that names itself, a folder in
+    use) or an OS error (a full disk) ends it with one line, never a traceback; the folders it claimed
+    (:func:`claim_output_folder`) are released when it returns, however it returns."""
+    @functools.wraps(main)
+    def run(argv=None):
+        try:
+            return main(argv)
+        except FileError as exc:
+            _close_progress_bars()
+            fail(str(exc))
+        except OSError as exc:
+            _close_progress_bars()
+            where = f"{exc.filename}: " if exc.filename else ""
+            fail(f"{where}{exc.strerror or exc}")
+        finally:
+            release_all()
+    return run
 
 
 def _int_at_least(text: str, low: int) -> int:
@@ -136,6 +168,14 @@ def check_writable_dir(path: Path, flag: str) -> None:
         fail(f"{flag} {path}: not a folder")
     if not os.access(path, os.W_OK | os.X_OK):
         fail(f"{flag} {path}: folder is not writable")
+
+
+def claim_output_folder(path: Path, flag: str = "--out", part: str | None = None) -> None:
+    """Create the output folder ``path`` (one-line errors as :func:`check_writable_dir`) and hold it as its
+    only writer (of ``part`` of it, e.g. one shard) until the command returns (:mod:`common.lock`): a second
+    process is refused."""
+    check_writable_dir(path, flag)
+    claim_folder(path, flag, part)
 
 
 def peak_memory_mib() -> float:

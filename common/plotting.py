@@ -1,7 +1,10 @@
 """Matplotlib axes on the non-interactive backend, labelled and saved the same way everywhere."""
 from __future__ import annotations
 
+import os
 from pathlib import Path
+
+from common.files import writing
 
 
 def new_axes(size=(5, 3.4)):
@@ -21,5 +24,17 @@ def save_axes(fig, ax, xlabel: str, ylabel: str, xticks: list[int], path: Path) 
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7)
     fig.tight_layout()
-    fig.savefig(path, dpi=150)
+    save_figure(fig, path, dpi=150)
     plt.close(fig)
+
+
+def save_figure(fig, path: Path, dpi: int) -> None:
+    """Save ``fig`` to ``path`` (its format from the suffix) whole or not at all: a temporary file, then a rename."""
+    path = Path(path)
+    tmp = path.with_name(path.name + ".tmp")
+    try:
+        with writing(path):
+            fig.savefig(tmp, dpi=dpi, format=path.suffix.lstrip(".") or "png")
+            os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)

@@ -25,21 +25,22 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from common.cli import fail, positive_int
-from common.io import write_rows_atomic
+from common.cli import claim_output_folder, command, fail, positive_int
+from common.faults import fault_point
+from common.io import write_json_atomic, write_rows_atomic
 from common.stats import too_few_note
 from eval.calibration import calibration_study
 from eval.error_gradients import TrueErrorGradient, cosine, tangent, uncertainty_gradient
 from eval.plots import analysis_plots
 from model.cli import open_checkpoint_and_split
 from model.device import device_arg, resolve_or_fail
-from nbv.decisions import CANDIDATE_FIELDS, replay_episode, summarise_decisions, write_json_atomic
+from nbv.decisions import CANDIDATE_FIELDS, replay_episode, summarise_decisions
 from nbv.episode import Episode, acquire, first_position, policy_rng
 from nbv.fields import CachedField, ModelField
 from nbv.policies import GradientConfig, PolicySettings, builtin_policy, decide
 from nbv.run_folder import read_episodes
 from nbv.uncertainty import load_preset
-from render.dataset import object_ids
+from render.dataset import object_dir, object_ids
 
 GRADIENT_FIELDS = ["object", "init", "step", "iterate", "x", "y", "z", "uncertainty", "true_error",
                    "cosine", "grad_u_x", "grad_u_y", "grad_u_z", "grad_e_x", "grad_e_y", "grad_e_z",
@@ -131,6 +132,7 @@ def run_replays(kind: str, episodes, folder: Path, make_rows) -> list[dict]:
                 pass  # never written whole (atomic rename): recompute
         new = make_rows(oid, init, ep_rows)
         write_json_atomic(path, new)
+        fault_point("item")
         rows += new
     return rows
 
@@ -139,6 +141,7 @@ def write_csv(path: Path, rows: list[dict], fields: list[str]) -> None:
     write_rows_atomic(path, [{k: r.get(k) for k in fields} for r in rows], fields)
 
 
+@command
 def main(argv=None) -> int:
     args = parse_args(argv)
     run_cfg, rows = read_run(args.results)
@@ -155,6 +158,7 @@ def main(argv=None) -> int:
         cfg = load_preset(run_cfg["preset"])
     except ValueError as exc:
         fail(str(exc))
+    claim_output_folder(args.results, "RESULTS")   # the run's folder: not while nbv.run writes it
     out = args.results / "analysis"
     (out / "episodes").mkdir(parents=True, exist_ok=True)
     base = ModelField(model)
@@ -164,7 +168,7 @@ def main(argv=None) -> int:
     def episode(oid):
         if oid not in cache:
             cache.clear()
-            cache[oid] = Episode(data / "objects" / oid, args.iou_points)
+            cache[oid] = Episode(object_dir(data, oid), args.iou_points)
         return cache[oid]
 
     pictures = []
@@ -188,7 +192,7 @@ def main(argv=None) -> int:
     def gradient_rows(oid, init, ep_rows):
         if oid not in tegs:
             tegs.clear()
-            tegs[oid] = TrueErrorGradient(str(data / "objects" / oid / "mesh.ply"), cfg.resolution)
+            tegs[oid] = TrueErrorGradient(str(object_dir(data, oid) / "mesh.ply"), cfg.resolution)
         return replay_gradient_episode(episode(oid), init, ep_rows, decision_field, cfg, run_cfg, tegs[oid])
 
     grads = run_replays("gradient", grad_eps, out / "episodes", gradient_rows) if grad_eps else []

@@ -12,15 +12,13 @@ o_beta in the bin (the paper's choice over ECE because bins are very unevenly fi
 """
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 from tqdm import tqdm
 
 from eval.views import view_order
 from model.inference import predict_occupancy
 from render.capture import Capturer
-from render.dataset import load_views
+from render.dataset import load_views, object_dir
 from render.occupancy import points_inside, uniform_points
 
 BETAS = tuple(round(0.5 + 0.1 * i, 1) for i in range(10))   # 0.5 .. 1.4, the paper's table
@@ -66,7 +64,7 @@ def collect(model, data_root, object_ids: list[str], points: int, max_views: int
 
     probs, labels = [], []
     for oid in tqdm(object_ids, desc="calibration", unit="obj", disable=not progress, leave=False):
-        d = Path(data_root) / "objects" / oid
+        d = object_dir(data_root, oid)
         views = load_views(d)
         pts = uniform_points(oid, points)
         lab = points_inside(Capturer(str(d / "mesh.ply")).scene, pts)

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from common.plotting import new_axes, save_axes
+from common.plotting import new_axes, save_axes, save_figure
 
 
 def spearman_plot(summary: dict, path: Path) -> None:
@@ -34,7 +34,7 @@ def ause_plot(decisions: list[dict], path: Path) -> None:
     ax.legend(fontsize=7)
     ax.grid(alpha=0.3)
     fig.tight_layout()
-    fig.savefig(path, dpi=150)
+    save_figure(fig, path, dpi=150)
     import matplotlib.pyplot as plt  # matplotlib is slow to import: loaded only when used
     plt.close(fig)
 
@@ -73,7 +73,7 @@ def reliability_plot(calibration: dict, path: Path) -> None:
         ax.set_ylabel("share occupied")
         ax.legend(fontsize=6, loc="upper left")
     fig.tight_layout()
-    fig.savefig(path, dpi=130)
+    save_figure(fig, path, dpi=130)
     plt.close(fig)
 
 
@@ -92,7 +92,7 @@ def error_images_plot(pictures: list[dict], path: Path) -> None:
             ax.set_title(title if row is axes[0] else "", fontsize=8)
         row[0].set_ylabel(f"{pic['object']} i{pic['init']} s{pic['step']}", fontsize=7)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     plt.close(fig)
 
 

@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from common.cli import check_writable_dir, positive_int
+from common.cli import check_writable_dir, command, positive_int
 from common.grid import grid_points_np, occupancy_to_mesh
 from common.plotting import new_axes, save_axes
 from eval.metrics import surface_distances
@@ -32,7 +32,7 @@ from model.render2d import psnr
 from model.visual_hull import visual_hull
 from render import camera
 from render.capture import CaptureConfig, Capturer, linear_to_srgb8, mesh_image
-from render.dataset import load_views
+from render.dataset import load_views, object_dir
 from render.imageio import write_png
 from render.occupancy import points_inside, uniform_points
 
@@ -184,6 +184,7 @@ def render_grid(model, obj_dirs: list[Path], args, path: Path) -> None:
     write_png(path, np.concatenate(rows, 0))
 
 
+@command
 def main(argv=None) -> int:
     args = parse_args(argv)
     model, state, ids, manifest = open_checkpoint_and_split(args.checkpoint, args.data, args.split, args.objects)
@@ -194,15 +195,15 @@ def main(argv=None) -> int:
     try:
         rows, saved = [], []
         for i, oid in enumerate(tqdm(ids, desc="objects", unit="obj", dynamic_ncols=True)):
-            obj_rows, meshes = evaluate_object(model, args.data / "objects" / oid, args)
+            obj_rows, meshes = evaluate_object(model, object_dir(args.data, oid), args)
             rows += obj_rows
             if i < args.meshes:
                 (tmp / "meshes").mkdir(exist_ok=True)
                 for (method, k), m in meshes.items():
                     if m is not None and method == "model":
                         m.export(tmp / "meshes" / f"{oid}_model_k{k}.ply")
-                shutil.copy(args.data / "objects" / oid / "mesh.ply", tmp / "meshes" / f"{oid}_gt.ply")
-                saved.append((args.data / "objects" / oid, meshes))
+                shutil.copy(object_dir(args.data, oid) / "mesh.ply", tmp / "meshes" / f"{oid}_gt.ply")
+                saved.append((object_dir(args.data, oid), meshes))
         summary = summarise(rows, args.max_views)
         table = print_table(summary, args.max_views)
         result = {**summary, "split": args.split, "objects": len(ids), "points": args.points,

@@ -13,9 +13,9 @@ import json
 import sys
 from pathlib import Path
 
-from common.cli import fail
+from common.cli import claim_output_folder, command, fail
+from common.io import write_json_atomic, write_text_atomic
 from common.stats import too_few_note
-from nbv.decisions import write_json_atomic
 
 RUN_PLOTS = [("iou_vs_views.png", "Mean IoU against views acquired"),
              ("improvement_over_random.png", "IoU minus random, paired bootstrap 95% interval"),
@@ -115,16 +115,16 @@ def build_report(results: Path) -> tuple[str, dict]:
     return page, report
 
 
+@command
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="python -m eval.report", description=__doc__.splitlines()[0])
     p.add_argument("results", type=Path, help="an nbv.run output folder")
     args = p.parse_args(argv)
     if not args.results.is_dir():
         fail(f"{args.results}: not a folder")
+    claim_output_folder(args.results, "RESULTS")
     page, report = build_report(args.results)
-    tmp = args.results / "report.html.tmp"
-    tmp.write_text(page)
-    tmp.replace(args.results / "report.html")
+    write_text_atomic(args.results / "report.html", page)
     write_json_atomic(args.results / "report.json", report)
     print(f"report: {(args.results / 'report.html').resolve()}")
     return 0

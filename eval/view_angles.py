@@ -17,7 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
-from common.cli import fail
+from common.cli import command, fail
+from common.plotting import save_figure
 from common.protocol import RADIUS
 from nbv.policies import MIN_SQ_DIST
 from nbv.summary import policy_width
@@ -97,10 +98,11 @@ def plot(path: Path, labels: list[str], table: dict, step: int) -> None:
     ax.set_ylabel(f"mean IoU gain at step {step}")
     ax.legend()
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    save_figure(fig, path, dpi=120)
     plt.close(fig)
 
 
+@command
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m eval.view_angles", description=__doc__.split("\n\n")[0])
     ap.add_argument("results", type=Path, help="an nbv.run output folder (holds episodes.csv)")

@@ -6,6 +6,8 @@ from pathlib import Path
 
 import torch
 
+from common.faults import fault_point
+from common.files import writing
 from model.config import config_to_dict, model_config_from_dict
 from model.network import OccupancyNetwork
 
@@ -20,9 +22,17 @@ def save_checkpoint(path: Path, model: OccupancyNetwork, **extra) -> None:
     """Atomic save (temporary file + rename) of weights, config and anything in ``extra``."""
     state = {"format_version": FORMAT_VERSION, "model_config": config_to_dict(model.cfg),
              "state_dict": {k: v.detach().cpu() for k, v in model.state_dict().items()}, **extra}
-    tmp = Path(str(path) + f".tmp{os.getpid()}")
-    torch.save(state, tmp)
-    os.replace(tmp, path)
+    tmp = Path(str(path) + ".tmp")   # (one writer per folder: common.lock)
+    try:
+        with writing(path):
+            try:
+                torch.save(state, tmp)
+            except RuntimeError as exc:   # (torch's C++ writer reports a full disk so)
+                raise OSError(str(exc).splitlines()[0]) from None
+            fault_point("write")
+            os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
 
 
 def read_checkpoint(path: Path) -> dict:

@@ -5,7 +5,7 @@ from pathlib import Path
 
 from common.cli import fail
 from model.checkpoint import CheckpointError, load_model
-from render.dataset import object_ids, read_manifest
+from render.dataset import check_objects, object_ids, read_manifest
 
 
 def open_checkpoint_and_split(checkpoint: Path, data: Path, split: str, limit: int | None):
@@ -18,8 +18,11 @@ def open_checkpoint_and_split(checkpoint: Path, data: Path, split: str, limit: i
 
 
 def open_split(data: Path, split: str, limit: int | None):
-    """(object ids of the split (first ``limit``), dataset manifest), one-line errors."""
+    """(object ids of the split (first ``limit``), dataset manifest), one-line errors; each of those objects
+    is checked against the manifest here, before anything uses it (render.dataset.check_objects)."""
     try:
-        return object_ids(data, split)[:limit], read_manifest(data)
+        ids, manifest = object_ids(data, split)[:limit], read_manifest(data)
+        check_objects(data, ids, manifest)
     except (FileNotFoundError, ValueError) as exc:
         fail(str(exc))
+    return ids, manifest

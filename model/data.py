@@ -15,7 +15,7 @@ from scipy import ndimage
 from tqdm import tqdm
 
 from render.camera import camera_rays
-from render.dataset import load_object_occupancy, load_views, object_ids
+from render.dataset import load_object_occupancy, load_views, object_dir, object_ids, read_manifest
 from render.occupancy import grid_coords
 
 
@@ -36,10 +36,12 @@ def surface_cells(occ: np.ndarray) -> np.ndarray:
 
 
 def load_split(root: Path, split: str, limit: int | None = None, progress: bool = True) -> list[ObjectData]:
+    """The objects of a split (the first ``limit``), each checked against the manifest before use."""
     ids = object_ids(root, split)[:limit]
+    manifest = read_manifest(root)
     out = []
     for oid in tqdm(ids, desc=f"loading {split}", disable=not progress, leave=False):
-        d = Path(root) / "objects" / oid
+        d = object_dir(root, oid, manifest)
         views = load_views(d)
         occ = load_object_occupancy(d)
         out.append(ObjectData(oid, views["rgb"], views["mask"], views["c2w"], occ, surface_cells(occ)))

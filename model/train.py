@@ -31,8 +31,10 @@ import torch.nn.functional as F
 from torch.utils.tensorboard import SummaryWriter
 from tqdm import tqdm
 
-from common.cli import check_writable_dir, fail, positive_float, positive_int
+from common.cli import claim_output_folder, command, fail, positive_float, positive_int
+from common.faults import fault_point
 from common.hashing import sha256, stable_seed
+from common.io import write_text_atomic
 from model.checkpoint import CheckpointError, read_checkpoint, save_checkpoint
 from model.config import PROFILES, TRAIN_2D, config_to_dict
 from model.data import grid_points, load_split, sample_batch, sample_ray_batch
@@ -219,6 +221,7 @@ def setup_distributed(device: torch.device) -> tuple[int, int]:
     return (dist.get_rank(), world) if world > 1 else (0, 1)
 
 
+@command
 def main(argv=None) -> int:
     args = parse_args(argv)
     two_d = args.supervision == "2d"
@@ -249,9 +252,14 @@ def main(argv=None) -> int:
         manifest = read_manifest(args.data)    # before --out is created: a wrong --data leaves nothing behind
     except (FileNotFoundError, ValueError) as exc:
         fail(str(exc))
+    if args.resume and not (args.out / "last.pt").is_file() and (args.out / "train.json").is_file():
+        if rank == 0:   # the run started there was stopped before its first checkpoint: it starts again
+            print(f"note: --resume: {args.out} has no last.pt yet (stopped before its first checkpoint); "
+                  "starting from step 0", file=sys.stderr)
+        args.resume = False
     init_state = _read_init(args.init, args.supervision, args.colour_only) if args.init and not args.resume else None
     if rank == 0:
-        check_writable_dir(args.out, "--out")
+        claim_output_folder(args.out, "--out")
     try:
         train_objs = load_split(args.data, "train", args.train_objects, progress=rank == 0 and not args.no_progress)
         extra_info = extra_datasets(args.data, manifest, args.extra_data)
@@ -273,7 +281,7 @@ def main(argv=None) -> int:
     supervision = "3d+colour" if args.colour_only else args.supervision
     opt = torch.optim.Adam([q for q in model.parameters() if q.requires_grad], lr=train_cfg.lr)
     rng = np.random.default_rng(stable_seed("train", args.seed, rank))
-    step, best, stale, history = 0, -1.0, 0, []
+    step, best, stale, history, loss_ema = 0, -1.0, 0, [], None
     last_path, best_path = args.out / "last.pt", args.out / "best.pt"
     if args.resume:
         try:
@@ -290,6 +298,7 @@ def main(argv=None) -> int:
         rng.bit_generator.state = json.loads(state["rng"])[rank]
         torch.set_rng_state(state["torch_rng"])
         step, best, stale, history = state["step"], state["best"], state["stale"], json.loads(state["history"])
+        loss_ema = state.get("loss_ema")   # (older last.pt files lack it: the smoothing starts again)
     ddp = RenderModule(model, train_cfg.ray_samples) if two_d else LogitsModule(model)
     if world > 1:
         ddp = torch.nn.parallel.DistributedDataParallel(ddp, device_ids=[device.index] if device.type == "cuda" else None)
@@ -298,7 +307,7 @@ def main(argv=None) -> int:
     writer = None
     if rank == 0:
         writer = SummaryWriter(str(args.out / "tb"))
-        (args.out / "train.json").write_text(json.dumps({
+        write_text_atomic(args.out / "train.json", json.dumps({
             "command": "python -m model.train " + " ".join(sys.argv[1:] if argv is None else argv),
             "world_size": world, "device": describe(device), "profile": args.profile, "supervision": supervision,
             "dataset": str(args.data),
@@ -315,13 +324,13 @@ def main(argv=None) -> int:
             if world > 1:
                 dist.all_gather_object(rng_states, rng.bit_generator.state)
             extra.update(optimizer=opt.state_dict(), rng=json.dumps(rng_states), torch_rng=torch.get_rng_state(),
-                         stale=stale)
+                         stale=stale, loss_ema=loss_ema)   # (the curve's smoothed loss goes on where it was)
         if rank == 0:
             save_checkpoint(path, model, **extra)
 
     bar = tqdm(total=train_cfg.max_steps, initial=step, desc="train", unit="step", dynamic_ncols=True,
                disable=rank != 0 or args.no_progress)
-    start, seen, loss_ema = time.time(), 0, None
+    start, seen = time.time(), 0
     stop_reason = "max steps"
     ddp.train()
     while step < train_cfg.max_steps:
@@ -344,6 +353,7 @@ def main(argv=None) -> int:
             group["lr"] = lr
         opt.step()
         step += 1
+        fault_point("work")
         seen += units
         loss_ema = loss.item() if loss_ema is None else 0.98 * loss_ema + 0.02 * loss.item()
         bar.update(1)
@@ -376,6 +386,7 @@ def main(argv=None) -> int:
                     stale += 1
                 _write_curve(args.out / "curve.csv", history)
             checkpoint(last_path, with_state=True)
+            fault_point("item")
             flags = torch.tensor([stale >= train_cfg.patience, out_of_time], dtype=torch.int32)
             if world > 1:
                 flags = _from_rank0(flags.tolist())

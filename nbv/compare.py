@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from common.cli import fail
+from common.cli import command, fail
 from common.stats import paired_bootstrap, per_object_wins
 
 
@@ -83,6 +83,7 @@ def compare(a: dict[tuple, dict], b: dict[tuple, dict], policies: list[str] | No
     return out
 
 
+@command
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="python -m nbv.compare", description=__doc__.splitlines()[0])
     p.add_argument("run_a", help="an nbv.run folder, or comma-separated folders of different datasets (pooled)")

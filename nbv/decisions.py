@@ -9,13 +9,12 @@ from __future__ import annotations
 
 import json
 import math
-import os
-from pathlib import Path
 
 import numpy as np
 import torch
 from scipy import stats
 
+from common.faults import fault_point
 from nbv.episode import acquire, first_position, iou_after_each, policy_rng
 from nbv.policies import builtin_policy, decide
 from nbv.view_error import ause, error_images, render_prediction, true_geometry, view_error
@@ -101,19 +100,8 @@ def replay_episode(ep, init: int, episode_rows: list[dict], base_field, decision
                 pictures.append({"object": ep.object_id, "init": init, "step": step, **images})
         acquire(ep, decision_field, init, d.position)
         acquired.append(d.position)
+        fault_point("work")
     return out, pictures
-
-
-def write_json_atomic(path: Path, data) -> None:
-    tmp = path.with_name(path.name + f".tmp{os.getpid()}")
-    tmp.write_text(json.dumps(data, indent=1, default=_json_default))
-    os.replace(tmp, path)
-
-
-def _json_default(x):
-    if isinstance(x, (np.floating, np.integer)):
-        return x.item()
-    raise TypeError(type(x).__name__)
 
 
 def summarise_decisions(rows: list[dict]) -> dict:

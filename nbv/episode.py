@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from common.faults import fault_point
 from common.hashing import stable_seed
 from common.io import append_rows
 from model.checkpoint import load_model
@@ -40,7 +41,7 @@ from render import camera
 from render.backend import mitsuba
 from render.camera import sphere_positions
 from render.capture import Capturer, linear_to_srgb8
-from render.dataset import capture_config_of, load_views
+from render.dataset import capture_config_of, load_views, object_dir
 from render.occupancy import points_inside, uniform_points
 
 CAPTURES_KEPT = 24  # one decision's candidates and the view chosen
@@ -234,6 +235,7 @@ def run_episode(ep: Episode, init: int, policy: str, base_field, decision_field,
         acquire_here(d.position)
         rows.append(_row(ep, init, policy, step, measured_iou(), seconds, d.position, d.uncertainty,
                          d.candidate_uncertainty.tolist(), ep.psnr(base_field)))
+        fault_point("work")
     return rows
 
 
@@ -251,7 +253,7 @@ class EpisodeRunner:
         oid, init, policy = task
         a = self.run
         if self.current is None or self.current.object_id != oid:
-            self.current = Episode(a.data / "objects" / oid, a.iou_points, a.psnr_views if self.two_d else 0,
+            self.current = Episode(object_dir(a.data, oid), a.iou_points, a.psnr_views if self.two_d else 0,
                                    a.psnr_pixels)
         return run_episode(self.current, init, policy, self.base, self.decision_field, self.cfg, a)
 
@@ -306,12 +308,14 @@ def run_tasks(todo: list[tuple], run: RunConfig, cfg: UncertaintyConfig, two_d: 
         for task in todo:
             append_rows(episodes_path, runner(task), FIELDS)
             bar.update(1)
+            fault_point("item")
     elif todo:
         with mp.get_context("spawn").Pool(run.workers, _init_worker, (run, cfg, two_d, threads)) as pool:
             # tasks stay in object order, so a worker mostly keeps its Episode between tasks
             for rows in pool.imap_unordered(_run_in_worker, todo):
                 append_rows(episodes_path, rows, FIELDS)     # one writer: the parent
                 bar.update(1)
+                fault_point("item")
 
 
 FIELDS = ["object", "init", "policy", "step", "iou", "seconds", "x", "y", "z", "uncertainty",

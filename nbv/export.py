@@ -26,14 +26,14 @@ from pathlib import Path
 import torch
 from tqdm import tqdm
 
-from common.cli import check_writable_dir, fail, positive_int
+from common.cli import claim_output_folder, command, fail, positive_int
 from common.grid import occupancy_to_mesh
 from nbv.episode import Episode, capture_at
 from nbv.fields import CachedField
 from nbv.figures import row_position
 from nbv.run_folder import load_rows, run_config, run_field_factory
 from render import camera
-from render.dataset import write_frame, write_transforms
+from render.dataset import object_dir, write_frame, write_transforms
 
 
 def episode_rows(rows: list[dict]) -> dict[tuple[str, int, str], list[dict]]:
@@ -134,6 +134,7 @@ def write_index(out: Path) -> Path:
     return path
 
 
+@command
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="python -m nbv.export", description=__doc__.splitlines()[0])
     p.add_argument("results", type=Path, help="an nbv.run --out folder")
@@ -168,10 +169,10 @@ def main(argv=None) -> int:
     if data is None:
         fail(f"{args.results}: no readable config.json naming the dataset; pass --data")
     for oid in dict.fromkeys(k[0] for k in chosen):
-        if not (data / "objects" / oid / "mesh.ply").is_file():
+        if not (data / "objects" / oid / "mesh.ply").is_file():   # (read, and checked, below)
             fail(f"--data {data}: no object {oid} (in the run)")
     make_field = run_field_factory(args.results, config, args.checkpoint) if args.meshes else None
-    check_writable_dir(args.out, "--out")
+    claim_output_folder(args.out, "--out")
 
     mesh_resolution = args.mesh_resolution or int(config.get("grid", 32))
     resolution = mesh_resolution if args.meshes else None
@@ -182,11 +183,11 @@ def main(argv=None) -> int:
             done += 1
             continue
         if ep is None or ep.object_id != oid:
-            ep = Episode(data / "objects" / oid, 1)
+            ep = Episode(object_dir(data, oid), 1)
             gt = args.out / oid / "ground_truth.ply"
             if not gt.is_file():
                 gt.parent.mkdir(parents=True, exist_ok=True)
-                shutil.copyfile(data / "objects" / oid / "mesh.ply", gt.with_suffix(".ply.tmp"))
+                shutil.copyfile(object_dir(data, oid) / "mesh.ply", gt.with_suffix(".ply.tmp"))
                 os.replace(gt.with_suffix(".ply.tmp"), gt)
         export_episode(ep, init, episodes[(oid, init, policy)], dest, make_field, mesh_resolution)
     index = write_index(args.out)

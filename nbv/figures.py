@@ -8,12 +8,14 @@ import numpy as np
 import torch
 
 from common.grid import occupancy_to_mesh
-from common.plotting import new_axes, save_axes
+from common.io import write_text_atomic
+from common.plotting import new_axes, save_axes, save_figure
 from nbv.episode import Episode, capture_at
 from nbv.fields import CachedField
 from nbv.run_folder import load_rows
 from render import camera
 from render.capture import linear_to_srgb8, mesh_image
+from render.dataset import object_dir
 
 
 def plot(out: Path, summary: dict, policies: list[str], steps: int) -> None:
@@ -59,7 +61,7 @@ def chosen_views_grid(out: Path, data: Path, make_field, rows: list[dict] | None
     sel = [r for r in rows if (r["object"], r["init"]) == first]
     policies = list(dict.fromkeys(r["policy"] for r in sel))
     steps = max(int(r["step"]) for r in sel)
-    ep = Episode(data / "objects" / first[0], 1)
+    ep = Episode(object_dir(data, first[0]), 1)
     cfg, R = ep.capturer.cfg, ep.capturer.cfg.resolution
     overview = camera.overview_c2w()
     blank = np.full((R, R, 3), 255, np.uint8)
@@ -80,10 +82,10 @@ def chosen_views_grid(out: Path, data: Path, make_field, rows: list[dict] | None
             tiles[(p, int(r["step"]))] = (rgb, recons[poses], float(r["iou"]))
     path = out / "chosen_views.png"
     _tile_figure(policies, steps, tiles, gt, blank, first, path)
-    (out / "chosen_views.txt").write_text(
+    write_text_atomic(out / "chosen_views.txt", (
         f"object {first[0]}, init {first[1]}; rows: {', '.join(policies)} (each: the acquired view, then the "
         "reconstruction after it from the overview camera, with the step's IoU; first column: the ground-truth mesh); "
-        f"columns: steps 1..{steps}\n")
+        f"columns: steps 1..{steps}\n"))
     return path
 
 
@@ -113,5 +115,5 @@ def _tile_figure(policies: list[str], steps: int, tiles: dict, gt: np.ndarray, b
             bottom[s].set_xlabel(f"IoU {iou:.3f}", fontsize=6, labelpad=1)
     fig.suptitle(f"{first[0]}, init {first[1]}: the views chosen\nand the reconstruction after each", fontsize=8)
     fig.tight_layout(pad=0.3, h_pad=0.2, w_pad=0.2, rect=(0, 0, 1, 1 - 0.45 / fig.get_figheight()))
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     plt.close(fig)

@@ -34,7 +34,8 @@ from pathlib import Path
 
 import numpy as np
 
-from common.cli import fail, shipped_path
+from common.cli import command, fail, shipped_path
+from common.lock import LOCK_NAME, claim_folder, folder_moved, release_folder
 from nbv.figures import plot
 from nbv.run_folder import load_rows
 from nbv.summary import summarise_rows
@@ -304,18 +305,24 @@ def build(entries_text: list[str], out: Path | None, metric: str = "iou", publis
         table += f"\n\n({note}.)"
     table += "\n\n" + "\n".join(f"- {e.run}: {provenance(e.config)}" for e, _ in entries)
     if out is not None:
-        tmp = out.with_name(out.name + ".tmp")
-        shutil.rmtree(tmp, ignore_errors=True)
-        tmp.mkdir(parents=True)
+        tmp = out.with_name(out.name + ".tmp")   # the board is staged whole, then replaces OUT
+        tmp.mkdir(parents=True, exist_ok=True)
+        claim_folder(tmp, "--out")   # (a second leaderboard on OUT is refused before it clears anything)
+        for old in tmp.iterdir():
+            if old.name != LOCK_NAME:
+                shutil.rmtree(old) if old.is_dir() else old.unlink()
         (tmp / "leaderboard.md").write_text(table + "\n")
         write_csv(board, sources, tmp / "leaderboard.csv", metric)
         (tmp / "tables.txt").write_text(summary["tables"] + "\n")
         plot(tmp, summary, list(summary["policies"]), budget)
         shutil.rmtree(out, ignore_errors=True)
         tmp.rename(out)
+        folder_moved(tmp, out)
+        release_folder(out)
     return table
 
 
+@command
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="python -m nbv.leaderboard", description=__doc__.splitlines()[0])
     p.add_argument("entries", nargs="*", metavar="RUN[:POLICY[=LABEL],...]",

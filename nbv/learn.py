@@ -39,9 +39,9 @@ from pathlib import Path
 
 import numpy as np
 
-from common.cli import fail
+from common.cli import command, fail
+from common.io import write_json_atomic
 from common.stats import paired_bootstrap
-from nbv.decisions import write_json_atomic
 from nbv.scorer import FEATURES, TRANSFORMS, Design, LearnedScorer, ScorerError, load_scorer, standardise
 
 TARGETS = ("iou", "psnr", "both")
@@ -411,6 +411,7 @@ def parse_args(argv=None):
     return args
 
 
+@command
 def main(argv=None) -> int:
     args = parse_args(argv)
     if args.evaluate is not None:

@@ -4,12 +4,13 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from common.cli import fail
+from common.cli import claim_output_folder, command, fail
 from nbv.figures import chosen_views_grid
 from nbv.run_folder import load_rows, run_config, run_field_factory
 from nbv.summary import summarise_run
 
 
+@command
 def main(argv=None) -> int:
     """``python -m nbv.report RESULTS``: summary.json, tables.txt, per_object.csv and the plots again
     from RESULTS/episodes.csv (e.g. for a folder written by an older version); with ``--views`` also
@@ -23,6 +24,7 @@ def main(argv=None) -> int:
     args = p.parse_args(argv)
     if not (args.results / "episodes.csv").is_file():
         fail(f"{args.results}: no episodes.csv (not an nbv.run --out folder)")
+    claim_output_folder(args.results, "RESULTS")   # not while nbv.run writes it
     rows = load_rows(args.results)
     if not rows:
         fail(f"{args.results / 'episodes.csv'}: no episodes yet")
@@ -31,7 +33,7 @@ def main(argv=None) -> int:
         data = args.data or (Path(config["data"]) if "data" in config else None)
         if data is None or (args.checkpoint or config.get("checkpoint") or config.get("field")) is None:
             fail(f"{args.results}: no readable config.json naming the dataset and checkpoint; pass --data and --checkpoint")
-        if not (data / "objects" / rows[0]["object"] / "mesh.ply").is_file():
+        if not (data / "objects" / rows[0]["object"] / "mesh.ply").is_file():   # (read, and checked, by the figure)
             fail(f"--data {data}: no object {rows[0]['object']} (the run's first object)")
         make_field = run_field_factory(args.results, config, args.checkpoint)
     print(summarise_run(args.results)["tables"])

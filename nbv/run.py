@@ -21,7 +21,8 @@ import torch
 from tqdm import tqdm
 
 from common.cli import (
-    check_writable_dir,
+    claim_output_folder,
+    command,
     fail,
     margin_arg,
     positive_int,
@@ -29,6 +30,7 @@ from common.cli import (
     shipped_path,
 )
 from common.hashing import sha256
+from common.io import write_text_atomic
 from model.cli import open_checkpoint_and_split, open_split
 from model.device import describe, device_arg, resolve_or_fail
 from nbv.episode import base_field_factory, run_tasks
@@ -136,6 +138,7 @@ def parse_args(argv=None):
     return args
 
 
+@command
 def main(argv=None) -> int:
     args = parse_args(argv)
     view_scorer = None
@@ -176,7 +179,7 @@ def main(argv=None) -> int:
         preset, cfg = resolve_preset(run.preset, state)
     except ValueError as exc:
         fail(str(exc))
-    check_writable_dir(run.out, "--out")
+    claim_output_folder(run.out, "--out")
     shard_i, shard_n = run.shard
     ids = [oid for k, oid in enumerate(ids) if k % shard_n == shard_i]
     episodes_path = run.out / "episodes.csv"
@@ -190,7 +193,7 @@ def main(argv=None) -> int:
     except ValueError as exc:
         fail(str(exc))
     todo = [(oid, i, p) for oid in ids for i in range(run.inits) for p in run.policies if (oid, i, p) not in done]
-    (run.out / "config.json").write_text(json.dumps(record, indent=1, default=str))
+    write_text_atomic(run.out / "config.json", json.dumps(record, indent=1, default=str))
     bar = tqdm(total=len(todo), desc="episodes", unit="ep", dynamic_ncols=True)
     start = time.time()
     threads = run.threads or max(1, torch.get_num_threads() // run.workers)  # honours OMP_NUM_THREADS

@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from common.cli import fail, positive_int
+from common.lock import claim_folder, folder_moved, holds, release_folder
 from nbv.policies import CANDIDATES, CandidateConfig, GradientConfig, OracleConfig, PolicySettings
 from nbv.user_policy import UserPolicyError, check_same_code
 from nbv.user_policy import record as record_user_policies
@@ -153,8 +154,13 @@ def check_same_run(path: Path, new: dict, move_aside: bool = False) -> None:
         while aside.exists():
             k += 1
             aside = out.with_name(f"{out.name}.old-{k}")
-        out.rename(aside)
+        held = holds(out)
+        out.rename(aside)   # (its lock goes with it: OUT is claimed afresh before the old one is let go)
         out.mkdir()
+        if held:
+            folder_moved(out, aside)
+            claim_folder(out)
+            release_folder(aside)
         print(f"{out}: held a run with different {', '.join(differ)}; moved it to {aside}", file=sys.stderr)
 
 

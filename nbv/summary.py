@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
+from common.io import write_text_atomic
 from common.stats import paired_bootstrap, per_object_wins, share_fell
 from nbv.figures import plot
 from nbv.run_folder import load_rows
@@ -91,8 +92,8 @@ def summarise_run(out: Path, budget: int | None = None) -> dict:
     summary, arrays, objects = summarise_rows(rows, left_out)
     policies, steps = list(summary["policies"]), max(int(r["step"]) for r in rows)
     write_per_object(out, arrays, objects)
-    (out / "summary.json").write_text(json.dumps(summary, indent=1))
-    (out / "tables.txt").write_text(summary["tables"] + "\n")
+    write_text_atomic(out / "summary.json", json.dumps(summary, indent=1))
+    write_text_atomic(out / "tables.txt", summary["tables"] + "\n")
     plot(out, summary, policies, steps)
     return summary
 

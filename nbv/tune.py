@@ -52,10 +52,13 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-from common.cli import check_writable_dir, fail, positive_int, shipped_path
+from common.cli import claim_output_folder, command, fail, positive_int, shipped_path
+from common.faults import fault_point
+from common.files import read_json
+from common.io import write_json_atomic
 from model.checkpoint import CheckpointError, load_model
 from model.cli import open_checkpoint_and_split
-from nbv.decisions import evaluate_candidate, finite_mean, spearman, write_json_atomic
+from nbv.decisions import evaluate_candidate, finite_mean, spearman
 from nbv.episode import Episode, acquire, first_position, measured_after_each, policy_rng
 from nbv.fields import CachedField, EnsembleField, ModelField
 from nbv.policies import admissible_positions
@@ -73,6 +76,7 @@ from nbv.uncertainty import (
     sample_points,
     view_uncertainty,
 )
+from render.dataset import object_dir
 
 GRID = {"lambda_s": (0.5, 1.0, 2.0, 4.0), "lambda_u": (1.0, 2.0, 4.0, 6.0), "lambda_t": (2.0, 4.0, 8.0),
         "lambda_d": (0.2, 0.5, 2.0, 10.0), "lam": (0.0, 1.0)}
@@ -262,6 +266,7 @@ def tune_episode(ep, init: int, base_field, decision_field, base_cfg, grid: list
         if ensemble is not None:
             acquire(ep, ensemble, init, pick)
         acquired.append(pick)
+        fault_point("work")
     return out
 
 
@@ -402,6 +407,7 @@ SEARCH_DEFAULTS = {"seed": 0, "true_error": False, "feature_names": None, "psnr_
 """What an episode file written before a key existed searched with (absent keys otherwise: None)."""
 
 
+@command
 def main(argv=None) -> int:
     args = parse_args(argv)
     model, state, ids, manifest = open_checkpoint_and_split(args.checkpoint, args.data, args.split, args.objects)
@@ -417,7 +423,7 @@ def main(argv=None) -> int:
         fail(str(exc))
     if args.gains_from is not None and not (args.gains_from / "episodes").is_dir():
         fail(f"--gains-from {args.gains_from}: no episodes/ folder (not an nbv.tune output)")
-    check_writable_dir(args.out, "--out")
+    claim_output_folder(args.out, "--out")
     (args.out / "episodes").mkdir(parents=True, exist_ok=True)
     grid = settings(search)
 
@@ -441,14 +447,14 @@ def main(argv=None) -> int:
     decisions, not_there = [], []
     for oid, init in tqdm([(o, i) for o in ids for i in range(args.inits)], desc="tune episodes", unit="ep"):
         path = args.out / "episodes" / f"{oid}-{init}.json"
-        saved = json.loads(path.read_text()) if path.is_file() else None
+        saved = read_json(path, "a saved tune episode") if path.is_file() else None
         if saved is None or any(saved.get(k, SEARCH_DEFAULTS.get(k)) != v for k, v in search_id_saved.items()):
             known = None
             earlier_path = None if args.gains_from is None else args.gains_from / "episodes" / f"{oid}-{init}.json"
             if earlier_path is not None and not earlier_path.is_file():   # a larger set than the earlier search's: measured
                 not_there.append(f"{oid}-{init}")
             elif earlier_path is not None:
-                earlier = json.loads(earlier_path.read_text())
+                earlier = read_json(earlier_path, "a saved tune episode")
                 if (earlier.get("budget"), earlier.get("seed", 0)) != (args.budget, args.seed):
                     fail(f"--gains-from {args.gains_from}: {oid}-{init} was searched with another --budget or --seed")
                 if earlier.get("base", base_name) != base_name:      # older files say nothing: the replay check decides
@@ -458,7 +464,7 @@ def main(argv=None) -> int:
                     for d in earlier["decisions"]:
                         d.pop("psnr_gains", None)
                 known = (earlier["decisions"], settings(earlier["grid"]))
-            ep = Episode(args.data / "objects" / oid, args.iou_points, args.psnr_views if two_d else 0, args.psnr_pixels)
+            ep = Episode(object_dir(args.data, oid), args.iou_points, args.psnr_views if two_d else 0, args.psnr_pixels)
             try:
                 decisions_here = tune_episode(ep, init, base, field_, base_cfg, grid, args, known, ensemble, ablation_cfg)
             except ValueError as exc:
@@ -467,6 +473,7 @@ def main(argv=None) -> int:
                 fail(f"--gains-from {args.gains_from}: {exc}")
             saved = {**search_id, "decisions": decisions_here}
             write_json_atomic(path, saved)
+            fault_point("item")
         decisions += saved["decisions"]
     s = score(decisions, len(grid))
     order = np.argsort(s["setting_gain"])[::-1]

@@ -8,10 +8,11 @@ backend does not survive ``fork``).
 from __future__ import annotations
 
 import argparse
+import contextlib
 import hashlib
 import json
 import multiprocessing as mp
-import os
+import shutil
 import sys
 import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -20,10 +21,23 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from common.cli import check_writable_dir, fail, positive_int, shard_arg
+from common.cli import claim_output_folder, command, fail, positive_int, shard_arg
+from common.faults import fault_point
+from common.files import read_json
 from common.hashing import stable_seed
+from common.io import write_json_atomic, write_text_atomic
+from common.lock import folder_mutex
 from render.capture import CaptureConfig
-from render.dataset import ObjectSpec, build_object, config_dict, is_complete, object_checksum, with_legacy_defaults
+from render.dataset import (
+    ObjectSpec,
+    build_object,
+    config_dict,
+    is_complete,
+    object_checksum,
+    object_problems,
+    read_manifest,
+    with_legacy_defaults,
+)
 from render.meshes import MeshRejected, find_source_meshes, object_id_for
 
 DEFAULT_OBJECTS = 200
@@ -44,6 +58,9 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--workers", type=positive_int, default=1)
     p.add_argument("--shard", type=shard_arg, default=(0, 1), help="I/N: build only objects with index %% N == I")
     p.add_argument("--seed", type=int, default=0, help="seed of the procedural generator")
+    p.add_argument("--repair", action="store_true",
+                   help="check every object of the dataset in --out against its build record (python -m render.verify) "
+                        "and rebuild the damaged ones with the dataset's own settings; the others are left as they are")
     args = p.parse_args(argv)
     if args.resolution < 8 or args.resolution > 4096:
         p.error(f"--resolution {args.resolution}: expected 8..4096")
@@ -52,10 +69,15 @@ def parse_args(argv=None) -> argparse.Namespace:
     return args
 
 
+def procedural_spec(object_id: str, seed: int) -> ObjectSpec:
+    """The spec of procedural part ``partNNNNN`` of a dataset built with ``--seed seed``."""
+    return ObjectSpec(object_id, seed=stable_seed("part", seed, int(object_id[4:])))
+
+
 def object_specs(args):
     if args.source is None:
         n = args.objects or DEFAULT_OBJECTS
-        return [ObjectSpec(f"part{i:05d}", seed=stable_seed("part", args.seed, i)) for i in range(n)]
+        return [procedural_spec(f"part{i:05d}", args.seed) for i in range(n)]
     files = find_source_meshes(args.source)
     specs = [ObjectSpec(object_id_for(f, args.source), path=str(f.resolve())) for f in files]
     ids = [s.object_id for s in specs]
@@ -91,49 +113,81 @@ def _work(spec, root: str, views: int, capture: dict):
         return "rejected", str(exc)
 
 
-def write_json_atomic(path: Path, data) -> None:
-    tmp = path.with_name(path.name + f".tmp{os.getpid()}")
-    tmp.write_text(json.dumps(data, indent=1, sort_keys=True))
-    os.replace(tmp, path)
-
-
 def write_manifest(root: Path, config: dict) -> dict:
     """Manifest of every complete object present (so shards built elsewhere merge)."""
     objects = {}
     for meta_path in sorted((root / "objects").glob("*/meta.json")):
-        meta = json.loads(meta_path.read_text())
+        meta = read_json(meta_path)
         objects[meta["id"]] = {"split": meta["split"], "source": meta["source"], "family": meta.get("family"),
                                "repair": meta["repair"], "checksum": object_checksum(meta)}
     rejects = {p.stem: p.read_text().strip() for p in sorted((root / ".rejects").glob("*.txt"))}
-    (root / "rejects.log").write_text("".join(f"{k}\t{v}\n" for k, v in sorted(rejects.items())))
+    write_text_atomic(root / "rejects.log", "".join(f"{k}\t{v}\n" for k, v in sorted(rejects.items())))
     counts = {s: sum(o["split"] == s for o in objects.values()) for s in ("train", "val", "test")}
     digest = hashlib.sha256(json.dumps({k: v["checksum"] for k, v in objects.items()}, sort_keys=True).encode())
     manifest = {"format": 1, "config": config, "versions": _versions(),
                 "counts": {"objects": len(objects), "rejected": len(rejects), **counts},
                 "checksum": digest.hexdigest(), "objects": objects}
-    write_json_atomic(root / "manifest.json", manifest)
+    write_json_atomic(root / "manifest.json", manifest, sort_keys=True)
     return manifest
 
 
+def repair_specs(root: Path) -> tuple[dict, list[ObjectSpec]]:
+    """(the dataset's build configuration, specs of its damaged objects, whose folders are removed):
+    what ``--repair`` rebuilds, from the manifest alone."""
+    manifest = read_manifest(root)
+    config = with_legacy_defaults(manifest.get("config"))
+    problems = {oid: object_problems(root, oid, entry) for oid, entry in
+                tqdm(sorted(manifest["objects"].items()), desc="verifying", unit="obj", leave=False, dynamic_ncols=True)}
+    specs = []
+    for oid in (oid for oid, found in problems.items() if found):
+        source = manifest["objects"][oid]["source"]
+        if source != "procedural" and not Path(source).is_file():
+            fail(f"{root}: object {oid} is damaged and its source mesh {source} is gone; it cannot be rebuilt")
+        specs.append(procedural_spec(oid, config["seed"]) if source == "procedural" else ObjectSpec(oid, path=source))
+    for spec in specs:
+        tqdm.write(f"damaged {spec.object_id}: {', '.join(problems[spec.object_id])}; rebuilding")
+        shutil.rmtree(root / "objects" / spec.object_id, ignore_errors=True)
+    return config, specs
+
+
+@command
 def main(argv=None) -> int:
     args = parse_args(argv)
+    if args.repair:
+        return repair(args)
     try:
         specs = object_specs(args)    # before --out is created: a wrong --source leaves nothing behind
     except (FileNotFoundError, ValueError) as exc:
         fail(str(exc))
-    check_writable_dir(args.out, "--out")
+    shard_i, shard_n = args.shard
+    claim_output_folder(args.out, "--out", part=f"shard-{shard_i}-of-{shard_n}" if shard_n > 1 else None)
     config = build_config(args)
     old = args.out / "manifest.json"
     if old.is_file():
-        previous = with_legacy_defaults(json.loads(old.read_text()).get("config"))
+        previous = with_legacy_defaults(read_manifest(args.out).get("config"))
         if previous != config:
             fail(f"--out {args.out}: holds a dataset built with other settings ({_diff(previous, config)}); use a new folder")
 
-    shard_i, shard_n = args.shard
     mine = [s for k, s in enumerate(specs) if k % shard_n == shard_i]
     todo = [s for s in mine if not is_complete(args.out, s.object_id)]
-    skipped = len(mine) - len(todo)
-    (args.out / ".rejects").mkdir(parents=True, exist_ok=True)
+    return build(args.out, config, todo, skipped=len(mine) - len(todo), workers=args.workers)
+
+
+def repair(args) -> int:
+    """``--repair``: rebuild the damaged objects of the dataset in ``--out`` with its own settings."""
+    if not (args.out / "manifest.json").is_file():
+        fail(f"--out {args.out}: no manifest.json: nothing to repair (build it without --repair)")
+    claim_output_folder(args.out, "--out")
+    config, specs = repair_specs(args.out)
+    if not specs:
+        print(f"{args.out}: every object matches its build record; nothing to repair")
+        return 0
+    return build(args.out, config, specs, skipped=0, workers=args.workers)
+
+
+def build(root: Path, config: dict, todo: list[ObjectSpec], skipped: int, workers: int) -> int:
+    """Build ``todo`` into the dataset ``root`` (claimed), then rewrite its manifest; prints the counts."""
+    (root / ".rejects").mkdir(parents=True, exist_ok=True)
     built = rejected = 0
     start = time.time()
     bar = tqdm(total=len(todo), desc="objects", unit="obj", dynamic_ncols=True)
@@ -142,28 +196,34 @@ def main(argv=None) -> int:
         nonlocal built, rejected
         if status == "built":
             built += 1
-            (args.out / ".rejects" / f"{spec.object_id}.txt").unlink(missing_ok=True)
+            (root / ".rejects" / f"{spec.object_id}.txt").unlink(missing_ok=True)
         else:
             rejected += 1
-            (args.out / ".rejects" / f"{spec.object_id}.txt").write_text(payload + "\n")
+            write_text_atomic(root / ".rejects" / f"{spec.object_id}.txt", payload + "\n")
             tqdm.write(f"rejected {spec.object_id}: {payload}")
         bar.update(1)
+        fault_point("item")
 
-    capture = config["capture"]
-    if args.workers == 1:
+    capture, views = config["capture"], config["views"]
+    if workers == 1:
         for spec in todo:
-            record(spec, *_work(spec, str(args.out), args.views, capture))
+            record(spec, *_work(spec, str(root), views, capture))
     elif todo:
-        with ProcessPoolExecutor(args.workers, mp_context=mp.get_context("spawn")) as pool:
-            futures = {pool.submit(_work, s, str(args.out), args.views, capture): s for s in todo}
+        with ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn")) as pool:
+            futures = {pool.submit(_work, s, str(root), views, capture): s for s in todo}
             for fut in as_completed(futures):
                 record(futures[fut], *fut.result())
     bar.close()
-    manifest = write_manifest(args.out, config)
+    for spec in todo:   # what a killed build of these objects left half-built
+        shutil.rmtree(root / ".partial" / spec.object_id, ignore_errors=True)
+    with contextlib.suppress(OSError):
+        (root / ".partial").rmdir()   # (unless another shard is building into it)
+    with folder_mutex(root):   # shards of one dataset rewrite its manifest one at a time
+        manifest = write_manifest(root, config)
     elapsed = time.time() - start
     c = manifest["counts"]
     print(f"built {built}, skipped {skipped} (already complete), rejected {rejected} in {elapsed:.1f} s "
-          f"({built / max(elapsed, 1e-9):.2f} objects/s); dataset {args.out}: {c['objects']} objects "
+          f"({built / max(elapsed, 1e-9):.2f} objects/s); dataset {root}: {c['objects']} objects "
           f"(train {c['train']}, val {c['val']}, test {c['test']}), checksum {manifest['checksum'][:12]}")
     return 0
 

@@ -11,13 +11,14 @@ from pathlib import Path
 
 import numpy as np
 
-from common.cli import fail
+from common.cli import command, fail
 from render.meshes import MeshRejected, load_mesh
 from render.pose_grad import PoseRenderer, finite_difference, mse_to, weighted_sum
 
 POSES = ([0.5, 0.4, 0.45], [0.1, -0.7, 0.3], [-0.6, 0.3, -0.4])
 
 
+@command
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="python -m render.check_pose_grad")
     p.add_argument("--mesh", required=True)

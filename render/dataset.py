@@ -27,6 +27,8 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from common.faults import fault_point
+from common.files import FileError, read_json, reading, writing
 from common.hashing import sha256, stable_seed
 from render import camera
 from render.capture import CaptureConfig, Capturer, linear_to_srgb8
@@ -98,7 +100,8 @@ def write_transforms(folder: Path, resolution: int, frames: list[dict], **extra)
                   "convention": "OpenGL camera-to-world; z-depth; pixel centres at +0.5",
                   **extra, "frames": frames}
     path = folder / "transforms.json"
-    path.write_text(json.dumps(transforms, indent=1))
+    with writing(path):
+        path.write_text(json.dumps(transforms, indent=1))
     return path
 
 
@@ -113,7 +116,8 @@ def build_object(spec: ObjectSpec, root: Path, views: int, cfg: CaptureConfig) -
     tmp.mkdir(parents=True)
     try:
         mesh, info = source_mesh(spec)
-        mesh.export(tmp / "mesh.ply", encoding="binary")
+        with writing(tmp / "mesh.ply"):
+            mesh.export(tmp / "mesh.ply", encoding="binary")
         cap = Capturer(str(tmp / "mesh.ply"), cfg)
         positions = view_positions(spec.object_id, views)
         c2ws = camera.look_at(torch.as_tensor(positions)).numpy()
@@ -122,6 +126,7 @@ def build_object(spec: ObjectSpec, root: Path, views: int, cfg: CaptureConfig) -
         for i, c2w in enumerate(c2ws):
             rgb = linear_to_srgb8(cap.rgb(c2w, stable_seed(spec.object_id, "rgb", i)))
             frames.append(write_frame(tmp, f"{i:03d}", rgb, geo["mask"][i], geo["depth"][i], geo["normal"][i], c2w))
+            fault_point("work")
         write_transforms(tmp, cfg.resolution, frames)
         save_occupancy(tmp / "occupancy.npz", occupancy_grid(cap.scene))
         del cap
@@ -129,7 +134,8 @@ def build_object(spec: ObjectSpec, root: Path, views: int, cfg: CaptureConfig) -
         meta = {"id": spec.object_id, "split": split_of(spec.object_id), **info,
                 "views": views, "resolution": cfg.resolution, "volume": float(mesh.volume),
                 "checksums": {str(p.relative_to(tmp)): sha256(p) for p in files}}
-        (tmp / "meta.json").write_text(json.dumps(meta, indent=1))
+        with writing(tmp / "meta.json"):
+            (tmp / "meta.json").write_text(json.dumps(meta, indent=1))
         final.parent.mkdir(parents=True, exist_ok=True)
         os.replace(tmp, final)
         return meta
@@ -150,10 +156,14 @@ def object_checksum(meta: dict) -> str:
 # ----------------------------------------------------------------------------- reading
 
 def read_manifest(root: Path) -> dict:
+    """A dataset's manifest.json; a ``FileError`` naming the folder or the file when it is not one."""
     path = Path(root) / "manifest.json"
     if not path.is_file():
-        raise FileNotFoundError(f"{root}: no manifest.json (build it with python -m render.build_abc)")
-    return json.loads(path.read_text())
+        raise FileError(f"{root}: no manifest.json (build it with python -m render.build_abc --out {root})")
+    manifest = read_json(path, "a dataset manifest")
+    if not isinstance(manifest, dict) or not isinstance(manifest.get("objects"), dict):
+        raise FileError(f"{path}: not a dataset manifest (no objects)")
+    return manifest
 
 
 def object_ids(root: Path, split: str) -> list[str]:
@@ -167,18 +177,90 @@ def object_ids(root: Path, split: str) -> list[str]:
     return ids
 
 
+# ----------------------------------------------------------------------------- verifying
+
+class DatasetDamaged(FileError):
+    """An object whose files are not those its build recorded; ``str()`` names the object, the files
+    and the command that rebuilds it."""
+
+
+def repair_command(root: Path) -> str:
+    return f"python -m render.build_abc --out {root} --repair"
+
+
+def object_problems(root: Path, object_id: str, entry: dict) -> list[str]:
+    """What differs between an object's files and its build's record (``entry``: its manifest entry):
+    ``[]`` when every file is there with the digest meta.json records, and meta.json is the one the
+    manifest records; else one short phrase per problem ("mask/003.png missing")."""
+    folder = Path(root) / "objects" / object_id
+    try:
+        meta = read_json(folder / "meta.json")
+        recorded = meta["checksums"]
+    except (FileError, KeyError, TypeError):
+        return ["meta.json missing" if not (folder / "meta.json").is_file() else "meta.json unreadable"]
+    if object_checksum(meta) != entry.get("checksum"):
+        return ["meta.json differs from the manifest's record"]
+    problems = []
+    for rel, digest in sorted(recorded.items()):
+        path = folder / rel
+        if not path.is_file():
+            problems.append(f"{rel} missing")
+        elif sha256(path) != digest:
+            problems.append(f"{rel} changed")
+    return problems
+
+
+_verified: set[tuple[Path, str, str]] = set()
+
+
+def object_dir(root: Path, object_id: str, manifest: dict | None = None) -> Path:
+    """``root/objects/<object_id>``, checked against the dataset's manifest the first time this process
+    uses it (every file's digest; ``manifest`` saves reading it again). Raises ``DatasetDamaged``, one
+    line naming the object, what is wrong and the command that rebuilds just the damaged objects."""
+    root = Path(root)
+    manifest = manifest if manifest is not None else read_manifest(root)
+    entry = manifest["objects"].get(object_id)
+    if entry is None:
+        raise FileError(f"{root}: the dataset has no object {object_id}")
+    key = (root.resolve(), object_id, str(entry.get("checksum")))
+    if key not in _verified:
+        problems = object_problems(root, object_id, entry)
+        if problems:
+            shown = ", ".join(problems[:3]) + (f" and {len(problems) - 3} more" if len(problems) > 3 else "")
+            raise DatasetDamaged(f"{root}: object {object_id} is damaged ({shown}); rebuild it with: "
+                                 f"{repair_command(root)}")
+        _verified.add(key)
+    return root / "objects" / object_id
+
+
+def check_objects(root: Path, object_ids: list[str], manifest: dict | None = None) -> None:
+    """:func:`object_dir` for each of ``object_ids``: a reader checks all the objects it will use before it
+    uses the first, so a damaged dataset stops it before it writes anything."""
+    manifest = manifest if manifest is not None else read_manifest(root)
+    for object_id in object_ids:
+        object_dir(root, object_id, manifest)
+
+
+# ----------------------------------------------------------------------------- reading objects
+
 def load_views(obj_dir: Path) -> dict[str, np.ndarray]:
     """All captures of one object.
 
     Returns:
         rgb (V, R, R, 3) uint8, mask (V, R, R) bool, depth (V, R, R) float32, c2w (V, 4, 4) float32.
     """
-    t = json.loads((obj_dir / "transforms.json").read_text())
-    fr = t["frames"]
-    return {"rgb": np.stack([read_png(obj_dir / f["file_path"]) for f in fr]),
-            "mask": np.stack([read_png(obj_dir / f["mask_path"]) > 127 for f in fr]),
-            "depth": np.stack([read_exr(obj_dir / f["depth_file_path"])["Z"] for f in fr]),
-            "c2w": np.array([f["transform_matrix"] for f in fr], dtype=np.float32)}
+    path = obj_dir / "transforms.json"
+    with reading(path, "a transforms.json of this project"):
+        fr = read_json(path)["frames"]
+        files = [(f["file_path"], f["mask_path"], f["depth_file_path"]) for f in fr]
+        c2w = np.array([f["transform_matrix"] for f in fr], dtype=np.float32).reshape(len(fr), 4, 4)
+    depth = []
+    for _, _, name in files:
+        with reading(obj_dir / name, "a depth map (channel Z)"):
+            depth.append(read_exr(obj_dir / name)["Z"])
+    return {"rgb": np.stack([read_png(obj_dir / rgb) for rgb, _, _ in files]),
+            "mask": np.stack([read_png(obj_dir / mask) > 127 for _, mask, _ in files]),
+            "depth": np.stack(depth), "c2w": c2w}
 
 
 def load_object_occupancy(obj_dir: Path) -> np.ndarray:

@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
+from common.files import FileError
 from common.protocol import CUBE_HALF
 
 MESH_SUFFIXES = (".obj", ".stl", ".ply", ".off")
@@ -20,7 +21,7 @@ FIT_HALF = CUBE_HALF * 0.98
 MIN_VOLUME_FRACTION = 1e-5  # of the bounding cube; below this the mesh is degenerate (a sheet)
 
 
-class MeshRejected(ValueError):
+class MeshRejected(FileError):
     """A source mesh that cannot become a watertight solid; ``str()`` is a one-line reason."""
 
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from common.files import reading, writing
 from common.hashing import stable_seed
 from common.protocol import CUBE_HALF
 from render.backend import mitsuba
@@ -91,12 +92,14 @@ def uniform_points(object_id: str, n: int) -> np.ndarray:
 
 def save_occupancy(path, occ: np.ndarray) -> None:
     """Bit-packed, compressed .npz with the grid's shape and bounds."""
-    np.savez_compressed(path, bits=np.packbits(occ.ravel()), shape=np.array(occ.shape),
-                        bounds=np.array([-CUBE_HALF, CUBE_HALF]))
+    with writing(path):
+        np.savez_compressed(path, bits=np.packbits(occ.ravel()), shape=np.array(occ.shape),
+                            bounds=np.array([-CUBE_HALF, CUBE_HALF]))
 
 
 def load_occupancy(path) -> np.ndarray:
-    """(n, n, n) bool grid written by :func:`save_occupancy`."""
-    with np.load(path) as z:
+    """(n, n, n) bool grid written by :func:`save_occupancy`; a ``FileError`` naming ``path`` when it is
+    missing, truncated or not such a grid."""
+    with reading(path, "an occupancy grid (.npz)"), np.load(path) as z:
         shape = tuple(int(s) for s in z["shape"])
         return np.unpackbits(z["bits"], count=int(np.prod(shape))).reshape(shape).astype(bool)

@@ -15,10 +15,12 @@ import io
 import sys
 from pathlib import Path
 
+from common.cli import command
+
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 GROUPS = {
-    "Ground truth": ["render.build_abc", "render.check_pose_grad"],
+    "Ground truth": ["render.build_abc", "render.verify", "render.check_pose_grad"],
     "Reconstruction": ["model.train", "eval.recon"],
     "Next best view": ["nbv.run", "nbv.report", "nbv.export", "nbv.compare", "nbv.leaderboard", "nbv.tune", "nbv.learn"],
     "Analysis and report": ["eval.analyse", "eval.report", "eval.view_angles"],
@@ -34,8 +36,90 @@ project's folder). Generated from the argparse definitions by `python scripts/us
 checks that this file is current.
 
 Every batch command resumes: run it again with the same flags and it skips finished work. Bad
-input gets a one-line `error: ...` naming the file or flag, and exit status 2.
+input gets a one-line `error: ...` naming the file or flag, and exit status 2. What survives which
+fault is at the end ([What survives what](#what-survives-what)).
 """
+
+SURVIVAL_INTRO = """Each batch job against the faults a laptop or a cluster produces. "Resumes" means: the same
+command run again finishes the folder, and its outputs are those of an uninterrupted run (rows and
+files compared, clocks aside), with no temporary file, half-built object or lock left. ✓: injected
+and checked by the fault suite, `tests/faults/` (in CI); the kills come from fault points in the
+code (`common/faults.py`), so each lands where it says. Unmarked cells are the same mechanism,
+not injected.
+"""
+
+SURVIVAL_OUTRO = """The lock is the kernel's (`fcntl.flock` on `FOLDER/.lock`), so it goes with its holder however the
+holder dies; the file records the holder for the refusal's message and is removed on release. Under
+`--workers` (and torchrun) only the driver (rank 0) writes the folder.
+"""
+
+SURVIVAL_JOBS = ("render.build_abc", "model.train", "nbv.run", "nbv.tune", "eval.analyse")
+
+SURVIVAL = [   # (fault, what happens to each of SURVIVAL_JOBS); ✓: injected and checked by tests/faults/
+    ('SIGKILL inside a work item',
+     'resumes; the half-built object is built again ✓',
+     '`--resume` goes on from `last.pt`: the same weights and curve ✓',
+     'resumes; the half-run episode is run again ✓',
+     'resumes ✓',
+     'resumes ✓'),
+    ('SIGKILL in the middle of a write',
+     '`manifest.json` is the old one or none; resumes ✓',
+     '`last.pt`, `best.pt` stay whole; stopped before the first checkpoint, `--resume` starts at step 0 ✓',
+     '`config.json` whole or none ✓; a torn `episodes.csv` append is dropped and run again ✓',
+     'episode files are written whole',
+     'episode files are written whole'),
+    ('SIGKILL between work items',
+     'resumes ✓',
+     'resumes ✓',
+     'resumes ✓',
+     'resumes ✓',
+     'resumes ✓'),
+    ('disk full (ENOSPC)',
+     'one line naming the file; the half-built object is removed; resumes ✓',
+     'one line naming the checkpoint',
+     'one line naming the file; resumes ✓',
+     'one line naming the file',
+     'one line naming the file'),
+    ('a second process on the same folder',
+     "refused in one line naming the holder's pid, host and command ✓; "
+     "the shards of one dataset (`--shard I/N`) build side by side, each once ✓",
+     'refused',
+     'refused; the first finishes, nothing written twice ✓',
+     'refused',
+     'refused, also while `nbv.run` writes the run'),
+    ('a lock left by a killed job',
+     'taken over, with a note ✓',
+     'taken over, with a note',
+     'taken over, with a note',
+     'taken over, with a note',
+     'taken over, with a note'),
+    ('a dataset file missing, truncated or changed',
+     '`--repair` rebuilds just the damaged objects, byte for byte ✓; `render.verify` lists them ✓',
+     'refused in one line naming the object, the file and `--repair` ✓',
+     'refused so ✓',
+     'refused so ✓',
+     'refused so (`eval.recon` too ✓)'),
+    ('a truncated or foreign input file (JSON, PNG, EXR, NPZ, mesh, checkpoint)',
+     'a bad `--source` mesh is left out, its reason in `rejects.log` ✓',
+     'one line naming the file ✓',
+     'one line naming the file',
+     'one line naming the file',
+     'one line naming the file ✓'),
+    ('the same folder resumed with other settings',
+     'refused, the folder untouched ✓',
+     '`--resume` on other objects refused, untouched ✓',
+     'refused, untouched ✓ (or `--move-other-run`)',
+     'episodes searched otherwise are searched again',
+     "the run's own settings are used"),
+]
+
+
+
+def survival_section() -> str:
+    """The "What survives what" section: SURVIVAL as a markdown table between its two paragraphs."""
+    rows = ["| fault | " + " | ".join(f"`{job}`" for job in SURVIVAL_JOBS) + " |", "|---" * (1 + len(SURVIVAL_JOBS)) + "|"]
+    rows += ["| " + " | ".join(row) + " |" for row in SURVIVAL]
+    return f"## What survives what\n\n{SURVIVAL_INTRO}\n" + "\n".join(rows) + f"\n\n{SURVIVAL_OUTRO}"
 
 
 class _Captured(Exception):
@@ -96,9 +180,11 @@ def usage() -> str:
     for group, modules in GROUPS.items():
         parts.append(f"## {group}\n")
         parts.extend(section(m) for m in modules)
+    parts.append(survival_section())
     return "\n".join(parts)
 
 
+@command
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="python scripts/usage.py", description=__doc__.splitlines()[0])
     p.add_argument("--check", type=Path, help="exit 1 unless this file is what would be generated")

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import csv
+import io
 import os
 import subprocess
 import sys
@@ -98,6 +99,26 @@ def tiny_checkpoint(tmp_path_factory) -> Path:
     return path
 
 
+@pytest.fixture(scope="session")
+def fault_build(tmp_path_factory) -> Path:
+    """The fault suite's dataset built without interruption (tests/faults/harness.py: BUILD)."""
+    from faults.harness import BUILD
+    out = tmp_path_factory.mktemp("faults") / "built"
+    r = run_module("render.build_abc", "--out", str(out), *map(str, BUILD))
+    assert r.returncode == 0, r.stderr[-2000:]
+    return out
+
+
+@pytest.fixture(scope="session")
+def fault_run(small_dataset, tiny_checkpoint, tmp_path_factory) -> Path:
+    """The fault suite's nbv.run without interruption (tests/faults/harness.py: run_args)."""
+    from faults.harness import run_args
+    out = tmp_path_factory.mktemp("faults") / "ran"
+    r = run_module("nbv.run", *map(str, run_args(small_dataset, tiny_checkpoint)), "--out", str(out))
+    assert r.returncode == 0, r.stderr[-2000:]
+    return out
+
+
 CFG = replace(PRESETS["paper-3d"], resolution=16, samples=64)
 """The paper's 3D uncertainty on a coarse ray grid: cheap enough for the policy tests."""
 
@@ -119,3 +140,23 @@ RUN = ["--split", "all", "--objects", "2", "--inits", "2", "--budget", "3", "--i
 def read_csv(path):
     with open(path, newline="") as f:
         return list(csv.DictReader(f))
+
+
+# Columns computed in float32 from the network along rendered rays: torch's CPU kernels are not
+# bit-reproducible across processes on this machine (measured: relative differences up to 1.4e-4,
+# one pixel of a surface error, in 3 of 8 runs of this test), so these are compared to a relative 1e-3; every
+# other column (seeded candidates, choice, IoUs) must match exactly.
+FLOAT_NOISE_COLUMNS = {"uncertainty", "view_error", "silhouette_error", "depth_error", "view_error_surface",
+                       "silhouette_error_surface", "depth_error_surface", "ause_uncertainty", "ause_random"}
+
+
+def assert_same_decisions(a: str, b: str) -> None:
+    """Two eval.analyse decisions.csv texts agree: exactly, but for FLOAT_NOISE_COLUMNS (relative 1e-3)."""
+    ra, rb = list(csv.DictReader(io.StringIO(a))), list(csv.DictReader(io.StringIO(b)))
+    assert len(ra) == len(rb) and ra[0].keys() == rb[0].keys()
+    for x, y in zip(ra, rb, strict=True):
+        for k in x:
+            if k in FLOAT_NOISE_COLUMNS:
+                assert float(x[k]) == pytest.approx(float(y[k]), rel=1e-3, abs=1e-9), (k, x[k], y[k])
+            else:
+                assert x[k] == y[k], (k, x[k], y[k])

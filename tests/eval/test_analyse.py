@@ -7,7 +7,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 import torch
-from conftest import run_module
+from conftest import assert_same_decisions, run_module
 
 from eval.calibration import average_calibration_error, beta_table, recalibrate
 from nbv.decisions import finite_mean, spearman
@@ -144,25 +144,6 @@ ANALYSE = ["--episodes", "1", "--gradient-episodes", "1", "--iou-points", "1000"
            "--calibration-objects", "1"]
 
 
-# Columns computed in float32 from the network along rendered rays: torch's CPU kernels are not
-# bit-reproducible across processes on this machine (measured: relative differences up to 1.4e-4,
-# one pixel of a surface error, in 3 of 8 runs of this test), so these are compared to a relative 1e-3; every
-# other column (seeded candidates, choice, IoUs) must match exactly.
-FLOAT_NOISE_COLUMNS = {"uncertainty", "view_error", "silhouette_error", "depth_error", "view_error_surface",
-                       "silhouette_error_surface", "depth_error_surface", "ause_uncertainty", "ause_random"}
-
-
-def _assert_same_decisions(a: str, b: str) -> None:
-    import csv
-    import io
-    ra, rb = list(csv.DictReader(io.StringIO(a))), list(csv.DictReader(io.StringIO(b)))
-    assert len(ra) == len(rb) and ra[0].keys() == rb[0].keys()
-    for x, y in zip(ra, rb, strict=True):
-        for k in x:
-            if k in FLOAT_NOISE_COLUMNS:
-                assert float(x[k]) == pytest.approx(float(y[k]), rel=1e-3, abs=1e-9), (k, x[k], y[k])
-            else:
-                assert x[k] == y[k], (k, x[k], y[k])
 
 
 def test_analyse_and_report_end_to_end_and_deterministic(nbv_results, small_dataset, tmp_path):
@@ -174,7 +155,7 @@ def test_analyse_and_report_end_to_end_and_deterministic(nbv_results, small_data
         r = run_module("eval.analyse", str(folder), *ANALYSE, *extra, fresh=fresh)
         assert r.returncode == 0, r.stderr[-3000:]
     a = (nbv_results / "analysis" / "decisions.csv").read_text()
-    _assert_same_decisions(a, (copy / "analysis" / "decisions.csv").read_text())
+    assert_same_decisions(a, (copy / "analysis" / "decisions.csv").read_text())
     assert len(a.strip().splitlines()) == 1 + 20            # one decision, 20 candidates
     summary = json.loads((nbv_results / "analysis" / "analysis.json").read_text())
     assert summary["decisions"]["replay_max_abs_diff"] < 1e-4   # the replay is the run

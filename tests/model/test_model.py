@@ -80,12 +80,13 @@ def test_quaternion_matches_rotation():
 def hex_nut(tmp_path_factory):
     """One procedural part (part00012 of the default dataset, a hex nut) at 64 px, 6 views."""
     from render.capture import CaptureConfig
-    from render.dataset import ObjectSpec, build_object
+    from render.dataset import ObjectSpec, build_object, object_checksum
     root = tmp_path_factory.mktemp("nut")
     meta = build_object(ObjectSpec("part00012", seed=stable_seed("part", 0, 12)), root, 6,
                         CaptureConfig(resolution=64, spp=4))
     assert meta["family"] == "hex_nut"
-    (root / "manifest.json").write_text(json.dumps({"objects": {"part00012": {"split": "train"}}, "checksum": "-"}))
+    entry = {"split": "train", "checksum": object_checksum(meta)}   # (a manifest of the one object)
+    (root / "manifest.json").write_text(json.dumps({"objects": {"part00012": entry}, "checksum": "-"}))
     return root
 
 
