@@ -27,6 +27,7 @@ from tqdm import tqdm
 
 from common.cli import claim_output_folder, command, fail, positive_int
 from common.faults import fault_point
+from common.files import read_json
 from common.io import write_json_atomic, write_rows_atomic
 from common.stats import too_few_note
 from eval.calibration import calibration_study
@@ -203,7 +204,7 @@ def main(argv=None) -> int:
     if not args.skip_calibration:
         cal_path = out / "calibration.json"
         if cal_path.is_file():
-            cal = json.loads(cal_path.read_text())
+            cal = read_json(cal_path, "a calibration study")
         else:
             try:
                 ids = {s: object_ids(data, s)[: args.calibration_objects] for s in ("val", "test")}

@@ -1,11 +1,11 @@
 """Plots of the uncertainty-versus-error analysis (PNG, matplotlib, non-interactive)."""
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
 
+from common.files import read_json
 from common.plotting import new_axes, save_axes, save_figure
 
 
@@ -103,6 +103,6 @@ def analysis_plots(out: Path, summary: dict, decisions: list[dict], grads: list[
         cosine_plot(grads, out / "gradient_cosine.png")
     cal = out / "calibration.json"
     if cal.is_file():
-        reliability_plot(json.loads(cal.read_text()), out / "reliability.png")
+        reliability_plot(read_json(cal, "a calibration study"), out / "reliability.png")
     if pictures:
         error_images_plot(pictures, out / "error_images.png")

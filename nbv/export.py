@@ -27,6 +27,7 @@ import torch
 from tqdm import tqdm
 
 from common.cli import claim_output_folder, command, fail, positive_int
+from common.files import read_json
 from common.grid import occupancy_to_mesh
 from nbv.episode import Episode, capture_at
 from nbv.fields import CachedField
@@ -120,7 +121,7 @@ def write_index(out: Path) -> Path:
     """``out/episodes.csv``: every complete episode folder under ``out`` (written atomically)."""
     lines = []
     for t_path in sorted(out.glob("*/init*-*/transforms.json")):
-        t = json.loads(t_path.read_text())
+        t = read_json(t_path, "an exported transforms.json")
         e, fr = t["episode"], t["frames"]
         lines.append({"object": e["object"], "init": e["init"], "policy": e["policy"],
                       "folder": str(t_path.parent.relative_to(out)), "steps": len(fr),

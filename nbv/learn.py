@@ -33,13 +33,13 @@ scorer can be refitted from committed decisions without repeating the searches.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 
 import numpy as np
 
 from common.cli import command, fail
+from common.files import read_json
 from common.io import write_json_atomic
 from common.stats import paired_bootstrap
 from nbv.scorer import FEATURES, TRANSFORMS, Design, LearnedScorer, ScorerError, load_scorer, standardise
@@ -92,7 +92,7 @@ def load_tune_output(folder: Path) -> dict:
     if not files:
         fail(f"{folder}: no episodes/*.json (not an nbv.tune output)")
     for f in files:
-        saved = json.loads(f.read_text())
+        saved = read_json(f, "an nbv.tune episode file")
         columns = check_recorded(saved.get("feature_names") or [], f)
         for d in saved["decisions"]:
             xs.append(full_width(np.array(d["features"], np.float64), columns))

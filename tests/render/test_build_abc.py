@@ -1,16 +1,12 @@
-"""render.build_abc end to end: determinism, SIGKILL + resume, sharding, bad input."""
+"""render.build_abc end to end: determinism, sharding, bad input (kills and resumes: tests/faults/)."""
 import json
-import os
-import signal
 import subprocess
-import sys
-import time
 from pathlib import Path
 
 import numpy as np
 import pytest
 import trimesh
-from conftest import ROOT, SMALL_BUILD, run_module
+from conftest import SMALL_BUILD, run_module
 
 
 def manifest(path: Path) -> dict:
@@ -31,25 +27,6 @@ def test_rerun_skips_complete_objects(small_dataset):
     proc = run_module("render.build_abc", "--out", str(small_dataset), *SMALL_BUILD)
     assert proc.returncode == 0, proc.stderr
     assert "built 0, skipped 3" in proc.stdout
-
-
-def test_sigkill_then_resume_gives_same_dataset(small_dataset, tmp_path):
-    out = tmp_path / "killed"
-    env = {**os.environ, "PYTHONPATH": str(ROOT)}
-    proc = subprocess.Popen([sys.executable, "-m", "render.build_abc", "--out", str(out), *SMALL_BUILD],
-                            cwd=ROOT, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    deadline = time.time() + 120
-    while time.time() < deadline and not list((out / "objects").glob("*/meta.json")):
-        time.sleep(0.05)
-    proc.send_signal(signal.SIGKILL)
-    proc.wait()
-    assert not (out / "manifest.json").exists() or len(list((out / "objects").glob("*"))) < 3
-    done_before = len(list((out / "objects").glob("*/meta.json")))
-    assert 1 <= done_before < 3, "the kill should land mid-build"
-    resumed = run_module("render.build_abc", "--out", str(out), *SMALL_BUILD)
-    assert resumed.returncode == 0, resumed.stderr
-    assert f"skipped {done_before}" in resumed.stdout
-    assert manifest(out)["checksum"] == manifest(small_dataset)["checksum"]
 
 
 def test_shards_merge_into_the_same_dataset(small_dataset, tmp_path):
