@@ -32,7 +32,7 @@ from model.render2d import psnr
 from model.visual_hull import visual_hull
 from render import camera
 from render.capture import CaptureConfig, Capturer, linear_to_srgb8, mesh_image
-from render.dataset import load_views, object_dir
+from render.dataset import SPLITS, load_views, object_dir
 from render.imageio import write_png
 from render.occupancy import points_inside, uniform_points
 
@@ -43,7 +43,7 @@ def parse_args(argv=None):
     p = argparse.ArgumentParser(prog="python -m eval.recon", description=__doc__.splitlines()[0])
     p.add_argument("--data", type=Path, required=True)
     p.add_argument("--checkpoint", type=Path, required=True)
-    p.add_argument("--split", default="test", choices=("train", "val", "test", "all"))
+    p.add_argument("--split", default="test", choices=(*SPLITS, "all"))
     p.add_argument("--out", type=Path, required=True)
     p.add_argument("--points", type=positive_int, default=100000)
     p.add_argument("--max-views", type=positive_int, default=5)

@@ -44,6 +44,7 @@ from nbv.summary import summarise_run
 from nbv.uncertainty import resolve_preset
 from nbv.user_field import FieldError, make_field, parse_field
 from nbv.user_policy import UserPolicyError, is_user_spec, parse_user_policy
+from render.dataset import SPLITS
 
 DEFAULT = RunConfig()
 """The flags' defaults are the RunConfig's."""
@@ -55,7 +56,7 @@ def parse_args(argv=None):
     p.add_argument("--data", type=Path, default=DEFAULT.data, help="dataset folder (python -m render.build_abc)")
     p.add_argument("--checkpoint", type=Path, default=shipped_path(str(DEFAULT.checkpoint)),
                    help="the network's checkpoint (python -m model.train; shipped: checkpoints/cpu3d.pt, cpu2d.pt)")
-    p.add_argument("--split", default=DEFAULT.split, choices=("train", "val", "test", "all"), help="the objects to run on")
+    p.add_argument("--split", default=DEFAULT.split, choices=(*SPLITS, "all"), help="the objects to run on")
     p.add_argument("--policies", default=",".join(DEFAULT.policies),
                    help=f"comma-separated: {', '.join(POLICIES)}, or a policy of your own as [NAME=]FILE.py:FUNCTION "
                         "or [NAME=]MODULE:FUNCTION (nbv.user_policy; examples/policies.py)")

@@ -76,7 +76,7 @@ from nbv.uncertainty import (
     sample_points,
     view_uncertainty,
 )
-from render.dataset import object_dir
+from render.dataset import SPLITS, object_dir
 
 GRID = {"lambda_s": (0.5, 1.0, 2.0, 4.0), "lambda_u": (1.0, 2.0, 4.0, 6.0), "lambda_t": (2.0, 4.0, 8.0),
         "lambda_d": (0.2, 0.5, 2.0, 10.0), "lam": (0.0, 1.0)}
@@ -104,7 +104,7 @@ def parse_args(argv=None):
     p = argparse.ArgumentParser(prog="python -m nbv.tune", description=__doc__.splitlines()[0])
     p.add_argument("--data", type=Path, default=Path("data/abc"))
     p.add_argument("--checkpoint", type=Path, default=shipped_path("checkpoints/cpu3d.pt"))
-    p.add_argument("--split", default="val", choices=("train", "val", "test", "all"))
+    p.add_argument("--split", default="val", choices=(*SPLITS, "all"))
     p.add_argument("--objects", type=positive_int, default=5)
     p.add_argument("--inits", type=positive_int, default=1)
     p.add_argument("--budget", type=positive_int, default=4, help="decisions per trajectory = budget - 1")

@@ -29,6 +29,7 @@ from common.io import write_json_atomic, write_text_atomic
 from common.lock import folder_mutex
 from render.capture import CaptureConfig
 from render.dataset import (
+    SPLITS,
     ObjectSpec,
     build_object,
     config_dict,
@@ -39,6 +40,7 @@ from render.dataset import (
     with_legacy_defaults,
 )
 from render.meshes import MeshRejected, find_source_meshes, object_id_for
+from render.shapes import FAMILIES, FAMILY_SETS
 
 DEFAULT_OBJECTS = 200
 
@@ -58,10 +60,23 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--workers", type=positive_int, default=1)
     p.add_argument("--shard", type=shard_arg, default=(0, 1), help="I/N: build only objects with index %% N == I")
     p.add_argument("--seed", type=int, default=0, help="seed of the procedural generator")
+    p.add_argument("--families", type=families_arg, default="classic",
+                   help="procedural families: 'classic' (the default dataset's 11, the shipped checkpoints'), 'all' "
+                        f"({len(FAMILY_SETS['all'])}: {', '.join(FAMILY_SETS['all'])}) or a comma-separated list")
+    p.add_argument("--holdout-families", type=family_list, default=(),
+                   help="F1,F2,...: every part of these families goes to the 'holdout' split, none to train/val/test "
+                        "(the IoU on shapes never trained on)")
     p.add_argument("--repair", action="store_true",
                    help="check every object of the dataset in --out against its build record (python -m render.verify) "
                         "and rebuild the damaged ones with the dataset's own settings; the others are left as they are")
     args = p.parse_args(argv)
+    chosen = FAMILY_SETS.get(args.families, args.families)
+    if args.source is not None and (args.families != "classic" or args.holdout_families):
+        p.error("--families and --holdout-families are for the procedural parts; --source meshes have no family")
+    if set(args.holdout_families) - set(chosen):
+        p.error(f"--holdout-families: {', '.join(sorted(set(args.holdout_families) - set(chosen)))} not among --families")
+    if set(args.holdout_families) == set(chosen):
+        p.error("--holdout-families: holds out every family (nothing left to train on)")
     if args.resolution < 8 or args.resolution > 4096:
         p.error(f"--resolution {args.resolution}: expected 8..4096")
     if args.views > 1000:
@@ -69,15 +84,33 @@ def parse_args(argv=None) -> argparse.Namespace:
     return args
 
 
-def procedural_spec(object_id: str, seed: int) -> ObjectSpec:
-    """The spec of procedural part ``partNNNNN`` of a dataset built with ``--seed seed``."""
-    return ObjectSpec(object_id, seed=stable_seed("part", seed, int(object_id[4:])))
+def families_arg(text: str) -> str | tuple[str, ...]:
+    """'classic', 'all' or a comma-separated list of family names."""
+    return text if text in FAMILY_SETS else family_list(text)
+
+
+def family_list(text: str) -> tuple[str, ...]:
+    names = tuple(sorted({t.strip() for t in text.split(",") if t.strip()}))
+    unknown = [n for n in names if n not in FAMILIES]
+    if unknown or not names:
+        raise argparse.ArgumentTypeError(f"unknown family {', '.join(unknown) or repr(text)}; "
+                                         f"the families: {', '.join(FAMILY_SETS['all'])}")
+    return names
+
+
+def procedural_spec(object_id: str, config: dict) -> ObjectSpec:
+    """The spec of procedural part ``partNNNNN`` of a dataset built with the build ``config``."""
+    families = config["families"]
+    return ObjectSpec(object_id, seed=stable_seed("part", config["seed"], int(object_id[4:])),
+                      families=FAMILY_SETS.get(families, tuple(families) if not isinstance(families, str) else ()),
+                      holdout_families=tuple(config["holdout_families"]))
 
 
 def object_specs(args):
     if args.source is None:
         n = args.objects or DEFAULT_OBJECTS
-        return [procedural_spec(f"part{i:05d}", args.seed) for i in range(n)]
+        config = build_config(args)
+        return [procedural_spec(f"part{i:05d}", config) for i in range(n)]
     files = find_source_meshes(args.source)
     specs = [ObjectSpec(object_id_for(f, args.source), path=str(f.resolve())) for f in files]
     ids = [s.object_id for s in specs]
@@ -90,6 +123,8 @@ def build_config(args) -> dict:
     config = {"capture": config_dict(CaptureConfig(resolution=args.resolution, spp=args.spp,
                                                    integrator=args.integrator)),
               "views": args.views, "seed": args.seed,
+              "families": args.families if isinstance(args.families, str) else list(args.families),
+              "holdout_families": list(args.holdout_families),
               "source": str(args.source.resolve()) if args.source else "procedural"}
     return json.loads(json.dumps(config))  # the form it takes in manifest.json (tuples -> lists)
 
@@ -122,7 +157,7 @@ def write_manifest(root: Path, config: dict) -> dict:
                                "repair": meta["repair"], "checksum": object_checksum(meta)}
     rejects = {p.stem: p.read_text().strip() for p in sorted((root / ".rejects").glob("*.txt"))}
     write_text_atomic(root / "rejects.log", "".join(f"{k}\t{v}\n" for k, v in sorted(rejects.items())))
-    counts = {s: sum(o["split"] == s for o in objects.values()) for s in ("train", "val", "test")}
+    counts = {s: sum(o["split"] == s for o in objects.values()) for s in SPLITS}
     digest = hashlib.sha256(json.dumps({k: v["checksum"] for k, v in objects.items()}, sort_keys=True).encode())
     manifest = {"format": 1, "config": config, "versions": _versions(),
                 "counts": {"objects": len(objects), "rejected": len(rejects), **counts},
@@ -143,7 +178,7 @@ def repair_specs(root: Path) -> tuple[dict, list[ObjectSpec]]:
         source = manifest["objects"][oid]["source"]
         if source != "procedural" and not Path(source).is_file():
             fail(f"{root}: object {oid} is damaged and its source mesh {source} is gone; it cannot be rebuilt")
-        specs.append(procedural_spec(oid, config["seed"]) if source == "procedural" else ObjectSpec(oid, path=source))
+        specs.append(procedural_spec(oid, config) if source == "procedural" else ObjectSpec(oid, path=source))
     for spec in specs:
         tqdm.write(f"damaged {spec.object_id}: {', '.join(problems[spec.object_id])}; rebuilding")
         shutil.rmtree(root / "objects" / spec.object_id, ignore_errors=True)
@@ -224,7 +259,8 @@ def build(root: Path, config: dict, todo: list[ObjectSpec], skipped: int, worker
     c = manifest["counts"]
     print(f"built {built}, skipped {skipped} (already complete), rejected {rejected} in {elapsed:.1f} s "
           f"({built / max(elapsed, 1e-9):.2f} objects/s); dataset {root}: {c['objects']} objects "
-          f"(train {c['train']}, val {c['val']}, test {c['test']}), checksum {manifest['checksum'][:12]}")
+          f"(train {c['train']}, val {c['val']}, test {c['test']}"
+          + (f", holdout {c['holdout']}" if c["holdout"] else "") + f"), checksum {manifest['checksum'][:12]}")
     return 0
 
 

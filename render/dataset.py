@@ -35,21 +35,29 @@ from render.capture import CaptureConfig, Capturer, linear_to_srgb8
 from render.imageio import read_exr, read_png, write_exr, write_png
 from render.meshes import load_mesh, make_watertight, normalise
 from render.occupancy import load_occupancy, occupancy_grid, save_occupancy
-from render.shapes import make_part
+from render.shapes import FAMILY_SETS, make_part
 
-SPLITS = ("train", "val", "test")
+SPLITS = ("train", "val", "test", "holdout")
+"""Splits: 80/10/10 % train/val/test by a hash of the id, and "holdout": every object of a family held
+out of training (``build_abc --holdout-families``), the measure of shapes never trained on."""
 
 
 @dataclass(frozen=True)
 class ObjectSpec:
-    """What to build: a procedural part (``seed``) or a source mesh (``path``)."""
+    """What to build: a procedural part (``seed``, its family drawn from ``families``) or a source mesh
+    (``path``). A part of one of ``holdout_families`` goes to the "holdout" split."""
     object_id: str
     seed: int | None = None
     path: str | None = None
+    families: tuple[str, ...] = FAMILY_SETS["classic"]
+    holdout_families: tuple[str, ...] = ()
 
 
-def split_of(object_id: str) -> str:
-    """Deterministic split from the id: 80% train, 10% val, 10% test."""
+def split_of(object_id: str, family: str | None = None, holdout_families: tuple[str, ...] = ()) -> str:
+    """Deterministic split from the id: 80% train, 10% val, 10% test; "holdout" for a part of one of
+    ``holdout_families``."""
+    if family is not None and family in holdout_families:
+        return "holdout"
     k = stable_seed(object_id, "split") % 10
     return "train" if k < 8 else ("val" if k == 8 else "test")
 
@@ -66,7 +74,7 @@ def source_mesh(spec: ObjectSpec):
         mesh, repair = make_watertight(mesh, spec.path)
         info = {"source": spec.path, "repair": repair}
     else:
-        mesh, family = make_part(int(spec.seed))
+        mesh, family = make_part(int(spec.seed), families=spec.families)
         info = {"source": "procedural", "family": family, "seed": int(spec.seed), "repair": "as-is"}
     return normalise(mesh, spec.path or spec.object_id), info
 
@@ -131,7 +139,7 @@ def build_object(spec: ObjectSpec, root: Path, views: int, cfg: CaptureConfig) -
         save_occupancy(tmp / "occupancy.npz", occupancy_grid(cap.scene))
         del cap
         files = sorted(p for p in tmp.rglob("*") if p.is_file())
-        meta = {"id": spec.object_id, "split": split_of(spec.object_id), **info,
+        meta = {"id": spec.object_id, "split": split_of(spec.object_id, info.get("family"), spec.holdout_families), **info,
                 "views": views, "resolution": cfg.resolution, "volume": float(mesh.volume),
                 "checksums": {str(p.relative_to(tmp)): sha256(p) for p in files}}
         with writing(tmp / "meta.json"):
@@ -167,9 +175,9 @@ def read_manifest(root: Path) -> dict:
 
 
 def object_ids(root: Path, split: str) -> list[str]:
-    """Ids of complete objects in a split ('train', 'val', 'test' or 'all'), sorted."""
+    """Ids of complete objects in a split ('train', 'val', 'test', 'holdout' or 'all'), sorted."""
     if split not in (*SPLITS, "all"):
-        raise ValueError(f"--split {split}: expected one of train, val, test, all")
+        raise ValueError(f"--split {split}: expected one of {', '.join(SPLITS)}, all")
     objects = read_manifest(root)["objects"]
     ids = sorted(k for k, v in objects.items() if split == "all" or v["split"] == split)
     if not ids:
@@ -267,15 +275,16 @@ def load_object_occupancy(obj_dir: Path) -> np.ndarray:
     return load_occupancy(obj_dir / "occupancy.npz")
 
 
-# Capture settings added after datasets were built without them, with the value those builds used.
+# Settings added after datasets were built without them, with the value those builds used.
 LEGACY_CAPTURE = {"integrator": "path"}
+LEGACY_BUILD = {"families": "classic", "holdout_families": []}
 
 
 def with_legacy_defaults(config: dict | None) -> dict | None:
-    """A manifest's build configuration with capture keys it predates filled in as they were then."""
+    """A manifest's build configuration with the keys it predates filled in as they were then."""
     if not isinstance(config, dict) or not isinstance(config.get("capture"), dict):
         return config
-    return {**config, "capture": {**LEGACY_CAPTURE, **config["capture"]}}
+    return {**LEGACY_BUILD, **config, "capture": {**LEGACY_CAPTURE, **config["capture"]}}
 
 
 def capture_config_of(root: Path) -> CaptureConfig:
