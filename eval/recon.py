@@ -9,8 +9,6 @@ output folder appears only when complete.
 from __future__ import annotations
 
 import argparse
-import csv
-import json
 import os
 import shutil
 import sys
@@ -22,6 +20,7 @@ from tqdm import tqdm
 
 from common.cli import check_writable_dir, command, positive_int
 from common.grid import grid_points_np, occupancy_to_mesh
+from common.io import write_json_atomic, write_rows_atomic
 from common.plotting import new_axes, save_axes
 from eval.metrics import surface_distances
 from eval.views import psnr_targets, view_order
@@ -35,6 +34,7 @@ from render.capture import CaptureConfig, Capturer, linear_to_srgb8, mesh_image
 from render.dataset import SPLITS, load_views, object_dir
 from render.imageio import write_png
 from render.occupancy import points_inside, uniform_points
+from render.shapes import family_list
 
 METHODS = ("model", "visual_hull")
 
@@ -54,6 +54,9 @@ def parse_args(argv=None):
     p.add_argument("--psnr-pixels", type=positive_int, default=200, help="2D models: random pixels per target view")
     p.add_argument("--psnr-samples", type=positive_int, default=128, help="2D models: samples per ray")
     p.add_argument("--device", type=device_arg, default="auto", help="where the network runs: " + DEVICE_HELP)
+    p.add_argument("--holdout-families", type=family_list, default=(),
+                   help="F1,F2,...: also report the split's objects of these families and the others apart (e.g. the "
+                        "families a checkpoint never trained on against those it did); recon.csv has each object's family")
     return p.parse_args(argv)
 
 
@@ -123,6 +126,18 @@ def summarise(rows: list[dict], max_views: int) -> dict:
                                    "fscore_mean": float(np.mean([r["fscore"] for r in sel]))}
             if method == "model" and sel and "psnr" in sel[0]:
                 out[method][str(k)]["psnr_mean"] = float(np.mean([r["psnr"] for r in sel]))
+    return out
+
+
+def family_groups(rows: list[dict], held: tuple[str, ...], max_views: int) -> dict:
+    """The summary (and printed table) of the objects of the ``held`` families and of the others apart."""
+    out = {}
+    for name, rows_of in (("held-out families", [r for r in rows if r["family"] in held]),
+                          ("other families", [r for r in rows if r["family"] not in held])):
+        if rows_of:
+            print(f"{name} ({', '.join(held)}):" if name.startswith("held") else f"{name}:")
+            out[name] = {**summarise(rows_of, max_views), "objects": len({r["object"] for r in rows_of})}
+            out[name]["table"] = print_table(out[name], max_views)
     return out
 
 
@@ -204,17 +219,19 @@ def main(argv=None) -> int:
                         m.export(tmp / "meshes" / f"{oid}_model_k{k}.ply")
                 shutil.copy(object_dir(args.data, oid) / "mesh.ply", tmp / "meshes" / f"{oid}_gt.ply")
                 saved.append((object_dir(args.data, oid), meshes))
+        family = {oid: manifest["objects"][oid].get("family") or "" for oid in ids}
+        for row in rows:
+            row["family"] = family[row["object"]]
         summary = summarise(rows, args.max_views)
         table = print_table(summary, args.max_views)
-        result = {**summary, "split": args.split, "objects": len(ids), "points": args.points,
+        by_family = family_groups(rows, args.holdout_families, args.max_views) if args.holdout_families else {}
+        result = {**summary, "split": args.split, "holdout_families": list(args.holdout_families),
+                  "by_family": by_family, "objects": len(ids), "points": args.points,
                   "checkpoint": str(args.checkpoint), "checkpoint_step": state.get("step"),
                   "device": describe(device),
                   "dataset_checksum": manifest["checksum"], "table": table}
-        (tmp / "recon.json").write_text(json.dumps(result, indent=1))
-        with open(tmp / "recon.csv", "w", newline="") as f:
-            w = csv.DictWriter(f, fieldnames=list(rows[0]))
-            w.writeheader()
-            w.writerows(rows)
+        write_json_atomic(tmp / "recon.json", result)
+        write_rows_atomic(tmp / "recon.csv", rows, ["object", "family", *(k for k in rows[0] if k not in ("object", "family"))])
         plot_iou(summary, args.max_views, tmp / "iou_vs_k.png")
         if saved:
             image_grid(saved, args.max_views, tmp / "grid.png")

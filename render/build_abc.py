@@ -40,7 +40,7 @@ from render.dataset import (
     with_legacy_defaults,
 )
 from render.meshes import MeshRejected, find_source_meshes, object_id_for
-from render.shapes import FAMILIES, FAMILY_SETS
+from render.shapes import FAMILY_SETS, family_list
 
 DEFAULT_OBJECTS = 200
 
@@ -87,15 +87,6 @@ def parse_args(argv=None) -> argparse.Namespace:
 def families_arg(text: str) -> str | tuple[str, ...]:
     """'classic', 'all' or a comma-separated list of family names."""
     return text if text in FAMILY_SETS else family_list(text)
-
-
-def family_list(text: str) -> tuple[str, ...]:
-    names = tuple(sorted({t.strip() for t in text.split(",") if t.strip()}))
-    unknown = [n for n in names if n not in FAMILIES]
-    if unknown or not names:
-        raise argparse.ArgumentTypeError(f"unknown family {', '.join(unknown) or repr(text)}; "
-                                         f"the families: {', '.join(FAMILY_SETS['all'])}")
-    return names
 
 
 def procedural_spec(object_id: str, config: dict) -> ObjectSpec:

@@ -6,6 +6,7 @@ and returned as a ``trimesh.Trimesh``; normalisation into the cube happens in :m
 """
 from __future__ import annotations
 
+from argparse import ArgumentTypeError
 from collections.abc import Callable
 
 import numpy as np
@@ -429,6 +430,16 @@ WIDER = (revolved_knob, deep_cup, bent_tube, twisted_bar, lofted_duct, shelled_e
 FAMILIES: dict[str, Callable[[np.random.Generator], Manifold]] = {f.__name__: f for f in CLASSIC + WIDER}
 
 FAMILY_SETS = {"classic": tuple(f.__name__ for f in CLASSIC), "all": tuple(sorted(FAMILIES))}
+
+
+def family_list(text: str) -> tuple[str, ...]:
+    """A command-line list of family names ('hex_nut,flange'), sorted; an argparse error names unknown ones."""
+    names = tuple(sorted({t.strip() for t in text.split(",") if t.strip()}))
+    unknown = [n for n in names if n not in FAMILIES]
+    if unknown or not names:
+        raise ArgumentTypeError(f"unknown family {', '.join(unknown) or repr(text)}; "
+                                         f"the families: {', '.join(FAMILY_SETS['all'])}")
+    return names
 
 
 def random_rotation(rng: np.random.Generator) -> np.ndarray:

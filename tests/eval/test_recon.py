@@ -2,6 +2,7 @@
 import json
 from dataclasses import replace
 
+import pytest
 import torch
 from conftest import run_module
 
@@ -30,3 +31,23 @@ def test_recon_writes_complete_results(small_dataset, tmp_path):
     bad = run_module("eval.recon", "--data", str(small_dataset), "--checkpoint", str(tmp_path / "nope.pt"),
                      "--out", str(tmp_path / "r2"))
     assert bad.returncode != 0 and "not found" in bad.stderr and "Traceback" not in bad.stderr
+
+
+def test_recon_reports_held_out_families_apart(small_dataset, tiny_checkpoint, tmp_path):
+    from conftest import read_csv
+    manifest = json.loads((small_dataset / "manifest.json").read_text())
+    families = sorted({o["family"] for o in manifest["objects"].values()})
+    held = families[0]
+    out = tmp_path / "recon"
+    r = run_module("eval.recon", "--data", str(small_dataset), "--checkpoint", str(tiny_checkpoint), "--split", "all",
+                   "--out", str(out), "--points", "1000", "--max-views", "2", "--meshes", "0", "--holdout-families", held)
+    assert r.returncode == 0, r.stderr[-2000:]
+    res = json.loads((out / "recon.json").read_text())
+    n_held = sum(o["family"] == held for o in manifest["objects"].values())
+    groups = res["by_family"]
+    assert groups["held-out families"]["objects"] == n_held
+    assert groups.get("other families", {"objects": 0})["objects"] == len(manifest["objects"]) - n_held
+    rows = read_csv(out / "recon.csv")
+    held_ious = [float(x["iou"]) for x in rows if x["family"] == held and x["method"] == "model" and x["k"] == "1"]
+    assert groups["held-out families"]["model"]["1"]["iou_mean"] == pytest.approx(sum(held_ious) / len(held_ious))
+    assert f"held-out families ({held}):" in r.stdout
