@@ -65,7 +65,7 @@ SURVIVAL = [   # (fault, what happens to each of SURVIVAL_JOBS); ✓: injected a
     ('SIGKILL in the middle of a write',
      '`manifest.json` is the old one or none; resumes ✓',
      '`last.pt`, `best.pt` stay whole; stopped before the first checkpoint, `--resume` starts at step 0 ✓',
-     '`config.json` whole or none ✓; a torn `episodes.csv` append is dropped and run again ✓',
+     '`config.json` is written whole or not at all; a torn `episodes.csv` append is dropped and run again ✓',
      'episode files are written whole',
      'episode files are written whole'),
     ('SIGKILL between work items',

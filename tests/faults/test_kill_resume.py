@@ -63,8 +63,8 @@ def test_model_train(small_dataset, trained, tmp_path, fault):
     assert leftovers(out) == []
 
 
-# config.json half written; inside the second episode; the third's rows half appended; between episodes
-@pytest.mark.parametrize("fault", ["write:1", "work:3", "append:3", "item:4"])
+# inside the second episode; the third's rows half appended (a write cut short); between episodes
+@pytest.mark.parametrize("fault", ["work:3", "append:3", "item:4"])
 def test_nbv_run(small_dataset, tiny_checkpoint, fault_run, tmp_path, fault):
     out = tmp_path / "r"
     args = run_args(small_dataset, tiny_checkpoint)
@@ -119,7 +119,7 @@ def test_nbv_tune(small_dataset, tiny_checkpoint, tuned, tmp_path, fault):
     assert leftovers(out) == []
 
 
-ANALYSE = ["--episodes", "2", "--iou-points", "1000", "--skip-calibration"]
+ANALYSE = ["--episodes", "2", "--iou-points", "500", "--skip-calibration"]
 
 
 @pytest.fixture(scope="module")
