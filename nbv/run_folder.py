@@ -16,8 +16,21 @@ from nbv.user_field import FieldError, field_spec_of, make_field
 
 def read_episodes(path: Path, budget: int) -> list[dict]:
     """Rows of complete episodes only (a torn last write is dropped); the file is rewritten clean."""
+    complete, clean = _complete_episodes(path, budget)
+    if not clean:
+        write_rows_atomic(path, complete, FIELDS)
+    return complete
+
+
+def read_complete_episodes(path: Path, budget: int) -> list[dict]:
+    """Rows of complete episodes only, the file left as it is (another job's folder)."""
+    return _complete_episodes(path, budget)[0]
+
+
+def _complete_episodes(path: Path, budget: int) -> tuple[list[dict], bool]:
+    """(rows of the complete episodes of ``path``, whether the file holds nothing else)."""
     if not path.is_file():
-        return []
+        return [], True
     text = path.read_text()
     header = text.split("\n", 1)[0].strip()
     if header != ",".join(FIELDS):
@@ -30,9 +43,7 @@ def read_episodes(path: Path, budget: int) -> list[dict]:
     for r in rows:
         groups.setdefault((r["object"], r["init"], r["policy"]), []).append(r)
     complete = [r for g in groups.values() if sorted(int(x["step"]) for x in g) == list(range(1, budget + 1)) for r in g]
-    if torn or len(complete) != len(rows):
-        write_rows_atomic(path, complete, FIELDS)
-    return complete
+    return complete, not torn and len(complete) == len(rows)
 
 
 def run_config(results: Path) -> dict:
