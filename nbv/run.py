@@ -33,12 +33,12 @@ from common.hashing import sha256
 from common.io import write_text_atomic
 from model.cli import open_checkpoint_and_split, open_split
 from model.device import describe, device_arg, resolve_or_fail
-from nbv.episode import base_field_factory, run_tasks
+from nbv.episode import EpisodeRunner, base_field_factory, run_tasks, set_threads
 from nbv.figures import chosen_views_grid
 from nbv.plugin import PluginError
 from nbv.policies import POLICIES
 from nbv.run_config import SCORED, SHIPPED_SCORERS, RunConfig, add_psnr_args
-from nbv.run_folder import read_episodes
+from nbv.run_folder import read_complete_episodes, read_episodes
 from nbv.scorer import ScorerError, load_scorer
 from nbv.summary import summarise_run
 from nbv.uncertainty import resolve_preset
@@ -107,6 +107,9 @@ def parse_args(argv=None):
                    help="Adam steps of the gradient policy")
     add_psnr_args(p)
     p.add_argument("--seed", type=int, default=DEFAULT.seed, help="seed mixed into every first view, draw and capture")
+    p.add_argument("--dry-run", action="store_true",
+                   help="write nothing: time one episode of each policy on the first object still to run, then print the "
+                        "episodes to run and the hours they will take here and per worker core")
     p.add_argument("--move-other-run", action="store_true",
                    help="when --out holds a run with other settings, rename it to OUT.old (never deleted) and start afresh")
     args = p.parse_args(argv)
@@ -180,9 +183,11 @@ def main(argv=None) -> int:
         preset, cfg = resolve_preset(run.preset, state)
     except ValueError as exc:
         fail(str(exc))
-    claim_output_folder(run.out, "--out")
     shard_i, shard_n = run.shard
     ids = [oid for k, oid in enumerate(ids) if k % shard_n == shard_i]
+    if args.dry_run:   # before --out is created: a dry run writes nothing
+        return dry_run(run, cfg, two_d, model, ids)
+    claim_output_folder(run.out, "--out")
     episodes_path = run.out / "episodes.csv"
     record = run.record(dataset_checksum=manifest["checksum"],
                         checkpoint_sha256=sha256(run.checkpoint) if model is not None else None,
@@ -211,6 +216,36 @@ def main(argv=None) -> int:
         fail(str(exc))
     print(summary["tables"])
     print(f"{len(todo)} episodes in {time.time() - start:.0f} s ({len(done)} already done); results in {run.out}")
+    return 0
+
+
+def dry_run(run: RunConfig, cfg, two_d: bool, model, ids: list[str]) -> int:
+    """``--dry-run``: the episodes still to run (those in --out's episodes.csv are done), one of each policy
+    timed on the first object, and the cost: hours on this machine with --workers, and per worker core."""
+    done = {(r["object"], int(r["init"]), r["policy"]) for r in read_complete_episodes(run.out / "episodes.csv", run.budget)}
+    todo = [(oid, i, p) for oid in ids for i in range(run.inits) for p in run.policies if (oid, i, p) not in done]
+    if not todo:
+        print(f"{run.out}: nothing to run ({len(done)} episodes done)")
+        return 0
+    set_threads(run.threads or torch.get_num_threads())
+    runner = EpisodeRunner(run, cfg, two_d, model)
+    first = todo[0][0]
+    runner((first, 0, run.policies[0]))   # (the object's ground truth and grids: loaded once, not timed)
+    seconds = {}
+    for policy in run.policies:
+        start = time.perf_counter()
+        runner((first, 0, policy))
+        seconds[policy] = time.perf_counter() - start
+    lines = [f"{'policy':<22}{'episodes':>9}{'s/episode':>11}{'core-hours':>12}"]
+    for policy in run.policies:
+        n = sum(p == policy for _, _, p in todo)
+        lines.append(f"{policy:<22}{n:>9}{seconds[policy]:>11.1f}{n * seconds[policy] / 3600:>12.2f}")
+    total = sum(seconds[p] for _, _, p in todo) / 3600
+    lines.append(f"{'all':<22}{len(todo):>9}{'':>11}{total:>12.2f}")
+    print("\n".join(lines))
+    print(f"dry run: {len(todo)} episodes to run ({len(done)} done) of {len(ids)} objects; timed on {first} with "
+          f"{run.threads or torch.get_num_threads()} thread(s): about {total:.2f} h with one worker, "
+          f"{total / run.workers:.2f} h with --workers {run.workers}; nothing written")
     return 0
 
 

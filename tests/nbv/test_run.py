@@ -117,3 +117,16 @@ def test_shipped_defaults_are_found_from_any_directory(tmp_path, monkeypatch, sm
                        env={**os.environ, "PYTHONPATH": str(ROOT)}, capture_output=True, text=True, timeout=300)
     assert r.returncode != 0 and "Traceback" not in r.stderr, r.stderr
     assert "checkpoint not found" not in r.stderr and "--out" in r.stderr, r.stderr
+
+
+def test_dry_run_prices_the_episodes_and_writes_nothing(small_dataset, tiny_checkpoint, tmp_path):
+    out = tmp_path / "never"
+    args = ["--data", str(small_dataset), "--checkpoint", str(tiny_checkpoint), *RUN, "--policies", "random,candidate",
+            "--threads", "1", "--workers", "2", "--out", str(out)]
+    r = run_module("nbv.run", *args, "--dry-run")
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert not out.exists(), "a dry run writes nothing"
+    table = {line.split()[0]: line.split()[1:] for line in r.stdout.splitlines() if line.split()}
+    assert table["random"][0] == table["candidate"][0] == str(2 * 2)      # objects x inits per policy
+    assert float(table["candidate"][1]) > 0 and table["all"][0] == "8"
+    assert "dry run: 8 episodes to run (0 done) of 2 objects" in r.stdout and "with --workers 2" in r.stdout
