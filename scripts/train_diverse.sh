@@ -10,8 +10,8 @@
 # each resuming the last (runs/cpu3d-diverse/last.pt: weights, optimiser, data order, curve), so a
 # stopped machine loses at most one validation interval; run the script again to go on. Stops
 # after HOURS hours, or for good when validation has not improved for 20 validations. The
-# checkpoint is chosen on validation only (best.pt). Expected: about 1 CPU hour per 6,000 steps
-# at one thread on an EPYC core (the 40,000 steps: about 7 CPU hours).
+# checkpoint is chosen on validation only (best.pt). Measured: about 3,000 steps an hour at one
+# thread on an EPYC core with another job on the other core (the 40,000 steps: about 13 CPU hours).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 DATA=${DATA:-data/diverse}
