@@ -14,6 +14,7 @@ import json
 import multiprocessing as mp
 import shutil
 import sys
+import tempfile
 import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from importlib import metadata
@@ -66,10 +67,15 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--holdout-families", type=family_list, default=(),
                    help="F1,F2,...: every part of these families goes to the 'holdout' split, none to train/val/test "
                         "(the IoU on shapes never trained on)")
+    p.add_argument("--dry-run", action="store_true",
+                   help="write nothing in --out: build the first object still to build in a temporary folder, time it, "
+                        "and print how many objects are left and the hours they will take here and per worker")
     p.add_argument("--repair", action="store_true",
                    help="check every object of the dataset in --out against its build record (python -m render.verify) "
                         "and rebuild the damaged ones with the dataset's own settings; the others are left as they are")
     args = p.parse_args(argv)
+    if args.dry_run and args.repair:
+        p.error("--dry-run with --repair: python -m render.verify DIR lists what --repair would rebuild")
     chosen = FAMILY_SETS.get(args.families, args.families)
     if args.source is not None and (args.families != "classic" or args.holdout_families):
         p.error("--families and --holdout-families are for the procedural parts; --source meshes have no family")
@@ -186,7 +192,8 @@ def main(argv=None) -> int:
     except (FileNotFoundError, ValueError) as exc:
         fail(str(exc))
     shard_i, shard_n = args.shard
-    claim_output_folder(args.out, "--out", part=f"shard-{shard_i}-of-{shard_n}" if shard_n > 1 else None)
+    if not args.dry_run:   # (a dry run writes nothing in --out)
+        claim_output_folder(args.out, "--out", part=f"shard-{shard_i}-of-{shard_n}" if shard_n > 1 else None)
     config = build_config(args)
     old = args.out / "manifest.json"
     if old.is_file():
@@ -196,7 +203,25 @@ def main(argv=None) -> int:
 
     mine = [s for k, s in enumerate(specs) if k % shard_n == shard_i]
     todo = [s for s in mine if not is_complete(args.out, s.object_id)]
+    if args.dry_run:
+        return dry_run(config, todo, len(mine) - len(todo), args.workers)
     return build(args.out, config, todo, skipped=len(mine) - len(todo), workers=args.workers)
+
+
+def dry_run(config: dict, todo: list[ObjectSpec], skipped: int, workers: int) -> int:
+    """``--dry-run``: the first object of ``todo`` built and timed in a temporary folder, the cost of all of them."""
+    if not todo:
+        print(f"nothing to build ({skipped} objects complete)")
+        return 0
+    with tempfile.TemporaryDirectory(prefix="build-dry-run-") as tmp:
+        start = time.perf_counter()
+        status, _ = _work(todo[0], tmp, config["views"], config["capture"])
+        seconds = time.perf_counter() - start
+    hours = seconds * len(todo) / 3600
+    print(f"dry run: {len(todo)} objects to build ({skipped} complete); {todo[0].object_id} took {seconds:.1f} s "
+          f"({status}): about {hours:.2f} h with one worker, {hours / workers:.2f} h with --workers {workers}; "
+          "nothing written")
+    return 0
 
 
 def repair(args) -> int:

@@ -125,3 +125,15 @@ def test_list_argument_types():
     for parse, text in ((positive_int_list, "3,-1"), (margin_list, "0.6")):
         with pytest.raises(argparse.ArgumentTypeError):
             parse(text)
+
+
+def test_dry_run_times_one_object_and_writes_nothing(small_dataset, tmp_path):
+    out = tmp_path / "never"
+    r = run_module("render.build_abc", "--out", str(out), *SMALL_BUILD, "--workers", "2", "--dry-run")
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert "dry run: 3 objects to build (0 complete); part00000 took" in r.stdout and "with --workers 2" in r.stdout
+    assert not out.exists()
+    r = run_module("render.build_abc", "--out", str(small_dataset), *SMALL_BUILD, "--dry-run")
+    assert r.returncode == 0 and "nothing to build (3 objects complete)" in r.stdout
+    r = run_module("render.build_abc", "--out", str(small_dataset), "--repair", "--dry-run")
+    assert r.returncode == 2 and "render.verify" in r.stderr
