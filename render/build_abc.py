@@ -99,14 +99,14 @@ def procedural_spec(object_id: str, config: dict) -> ObjectSpec:
     """The spec of procedural part ``partNNNNN`` of a dataset built with the build ``config``."""
     families = config["families"]
     return ObjectSpec(object_id, seed=stable_seed("part", config["seed"], int(object_id[4:])),
-                      families=FAMILY_SETS.get(families, tuple(families) if not isinstance(families, str) else ()),
+                      families=FAMILY_SETS[families] if isinstance(families, str) else tuple(families),
                       holdout_families=tuple(config["holdout_families"]))
 
 
-def object_specs(args):
+def object_specs(args, config: dict):
+    """The objects of the build: procedural parts of ``config`` (build_config), or the --source meshes."""
     if args.source is None:
         n = args.objects or DEFAULT_OBJECTS
-        config = build_config(args)
         return [procedural_spec(f"part{i:05d}", config) for i in range(n)]
     files = find_source_meshes(args.source)
     specs = [ObjectSpec(object_id_for(f, args.source), path=str(f.resolve())) for f in files]
@@ -187,14 +187,14 @@ def main(argv=None) -> int:
     args = parse_args(argv)
     if args.repair:
         return repair(args)
+    config = build_config(args)
     try:
-        specs = object_specs(args)    # before --out is created: a wrong --source leaves nothing behind
+        specs = object_specs(args, config)    # before --out is created: a wrong --source leaves nothing behind
     except (FileNotFoundError, ValueError) as exc:
         fail(str(exc))
     shard_i, shard_n = args.shard
     if not args.dry_run:   # (a dry run writes nothing in --out)
         claim_output_folder(args.out, "--out", part=f"shard-{shard_i}-of-{shard_n}" if shard_n > 1 else None)
-    config = build_config(args)
     old = args.out / "manifest.json"
     if old.is_file():
         previous = with_legacy_defaults(read_manifest(args.out).get("config"))

@@ -9,7 +9,7 @@ import sys
 import time
 from pathlib import Path
 
-from conftest import ROOT, read_csv
+from conftest import ROOT, read_csv, run_module
 
 from common.faults import FAULT_ENV
 from common.lock import LOCK_NAME
@@ -39,6 +39,15 @@ def killed(module: str, *args: str, fault: str, timeout: float = 300) -> subproc
     assert proc.returncode == -signal.SIGKILL, \
         f"{module} with {fault} was not killed (exit {proc.returncode}):\n{proc.stderr[-2000:]}"
     return proc
+
+
+def killed_then_resumed(module: str, *args, fault: str, resume_with: tuple = ()) -> subprocess.CompletedProcess:
+    """``module args`` killed at ``fault`` (:func:`killed`), then run again to the end (with ``resume_with``
+    added); asserts the second run succeeds and returns it."""
+    killed(module, *args, fault=fault)
+    resumed = run_module(module, *args, *resume_with)
+    assert resumed.returncode == 0, resumed.stderr[-2000:]
+    return resumed
 
 
 def stopped(module: str, *args: str, fault: str, folder: Path, timeout: float = 300) -> subprocess.Popen:

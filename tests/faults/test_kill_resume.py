@@ -9,15 +9,13 @@ import shutil
 import pytest
 import torch
 from conftest import assert_same_decisions, read_csv, run_module
-from faults.harness import BUILD, episodes, fingerprint, killed, leftovers, run_args
+from faults.harness import BUILD, episodes, fingerprint, killed_then_resumed, leftovers, run_args
 
 
 @pytest.mark.parametrize("fault", ["work:2", "item:1", "write:1"])   # mid-object, between objects, in the manifest
 def test_build_abc(fault_build, tmp_path, fault):
     out = tmp_path / "d"
-    killed("render.build_abc", "--out", out, *BUILD, fault=fault)
-    r = run_module("render.build_abc", "--out", out, *BUILD)
-    assert r.returncode == 0, r.stderr[-2000:]
+    r = killed_then_resumed("render.build_abc", "--out", out, *BUILD, fault=fault)
     assert "took over the lock left by pid" in r.stderr
     assert fingerprint(out) == fingerprint(fault_build)
     assert leftovers(out) == []
@@ -51,9 +49,7 @@ def _same_number_table(a: list[dict], b: list[dict]) -> None:
 @pytest.mark.parametrize("fault", ["work:15", "item:2", "write:2"])
 def test_model_train(small_dataset, trained, tmp_path, fault):
     out = tmp_path / "t"
-    killed("model.train", "--data", small_dataset, "--out", out, *TRAIN, fault=fault)
-    r = run_module("model.train", "--data", small_dataset, "--out", out, *TRAIN, "--resume")
-    assert r.returncode == 0, r.stderr[-2000:]
+    killed_then_resumed("model.train", "--data", small_dataset, "--out", out, *TRAIN, fault=fault, resume_with=("--resume",))
     for name in ("last.pt", "best.pt"):
         a, b = (torch.load(f / name, weights_only=True) for f in (trained, out))
         assert a["step"] == b["step"]
@@ -68,9 +64,7 @@ def test_model_train(small_dataset, trained, tmp_path, fault):
 def test_nbv_run(small_dataset, tiny_checkpoint, fault_run, tmp_path, fault):
     out = tmp_path / "r"
     args = run_args(small_dataset, tiny_checkpoint)
-    killed("nbv.run", *args, "--out", out, fault=fault)
-    r = run_module("nbv.run", *args, "--out", out)
-    assert r.returncode == 0, r.stderr[-2000:]
+    killed_then_resumed("nbv.run", *args, "--out", out, fault=fault)
     assert episodes(out) == episodes(fault_run)
     assert json.loads((out / "config.json").read_text()) == json.loads((fault_run / "config.json").read_text())
     assert leftovers(out) == []
@@ -110,9 +104,7 @@ def tuned(small_dataset, tiny_checkpoint, tmp_path_factory):
 def test_nbv_tune(small_dataset, tiny_checkpoint, tuned, tmp_path, fault):
     out = tmp_path / "t"
     args = tune_args(small_dataset, tiny_checkpoint)
-    killed("nbv.tune", *args, "--out", out, fault=fault)
-    r = run_module("nbv.tune", *args, "--out", out)
-    assert r.returncode == 0, r.stderr[-2000:]
+    killed_then_resumed("nbv.tune", *args, "--out", out, fault=fault)
     assert sorted(p.name for p in (out / "episodes").iterdir()) == sorted(p.name for p in (tuned / "episodes").iterdir())
     for name in ("tune.json", "preset.json"):
         _same_numbers(json.loads((out / name).read_text()), json.loads((tuned / name).read_text()), name)
@@ -135,9 +127,7 @@ def analysed(fault_run, tmp_path_factory):
 def test_eval_analyse(fault_run, analysed, tmp_path, fault):
     out = tmp_path / "a"
     shutil.copytree(fault_run, out)
-    killed("eval.analyse", out, *ANALYSE, fault=fault)
-    r = run_module("eval.analyse", out, *ANALYSE)
-    assert r.returncode == 0, r.stderr[-2000:]
+    killed_then_resumed("eval.analyse", out, *ANALYSE, fault=fault)
     assert_same_decisions((out / "analysis" / "decisions.csv").read_text(),
                           (analysed / "analysis" / "decisions.csv").read_text())
     assert leftovers(out) == []
