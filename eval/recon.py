@@ -28,13 +28,13 @@ from model.cli import open_checkpoint_and_split
 from model.device import DEVICE_HELP, describe, device_arg, resolve_or_fail
 from model.inference import iou, predict_occupancy, render_pixels
 from model.render2d import psnr
-from model.visual_hull import visual_hull
 from render import camera
 from render.capture import CaptureConfig, Capturer, linear_to_srgb8, mesh_image
 from render.dataset import SPLITS, load_views, object_dir
 from render.imageio import write_png
 from render.occupancy import points_inside, uniform_points
 from render.shapes import family_list
+from render.visual_hull import visual_hull
 
 METHODS = ("model", "visual_hull")
 

@@ -12,8 +12,8 @@ in ``self.views`` (dicts of ``rgb``, ``mask``, ``c2w``); a subclass need only an
 import numpy as np
 import torch
 
-from model.visual_hull import visual_hull
 from nbv.fields import Field
+from render.visual_hull import visual_hull
 
 SHARPNESS = 4.0
 

@@ -16,8 +16,8 @@ from common.grid import grid_points
 from common.protocol import CUBE_HALF
 from model.device import module_device
 from model.inference import POINT_CHUNK
-from model.visual_hull import visual_hull
 from render.camera import camera_rays
+from render.visual_hull import visual_hull
 from render.volume import composite, sample_points
 
 

@@ -22,7 +22,6 @@ import torch
 
 from common.grid import grid_points
 from common.protocol import CUBE_HALF, RADIUS
-from model.visual_hull import visual_hull
 from nbv.imagined import ImaginedViews, supports_imagined
 from nbv.uncertainty import (
     PRESETS,
@@ -34,6 +33,7 @@ from nbv.uncertainty import (
     view_uncertainty,
 )
 from render.camera import project_points
+from render.visual_hull import visual_hull
 from render.volume import transmittance
 
 FEATURES = ("u_tuned", "u_paper", "u_sil", "u_depth", "silhouette", "boundary", "surface", "haze", "hull",

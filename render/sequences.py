@@ -1,0 +1,282 @@
+"""Recorded, posed image sequences (CO3D v2, or nerfstudio / instant-ngp ``transforms.json``), read
+into the project's one camera convention and normalised the way the paper prepares CO3D.
+
+Reading gives :class:`RawFrame` records (a frame's files, its OpenGL camera-to-world in the
+recording's world frame and its pixel intrinsics). :func:`load_sequence` then normalises a sequence:
+
+1. each frame is resampled to the project's camera: a square of side ``2 f tan(FOV/2)`` pixels
+   around the principal point, scaled to ``resolution`` (so the focal length becomes the one of the
+   60 degree field of view and the principal point the centre); what lies outside the recorded
+   image is background;
+2. the mask removes the background: outside it the image is the project's white background;
+3. the scene is centred and scaled from the cameras and masks: the point nearest every optical axis
+   gives a first centre, a visual hull carved by the masks (tolerant of imperfect ones) gives the
+   object's box, and the box is moved and scaled to fit the cube [-0.4, 0.4]^3, as a CAD part is.
+
+Any bad or missing file comes out as one ``FileError`` line naming the frame's file.
+"""
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from PIL import Image
+
+from common.files import FileError, read_json, reading
+from common.protocol import FOV_DEG
+from render import camera
+from render.co3d_format import opengl_from_viewpoint, read_jgz
+from render.dataset import split_of
+from render.meshes import FIT_HALF
+from render.visual_hull import hull_agreement
+
+FORMATS = ("co3d", "transforms")
+MASK_THRESHOLD = 0.5      # CO3D masks are P(foreground) * 255
+HULL_AGREEMENT = 0.75     # a point is in the hull when this share of all views see it in their mask
+BACKGROUND = 255          # the project's white background (Mitsuba's constant white environment)
+
+
+@dataclass(frozen=True)
+class RawFrame:
+    """One recorded frame as the files describe it.
+
+    c2w: (4, 4) float64 OpenGL camera-to-world in the recording's world frame; intrinsics: fl_x,
+    fl_y, cx, cy (pixels, pixel centres at +0.5), w, h."""
+    frame_number: int
+    image: Path
+    mask: Path
+    c2w: np.ndarray
+    intrinsics: dict
+
+
+@dataclass(frozen=True)
+class SequenceRef:
+    """Where a sequence is: its ``category`` and ``name``, the ``format`` and the file read."""
+    category: str
+    name: str
+    format: str
+    source: Path
+
+    @property
+    def key(self) -> str:
+        return f"{self.category}/{self.name}"
+
+    @property
+    def split(self) -> str:
+        """train / val / test, 80/10/10 by a hash of the sequence name (the paper's ratio)."""
+        return split_of(self.name)
+
+
+@dataclass
+class Sequence:
+    """A normalised sequence (every array in frame order).
+
+    rgb: (N, R, R, 3) uint8, background white; mask: (N, R, R) bool; c2w: (N, 4, 4) float32 OpenGL
+    camera-to-world in the normalised frame, ``x_normalised = scale * (x_world - centre)``; the
+    cameras' intrinsics are the project's (``render.camera.intrinsics(R)``)."""
+    ref: SequenceRef
+    frame_numbers: np.ndarray
+    rgb: np.ndarray
+    mask: np.ndarray
+    c2w: np.ndarray
+    centre: np.ndarray
+    scale: float
+
+
+def find_sequences(root: Path, fmt: str = "auto") -> list[SequenceRef]:
+    """The sequences under ``root``, sorted by (category, name): CO3D category folders (``root`` a
+    CO3D dataset root or one category) or ``transforms.json`` folders (``root`` itself, or up to
+    two levels below). ``fmt``: "co3d", "transforms" or "auto" (CO3D where both are present)."""
+    root = Path(root)
+    if fmt not in (*FORMATS, "auto"):
+        raise ValueError(f"format {fmt!r}: expected auto, {' or '.join(FORMATS)}")
+    if not root.is_dir():
+        raise FileError(f"{root}: no such folder of sequences")
+    refs = []
+    if fmt in ("co3d", "auto"):
+        for ann in sorted([root / "frame_annotations.jgz", *root.glob("*/frame_annotations.jgz")]):
+            if ann.is_file():
+                names = sorted({f.get("sequence_name") for f in read_jgz(ann)} - {None})
+                refs += [SequenceRef(ann.parent.name, n, "co3d", ann) for n in names]
+    if fmt == "transforms" or (fmt == "auto" and not refs):
+        for tf in sorted([root / "transforms.json", *root.glob("*/transforms.json"), *root.glob("*/*/transforms.json")]):
+            if tf.is_file():
+                refs.append(SequenceRef(tf.parent.parent.name if tf.parent != root else "", tf.parent.name,
+                                        "transforms", tf))
+    if not refs:
+        raise FileError(f"{root}: no sequences (no frame_annotations.jgz of CO3D, no transforms.json)")
+    return sorted(refs, key=lambda r: (r.category, r.name))
+
+
+def raw_frames(ref: SequenceRef) -> list[RawFrame]:
+    """The frames of a sequence in frame order, as its files give them."""
+    return _co3d_frames(ref) if ref.format == "co3d" else _transforms_frames(ref)
+
+
+def _co3d_frames(ref: SequenceRef) -> list[RawFrame]:
+    dataset_root = ref.source.parent.parent      # CO3D paths are relative to the dataset root
+    out = []
+    for f in read_jgz(ref.source):
+        if f.get("sequence_name") != ref.name:
+            continue
+        n = f.get("frame_number")
+        where = f"{ref.source}: {ref.key} frame {n}"
+        image, mask, viewpoint = f.get("image") or {}, f.get("mask") or {}, f.get("viewpoint")
+        if "path" not in image or "size" not in image:
+            raise FileError(f"{where}: no image path and size")
+        if "path" not in mask:
+            raise FileError(f"{where} ({image['path']}): no mask")
+        if not viewpoint:
+            raise FileError(f"{where} ({image['path']}): no camera pose (viewpoint)")
+        try:
+            c2w, k = opengl_from_viewpoint(viewpoint, tuple(image["size"]))
+        except ValueError as exc:
+            raise FileError(f"{where} ({image['path']}): {exc}") from None
+        out.append(RawFrame(int(n), dataset_root / image["path"], dataset_root / mask["path"], c2w, k))
+    return sorted(out, key=lambda r: r.frame_number)
+
+
+def _transforms_frames(ref: SequenceRef) -> list[RawFrame]:
+    """nerfstudio / instant-ngp: intrinsics at the top level or per frame (``camera_angle_x`` for a
+    centred principal point), OpenGL ``transform_matrix``, ``file_path`` and ``mask_path`` relative
+    to the file's folder."""
+    data = read_json(ref.source, "a transforms.json")
+    folder = ref.source.parent
+    frames = data.get("frames") if isinstance(data, dict) else None
+    if not isinstance(frames, list) or not frames:
+        raise FileError(f"{ref.source}: no frames")
+    out = []
+    for i, f in enumerate(frames):
+        where = f"{ref.source}: frame {i} ({f.get('file_path', 'no file_path')})"
+        if "file_path" not in f:
+            raise FileError(f"{where}: no file_path")
+        if "mask_path" not in f:
+            raise FileError(f"{where}: no mask (mask_path)")
+        if "transform_matrix" not in f:
+            raise FileError(f"{where}: no camera pose (transform_matrix)")
+        c2w = np.asarray(f["transform_matrix"], dtype=np.float64)
+        if c2w.shape != (4, 4) or not np.isfinite(c2w).all():
+            raise FileError(f"{where}: transform_matrix is not a finite 4x4 matrix")
+        image = folder / f["file_path"]
+        out.append(RawFrame(i, image, folder / f["mask_path"], c2w, _transforms_intrinsics({**data, **f}, where, image)))
+    return out
+
+
+def _transforms_intrinsics(d: dict, where: str, image: Path) -> dict:
+    try:
+        if "w" in d and "h" in d:
+            w, h = int(d["w"]), int(d["h"])
+        else:
+            with reading(image, "an image"), Image.open(image) as im:
+                w, h = im.size
+        if "fl_x" in d:
+            fx = float(d["fl_x"])
+        else:
+            fx = 0.5 * w / math.tan(0.5 * float(d["camera_angle_x"]))
+        fy = float(d.get("fl_y", fx))
+        return {"fl_x": fx, "fl_y": fy, "cx": float(d.get("cx", w / 2)), "cy": float(d.get("cy", h / 2)), "w": w, "h": h}
+    except (KeyError, TypeError, ValueError) as exc:
+        raise FileError(f"{where}: no intrinsics (fl_x or camera_angle_x; {type(exc).__name__}: {exc})") from None
+
+
+def read_frame(frame: RawFrame) -> tuple[np.ndarray, np.ndarray]:
+    """(rgb (H, W, 3) uint8, mask (H, W) bool) of a frame's files; FileError naming a missing,
+    unreadable, mis-sized or empty one."""
+    with reading(frame.image, "an image"), Image.open(frame.image) as im:
+        rgb = np.asarray(im.convert("RGB"))
+    with reading(frame.mask, "a mask image"), Image.open(frame.mask) as im:
+        prob = np.asarray(im.convert("L"), dtype=np.float32) / 255.0
+    if prob.shape != rgb.shape[:2]:
+        raise FileError(f"{frame.mask}: mask is {prob.shape[1]}x{prob.shape[0]} pixels, its image "
+                        f"{rgb.shape[1]}x{rgb.shape[0]}")
+    mask = prob > MASK_THRESHOLD
+    if not mask.any():
+        raise FileError(f"{frame.mask}: empty mask (no foreground pixel)")
+    return rgb, mask
+
+
+def to_project_camera(rgb: np.ndarray, mask: np.ndarray, k: dict, resolution: int, supersample: int = 2
+                      ) -> tuple[np.ndarray, np.ndarray]:
+    """Resample a frame to the project's camera (module doc, step 1), the background made white.
+
+    Args:
+        rgb: (H, W, 3) uint8; mask: (H, W) bool; k: pixel intrinsics.
+    Returns:
+        rgb (R, R, 3) uint8 and mask (R, R) bool, R = ``resolution``; each output pixel is the mean
+        of ``supersample``² bilinear samples.
+    """
+    n = resolution * supersample
+    d = camera.pixel_directions_camera(n, FOV_DEG, torch.float64)     # (n, n, 3), z = -1
+    u = k["cx"] + k["fl_x"] * d[..., 0]
+    v = k["cy"] - k["fl_y"] * d[..., 1]
+    grid = torch.stack([2 * u / k["w"] - 1, 2 * v / k["h"] - 1], -1)[None].float()
+    m = torch.as_tensor(mask, dtype=torch.float32)[None]
+    src = torch.cat([torch.from_numpy(np.array(rgb)).permute(2, 0, 1).float() / 255.0 * m, m])[None]   # premultiplied
+    out = F.avg_pool2d(F.grid_sample(src, grid, mode="bilinear", padding_mode="zeros", align_corners=False),
+                       supersample)[0]
+    alpha = out[3]
+    img = out[:3] + BACKGROUND / 255.0 * (1 - alpha)       # over the white background
+    keep = alpha > MASK_THRESHOLD
+    return (img.permute(1, 2, 0).clamp(0, 1).numpy() * 255).round().astype(np.uint8), keep.numpy()
+
+
+def nearest_point_to_axes(c2w: np.ndarray) -> np.ndarray:
+    """(3,) the point with the least summed squared distance to the cameras' optical axes (N, 4, 4)."""
+    o, d = c2w[:, :3, 3], -c2w[:, :3, 2]
+    d = d / np.linalg.norm(d, axis=1, keepdims=True)
+    proj = np.eye(3)[None] - d[:, :, None] * d[:, None, :]           # (N, 3, 3) off-axis projectors
+    return np.linalg.solve(proj.sum(0), (proj @ o[:, :, None]).sum(0)[:, 0])
+
+
+def place_object(masks: np.ndarray, c2w: np.ndarray, cells: int = 40) -> tuple[np.ndarray, float]:
+    """(centre (3,), scale) with ``scale * (x - centre)`` fitting the masks' visual hull into the cube
+    (module doc, step 3). masks: (N, R, R) bool of the project's camera; c2w: (N, 4, 4) world.
+    ValueError when the masks carve away everything (poses and masks disagree)."""
+    centre = nearest_point_to_axes(c2w)
+    half = 0.6 * float(np.median(np.linalg.norm(c2w[:, :3, 3] - centre, axis=1)))   # the 60° cone's reach
+    lo, hi = centre - half, centre + half
+    for _ in range(2):        # a coarse box, then the hull again within it
+        axes = [np.linspace(lo[i], hi[i], cells) for i in range(3)]
+        pts = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3)
+        inside = pts[hull_agreement(masks, c2w, pts) >= HULL_AGREEMENT]
+        if not len(inside):
+            raise ValueError("the masks carve away every point: masks and camera poses disagree")
+        cell = (hi - lo) / (cells - 1)
+        lo, hi = inside.min(0) - cell, inside.max(0) + cell
+    return (lo + hi) / 2, float(2 * FIT_HALF / (hi - lo).max())
+
+
+def load_sequence(ref: SequenceRef, resolution: int = 128, frames: list[RawFrame] | None = None) -> Sequence:
+    """The normalised sequence ``ref`` (module doc) at ``resolution`` pixels square."""
+    frames = raw_frames(ref) if frames is None else frames
+    if not frames:
+        raise FileError(f"{ref.source}: sequence {ref.key} has no frames")
+    rgbs, masks = [], []
+    for f in frames:
+        rgb, mask = to_project_camera(*read_frame(f), f.intrinsics, resolution)
+        if not mask.any():
+            raise FileError(f"{f.mask}: the mask's object lies outside the camera's 60 degree view")
+        rgbs.append(rgb)
+        masks.append(mask)
+    c2w = np.stack([f.c2w for f in frames])
+    masks = np.stack(masks)
+    try:
+        centre, scale = place_object(masks, c2w)
+    except ValueError as exc:
+        raise FileError(f"{ref.source}: sequence {ref.key}: {exc}") from None
+    norm = c2w.copy()
+    norm[:, :3, 3] = scale * (c2w[:, :3, 3] - centre)
+    return Sequence(ref, np.array([f.frame_number for f in frames]), np.stack(rgbs), masks,
+                    norm.astype(np.float32), centre, scale)
+
+
+def describe(seq: Sequence) -> str:
+    """One line: the sequence, its frames and the normalisation found."""
+    d = np.linalg.norm(seq.c2w[:, :3, 3], axis=1)
+    return (f"{seq.ref.key}: {len(seq.frame_numbers)} frames, camera distance {d.min():.2f}-{d.max():.2f} "
+            f"after scaling by {seq.scale:.3g} about {json.dumps(np.round(seq.centre, 3).tolist())}")
