@@ -42,17 +42,8 @@ from common.cli import (
     positive_int_list,
     shipped_path,
 )
-from nbv.episode import (
-    Episode,
-    acquire,
-    capture_all,
-    capture_at,
-    first_position,
-    iou_after_each,
-    oracle_band_screen,
-    policy_rng,
-    set_threads,
-)
+from nbv.acquisition import acquire, capture_all, capture_at, first_position
+from nbv.episode import Episode, iou_after_each, oracle_band_screen, policy_rng, set_threads
 from nbv.fields import CachedField, ModelField
 from nbv.policies import CANDIDATES, OracleConfig, OracleHooks, admissible_positions, oracle_policy
 from nbv.run_config import RunConfig

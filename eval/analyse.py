@@ -35,8 +35,9 @@ from eval.error_gradients import TrueErrorGradient, cosine, tangent, uncertainty
 from eval.plots import analysis_plots
 from model.cli import open_checkpoint_and_split
 from model.device import device_arg, resolve_or_fail
+from nbv.acquisition import acquire, first_position
 from nbv.decisions import CANDIDATE_FIELDS, replay_episode, summarise_decisions
-from nbv.episode import Episode, acquire, first_position, policy_rng
+from nbv.episode import Episode, policy_rng
 from nbv.fields import CachedField, ModelField
 from nbv.policies import GradientConfig, PolicySettings, builtin_policy, decide
 from nbv.run_folder import read_episodes

@@ -6,15 +6,29 @@ from pathlib import Path
 from common.cli import fail
 from model.checkpoint import CheckpointError, load_model
 from render.dataset import check_objects, object_ids, read_manifest
+from render.sequences import sequences_checksum, sequences_of_split
+
+
+def open_checkpoint(checkpoint: Path):
+    """(model, checkpoint dict), one-line errors."""
+    try:
+        return load_model(checkpoint)
+    except (CheckpointError, FileNotFoundError, ValueError) as exc:
+        fail(str(exc))
 
 
 def open_checkpoint_and_split(checkpoint: Path, data: Path, split: str, limit: int | None):
     """(model, checkpoint dict, object ids of the split (first ``limit``), dataset manifest)."""
+    return (*open_checkpoint(checkpoint), *open_split(data, split, limit))
+
+
+def open_sequences(root: Path, split: str, limit: int | None):
+    """(the recorded sequences of the split (first ``limit``), their checksum), one-line errors."""
     try:
-        model, state = load_model(checkpoint)
-    except (CheckpointError, FileNotFoundError, ValueError) as exc:
+        refs = sequences_of_split(root, split, limit)
+        return refs, sequences_checksum(refs)
+    except (FileNotFoundError, ValueError) as exc:
         fail(str(exc))
-    return (model, state, *open_split(data, split, limit))
 
 
 def open_split(data: Path, split: str, limit: int | None):

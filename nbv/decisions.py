@@ -15,7 +15,8 @@ import torch
 from scipy import stats
 
 from common.faults import fault_point
-from nbv.episode import acquire, first_position, iou_after_each, policy_rng
+from nbv.acquisition import acquire, first_position
+from nbv.episode import iou_after_each, policy_rng
 from nbv.policies import builtin_policy, decide
 from nbv.view_error import ause, error_images, render_prediction, true_geometry, view_error
 

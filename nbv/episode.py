@@ -24,11 +24,14 @@ from model.checkpoint import load_model
 from model.device import resolve_device
 from model.inference import iou, render_pixels
 from model.render2d import psnr
+from nbv.acquisition import FramePool, SphereAcquisition, UserAcquisition, acquire
 from nbv.fields import CachedField, ModelField
 from nbv.policies import (
+    SPHERE,
     OracleHooks,
     Policy,
     PolicySettings,
+    ViewOffer,
     builtin_policy,
     decide,
     seed_name,
@@ -39,10 +42,10 @@ from nbv.user_field import make_field
 from nbv.user_policy import as_policy
 from render import camera
 from render.backend import mitsuba
-from render.camera import sphere_positions
 from render.capture import Capturer, linear_to_srgb8
 from render.dataset import capture_config_of, load_views, object_dir
 from render.occupancy import points_inside, uniform_points
+from render.sequences import find_sequences, load_sequence
 
 CAPTURES_KEPT = 24  # one decision's candidates and the view chosen
 
@@ -83,18 +86,13 @@ class Episode:
         return self._captures[key]
 
     def psnr(self, field_, reuse: bool = True) -> float | str:
-        """PSNR of the 2D model conditioned on the field's views over the target pixels ("" for 3D).
-        A ModelField keeps the per-view features of the targets' samples across acquisitions
-        (``reuse``; False: every view's features recomputed, the direct way: same numbers, tested)."""
-        if not self.psnr_targets:
-            return ""
-        if reuse and hasattr(field_, "render_pixels_fixed"):
-            pred = [field_.render_pixels_fixed(f"psnr-{i}", t, pix) for i, (t, pix, _) in enumerate(self.psnr_targets)]
-        else:
-            rgb = np.stack([v["rgb"] for v in field_.views])
-            c2w = np.stack([v["c2w"] for v in field_.views])
-            pred = [render_pixels(field_.model, rgb, c2w, t, pix) for t, pix, _ in self.psnr_targets]
-        return round(psnr(np.concatenate(pred), np.concatenate([g for _, _, g in self.psnr_targets])), 4)
+        """PSNR of the 2D model conditioned on the field's views over the target pixels ("" for 3D;
+        :func:`targets_psnr`)."""
+        return targets_psnr(self.psnr_targets, field_, reuse)
+
+    def oracle_score(self, field_, n_points: int) -> float:
+        """What the oracle maximises: the true IoU on the first ``n_points`` points."""
+        return self.iou(field_, n_points)
 
     def iou(self, field_, n: int | None = None, grid_field=None, margin: float = 0.5) -> float:
         """IoU of ``field_`` > 0.5 on the first ``n`` points; with ``grid_field`` (a CachedField
@@ -108,31 +106,58 @@ class Episode:
         return iou(pred, self.labels[: len(pts)])
 
 
+def targets_psnr(targets: list[tuple], field_, reuse: bool = True) -> float | str:
+    """PSNR of the 2D model conditioned on the field's views over ``targets`` [(c2w (4, 4), pixel
+    indices (P,), true colours (P, 3) in [0, 1])] ("" without targets). A ModelField keeps the
+    per-view features of the targets' samples across acquisitions (``reuse``; False: every view's
+    features recomputed, the direct way: same numbers, tested)."""
+    if not targets:
+        return ""
+    if reuse and hasattr(field_, "render_pixels_fixed"):
+        pred = [field_.render_pixels_fixed(f"psnr-{i}", t, pix) for i, (t, pix, _) in enumerate(targets)]
+    else:
+        rgb = np.stack([v["rgb"] for v in field_.views])
+        c2w = np.stack([v["c2w"] for v in field_.views])
+        pred = [render_pixels(field_.model, rgb, c2w, t, pix) for t, pix, _ in targets]
+    return round(psnr(np.concatenate(pred), np.concatenate([g for _, _, g in targets])), 4)
+
+
+class PoolEpisode:
+    """A recorded sequence (render.sequences.Sequence) as an episode's object: its frames are the
+    acquisition (nbv.acquisition.FramePool, one per init) and its 10 held-out frames the PSNR
+    targets (``psnr_pixels`` seeded pixels of each). There is no volumetric ground truth: the IoU is
+    not measured, and the oracle maximises the PSNR."""
+
+    def __init__(self, sequence, psnr_pixels: int = 200):
+        self.sequence = sequence
+        self.object_id = sequence.ref.name
+        self.first_state: tuple | None = None
+        pool = self.pool(0, 0)
+        rng = np.random.default_rng(stable_seed(self.object_id, "nbv-psnr"))
+        R = sequence.rgb.shape[1]
+        self.psnr_targets = []
+        for t in pool.test:
+            pix = rng.integers(0, R * R, size=psnr_pixels)
+            self.psnr_targets.append((sequence.c2w[t], pix, sequence.rgb[t].reshape(-1, 3)[pix] / 255.0))
+
+    def pool(self, init: int, seed: int) -> FramePool:
+        s = self.sequence
+        return FramePool(self.object_id, s.rgb, s.mask, s.c2w, init, seed)
+
+    def psnr(self, field_, reuse: bool = True) -> float | str:
+        return targets_psnr(self.psnr_targets, field_, reuse)
+
+    def iou(self, field_, n=None, grid_field=None, margin: float = 0.5) -> str:
+        return ""
+
+    def oracle_score(self, field_, n_points: int) -> float:
+        """What the oracle maximises on a pool: the PSNR on the held-out frames."""
+        return self.psnr(field_)
+
+
 def policy_rng(object_id: str, init: int, policy: str, seed: int) -> np.random.Generator:
     """The random stream of one episode's policy (distinct for every object, init and policy)."""
     return np.random.default_rng(stable_seed(object_id, init, policy, "policy", seed))
-
-
-def first_position(object_id: str, init: int, seed: int) -> np.ndarray:
-    """(3,) the random first view of (object, init), shared by every policy."""
-    return sphere_positions(1, stable_seed(object_id, init, "first-view", seed))[0]
-
-
-def capture_at(ep: Episode, init: int, position, spp: int = 0):
-    """The Mitsuba capture of ``position`` in an episode of ``init`` (seeded by object, init and pose;
-    ``spp`` samples per pixel, 0: the dataset's)."""
-    return ep.capture(position, stable_seed(ep.object_id, init, "capture", *np.round(position, 6)), spp)
-
-
-def capture_all(ep: Episode, init: int, positions, spp: int = 0) -> None:
-    """Render (and keep) the captures of ``positions`` in a row: the oracle's prefetch."""
-    for pos in positions:
-        capture_at(ep, init, pos, spp)
-
-
-def acquire(ep: Episode, field_, init: int, position, spp: int = 0) -> None:
-    """Capture the view at ``position`` into the field (``spp`` samples per pixel, 0: the dataset's)."""
-    field_.add_view(*capture_at(ep, init, position, spp))
 
 
 def measured_after_each(ep: Episode, field_, init: int, positions, measure) -> list:
@@ -152,14 +177,15 @@ def iou_after_each(ep: Episode, field_, base_field, init: int, positions, n_poin
 
 
 def oracle_band_screen(ep: Episode, grid_field, base_field, init: int, n_points: int, margin: float,
-                       spp: int = 0):
+                       spp: int = 0, views=None):
     """The oracle's screen for one decision: ``screen(position) -> IoU`` on the oracle's first
     ``n_points`` points, with the network asked only in the band that the current views' band grid
     (of ``grid_field``, a CachedField: its decision grid unless ``--band-grid``) cannot decide by
     ``margin`` (the points one more view is most likely to change) and the grid's sure labels
     elsewhere, given a capture of the position
     with ``spp`` samples per pixel (0: the dataset's). The band is found at the first call, inside
-    the decision."""
+    the decision. ``views``: the acquisition (default: the object's Mitsuba sphere)."""
+    views = SphereAcquisition(ep, init, 0) if views is None else views
     pts, labels = ep.points[:n_points], ep.labels[:n_points]
     band = []
 
@@ -167,7 +193,7 @@ def oracle_band_screen(ep: Episode, grid_field, base_field, init: int, n_points:
         if not band:
             band.extend(grid_field.band(pts, margin))
         sure_in, ask = band
-        acquire(ep, grid_field, init, pos, spp)
+        grid_field.add_view(*views.capture(pos, spp))
         pred = sure_in.clone()
         if len(ask):
             pred[ask] = base_field.occupancy_fixed(f"oracle-band-{len(pts)}-{margin}", pts, ask) > 0.5
@@ -176,30 +202,37 @@ def oracle_band_screen(ep: Episode, grid_field, base_field, init: int, n_points:
     return screen
 
 
-def make_policy(name: str, settings: PolicySettings, hooks: OracleHooks | None = None, user=None) -> Policy:
-    """The policy ``name`` of a run: a built-in one (nbv.policies.BUILTIN) or, with ``user`` (an
-    nbv.user_policy.UserPolicy), a policy of one's own; both have the one signature of Policy."""
-    return as_policy(user) if user is not None else builtin_policy(name, settings, hooks)
+def make_policy(name: str, settings: PolicySettings, hooks: OracleHooks | None = None, user=None,
+                views: ViewOffer = SPHERE) -> Policy:
+    """The policy ``name`` of a run picking among ``views``: a built-in one (nbv.policies.BUILTIN)
+    or, with ``user`` (an nbv.user_policy.UserPolicy), a policy of one's own; both have the one
+    signature of Policy."""
+    return as_policy(user) if user is not None else builtin_policy(name, settings, hooks, views)
 
 
 def run_episode(ep: Episode, init: int, policy: str, base_field, decision_field, cfg: UncertaintyConfig,
-                run: RunConfig) -> list[dict]:
+                run: RunConfig, views=None) -> list[dict]:
     """The rows (steps 1..budget) of ``policy`` from the first view of (object, init) to the budget:
     each step a decision on ``decision_field`` (the base field, or its fast-path grid), a capture
-    of the chosen view, and the IoU (and PSNR for a 2D model) of ``base_field`` after it."""
+    of the chosen view through ``views`` (an nbv.acquisition acquisition; default: Mitsuba on the
+    object's camera sphere), and the IoU (and PSNR for a 2D model) of ``base_field`` after it."""
+    views = SphereAcquisition(ep, init, run.seed) if views is None else views
     rng = policy_rng(ep.object_id, init, seed_name(policy), run.seed)
-    first = first_position(ep.object_id, init, run.seed)
+    first = views.first()
     settings = run.policy_settings()
     user = run.user_policies.get(policy)
     decision_field.reset()  # (the base field too, when it is wrapped)
     acquired, rows = [], []
 
     def acquire_here(pos):
-        acquire(ep, decision_field, init, pos)
+        decision_field.add_view(*views.capture(pos))
         acquired.append(np.asarray(pos, dtype=np.float64))
 
     def oracle_score(pos):
-        return iou_after_each(ep, decision_field, base_field, init, [pos], run.oracle_points)[0]
+        decision_field.add_view(*views.capture(pos))
+        score = ep.oracle_score(base_field, run.oracle_points)
+        decision_field.pop_view()
+        return score
 
     grid_field = decision_field if isinstance(decision_field, CachedField) else None
 
@@ -223,11 +256,14 @@ def run_episode(ep: Episode, init: int, policy: str, base_field, decision_field,
         hooks = None
         if policy == "oracle":
             screen = None
-            if grid_field is not None and run.oracle_screening()["oracle_finalists"]:
-                screen = oracle_band_screen(ep, grid_field, base_field, init, run.oracle_points, run.oracle_screen)
-            hooks = OracleHooks(oracle_score, screen, lambda cands: capture_all(ep, init, cands))
-        d = decide(make_policy(policy, settings, hooks, user), decision_field, np.array(acquired), rng,
+            if grid_field is not None and run.oracle_screening()["oracle_finalists"] and isinstance(ep, Episode):
+                screen = oracle_band_screen(ep, grid_field, base_field, init, run.oracle_points, run.oracle_screen,
+                                            views=views)
+            hooks = OracleHooks(oracle_score, screen, views.prefetch)
+        d = decide(make_policy(policy, settings, hooks, user, views), decision_field, np.array(acquired), rng,
                    cfg.for_selection(step - 1))
+        if user is not None:
+            d.position = views.snap(d.position)     # a pool gives the frame nearest a free answer
         seconds = d.seconds + sum(s for n, s in prebuilt.items() if grid_field.reads[n] > reads[n])
         # (a grid built before the decision and read by it: its cost is the decision's)
         if step == 2 and grid_field is not None and set(grid_field.fresh_grids()) - set(prebuilt):
@@ -253,9 +289,20 @@ class EpisodeRunner:
         oid, init, policy = task
         a = self.run
         if self.current is None or self.current.object_id != oid:
-            self.current = Episode(object_dir(a.data, oid), a.iou_points, a.psnr_views if self.two_d else 0,
-                                   a.psnr_pixels)
-        return run_episode(self.current, init, policy, self.base, self.decision_field, self.cfg, a)
+            if a.sequences is not None:
+                ref = next(r for r in find_sequences(a.sequences) if r.name == oid)
+                self.current = PoolEpisode(load_sequence(ref, a.sequence_resolution), a.psnr_pixels)
+            else:
+                self.current = Episode(object_dir(a.data, oid), a.iou_points, a.psnr_views if self.two_d else 0,
+                                       a.psnr_pixels)
+        ep = self.current
+        if isinstance(ep, PoolEpisode):
+            views = ep.pool(init, a.seed)
+        elif a.acquire is not None:
+            views = UserAcquisition(a.acquire, oid, object_dir(a.data, oid), init, a.seed)
+        else:
+            views = SphereAcquisition(ep, init, a.seed)
+        return run_episode(ep, init, policy, self.base, self.decision_field, self.cfg, a, views)
 
 
 _WORKER: EpisodeRunner | None = None
@@ -289,7 +336,9 @@ def _run_in_worker(task):
 
 
 def _row(ep, init, policy, step, iou, seconds, pos, u, cand_u, psnr) -> dict:
-    return {"object": ep.object_id, "init": init, "policy": policy, "step": step, "iou": round(iou, 6),
+    """One row of episodes.csv (``iou`` "" where it is not measured: a recorded sequence)."""
+    return {"object": ep.object_id, "init": init, "policy": policy, "step": step,
+            "iou": iou if iou == "" else round(iou, 6),
             "seconds": round(seconds, 4), "x": float(pos[0]), "y": float(pos[1]), "z": float(pos[2]),
             "uncertainty": u, "candidate_uncertainty": json.dumps([round(float(v), 6) for v in cand_u]), "psnr": psnr}
 

@@ -29,7 +29,8 @@ from tqdm import tqdm
 from common.cli import claim_output_folder, command, fail, positive_int
 from common.files import read_json
 from common.grid import occupancy_to_mesh
-from nbv.episode import Episode, capture_at
+from nbv.acquisition import capture_at
+from nbv.episode import Episode
 from nbv.fields import CachedField
 from nbv.figures import row_position
 from nbv.run_folder import load_rows, run_config, run_field_factory

@@ -10,7 +10,8 @@ import torch
 from common.grid import occupancy_to_mesh
 from common.io import write_text_atomic
 from common.plotting import new_axes, save_axes, save_figure
-from nbv.episode import Episode, capture_at
+from nbv.acquisition import capture_at
+from nbv.episode import Episode
 from nbv.fields import CachedField
 from nbv.run_folder import load_rows
 from render import camera

@@ -1,4 +1,9 @@
-"""Next-best-view policies: candidate, gradient, random, even, odd and the oracle.
+"""Next-best-view policies: candidate, gradient, random, even, odd, fvs and the oracle.
+
+A policy picks among the views its acquisition offers (``views``, see :class:`ViewOffer`): on the
+camera sphere (:data:`SPHERE`, the default) any position, drawn as below; on a recorded frame pool
+(nbv.acquisition.FramePool) the frames not yet acquired. The gradient policy needs poses on demand
+and is refused where the views are only picked.
 
 Positions are camera positions on the sphere of radius 0.8 (look-at origin, z up). Distances
 between views are Euclidean distances between camera positions; "admissible" means a squared
@@ -32,7 +37,7 @@ from nbv.uncertainty import (
     sample_points,
     view_uncertainty,
 )
-from render.camera import project_to_sphere, sphere_positions
+from render.camera import camera_rays, project_to_sphere, sphere_positions
 
 DRAWS = 1000
 CANDIDATES = 20  # the pool of a candidate or oracle decision
@@ -46,6 +51,32 @@ class Decision:
     candidates: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))   # (N, 3) considered
     candidate_uncertainty: np.ndarray = field(default_factory=lambda: np.zeros(0))  # (N,)
     seconds: float = 0.0
+
+
+class ViewOffer:
+    """The views on offer to a policy; this one is the camera sphere, where any position can be
+    captured (``on_demand``). ``offer`` draws ``n`` admissible candidates, ``dense`` the many positions
+    ``even`` and ``odd`` search for the farthest one, ``camera`` the camera-to-world of a position
+    (None: the look-at camera of the sphere). nbv.acquisition.FramePool offers recorded frames."""
+    on_demand = True
+
+    def offer(self, rng: np.random.Generator, acquired: np.ndarray, n: int) -> np.ndarray:
+        """(n, 3) candidate positions (:func:`admissible_positions`)."""
+        return admissible_positions(rng, acquired, n)
+
+    def dense(self, rng: np.random.Generator, acquired: np.ndarray) -> np.ndarray:
+        """(DRAWS, 3) random sphere positions."""
+        return sphere_positions(DRAWS, int(rng.integers(2 ** 62)))
+
+    def camera(self, position: np.ndarray) -> np.ndarray | None:
+        return None
+
+
+SPHERE = ViewOffer()
+
+GRADIENT_NEEDS_POSES = ("the gradient policy moves the camera anywhere on the sphere; these views can only be picked "
+                        "among those on offer (use candidate, fvs, random, even, odd or oracle)")
+"""The camera sphere: what every policy picks from unless given other views."""
 
 
 Policy = Callable[[Field, np.ndarray, np.random.Generator, UncertaintyConfig], Decision]
@@ -106,9 +137,13 @@ def admissible_positions(rng: np.random.Generator, acquired: np.ndarray, n: int,
 
 
 def position_uncertainty(field_: Field, position: torch.Tensor, cfg: UncertaintyConfig,
-                         resolution: int | None = None) -> torch.Tensor:
-    """Scalar view uncertainty of the camera at ``position`` (differentiable when the field is)."""
-    o, d = rays_from_position(position, resolution or cfg.resolution)
+                         resolution: int | None = None, c2w: np.ndarray | None = None) -> torch.Tensor:
+    """Scalar view uncertainty of the camera at ``position`` (differentiable when the field is): the
+    look-at camera there, or the camera ``c2w`` (4, 4) of a recorded frame."""
+    if c2w is None:
+        o, d = rays_from_position(position, resolution or cfg.resolution)
+    else:
+        o, d, _ = camera_rays(torch.as_tensor(c2w, dtype=torch.float64), resolution or cfg.resolution)
     pts, t = sample_points(o, d, cfg.samples)
     occ = field_.occupancy(pts)
     return view_uncertainty(occ.to(t.dtype), t, cfg)
@@ -119,19 +154,20 @@ def with_antipodes(acquired: np.ndarray) -> np.ndarray:
     return np.vstack([acquired, -acquired]) if len(acquired) else acquired
 
 
-def candidate_policy(field_, acquired, rng, cfg: UncertaintyConfig, config: CandidateConfig = CandidateConfig()) -> Decision:
+def candidate_policy(field_, acquired, rng, cfg: UncertaintyConfig, config: CandidateConfig = CandidateConfig(),
+                     views: ViewOffer = SPHERE) -> Decision:
     """The most uncertain of ``config.candidates`` admissible random views (antipodes of acquired
     views count as acquired with ``config.avoid_antipodes``). With ``config.scorer`` the views are
     ranked by its score instead (recorded in place of the uncertainty); the pool is the same."""
     scorer = config.scorer
-    cands = admissible_positions(rng, with_antipodes(acquired) if config.avoid_antipodes else acquired, config.candidates)
+    cands = views.offer(rng, with_antipodes(acquired) if config.avoid_antipodes else acquired, config.candidates)
     if scorer is not None:
         u = scorer.score(candidate_features(field_, cands, acquired, cfg, visibility=scorer.uses_visibility,
                                             imagined=scorer.uses_imagined))
         best = int(np.argmax(u))
         return Decision(cands[best], float(u[best]), cands, u)
     with torch.no_grad():
-        u = np.array([float(position_uncertainty(field_, torch.as_tensor(c), cfg)) for c in cands])
+        u = np.array([float(position_uncertainty(field_, torch.as_tensor(c), cfg, c2w=views.camera(c))) for c in cands])
     best = int(np.argmax(u))
     return Decision(cands[best], float(u[best]), cands, u)
 
@@ -146,10 +182,14 @@ def gradient_objective(field_: Field, x: torch.Tensor, acquired: torch.Tensor, c
     return -u - cfg.lambda_D * dist + cfg.lambda_S * (x.norm() - RADIUS).abs(), u
 
 
-def gradient_policy(field_, acquired, rng, cfg: UncertaintyConfig, config: GradientConfig = GradientConfig()) -> Decision:
+def gradient_policy(field_, acquired, rng, cfg: UncertaintyConfig, config: GradientConfig = GradientConfig(),
+                    views: ViewOffer = SPHERE) -> Decision:
     """``config.steps`` Adam steps on the camera position minimising :func:`gradient_objective`, each
-    iterate projected onto the sphere; the iterate of highest uncertainty is kept (all are recorded)."""
-    start = admissible_positions(rng, acquired, 1)[0]
+    iterate projected onto the sphere; the iterate of highest uncertainty is kept (all are recorded).
+    ValueError where ``views`` cannot capture a pose on demand."""
+    if not views.on_demand:
+        raise ValueError(GRADIENT_NEEDS_POSES)
+    start = views.offer(rng, acquired, 1)[0]
     x = torch.tensor(start, dtype=torch.float64, requires_grad=True)
     opt = torch.optim.Adam([x], lr=config.lr)
     acq = torch.as_tensor(acquired, dtype=torch.float64)
@@ -175,28 +215,42 @@ def gradient_policy(field_, acquired, rng, cfg: UncertaintyConfig, config: Gradi
     return Decision(seen_pos[best], seen_u[best], np.array(seen_pos), np.array(seen_u))
 
 
-def random_policy(field_, acquired, rng, cfg=None) -> Decision:
-    return Decision(admissible_positions(rng, acquired, 1)[0], float("nan"))
+def random_policy(field_, acquired, rng, cfg=None, views: ViewOffer = SPHERE) -> Decision:
+    """A random admissible view (on a pool: a random frame not acquired yet)."""
+    return Decision(views.offer(rng, acquired, 1)[0], float("nan"))
 
 
-def _farthest(acquired: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-    pts = sphere_positions(DRAWS, int(rng.integers(2 ** 62)))
+def _farthest(acquired: np.ndarray, rng: np.random.Generator, views: ViewOffer) -> np.ndarray:
+    pts = views.dense(rng, acquired)
     d = np.linalg.norm(pts[:, None] - acquired[None], axis=-1).min(1)
     return pts[int(np.argmax(d))]
 
 
-def even_policy(field_, acquired, rng, cfg=None) -> Decision:
-    """Maximise the minimum distance to the acquired views over 1000 random points."""
-    return Decision(_farthest(acquired, rng), float("nan"))
+def even_policy(field_, acquired, rng, cfg=None, views: ViewOffer = SPHERE) -> Decision:
+    """Maximise the minimum distance to the acquired views over 1000 random points (on a pool: over
+    every frame not acquired yet)."""
+    return Decision(_farthest(acquired, rng, views), float("nan"))
 
 
-def odd_policy(field_, acquired, rng, cfg=None) -> Decision:
+def odd_policy(field_, acquired, rng, cfg=None, views: ViewOffer = SPHERE) -> Decision:
     """Every second pick of the even policy: simulate one even pick, then take the next one."""
-    skipped = _farthest(acquired, rng)
-    return Decision(_farthest(np.vstack([acquired, skipped[None]]), rng), float("nan"))
+    skipped = _farthest(acquired, rng, views)
+    return Decision(_farthest(np.vstack([acquired, skipped[None]]), rng, views), float("nan"))
 
 
-def oracle_policy(field_, acquired, rng, cfg, hooks: OracleHooks, config: OracleConfig = OracleConfig()) -> Decision:
+def fvs_policy(field_, acquired, rng, cfg=None, config: CandidateConfig = CandidateConfig(),
+               views: ViewOffer = SPHERE) -> Decision:
+    """Farthest view sampling: of the ``config.candidates`` views candidate would score, the one
+    farthest from every acquired view (the largest distance to its nearest acquired camera); the
+    candidates' distances are recorded as their scores."""
+    cands = views.offer(rng, acquired, config.candidates)
+    dist = np.linalg.norm(cands[:, None] - acquired[None], axis=-1).min(1)
+    best = int(np.argmax(dist))
+    return Decision(cands[best], float(dist[best]), cands, dist)
+
+
+def oracle_policy(field_, acquired, rng, cfg, hooks: OracleHooks, config: OracleConfig = OracleConfig(),
+                  views: ViewOffer = SPHERE) -> Decision:
     """The candidate (same pool as ``candidate``) whose acquisition gives the highest true IoU.
 
     ``hooks.score(position) -> IoU`` acquires the view on a copy of the reconstruction (uses GT).
@@ -208,8 +262,8 @@ def oracle_policy(field_, acquired, rng, cfg, hooks: OracleHooks, config: Oracle
     after a render and slow the network evaluation that follows (measured by python -m benchmarks.oracle), so
     20 renders in a row then 20 evaluations beat 20 alternations.
     """
-    n = config.candidates
-    cands = admissible_positions(rng, acquired, n)
+    cands = views.offer(rng, acquired, config.candidates)
+    n = len(cands)         # (a frame pool may have fewer left)
     if hooks.prefetch is not None:
         hooks.prefetch(cands)
     if hooks.screen is None or config.finalists >= n:
@@ -233,36 +287,38 @@ class PolicySettings:
     oracle: OracleConfig = OracleConfig()
 
 
-def _scored(settings: PolicySettings, hooks: OracleHooks | None) -> Policy:
+def _scored(settings: PolicySettings, hooks: OracleHooks | None, views: ViewOffer) -> Policy:
     if settings.scored.scorer is None:
         raise ValueError("candidate+scorer needs a learned view scorer (PolicySettings.scored.scorer)")
-    return partial(candidate_policy, config=settings.scored)
+    return partial(candidate_policy, config=settings.scored, views=views)
 
 
-def _oracle(settings: PolicySettings, hooks: OracleHooks | None) -> Policy:
+def _oracle(settings: PolicySettings, hooks: OracleHooks | None, views: ViewOffer) -> Policy:
     if hooks is None:
         raise ValueError("the oracle needs the episode's ground truth (OracleHooks)")
-    return partial(oracle_policy, hooks=hooks, config=settings.oracle)
+    return partial(oracle_policy, hooks=hooks, config=settings.oracle, views=views)
 
 
-BUILTIN: dict[str, Callable[[PolicySettings, OracleHooks | None], Policy]] = {
-    "candidate": lambda s, h: partial(candidate_policy, config=s.candidate),
+BUILTIN: dict[str, Callable[[PolicySettings, OracleHooks | None, ViewOffer], Policy]] = {
+    "candidate": lambda s, h, v: partial(candidate_policy, config=s.candidate, views=v),
     "candidate+scorer": _scored,
-    "candidate_antipodal": lambda s, h: partial(candidate_policy, config=replace(s.candidate, avoid_antipodes=True)),
-    "gradient": lambda s, h: partial(gradient_policy, config=s.gradient),
-    "random": lambda s, h: random_policy,
-    "even": lambda s, h: even_policy,
-    "odd": lambda s, h: odd_policy,
+    "candidate_antipodal": lambda s, h, v: partial(candidate_policy, config=replace(s.candidate, avoid_antipodes=True),
+                                                   views=v),
+    "gradient": lambda s, h, v: partial(gradient_policy, config=s.gradient, views=v),
+    "random": lambda s, h, v: partial(random_policy, views=v),
+    "even": lambda s, h, v: partial(even_policy, views=v),
+    "odd": lambda s, h, v: partial(odd_policy, views=v),
+    "fvs": lambda s, h, v: partial(fvs_policy, config=s.candidate, views=v),
     "oracle": _oracle,
 }
-"""The built-in policies by name: each entry makes the policy from the run's settings (and, for the
-oracle, the episode's ground-truth hooks). Policies of one's own are made by nbv.user_policy."""
+"""The built-in policies by name: each entry makes the policy from the run's settings, the episode's
+ground-truth hooks (the oracle's) and the views on offer. Policies of one's own: nbv.user_policy."""
 
 POLICIES = tuple(BUILTIN)
 
-SEEDED_AS = {"candidate+scorer": "candidate"}
-"""Policies that draw the random stream of another: ``candidate+scorer`` ranks the very pool that
-``candidate`` draws, so the two pair episode by episode (:func:`seed_name`)."""
+SEEDED_AS = {"candidate+scorer": "candidate", "fvs": "candidate"}
+"""Policies that draw the random stream of another: ``candidate+scorer`` and ``fvs`` rank the very
+pool that ``candidate`` draws, so they pair with it episode by episode (:func:`seed_name`)."""
 
 
 def seed_name(policy: str) -> str:
@@ -270,11 +326,15 @@ def seed_name(policy: str) -> str:
     return SEEDED_AS.get(policy, policy)
 
 
-def builtin_policy(name: str, settings: PolicySettings = PolicySettings(), hooks: OracleHooks | None = None) -> Policy:
-    """The built-in policy ``name``; raises ValueError for an unknown name."""
+def builtin_policy(name: str, settings: PolicySettings = PolicySettings(), hooks: OracleHooks | None = None,
+                   views: ViewOffer = SPHERE) -> Policy:
+    """The built-in policy ``name`` picking among ``views``; raises ValueError for an unknown name, or
+    for the gradient policy where views cannot be captured on demand."""
     if name not in BUILTIN:
         raise ValueError(f"unknown policy {name!r}; expected one of {', '.join(POLICIES)}")
-    return BUILTIN[name](settings, hooks)
+    if name == "gradient" and not views.on_demand:
+        raise ValueError(GRADIENT_NEEDS_POSES)
+    return BUILTIN[name](settings, hooks, views)
 
 
 def decide(policy: Policy, field_, acquired: np.ndarray, rng, cfg: UncertaintyConfig) -> Decision:

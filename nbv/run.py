@@ -6,7 +6,13 @@ chosen pose (RGB + exact mask), the reconstruction is updated and its IoU measur
 seeded per object, labels from the exact inside test of the GT mesh). Finished episodes are
 appended to episodes.csv atomically, so a re-run after a kill skips them. ``--policies`` also takes
 policies of one's own, ``[NAME=]FILE.py:FUNCTION`` (nbv.user_policy); ``--field`` replaces the network
-by the visual hull or a reconstruction of one's own (nbv.user_field).
+by the visual hull or a reconstruction of one's own (nbv.user_field); ``--acquire`` the Mitsuba
+captures by a capture of one's own (nbv.acquisition.UserAcquisition).
+
+``--sequences DIR`` runs the paper's CO3D protocol on recorded, posed sequences (CO3D v2 or
+transforms.json; ``python -m render.build_sequences`` makes CO3D-like ones): the views are picked
+from each sequence's frames (nbv.acquisition.FramePool), 10 evenly spaced frames are held out, and
+the metric is the 2D model's PSNR on them after each view.
 """
 from __future__ import annotations
 
@@ -31,23 +37,28 @@ from common.cli import (
 )
 from common.hashing import sha256
 from common.io import write_text_atomic
-from model.cli import open_checkpoint_and_split, open_split
+from model.cli import open_checkpoint, open_checkpoint_and_split, open_sequences, open_split
 from model.device import describe, device_arg, resolve_or_fail
+from nbv.acquisition import AcquisitionError, UserAcquisition, parse_acquisition
 from nbv.episode import EpisodeRunner, base_field_factory, run_tasks, set_threads
 from nbv.figures import chosen_views_grid
 from nbv.plugin import PluginError
-from nbv.policies import POLICIES
-from nbv.run_config import SCORED, SHIPPED_SCORERS, RunConfig, add_psnr_args
+from nbv.policies import CANDIDATES, GRADIENT_NEEDS_POSES, POLICIES
+from nbv.run_config import POOL_CANDIDATES, SCORED, SHIPPED_SCORERS, RunConfig, add_psnr_args
 from nbv.run_folder import read_complete_episodes, read_episodes
 from nbv.scorer import ScorerError, load_scorer
 from nbv.summary import summarise_run
 from nbv.uncertainty import resolve_preset
 from nbv.user_field import FieldError, make_field, parse_field
 from nbv.user_policy import UserPolicyError, is_user_spec, parse_user_policy
-from render.dataset import SPLITS
+from render.dataset import SPLITS, object_dir
 
 DEFAULT = RunConfig()
 """The flags' defaults are the RunConfig's."""
+POOL_POLICIES = ("candidate", "fvs", "random", "even", "odd", "oracle")
+"""The policies of the CO3D protocol (the paper's table, with farthest view sampling beside)."""
+POOL_PRESET = "paper-co3d"
+"""candidate's uncertainty on recorded frames: the paper's CO3D setting, silhouette only, lambda_s 0.5."""
 MAX_BUDGET = 40  # the candidate pool (20 of 1000 draws, spaced) stays meaningful well below this
 
 
@@ -57,9 +68,21 @@ def parse_args(argv=None):
     p.add_argument("--checkpoint", type=Path, default=shipped_path(str(DEFAULT.checkpoint)),
                    help="the network's checkpoint (python -m model.train; shipped: checkpoints/cpu3d.pt, cpu2d.pt)")
     p.add_argument("--split", default=DEFAULT.split, choices=(*SPLITS, "all"), help="the objects to run on")
-    p.add_argument("--policies", default=",".join(DEFAULT.policies),
+    p.add_argument("--sequences", type=Path, default=None,
+                   help="recorded posed sequences instead of --data: a CO3D v2 root (or category) or transforms.json "
+                        "folders (python -m render.build_sequences); the views are the frames, 10 held out for PSNR; "
+                        "needs a 2D checkpoint")
+    p.add_argument("--policies", default=None,
                    help=f"comma-separated: {', '.join(POLICIES)}, or a policy of your own as [NAME=]FILE.py:FUNCTION "
-                        "or [NAME=]MODULE:FUNCTION (nbv.user_policy; examples/policies.py)")
+                        "or [NAME=]MODULE:FUNCTION (nbv.user_policy; examples/policies.py); default "
+                        f"{','.join(DEFAULT.policies)}, and {','.join(POOL_POLICIES)} on --sequences")
+    p.add_argument("--candidates", type=positive_int, default=None,
+                   help=f"candidates per decision of candidate, fvs and the oracle (default {CANDIDATES}, "
+                        f"{POOL_CANDIDATES} on --sequences: the paper's)")
+    p.add_argument("--acquire", default=None, metavar="FILE.py:FACTORY",
+                   help="capture views with code of your own instead of Mitsuba (a robot arm, a turntable): "
+                        "FACTORY(object_id, object_dir, init, seed) returns an object with capture(position) "
+                        "(nbv.acquisition.UserAcquisition; examples/acquisition.py)")
     p.add_argument("--inits", type=positive_int, default=DEFAULT.inits, help="first views (initialisations) per object")
     p.add_argument("--budget", type=positive_int, default=DEFAULT.budget, help="views per episode, the first one included")
     p.add_argument("--out", type=Path, default=DEFAULT.out,
@@ -75,7 +98,8 @@ def parse_args(argv=None):
                         "(float rounding differs there, so a run resumes only on the kind it started on); the "
                         "uncertainty renderer, captures and IoUs stay on the CPU")
     p.add_argument("--shard", type=shard_arg, default=DEFAULT.shard, help="I/N: only objects with index %% N == I")
-    p.add_argument("--preset", default=None, help="uncertainty preset (default: paper-3d, or paper-2d for a 2D checkpoint)")
+    p.add_argument("--preset", default=None, help="uncertainty preset (default: paper-3d, or paper-2d for a 2D checkpoint, "
+                                                  "paper-co3d on --sequences)")
     p.add_argument("--field", default=DEFAULT.field,
                    help="the reconstruction the policies drive: model (the default: --checkpoint's network), visual-hull "
                         "(space carving of the exact masks, no checkpoint) or one of your own, FILE.py:FACTORY or "
@@ -113,6 +137,8 @@ def parse_args(argv=None):
     p.add_argument("--move-other-run", action="store_true",
                    help="when --out holds a run with other settings, rename it to OUT.old (never deleted) and start afresh")
     args = p.parse_args(argv)
+    if args.policies is None:
+        args.policies = ",".join(POOL_POLICIES if args.sequences is not None else DEFAULT.policies)
     args.policy_list, args.user_policies = [], {}
     for spec in (s.strip() for s in args.policies.split(",")):
         if spec and not is_user_spec(spec):
@@ -136,6 +162,18 @@ def parse_args(argv=None):
         args.field_spec = parse_field(args.field)
     except FieldError as exc:
         p.error(str(exc))
+    if args.sequences is not None:
+        if "gradient" in args.policy_list:
+            p.error(f"--policies gradient: {GRADIENT_NEEDS_POSES}")
+        if args.field_spec is not None or args.acquire:
+            p.error("--sequences: the views are the recorded frames and the reconstruction the 2D model; "
+                    "--field and --acquire are for --data")
+    args.acquire_spec = None
+    if args.acquire is not None:
+        try:
+            args.acquire_spec = parse_acquisition(args.acquire)
+        except AcquisitionError as exc:
+            p.error(str(exc))
     if args.field_spec is not None and args.direct and "gradient" in args.policy_list:
         p.error(f"--direct: the gradient policy needs the occupancy's gradient, which --field {args.field} need not have; "
                 "drop --direct (the fast-path grid interpolates it differentiably)")
@@ -151,8 +189,16 @@ def main(argv=None) -> int:
             view_scorer = load_scorer(args.scorer)
         except ScorerError as exc:
             fail(f"--scorer {exc}")
-    run = RunConfig.from_namespace(args, view_scorer=view_scorer)
-    if run.field_spec is None:
+    run = RunConfig.from_namespace(args, view_scorer=view_scorer, acquire=args.acquire_spec)
+    if run.sequences is not None:
+        model, state = open_checkpoint(run.checkpoint)
+        if state.get("supervision", "3d") != "2d":
+            fail(f"--sequences: the metric is PSNR, which needs a 2D checkpoint (colour head); {run.checkpoint} is 3D "
+                 "(shipped: checkpoints/cpu2d.pt)")
+        refs, checksum = open_sequences(run.sequences, run.split, run.objects)
+        ids, manifest = [r.name for r in refs], {"checksum": checksum}
+        run = replace(run, sequence_resolution=int(model.cfg.resolution))
+    elif run.field_spec is None:
         model, state, ids, manifest = open_checkpoint_and_split(run.checkpoint, run.data, run.split, run.objects)
     else:   # a field that is not the network: no checkpoint is opened
         model, state, (ids, manifest) = None, {}, open_split(run.data, run.split, run.objects)
@@ -162,6 +208,13 @@ def main(argv=None) -> int:
             fail(str(exc))
         if run.device.startswith("cuda"):
             fail(f"--device {run.device}: only the model (--field model) runs on a GPU; --field {run.field} runs on the CPU")
+    if run.acquire is not None:   # a factory that fails does so before anything is written
+        try:
+            views = UserAcquisition(run.acquire, ids[0], object_dir(run.data, ids[0]), 0, run.seed)
+        except AcquisitionError as exc:
+            fail(str(exc))
+        if "gradient" in run.policies and not views.on_demand:
+            fail(f"--policies gradient with --acquire {run.acquire.spec}: {GRADIENT_NEEDS_POSES} (its on_demand is False)")
     device = resolve_or_fail(run.device)
     if model is not None:
         model.to(device)
@@ -180,7 +233,7 @@ def main(argv=None) -> int:
             if run.direct:
                 fail(f"scorer {scorer_path}: it weights imagined views, which need the fast-path grid (drop --direct)")
     try:
-        preset, cfg = resolve_preset(run.preset, state)
+        preset, cfg = resolve_preset(run.preset or (POOL_PRESET if run.sequences is not None else None), state)
     except ValueError as exc:
         fail(str(exc))
     shard_i, shard_n = run.shard
@@ -210,10 +263,11 @@ def main(argv=None) -> int:
         fail(str(exc))
     bar.close()
     summary = summarise_run(run.out, run.budget)
-    try:
-        chosen_views_grid(run.out, run.data, base_field_factory(model, run.field_spec), mesh_resolution=run.grid)
-    except PluginError as exc:
-        fail(str(exc))
+    if run.sequences is None:    # (the figure shows the objects' meshes, which recorded sequences lack)
+        try:
+            chosen_views_grid(run.out, run.data, base_field_factory(model, run.field_spec), mesh_resolution=run.grid)
+        except PluginError as exc:
+            fail(str(exc))
     print(summary["tables"])
     print(f"{len(todo)} episodes in {time.time() - start:.0f} s ({len(done)} already done); results in {run.out}")
     return 0

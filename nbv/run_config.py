@@ -20,6 +20,9 @@ from nbv.policies import CANDIDATES, CandidateConfig, GradientConfig, OracleConf
 from nbv.user_policy import UserPolicyError, check_same_code
 from nbv.user_policy import record as record_user_policies
 
+POOL_CANDIDATES = 10
+"""candidate's pool on recorded frames: the paper's CO3D setting."""
+
 SCORED = "candidate+scorer"
 """The built-in policy that ranks candidate's pool by a learned view scorer."""
 
@@ -28,7 +31,8 @@ SHIPPED_SCORERS = {"3d": "checkpoints/view-scorer.json", "2d": "checkpoints/view
 
 RESUME_KEYS = ("dataset_checksum", "checkpoint_sha256", "field", "device", "preset", "uncertainty", "scorer", "grid",
                "band_grid", "direct", "iou_points", "iou_margin", "oracle_points", "oracle_screen", "oracle_finalists",
-               "seed", "gradient_steps", "psnr_views", "budget")
+               "seed", "gradient_steps", "psnr_views", "psnr_pixels", "budget", "sequences", "sequence_resolution",
+               "candidates", "acquire")
 """The config.json keys whose values change the episodes: a folder is resumed only when they match."""
 
 LEGACY_RUN = {"field": None, "device": "cpu", "band_grid": None, "oracle_points": 20000, "iou_margin": 0.5,
@@ -67,6 +71,10 @@ class RunConfig:
     gradient_steps: int = 5
     psnr_views: int = 5
     psnr_pixels: int = 200
+    sequences: Path | None = None        # recorded sequences (render.sequences): the frame-pool protocol
+    sequence_resolution: int = 128       # their frames' side after normalising (the model's input size)
+    candidates: int | None = None        # candidate's (and fvs's, the oracle's) pool: 20 on the sphere, 10 on a pool
+    acquire: Any = None                  # nbv.acquisition.AcquisitionSpec of --acquire
     seed: int = 0
     move_other_run: bool = False
     user_policies: dict = dataclasses.field(default_factory=dict)   # {name: nbv.user_policy.UserPolicy}
@@ -88,12 +96,19 @@ class RunConfig:
             return {"oracle_screen": self.oracle_screen, "oracle_finalists": self.oracle_finalists}
         return {"oracle_screen": 0.5, "oracle_finalists": None}
 
+    @property
+    def pool_size(self) -> int:
+        """Candidates per decision of candidate, fvs and the oracle (the paper's: 20 on the sphere,
+        10 on a CO3D frame pool)."""
+        return self.candidates or (POOL_CANDIDATES if self.sequences is not None else CANDIDATES)
+
     def policy_settings(self) -> PolicySettings:
         """The built-in policies' configuration of this run."""
-        return PolicySettings(candidate=CandidateConfig(scorer=self.view_scorer),
-                              scored=CandidateConfig(scorer=self.policy_scorer),
+        n = self.pool_size
+        return PolicySettings(candidate=CandidateConfig(candidates=n, scorer=self.view_scorer),
+                              scored=CandidateConfig(candidates=n, scorer=self.policy_scorer),
                               gradient=GradientConfig(steps=self.gradient_steps),
-                              oracle=OracleConfig(finalists=self.oracle_finalists))
+                              oracle=OracleConfig(candidates=n, finalists=self.oracle_finalists))
 
     def record(self, *, dataset_checksum: str, checkpoint_sha256: str | None, device: str, device_name: str,
                preset: str, uncertainty: dict, two_d: bool) -> dict:
@@ -113,6 +128,13 @@ class RunConfig:
             "psnr_views": self.psnr_views if two_d else 0}
         if self.field_spec is not None:   # (runs of the model record no "field": their configs stay as they were)
             record["field"] = self.field_spec.record()
+        if self.sequences is not None:    # (sphere runs record none of these: their configs stay as they were)
+            record.update(data=None, sequences=str(self.sequences), sequence_resolution=self.sequence_resolution,
+                          iou_points=None, psnr_views=None, psnr_pixels=self.psnr_pixels)
+        if self.candidates is not None or self.sequences is not None:
+            record["candidates"] = self.pool_size
+        if self.acquire is not None:
+            record["acquire"] = self.acquire.record()
         if self.policy_scorer is not None:   # (only runs of candidate+scorer record it)
             record["policy_scorers"] = {SCORED: self.policy_scorer.digest()}
         return record

@@ -2,7 +2,8 @@
 differences to random with bootstrap intervals, per-object wins, and summary.json / tables.txt /
 per_object.csv.
 
-Arrays are (objects, inits, steps) of a metric (``iou``, or ``psnr`` for a 2D model's runs).
+Arrays are (objects, inits, steps) of a metric (``iou``, and ``psnr`` for a 2D model's runs; only
+``psnr`` on recorded sequences, which have no volumetric ground truth).
 """
 from __future__ import annotations
 
@@ -19,12 +20,17 @@ from nbv.run_folder import load_rows
 
 
 def metrics_of(rows: list[dict]) -> list[str]:
-    """``iou``, and ``psnr`` when the run measured it (2D models)."""
-    return ["iou"] + (["psnr"] if rows and rows[0].get("psnr") not in (None, "", "nan") else [])
+    """``iou`` (unless the run had no volumetric ground truth: recorded sequences), and ``psnr`` when
+    the run measured it (2D models); the first is the one objects are completed and gaps closed on."""
+    def measured(key: str) -> bool:
+        return bool(rows) and rows[0].get(key) not in (None, "", "nan")
+    return (["iou"] if measured("iou") or not measured("psnr") else []) + (["psnr"] if measured("psnr") else [])
 
 
-def iou_table(rows: list[dict], metric: str = "iou") -> tuple[dict[str, np.ndarray], list[str], list[str], int]:
-    """{policy: (objects, inits, steps) array of ``metric``}, object ids, policies, steps (nan where missing)."""
+def iou_table(rows: list[dict], metric: str | None = None) -> tuple[dict[str, np.ndarray], list[str], list[str], int]:
+    """{policy: (objects, inits, steps) array of ``metric`` (default: the run's first, :func:`metrics_of`)},
+    object ids, policies, steps (nan where missing)."""
+    metric = metric or metrics_of(rows)[0]
     objects = sorted({r["object"] for r in rows})
     policies = list(dict.fromkeys(r["policy"] for r in rows))
     inits = sorted({int(r["init"]) for r in rows})
@@ -134,7 +140,7 @@ def summarise_rows(rows: list[dict], left_out: list[str] | None = None) -> tuple
     if "oracle" in policies and "random" in policies and "candidate" in policies:
         gap = {}
         for s in range(1, steps):
-            r_, c_, o_ = (summary["policies"][k][str(s + 1)]["iou_mean"] for k in ("random", "candidate", "oracle"))
+            r_, c_, o_ = (summary["policies"][k][str(s + 1)][f"{metrics[0]}_mean"] for k in ("random", "candidate", "oracle"))
             gap[str(s + 1)] = float((c_ - r_) / (o_ - r_)) if o_ - r_ > 1e-9 else float("nan")
         summary["candidate_gap_closed"] = gap
     summary["tables"] = format_tables(summary, policies, steps)

@@ -58,8 +58,9 @@ from common.files import read_json
 from common.io import write_json_atomic
 from model.checkpoint import CheckpointError, load_model
 from model.cli import open_checkpoint_and_split
+from nbv.acquisition import acquire, first_position
 from nbv.decisions import evaluate_candidate, finite_mean, spearman
-from nbv.episode import Episode, acquire, first_position, measured_after_each, policy_rng
+from nbv.episode import Episode, measured_after_each, policy_rng
 from nbv.fields import CachedField, EnsembleField, ModelField
 from nbv.policies import admissible_positions
 from nbv.run_config import add_psnr_args

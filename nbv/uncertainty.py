@@ -58,6 +58,9 @@ PRESETS: dict[str, UncertaintyConfig] = {
     # on 60 fresh parts (first of 384, and of 120 on a widened grid); on the test split it beats random at
     # steps 3-5 where paper-3d does not (docs/results.md)
     "tuned-3d": UncertaintyConfig(lambda_s=4.0, lambda_u=1.0, lambda_t=8.0, lambda_d=0.5, lam=0.0),
+    # the paper's CO3D setting: "only the silhouette uncertainty with lambda_s = 0.5"
+    "paper-co3d": UncertaintyConfig(lambda_s=0.5, lambda_u=4.0, lambda_d=(10.0, 2.0, 0.5, 0.2), lam=0.0,
+                                    use_depth=False),
 }
 
 

@@ -17,6 +17,7 @@ Any bad or missing file comes out as one ``FileError`` line naming the frame's f
 """
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 from dataclasses import dataclass
@@ -28,6 +29,7 @@ import torch.nn.functional as F
 from PIL import Image
 
 from common.files import FileError, read_json, reading
+from common.hashing import sha256
 from common.protocol import FOV_DEG
 from render import camera
 from render.co3d_format import opengl_from_viewpoint, read_jgz
@@ -111,6 +113,31 @@ def find_sequences(root: Path, fmt: str = "auto") -> list[SequenceRef]:
     if not refs:
         raise FileError(f"{root}: no sequences (no frame_annotations.jgz of CO3D, no transforms.json)")
     return sorted(refs, key=lambda r: (r.category, r.name))
+
+
+def sequences_of_split(root: Path, split: str, limit: int | None = None) -> list[SequenceRef]:
+    """The sequences of ``split`` (train / val / test, or "all") under ``root``, the first ``limit``;
+    FileError when there are none or two share a name (a name is the sequence's id in results)."""
+    refs = find_sequences(root)
+    names = [r.name for r in refs]
+    twice = sorted({n for n in names if names.count(n) > 1})
+    if twice:
+        raise FileError(f"{root}: sequence names must be unique; {', '.join(twice[:3])} appear twice")
+    refs = [r for r in refs if split == "all" or r.split == split][:limit]
+    if not refs:
+        raise FileError(f"{root}: no sequence in the {split} split")
+    return refs
+
+
+def sequences_checksum(refs: list[SequenceRef]) -> str:
+    """One digest of the annotation files the sequences come from (cameras, frame lists, file paths)."""
+    h = hashlib.sha256()
+    for source in sorted({r.source for r in refs}):
+        h.update(str(source.name).encode())
+        h.update(sha256(source).encode())
+    for r in refs:
+        h.update(r.key.encode())
+    return h.hexdigest()
 
 
 def raw_frames(ref: SequenceRef) -> list[RawFrame]:

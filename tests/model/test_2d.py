@@ -140,7 +140,8 @@ def test_tune_with_a_2d_checkpoint_measures_each_candidates_psnr_gain(run2d, sma
     """Every decision holds the 20 candidates' PSNR gains; one of them, recomputed on a fresh field
     (first view, then the candidate), is the same; a replay with --gains-from reuses them."""
     from model.checkpoint import load_model
-    from nbv.episode import Episode, acquire, first_position
+    from nbv.acquisition import acquire, first_position
+    from nbv.episode import Episode
     from nbv.fields import ModelField
     common = ["--data", str(small_dataset), "--checkpoint", str(run2d / "best.pt"), "--split", "all", "--objects", "2",
               "--budget", "2", "--iou-points", "1000", "--grid", "16", "--psnr-views", "2", "--psnr-pixels", "50",

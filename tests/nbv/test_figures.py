@@ -11,7 +11,8 @@ def test_chosen_views_figure_rebuilds_the_runs_reconstructions(small_dataset, ti
     from PIL import Image
 
     from model.checkpoint import load_model
-    from nbv.episode import Episode, acquire
+    from nbv.acquisition import acquire
+    from nbv.episode import Episode
     from nbv.fields import ModelField
     out = tmp_path / "run"
     r = run_module("nbv.run", "--data", str(small_dataset), "--checkpoint", str(tiny_checkpoint), "--split", "all",

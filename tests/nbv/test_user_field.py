@@ -33,7 +33,8 @@ def test_run_drives_a_field_other_than_the_network(small_dataset, tmp_path):
     ball: the same at every step; the visual hull: rebuilt from the views re-captured at the recorded
     poses), and the report redraws the run's views with its field."""
     from model.inference import iou
-    from nbv.episode import Episode, capture_at
+    from nbv.acquisition import capture_at
+    from nbv.episode import Episode
     from nbv.fields import VisualHullField
     own = tmp_path / "own.py"
     own.write_text(OWN_FIELDS)
