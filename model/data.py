@@ -17,6 +17,7 @@ from tqdm import tqdm
 from render.camera import camera_rays
 from render.dataset import load_object_occupancy, load_views, object_dir, object_ids, read_manifest
 from render.occupancy import grid_coords
+from render.sequences import load_sequence, sequences_of_split
 
 
 @dataclass
@@ -25,8 +26,8 @@ class ObjectData:
     rgb: np.ndarray          # (V, R, R, 3) uint8
     mask: np.ndarray         # (V, R, R) bool
     c2w: np.ndarray          # (V, 4, 4) float32
-    occupancy: np.ndarray    # (G, G, G) bool
-    surface: np.ndarray      # (S,) flat indices of surface cells
+    occupancy: np.ndarray | None    # (G, G, G) bool; None for a recorded sequence (2D supervision only)
+    surface: np.ndarray | None      # (S,) flat indices of surface cells
 
 
 def surface_cells(occ: np.ndarray) -> np.ndarray:
@@ -46,6 +47,15 @@ def load_split(root: Path, split: str, limit: int | None = None, progress: bool 
         occ = load_object_occupancy(d)
         out.append(ObjectData(oid, views["rgb"], views["mask"], views["c2w"], occ, surface_cells(occ)))
     return out
+
+
+def load_sequence_split(root: Path, split: str, limit: int | None = None, progress: bool = True) -> list[ObjectData]:
+    """The recorded sequences of a split (the first ``limit``), normalised (render.sequences), each as an
+    object whose views are its frames (no occupancy: 2D supervision)."""
+    refs = sequences_of_split(root, split, limit)
+    return [ObjectData(r.name, s.rgb, s.mask, s.c2w, None, None)
+            for r in tqdm(refs, desc=f"loading {split}", disable=not progress, leave=False)
+            for s in [load_sequence(r)]]
 
 
 def grid_points(flat: np.ndarray, n: int) -> np.ndarray:

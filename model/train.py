@@ -37,17 +37,23 @@ from common.hashing import sha256, stable_seed
 from common.io import write_text_atomic
 from model.checkpoint import CheckpointError, read_checkpoint, save_checkpoint
 from model.config import PROFILES, TRAIN_2D, config_to_dict
-from model.data import grid_points, load_split, sample_batch, sample_ray_batch
+from model.data import grid_points, load_sequence_split, load_split, sample_batch, sample_ray_batch
 from model.device import DEVICE_HELP, describe, device_arg, resolve_or_fail, to_device
 from model.inference import iou, predict_occupancy, render_pixels
 from model.network import OccupancyNetwork
 from model.render2d import psnr, render_rays
 from render.dataset import read_manifest
+from render.sequences import sequences_checksum, sequences_of_split
 
 
 def parse_args(argv=None):
     p = argparse.ArgumentParser(prog="python -m model.train", description=__doc__.splitlines()[0])
-    p.add_argument("--data", type=Path, required=True)
+    source = p.add_mutually_exclusive_group(required=True)
+    source.add_argument("--data", type=Path, help="dataset folder (python -m render.build_abc)")
+    source.add_argument("--sequences", type=Path,
+                        help="2D only: recorded posed sequences (CO3D v2 or transforms.json, normalised by "
+                             "render.sequences; python -m render.build_sequences) in place of --data: every frame of "
+                             "the train split's sequences is a view, the val split validates (PSNR)")
     p.add_argument("--supervision", choices=("3d", "2d"), default="3d")
     p.add_argument("--profile", choices=sorted(PROFILES), default="cpu")
     p.add_argument("--out", type=Path, required=True)
@@ -187,22 +193,24 @@ class Validator:
         self.items = []
         for o in objects:
             rng = np.random.default_rng(stable_seed(o.object_id, "validation"))
-            flat = rng.integers(0, o.occupancy.size, size=n_points)
+            flat = rng.integers(0, o.occupancy.size, size=n_points) if o.occupancy is not None else None
             order = rng.permutation(len(o.c2w))
             pix = rng.integers(0, o.rgb.shape[1] ** 2, size=pixels)
-            self.items.append((o, order[:max_views], grid_points(flat, o.occupancy.shape[0]),
-                               o.occupancy.reshape(-1)[flat], order[max_views], pix))
+            self.items.append((o, order[:max_views], None if flat is None else grid_points(flat, o.occupancy.shape[0]),
+                               None if flat is None else o.occupancy.reshape(-1)[flat], order[max_views], pix))
         self.max_views, self.samples = max_views, samples
 
     def __call__(self, model) -> dict[str, float]:
-        """``iou_k{K}`` (and ``psnr_k{K}`` for 2D) for K = 1..max_views."""
+        """``iou_k{K}`` (and ``psnr_k{K}`` for 2D) for K = 1..max_views; no IoU for recorded sequences
+        (they have no occupancy)."""
         was_training = model.training
         model.eval()
         out = {}
         for k in range(1, self.max_views + 1):
             scores = [iou(predict_occupancy(model, o.rgb[v[:k]], o.c2w[v[:k]], pts) > 0.5, lab)
-                      for o, v, pts, lab, _, _ in self.items]
-            out[f"iou_k{k}"] = float(np.mean(scores))
+                      for o, v, pts, lab, _, _ in self.items if pts is not None]
+            if scores:
+                out[f"iou_k{k}"] = float(np.mean(scores))
             if self.samples:
                 out[f"psnr_k{k}"] = float(np.mean([
                     psnr(render_pixels(model, o.rgb[v[:k]], o.c2w[v[:k]], o.c2w[t], pix, self.samples),
@@ -248,8 +256,11 @@ def main(argv=None) -> int:
     train_cfg = replace(train_cfg, **{k: v for k, v in overrides.items() if v})
     if args.lr_decay:
         train_cfg = replace(train_cfg, lr_decay_start=args.lr_decay[0], lr_decay_end=args.lr_decay[1])
-    try:
-        manifest = read_manifest(args.data)    # before --out is created: a wrong --data leaves nothing behind
+    if args.sequences is not None and (not two_d or args.extra_data or args.colour_only):
+        fail("--sequences: trains the 2D model from recorded frames (--supervision 2d, no --extra-data or --colour-only)")
+    try:   # before --out is created: a wrong --data leaves nothing behind
+        manifest = (read_manifest(args.data) if args.sequences is None else
+                    {"checksum": sequences_checksum(sequences_of_split(args.sequences, "all"))})
     except (FileNotFoundError, ValueError) as exc:
         fail(str(exc))
     if args.resume and not (args.out / "last.pt").is_file() and (args.out / "train.json").is_file():
@@ -261,11 +272,17 @@ def main(argv=None) -> int:
     if rank == 0:
         claim_output_folder(args.out, "--out")
     try:
-        train_objs = load_split(args.data, "train", args.train_objects, progress=rank == 0 and not args.no_progress)
-        extra_info = extra_datasets(args.data, manifest, args.extra_data)
-        for root in args.extra_data:
-            train_objs += load_split(root, "all", progress=rank == 0 and not args.no_progress)
-        val_objs = load_split(args.data, args.val_split, train_cfg.val_objects, progress=False) if rank == 0 else []
+        progress = rank == 0 and not args.no_progress
+        if args.sequences is not None:
+            train_objs = load_sequence_split(args.sequences, "train", args.train_objects, progress=progress)
+            extra_info = []
+            val_objs = load_sequence_split(args.sequences, args.val_split, train_cfg.val_objects, False) if rank == 0 else []
+        else:
+            train_objs = load_split(args.data, "train", args.train_objects, progress=progress)
+            extra_info = extra_datasets(args.data, manifest, args.extra_data)
+            for root in args.extra_data:
+                train_objs += load_split(root, "all", progress=progress)
+            val_objs = load_split(args.data, args.val_split, train_cfg.val_objects, progress=False) if rank == 0 else []
     except (FileNotFoundError, ValueError) as exc:
         fail(str(exc))
     model_cfg = replace(model_cfg, resolution=int(train_objs[0].rgb.shape[1]))
@@ -310,7 +327,7 @@ def main(argv=None) -> int:
         write_text_atomic(args.out / "train.json", json.dumps({
             "command": "python -m model.train " + " ".join(sys.argv[1:] if argv is None else argv),
             "world_size": world, "device": describe(device), "profile": args.profile, "supervision": supervision,
-            "dataset": str(args.data),
+            "dataset": str(args.data if args.sequences is None else args.sequences),
             "dataset_checksum": manifest["checksum"], "extra_data": extra_info, "train_objects": len(train_objs),
             "init": init_info,
             "model_config": config_to_dict(model_cfg), "train_config": config_to_dict(train_cfg)}, indent=1))
@@ -368,7 +385,8 @@ def main(argv=None) -> int:
         if step % train_cfg.val_every == 0 or step == train_cfg.max_steps or out_of_time:
             if rank == 0:
                 scores = validator(model)
-                mean_iou = float(np.mean([v for kk, v in scores.items() if kk.startswith("iou")]))
+                ious = [v for kk, v in scores.items() if kk.startswith("iou")]
+                mean_iou = float(np.mean(ious)) if ious else float("nan")
                 entry = {"step": step, "loss": loss_ema, "lr": lr, "val_iou_mean": mean_iou}
                 if two_d:
                     entry["val_psnr_mean"] = float(np.mean([v for kk, v in scores.items() if kk.startswith("psnr")]))

@@ -26,6 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
+from common.faults import fault_point
 from common.files import FileError, reading, writing
 
 # OpenGL camera frame (+x right, +y up, looking down -z) <-> PyTorch3D's (+X left, +Y up, +Z forward)
@@ -79,12 +80,21 @@ def _ndc_scale(size_hw, intrinsics_format: str) -> tuple[np.ndarray, np.ndarray]
 
 
 def write_jgz(path: Path, records: list[dict]) -> None:
-    """A gzipped JSON list (CO3D's ``.jgz``), written whole or not at all (``NAME.tmp`` + rename)."""
+    """A gzipped JSON list (CO3D's ``.jgz``), written whole or not at all (``NAME.tmp`` + rename); the
+    same records give the same bytes (no time or name in the gzip header)."""
     tmp = path.with_name(path.name + ".tmp")
-    with writing(path):
-        with gzip.open(tmp, "wt", encoding="utf8") as f:
-            json.dump(records, f)
-        tmp.replace(path)
+    data = json.dumps(records).encode("utf8")
+    try:
+        with writing(path):
+            with open(tmp, "wb") as raw, gzip.GzipFile(filename="", mode="wb", fileobj=raw, mtime=0) as f:
+                f.write(data[: len(data) // 2])
+                f.flush()
+                fault_point("write")
+                f.write(data[len(data) // 2:])
+            tmp.replace(path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
 
 
 def read_jgz(path: Path) -> list[dict]:

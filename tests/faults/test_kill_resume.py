@@ -21,6 +21,21 @@ def test_build_abc(fault_build, tmp_path, fault):
     assert leftovers(out) == []
 
 
+SEQUENCES = ["--sequences", "2", "--frames", "12", "--resolution", "32", "--spp", "1", "--no-progress"]
+
+
+# mid-sequence, between sequences (after the first one's annotations), in a category's annotation file
+@pytest.mark.parametrize("fault", ["work:5", "item:1", "write:1"])
+def test_build_sequences(tmp_path, fault):
+    whole = tmp_path / "whole"
+    r = run_module("render.build_sequences", "--out", whole, *SEQUENCES)
+    assert r.returncode == 0, r.stderr[-2000:]
+    out = tmp_path / "s"
+    killed_then_resumed("render.build_sequences", "--out", out, *SEQUENCES, fault=fault)
+    assert fingerprint(out) == fingerprint(whole)
+    assert leftovers(out) == []
+
+
 TRAIN = ["--profile", "tiny", "--val-split", "all", "--no-progress", "--threads", "1", "--steps", "30", "--val-every", "10"]
 
 
