@@ -249,7 +249,7 @@ def run_episode(ep: Episode, init: int, policy: str, base_field, decision_field,
         iou1, psnr1 = measured_iou(), ep.psnr(base_field)
         ep.first_state = (init, decision_field.snapshot(), iou1, psnr1)
     iou1, psnr1 = ep.first_state[2:]
-    rows.append(_row(ep, init, policy, 1, iou1, 0.0, first, float("nan"), [], psnr1))
+    rows.append(_row(ep, init, policy, 1, iou1, 0.0, first, float("nan"), [], psnr1, np.zeros((0, 3))))
     for step in range(2, run.budget + 1):
         prebuilt = grid_field.fresh_grids() if grid_field is not None else {}  # built for the IoU just measured
         reads = dict(grid_field.reads) if grid_field is not None else {}
@@ -270,7 +270,7 @@ def run_episode(ep: Episode, init: int, policy: str, base_field, decision_field,
             ep.first_state = (init, decision_field.snapshot(), iou1, psnr1)  # share the grid it built too
         acquire_here(d.position)
         rows.append(_row(ep, init, policy, step, measured_iou(), seconds, d.position, d.uncertainty,
-                         d.candidate_uncertainty.tolist(), ep.psnr(base_field)))
+                         d.candidate_uncertainty.tolist(), ep.psnr(base_field), d.candidates))
         fault_point("work")
     return rows
 
@@ -335,9 +335,11 @@ def _run_in_worker(task):
     return _WORKER(task)
 
 
-def _row(ep, init, policy, step, iou, seconds, pos, u, cand_u, psnr) -> dict:
-    """One row of episodes.csv (``iou`` "" where it is not measured: a recorded sequence)."""
+def _row(ep, init, policy, step, iou, seconds, pos, u, cand_u, psnr, candidates) -> dict:
+    """One row of episodes.csv (``iou`` "" where it is not measured: a recorded sequence), with the
+    positions of the decision's candidates (``candidates`` (N, 3), for candidates.csv)."""
     return {"object": ep.object_id, "init": init, "policy": policy, "step": step,
+            "candidate_positions": json.dumps(np.round(np.asarray(candidates, dtype=np.float64), 6).tolist()),
             "iou": iou if iou == "" else round(iou, 6),
             "seconds": round(seconds, 4), "x": float(pos[0]), "y": float(pos[1]), "z": float(pos[2]),
             "uncertainty": u, "candidate_uncertainty": json.dumps([round(float(v), 6) for v in cand_u]), "psnr": psnr}
@@ -348,6 +350,15 @@ def base_field_factory(model, spec):
     return (lambda: ModelField(model)) if spec is None else (lambda: make_field(spec))
 
 
+def record_episode(episodes_path: Path, rows: list[dict]) -> None:
+    """Append an episode: the positions of its decisions' candidates to candidates.csv beside, then
+    its rows to episodes.csv (so an episode that counts as done has its candidates recorded; a kill
+    between the two runs the episode again and records its candidates twice, the same both times)."""
+    append_rows(episodes_path.with_name(CANDIDATES_FILE), [{k: r[k] for k in CANDIDATE_FIELDS} for r in rows],
+                CANDIDATE_FIELDS)
+    append_rows(episodes_path, [{k: r[k] for k in FIELDS} for r in rows], FIELDS)
+
+
 def run_tasks(todo: list[tuple], run: RunConfig, cfg: UncertaintyConfig, two_d: bool, model, threads: int,
               episodes_path: Path, bar) -> None:
     """Every (object, init, policy) episode of ``todo``, each appended to episodes.csv as it finishes."""
@@ -355,19 +366,24 @@ def run_tasks(todo: list[tuple], run: RunConfig, cfg: UncertaintyConfig, two_d: 
         set_threads(threads)
         runner = EpisodeRunner(run, cfg, two_d, model)
         for task in todo:
-            append_rows(episodes_path, runner(task), FIELDS)
+            record_episode(episodes_path, runner(task))
             bar.update(1)
             fault_point("item")
     elif todo:
         with mp.get_context("spawn").Pool(run.workers, _init_worker, (run, cfg, two_d, threads)) as pool:
             # tasks stay in object order, so a worker mostly keeps its Episode between tasks
             for rows in pool.imap_unordered(_run_in_worker, todo):
-                append_rows(episodes_path, rows, FIELDS)     # one writer: the parent
+                record_episode(episodes_path, rows)     # one writer: the parent
                 bar.update(1)
                 fault_point("item")
 
 
 FIELDS = ["object", "init", "policy", "step", "iou", "seconds", "x", "y", "z", "uncertainty",
           "candidate_uncertainty", "psnr"]   # psnr: 2D models only (empty for 3D)
+
+CANDIDATES_FILE = "candidates.csv"
+CANDIDATE_FIELDS = ["object", "init", "policy", "step", "candidate_positions"]
+"""candidates.csv: per decision the (N, 3) positions of the candidates whose scores episodes.csv's
+``candidate_uncertainty`` holds (the gradient policy's: its iterates), in the same order."""
 
 

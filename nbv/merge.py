@@ -18,9 +18,9 @@ from pathlib import Path
 from common.cli import claim_output_folder, command, fail
 from common.files import read_json
 from common.io import write_json_atomic, write_rows_atomic, write_text_atomic
-from nbv.episode import FIELDS
+from nbv.episode import CANDIDATE_FIELDS, CANDIDATES_FILE, FIELDS
 from nbv.run_config import LEGACY_RUN, RESUME_KEYS
-from nbv.run_folder import read_complete_episodes
+from nbv.run_folder import candidate_rows, read_complete_episodes
 from nbv.summary import summarise_run
 from render.dataset import object_ids
 
@@ -50,8 +50,9 @@ def _agree(a: list[dict], b: list[dict]) -> bool:
     return strip(a) == strip(b)
 
 
-def merge(shards: list[Path]) -> tuple[dict, list[dict], dict]:
-    """(merged config.json, rows in an unsharded run's order, report {duplicates, missing, ...})."""
+def merge(shards: list[Path]) -> tuple[dict, list[dict], dict, list[dict]]:
+    """(merged config.json, rows in an unsharded run's order, report {duplicates, missing, ...}, the
+    candidates.csv rows of those episodes in the same order, each from the shard its episode came from)."""
     configs, episodes, duplicates = [], {}, []
     for folder in shards:
         config, found = read_shard(folder)
@@ -92,7 +93,9 @@ def merge(shards: list[Path]) -> tuple[dict, list[dict], dict]:
         merged["device_names"] = sorted(n for n in names if n)
     report = {"shards": [str(s) for s in shards], "episodes": len({_episode(r) for r in rows}),
               "duplicates": duplicates, "missing_episodes": missing, "missing_objects": missing_objects}
-    return merged, rows, report
+    candidates = [c for key in dict.fromkeys(map(_episode, rows))
+                  for c in candidate_rows(episodes[key][0], sorted(episodes[key][1], key=lambda r: int(r["step"])))]
+    return merged, rows, report, candidates
 
 
 @command
@@ -105,11 +108,12 @@ def main(argv=None) -> int:
         fail(f"--out {args.out}: is one of the shards; merge into a new folder")
     if (args.out / "episodes.csv").exists():
         fail(f"--out {args.out}: holds a run already; merge into a new folder")
-    merged, rows, report = merge(args.shards)
+    merged, rows, report, candidates = merge(args.shards)
     if not rows:
         fail(f"{', '.join(map(str, args.shards))}: no complete episodes to merge")
     claim_output_folder(args.out, "--out")
     write_text_atomic(args.out / "config.json", json.dumps(merged, indent=1, default=str))
+    write_rows_atomic(args.out / CANDIDATES_FILE, candidates, CANDIDATE_FIELDS)
     write_rows_atomic(args.out / "episodes.csv", rows, FIELDS)
     write_json_atomic(args.out / "merge.json", report)
     print(summarise_run(args.out, int(merged["budget"]))["tables"])

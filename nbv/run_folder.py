@@ -7,10 +7,12 @@ import io
 import json
 from pathlib import Path
 
+import numpy as np
+
 from common.cli import fail, shipped_path
 from common.io import write_rows_atomic
 from model.checkpoint import CheckpointError, load_model
-from nbv.episode import FIELDS, base_field_factory
+from nbv.episode import CANDIDATE_FIELDS, CANDIDATES_FILE, FIELDS, base_field_factory
 from nbv.user_field import FieldError, field_spec_of, make_field
 
 
@@ -44,6 +46,37 @@ def _complete_episodes(path: Path, budget: int) -> tuple[list[dict], bool]:
         groups.setdefault((r["object"], r["init"], r["policy"]), []).append(r)
     complete = [r for g in groups.values() if sorted(int(x["step"]) for x in g) == list(range(1, budget + 1)) for r in g]
     return complete, not torn and len(complete) == len(rows)
+
+
+def read_candidates(results: Path) -> dict[tuple, np.ndarray]:
+    """{(object, init, policy, step): (N, 3) candidate positions} of a run folder's candidates.csv;
+    {} for a folder written before it existed. A torn last line is dropped; a decision recorded twice
+    (an episode run again after a kill) keeps its last copy, the same as the first."""
+    path = results / CANDIDATES_FILE
+    if not path.is_file():
+        return {}
+    text = path.read_text()
+    text = text[: text.rfind("\n") + 1]
+    out = {}
+    for r in csv.DictReader(io.StringIO(text, newline="")):
+        try:
+            pos = np.asarray(json.loads(r["candidate_positions"]), dtype=np.float64).reshape(-1, 3)
+            out[(r["object"], int(r["init"]), r["policy"], int(r["step"]))] = pos
+        except (TypeError, ValueError, KeyError):
+            continue
+    return out
+
+
+def candidate_rows(results: Path, episodes: list[dict]) -> list[dict]:
+    """candidates.csv rows of ``episodes`` (episodes.csv rows), in their order; those not recorded left out."""
+    cands = read_candidates(results)
+    out = []
+    for r in episodes:
+        key = (r["object"], int(r["init"]), r["policy"], int(r["step"]))
+        if key in cands:
+            out.append({**{k: r[k] for k in CANDIDATE_FIELDS[:4]},
+                        "candidate_positions": json.dumps(cands[key].tolist())})
+    return out
 
 
 def run_config(results: Path) -> dict:

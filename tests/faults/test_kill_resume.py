@@ -74,8 +74,9 @@ def test_model_train(small_dataset, trained, tmp_path, fault):
     assert leftovers(out) == []
 
 
-# inside the second episode; the third's rows half appended (a write cut short); between episodes
-@pytest.mark.parametrize("fault", ["work:3", "append:3", "item:4"])
+# inside the second episode; the third's rows half appended (a write cut short; each episode appends
+# its candidates, then its rows); between episodes
+@pytest.mark.parametrize("fault", ["work:3", "append:6", "item:4"])
 def test_nbv_run(small_dataset, tiny_checkpoint, fault_run, tmp_path, fault):
     out = tmp_path / "r"
     args = run_args(small_dataset, tiny_checkpoint)

@@ -10,6 +10,7 @@ from conftest import CFG, ROOT, RUN, read_csv, run_module
 from fakes import SoftBoxField
 
 from nbv.acquisition import FramePool, held_out_frames
+from nbv.run_folder import read_candidates
 from nbv.policies import (
     CandidateConfig,
     OracleConfig,
@@ -129,9 +130,12 @@ def test_run_on_recorded_sequences(sequences, tmp_path):
         assert len(set(frames)) == 3 and not set(frames) & set(pool.test.tolist())
         first = [x for x in rows if x["init"] == init and x["step"] == "1"]
         assert len({(x["x"], x["y"], x["z"], x["psnr"]) for x in first}) == 1
+    cands = read_candidates(tmp_path / "pool")                  # candidates.csv: the positions behind the scores
     for x in rows:
-        if x["policy"] in ("candidate", "fvs") and x["step"] != "1":
-            assert len(json.loads(x["candidate_uncertainty"])) == 3
+        pos = cands[(x["object"], int(x["init"]), x["policy"], int(x["step"]))]
+        assert len(pos) == len(json.loads(x["candidate_uncertainty"]))
+        if x["policy"] in ("candidate", "fvs", "oracle") and x["step"] != "1":
+            assert len(pos) == 3 and np.abs(pos - [float(x[c]) for c in "xyz"]).sum(1).min() < 1e-5
     config = json.loads((tmp_path / "pool" / "config.json").read_text())
     assert config["preset"] == "paper-co3d" and config["candidates"] == 3 and config["sequences"] == str(sequences)
     assert "mean PSNR" in (tmp_path / "pool" / "tables.txt").read_text()

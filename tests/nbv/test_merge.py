@@ -27,6 +27,7 @@ def test_merged_shards_are_the_unsharded_run(runs):
     r = run_module("nbv.merge", str(runs / "s1"), str(runs / "s0"), "--out", str(out))
     assert r.returncode == 0, r.stderr[-2000:]
     assert _without_clock(read_csv(out / "episodes.csv")) == _without_clock(read_csv(runs / "whole" / "episodes.csv"))
+    assert (out / "candidates.csv").read_text() == (runs / "whole" / "candidates.csv").read_text()
     assert json.loads((out / "config.json").read_text()) == json.loads((runs / "whole" / "config.json").read_text())
     merged, whole = (json.loads((f / "summary.json").read_text()) for f in (out, runs / "whole"))
     for summary in (merged, whole):   # (the clock aside)
