@@ -14,8 +14,10 @@ import sys
 from pathlib import Path
 
 from common.cli import claim_output_folder, command, fail
+from common.files import reading
 from common.io import write_json_atomic, write_text_atomic
 from common.stats import too_few_note
+from nbv.view3d import colour_toggle, panel
 
 RUN_PLOTS = [("iou_vs_views.png", "Mean IoU against views acquired"),
              ("improvement_over_random.png", "IoU minus random, paired bootstrap 95% interval"),
@@ -35,6 +37,16 @@ def _img(path: Path, caption: str) -> str:
     data = base64.b64encode(path.read_bytes()).decode()
     return (f"<figure><img src='data:image/png;base64,{data}' alt='{html.escape(caption)}'>"
             f"<figcaption>{html.escape(caption)}</figcaption></figure>")
+
+
+def _episode_panel(results: Path) -> str:
+    """The interactive 3D panel of nbv.run's episode3d.json (plotly.js embedded), its candidates'
+    measured gains brought up to date with the analysis."""
+    import plotly.io  # plotly is slow to import: loaded only when used
+    with reading(results / "episode3d.json", "a plotly figure (nbv.run's episode3d.json)"):
+        fig = plotly.io.from_json((results / "episode3d.json").read_text())
+    colour_toggle(fig, results)
+    return panel(fig)
 
 
 def _table(header: list[str], rows: list[list]) -> str:
@@ -69,6 +81,12 @@ def build_report(results: Path) -> tuple[str, dict]:
         parts.append("<p>Share of the random-to-oracle gap closed by candidate: " + ", ".join(
             f"step {k}: {100 * v:.0f}%" for k, v in summary["candidate_gap_closed"].items()) + "</p>")
     parts += [_img(results / name, cap) for name, cap in RUN_PLOTS]
+    if (results / "episode3d.json").is_file():
+        parts += ["<h2>The first episode in 3D</h2>", "<p>Every policy's episode of the first object and init: the "
+                  "ground truth (faint), the reconstruction after each step (the slider), the acquired cameras in order "
+                  "with their IoU, and each decision's candidates coloured by the policy's score or, where measured, by "
+                  "the IoU gain they bring (the buttons); the pick is the red diamond. Drag to turn, scroll to zoom. "
+                  "<code>python -m nbv.view RESULTS --object ID --init I</code> draws any other.</p>", _episode_panel(results)]
     report = {"run": {k: v for k, v in summary.items() if k != "tables"}, "config": config}
     parts.append("<h2>Does uncertainty predict error?</h2>")
     if analysis is None:

@@ -47,14 +47,36 @@ def row_position(row: dict) -> np.ndarray:
     return np.array([float(row["x"]), float(row["y"]), float(row["z"])])
 
 
+def replayed_steps(ep: Episode, init: int, rows: list[dict], make_field, mesh_resolution: int = 32,
+                   cache: dict | None = None):
+    """One policy's episode replayed from its episodes.csv ``rows`` (one (object, init, policy), any
+    order): per step in order, (row, the Mitsuba capture at its recorded pose with the run's capture
+    seed, the reconstruction after it), the reconstruction a fresh field of ``make_field()``'s
+    marching cubes on a ``mesh_resolution``^3 grid, nbv.run's decision grid (a trimesh, None without a
+    surface). With ``cache`` (a dict kept across the policies of one field) a pose sequence seen
+    before is not reconstructed again (every policy's shared first view is reconstructed once)."""
+    cache = {} if cache is None else cache
+    field_, poses = CachedField(make_field(), mesh_resolution), ()
+    for r in sorted(rows, key=lambda x: int(x["step"])):
+        pos = row_position(r)
+        capture = capture_at(ep, init, pos)
+        poses += (tuple(pos),)
+        field_.add_view(*capture)
+        if poses not in cache:
+            with torch.no_grad():
+                cache[poses] = occupancy_to_mesh(field_.grid().numpy())
+        yield r, capture, cache[poses]
+
+
 def chosen_views_grid(out: Path, data: Path, make_field, rows: list[dict] | None = None,
-                      mesh_resolution: int = 32) -> Path:
+                      mesh_resolution: int = 32, meshes: dict | None = None) -> Path:
     """chosen_views.png: for the first object and init, each policy's acquired views (columns =
     steps), re-captured with Mitsuba at the recorded poses with the run's capture seeds, and under
     each view the reconstruction after that step by a fresh field of ``make_field()``
     (nbv.episode.base_field_factory: marching cubes of its occupancy on a ``mesh_resolution``^3
     grid, nbv.run's decision grid, rendered from the overview camera) with the step's recorded IoU;
-    the first column shows the ground-truth mesh from the same camera.
+    the first column shows the ground-truth mesh from the same camera. ``meshes``: the reconstruction
+    cache of :func:`replayed_steps`, to share with another figure of the same episodes.
     chosen_views.txt names the object, init, rows and columns."""
 
     rows = rows or load_rows(out)
@@ -68,19 +90,14 @@ def chosen_views_grid(out: Path, data: Path, make_field, rows: list[dict] | None
     blank = np.full((R, R, 3), 255, np.uint8)
     gt = linear_to_srgb8(ep.capturer.rgb(overview, 0))
     tiles = {}     # (policy, step) -> (view, reconstruction, IoU)
-    recons = {}    # the poses acquired so far -> reconstruction image (the shared first view's once)
+    images = {}    # a reconstruction (by identity) -> its image: the shared first view's drawn once
+    meshes = {} if meshes is None else meshes
     for p in policies:
-        field_, poses = CachedField(make_field(), mesh_resolution), ()
-        for r in sorted((x for x in sel if x["policy"] == p), key=lambda x: int(x["step"])):
-            pos = row_position(r)
-            rgb, mask, c2w = capture_at(ep, int(first[1]), pos)
-            poses += (tuple(pos),)
-            field_.add_view(rgb, mask, c2w)
-            if poses not in recons:
-                with torch.no_grad():
-                    mesh = occupancy_to_mesh(field_.grid().numpy())
-                recons[poses] = blank if mesh is None else mesh_image(mesh, cfg, overview)
-            tiles[(p, int(r["step"]))] = (rgb, recons[poses], float(r["iou"]))
+        for r, (rgb, _, _), mesh in replayed_steps(ep, int(first[1]), [x for x in sel if x["policy"] == p],
+                                                   make_field, mesh_resolution, meshes):
+            if id(mesh) not in images:
+                images[id(mesh)] = blank if mesh is None else mesh_image(mesh, cfg, overview)
+            tiles[(p, int(r["step"]))] = (rgb, images[id(mesh)], float(r["iou"]))
     path = out / "chosen_views.png"
     _tile_figure(policies, steps, tiles, gt, blank, first, path)
     write_text_atomic(out / "chosen_views.txt", (

@@ -51,6 +51,7 @@ from nbv.summary import summarise_run
 from nbv.uncertainty import resolve_preset
 from nbv.user_field import FieldError, make_field, parse_field
 from nbv.user_policy import UserPolicyError, is_user_spec, parse_user_policy
+from nbv.view3d import episode_figure
 from render.dataset import SPLITS, object_dir
 
 DEFAULT = RunConfig()
@@ -263,11 +264,14 @@ def main(argv=None) -> int:
         fail(str(exc))
     bar.close()
     summary = summarise_run(run.out, run.budget)
-    if run.sequences is None:    # (the figure shows the objects' meshes, which recorded sequences lack)
+    if run.sequences is None:    # (the figures show the objects' meshes, which recorded sequences lack)
+        fresh_field, meshes = base_field_factory(model, run.field_spec), {}
         try:
-            chosen_views_grid(run.out, run.data, base_field_factory(model, run.field_spec), mesh_resolution=run.grid)
+            chosen_views_grid(run.out, run.data, fresh_field, mesh_resolution=run.grid, meshes=meshes)
+            figure = episode_figure(run.out, run.data, fresh_field, mesh_resolution=run.grid, meshes=meshes)
         except PluginError as exc:
             fail(str(exc))
+        write_text_atomic(run.out / "episode3d.json", figure.to_json())
     print(summary["tables"])
     print(f"{len(todo)} episodes in {time.time() - start:.0f} s ({len(done)} already done); results in {run.out}")
     return 0

@@ -10,7 +10,6 @@ from conftest import CFG, ROOT, RUN, read_csv, run_module
 from fakes import SoftBoxField
 
 from nbv.acquisition import FramePool, held_out_frames
-from nbv.run_folder import read_candidates
 from nbv.policies import (
     CandidateConfig,
     OracleConfig,
@@ -22,6 +21,7 @@ from nbv.policies import (
     gradient_policy,
     oracle_policy,
 )
+from nbv.run_folder import read_candidates
 from render import camera
 
 
