@@ -22,11 +22,12 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 GROUPS = {
     "Ground truth": ["render.build_abc", "render.build_sequences", "render.verify", "render.check_pose_grad"],
     "Reconstruction": ["model.train", "eval.recon"],
-    "Next best view": ["nbv.run", "nbv.merge", "nbv.report", "nbv.view", "nbv.export", "nbv.compare", "nbv.leaderboard", "nbv.tune",
-                       "nbv.learn"],
+    "Next best view": ["nbv.run", "nbv.merge", "nbv.report", "nbv.view", "nbv.export", "nbv.compare", "nbv.leaderboard",
+                       "nbv.tune", "nbv.learn"],
     "Analysis and report": ["eval.analyse", "eval.report", "eval.view_angles"],
     "Benchmarks": ["benchmarks.ground_truth", "benchmarks.training", "benchmarks.decision", "benchmarks.iou",
-                   "benchmarks.oracle", "benchmarks.psnr", "benchmarks.pool", "benchmarks.features", "benchmarks.tune", "benchmarks.report"],
+                   "benchmarks.oracle", "benchmarks.psnr", "benchmarks.pool", "benchmarks.features", "benchmarks.tune",
+                   "benchmarks.report"],
 }
 
 HEADER = """# Command reference
