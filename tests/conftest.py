@@ -22,7 +22,8 @@ SMALL_BUILD = ["--objects", "3", "--views", "6", "--resolution", "64", "--spp", 
 # import (and torch._dynamo's, which the first optimizer pulls in) again for every run, about 5 s each.
 # Each still runs as a real command line: a bad option (tests/test_cli_runner.py) and one end-to-end
 # run with ``fresh=True`` (nbv.run and model.train in their SIGKILL and torchrun tests).
-IN_PROCESS = {"model.train", "nbv.run", "nbv.merge", "nbv.tune", "nbv.learn", "nbv.report", "nbv.view", "nbv.compare", "nbv.leaderboard",
+IN_PROCESS = {"model.train", "nbv.run", "nbv.merge", "nbv.tune", "nbv.learn", "nbv.report", "nbv.view", "nbv.compare",
+              "nbv.leaderboard",
               "benchmarks.features", "nbv.export", "eval.recon", "eval.analyse", "eval.report", "render.check_pose_grad"}
 
 
