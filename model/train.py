@@ -84,8 +84,52 @@ def parse_args(argv=None):
                    help="2D only: give the 3D checkpoint --init a colour head and train only that head from renderings, "
                         "its occupancy frozen (a 3D model that renders its own guess of a view; recorded as supervision "
                         "'3d+colour')")
+    p.add_argument("--dry-run", action="store_true",
+                   help="write nothing: time a few training steps on the first training objects, then print the steps "
+                        "still to run (a --resume goes on from OUT/last.pt) and the hours they will take here")
     p.add_argument("--no-progress", action="store_true")
     return p.parse_args(argv)
+
+
+DRY_RUN_STEPS = 6      # timed after one warm-up step
+DRY_RUN_OBJECTS = 4    # the training objects a dry run loads
+
+
+def dry_run(args, model_cfg, train_cfg, two_d: bool, device) -> int:
+    """``--dry-run``: the cost of the run, from DRY_RUN_STEPS timed steps on the first DRY_RUN_OBJECTS
+    training objects; nothing is written."""
+    objs = (load_sequence_split(args.sequences, "train", DRY_RUN_OBJECTS, progress=False) if args.sequences
+            else load_split(args.data, "train", DRY_RUN_OBJECTS, progress=False))
+    model = OccupancyNetwork(replace(model_cfg, resolution=int(objs[0].rgb.shape[1]))).to(device)
+    module = (RenderModule(model, train_cfg.ray_samples) if two_d else LogitsModule(model)).train()
+    opt = torch.optim.Adam(model.parameters(), lr=train_cfg.lr)
+    rng = np.random.default_rng(0)
+    times = []
+    for k in range(DRY_RUN_STEPS + 1):
+        t0 = time.perf_counter()
+        views = train_cfg.max_views if k % 2 else 1 + k % train_cfg.max_views   # a spread of K, as training draws
+        batch = (sample_ray_batch(objs, rng, train_cfg.batch_objects, train_cfg.rays_per_object, views) if two_d else
+                 sample_batch(objs, rng, train_cfg.batch_objects, train_cfg.points_per_object, train_cfg.surface_fraction,
+                              views))
+        loss = batch_loss(module, to_device(batch, device), two_d, train_cfg)
+        opt.zero_grad(set_to_none=True)
+        loss.backward()
+        opt.step()
+        times.append(time.perf_counter() - t0)
+    done = 0
+    if args.resume and (args.out / "last.pt").is_file():
+        try:
+            done = int(read_checkpoint(args.out / "last.pt")["step"])
+        except CheckpointError as exc:
+            fail(f"--resume: {exc}")
+    left = max(train_cfg.max_steps - done, 0)
+    per_step = float(np.mean(times[1:]))
+    hours = min(left * per_step / 3600, train_cfg.max_minutes / 60)
+    limit = " (the --max-minutes limit)" if left * per_step / 3600 > train_cfg.max_minutes / 60 else ""
+    print(f"dry run: {left} steps to run ({done} done) at {per_step:.2f} s/step with {torch.get_num_threads()} "
+          f"thread(s) on {describe(device)} (validation every {train_cfg.val_every} steps not included): about "
+          f"{left * per_step / 3600:.2f} h; this run stops after {hours:.2f} h{limit}; nothing written")
+    return 0
 
 
 def extra_datasets(data: Path, manifest: dict, roots: list[Path]) -> list[dict]:
@@ -269,6 +313,8 @@ def main(argv=None) -> int:
                   "starting from step 0", file=sys.stderr)
         args.resume = False
     init_state = _read_init(args.init, args.supervision, args.colour_only) if args.init and not args.resume else None
+    if args.dry_run:   # before --out is created: a dry run writes nothing
+        return dry_run(args, model_cfg, train_cfg, two_d, device)
     if rank == 0:
         claim_output_folder(args.out, "--out")
     try:
