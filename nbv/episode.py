@@ -12,11 +12,13 @@ import ctypes
 import json
 import multiprocessing as mp
 import signal
+from functools import partial
 from pathlib import Path
 
 import numpy as np
 import torch
 
+from common.cluster import connect, ray_map
 from common.faults import fault_point
 from common.hashing import stable_seed
 from common.io import append_rows
@@ -317,6 +319,15 @@ def set_threads(n: int) -> None:
     dr.set_thread_count(n)
 
 
+def make_runner(run: RunConfig, cfg: UncertaintyConfig, two_d: bool, threads: int) -> EpisodeRunner:
+    """A worker's EpisodeRunner: its threads set, the model loaded once (spawned pool and Ray alike)."""
+    set_threads(threads)
+    model = None
+    if run.field_spec is None:
+        model = load_model(run.checkpoint)[0].to(resolve_device(run.device))
+    return EpisodeRunner(run, cfg, two_d, model)
+
+
 def _init_worker(run: RunConfig, cfg: UncertaintyConfig, two_d: bool, threads: int) -> None:
     """Pool initialiser: die with the parent, share the cores, load the model once."""
     global _WORKER
@@ -324,11 +335,7 @@ def _init_worker(run: RunConfig, cfg: UncertaintyConfig, two_d: bool, threads: i
         ctypes.CDLL("libc.so.6").prctl(1, signal.SIGTERM)
     except OSError:
         pass
-    set_threads(threads)
-    model = None
-    if run.field_spec is None:
-        model = load_model(run.checkpoint)[0].to(resolve_device(run.device))
-    _WORKER = EpisodeRunner(run, cfg, two_d, model)
+    _WORKER = make_runner(run, cfg, two_d, threads)
 
 
 def _run_in_worker(task):
@@ -361,8 +368,15 @@ def record_episode(episodes_path: Path, rows: list[dict]) -> None:
 
 def run_tasks(todo: list[tuple], run: RunConfig, cfg: UncertaintyConfig, two_d: bool, model, threads: int,
               episodes_path: Path, bar) -> None:
-    """Every (object, init, policy) episode of ``todo``, each appended to episodes.csv as it finishes."""
-    if run.workers == 1:
+    """Every (object, init, policy) episode of ``todo``, each appended to episodes.csv as it finishes:
+    here, in ``run.workers`` spawned processes, or on ``run.ray``'s cluster (common.cluster)."""
+    if run.ray is not None and todo:
+        connect(run.ray, run.workers)
+        for rows in ray_map(partial(make_runner, run, cfg, two_d, threads), todo, run.workers, threads):
+            record_episode(episodes_path, rows)     # one writer: the driver
+            bar.update(1)
+            fault_point("item")
+    elif run.workers == 1:
         set_threads(threads)
         runner = EpisodeRunner(run, cfg, two_d, model)
         for task in todo:

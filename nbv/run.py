@@ -35,6 +35,7 @@ from common.cli import (
     shard_arg,
     shipped_path,
 )
+from common.cluster import ClusterError
 from common.hashing import sha256
 from common.io import write_text_atomic
 from model.cli import open_checkpoint, open_checkpoint_and_split, open_sequences, open_split
@@ -91,6 +92,11 @@ def parse_args(argv=None):
     p.add_argument("--objects", type=positive_int, help="only the first N objects of the split")
     p.add_argument("--workers", type=positive_int, default=DEFAULT.workers,
                    help="worker processes sharing the cores; identical episodes for any W at equal --threads")
+    p.add_argument("--ray", default=None, metavar="ADDRESS",
+                   help="run the episodes on a Ray cluster (pip install -e .[ray]): auto (the cluster this machine "
+                        "belongs to), local (start one here) or HOST:PORT; --workers actors of --threads CPUs each; "
+                        "every node reads --data and --checkpoint from the same paths (a shared file system); "
+                        "this process alone writes --out, so rows, resumes and locks are a local run's")
     p.add_argument("--threads", type=positive_int,
                    help="torch and Dr.Jit threads per process (default: torch's thread count / workers); runs with equal "
                         "threads per process give identical episodes for any --workers")
@@ -259,7 +265,7 @@ def main(argv=None) -> int:
     threads = run.threads or max(1, torch.get_num_threads() // run.workers)  # honours OMP_NUM_THREADS
     try:
         run_tasks(todo, run, cfg, two_d, model, threads, episodes_path, bar)
-    except PluginError as exc:   # a policy or field of one's own failed: the finished episodes stay
+    except (PluginError, ClusterError) as exc:   # code of one's own or the cluster failed: finished episodes stay
         bar.close()
         fail(str(exc))
     bar.close()

@@ -54,6 +54,7 @@ class RunConfig:
     out: Path = Path("results/nbv")
     objects: int | None = None
     workers: int = 1
+    ray: str | None = None               # a Ray cluster's address ("auto", "local", host:port): episodes there
     threads: int | None = None
     device: str = "cpu"
     shard: tuple[int, int] = (0, 1)
