@@ -177,11 +177,50 @@ def section(module_name: str) -> str:
     return f"### `python -m {module_name}`\n\n{cell(doc[0])}\n\n{body}\n\n{flags_table(parser)}\n".replace("\n\n\n", "\n\n")
 
 
+PAPER_SCALE = """## Running at paper scale
+
+The paper's protocol is 500 test objects x 10 first views x 6 policies: 30,000 episodes. The
+default benchmark here (20 x 10 x 6 = 1,200 episodes) took 74.6 min on 2 EPYC cores, 3.73 s per
+episode with one worker of 2 threads (docs/results.md); at that rate:
+
+| workers (2 cores each) | paper scale (30,000 episodes) |
+|---|---|
+| 1 | 31.1 h |
+| 8 | 3.9 h |
+| 64 | 29 min |
+
+The estimate for a run of one's own, timed on this machine before anything is written:
+`python -m nbv.run ... --dry-run` (also `render.build_abc --dry-run`, `model.train --dry-run`).
+
+**On Ray** (`pip install -e .[ray]`): start the cluster (`ray start --head` on one node,
+`ray start --address HEAD:6379` on the others), then on the head
+
+    python -m nbv.run --ray auto --workers 64 --threads 2 --out results/paper
+
+Each worker is an actor that loads the checkpoint once and runs one episode at a time; the driver
+writes `episodes.csv` as episodes come back, so the folder is a local run's (same rows, resumable,
+one writer). A lost worker is restarted and its episode run again. Every node reads `--data` and
+`--checkpoint` from the same paths: put them on a shared file system.
+
+**With SLURM or any other launcher**: one shard per task, then merge.
+
+    #SBATCH --array=0-63
+    python -m nbv.run --shard $SLURM_ARRAY_TASK_ID/64 --out runs/shard-$SLURM_ARRAY_TASK_ID
+    # when all are done:
+    python -m nbv.merge runs/shard-* --out results/paper
+
+The merged folder is the one an unsharded run writes; `merge.json` lists missing and duplicated
+episodes, and a shard of another run is refused. `render.build_abc --shard I/N` builds a dataset
+the same way, all shards into one folder.
+"""
+
+
 def usage() -> str:
     parts = [HEADER]
     for group, modules in GROUPS.items():
         parts.append(f"## {group}\n")
         parts.extend(section(m) for m in modules)
+    parts.append(PAPER_SCALE)
     parts.append(survival_section())
     return "\n".join(parts)
 
