@@ -149,7 +149,7 @@ def _measured_for(policy: str, step: int, pos: np.ndarray, scores: np.ndarray, g
         gp, g = gains[step]
         for k, p in enumerate(pos):
             d = np.linalg.norm(gp - p, axis=1)
-            if len(d) and d.min() < 1e-5:
+            if len(d) and d.min() < 1e-3:   # (the figure keeps 4 decimals; candidates lie far apart)
                 out[k] = g[int(np.argmin(d))]
     return out
 
