@@ -1,4 +1,5 @@
-"""The shipped checkpoints load, and their records (checkpoints/cpu3d.json, cpu2d.json) describe
+"""The shipped checkpoints load, and their records (checkpoints/cpu3d.json, cpu2d.json,
+cpu2d-sequences.json) describe
 these files; the shipped view scorers (checkpoints/view-scorer*.json) load.
 
 A checkpoint copied in without its record (or the other way round) fails here: the record's step,
@@ -13,7 +14,8 @@ ROOT = Path(__file__).resolve().parents[1]  # the project folder
 
 
 @pytest.mark.parametrize("name, supervision, score", [("cpu3d", "3d", "best_mean_val_iou"),
-                                                       ("cpu2d", "2d", "best_mean_val_psnr")])
+                                                       ("cpu2d", "2d", "best_mean_val_psnr"),
+                                                       ("cpu2d-sequences", "2d", "best_mean_val_psnr")])
 def test_shipped_checkpoint_matches_its_record(name, supervision, score):
     import torch
 

@@ -53,9 +53,10 @@ def test_nbv_run_on_a_full_disk(small_dataset, tiny_checkpoint, fault_run, tmp_p
     out.mkdir()
     args = run_args(small_dataset, tiny_checkpoint)
     with monkeypatch.context() as m:
-        full_disk_after(m, out.resolve(), 2_500)   # config.json (1 kB), then in episodes.csv (3.3 kB)
+        full_disk_after(m, out.resolve(), 2_500)   # config.json (1 kB), then in an episode's appends (3-4 kB)
         line = one_line_error(run_module("nbv.run", *args, "--out", out))
-    assert "No space left on device" in line and str(out / "episodes.csv") in line, line
+    assert "No space left on device" in line, line
+    assert str(out / "candidates.csv") in line or str(out / "episodes.csv") in line, line
     r = run_module("nbv.run", *args, "--out", out)
     assert r.returncode == 0, r.stderr[-2000:]
     assert episodes(out) == episodes(fault_run)
