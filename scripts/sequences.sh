@@ -5,8 +5,8 @@
 # (its path is printed last). A re-run resumes. For CO3D itself: nbv.run --sequences CO3D_ROOT/CATEGORY.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-python3 -m render.build_sequences --out data/sequences-short --sequences 4 --frames 100 --families all \
+python3 -m render.build_sequences --out data/sequences-short --sequences 3 --frames 100 --families all \
   --mask-noise 1.0 --seed 1
 python3 -m nbv.run --sequences data/sequences-short --checkpoint checkpoints/cpu2d-sequences.pt --split all \
-  --inits 1 --budget 5 --out results/sequences-short --move-other-run
+  --inits 1 --budget 5 --psnr-pixels 100 --out results/sequences-short --move-other-run
 python3 -m eval.report results/sequences-short
