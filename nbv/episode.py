@@ -26,7 +26,7 @@ from model.checkpoint import load_model
 from model.device import resolve_device
 from model.inference import iou, render_pixels
 from model.render2d import psnr
-from nbv.acquisition import FramePool, SphereAcquisition, UserAcquisition, acquire
+from nbv.acquisition import FramePool, SphereAcquisition, UserAcquisition, acquire, held_out_frames
 from nbv.fields import CachedField, ModelField
 from nbv.policies import (
     SPHERE,
@@ -134,11 +134,10 @@ class PoolEpisode:
         self.sequence = sequence
         self.object_id = sequence.ref.name
         self.first_state: tuple | None = None
-        pool = self.pool(0, 0)
         rng = np.random.default_rng(stable_seed(self.object_id, "nbv-psnr"))
         R = sequence.rgb.shape[1]
         self.psnr_targets = []
-        for t in pool.test:
+        for t in held_out_frames(len(sequence.c2w)):
             pix = rng.integers(0, R * R, size=psnr_pixels)
             self.psnr_targets.append((sequence.c2w[t], pix, sequence.rgb[t].reshape(-1, 3)[pix] / 255.0))
 
@@ -286,14 +285,14 @@ class EpisodeRunner:
         self.base = ModelField(model) if spec is None else make_field(spec)
         self.decision_field = self.base if run.direct else CachedField(self.base, run.grid, band_resolution=run.band_grid)
         self.current: Episode | None = None
+        self.sequences = {r.name: r for r in find_sequences(run.sequences)} if run.sequences is not None else {}
 
     def __call__(self, task: tuple[str, int, str]) -> list[dict]:
         oid, init, policy = task
         a = self.run
         if self.current is None or self.current.object_id != oid:
             if a.sequences is not None:
-                ref = next(r for r in find_sequences(a.sequences) if r.name == oid)
-                self.current = PoolEpisode(load_sequence(ref, a.sequence_resolution), a.psnr_pixels)
+                self.current = PoolEpisode(load_sequence(self.sequences[oid], a.sequence_resolution), a.psnr_pixels)
             else:
                 self.current = Episode(object_dir(a.data, oid), a.iou_points, a.psnr_views if self.two_d else 0,
                                        a.psnr_pixels)

@@ -73,10 +73,11 @@ class ViewOffer:
 
 
 SPHERE = ViewOffer()
+"""The camera sphere: what every policy picks from unless given other views."""
 
 GRADIENT_NEEDS_POSES = ("the gradient policy moves the camera anywhere on the sphere; these views can only be picked "
                         "among those on offer (use candidate, fvs, random, even, odd or oracle)")
-"""The camera sphere: what every policy picks from unless given other views."""
+"""Why the gradient policy is refused where ``on_demand`` is False."""
 
 
 Policy = Callable[[Field, np.ndarray, np.random.Generator, UncertaintyConfig], Decision]

@@ -201,7 +201,7 @@ def main(argv=None) -> int:
         model, state = open_checkpoint(run.checkpoint)
         if state.get("supervision", "3d") != "2d":
             fail(f"--sequences: the metric is PSNR, which needs a 2D checkpoint (colour head); {run.checkpoint} is 3D "
-                 "(shipped: checkpoints/cpu2d.pt)")
+                 "(shipped: checkpoints/cpu2d-sequences.pt)")
         refs, checksum = open_sequences(run.sequences, run.split, run.objects)
         ids, manifest = [r.name for r in refs], {"checksum": checksum}
         run = replace(run, sequence_resolution=int(model.cfg.resolution))

@@ -17,8 +17,8 @@ Any bad or missing file comes out as one ``FileError`` line naming the frame's f
 """
 from __future__ import annotations
 
+import functools
 import hashlib
-import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -103,8 +103,7 @@ def find_sequences(root: Path, fmt: str = "auto") -> list[SequenceRef]:
     if fmt in ("co3d", "auto"):
         for ann in sorted([root / "frame_annotations.jgz", *root.glob("*/frame_annotations.jgz")]):
             if ann.is_file():
-                names = sorted({f.get("sequence_name") for f in read_jgz(ann)} - {None})
-                refs += [SequenceRef(ann.parent.name, n, "co3d", ann) for n in names]
+                refs += [SequenceRef(ann.parent.name, n, "co3d", ann) for n in sorted(frames_by_sequence(ann))]
     if fmt == "transforms" or (fmt == "auto" and not refs):
         for tf in sorted([root / "transforms.json", *root.glob("*/transforms.json"), *root.glob("*/*/transforms.json")]):
             if tf.is_file():
@@ -140,6 +139,23 @@ def sequences_checksum(refs: list[SequenceRef]) -> str:
     return h.hexdigest()
 
 
+def frames_by_sequence(annotations: Path) -> dict[str, list[dict]]:
+    """{sequence name: its frame records} of a CO3D ``frame_annotations.jgz``, parsed once per version
+    of the file (a category's file holds every frame of every sequence, and each sequence is read
+    from it)."""
+    stat = Path(annotations).stat()
+    return _frames_by_sequence(str(annotations), stat.st_mtime_ns, stat.st_size)
+
+
+@functools.lru_cache(maxsize=4)
+def _frames_by_sequence(path: str, mtime_ns: int, size: int) -> dict[str, list[dict]]:
+    out: dict[str, list[dict]] = {}
+    for f in read_jgz(Path(path)):
+        if f.get("sequence_name") is not None:
+            out.setdefault(f["sequence_name"], []).append(f)
+    return out
+
+
 def raw_frames(ref: SequenceRef) -> list[RawFrame]:
     """The frames of a sequence in frame order, as its files give them."""
     return _co3d_frames(ref) if ref.format == "co3d" else _transforms_frames(ref)
@@ -148,9 +164,7 @@ def raw_frames(ref: SequenceRef) -> list[RawFrame]:
 def _co3d_frames(ref: SequenceRef) -> list[RawFrame]:
     dataset_root = ref.source.parent.parent      # CO3D paths are relative to the dataset root
     out = []
-    for f in read_jgz(ref.source):
-        if f.get("sequence_name") != ref.name:
-            continue
+    for f in frames_by_sequence(ref.source).get(ref.name, []):
         n = f.get("frame_number")
         where = f"{ref.source}: {ref.key} frame {n}"
         image, mask, viewpoint = f.get("image") or {}, f.get("mask") or {}, f.get("viewpoint")
@@ -278,9 +292,9 @@ def place_object(masks: np.ndarray, c2w: np.ndarray, cells: int = 40) -> tuple[n
     return (lo + hi) / 2, float(2 * FIT_HALF / (hi - lo).max())
 
 
-def load_sequence(ref: SequenceRef, resolution: int = 128, frames: list[RawFrame] | None = None) -> Sequence:
+def load_sequence(ref: SequenceRef, resolution: int = 128) -> Sequence:
     """The normalised sequence ``ref`` (module doc) at ``resolution`` pixels square."""
-    frames = raw_frames(ref) if frames is None else frames
+    frames = raw_frames(ref)
     if not frames:
         raise FileError(f"{ref.source}: sequence {ref.key} has no frames")
     rgbs, masks = [], []
@@ -301,9 +315,3 @@ def load_sequence(ref: SequenceRef, resolution: int = 128, frames: list[RawFrame
     return Sequence(ref, np.array([f.frame_number for f in frames]), np.stack(rgbs), masks,
                     norm.astype(np.float32), centre, scale)
 
-
-def describe(seq: Sequence) -> str:
-    """One line: the sequence, its frames and the normalisation found."""
-    d = np.linalg.norm(seq.c2w[:, :3, 3], axis=1)
-    return (f"{seq.ref.key}: {len(seq.frame_numbers)} frames, camera distance {d.min():.2f}-{d.max():.2f} "
-            f"after scaling by {seq.scale:.3g} about {json.dumps(np.round(seq.centre, 3).tolist())}")
