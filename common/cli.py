@@ -156,6 +156,17 @@ def shard_arg(text: str) -> tuple[int, int]:
     return i, n
 
 
+def add_ray_arg(parser, items: str, inputs: str) -> None:
+    """``--ray ADDRESS`` on a batch job: its ``items`` (e.g. "episodes") as tasks on a Ray cluster
+    (common.cluster), reading ``inputs`` (e.g. "--data and --checkpoint") from shared paths."""
+    parser.add_argument("--ray", default=None, metavar="ADDRESS",
+                        help=f"run the {items} on a Ray cluster (pip install -e .[ray]): auto (the cluster this machine "
+                             "belongs to), local (start one here) or HOST:PORT; --workers actors of --threads CPUs each; "
+                             f"every node reads {inputs} from the same paths (a shared file system); results come back "
+                             "through Ray's object store and this process alone writes the output, so rows, resumes and "
+                             "locks are a local run's")
+
+
 def check_writable_dir(path: Path, flag: str) -> None:
     """Create ``path`` if needed; exit with a one-line error when it cannot be written."""
     if path.exists() and not path.is_dir():

@@ -7,15 +7,19 @@ exactly as a local run does. A worker process lost mid-item is restarted by Ray 
 again (``max_restarts``, ``max_task_retries``); a driver killed and started again resumes from
 what it had written, since it only ever writes finished items.
 
-Data reach the workers through shared paths (the dataset and checkpoint folders every node must
-see), not the object store: the items are small names, and each worker reads what it needs.
-``ray`` is an optional dependency (``pip install -e .[ray]``).
+Inputs reach the workers through shared paths (the dataset and checkpoint folders every node must
+see): the items are small names, and each worker reads what it needs. Results come back through
+Ray's object store, so only the driver needs to see the output folder. ``ray`` is an optional
+dependency (``pip install -e .[ray]``).
 """
 from __future__ import annotations
 
+import socket
 from collections.abc import Callable, Iterable, Iterator
+from functools import partial
 
 RETRIES = 3   # restarts of a lost worker, and runs of its item
+REACH_SECONDS = 10.0   # how long an explicit HOST:PORT may take to answer before --ray gives up
 
 
 class ClusterError(RuntimeError):
@@ -31,6 +35,8 @@ def connect(address: str, workers: int) -> None:
         raise ClusterError("--ray needs Ray: pip install -e .[ray]") from None
     if ray.is_initialized():
         return
+    if address not in ("auto", "local"):
+        check_reachable(address)
     try:
         if address == "local":
             ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False)
@@ -39,6 +45,28 @@ def connect(address: str, workers: int) -> None:
     except (ConnectionError, RuntimeError, ValueError) as exc:
         raise ClusterError(f"--ray {address}: cannot join the cluster ({type(exc).__name__}: "
                            f"{str(exc).splitlines()[0] if str(exc) else ''})") from None
+
+
+def check_reachable(address: str, seconds: float = REACH_SECONDS) -> None:
+    """ClusterError unless something answers at ``address`` ("HOST:PORT" or "ray://HOST:PORT") within
+    ``seconds``: Ray itself would wait minutes on an address that does not answer."""
+    host, sep, port = address.removeprefix("ray://").rpartition(":")
+    if not sep or not port.isdigit():
+        raise ClusterError(f"--ray {address}: not an address (give auto, local or HOST:PORT)")
+    try:
+        socket.create_connection((host, int(port)), timeout=seconds).close()
+    except OSError as exc:
+        raise ClusterError(f"--ray {address}: nothing answers there within {seconds:g} s ({exc.strerror or exc})") from None
+
+
+def stateless(fn: Callable) -> Callable[[], Callable]:
+    """A ``make_worker`` for :func:`ray_map` whose work function needs no state: it is ``fn`` itself
+    (picklable: a module-level function or a functools.partial of one)."""
+    return partial(_itself, fn)
+
+
+def _itself(fn: Callable) -> Callable:
+    return fn
 
 
 class _Worker:
@@ -52,28 +80,29 @@ class _Worker:
 
 
 def ray_map(make_worker: Callable[[], Callable], items: Iterable, workers: int, threads: int = 1) -> Iterator:
-    """The results of ``fn(item)`` for every item, as they finish, computed by ``workers`` Ray actors
-    of ``threads`` CPUs each, each with ``fn = make_worker()`` (picklable). Items go out in order, one
+    """``(item, fn(item))`` for every item, as they finish, computed by ``workers`` Ray actors of
+    ``threads`` CPUs each, each with ``fn = make_worker()`` (picklable). Items go out in order, one
     per actor at a time, so an actor mostly keeps what it loaded for the previous item."""
     import ray  # (connect() has checked it is there)
     actor = ray.remote(num_cpus=threads, max_restarts=RETRIES, max_task_retries=RETRIES)(_Worker)
     pool = [actor.remote(make_worker) for _ in range(workers)]
     todo = iter(items)
-    running = {}
+    running = {}   # object ref -> (actor, item)
+    end = object()
     for a in pool:
-        item = next(todo, None)
-        if item is None:
+        item = next(todo, end)
+        if item is end:
             break
-        running[a.run.remote(item)] = a
+        running[a.run.remote(item)] = (a, item)
     try:
         while running:
             done, _ = ray.wait(list(running), num_returns=1)
-            a = running.pop(done[0])
-            item = next(todo, None)
-            if item is not None:
-                running[a.run.remote(item)] = a
+            a, finished = running.pop(done[0])
+            item = next(todo, end)
+            if item is not end:
+                running[a.run.remote(item)] = (a, item)
             try:
-                yield ray.get(done[0])
+                yield finished, ray.get(done[0])
             except ray.exceptions.RayTaskError as exc:   # the item's own error, as a local run raises it
                 raise exc.cause from None
     finally:

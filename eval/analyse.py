@@ -20,33 +20,31 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import time
+from functools import partial
 from pathlib import Path
 
 import numpy as np
+import torch
 from tqdm import tqdm
 
-from common.cli import claim_output_folder, command, fail, positive_int
+from common.cli import add_ray_arg, claim_output_folder, command, fail, positive_int
+from common.cluster import ClusterError, connect, ray_map
 from common.faults import fault_point
 from common.files import read_json
 from common.io import write_json_atomic, write_rows_atomic
 from common.stats import too_few_note
 from eval.calibration import calibration_study
-from eval.error_gradients import TrueErrorGradient, cosine, tangent, uncertainty_gradient
 from eval.plots import analysis_plots
+from eval.replays import GRADIENT_FIELDS, Replayer, ReplaySettings
 from model.cli import open_checkpoint_and_split
 from model.device import device_arg, resolve_or_fail
-from nbv.acquisition import acquire, first_position
-from nbv.decisions import CANDIDATE_FIELDS, replay_episode, summarise_decisions
-from nbv.episode import Episode, policy_rng
-from nbv.fields import CachedField, ModelField
-from nbv.policies import GradientConfig, PolicySettings, builtin_policy, decide
+from nbv.decisions import CANDIDATE_FIELDS, summarise_decisions
 from nbv.run_folder import read_episodes
 from nbv.uncertainty import load_preset
-from render.dataset import object_dir, object_ids
+from render.dataset import object_ids
 
-GRADIENT_FIELDS = ["object", "init", "step", "iterate", "x", "y", "z", "uncertainty", "true_error",
-                   "cosine", "grad_u_x", "grad_u_y", "grad_u_z", "grad_e_x", "grad_e_y", "grad_e_z",
-                   "fd_rel_error"]
+PICTURES = 8   # the chosen views' error images kept for error_images.png
 
 
 def parse_args(argv=None):
@@ -63,6 +61,12 @@ def parse_args(argv=None):
     p.add_argument("--device", type=device_arg, default=None,
                    help="where the network runs (default: the run's, from config.json: cpu for older runs); another "
                         "device than the run's replays it up to float rounding")
+    p.add_argument("--workers", type=positive_int, default=1, help="Ray actors with --ray (here: one process)")
+    p.add_argument("--threads", type=positive_int, help="torch and Dr.Jit threads per process (default: torch's)")
+    add_ray_arg(p, "episode replays (one per task)", "--data and --checkpoint")
+    p.add_argument("--dry-run", action="store_true",
+                   help="write nothing: time one replay of each kind on the first episode still to replay, then print "
+                        "the replays to run and the hours they will take here and per worker")
     return p.parse_args(argv)
 
 
@@ -87,56 +91,33 @@ def episodes_of(rows: list[dict], policy: str, limit: int) -> list[tuple[str, in
     return [(o, i, groups[(o, i)]) for o, i in keys]
 
 
-def replay_gradient_episode(ep, init, episode_rows, decision_field, cfg_base, run_cfg, teg) -> list[dict]:
-    """Rows for every iterate of every decision of one gradient episode."""
-    rng = policy_rng(ep.object_id, init, "gradient", run_cfg["seed"])
-    decision_field.reset()
-    first = first_position(ep.object_id, init, run_cfg["seed"])
-    acquire(ep, decision_field, init, first)
-    acquired, out = [first], []
-    gradient = builtin_policy("gradient", PolicySettings(gradient=GradientConfig(steps=int(run_cfg.get("gradient_steps", 5)))))
-    for step in range(2, run_cfg["budget"] + 1):
-        cfg = cfg_base.for_selection(step - 1)
-        d = decide(gradient, decision_field, np.array(acquired), rng, cfg)
-        for it, (pos, u) in enumerate(zip(d.candidates, d.candidate_uncertainty, strict=False)):
-            gu = tangent(uncertainty_gradient(decision_field, pos, cfg), pos)
-            E, ge = teg.value_and_grad(decision_field, pos, cfg)
-            fd_rel = float("nan")
-            if step == 2 and it == 0:
-                fd = teg.finite_difference(decision_field, pos, cfg)
-                fd_rel = float(np.linalg.norm(ge - fd) / max(np.linalg.norm(fd), 1e-12))
-            ge_t = tangent(ge, pos)
-            out.append({"object": ep.object_id, "init": init, "step": step, "iterate": it,
-                        "x": float(pos[0]), "y": float(pos[1]), "z": float(pos[2]), "uncertainty": float(u),
-                        "true_error": E, "cosine": cosine(gu, ge_t),
-                        **{f"grad_u_{a}": float(v) for a, v in zip("xyz", gu, strict=False)},
-                        **{f"grad_e_{a}": float(v) for a, v in zip("xyz", ge_t, strict=False)}, "fd_rel_error": fd_rel})
-        acquire(ep, decision_field, init, d.position)
-        acquired.append(d.position)
-    return out
-
-
 def _episode_file(folder: Path, kind: str, object_id: str, init: int) -> Path:
     return folder / f"{kind}-{object_id}-{init}.json"
 
 
-def run_replays(kind: str, episodes, folder: Path, make_rows) -> list[dict]:
-    """Rows of every episode, computing (and saving atomically) only those not saved yet."""
+def saved_rows(path: Path) -> list[dict] | None:
+    """An episode's saved rows; None when there are none (never written whole: recomputed)."""
+    if not path.is_file():
+        return None
+    try:
+        return json.loads(path.read_text())
+    except json.JSONDecodeError:
+        return None
 
-    rows = []
-    for oid, init, ep_rows in tqdm(episodes, desc=f"{kind} episodes", unit="ep", dynamic_ncols=True):
-        path = _episode_file(folder, kind, oid, init)
-        if path.is_file():
-            try:
-                rows += json.loads(path.read_text())
-                continue
-            except json.JSONDecodeError:
-                pass  # never written whole (atomic rename): recompute
-        new = make_rows(oid, init, ep_rows)
-        write_json_atomic(path, new)
+
+def run_replays(items: list[tuple], folder: Path, compute) -> tuple[dict[str, list[dict]], list[dict]]:
+    """(per kind the rows of its items in the items' order, the pictures of those computed now): only the items
+    not saved yet go to ``compute`` (an iterator of (item, (rows, pictures)) as they finish), each
+    saved atomically as it comes back."""
+    rows_of = {item[:3]: saved_rows(_episode_file(folder, *item[:3])) for item in items}
+    todo = [item for item in items if rows_of[item[:3]] is None]
+    pictures = {}
+    for item, (rows, pics) in tqdm(compute(todo), total=len(todo), desc="episode replays", unit="ep", dynamic_ncols=True):
+        write_json_atomic(_episode_file(folder, *item[:3]), rows)
         fault_point("item")
-        rows += new
-    return rows
+        rows_of[item[:3]], pictures[item[:3]] = rows, pics
+    rows = {kind: [r for item in items if item[0] == kind for r in rows_of[item[:3]]] for kind in ("candidate", "gradient")}
+    return rows, [p for item in items for p in pictures.get(item[:3], [])][:PICTURES]
 
 
 def write_csv(path: Path, rows: list[dict], fields: list[str]) -> None:
@@ -153,51 +134,47 @@ def main(argv=None) -> int:
              "the network's uncertainty (pass --checkpoint to analyse a network on the run's episodes)")
     checkpoint = args.checkpoint or Path(run_cfg["checkpoint"])
     model, state, _, manifest = open_checkpoint_and_split(checkpoint, data, run_cfg["split"], None)
-    model.to(resolve_or_fail(args.device or run_cfg.get("device", "cpu")))
+    device = resolve_or_fail(args.device or run_cfg.get("device", "cpu"))
+    model.to(device)
     if manifest["checksum"] != run_cfg.get("dataset_checksum", manifest["checksum"]):
         fail(f"{data}: dataset checksum differs from the one the run in {args.results} used")
     try:
-        cfg = load_preset(run_cfg["preset"])
+        load_preset(run_cfg["preset"])
     except ValueError as exc:
         fail(str(exc))
-    claim_output_folder(args.results, "RESULTS")   # the run's folder: not while nbv.run writes it
-    out = args.results / "analysis"
-    (out / "episodes").mkdir(parents=True, exist_ok=True)
-    base = ModelField(model)
-    decision_field = base if run_cfg.get("direct") else CachedField(base, int(run_cfg["grid"]))
-    cache: dict[str, Episode] = {}
-
-    def episode(oid):
-        if oid not in cache:
-            cache.clear()
-            cache[oid] = Episode(object_dir(data, oid), args.iou_points)
-        return cache[oid]
-
-    pictures = []
-
-    def candidate_rows(oid, init, ep_rows):
-        r, pics = replay_episode(episode(oid), init, ep_rows, base, decision_field, cfg, run_cfg,
-                                 args.iou_points, keep_images=len(pictures) < 8)
-        pictures.extend(pics[: 8 - len(pictures)])
-        return r
-
     cand_eps = episodes_of(rows, "candidate", args.episodes)
     if not cand_eps:
         fail(f"{args.results}/episodes.csv: no complete 'candidate' episodes to analyse")
-    decisions = run_replays("candidate", cand_eps, out / "episodes", candidate_rows)
+    # the first episodes keep their chosen views' error images (at most PICTURES in all)
+    items = [("candidate", o, i, r, k < PICTURES) for k, (o, i, r) in enumerate(cand_eps)]
+    items += [("gradient", o, i, r, False) for o, i, r in episodes_of(rows, "gradient", args.gradient_episodes)]
+    settings = ReplaySettings(run=run_cfg, data=data, checkpoint=checkpoint, device=str(device),
+                              iou_points=args.iou_points, threads=args.threads or torch.get_num_threads())
+    out = args.results / "analysis"
+    if args.dry_run:
+        return dry_run(args, settings, model, items, out / "episodes")
+    claim_output_folder(args.results, "RESULTS")   # the run's folder: not while nbv.run writes it
+    (out / "episodes").mkdir(parents=True, exist_ok=True)
+    if args.ray is not None:
+        try:
+            connect(args.ray, args.workers)
+        except ClusterError as exc:
+            fail(str(exc))
+
+        def compute(todo):
+            return ray_map(partial(Replayer, settings), todo, args.workers, settings.threads)
+    else:
+        replayer = Replayer(settings, model)
+
+        def compute(todo):
+            return ((item, replayer(item)) for item in todo)
+    try:
+        replayed, pictures = run_replays(items, out / "episodes", compute)
+    except ClusterError as exc:
+        fail(str(exc))
+    decisions, grads = replayed["candidate"], replayed["gradient"]
     write_csv(out / "decisions.csv", decisions, CANDIDATE_FIELDS)
     summary = {"decisions": summarise_decisions(decisions)}
-
-    grad_eps = episodes_of(rows, "gradient", args.gradient_episodes)
-    tegs: dict[str, TrueErrorGradient] = {}
-
-    def gradient_rows(oid, init, ep_rows):
-        if oid not in tegs:
-            tegs.clear()
-            tegs[oid] = TrueErrorGradient(str(object_dir(data, oid) / "mesh.ply"), cfg.resolution)
-        return replay_gradient_episode(episode(oid), init, ep_rows, decision_field, cfg, run_cfg, tegs[oid])
-
-    grads = run_replays("gradient", grad_eps, out / "episodes", gradient_rows) if grad_eps else []
     if grads:
         write_csv(out / "gradients.csv", grads, GRADIENT_FIELDS)
     summary["gradients"] = summarise_gradients(grads)
@@ -207,19 +184,57 @@ def main(argv=None) -> int:
         if cal_path.is_file():
             cal = read_json(cal_path, "a calibration study")
         else:
-            try:
-                ids = {s: object_ids(data, s)[: args.calibration_objects] for s in ("val", "test")}
-            except ValueError as exc:
-                fail(f"{exc} (calibration uses the val and test splits; --skip-calibration skips it)")
-            cal = calibration_study(model, data, ids["val"], ids["test"], args.calibration_points)
+            cal = calibration_study(model, data, *calibration_objects(args, data), args.calibration_points)
             write_json_atomic(cal_path, cal)
         summary["calibration"] = {k: v for k, v in cal.items() if k != "reliability"}
     summary["source"] = {"results": str(args.results), "checkpoint": str(checkpoint), "data": str(data),
-                         "preset": run_cfg["preset"], "episodes": len(cand_eps), "gradient_episodes": len(grad_eps)}
+                         "preset": run_cfg["preset"], "episodes": len(cand_eps),
+                         "gradient_episodes": sum(item[0] == "gradient" for item in items)}
     analysis_plots(out, summary, decisions, grads, pictures)
     write_json_atomic(out / "analysis.json", summary)
     print(format_summary(summary))
     print(f"analysis in {out}")
+    return 0
+
+
+def calibration_objects(args, data: Path) -> tuple[list[str], list[str]]:
+    """(validation ids, test ids) of the calibration study: the first --calibration-objects of each."""
+    try:
+        return tuple(object_ids(data, s)[: args.calibration_objects] for s in ("val", "test"))
+    except ValueError as exc:
+        fail(f"{exc} (calibration uses the val and test splits; --skip-calibration skips it)")
+
+
+def dry_run(args, settings: ReplaySettings, model, items: list[tuple], folder: Path) -> int:
+    """``--dry-run``: the replays still to run, one of each kind timed on the first such episode, and
+    the calibration study timed on one validation object; the hours here and per worker."""
+    todo = [item for item in items if saved_rows(_episode_file(folder, *item[:3])) is None]
+    replayer, seconds = Replayer(settings, model), {}
+    for kind in ("candidate", "gradient"):
+        first = next((item for item in todo if item[0] == kind), None)
+        if first is not None:
+            start = time.perf_counter()
+            replayer((*first[:4], False))
+            seconds[kind] = time.perf_counter() - start
+    lines = [f"{'replay':<12}{'episodes':>9}{'s/episode':>11}{'core-hours':>12}"]
+    total = 0.0
+    for kind, s in seconds.items():
+        n = sum(item[0] == kind for item in todo)
+        total += n * s
+        lines.append(f"{kind:<12}{n:>9}{s:>11.1f}{n * s / 3600:>12.2f}")
+    if not args.skip_calibration and not (folder.parent / "calibration.json").is_file():
+        val, test = calibration_objects(args, settings.data)
+        start = time.perf_counter()
+        calibration_study(model, settings.data, val[:1], val[:1], args.calibration_points, progress=False)
+        per_object = (time.perf_counter() - start) / 2
+        cal = per_object * (len(val) + len(test))
+        total += cal
+        lines.append(f"{'calibration':<12}{len(val) + len(test):>9}{per_object:>11.1f}{cal / 3600:>12.2f}")
+    print("\n".join(lines))
+    hours = total / 3600
+    print(f"dry run: {len(todo)} episode replays to run ({len(items) - len(todo)} saved), with {settings.threads} "
+          f"thread(s): about {hours:.2f} h in this process, {hours / args.workers:.2f} h on {args.workers} Ray "
+          "worker(s) (the calibration runs here); nothing written")
     return 0
 
 

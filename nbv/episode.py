@@ -371,7 +371,7 @@ def run_tasks(todo: list[tuple], run: RunConfig, cfg: UncertaintyConfig, two_d: 
     here, in ``run.workers`` spawned processes, or on ``run.ray``'s cluster (common.cluster)."""
     if run.ray is not None and todo:
         connect(run.ray, run.workers)
-        for rows in ray_map(partial(make_runner, run, cfg, two_d, threads), todo, run.workers, threads):
+        for _, rows in ray_map(partial(make_runner, run, cfg, two_d, threads), todo, run.workers, threads):
             record_episode(episodes_path, rows)     # one writer: the driver
             bar.update(1)
             fault_point("item")

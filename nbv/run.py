@@ -27,6 +27,7 @@ import torch
 from tqdm import tqdm
 
 from common.cli import (
+    add_ray_arg,
     claim_output_folder,
     command,
     fail,
@@ -92,11 +93,7 @@ def parse_args(argv=None):
     p.add_argument("--objects", type=positive_int, help="only the first N objects of the split")
     p.add_argument("--workers", type=positive_int, default=DEFAULT.workers,
                    help="worker processes sharing the cores; identical episodes for any W at equal --threads")
-    p.add_argument("--ray", default=None, metavar="ADDRESS",
-                   help="run the episodes on a Ray cluster (pip install -e .[ray]): auto (the cluster this machine "
-                        "belongs to), local (start one here) or HOST:PORT; --workers actors of --threads CPUs each; "
-                        "every node reads --data and --checkpoint from the same paths (a shared file system); "
-                        "this process alone writes --out, so rows, resumes and locks are a local run's")
+    add_ray_arg(p, "episodes", "--data and --checkpoint")
     p.add_argument("--threads", type=positive_int,
                    help="torch and Dr.Jit threads per process (default: torch's thread count / workers); runs with equal "
                         "threads per process give identical episodes for any --workers")

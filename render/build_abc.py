@@ -3,7 +3,9 @@
 Without ``--source`` the built-in generator of CAD-like parts is used. Objects are built
 atomically (see :mod:`render.dataset`), complete ones are skipped on re-runs, ``--shard I/N``
 builds every N-th object starting at I, and ``--workers`` uses spawned processes (Dr.Jit's LLVM
-backend does not survive ``fork``).
+backend does not survive ``fork``). ``--ray ADDRESS`` builds an object per task on a Ray cluster: a
+worker builds in a temporary folder of its own and sends the object's files back through Ray's
+object store, and this process writes them (checksums checked), so only it needs to see ``--out``.
 """
 from __future__ import annotations
 
@@ -17,12 +19,14 @@ import sys
 import tempfile
 import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
+from functools import partial
 from importlib import metadata
 from pathlib import Path
 
 from tqdm import tqdm
 
-from common.cli import claim_output_folder, command, fail, positive_int, shard_arg
+from common.cli import add_ray_arg, claim_output_folder, command, fail, positive_int, shard_arg
+from common.cluster import ClusterError, connect, ray_map, stateless
 from common.faults import fault_point
 from common.files import read_json
 from common.hashing import stable_seed
@@ -37,6 +41,8 @@ from render.dataset import (
     is_complete,
     object_checksum,
     object_problems,
+    pack_object,
+    place_object,
     read_manifest,
     with_legacy_defaults,
 )
@@ -58,7 +64,8 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--integrator", choices=("path", "direct"), default="path",
                    help="RGB integrator: Mitsuba's path tracer, or the same light transport as one faster "
                         "kernel (render/capture.py); the shipped checkpoints were trained on 'path'")
-    p.add_argument("--workers", type=positive_int, default=1)
+    p.add_argument("--workers", type=positive_int, default=1, help="processes here, or Ray actors with --ray")
+    add_ray_arg(p, "objects (one per task)", "--source meshes")
     p.add_argument("--shard", type=shard_arg, default=(0, 1), help="I/N: build only objects with index %% N == I")
     p.add_argument("--seed", type=int, default=0, help="seed of the procedural generator")
     p.add_argument("--families", type=families_arg, default="classic",
@@ -145,6 +152,14 @@ def _work(spec, root: str, views: int, capture: dict):
         return "rejected", str(exc)
 
 
+def _work_packed(spec, views: int, capture: dict):
+    """Ray worker entry point: build one object in a temporary folder of this worker's; returns
+    (status, meta or reason, the object's files (render.dataset.pack_object) or None)."""
+    with tempfile.TemporaryDirectory(prefix="build-abc-") as tmp:
+        status, payload = _work(spec, tmp, views, capture)
+        return status, payload, pack_object(Path(tmp), spec.object_id) if status == "built" else None
+
+
 def write_manifest(root: Path, config: dict) -> dict:
     """Manifest of every complete object present (so shards built elsewhere merge)."""
     objects = {}
@@ -205,7 +220,7 @@ def main(argv=None) -> int:
     todo = [s for s in mine if not is_complete(args.out, s.object_id)]
     if args.dry_run:
         return dry_run(config, todo, len(mine) - len(todo), args.workers)
-    return build(args.out, config, todo, skipped=len(mine) - len(todo), workers=args.workers)
+    return build(args.out, config, todo, skipped=len(mine) - len(todo), workers=args.workers, ray=args.ray)
 
 
 def dry_run(config: dict, todo: list[ObjectSpec], skipped: int, workers: int) -> int:
@@ -233,11 +248,12 @@ def repair(args) -> int:
     if not specs:
         print(f"{args.out}: every object matches its build record; nothing to repair")
         return 0
-    return build(args.out, config, specs, skipped=0, workers=args.workers)
+    return build(args.out, config, specs, skipped=0, workers=args.workers, ray=args.ray)
 
 
-def build(root: Path, config: dict, todo: list[ObjectSpec], skipped: int, workers: int) -> int:
-    """Build ``todo`` into the dataset ``root`` (claimed), then rewrite its manifest; prints the counts."""
+def build(root: Path, config: dict, todo: list[ObjectSpec], skipped: int, workers: int, ray: str | None = None) -> int:
+    """Build ``todo`` into the dataset ``root`` (claimed), then rewrite its manifest; prints the counts.
+    ``ray``: a cluster address (common.cluster) whose ``workers`` actors build the objects."""
     (root / ".rejects").mkdir(parents=True, exist_ok=True)
     built = rejected = 0
     start = time.time()
@@ -256,7 +272,19 @@ def build(root: Path, config: dict, todo: list[ObjectSpec], skipped: int, worker
         fault_point("item")
 
     capture, views = config["capture"], config["views"]
-    if workers == 1:
+    if ray is not None and todo:
+        try:
+            connect(ray, workers)
+        except ClusterError as exc:
+            bar.close()
+            fail(str(exc))
+        tqdm.write(f"Ray: {workers} actors; each object comes back through Ray's object store and is written here")
+        for spec, (status, payload, files) in ray_map(stateless(partial(_work_packed, views=views, capture=capture)),
+                                                       todo, workers):
+            if files is not None:
+                place_object(root, spec.object_id, files)
+            record(spec, status, payload)
+    elif workers == 1:
         for spec in todo:
             record(spec, *_work(spec, str(root), views, capture))
     elif todo:

@@ -152,6 +152,37 @@ def build_object(spec: ObjectSpec, root: Path, views: int, cfg: CaptureConfig) -
         raise
 
 
+def pack_object(root: Path, object_id: str) -> dict[str, bytes]:
+    """Every file of the built object ``root/objects/<id>``, by its path inside the object's folder
+    (what a Ray worker sends back to the driver: :func:`place_object`)."""
+    folder = Path(root) / "objects" / object_id
+    return {str(p.relative_to(folder)): p.read_bytes() for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+def place_object(root: Path, object_id: str, files: dict[str, bytes]) -> dict:
+    """Write a packed object (:func:`pack_object`) into ``root/objects/<id>`` atomically, as
+    :func:`build_object` does (through ``root/.partial``); returns its meta. A file whose checksum is
+    not the one its meta.json records raises ValueError, and nothing is left behind."""
+    final, tmp = Path(root) / "objects" / object_id, Path(root) / ".partial" / object_id
+    shutil.rmtree(tmp, ignore_errors=True)
+    tmp.mkdir(parents=True)
+    try:
+        for name, data in files.items():
+            (tmp / name).parent.mkdir(parents=True, exist_ok=True)
+            with writing(tmp / name):
+                (tmp / name).write_bytes(data)
+        meta = json.loads(files["meta.json"])
+        wrong = sorted(name for name, digest in meta["checksums"].items() if sha256(tmp / name) != digest)
+        if wrong:
+            raise ValueError(f"object {object_id}: {', '.join(wrong)} arrived damaged (checksum differs)")
+        final.parent.mkdir(parents=True, exist_ok=True)
+        os.replace(tmp, final)
+        return meta
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+
+
 def is_complete(root: Path, object_id: str) -> bool:
     return (root / "objects" / object_id / "meta.json").is_file()
 
