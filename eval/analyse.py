@@ -25,7 +25,6 @@ from functools import partial
 from pathlib import Path
 
 import numpy as np
-import torch
 from tqdm import tqdm
 
 from common.cli import add_ray_arg, claim_output_folder, command, fail, positive_int
@@ -40,6 +39,7 @@ from eval.replays import GRADIENT_FIELDS, Replayer, ReplaySettings
 from model.cli import open_checkpoint_and_split
 from model.device import device_arg, resolve_or_fail
 from nbv.decisions import CANDIDATE_FIELDS, summarise_decisions
+from nbv.episode import default_threads
 from nbv.run_folder import read_episodes
 from nbv.uncertainty import load_preset
 from render.dataset import object_ids
@@ -149,18 +149,19 @@ def main(argv=None) -> int:
     items = [("candidate", o, i, r, k < PICTURES) for k, (o, i, r) in enumerate(cand_eps)]
     items += [("gradient", o, i, r, False) for o, i, r in episodes_of(rows, "gradient", args.gradient_episodes)]
     settings = ReplaySettings(run=run_cfg, data=data, checkpoint=checkpoint, device=str(device),
-                              iou_points=args.iou_points, threads=args.threads or torch.get_num_threads())
+                              iou_points=args.iou_points,
+                              threads=args.threads or default_threads(args.workers if args.ray else 1))
     out = args.results / "analysis"
     if args.dry_run:
         return dry_run(args, settings, model, items, out / "episodes")
-    claim_output_folder(args.results, "RESULTS")   # the run's folder: not while nbv.run writes it
-    (out / "episodes").mkdir(parents=True, exist_ok=True)
-    if args.ray is not None:
+    if args.ray is not None:   # before anything is written: a cluster that is not there leaves nothing
         try:
             connect(args.ray, args.workers)
         except ClusterError as exc:
             fail(str(exc))
-
+    claim_output_folder(args.results, "RESULTS")   # the run's folder: not while nbv.run writes it
+    (out / "episodes").mkdir(parents=True, exist_ok=True)
+    if args.ray is not None:
         def compute(todo):
             return ray_map(partial(Replayer, settings), todo, args.workers, settings.threads)
     else:

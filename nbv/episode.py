@@ -309,6 +309,12 @@ class EpisodeRunner:
 _WORKER: EpisodeRunner | None = None
 
 
+def default_threads(workers: int) -> int:
+    """Threads per worker process when none are given: torch's thread count (which honours
+    OMP_NUM_THREADS) shared among ``workers``."""
+    return max(1, torch.get_num_threads() // workers)
+
+
 def set_threads(n: int) -> None:
     """Threads of this process for torch and Dr.Jit. (Gradient-policy iterates amplify float
     rounding, which depends on the thread count; other policies do not notice.)"""

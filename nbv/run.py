@@ -36,13 +36,13 @@ from common.cli import (
     shard_arg,
     shipped_path,
 )
-from common.cluster import ClusterError
+from common.cluster import ClusterError, connect
 from common.hashing import sha256
 from common.io import write_text_atomic
 from model.cli import open_checkpoint, open_checkpoint_and_split, open_sequences, open_split
 from model.device import describe, device_arg, resolve_or_fail
 from nbv.acquisition import AcquisitionError, UserAcquisition, parse_acquisition
-from nbv.episode import EpisodeRunner, base_field_factory, run_tasks, set_threads
+from nbv.episode import EpisodeRunner, base_field_factory, default_threads, run_tasks, set_threads
 from nbv.figures import chosen_views_grid
 from nbv.plugin import PluginError
 from nbv.policies import CANDIDATES, GRADIENT_NEEDS_POSES, POLICIES
@@ -244,6 +244,11 @@ def main(argv=None) -> int:
     ids = [oid for k, oid in enumerate(ids) if k % shard_n == shard_i]
     if args.dry_run:   # before --out is created: a dry run writes nothing
         return dry_run(run, cfg, two_d, model, ids)
+    if run.ray is not None:   # before --out is claimed: a cluster that is not there leaves nothing
+        try:
+            connect(run.ray, run.workers)
+        except ClusterError as exc:
+            fail(str(exc))
     claim_output_folder(run.out, "--out")
     episodes_path = run.out / "episodes.csv"
     record = run.record(dataset_checksum=manifest["checksum"],
@@ -259,7 +264,7 @@ def main(argv=None) -> int:
     write_text_atomic(run.out / "config.json", json.dumps(record, indent=1, default=str))
     bar = tqdm(total=len(todo), desc="episodes", unit="ep", dynamic_ncols=True)
     start = time.time()
-    threads = run.threads or max(1, torch.get_num_threads() // run.workers)  # honours OMP_NUM_THREADS
+    threads = run.threads or default_threads(run.workers)
     try:
         run_tasks(todo, run, cfg, two_d, model, threads, episodes_path, bar)
     except (PluginError, ClusterError) as exc:   # code of one's own or the cluster failed: finished episodes stay

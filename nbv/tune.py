@@ -25,6 +25,10 @@ the full preset on the same decisions.
 silhouette and depth against Mitsuba's exact ones on the same rays; uses GT) and scores picking
 the largest one: how much any uncertainty that predicted the view error perfectly would gain.
 
+``--baselines`` records every candidate's classical view scores (occupancy entropy along the
+rays and the occlusion-aware visible entropy, nbv.uncertainty.baseline_view_scores) and scores
+picking the largest of each, as for the ablations.
+
 ``--features`` records every candidate's view features (nbv.scorer.FEATURES, from the same
 cached occupancy and the acquired masks): the training and test data of ``python -m nbv.learn``.
 
@@ -34,6 +38,10 @@ candidate minus before), so a scorer can be fitted to PSNR as well as IoU (nbv.l
 
 A held-out estimate (``--folds``: the best setting of the other object folds picks each fold's
 views) says how much of the best setting's gain is selection luck on these objects.
+
+``--ray ADDRESS`` searches an episode per task on a Ray cluster (common.cluster): an episode's
+decisions follow one trajectory, so the episode, not the decision, is the unit a worker replays
+and the search resumes by.
 
 Writes OUT/tune.json (every setting's score, the bounds, the best, the named presets' scores, the
 held-out estimate), OUT/preset.json (usable as
@@ -45,14 +53,17 @@ import argparse
 import itertools
 import json
 import sys
-from dataclasses import replace
+import time
+from dataclasses import dataclass, replace
+from functools import partial
 from pathlib import Path
 
 import numpy as np
 import torch
 from tqdm import tqdm
 
-from common.cli import claim_output_folder, command, fail, positive_int, shipped_path
+from common.cli import add_ray_arg, claim_output_folder, command, fail, positive_int, shipped_path
+from common.cluster import ClusterError, connect, ray_map
 from common.faults import fault_point
 from common.files import read_json
 from common.io import write_json_atomic
@@ -60,16 +71,19 @@ from model.checkpoint import CheckpointError, load_model
 from model.cli import open_checkpoint_and_split
 from nbv.acquisition import acquire, first_position
 from nbv.decisions import evaluate_candidate, finite_mean, spearman
-from nbv.episode import Episode, measured_after_each, policy_rng
+from nbv.episode import Episode, default_threads, measured_after_each, policy_rng, set_threads
 from nbv.fields import CachedField, EnsembleField, ModelField
 from nbv.policies import admissible_positions
 from nbv.run_config import add_psnr_args
 from nbv.scorer import FEATURES, candidate_features
 from nbv.uncertainty import (
+    BASELINE_SCORES,
     EPISTEMIC_VARIANTS,
     PRESETS,
     TermCache,
+    UncertaintyConfig,
     ablations,
+    baseline_view_scores,
     epistemic_view_scores,
     load_preset,
     rays_from_position,
@@ -128,9 +142,18 @@ def parse_args(argv=None):
                    help="record each candidate's true view error (uses GT) and score picking the largest")
     p.add_argument("--features", action="store_true",
                    help="record each candidate's view features (nbv.scorer.FEATURES): training data of python -m nbv.learn")
+    p.add_argument("--baselines", action="store_true",
+                   help="record each candidate's classical view scores (nbv.uncertainty.BASELINE_SCORES: occupancy "
+                        "entropy along the rays, occlusion-aware visible entropy) and score them like the ablations")
     p.add_argument("--folds", type=positive_int, default=5,
                    help="object folds for the held-out estimate of the tuned gain (1: none)")
     add_psnr_args(p)
+    p.add_argument("--workers", type=positive_int, default=1, help="Ray actors with --ray (here: one process)")
+    p.add_argument("--threads", type=positive_int, help="torch and Dr.Jit threads per process (default: torch's)")
+    add_ray_arg(p, "episodes (one per task)", "--data, --checkpoint and --ensemble")
+    p.add_argument("--dry-run", action="store_true",
+                   help="write nothing: time the first episode still to search, then print the episodes left and the "
+                        "hours they will take here and per worker")
     return p.parse_args(argv)
 
 
@@ -213,7 +236,8 @@ def tune_episode(ep, init: int, base_field, decision_field, base_cfg, grid: list
     (ValueError otherwise). ``ensemble`` (an EnsembleField, or None) follows the trajectory's views;
     each decision then also holds its ``epistemic`` scores per variant (20,); with ``ablation_cfg``
     (a preset) its ``ablation`` scores, per ablation of that preset (20,); with ``args.true_error``
-    its ``true_error`` per kind of :data:`TRUE_ERRORS` (20,); with ``args.features`` its ``features``
+    its ``true_error`` per kind of :data:`TRUE_ERRORS` (20,); with ``args.baselines`` its ``baseline``
+    scores per nbv.uncertainty.BASELINE_SCORES (20,); with ``args.features`` its ``features``
     (20, F) of nbv.scorer.FEATURES. PSNR gains are reused from ``known`` where it has them and
     measured otherwise."""
     cfgs = [replace(base_cfg, **g) for g in grid]
@@ -259,6 +283,9 @@ def tune_episode(ep, init: int, base_field, decision_field, base_cfg, grid: list
             out[-1]["true_error"] = {k: [e[k] for e in errors] for k in TRUE_ERRORS}
         if args.features:
             out[-1]["features"] = candidate_features(decision_field, cands, np.array(acquired), base_cfg).tolist()
+        if args.baselines:
+            scores = [baseline_view_scores(o) for o in occ]
+            out[-1]["baseline"] = {k: [s[k] for s in scores] for k in BASELINE_SCORES}
         if ensemble is not None:
             scores = [epistemic_view_scores(m, t, base_cfg) for m in candidate_samples(ensemble, cands, base_cfg, True)[0]]
             out[-1]["epistemic"] = {k: [s[k] for s in scores] for k in EPISTEMIC_VARIANTS}
@@ -404,7 +431,58 @@ def open_ensemble(model, paths: list[str] | None, resolution: int):
     return EnsembleField([CachedField(ModelField(m), resolution) for m in members])
 
 
-SEARCH_DEFAULTS = {"seed": 0, "true_error": False, "feature_names": None, "psnr_targets": None}
+@dataclass(frozen=True)
+class TuneJob:
+    """What every episode of a search needs besides the network: the flags (``args``), the base
+    preset, the grid, the ablations' preset, the ensemble's checkpoints, 2D or not, threads."""
+    args: argparse.Namespace
+    base_cfg: UncertaintyConfig
+    grid: list[dict]
+    ablation_cfg: UncertaintyConfig | None
+    ensemble_names: list[str] | None
+    two_d: bool
+
+    @property
+    def threads(self) -> int:
+        return self.args.threads or default_threads(self.args.workers if self.args.ray else 1)
+
+
+class TuneWorker:
+    """``worker((object, init, known)) -> decisions`` (tune_episode), with the network, its fields and
+    the ensemble built once per process: this one's (``model``, ``ensemble`` given) or a Ray actor's."""
+
+    def __init__(self, job: TuneJob, model=None, ensemble=None):
+        set_threads(job.threads)
+        if model is None:
+            model = load_model(job.args.checkpoint)[0]
+            ensemble = open_ensemble(model, job.ensemble_names, job.args.grid)
+        self.job, self.base, self.ensemble = job, ModelField(model), ensemble
+        self.field = CachedField(self.base, job.args.grid)
+
+    def __call__(self, item) -> list[dict]:
+        oid, init, known = item
+        a = self.job.args
+        ep = Episode(object_dir(a.data, oid), a.iou_points, a.psnr_views if self.job.two_d else 0, a.psnr_pixels)
+        return tune_episode(ep, init, self.base, self.field, self.job.base_cfg, self.job.grid, a, known,
+                            self.ensemble, self.job.ablation_cfg)
+
+
+def dry_run(job: TuneJob, model, ensemble, todo: list[tuple], saved: int, workers: int) -> int:
+    """``--dry-run``: the episodes still to search, the first one timed; the hours here and per worker."""
+    if not todo:
+        print(f"{job.args.out}: nothing to search ({saved} episodes saved)")
+        return 0
+    start = time.perf_counter()
+    decisions = len(TuneWorker(job, model, ensemble)(todo[0]))
+    seconds = time.perf_counter() - start
+    hours = seconds * len(todo) / 3600
+    print(f"dry run: {len(todo)} episodes to search ({saved} saved), {decisions} decisions each; {todo[0][0]} init "
+          f"{todo[0][1]} took {seconds:.1f} s with {job.threads} thread(s): about {hours:.2f} h in one process, "
+          f"{hours / workers:.2f} h on {workers} Ray worker(s); nothing written")
+    return 0
+
+
+SEARCH_DEFAULTS = {"seed": 0, "true_error": False, "feature_names": None, "psnr_targets": None, "baselines": False}
 """What an episode file written before a key existed searched with (absent keys otherwise: None)."""
 
 
@@ -424,14 +502,9 @@ def main(argv=None) -> int:
         fail(str(exc))
     if args.gains_from is not None and not (args.gains_from / "episodes").is_dir():
         fail(f"--gains-from {args.gains_from}: no episodes/ folder (not an nbv.tune output)")
-    claim_output_folder(args.out, "--out")
-    (args.out / "episodes").mkdir(parents=True, exist_ok=True)
     grid = settings(search)
-
-    base = ModelField(model)
-    field_ = CachedField(base, args.grid)
     ensemble_names = None if args.ensemble is None else [x.strip() for x in args.ensemble.split(",") if x.strip()]
-    ensemble = open_ensemble(model, ensemble_names, args.grid)
+    ensemble = open_ensemble(model, ensemble_names, args.grid)   # (a checkpoint that does not load fails here)
     ablation_cfg = None
     if args.ablations is not None:
         try:
@@ -442,40 +515,62 @@ def main(argv=None) -> int:
     # grid change the uncertainties too); search_id_saved: as an episode file holds it (lists)
     search_id = {"grid": search, "base": base_name, "budget": args.budget, "seed": args.seed,
                  "ensemble": ensemble_names, "ablations": args.ablations, "true_error": args.true_error,
+                 "baselines": args.baselines,
                  "feature_names": list(FEATURES) if args.features else None,
                  "psnr_targets": [args.psnr_views, args.psnr_pixels] if two_d else None}
     search_id_saved = json.loads(json.dumps(search_id))
-    decisions, not_there = [], []
-    for oid, init in tqdm([(o, i) for o in ids for i in range(args.inits)], desc="tune episodes", unit="ep"):
+    if args.ray is not None and not args.dry_run:   # before --out is claimed: a cluster that is not there leaves nothing
+        try:
+            connect(args.ray, args.workers)
+        except ClusterError as exc:
+            fail(str(exc))
+    if not args.dry_run:   # (a dry run writes nothing)
+        claim_output_folder(args.out, "--out")
+        (args.out / "episodes").mkdir(parents=True, exist_ok=True)
+    pairs = [(o, i) for o in ids for i in range(args.inits)]
+    saved_of, todo, not_there = {}, [], []
+    for oid, init in pairs:
         path = args.out / "episodes" / f"{oid}-{init}.json"
         saved = read_json(path, "a saved tune episode") if path.is_file() else None
-        if saved is None or any(saved.get(k, SEARCH_DEFAULTS.get(k)) != v for k, v in search_id_saved.items()):
-            known = None
-            earlier_path = None if args.gains_from is None else args.gains_from / "episodes" / f"{oid}-{init}.json"
-            if earlier_path is not None and not earlier_path.is_file():   # a larger set than the earlier search's: measured
-                not_there.append(f"{oid}-{init}")
-            elif earlier_path is not None:
-                earlier = read_json(earlier_path, "a saved tune episode")
-                if (earlier.get("budget"), earlier.get("seed", 0)) != (args.budget, args.seed):
-                    fail(f"--gains-from {args.gains_from}: {oid}-{init} was searched with another --budget or --seed")
-                if earlier.get("base", base_name) != base_name:      # older files say nothing: the replay check decides
-                    fail(f"--gains-from {args.gains_from}: {oid}-{init} was searched on base {earlier['base']}, "
-                         f"this search's base is {base_name}")
-                if earlier.get("psnr_targets") != search_id_saved["psnr_targets"]:   # other PSNR targets: measured again
-                    for d in earlier["decisions"]:
-                        d.pop("psnr_gains", None)
-                known = (earlier["decisions"], settings(earlier["grid"]))
-            ep = Episode(object_dir(args.data, oid), args.iou_points, args.psnr_views if two_d else 0, args.psnr_pixels)
-            try:
-                decisions_here = tune_episode(ep, init, base, field_, base_cfg, grid, args, known, ensemble, ablation_cfg)
-            except ValueError as exc:
-                if known is None:
-                    raise
-                fail(f"--gains-from {args.gains_from}: {exc}")
-            saved = {**search_id, "decisions": decisions_here}
-            write_json_atomic(path, saved)
+        if saved is not None and all(saved.get(k, SEARCH_DEFAULTS.get(k)) == v for k, v in search_id_saved.items()):
+            saved_of[oid, init] = saved
+            continue
+        known = None
+        earlier_path = None if args.gains_from is None else args.gains_from / "episodes" / f"{oid}-{init}.json"
+        if earlier_path is not None and not earlier_path.is_file():   # a larger set than the earlier search's: measured
+            not_there.append(f"{oid}-{init}")
+        elif earlier_path is not None:
+            earlier = read_json(earlier_path, "a saved tune episode")
+            if (earlier.get("budget"), earlier.get("seed", 0)) != (args.budget, args.seed):
+                fail(f"--gains-from {args.gains_from}: {oid}-{init} was searched with another --budget or --seed")
+            if earlier.get("base", base_name) != base_name:      # older files say nothing: the replay check decides
+                fail(f"--gains-from {args.gains_from}: {oid}-{init} was searched on base {earlier['base']}, "
+                     f"this search's base is {base_name}")
+            if earlier.get("psnr_targets") != search_id_saved["psnr_targets"]:   # other PSNR targets: measured again
+                for d in earlier["decisions"]:
+                    d.pop("psnr_gains", None)
+            known = (earlier["decisions"], settings(earlier["grid"]))
+        todo.append((oid, init, known))
+    job = TuneJob(args, base_cfg, grid, ablation_cfg, ensemble_names, two_d)
+    if args.dry_run:
+        return dry_run(job, model, ensemble, todo, len(saved_of), args.workers)
+    if args.ray is not None:
+        finished = ray_map(partial(TuneWorker, job), todo, args.workers, job.threads)
+    else:
+        worker = TuneWorker(job, model, ensemble)
+        finished = ((item, worker(item)) for item in todo)
+    try:
+        for (oid, init, _), decisions_here in tqdm(finished, total=len(todo), desc="tune episodes", unit="ep"):
+            saved_of[oid, init] = {**search_id, "decisions": decisions_here}
+            write_json_atomic(args.out / "episodes" / f"{oid}-{init}.json", saved_of[oid, init])
             fault_point("item")
-        decisions += saved["decisions"]
+    except ValueError as exc:
+        if args.gains_from is None:
+            raise
+        fail(f"--gains-from {args.gains_from}: {exc}")
+    except ClusterError as exc:
+        fail(str(exc))
+    decisions = [d for pair in pairs for d in saved_of[pair]["decisions"]]
     s = score(decisions, len(grid))
     order = np.argsort(s["setting_gain"])[::-1]
     best = grid[int(order[0])]
@@ -493,7 +588,8 @@ def main(argv=None) -> int:
               "per_selection": per_selection(decisions, grid, int(order[0])), "table": table,
               "ensemble": ensemble_names, "epistemic": variant_table(decisions, "epistemic"),
               "ablations": args.ablations, "ablation": variant_table(decisions, "ablation"),
-              "true_error": variant_table(decisions, "true_error"), "psnr": psnr_bounds(decisions)}
+              "true_error": variant_table(decisions, "true_error"), "baseline": variant_table(decisions, "baseline"),
+              "psnr": psnr_bounds(decisions)}
     chain_settings = {"best": int(order[0]), **{name: grid_index(grid, PRESETS[name]) for name in result["named"]}}
     result["error_chain"] = error_chain(decisions, grid, chain_settings)
     write_json_atomic(args.out / "tune.json", result)
@@ -524,6 +620,7 @@ def main(argv=None) -> int:
     steps = [r["step"] for r in result["per_selection"]]
     for key, title in (("epistemic", f"ensemble of {1 + len(ensemble_names or [])} checkpoints, epistemic scores"),
                        ("ablation", f"ablations of {args.ablations}"),
+                       ("baseline", "classical view scores"),
                        ("true_error", "picking the largest true view error (uses GT)")):
         if result[key] is not None:
             print(f"{title} (gain of the pick, all steps and per step; rho per step):")

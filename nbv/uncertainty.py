@@ -210,6 +210,22 @@ def _entropy(o: torch.Tensor) -> torch.Tensor:
     return -(torch.xlogy(o, o) + torch.xlogy(1 - o, 1 - o))
 
 
+BASELINE_SCORES = ("entropy", "visible_entropy")
+"""Classical view scores beside the paper's (:func:`baseline_view_scores`)."""
+
+
+def baseline_view_scores(o: torch.Tensor) -> dict[str, float]:
+    """The :data:`BASELINE_SCORES` of one view from the occupancy o (M, S) along its M rays:
+    ``entropy``, the mean binary entropy of every sample (occupancy entropy along the rays, blind to
+    occlusion: examples/policies.py:max_entropy's score), and ``visible_entropy``, per ray the sum of
+    the samples' entropies each weighted by the transmittance prod(1 - o) of the samples before it
+    (the occlusion-aware information gain of volumetric planners: examples/policies.py:visible_entropy),
+    mean over the rays."""
+    h = _entropy(o)
+    reach = torch.cumprod(torch.cat([torch.ones_like(o[:, :1]), 1 - o[:, :-1].clamp(0, 1)], 1), 1)
+    return {"entropy": float(h.mean()), "visible_entropy": float((reach * h).sum(-1).mean())}
+
+
 def member_disagreement(members: torch.Tensor) -> dict[str, torch.Tensor]:
     """Per-sample disagreement of E members. members (E, M, S) -> ``variance``, ``std``, ``bald`` (M, S)."""
     variance = members.var(0, unbiased=False)

@@ -200,6 +200,11 @@ def repair_specs(root: Path) -> tuple[dict, list[ObjectSpec]]:
 @command
 def main(argv=None) -> int:
     args = parse_args(argv)
+    if args.ray is not None and not args.dry_run:   # before --out is claimed: a cluster that is not there leaves nothing
+        try:
+            connect(args.ray, args.workers)
+        except ClusterError as exc:
+            fail(str(exc))
     if args.repair:
         return repair(args)
     config = build_config(args)
@@ -273,11 +278,7 @@ def build(root: Path, config: dict, todo: list[ObjectSpec], skipped: int, worker
 
     capture, views = config["capture"], config["views"]
     if ray is not None and todo:
-        try:
-            connect(ray, workers)
-        except ClusterError as exc:
-            bar.close()
-            fail(str(exc))
+        connect(ray, workers)   # (joined by main already: a no-op)
         tqdm.write(f"Ray: {workers} actors; each object comes back through Ray's object store and is written here")
         for spec, (status, payload, files) in ray_map(stateless(partial(_work_packed, views=views, capture=capture)),
                                                        todo, workers):
