@@ -26,9 +26,10 @@ class ClusterError(RuntimeError):
     """Ray is missing or the cluster cannot be reached; the message is one line."""
 
 
-def connect(address: str, workers: int) -> None:
+def connect(address: str, cpus: int) -> None:
     """Join the Ray cluster at ``address`` ("auto": the one this machine belongs to; "local": start
-    one here with ``workers`` CPUs) unless this process already has. ClusterError otherwise."""
+    one here with ``cpus`` CPUs: the workers times their threads) unless this process already has.
+    ClusterError otherwise."""
     try:
         import ray  # Ray is optional and slow to import: loaded only when used
     except ImportError:
@@ -39,7 +40,7 @@ def connect(address: str, workers: int) -> None:
         check_reachable(address)
     try:
         if address == "local":
-            ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False)
+            ray.init(num_cpus=cpus, include_dashboard=False, log_to_driver=False)
         else:
             ray.init(address=address, log_to_driver=False)
     except (ConnectionError, RuntimeError, ValueError) as exc:
@@ -84,6 +85,10 @@ def ray_map(make_worker: Callable[[], Callable], items: Iterable, workers: int, 
     ``threads`` CPUs each, each with ``fn = make_worker()`` (picklable). Items go out in order, one
     per actor at a time, so an actor mostly keeps what it loaded for the previous item."""
     import ray  # (connect() has checked it is there)
+    largest = max((n["Resources"].get("CPU", 0) for n in ray.nodes() if n.get("Alive")), default=0)
+    if largest < threads:   # Ray would wait for such a node for ever
+        raise ClusterError(f"--ray: an actor of {threads} thread(s) needs a node with {threads} CPUs; the cluster's "
+                           f"largest has {largest:g} (lower --threads)")
     actor = ray.remote(num_cpus=threads, max_restarts=RETRIES, max_task_retries=RETRIES)(_Worker)
     pool = [actor.remote(make_worker) for _ in range(workers)]
     todo = iter(items)

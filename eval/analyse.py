@@ -156,7 +156,7 @@ def main(argv=None) -> int:
         return dry_run(args, settings, model, items, out / "episodes")
     if args.ray is not None:   # before anything is written: a cluster that is not there leaves nothing
         try:
-            connect(args.ray, args.workers)
+            connect(args.ray, args.workers * settings.threads)
         except ClusterError as exc:
             fail(str(exc))
     claim_output_folder(args.results, "RESULTS")   # the run's folder: not while nbv.run writes it

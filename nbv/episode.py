@@ -376,7 +376,7 @@ def run_tasks(todo: list[tuple], run: RunConfig, cfg: UncertaintyConfig, two_d: 
     """Every (object, init, policy) episode of ``todo``, each appended to episodes.csv as it finishes:
     here, in ``run.workers`` spawned processes, or on ``run.ray``'s cluster (common.cluster)."""
     if run.ray is not None and todo:
-        connect(run.ray, run.workers)
+        connect(run.ray, run.workers * threads)
         for _, rows in ray_map(partial(make_runner, run, cfg, two_d, threads), todo, run.workers, threads):
             record_episode(episodes_path, rows)     # one writer: the driver
             bar.update(1)

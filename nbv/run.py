@@ -246,7 +246,7 @@ def main(argv=None) -> int:
         return dry_run(run, cfg, two_d, model, ids)
     if run.ray is not None:   # before --out is claimed: a cluster that is not there leaves nothing
         try:
-            connect(run.ray, run.workers)
+            connect(run.ray, run.workers * (run.threads or default_threads(run.workers)))
         except ClusterError as exc:
             fail(str(exc))
     claim_output_folder(run.out, "--out")

@@ -521,7 +521,7 @@ def main(argv=None) -> int:
     search_id_saved = json.loads(json.dumps(search_id))
     if args.ray is not None and not args.dry_run:   # before --out is claimed: a cluster that is not there leaves nothing
         try:
-            connect(args.ray, args.workers)
+            connect(args.ray, args.workers * (args.threads or default_threads(args.workers)))
         except ClusterError as exc:
             fail(str(exc))
     if not args.dry_run:   # (a dry run writes nothing)

@@ -280,11 +280,15 @@ def build(root: Path, config: dict, todo: list[ObjectSpec], skipped: int, worker
     if ray is not None and todo:
         connect(ray, workers)   # (joined by main already: a no-op)
         tqdm.write(f"Ray: {workers} actors; each object comes back through Ray's object store and is written here")
-        for spec, (status, payload, files) in ray_map(stateless(partial(_work_packed, views=views, capture=capture)),
-                                                       todo, workers):
-            if files is not None:
-                place_object(root, spec.object_id, files)
-            record(spec, status, payload)
+        try:
+            for spec, (status, payload, files) in ray_map(stateless(partial(_work_packed, views=views, capture=capture)),
+                                                           todo, workers):
+                if files is not None:
+                    place_object(root, spec.object_id, files)
+                record(spec, status, payload)
+        except ClusterError as exc:   # the objects written so far stay: a re-run resumes
+            bar.close()
+            fail(str(exc))
     elif workers == 1:
         for spec in todo:
             record(spec, *_work(spec, str(root), views, capture))
