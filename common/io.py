@@ -27,15 +27,23 @@ def _numpy_scalars(x):
 
 def write_text_atomic(path: Path, text: str, newline: str | None = None) -> None:
     """Replace ``path`` with ``text``: a temporary file, then a rename."""
-    path = Path(path)
+    _write_atomic(Path(path), text, "w", newline)
+
+
+def write_bytes_atomic(path: Path, data: bytes) -> None:
+    """Replace ``path`` with ``data`` (e.g. a gzipped file): a temporary file, then a rename."""
+    _write_atomic(Path(path), data, "wb", None)
+
+
+def _write_atomic(path: Path, data, mode: str, newline: str | None) -> None:
     tmp = path.with_name(path.name + ".tmp")
     try:
-        with writing(path), open(tmp, "w", newline=newline) as f:
-            half = len(text) // 2
-            f.write(text[:half])
+        with writing(path), open(tmp, mode, newline=newline) as f:
+            half = len(data) // 2
+            f.write(data[:half])
             f.flush()
             fault_point("write")
-            f.write(text[half:])
+            f.write(data[half:])
         with writing(path):
             os.replace(tmp, path)
     except BaseException:

@@ -32,6 +32,20 @@ def paired_bootstrap(diff: np.ndarray, seed: int = 0) -> tuple[float, float, flo
     return float(per_object.mean()), float(np.percentile(boots, 2.5)), float(np.percentile(boots, 97.5))
 
 
+def object_interval(objects, values) -> dict:
+    """Mean of per-item ``values`` and its 95 % bootstrap interval over ``objects`` (one per item):
+    each object's finite values averaged first, as :func:`paired_bootstrap`. Returns mean, lo, hi
+    and n (the finite values)."""
+    objects, values = list(objects), np.asarray(values, np.float64)
+    names = sorted(set(objects))
+    per_object = [values[[o == name for o in objects]] for name in names]
+    grid = np.full((len(names), max(map(len, per_object), default=0)), np.nan)
+    for i, v in enumerate(per_object):
+        grid[i, :len(v)] = v
+    mean, lo, hi = paired_bootstrap(grid)
+    return {"mean": mean, "lo": lo, "hi": hi, "n": int(np.isfinite(values).sum())}
+
+
 def sign_test(wins: int, n: int) -> float:
     """Two-sided exact sign test: the probability of a split at least as uneven as ``wins`` of ``n``
     under a fair coin (objects with a zero difference are left out of ``n`` by the caller)."""

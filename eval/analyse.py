@@ -32,7 +32,7 @@ from common.cluster import ClusterError, connect, ray_map
 from common.faults import fault_point
 from common.files import read_json
 from common.io import write_json_atomic, write_rows_atomic
-from common.stats import too_few_note
+from common.stats import object_interval, too_few_note
 from eval.calibration import calibration_study
 from eval.plots import analysis_plots
 from eval.replays import GRADIENT_FIELDS, Replayer, ReplaySettings
@@ -239,18 +239,51 @@ def dry_run(args, settings: ReplaySettings, model, items: list[tuple], folder: P
     return 0
 
 
+def gradient_steps(rows: list[dict]) -> list[dict]:
+    """Per step between consecutive iterates of a decision (rows with ``iou_after``): whether it
+    raised the view's true error (the ascent the policy hopes for) and whether the IoU after
+    acquiring the new iterate's view beats the old one's (the step lowered the reconstruction's error)."""
+    by_decision: dict[tuple, list[dict]] = {}
+    for r in rows:
+        if r.get("iou_after") is not None and np.isfinite(r["iou_after"]):
+            by_decision.setdefault((r["object"], r["init"], r["step"]), []).append(r)
+    out = []
+    for (obj, _, _), its in by_decision.items():
+        its = sorted(its, key=lambda r: r["iterate"])
+        out += [{"object": obj, "error_rose": float(b["true_error"] > a["true_error"]),
+                 "iou_gain": b["iou_after"] - a["iou_after"]} for a, b in zip(its, its[1:], strict=False)]
+    return out
+
+
 def summarise_gradients(rows: list[dict]) -> dict:
-    cos = np.array([r["cosine"] for r in rows], np.float64)
-    cos = cos[np.isfinite(cos)]
+    """The cosines (mean with a 95 % interval over objects, median, share positive), the true-error
+    gradient's finite-difference check, the steps (:func:`gradient_steps`) and the step of size 0."""
+    finite = [r for r in rows if np.isfinite(r["cosine"])]
+    cos = np.array([r["cosine"] for r in finite], np.float64)
     fd = np.array([r["fd_rel_error"] for r in rows], np.float64)
     fd = fd[np.isfinite(fd)]
     if not len(cos):
         return {"n": 0}
     decisions = len({(r["object"], r["init"], r["step"]) for r in rows})
-    return {"n": int(len(cos)), "decisions": decisions, "cosine_mean": float(cos.mean()), "cosine_median": float(np.median(cos)),
-            "share_positive": float((cos > 0).mean()), "cosines": cos.tolist(),
-            "fd_checks": int(len(fd)), "fd_rel_error_max": float(fd.max()) if len(fd) else float("nan"),
-            "fd_rel_error_median": float(np.median(fd)) if len(fd) else float("nan")}
+    interval = object_interval([r["object"] for r in finite], cos)
+    out = {"n": int(len(cos)), "decisions": decisions, "episodes": len({(r["object"], r["init"]) for r in rows}),
+           "cosine_mean": float(cos.mean()), "cosine_lo": interval["lo"], "cosine_hi": interval["hi"],
+           "cosine_median": float(np.median(cos)), "share_positive": float((cos > 0).mean()), "cosines": cos.tolist(),
+           "fd_checks": int(len(fd)), "fd_rel_error_max": float(fd.max()) if len(fd) else float("nan"),
+           "fd_rel_error_median": float(np.median(fd)) if len(fd) else float("nan")}
+    steps = gradient_steps(rows)
+    if steps:
+        gains = np.array([s["iou_gain"] for s in steps])
+        moved = gains != 0
+        out["steps"] = {"n": len(steps), "share_error_rose": float(np.mean([s["error_rose"] for s in steps])),
+                        "moved": int(moved.sum()), "share_lowered_error": float((gains > 0).sum() / max(moved.sum(), 1)),
+                        "iou_gain": object_interval([s["object"] for s in steps], gains)}
+    zero = [r for r in rows if r.get("zero_step_cosine") is not None and np.isfinite(r["zero_step_cosine"])]
+    if zero:
+        out["zero_step"] = {"n": len(zero),
+                            "max_abs_iou_change": float(max(abs(r["zero_step_iou_change"]) for r in zero)),
+                            "max_abs_cosine_change": float(max(abs(r["zero_step_cosine"] - r["cosine"]) for r in zero))}
+    return out
 
 
 def format_summary(s: dict) -> str:
@@ -270,10 +303,21 @@ def format_summary(s: dict) -> str:
     g = s["gradients"]
     if g.get("n"):
         note = too_few_note(g.get("decisions", 0))
-        lines.append(f"gradient cosine(u, true error): mean {g['cosine_mean']:+.3f}, median {g['cosine_median']:+.3f}, "
+        lines.append(f"gradient cosine(u, true error): mean {g['cosine_mean']:+.3f} [{g.get('cosine_lo', float('nan')):+.3f}, "
+                     f"{g.get('cosine_hi', float('nan')):+.3f}], median {g['cosine_median']:+.3f}, "
                      f"positive {100 * g['share_positive']:.0f}% of {g['n']} iterates of {g.get('decisions', '?')} decisions"
                      + (f" [{note}]" if note else "") + "; true-error gradient vs FD: "
                      f"median rel. error {g['fd_rel_error_median']:.3f} over {g['fd_checks']}")
+        if "steps" in g:
+            st = g["steps"]
+            lines.append(f"gradient steps: {st['n']}; the view's true error rose at {100 * st['share_error_rose']:.0f}%; "
+                         f"of the {st['moved']} that changed the IoU after acquiring, {100 * st['share_lowered_error']:.0f}% "
+                         f"lowered the reconstruction's error (IoU gain per step {st['iou_gain']['mean']:+.4f} "
+                         f"[{st['iou_gain']['lo']:+.4f}, {st['iou_gain']['hi']:+.4f}])")
+        if "zero_step" in g:
+            z = g["zero_step"]
+            lines.append(f"step of size 0 ({z['n']} positions measured twice): IoU change max {z['max_abs_iou_change']:.1e}, "
+                         f"cosine change max {z['max_abs_cosine_change']:.1e}")
     c = s.get("calibration")
     if c:
         lines.append(f"calibration: val ACE {c['val_ace_beta1']:.3f} at beta 1 -> {c['val_ace_best']:.3f} at beta "

@@ -9,10 +9,16 @@ the confidence 2|o - 0.5| becomes (2|o - 0.5|)^beta on the same side of 0.5, i.e
 Average calibration error (ACE) = mean over non-empty bins of |accuracy - confidence|, with 20
 equal-width bins of o_beta, accuracy = share of occupied points in the bin and confidence = mean
 o_beta in the bin (the paper's choice over ECE because bins are very unevenly filled).
+
+Beside the paper's exponent, :func:`fit_calibration` fits temperature scaling (logit / T, T by the
+likelihood) and isotonic regression (the monotone map of least squared error, scipy), each on
+validation only, per number of input views K or pooled, and :func:`calibration_study` reports
+every method's test ACE per K.
 """
 from __future__ import annotations
 
 import numpy as np
+from scipy.optimize import isotonic_regression, minimize_scalar
 from tqdm import tqdm
 
 from eval.views import view_order
@@ -52,17 +58,85 @@ def beta_table(prob: np.ndarray, label: np.ndarray, betas=BETAS, bins: int = 20)
     return {float(b): average_calibration_error(recalibrate(prob, b), label, bins) for b in betas}
 
 
+CALIBRATIONS = ("raw", "beta", "temperature", "isotonic")
+"""The probability maps :func:`fit_calibration` fits: none, the paper's exponent, temperature scaling
+and isotonic regression."""
+_CLIP = 1e-6
+
+
+def _logit(p: np.ndarray) -> np.ndarray:
+    p = np.clip(np.asarray(p, np.float64), _CLIP, 1 - _CLIP)
+    return np.log(p) - np.log1p(-p)
+
+
+def fit_temperature(prob: np.ndarray, label: np.ndarray) -> float:
+    """The temperature T > 0 minimising the negative log-likelihood of sigmoid(logit(prob) / T)."""
+    z, y = _logit(prob), np.asarray(label, np.float64)
+
+    def nll(log_t: float) -> float:
+        q = 1 / (1 + np.exp(-z / np.exp(log_t)))
+        q = np.clip(q, _CLIP, 1 - _CLIP)
+        return float(-(y * np.log(q) + (1 - y) * np.log1p(-q)).mean())
+    return float(np.exp(minimize_scalar(nll, bounds=(-4, 4), method="bounded").x))
+
+
+def fit_isotonic(prob: np.ndarray, label: np.ndarray):
+    """(knots, values): the non-decreasing map of least squared error from prob to label, evaluated
+    between knots by linear interpolation (apply with ``np.interp(p, knots, values)``)."""
+    prob, label = np.asarray(prob, np.float64), np.asarray(label, np.float64)
+    knots, inverse = np.unique(prob, return_inverse=True)
+    weights = np.bincount(inverse).astype(np.float64)
+    means = np.bincount(inverse, label) / weights
+    return knots, isotonic_regression(means, weights=weights).x
+
+
+def fit_calibration(method: str, prob: np.ndarray, label: np.ndarray):
+    """``(map, parameter)``: ``map(prob) -> calibrated prob`` fitted on (prob, label) by ``method``
+    (one of :data:`CALIBRATIONS`) and its parameter (beta, T; None otherwise)."""
+    if method == "raw":
+        return (lambda p: np.asarray(p, np.float64)), None
+    if method == "beta":
+        table = beta_table(prob, label)
+        beta = min(table, key=table.get)
+        return (lambda p: recalibrate(p, beta)), beta
+    if method == "temperature":
+        t = fit_temperature(prob, label)
+        return (lambda p: 1 / (1 + np.exp(-_logit(p) / t))), t
+    if method == "isotonic":
+        knots, values = fit_isotonic(prob, label)
+        return (lambda p: np.interp(p, knots, values)), None
+    raise ValueError(f"calibration {method!r}: choose from {', '.join(CALIBRATIONS)}")
+
+
+def methods_study(val: tuple, test: tuple) -> dict:
+    """Every :data:`CALIBRATIONS` fitted on validation for each K alone (``per_k``: its test ACE at
+    that K and its parameter) and on all K pooled (``pooled``: its test ACE at each K), from
+    (prob, label, k) triples; with the test reliability diagram of each per-K fit."""
+    (pv, lv, kv), (pt, lt, kt) = val, test
+    out = {m: {"per_k": {}, "pooled": {}, "parameter": {}} for m in CALIBRATIONS}
+    for m in CALIBRATIONS:
+        pooled, _ = fit_calibration(m, pv, lv)
+        calibrated = np.empty_like(pt, dtype=np.float64)
+        for k in sorted(set(kt.tolist())):
+            fit, parameter = fit_calibration(m, pv[kv == k], lv[kv == k])
+            here = kt == k
+            calibrated[here] = fit(pt[here])
+            out[m]["per_k"][str(k)] = average_calibration_error(calibrated[here], lt[here])
+            out[m]["pooled"][str(k)] = average_calibration_error(pooled(pt[here]), lt[here])
+            out[m]["parameter"][str(k)] = parameter
+        out[m]["reliability"] = {key: v.tolist() for key, v in reliability(calibrated, lt).items()}
+    return out
+
+
 def collect(model, data_root, object_ids: list[str], points: int, max_views: int = 5, progress: bool = True
-            ) -> tuple[np.ndarray, np.ndarray]:
+            ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Predicted occupancy and exact labels pooled over objects and K = 1..max_views.
 
     Per object: ``points`` uniform points (seeded by id) labelled by the exact inside test of the
     watertight mesh; the input views are eval.recon's seeded view order (K views = the first K).
-    Returns (prob (M,), label (M,) bool).
+    Returns (prob (M,), label (M,) bool, K (M,) int).
     """
-
-
-    probs, labels = [], []
+    probs, labels, ks = [], [], []
     for oid in tqdm(object_ids, desc="calibration", unit="obj", disable=not progress, leave=False):
         d = object_dir(data_root, oid)
         views = load_views(d)
@@ -73,17 +147,18 @@ def collect(model, data_root, object_ids: list[str], points: int, max_views: int
             v = order[:k]
             probs.append(predict_occupancy(model, views["rgb"][v], views["c2w"][v], pts))
             labels.append(lab)
-    return np.concatenate(probs), np.concatenate(labels)
+            ks.append(np.full(len(lab), k))
+    return np.concatenate(probs), np.concatenate(labels), np.concatenate(ks)
 
 
 def calibration_study(model, data_root, val_ids: list[str], test_ids: list[str], points: int,
                       progress: bool = True) -> dict:
     """The paper's appendix study: ACE per beta on validation, the chosen beta, test before/after,
     with the reliability diagrams (bins) of validation and of test before and after."""
-    pv, lv = collect(model, data_root, val_ids, points, progress=progress)
+    pv, lv, kv = collect(model, data_root, val_ids, points, progress=progress)
     table = beta_table(pv, lv)
     beta = min(table, key=table.get)
-    pt, lt = collect(model, data_root, test_ids, points, progress=progress)
+    pt, lt, kt = collect(model, data_root, test_ids, points, progress=progress)
 
     def bins(p, lab):
         return {k: v.tolist() for k, v in reliability(p, lab).items()}
@@ -92,4 +167,5 @@ def calibration_study(model, data_root, val_ids: list[str], test_ids: list[str],
             "test_ace_after": average_calibration_error(recalibrate(pt, beta), lt),
             "reliability": {"val": bins(pv, lv), "test_before": bins(pt, lt),
                             "test_after": bins(recalibrate(pt, beta), lt)},
+            "methods": methods_study((pv, lv, kv), (pt, lt, kt)),
             "points_per_object": points, "val_objects": len(val_ids), "test_objects": len(test_ids)}

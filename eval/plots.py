@@ -49,14 +49,26 @@ def cosine_plot(grads: list[dict], path: Path) -> None:
 
 
 def reliability_plot(calibration: dict, path: Path) -> None:
+    """Reliability diagrams: validation raw, then test for each calibration fitted on validation per
+    K (eval.calibration.methods_study), or test before and after the paper's beta for older studies."""
     import matplotlib  # matplotlib is slow to import: loaded only when used
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt  # matplotlib is slow to import: loaded only when used
-    panels = [("val", "validation, beta = 1"), ("test_before", "test, beta = 1"),
-              ("test_after", f"test, beta = {calibration['beta']}")]
-    fig, axes = plt.subplots(1, 3, figsize=(11, 3.6))
-    for ax, (key, title) in zip(axes, panels, strict=False):
-        b = calibration["reliability"][key]
+    panels = [(calibration["reliability"]["val"], "validation, raw")]
+    methods = calibration.get("methods")
+    if methods:
+        for name, m in methods.items():
+            worst = max(m["per_k"].values())
+            panels.append((m["reliability"], f"test, {name} (fitted per K on val); ACE <= {worst:.3f} at every K"))
+    else:
+        panels += [(calibration["reliability"]["test_before"], "test, beta = 1"),
+                   (calibration["reliability"]["test_after"], f"test, beta = {calibration['beta']}")]
+    cols = min(len(panels), 3)
+    rows = -(-len(panels) // cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(3.7 * cols, 3.5 * rows), squeeze=False)
+    for ax in axes.ravel()[len(panels):]:
+        ax.axis("off")
+    for ax, (b, title) in zip(axes.ravel(), panels, strict=False):
         edges = np.array(b["edges"])
         centres = (edges[:-1] + edges[1:]) / 2
         count = np.array(b["count"], np.float64)
@@ -68,8 +80,8 @@ def reliability_plot(calibration: dict, path: Path) -> None:
         ax2.plot(centres, count / max(count.sum(), 1), "g.", ms=4)
         ax2.set_yscale("log")
         ax2.set_ylabel("share of points (log)", fontsize=7)
-        ax.set_title(title, fontsize=9)
-        ax.set_xlabel("predicted occupancy (re-calibrated)")
+        ax.set_title(title, fontsize=8)
+        ax.set_xlabel("predicted occupancy (calibrated)")
         ax.set_ylabel("share occupied")
         ax.legend(fontsize=6, loc="upper left")
     fig.tight_layout()

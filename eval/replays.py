@@ -19,7 +19,7 @@ from model.checkpoint import load_model
 from model.device import resolve_device
 from nbv.acquisition import acquire, first_position
 from nbv.decisions import replay_episode
-from nbv.episode import Episode, policy_rng, set_threads
+from nbv.episode import Episode, iou_after_each, policy_rng, set_threads
 from nbv.fields import CachedField, ModelField
 from nbv.policies import GradientConfig, PolicySettings, builtin_policy, decide
 from nbv.uncertainty import load_preset
@@ -27,7 +27,13 @@ from render.dataset import object_dir
 
 GRADIENT_FIELDS = ["object", "init", "step", "iterate", "x", "y", "z", "uncertainty", "true_error",
                    "cosine", "grad_u_x", "grad_u_y", "grad_u_z", "grad_e_x", "grad_e_y", "grad_e_z",
-                   "fd_rel_error"]
+                   "fd_rel_error", "iou_after", "zero_step_iou_change", "zero_step_cosine"]
+"""Per iterate of a replayed gradient decision: its position, predicted uncertainty and true view error,
+the two ascent directions on the sphere and their cosine, the IoU after acquiring that iterate's
+view (a Mitsuba capture: whether a step moved toward a view that lowers the reconstruction's error
+more), and at the first iterate of each decision the finite-difference check and the step of size
+0: the same capture and gradient measured again at the same position (IoU change and cosine; 0
+and the first cosine when the measurement is exact)."""
 
 
 @dataclass(frozen=True)
@@ -87,6 +93,7 @@ class Replayer:
         for step in range(2, run["budget"] + 1):
             cfg = self.cfg.for_selection(step - 1)
             d = decide(gradient, field_, np.array(acquired), rng, cfg)
+            iou_after = iou_after_each(ep, field_, self.base, init, d.candidates, self.settings.iou_points)
             for it, (pos, u) in enumerate(zip(d.candidates, d.candidate_uncertainty, strict=False)):
                 gu = tangent(uncertainty_gradient(field_, pos, cfg), pos)
                 E, ge = teg.value_and_grad(field_, pos, cfg)
@@ -95,11 +102,18 @@ class Replayer:
                     fd = teg.finite_difference(field_, pos, cfg)
                     fd_rel = float(np.linalg.norm(ge - fd) / max(np.linalg.norm(fd), 1e-12))
                 ge_t = tangent(ge, pos)
+                zero = {"zero_step_iou_change": float("nan"), "zero_step_cosine": float("nan")}
+                if it == 0:   # a step of size 0: the measurement repeated where it stands
+                    (again,) = iou_after_each(ep, field_, self.base, init, [pos], self.settings.iou_points)
+                    zero = {"zero_step_iou_change": again - iou_after[0],
+                            "zero_step_cosine": cosine(tangent(uncertainty_gradient(field_, pos, cfg), pos),
+                                                       tangent(teg.value_and_grad(field_, pos, cfg)[1], pos))}
                 out.append({"object": ep.object_id, "init": init, "step": step, "iterate": it,
                             "x": float(pos[0]), "y": float(pos[1]), "z": float(pos[2]), "uncertainty": float(u),
                             "true_error": E, "cosine": cosine(gu, ge_t),
                             **{f"grad_u_{a}": float(v) for a, v in zip("xyz", gu, strict=False)},
-                            **{f"grad_e_{a}": float(v) for a, v in zip("xyz", ge_t, strict=False)}, "fd_rel_error": fd_rel})
+                            **{f"grad_e_{a}": float(v) for a, v in zip("xyz", ge_t, strict=False)}, "fd_rel_error": fd_rel,
+                            "iou_after": iou_after[it], **zero})
             acquire(ep, field_, init, d.position)
             acquired.append(d.position)
         return out
