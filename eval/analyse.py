@@ -44,6 +44,8 @@ from nbv.run_folder import read_episodes
 from nbv.uncertainty import load_preset
 from render.dataset import object_ids
 
+ANSWER_AT_SCALE = "reference/uncertainty-3d/scores.json"
+"""The shipped answer at test-split scale (eval.scores), which format_summary points to."""
 PICTURES = 8   # the chosen views' error images kept for error_images.png
 
 
@@ -322,6 +324,8 @@ def format_summary(s: dict) -> str:
     if c:
         lines.append(f"calibration: val ACE {c['val_ace_beta1']:.3f} at beta 1 -> {c['val_ace_best']:.3f} at beta "
                      f"{c['beta']}; test {c['test_ace_before']:.3f} -> {c['test_ace_after']:.3f}")
+    lines.append(f"this rests on {d['decisions']} decisions; every score at test-split scale: {ANSWER_AT_SCALE} "
+                 "(python -m eval.report RESULTS shows it)")
     return "\n".join(lines)
 
 

@@ -2,7 +2,10 @@
 
 Reads RESULTS/summary.json, tables.txt and the plots of nbv.run, and RESULTS/analysis/ of
 eval.analyse when present; writes RESULTS/report.html (images embedded, readable offline) and
-RESULTS/report.json (the same numbers). Missing analysis is stated on the page, not hidden.
+RESULTS/report.json (the same numbers). Missing analysis is stated on the page, not hidden. The
+page ends with the project's answer at test-split scale (``--answer``: an eval.scores folder, by
+default the shipped reference/uncertainty-3d), which a short run's analysis rests too little on to
+give.
 """
 from __future__ import annotations
 
@@ -13,7 +16,7 @@ import json
 import sys
 from pathlib import Path
 
-from common.cli import claim_output_folder, command, fail
+from common.cli import claim_output_folder, command, fail, shipped_path
 from common.files import reading
 from common.io import write_json_atomic, write_text_atomic
 from common.stats import too_few_note
@@ -29,6 +32,11 @@ ANALYSIS_PLOTS = [("spearman.png", "Spearman rank correlation per decision betwe
                   ("error_images.png", "Chosen views: Mitsuba mask, predicted silhouette, true error, uncertainty"),
                   ("gradient_cosine.png", "Cosine between the ascent directions of uncertainty and of true error"),
                   ("reliability.png", "Reliability diagrams (20 bins)")]
+ANSWER_PLOTS = [("spearman.png", "Spearman per decision of every score with the true view error and with the gain, "
+                                 "per step, 95% interval over objects"),
+                ("regret.png", "Top-1 regret of every score's pick against the best of the 20 candidates, per step")]
+ANSWER_SCORES_SHOWN = ("spearman_error", "spearman_error_surface", "spearman_gain", "partial_spearman_gain", "regret",
+                       "regret_minus_random", "top5")
 
 
 def _img(path: Path, caption: str) -> str:
@@ -64,7 +72,65 @@ def _load(path: Path, what: str):
         fail(f"{path}: {what} is not valid JSON ({exc.msg})")
 
 
-def build_report(results: Path) -> tuple[str, dict]:
+def _cell(c: dict) -> str:
+    return f"{c['mean']:+.3f} [{c['lo']:+.3f}, {c['hi']:+.3f}]"
+
+
+def _answer_section(folder: Path) -> tuple[list[str], dict | None]:
+    """The project's answer from an eval.scores folder: its sentences, one row per score (every
+    measure over all steps, with intervals), the Spearman with the true error per step, the figures."""
+    path = folder / "scores.json"
+    if not path.is_file():
+        return [f"<p class='missing'>{html.escape(str(path))}: missing; <code>python -m eval.scores TUNE --out "
+                f"{html.escape(str(folder))}</code> writes it.</p>"], None
+    s = _load(path, "the scores of eval.scores")
+    steps = [str(k) for k in s["steps"]]
+    parts = [f"<p>{s['decisions']} decisions ({s['objects']} objects x {s['inits']} first views, steps "
+             f"{steps[0]}-{steps[-1]}), {s['candidates_per_decision']} candidates each, every score on the same "
+             f"candidates and captures; {html.escape(s['gain'].upper())} gain. From <code>{html.escape(str(folder))}</code>.</p>",
+             "<ul>" + "".join(f"<li>{html.escape(line)}</li>" for line in s["answer"]) + "</ul>",
+             _table(["score", *ANSWER_SCORES_SHOWN], [[name, *(_cell(row["all"][m]) for m in ANSWER_SCORES_SHOWN)]
+                                                     for name, row in s["table"].items()]),
+             "<p>Spearman with the true view error per step:</p>",
+             _table(["score", *(f"step {k}" for k in steps)],
+                    [[name, *(_cell(row[k]["spearman_error"]) for k in steps)] for name, row in s["table"].items()])]
+    parts += [_img(folder / name, cap) for name, cap in ANSWER_PLOTS]
+    return parts, {k: s[k] for k in ("decisions", "objects", "inits", "steps", "gain", "answer")}
+
+
+def _calibration_section(c: dict) -> list[str]:
+    parts = ["<h3>Calibration</h3>", _table(["beta"] + [str(b) for b in c["beta_table"]],
+                                            [["validation ACE"] + list(c["beta_table"].values())]),
+             f"<p>Chosen beta {c['beta']}; test ACE {c['test_ace_before']:.4f} before, "
+             f"{c['test_ace_after']:.4f} after (paper: 0.064 -> 0.017).</p>"]
+    methods = c.get("methods")
+    if methods:
+        ks = list(next(iter(methods.values()))["per_k"])
+        parts += ["<p>Test ACE per K, each method fitted on validation at that K (target: 0.03 or below):</p>",
+                  _table(["method", *(f"K={k}" for k in ks)], [[m, *(v["per_k"][k] for k in ks)] for m, v in methods.items()])]
+    return parts
+
+
+def _gradient_paragraph(g: dict) -> str:
+    few = f" ({too_few_note(g.get('decisions', 0))})" if too_few_note(g.get("decisions", 0)) else ""
+    text = (f"Gradient policy: cosine between the uncertainty and true-error ascent directions on the sphere, mean "
+            f"{g['cosine_mean']:+.3f} [{g.get('cosine_lo', float('nan')):+.3f}, {g.get('cosine_hi', float('nan')):+.3f}], "
+            f"median {g['cosine_median']:+.3f}, positive at {100 * g['share_positive']:.0f}% of {g['n']} positions of "
+            f"{g.get('decisions', '?')} decisions{few}. True-error gradient (Mitsuba AD + PyTorch) against central "
+            f"finite differences: median relative error {g['fd_rel_error_median']:.3f} over {g['fd_checks']} checks.")
+    if "steps" in g:
+        st = g["steps"]
+        text += (f" Of {st['n']} gradient steps, the view's true error rose at {100 * st['share_error_rose']:.0f}%; of the "
+                 f"{st['moved']} that changed the IoU once acquired, {100 * st['share_lowered_error']:.0f}% lowered the "
+                 f"reconstruction's error (IoU gain per step {_cell(st['iou_gain'])}).")
+    if "zero_step" in g:
+        z = g["zero_step"]
+        text += (f" A step of size 0, measured again at {z['n']} positions: IoU change at most {z['max_abs_iou_change']:.1e}, "
+                 f"cosine change at most {z['max_abs_cosine_change']:.1e}.")
+    return f"<p>{html.escape(text)}</p>"
+
+
+def build_report(results: Path, answer: Path | None = None) -> tuple[str, dict]:
     summary_path = results / "summary.json"
     if not summary_path.is_file():
         fail(f"{summary_path}: missing; RESULTS must be a folder written by python -m nbv.run")
@@ -101,7 +167,9 @@ def build_report(results: Path) -> tuple[str, dict]:
                                             "spearman_uncertainty_gain") for stat in ("mean", "median")]
                         + [d["spearman_uncertainty_error"][step]["n"], too_few_note(d["spearman_uncertainty_error"][step]["n"])])
         parts.append(f"<p>{d['decisions']} decisions, {d['candidates']} candidates replayed (replayed uncertainty "
-                     f"matches the recorded one to {d['replay_max_abs_diff']:.1e}).</p>")
+                     f"matches the recorded one to {d['replay_max_abs_diff']:.1e}). This is what this run's analysis rests "
+                     "on: a few decisions per step swing a mean Spearman far. The answer at test-split scale, every "
+                     "score on the same decisions, is the last section.</p>")
         parts.append(_table(["step", "u~error mean", "u~error median", "u~surface error mean",
                              "u~surface error median", "u~IoU gain mean", "u~IoU gain median", "decisions", "note"], rows))
         a = d["ause"]
@@ -109,22 +177,15 @@ def build_report(results: Path) -> tuple[str, dict]:
                      f"{a['random_mean']:.4f}; the uncertainty ordering beats random on "
                      f"{100 * a['share_below_random']:.0f}% of {a['views']} views.</p>")
         g = analysis.get("gradients", {})
-        few_gradients = f" ({too_few_note(g.get('decisions', 0))})" if too_few_note(g.get("decisions", 0)) else ""
         if g.get("n"):
-            parts.append(f"<p>Gradient policy: cosine between the uncertainty and true-error ascent directions on "
-                         f"the sphere, mean {g['cosine_mean']:+.3f}, median {g['cosine_median']:+.3f}, positive at "
-                         f"{100 * g['share_positive']:.0f}% of {g['n']} positions of {g.get('decisions', '?')} decisions"
-                         f"{few_gradients}. True-error gradient (Mitsuba AD + "
-                         f"PyTorch) against central finite differences: median relative error "
-                         f"{g['fd_rel_error_median']:.3f} over {g['fd_checks']} checks.</p>")
-        c = analysis.get("calibration")
-        if c:
-            parts.append("<h3>Calibration</h3>")
-            parts.append(_table(["beta"] + [str(b) for b in c["beta_table"]],
-                                [["validation ACE"] + list(c["beta_table"].values())]))
-            parts.append(f"<p>Chosen beta {c['beta']}; test ACE {c['test_ace_before']:.4f} before, "
-                         f"{c['test_ace_after']:.4f} after (paper: 0.064 -> 0.017).</p>")
+            parts.append(_gradient_paragraph(g))
+        if analysis.get("calibration"):
+            parts += _calibration_section(analysis["calibration"])
         parts += [_img(results / "analysis" / name, cap) for name, cap in ANALYSIS_PLOTS]
+    if answer is not None:
+        parts.append("<h2>The project's answer at test-split scale</h2>")
+        answer_parts, report["answer"] = _answer_section(answer)
+        parts += answer_parts
     style = ("body{font-family:sans-serif;max-width:1100px;margin:2em auto}img{max-width:100%}"
              "table{border-collapse:collapse}td,th{border:1px solid #ccc;padding:3px 6px;font-size:90%}"
              ".missing{color:#a00}pre{background:#f6f6f6;padding:8px}")
@@ -137,11 +198,15 @@ def build_report(results: Path) -> tuple[str, dict]:
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="python -m eval.report", description=__doc__.splitlines()[0])
     p.add_argument("results", type=Path, help="an nbv.run output folder")
+    p.add_argument("--answer", type=Path, default=shipped_path("reference/uncertainty-3d"),
+                   help="an eval.scores folder: every view score against the true error and the gain at scale "
+                        "(default: the shipped answer for the 3D checkpoint)")
+    p.add_argument("--no-answer", action="store_true", help="leave the answer at scale out")
     args = p.parse_args(argv)
     if not args.results.is_dir():
         fail(f"{args.results}: not a folder")
     claim_output_folder(args.results, "RESULTS")
-    page, report = build_report(args.results)
+    page, report = build_report(args.results, None if args.no_answer else args.answer)
     write_text_atomic(args.results / "report.html", page)
     write_json_atomic(args.results / "report.json", report)
     print(f"report: {(args.results / 'report.html').resolve()}")

@@ -12,7 +12,8 @@ uncertainty under the presets on the search's grid (``paper-3d``, ``tuned-3d``),
 paper's ablations of ``PRESET``, occupancy entropy along the rays and the occlusion-aware visible
 entropy (nbv.uncertainty.BASELINE_SCORES), the visual hull's excess over the predicted surface, the
 learned scorer (``--scorer``), the distance to the nearest acquired view (what farthest view
-sampling maximises) and random; and, as the bound no score can pass, the true view error itself.
+sampling maximises) and random; and, as a reference, the true view error itself (it ranks the
+true error perfectly; its gain measures say how much knowing the error would tell of the gain).
 
 Per score and step, over decisions (:func:`score_table`): the mean Spearman with the true view
 error (of the volume-rendered prediction and of its thresholded surface), with the gain, and with
@@ -22,9 +23,10 @@ and the share of picks among the 5 best. Every mean has a 95 % bootstrap interva
 (common.stats). Random's values are its expectations (Spearman 0, regret max - mean gain, top-5
 share 1/4), exact rather than one draw.
 
-Writes OUT (default TUNE/scores/): scores.json (every number), scores.csv (one row per score,
-step and measure), spearman.png (per score and step, with intervals), regret.png, and
-decisions.json.gz (the decisions it rests on: OUT can be scored again without the search).
+Writes OUT (default TUNE/scores/, or TUNE itself when it is a scores folder): scores.json (every
+number), scores.csv (one row per score, step and measure), spearman.png (per score and step, with
+intervals), regret.png, and decisions.json.gz (the decisions it rests on: OUT can be scored again
+without the search).
 """
 from __future__ import annotations
 
@@ -63,7 +65,7 @@ def parse_args(argv=None):
                    help="the learned scorer to rank the candidates by (nbv.learn)")
     p.add_argument("--gain", choices=("iou", "psnr"), default=None,
                    help="the gain to rank by (default: psnr for the decisions of a 2D model, else iou)")
-    p.add_argument("--out", type=Path, default=None, help="default TUNE/scores")
+    p.add_argument("--out", type=Path, default=None, help="default TUNE/scores (a scores folder: itself)")
     return p.parse_args(argv)
 
 
@@ -202,30 +204,60 @@ def score_table(records_of: dict[str, list[dict]]) -> dict[str, dict]:
     return table
 
 
+def _interval_text(cell: dict, digits: int = 2) -> str:
+    return f"{cell['mean']:+.{digits}f} [{cell['lo']:+.{digits}f}, {cell['hi']:+.{digits}f}]"
+
+
 def answer(table: dict, steps: list[int], paper: str) -> list[str]:
-    """Plain sentences: the paper's uncertainty against the true error, the best score's regret
-    against random's, and what the uncertainty knows beyond keeping views apart."""
+    """Plain sentences: the paper's uncertainty (``paper`` and the tuned preset where scored) against
+    the true error, the best score's regret against random's, and what the scores know beyond
+    keeping views apart."""
     lines = []
-    rho = [table[paper][str(s)]["spearman_error"] for s in steps]
-    met = all(r["mean"] >= 0.5 and r["lo"] > 0 for r in rho)
-    lines.append(f"{paper} against the true view error, Spearman per step: "
-                 + ", ".join(f"{s}: {r['mean']:+.2f} [{r['lo']:+.2f}, {r['hi']:+.2f}]" for s, r in zip(steps, rho, strict=True))
-                 + f"; target >= 0.5 with the interval above 0 at every step: {'met' if met else 'missed'}")
+    for preset in dict.fromkeys([paper, "tuned-3d"] if paper.endswith("3d") else [paper]):
+        if preset not in table:
+            continue
+        rho = [table[preset][str(s)]["spearman_error"] for s in steps]
+        met = all(r["mean"] >= 0.5 and r["lo"] > 0 for r in rho)
+        lines.append(f"{preset} against the true view error, Spearman per step: "
+                     + ", ".join(f"{s}: {_interval_text(r)}" for s, r in zip(steps, rho, strict=True))
+                     + f"; target >= 0.5 with the interval above 0 at every step: {'met' if met else 'missed'}")
     scored = [n for n in table if n not in ("random", REFERENCE)]
     best = min(scored, key=lambda n: table[n]["all"]["regret"]["mean"])
     diffs = [table[best][str(s)]["regret_minus_random"] for s in steps]
     below = all(d["hi"] < 0 for d in diffs)
+    always = [n for n in scored if all(table[n][str(s)]["regret_minus_random"]["hi"] < 0 for s in steps)]
     lines.append(f"lowest top-1 regret: {best}; its regret minus random's per step: "
-                 + ", ".join(f"{s}: {d['mean']:+.4f} [{d['lo']:+.4f}, {d['hi']:+.4f}]" for s, d in zip(steps, diffs, strict=True))
-                 + f"; target below random at every step (interval below 0): {'met' if below else 'missed'}")
-    partial = table[paper]["all"]["partial_spearman_gain"]
+                 + ", ".join(f"{s}: {_interval_text(d, 4)}" for s, d in zip(steps, diffs, strict=True))
+                 + f"; target below random at every step (interval below 0): {'met' if below else 'missed'}; "
+                 + (f"below random at every step: {', '.join(always)}" if always else "no score is below random at every step"))
+    partial = {n: table[n]["all"]["partial_spearman_gain"] for n in scored}
+    informative = [n for n in scored if partial[n]["lo"] > 0]
     fvs = table["distance to acquired (fvs)"]["all"]["spearman_gain"]
-    lines.append(f"beyond keeping views apart: {paper}'s Spearman with the gain at a fixed distance to the acquired "
-                 f"views is {partial['mean']:+.3f} [{partial['lo']:+.3f}, {partial['hi']:+.3f}] (the distance alone: "
-                 f"{fvs['mean']:+.3f}); "
-                 + ("it carries information of its own" if partial["lo"] > 0 else
-                    "no information beyond the distance that the interval can tell from none"))
+    lines.append("beyond keeping views apart (Spearman with the gain at a fixed distance to the acquired views; the "
+                 f"distance alone: {fvs['mean']:+.3f} with the gain): "
+                 + ", ".join(f"{n} {_interval_text(partial[n], 3)}" for n in dict.fromkeys([paper, "tuned-3d"]) if n in partial)
+                 + "; information of their own (interval above 0): " + (", ".join(informative) or "none"))
     return lines
+
+
+def _style(k: int, name: str) -> dict:
+    """A colour (tab20: every score its own) and marker per score; random in black."""
+    import matplotlib
+    if name == "random":
+        return {"color": "k", "marker": "s"}
+    return {"color": matplotlib.colormaps["tab20"](k % 20), "marker": "os^vD<>p*h"[k % 10]}
+
+
+def _per_step(ax, table: dict, names: list[str], steps: list[int], measure: str) -> None:
+    for k, name in enumerate(names):
+        x = np.array(steps) + (k - len(names) / 2) * 0.045
+        cells = [table[name][str(s)][measure] for s in steps]
+        mean = np.array([c["mean"] for c in cells])
+        err = np.array([[c["mean"] - c["lo"] for c in cells], [c["hi"] - c["mean"] for c in cells]])
+        ax.errorbar(x, mean, yerr=err, ms=3.5, lw=1, capsize=2, label=name, **_style(k, name))
+    ax.set_xlabel("step (views after the decision)")
+    ax.set_xticks(steps)
+    ax.grid(alpha=0.3)
 
 
 def write_plots(table: dict, steps: list[int], out: Path, gain_name: str) -> None:
@@ -235,38 +267,21 @@ def write_plots(table: dict, steps: list[int], out: Path, gain_name: str) -> Non
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     names = [n for n in table if n != "random"]
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2), sharey=True)
+    fig, axes = plt.subplots(1, 2, figsize=(13, 4.4), sharey=True)
     for ax, measure, title in ((axes[0], "spearman_error", "Spearman with the true view error"),
                                (axes[1], "spearman_gain", f"Spearman with the {gain_name} gain")):
-        for k, name in enumerate(names):
-            x = np.array(steps) + (k - len(names) / 2) * 0.045
-            cells = [table[name][str(s)][measure] for s in steps]
-            mean = np.array([c["mean"] for c in cells])
-            err = np.array([[c["mean"] - c["lo"] for c in cells], [c["hi"] - c["mean"] for c in cells]])
-            ax.errorbar(x, mean, yerr=err, fmt="o-", ms=3, lw=1, capsize=2, label=name)
+        _per_step(ax, table, names, steps, measure)
         ax.axhline(0, color="k", lw=0.6)
         ax.set_title(title, fontsize=9)
-        ax.set_xlabel("step (views after the decision)")
-        ax.set_xticks(steps)
-        ax.grid(alpha=0.3)
     axes[0].set_ylabel("mean Spearman per decision, 95% interval")
-    axes[1].legend(fontsize=6, loc="lower left")
+    axes[1].legend(fontsize=7, loc="center left", bbox_to_anchor=(1.01, 0.5))
     fig.tight_layout()
     save_figure(fig, out / "spearman.png", dpi=150)
     plt.close(fig)
-    fig, ax = new_axes((6, 3.8))
-    for k, name in enumerate([*names, "random"]):
-        x = np.array(steps) + (k - len(names) / 2) * 0.045
-        cells = [table[name][str(s)]["regret"] for s in steps]
-        mean = np.array([c["mean"] for c in cells])
-        err = np.array([[c["mean"] - c["lo"] for c in cells], [c["hi"] - c["mean"] for c in cells]])
-        ax.errorbar(x, mean, yerr=err, fmt="o-", ms=3, lw=1, capsize=2, label=name,
-                    color="k" if name == "random" else None)
-    ax.set_xlabel("step (views after the decision)")
+    fig, ax = new_axes((8.5, 4))
+    _per_step(ax, table, [*names, "random"], steps, "regret")
     ax.set_ylabel(f"top-1 regret ({gain_name} gain), 95% interval")
-    ax.set_xticks(steps)
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=6)
+    ax.legend(fontsize=7, loc="center left", bbox_to_anchor=(1.01, 0.5))
     fig.tight_layout()
     save_figure(fig, out / "regret.png", dpi=150)
     plt.close(fig)
@@ -293,7 +308,7 @@ def main(argv=None) -> int:
         scorer = load_scorer(args.scorer)
     except ScorerError as exc:
         fail(f"--scorer: {exc}")
-    out = args.out or args.tune / "scores"
+    out = args.out or (args.tune if (args.tune / PACKED).is_file() else args.tune / "scores")   # a scores folder: in place
     claim_output_folder(out, "--out")
     records = per_decision(decisions, scorer, kind)
     table = score_table(records)
@@ -308,7 +323,7 @@ def main(argv=None) -> int:
     rows = [{"score": name, "step": step, "measure": m, **cell}
             for name, row in table.items() for step, cells in row.items() for m, cell in cells.items()]
     write_rows_atomic(out / "scores.csv", rows, ["score", "step", "measure", "mean", "lo", "hi", "n"])
-    write_plots(table, steps, out, kind.upper() if kind == "iou" else "PSNR")
+    write_plots(table, steps, out, "IoU" if kind == "iou" else "PSNR")
     if out.resolve() != args.tune.resolve() or not (out / PACKED).is_file():
         write_bytes_atomic(out / PACKED, gzip.compress(json.dumps(episodes).encode(), mtime=0))
     write_json_atomic(out / "scores.json", result)

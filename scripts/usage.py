@@ -24,10 +24,10 @@ GROUPS = {
     "Reconstruction": ["model.train", "eval.recon"],
     "Next best view": ["nbv.run", "nbv.merge", "nbv.report", "nbv.view", "nbv.export", "nbv.compare", "nbv.leaderboard",
                        "nbv.tune", "nbv.learn"],
-    "Analysis and report": ["eval.analyse", "eval.report", "eval.view_angles"],
+    "Analysis and report": ["eval.analyse", "eval.scores", "eval.report", "eval.view_angles"],
     "Benchmarks": ["benchmarks.ground_truth", "benchmarks.training", "benchmarks.decision", "benchmarks.iou",
                    "benchmarks.oracle", "benchmarks.psnr", "benchmarks.pool", "benchmarks.features", "benchmarks.tune",
-                   "benchmarks.report"],
+                   "benchmarks.cluster", "benchmarks.report"],
 }
 
 HEADER = """# Command reference
@@ -200,7 +200,21 @@ The estimate for a run of one's own, timed on this machine before anything is wr
 Each worker is an actor that loads the checkpoint once and runs one episode at a time; the driver
 writes `episodes.csv` as episodes come back, so the folder is a local run's (same rows, resumable,
 one writer). A lost worker is restarted and its episode run again. Every node reads `--data` and
-`--checkpoint` from the same paths: put them on a shared file system.
+`--checkpoint` from the same paths: put them on a shared file system. The other batch jobs take
+the same flags:
+
+| job | a task | what a worker reads | what comes back |
+|---|---|---|---|
+| `python -m render.build_abc --ray auto --workers 64 --out data/abc-paper --objects 5000` | an object | the `--source` meshes by shared path (nothing for the built-in generator) | the object's files, through Ray's object store; the driver writes them and the manifest |
+| `python -m nbv.run --ray auto --workers 64 --threads 2` | an episode | dataset and checkpoint by shared path | the episode's rows |
+| `python -m nbv.tune --ray auto --workers 64 --threads 2 ...` | an episode (its 4 decisions) | dataset and checkpoint by shared path | the episode's scores |
+| `python -m eval.analyse RESULTS --ray auto --workers 64 --threads 2` | an episode replay | dataset and checkpoint by shared path | the replay's rows (calibration runs on the driver) |
+
+`--ray local` starts a one-machine cluster (workers × threads CPUs); `--dry-run` with `--ray`
+prints the hours per worker without connecting. Results are the same rows as `--workers 1`
+(tests/test_cluster.py compares them for every job on a local cluster), a driver killed and
+started again resumes from what it wrote, and `python -m benchmarks.cluster` measures Ray's
+overhead per episode against one process.
 
 **With SLURM or any other launcher**: one shard per task, then merge.
 

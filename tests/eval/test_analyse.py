@@ -1,5 +1,6 @@
 """Uncertainty-versus-error analysis: true view error on analytic cases, AUSE, calibration, the
 true-error gradient (Mitsuba AD + PyTorch) against finite differences, and the CLIs."""
+import html
 import json
 import shutil
 from dataclasses import replace
@@ -7,7 +8,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 import torch
-from conftest import assert_same_decisions, run_module
+from conftest import ROOT, assert_same_decisions, run_module
 
 from eval.calibration import average_calibration_error, beta_table, recalibrate
 from nbv.decisions import finite_mean, spearman
@@ -165,6 +166,11 @@ def test_analyse_and_report_end_to_end_and_deterministic(nbv_results, small_data
     page = (nbv_results / "report.html").read_text()
     assert "data:image/png;base64" in page and "Does uncertainty predict error" in page
     assert json.loads((nbv_results / "report.json").read_text())["analysis"]["decisions"]["candidates"] == 20
+    shipped = json.loads((ROOT / "reference" / "uncertainty-3d" / "scores.json").read_text())
+    assert "answer at test-split scale" in page and all(html.escape(line) in page for line in shipped["answer"])
+    assert json.loads((nbv_results / "report.json").read_text())["answer"]["decisions"] == shipped["decisions"]
+    r = run_module("eval.report", str(nbv_results), "--answer", str(tmp_path / "nothing"))
+    assert r.returncode == 0 and "nothing/scores.json: missing" in (nbv_results / "report.html").read_text()
 
 
 @pytest.mark.parametrize("module", ["eval.analyse", "eval.report"])
