@@ -55,14 +55,16 @@ MEASURES = ("spearman_error", "spearman_error_surface", "spearman_gain", "partia
 gain), the latter with the distance to the acquired views held fixed, the top-1 regret of the
 pick, and whether the pick is among the :data:`TOP` best by gain (1 or 0)."""
 REFERENCE = "true view error (GT)"
+SHIPPED_SCORERS = {"3d": "checkpoints/view-scorer.json", "2d": "checkpoints/view-scorer-2d.json"}
 
 
 def parse_args(argv=None):
     p = argparse.ArgumentParser(prog="python -m eval.scores", description=__doc__.splitlines()[0])
     p.add_argument("tune", type=Path, help="an nbv.tune folder searched with --true-error --features --baselines "
                                            "--ablations, or an eval.scores folder (its decisions.json.gz)")
-    p.add_argument("--scorer", type=Path, default=shipped_path("checkpoints/view-scorer.json"),
-                   help="the learned scorer to rank the candidates by (nbv.learn)")
+    p.add_argument("--scorer", type=Path, default=None,
+                   help="the learned scorer to rank the candidates by (nbv.learn; default: the shipped one of the "
+                        "decisions' supervision, checkpoints/view-scorer.json or view-scorer-2d.json)")
     p.add_argument("--gain", choices=("iou", "psnr"), default=None,
                    help="the gain to rank by (default: psnr for the decisions of a 2D model, else iou)")
     p.add_argument("--out", type=Path, default=None, help="default TUNE/scores (a scores folder: itself)")
@@ -304,8 +306,9 @@ def main(argv=None) -> int:
     decisions = read_decisions(episodes, args.tune)
     two_d = all("psnr_gains" in d for d in decisions)
     kind = args.gain or ("psnr" if two_d else "iou")
+    scorer_path = args.scorer or shipped_path(SHIPPED_SCORERS["2d" if two_d else "3d"])
     try:
-        scorer = load_scorer(args.scorer)
+        scorer = load_scorer(scorer_path)
     except ScorerError as exc:
         fail(f"--scorer: {exc}")
     out = args.out or (args.tune if (args.tune / PACKED).is_file() else args.tune / "scores")   # a scores folder: in place
@@ -316,7 +319,7 @@ def main(argv=None) -> int:
     paper = decisions[0]["search"]["ablations"]
     lines = answer(table, steps, paper)
     objects = sorted({d["object"] for d in decisions})
-    result = {"tune": str(args.tune), "scorer": str(args.scorer), "gain": kind, "decisions": len(decisions),
+    result = {"tune": str(args.tune), "scorer": str(scorer_path), "gain": kind, "decisions": len(decisions),
               "objects": len(objects), "inits": len({d["init"] for d in decisions}), "steps": steps,
               "candidates_per_decision": len(decisions[0]["gains"]), "table": table, "answer": lines}
     out.mkdir(parents=True, exist_ok=True)

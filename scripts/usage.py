@@ -132,18 +132,18 @@ class _Captured(Exception):
 def parser_of(module_name: str) -> argparse.ArgumentParser:
     """The ArgumentParser that ``module.main`` builds, caught as it starts parsing (nothing runs)."""
     module = importlib.import_module(module_name)
-    original = argparse.ArgumentParser.parse_args
+    original = argparse.ArgumentParser.parse_args, argparse.ArgumentParser.parse_known_args
 
     def capture(self, *args, **kwargs):
         raise _Captured(self)
-    argparse.ArgumentParser.parse_args = capture
+    argparse.ArgumentParser.parse_args = argparse.ArgumentParser.parse_known_args = capture
     try:
         with contextlib.redirect_stdout(io.StringIO()):
             module.main([])
     except _Captured as caught:
         return caught.parser
     finally:
-        argparse.ArgumentParser.parse_args = original
+        argparse.ArgumentParser.parse_args, argparse.ArgumentParser.parse_known_args = original
     raise RuntimeError(f"{module_name}.main parsed no arguments")
 
 
