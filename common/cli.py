@@ -167,6 +167,16 @@ def add_ray_arg(parser, items: str, inputs: str) -> None:
                              "locks are a local run's")
 
 
+def add_cluster_job_args(parser, items: str, inputs: str, dry_run: str) -> None:
+    """The flags of a batch job that runs in one process here or on Ray: ``--workers`` (Ray actors),
+    ``--threads``, ``--ray`` (:func:`add_ray_arg`) and ``--dry-run`` (``dry_run``: what it times and
+    prints)."""
+    parser.add_argument("--workers", type=positive_int, default=1, help="Ray actors with --ray (here: one process)")
+    parser.add_argument("--threads", type=positive_int, help="torch and Dr.Jit threads per process (default: torch's)")
+    add_ray_arg(parser, items, inputs)
+    parser.add_argument("--dry-run", action="store_true", help=f"write nothing: {dry_run}")
+
+
 def check_writable_dir(path: Path, flag: str) -> None:
     """Create ``path`` if needed; exit with a one-line error when it cannot be written."""
     if path.exists() and not path.is_dir():

@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from common.cli import add_ray_arg, claim_output_folder, command, fail, positive_int
+from common.cli import add_cluster_job_args, claim_output_folder, command, fail, positive_int
 from common.cluster import ClusterError, connect, ray_map
 from common.faults import fault_point
 from common.files import read_json
@@ -63,12 +63,9 @@ def parse_args(argv=None):
     p.add_argument("--device", type=device_arg, default=None,
                    help="where the network runs (default: the run's, from config.json: cpu for older runs); another "
                         "device than the run's replays it up to float rounding")
-    p.add_argument("--workers", type=positive_int, default=1, help="Ray actors with --ray (here: one process)")
-    p.add_argument("--threads", type=positive_int, help="torch and Dr.Jit threads per process (default: torch's)")
-    add_ray_arg(p, "episode replays (one per task)", "--data and --checkpoint")
-    p.add_argument("--dry-run", action="store_true",
-                   help="write nothing: time one replay of each kind on the first episode still to replay, then print "
-                        "the replays to run and the hours they will take here and per worker")
+    add_cluster_job_args(p, "episode replays (one per task)", "--data and --checkpoint",
+                         "time one replay of each kind on the first episode still to replay, then print the replays "
+                         "to run and the hours they will take here and per worker")
     return p.parse_args(argv)
 
 

@@ -62,7 +62,7 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-from common.cli import add_ray_arg, claim_output_folder, command, fail, positive_int, shipped_path
+from common.cli import add_cluster_job_args, claim_output_folder, command, fail, positive_int, shipped_path
 from common.cluster import ClusterError, connect, ray_map
 from common.faults import fault_point
 from common.files import read_json
@@ -148,12 +148,9 @@ def parse_args(argv=None):
     p.add_argument("--folds", type=positive_int, default=5,
                    help="object folds for the held-out estimate of the tuned gain (1: none)")
     add_psnr_args(p)
-    p.add_argument("--workers", type=positive_int, default=1, help="Ray actors with --ray (here: one process)")
-    p.add_argument("--threads", type=positive_int, help="torch and Dr.Jit threads per process (default: torch's)")
-    add_ray_arg(p, "episodes (one per task)", "--data, --checkpoint and --ensemble")
-    p.add_argument("--dry-run", action="store_true",
-                   help="write nothing: time the first episode still to search, then print the episodes left and the "
-                        "hours they will take here and per worker")
+    add_cluster_job_args(p, "episodes (one per task)", "--data, --checkpoint and --ensemble",
+                         "time the first episode still to search, then print the episodes left and the hours they "
+                         "will take here and per worker")
     return p.parse_args(argv)
 
 

@@ -177,6 +177,18 @@ def section(module_name: str) -> str:
     return f"### `python -m {module_name}`\n\n{cell(doc[0])}\n\n{body}\n\n{flags_table(parser)}\n".replace("\n\n\n", "\n\n")
 
 
+RAY_JOBS = [   # (command, a task, what a worker reads, what comes back)
+    ("python -m render.build_abc --ray auto --workers 64 --out data/abc-paper --objects 5000", "an object",
+     "the `--source` meshes by shared path (nothing for the built-in generator)",
+     "the object's files, through Ray's object store; the driver writes them and the manifest"),
+    ("python -m nbv.run --ray auto --workers 64 --threads 2", "an episode", "dataset and checkpoint by shared path",
+     "the episode's rows"),
+    ("python -m nbv.tune --ray auto --workers 64 --threads 2 ...", "an episode (its 4 decisions)",
+     "dataset and checkpoint by shared path", "the episode's scores"),
+    ("python -m eval.analyse RESULTS --ray auto --workers 64 --threads 2", "an episode replay",
+     "dataset and checkpoint by shared path", "the replay's rows (calibration runs on the driver)"),
+]
+
 PAPER_SCALE = """## Running at paper scale
 
 The paper's protocol is 500 test objects x 10 first views x 6 policies: 30,000 episodes. The
@@ -203,12 +215,7 @@ one writer). A lost worker is restarted and its episode run again. Every node re
 `--checkpoint` from the same paths: put them on a shared file system. The other batch jobs take
 the same flags:
 
-| job | a task | what a worker reads | what comes back |
-|---|---|---|---|
-| `python -m render.build_abc --ray auto --workers 64 --out data/abc-paper --objects 5000` | an object | the `--source` meshes by shared path (nothing for the built-in generator) | the object's files, through Ray's object store; the driver writes them and the manifest |
-| `python -m nbv.run --ray auto --workers 64 --threads 2` | an episode | dataset and checkpoint by shared path | the episode's rows |
-| `python -m nbv.tune --ray auto --workers 64 --threads 2 ...` | an episode (its 4 decisions) | dataset and checkpoint by shared path | the episode's scores |
-| `python -m eval.analyse RESULTS --ray auto --workers 64 --threads 2` | an episode replay | dataset and checkpoint by shared path | the replay's rows (calibration runs on the driver) |
+{ray_jobs}
 
 `--ray local` starts a one-machine cluster (workers × threads CPUs); `--dry-run` with `--ray`
 prints the hours per worker without connecting. Results are the same rows as `--workers 1`
@@ -234,7 +241,9 @@ def usage() -> str:
     for group, modules in GROUPS.items():
         parts.append(f"## {group}\n")
         parts.extend(section(m) for m in modules)
-    parts.append(PAPER_SCALE)
+    ray_jobs = "\n".join(["| job | a task | what a worker reads | what comes back |", "|---|---|---|---|",
+                          *(f"| `{c}` | {t} | {r} | {b} |" for c, t, r, b in RAY_JOBS)])
+    parts.append(PAPER_SCALE.format(ray_jobs=ray_jobs))
     parts.append(survival_section())
     return "\n".join(parts)
 
