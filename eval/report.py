@@ -3,9 +3,10 @@
 Reads RESULTS/summary.json, tables.txt and the plots of nbv.run, and RESULTS/analysis/ of
 eval.analyse when present; writes RESULTS/report.html (images embedded, readable offline) and
 RESULTS/report.json (the same numbers). Missing analysis is stated on the page, not hidden. The
-page ends with the project's answer at test-split scale (``--answer``: an eval.scores folder, by
-default the shipped reference/uncertainty-3d), which a short run's analysis rests too little on to
-give.
+page ends with the project's answer at test-split scale, which a short run's analysis rests too
+little on to give: every view score against the true error and the gain (``--answer``: an
+eval.scores folder, by default the shipped reference/uncertainty-3d), and the gradient policy and
+calibration (``--answer-analysis``: an eval.analyse folder, by default reference/nbv-test-3d/analysis).
 """
 from __future__ import annotations
 
@@ -35,6 +36,8 @@ ANALYSIS_PLOTS = [("spearman.png", "Spearman rank correlation per decision betwe
 ANSWER_PLOTS = [("spearman.png", "Spearman per decision of every score with the true view error and with the gain, "
                                  "per step, 95% interval over objects"),
                 ("regret.png", "Top-1 regret of every score's pick against the best of the 20 candidates, per step")]
+ANSWER_ANALYSIS_PLOTS = [("gradient_cosine.png", dict(ANALYSIS_PLOTS)["gradient_cosine.png"]),
+                         ("reliability.png", "Reliability diagrams on test (20 bins) of each calibration, fitted on validation")]
 ANSWER_SCORES_SHOWN = ("spearman_error", "spearman_error_surface", "spearman_gain", "partial_spearman_gain", "regret",
                        "regret_minus_random", "top5")
 
@@ -98,6 +101,22 @@ def _answer_section(folder: Path) -> tuple[list[str], dict | None]:
     return parts, {k: s[k] for k in ("decisions", "objects", "inits", "steps", "gain", "answer")}
 
 
+def _answer_analysis_section(folder: Path) -> tuple[list[str], dict | None]:
+    """The gradient policy and calibration at scale, from an eval.analyse folder: its paragraph,
+    its calibration tables, the cosine histogram and the reliability diagrams."""
+    path = folder / "analysis.json"
+    if not path.is_file():
+        return [f"<p class='missing'>{html.escape(str(path))}: missing; <code>python -m eval.analyse</code> writes it.</p>"], None
+    a = _load(path, "the analysis")
+    parts = [f"<p>From <code>{html.escape(str(folder))}</code>:</p>"]
+    if a.get("gradients", {}).get("n"):
+        parts.append(_gradient_paragraph(a["gradients"]))
+    if a.get("calibration"):
+        parts += _calibration_section(a["calibration"])
+    parts += [_img(folder / name, cap) for name, cap in ANSWER_ANALYSIS_PLOTS]
+    return parts, {k: a[k] for k in ("gradients", "calibration") if k in a}
+
+
 def _calibration_section(c: dict) -> list[str]:
     parts = ["<h3>Calibration</h3>", _table(["beta"] + [str(b) for b in c["beta_table"]],
                                             [["validation ACE"] + list(c["beta_table"].values())]),
@@ -130,7 +149,7 @@ def _gradient_paragraph(g: dict) -> str:
     return f"<p>{html.escape(text)}</p>"
 
 
-def build_report(results: Path, answer: Path | None = None) -> tuple[str, dict]:
+def build_report(results: Path, answer: Path | None = None, answer_analysis: Path | None = None) -> tuple[str, dict]:
     summary_path = results / "summary.json"
     if not summary_path.is_file():
         fail(f"{summary_path}: missing; RESULTS must be a folder written by python -m nbv.run")
@@ -186,6 +205,10 @@ def build_report(results: Path, answer: Path | None = None) -> tuple[str, dict]:
         parts.append("<h2>The project's answer at test-split scale</h2>")
         answer_parts, report["answer"] = _answer_section(answer)
         parts += answer_parts
+    if answer_analysis is not None:
+        parts.append("<h3>The gradient policy and calibration at scale</h3>")
+        analysis_parts, report["answer_analysis"] = _answer_analysis_section(answer_analysis)
+        parts += analysis_parts
     style = ("body{font-family:sans-serif;max-width:1100px;margin:2em auto}img{max-width:100%}"
              "table{border-collapse:collapse}td,th{border:1px solid #ccc;padding:3px 6px;font-size:90%}"
              ".missing{color:#a00}pre{background:#f6f6f6;padding:8px}")
@@ -201,12 +224,14 @@ def main(argv=None) -> int:
     p.add_argument("--answer", type=Path, default=shipped_path("reference/uncertainty-3d"),
                    help="an eval.scores folder: every view score against the true error and the gain at scale "
                         "(default: the shipped answer for the 3D checkpoint)")
-    p.add_argument("--no-answer", action="store_true", help="leave the answer at scale out")
+    p.add_argument("--answer-analysis", type=Path, default=shipped_path("reference/nbv-test-3d/analysis"),
+                   help="an eval.analyse folder: the gradient policy and calibration at scale (default: the shipped one)")
+    p.add_argument("--no-answer", action="store_true", help="leave the answers at scale out")
     args = p.parse_args(argv)
     if not args.results.is_dir():
         fail(f"{args.results}: not a folder")
     claim_output_folder(args.results, "RESULTS")
-    page, report = build_report(args.results, None if args.no_answer else args.answer)
+    page, report = build_report(args.results, *((None, None) if args.no_answer else (args.answer, args.answer_analysis)))
     write_text_atomic(args.results / "report.html", page)
     write_json_atomic(args.results / "report.json", report)
     print(f"report: {(args.results / 'report.html').resolve()}")
