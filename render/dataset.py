@@ -21,6 +21,7 @@ import hashlib
 import json
 import os
 import shutil
+from contextlib import contextmanager
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -113,16 +114,29 @@ def write_transforms(folder: Path, resolution: int, frames: list[dict], **extra)
     return path
 
 
+@contextmanager
+def staged_object(root: Path, object_id: str):
+    """An empty folder ``root/.partial/<id>`` to build the object in, renamed to ``root/objects/<id>``
+    when the block ends and removed, with whatever it holds, when the block raises: an object is in
+    ``objects/`` whole or not at all."""
+    final, tmp = root / "objects" / object_id, root / ".partial" / object_id
+    shutil.rmtree(tmp, ignore_errors=True)
+    tmp.mkdir(parents=True)
+    try:
+        yield tmp
+        final.parent.mkdir(parents=True, exist_ok=True)
+        os.replace(tmp, final)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+
+
 def build_object(spec: ObjectSpec, root: Path, views: int, cfg: CaptureConfig) -> dict:
     """Build one object into ``root/objects/<id>`` atomically; returns its meta dict.
 
     Raises MeshRejected for unusable input (nothing is left behind).
     """
-    final = root / "objects" / spec.object_id
-    tmp = root / ".partial" / spec.object_id
-    shutil.rmtree(tmp, ignore_errors=True)
-    tmp.mkdir(parents=True)
-    try:
+    with staged_object(root, spec.object_id) as tmp:
         mesh, info = source_mesh(spec)
         with writing(tmp / "mesh.ply"):
             mesh.export(tmp / "mesh.ply", encoding="binary")
@@ -144,12 +158,7 @@ def build_object(spec: ObjectSpec, root: Path, views: int, cfg: CaptureConfig) -
                 "checksums": {str(p.relative_to(tmp)): sha256(p) for p in files}}
         with writing(tmp / "meta.json"):
             (tmp / "meta.json").write_text(json.dumps(meta, indent=1))
-        final.parent.mkdir(parents=True, exist_ok=True)
-        os.replace(tmp, final)
-        return meta
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
+    return meta
 
 
 def pack_object(root: Path, object_id: str) -> dict[str, bytes]:
@@ -163,10 +172,7 @@ def place_object(root: Path, object_id: str, files: dict[str, bytes]) -> dict:
     """Write a packed object (:func:`pack_object`) into ``root/objects/<id>`` atomically, as
     :func:`build_object` does (through ``root/.partial``); returns its meta. A file whose checksum is
     not the one its meta.json records raises ValueError, and nothing is left behind."""
-    final, tmp = Path(root) / "objects" / object_id, Path(root) / ".partial" / object_id
-    shutil.rmtree(tmp, ignore_errors=True)
-    tmp.mkdir(parents=True)
-    try:
+    with staged_object(Path(root), object_id) as tmp:
         for name, data in files.items():
             (tmp / name).parent.mkdir(parents=True, exist_ok=True)
             with writing(tmp / name):
@@ -175,12 +181,7 @@ def place_object(root: Path, object_id: str, files: dict[str, bytes]) -> dict:
         wrong = sorted(name for name, digest in meta["checksums"].items() if sha256(tmp / name) != digest)
         if wrong:
             raise ValueError(f"object {object_id}: {', '.join(wrong)} arrived damaged (checksum differs)")
-        final.parent.mkdir(parents=True, exist_ok=True)
-        os.replace(tmp, final)
-        return meta
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
+    return meta
 
 
 def is_complete(root: Path, object_id: str) -> bool:
