@@ -46,6 +46,11 @@ def object_interval(objects, values) -> dict:
     return {"mean": mean, "lo": lo, "hi": hi, "n": int(np.isfinite(values).sum())}
 
 
+def format_interval(cell: dict, digits: int = 3) -> str:
+    """``+m [+lo, +hi]`` of an :func:`object_interval` cell, signed, to ``digits`` decimals."""
+    return f"{cell['mean']:+.{digits}f} [{cell['lo']:+.{digits}f}, {cell['hi']:+.{digits}f}]"
+
+
 def sign_test(wins: int, n: int) -> float:
     """Two-sided exact sign test: the probability of a split at least as uneven as ``wins`` of ``n``
     under a fair coin (objects with a zero difference are left out of ``n`` by the caller)."""

@@ -32,7 +32,7 @@ from common.cluster import ClusterError, connect, ray_map
 from common.faults import fault_point
 from common.files import read_json
 from common.io import write_json_atomic, write_rows_atomic
-from common.stats import object_interval, too_few_note
+from common.stats import format_interval, object_interval, too_few_note
 from eval.calibration import calibration_study
 from eval.plots import analysis_plots
 from eval.replays import GRADIENT_FIELDS, Replayer, ReplaySettings
@@ -311,8 +311,7 @@ def format_summary(s: dict) -> str:
             st = g["steps"]
             lines.append(f"gradient steps: {st['n']}; the view's true error rose at {100 * st['share_error_rose']:.0f}%; "
                          f"of the {st['moved']} that changed the IoU after acquiring, {100 * st['share_lowered_error']:.0f}% "
-                         f"lowered the reconstruction's error (IoU gain per step {st['iou_gain']['mean']:+.4f} "
-                         f"[{st['iou_gain']['lo']:+.4f}, {st['iou_gain']['hi']:+.4f}])")
+                         f"lowered the reconstruction's error (IoU gain per step {format_interval(st['iou_gain'], 4)})")
         if "zero_step" in g:
             z = g["zero_step"]
             lines.append(f"step of size 0 ({z['n']} positions measured twice): IoU change max {z['max_abs_iou_change']:.1e}, "

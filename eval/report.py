@@ -20,7 +20,7 @@ from pathlib import Path
 from common.cli import claim_output_folder, command, fail, shipped_path
 from common.files import reading
 from common.io import write_json_atomic, write_text_atomic
-from common.stats import too_few_note
+from common.stats import format_interval, too_few_note
 from nbv.view3d import colour_toggle, panel
 
 RUN_PLOTS = [("iou_vs_views.png", "Mean IoU against views acquired"),
@@ -75,10 +75,6 @@ def _load(path: Path, what: str):
         fail(f"{path}: {what} is not valid JSON ({exc.msg})")
 
 
-def _cell(c: dict) -> str:
-    return f"{c['mean']:+.3f} [{c['lo']:+.3f}, {c['hi']:+.3f}]"
-
-
 def _answer_section(folder: Path) -> tuple[list[str], dict | None]:
     """The project's answer from an eval.scores folder: its sentences, one row per score (every
     measure over all steps, with intervals), the Spearman with the true error per step, the figures."""
@@ -92,11 +88,11 @@ def _answer_section(folder: Path) -> tuple[list[str], dict | None]:
              f"{steps[0]}-{steps[-1]}), {s['candidates_per_decision']} candidates each, every score on the same "
              f"candidates and captures; {html.escape(s['gain'].upper())} gain. From <code>{html.escape(str(folder))}</code>.</p>",
              "<ul>" + "".join(f"<li>{html.escape(line)}</li>" for line in s["answer"]) + "</ul>",
-             _table(["score", *ANSWER_SCORES_SHOWN], [[name, *(_cell(row["all"][m]) for m in ANSWER_SCORES_SHOWN)]
+             _table(["score", *ANSWER_SCORES_SHOWN], [[name, *(format_interval(row["all"][m]) for m in ANSWER_SCORES_SHOWN)]
                                                      for name, row in s["table"].items()]),
              "<p>Spearman with the true view error per step:</p>",
              _table(["score", *(f"step {k}" for k in steps)],
-                    [[name, *(_cell(row[k]["spearman_error"]) for k in steps)] for name, row in s["table"].items()])]
+                    [[name, *(format_interval(row[k]["spearman_error"]) for k in steps)] for name, row in s["table"].items()])]
     parts += [_img(folder / name, cap) for name, cap in ANSWER_PLOTS]
     return parts, {k: s[k] for k in ("decisions", "objects", "inits", "steps", "gain", "answer")}
 
@@ -141,7 +137,7 @@ def _gradient_paragraph(g: dict) -> str:
         st = g["steps"]
         text += (f" Of {st['n']} gradient steps, the view's true error rose at {100 * st['share_error_rose']:.0f}%; of the "
                  f"{st['moved']} that changed the IoU once acquired, {100 * st['share_lowered_error']:.0f}% lowered the "
-                 f"reconstruction's error (IoU gain per step {_cell(st['iou_gain'])}).")
+                 f"reconstruction's error (IoU gain per step {format_interval(st['iou_gain'])}).")
     if "zero_step" in g:
         z = g["zero_step"]
         text += (f" A step of size 0, measured again at {z['n']} positions: IoU change at most {z['max_abs_iou_change']:.1e}, "

@@ -42,7 +42,7 @@ from common.cli import claim_output_folder, command, fail, shipped_path
 from common.files import read_json
 from common.io import write_bytes_atomic, write_json_atomic, write_rows_atomic
 from common.plotting import new_axes, save_figure
-from common.stats import object_interval
+from common.stats import format_interval, object_interval
 from nbv.decisions import spearman
 from nbv.scorer import FEATURES, ScorerError, load_scorer
 from nbv.tune import grid_index, settings
@@ -206,10 +206,6 @@ def score_table(records_of: dict[str, list[dict]]) -> dict[str, dict]:
     return table
 
 
-def _interval_text(cell: dict, digits: int = 2) -> str:
-    return f"{cell['mean']:+.{digits}f} [{cell['lo']:+.{digits}f}, {cell['hi']:+.{digits}f}]"
-
-
 def answer(table: dict, steps: list[int], paper: str) -> list[str]:
     """Plain sentences: the paper's uncertainty (``paper`` and the tuned preset where scored) against
     the true error, the best score's regret against random's, and what the scores know beyond
@@ -221,7 +217,7 @@ def answer(table: dict, steps: list[int], paper: str) -> list[str]:
         rho = [table[preset][str(s)]["spearman_error"] for s in steps]
         met = all(r["mean"] >= 0.5 and r["lo"] > 0 for r in rho)
         lines.append(f"{preset} against the true view error, Spearman per step: "
-                     + ", ".join(f"{s}: {_interval_text(r)}" for s, r in zip(steps, rho, strict=True))
+                     + ", ".join(f"{s}: {format_interval(r, 2)}" for s, r in zip(steps, rho, strict=True))
                      + f"; target >= 0.5 with the interval above 0 at every step: {'met' if met else 'missed'}")
     scored = [n for n in table if n not in ("random", REFERENCE)]
     best = min(scored, key=lambda n: table[n]["all"]["regret"]["mean"])
@@ -229,7 +225,7 @@ def answer(table: dict, steps: list[int], paper: str) -> list[str]:
     below = all(d["hi"] < 0 for d in diffs)
     always = [n for n in scored if all(table[n][str(s)]["regret_minus_random"]["hi"] < 0 for s in steps)]
     lines.append(f"lowest top-1 regret: {best}; its regret minus random's per step: "
-                 + ", ".join(f"{s}: {_interval_text(d, 4)}" for s, d in zip(steps, diffs, strict=True))
+                 + ", ".join(f"{s}: {format_interval(d, 4)}" for s, d in zip(steps, diffs, strict=True))
                  + f"; target below random at every step (interval below 0): {'met' if below else 'missed'}; "
                  + (f"below random at every step: {', '.join(always)}" if always else "no score is below random at every step"))
     partial = {n: table[n]["all"]["partial_spearman_gain"] for n in scored}
@@ -237,7 +233,7 @@ def answer(table: dict, steps: list[int], paper: str) -> list[str]:
     fvs = table["distance to acquired (fvs)"]["all"]["spearman_gain"]
     lines.append("beyond keeping views apart (Spearman with the gain at a fixed distance to the acquired views; the "
                  f"distance alone: {fvs['mean']:+.3f} with the gain): "
-                 + ", ".join(f"{n} {_interval_text(partial[n], 3)}" for n in dict.fromkeys([paper, "tuned-3d"]) if n in partial)
+                 + ", ".join(f"{n} {format_interval(partial[n], 3)}" for n in dict.fromkeys([paper, "tuned-3d"]) if n in partial)
                  + "; information of their own (interval above 0): " + (", ".join(informative) or "none"))
     return lines
 
