@@ -54,7 +54,10 @@ MEASURES = ("spearman_error", "spearman_error_surface", "spearman_gain", "partia
 """Per decision: Spearman(score, true view error), (score, the thresholded surface's error), (score,
 gain), the latter with the distance to the acquired views held fixed, the top-1 regret of the
 pick, and whether the pick is among the :data:`TOP` best by gain (1 or 0)."""
+COLOUR_MEASURE = "spearman_error_colour"
+"""Spearman(score, the view's colour error), measured too on the decisions of a 2D model's search."""
 REFERENCE = "true view error (GT)"
+COLOUR_REFERENCE = "true colour error (GT)"
 SHIPPED_SCORERS = {"3d": "checkpoints/view-scorer.json", "2d": "checkpoints/view-scorer-2d.json"}
 
 
@@ -138,6 +141,8 @@ def decision_scores(d: dict, scorer) -> dict[str, np.ndarray]:
         scores["learned scorer"] = scorer.score(x)
     scores["distance to acquired (fvs)"] = feats[:, column[DISTANCE]]
     scores[REFERENCE] = np.asarray(d["true_error"]["view_error"], np.float64)
+    if "colour_error" in d["true_error"]:
+        scores[COLOUR_REFERENCE] = np.asarray(d["true_error"]["colour_error"], np.float64)
     return scores
 
 
@@ -150,20 +155,26 @@ def partial_spearman(score: np.ndarray, gain: np.ndarray, control: np.ndarray) -
 
 
 def decision_measures(score: np.ndarray, d: dict, gain: np.ndarray) -> dict[str, float]:
-    """The :data:`MEASURES` of one score on one decision (NaN scores are never picked)."""
+    """The :data:`MEASURES` of one score on one decision (NaN scores are never picked), and
+    :data:`COLOUR_MEASURE` where the decision holds colour errors."""
     distance = np.asarray(d["features"], np.float64)[:, d["search"]["feature_names"].index(DISTANCE)]
     pick = int(np.argmax(np.where(np.isnan(score), -np.inf, score)))
     rank = int((gain > gain[pick]).sum())
-    return {"spearman_error": spearman(score, d["true_error"]["view_error"]),
-            "spearman_error_surface": spearman(score, d["true_error"]["view_error_surface"]),
-            "spearman_gain": spearman(score, gain), "partial_spearman_gain": partial_spearman(score, gain, distance),
-            "regret": float(gain.max() - gain[pick]), "top5": float(rank < TOP)}
+    out = {"spearman_error": spearman(score, d["true_error"]["view_error"]),
+           "spearman_error_surface": spearman(score, d["true_error"]["view_error_surface"]),
+           "spearman_gain": spearman(score, gain), "partial_spearman_gain": partial_spearman(score, gain, distance),
+           "regret": float(gain.max() - gain[pick]), "top5": float(rank < TOP)}
+    if "colour_error" in d["true_error"]:
+        out[COLOUR_MEASURE] = spearman(score, d["true_error"]["colour_error"])
+    return out
 
 
-def random_measures(gain: np.ndarray) -> dict[str, float]:
-    """Random's :data:`MEASURES` as expectations over a uniform pick and a random ranking."""
-    return {"spearman_error": 0.0, "spearman_error_surface": 0.0, "spearman_gain": 0.0, "partial_spearman_gain": 0.0,
-            "regret": float(gain.max() - gain.mean()), "top5": TOP / len(gain)}
+def random_measures(gain: np.ndarray, colour: bool = False) -> dict[str, float]:
+    """Random's measures (those of :func:`decision_measures`; ``colour``: with :data:`COLOUR_MEASURE`)
+    as expectations over a uniform pick and a random ranking."""
+    out = {"spearman_error": 0.0, "spearman_error_surface": 0.0, "spearman_gain": 0.0, "partial_spearman_gain": 0.0,
+           "regret": float(gain.max() - gain.mean()), "top5": TOP / len(gain)}
+    return {**out, COLOUR_MEASURE: 0.0} if colour else out
 
 
 def gains_of(d: dict, kind: str) -> np.ndarray:
@@ -179,7 +190,7 @@ def per_decision(decisions: list[dict], scorer, kind: str) -> dict[str, list[dic
         gain, key = gains_of(d, kind), {"object": d["object"], "init": d["init"], "step": d["step"]}
         for name, score in decision_scores(d, scorer).items():
             out.setdefault(name, []).append({**key, **decision_measures(score, d, gain)})
-        out.setdefault("random", []).append({**key, **random_measures(gain)})
+        out.setdefault("random", []).append({**key, **random_measures(gain, "colour_error" in d["true_error"])})
     return out
 
 
@@ -190,16 +201,18 @@ def interval(records: list[dict], measure: str) -> dict:
 
 
 def score_table(records_of: dict[str, list[dict]]) -> dict[str, dict]:
-    """Per score, per step ("all" too) and measure: :func:`interval`; and per step the paired
-    difference of each score's regret to random's (negative: better than random)."""
+    """Per score, per step ("all" too) and measure (:data:`MEASURES`, and :data:`COLOUR_MEASURE` when
+    every decision has it): :func:`interval`; and per step the paired difference of each score's
+    regret to random's (negative: better than random)."""
     steps = sorted({r["step"] for r in records_of["random"]})
+    measures = [m for m in (*MEASURES, COLOUR_MEASURE) if all(m in r for r in records_of["random"])]
     table = {}
     random_regret = {(r["object"], r["init"], r["step"]): r["regret"] for r in records_of["random"]}
     for name, records in records_of.items():
         row = {}
         for step in [*steps, "all"]:
             here = [r for r in records if step == "all" or r["step"] == step]
-            row[str(step)] = {m: interval(here, m) for m in MEASURES}
+            row[str(step)] = {m: interval(here, m) for m in measures}
             diff = [{"object": r["object"], "d": r["regret"] - random_regret[r["object"], r["init"], r["step"]]} for r in here]
             row[str(step)]["regret_minus_random"] = interval(diff, "d")
         table[name] = row
@@ -211,15 +224,19 @@ def answer(table: dict, steps: list[int], paper: str) -> list[str]:
     the true error, the best score's regret against random's, and what the scores know beyond
     keeping views apart."""
     lines = []
+    errors = [("spearman_error", "the true view error")]
+    if COLOUR_MEASURE in table["random"]["all"]:
+        errors.append((COLOUR_MEASURE, "the true colour error"))
     for preset in dict.fromkeys([paper, "tuned-3d"] if paper.endswith("3d") else [paper]):
-        if preset not in table:
-            continue
-        rho = [table[preset][str(s)]["spearman_error"] for s in steps]
-        met = all(r["mean"] >= 0.5 and r["lo"] > 0 for r in rho)
-        lines.append(f"{preset} against the true view error, Spearman per step: "
-                     + ", ".join(f"{s}: {format_interval(r, 2)}" for s, r in zip(steps, rho, strict=True))
-                     + f"; target >= 0.5 with the interval above 0 at every step: {'met' if met else 'missed'}")
-    scored = [n for n in table if n not in ("random", REFERENCE)]
+        for measure, error in errors:
+            if preset not in table:
+                continue
+            rho = [table[preset][str(s)][measure] for s in steps]
+            met = all(r["mean"] >= 0.5 and r["lo"] > 0 for r in rho)
+            lines.append(f"{preset} against {error}, Spearman per step: "
+                         + ", ".join(f"{s}: {format_interval(r, 2)}" for s, r in zip(steps, rho, strict=True))
+                         + f"; target >= 0.5 with the interval above 0 at every step: {'met' if met else 'missed'}")
+    scored = [n for n in table if n not in ("random", REFERENCE, COLOUR_REFERENCE)]
     best = min(scored, key=lambda n: table[n]["all"]["regret"]["mean"])
     diffs = [table[best][str(s)]["regret_minus_random"] for s in steps]
     below = all(d["hi"] < 0 for d in diffs)
@@ -259,20 +276,24 @@ def _per_step(ax, table: dict, names: list[str], steps: list[int], measure: str)
 
 
 def write_plots(table: dict, steps: list[int], out: Path, gain_name: str) -> None:
-    """spearman.png: per score, Spearman with the true error and with the gain per step (intervals);
+    """spearman.png: per score, Spearman with the true error (and the colour error, where measured) and
+    with the gain per step (intervals);
     regret.png: per score, the top-1 regret per step."""
     import matplotlib  # matplotlib is slow to import: loaded only when used
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     names = [n for n in table if n != "random"]
-    fig, axes = plt.subplots(1, 2, figsize=(13, 4.4), sharey=True)
-    for ax, measure, title in ((axes[0], "spearman_error", "Spearman with the true view error"),
-                               (axes[1], "spearman_gain", f"Spearman with the {gain_name} gain")):
+    panels = [("spearman_error", "Spearman with the true view error")]
+    if COLOUR_MEASURE in table["random"]["all"]:
+        panels.append((COLOUR_MEASURE, "Spearman with the true colour error"))
+    panels.append(("spearman_gain", f"Spearman with the {gain_name} gain"))
+    fig, axes = plt.subplots(1, len(panels), figsize=(6.5 * len(panels), 4.4), sharey=True)
+    for ax, (measure, title) in zip(axes, panels, strict=True):
         _per_step(ax, table, names, steps, measure)
         ax.axhline(0, color="k", lw=0.6)
         ax.set_title(title, fontsize=9)
     axes[0].set_ylabel("mean Spearman per decision, 95% interval")
-    axes[1].legend(fontsize=7, loc="center left", bbox_to_anchor=(1.01, 0.5))
+    axes[-1].legend(fontsize=7, loc="center left", bbox_to_anchor=(1.01, 0.5))
     fig.tight_layout()
     save_figure(fig, out / "spearman.png", dpi=150)
     plt.close(fig)
@@ -286,12 +307,13 @@ def write_plots(table: dict, steps: list[int], out: Path, gain_name: str) -> Non
 
 
 def print_table(table: dict, steps: list[int]) -> None:
-    cols = "".join(f"{'err@' + str(s):>8}" for s in steps) + "".join(f"{'gain@' + str(s):>8}" for s in steps)
+    columns = [("err@", "spearman_error")] + ([("col@", COLOUR_MEASURE)] if COLOUR_MEASURE in table["random"]["all"]
+                                              else []) + [("gain@", "spearman_gain")]
+    cols = "".join(f"{label + str(s):>8}" for label, _ in columns for s in steps)
     print(f"{'score':<30}{cols}{'partial':>9}{'regret':>9}{'top5':>7}")
     for name, row in table.items():
         a = row["all"]
-        print(f"{name:<30}" + "".join(f"{row[str(s)]['spearman_error']['mean']:>+8.3f}" for s in steps)
-              + "".join(f"{row[str(s)]['spearman_gain']['mean']:>+8.3f}" for s in steps)
+        print(f"{name:<30}" + "".join(f"{row[str(s)][m]['mean']:>+8.3f}" for _, m in columns for s in steps)
               + f"{a['partial_spearman_gain']['mean']:>+9.3f}{a['regret']['mean']:>9.4f}{a['top5']['mean']:>7.2f}")
 
 

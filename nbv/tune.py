@@ -23,7 +23,10 @@ the full preset on the same decisions.
 
 ``--true-error`` records every candidate's true view error (nbv.view_error: the prediction's
 silhouette and depth against Mitsuba's exact ones on the same rays; uses GT) and scores picking
-the largest one: how much any uncertainty that predicted the view error perfectly would gain.
+the largest one: how much any uncertainty that predicted the view error perfectly would gain. With
+a 2D checkpoint it records each candidate's colour error too (``colour_error``, nbv.view_error: the
+rendered colours' mean squared error against the candidate's capture, at --psnr-views x
+--psnr-pixels random pixels of that view): the per-view error behind PSNR.
 
 ``--baselines`` records every candidate's classical view scores (occupancy entropy along the
 rays and the occlusion-aware visible entropy, nbv.uncertainty.baseline_view_scores) and scores
@@ -42,6 +45,10 @@ views) says how much of the best setting's gain is selection luck on these objec
 ``--ray ADDRESS`` searches an episode per task on a Ray cluster (common.cluster): an episode's
 decisions follow one trajectory, so the episode, not the decision, is the unit a worker replays
 and the search resumes by.
+
+A saved episode of OUT searched with other records or another grid (but the same trajectory: budget,
+seed, base) is replayed like one of ``--gains-from``: its gains are reused and only what it lacks is
+computed.
 
 Writes OUT/tune.json (every setting's score, the bounds, the best, the named presets' scores, the
 held-out estimate), OUT/preset.json (usable as
@@ -66,10 +73,11 @@ from common.cli import add_cluster_job_args, claim_output_folder, command, fail,
 from common.cluster import ClusterError, connect, ray_map
 from common.faults import fault_point
 from common.files import read_json
+from common.hashing import stable_seed
 from common.io import write_json_atomic
 from model.checkpoint import CheckpointError, load_model
 from model.cli import open_checkpoint_and_split
-from nbv.acquisition import acquire, first_position
+from nbv.acquisition import acquire, capture_at, first_position
 from nbv.decisions import evaluate_candidate, finite_mean, spearman
 from nbv.episode import Episode, default_threads, measured_after_each, policy_rng, set_threads
 from nbv.fields import CachedField, EnsembleField, ModelField
@@ -91,6 +99,7 @@ from nbv.uncertainty import (
     sample_points,
     view_uncertainty,
 )
+from nbv.view_error import colour_error
 from render.dataset import SPLITS, object_dir
 
 GRID = {"lambda_s": (0.5, 1.0, 2.0, 4.0), "lambda_u": (1.0, 2.0, 4.0, 6.0), "lambda_t": (2.0, 4.0, 8.0),
@@ -177,6 +186,10 @@ def candidate_samples(field_, positions, cfg, per_member: bool = False) -> tuple
     return out, t
 
 
+class ReplayError(ValueError):
+    """A saved decision that the replay of its trajectory does not reproduce."""
+
+
 REPLAY_RTOL = 1e-4
 """How far a replayed decision's uncertainties may lie from the saved ones, relative. A replay repeats
 the same float32 computation, but not always bit for bit (one CI run under CPU contention failed an
@@ -214,6 +227,14 @@ def candidate_true_error(ep, field_, position, cfg) -> dict[str, float]:
     return {k: scalars[k] for k in TRUE_ERRORS}
 
 
+def candidate_colour_error(ep, field_, init: int, position, pixels: int) -> float:
+    """nbv.view_error.colour_error of the view at ``position`` (3,) against its capture, at ``pixels``
+    random pixels (seeded by object, init and pose), for a 2D model's ``field_`` (a ModelField)."""
+    rgb, _, c2w = capture_at(ep, init, position)
+    rng = np.random.default_rng(stable_seed(ep.object_id, init, "colour-error", *np.round(position, 6)))
+    return colour_error(field_, c2w, rgb, rng.integers(0, rgb.shape[0] * rgb.shape[1], size=pixels))
+
+
 def gains_after_each(ep, field_, init: int, positions, measures) -> list[list[float]]:
     """Per measure (callables of the current reconstruction, e.g. IoU and PSNR), its value after
     acquiring each position in turn (undone before the next) minus its value now: (M, P)."""
@@ -227,16 +248,16 @@ def tune_episode(ep, init: int, base_field, decision_field, base_cfg, grid: list
     """Decisions of one random trajectory: the candidates (20, 3), their IoU gains (20,) (for a 2D
     model also their ``psnr_gains`` (20,), dB) and every setting's uncertainties (G, 20).
     ``known``: (decisions, settings) of the same trajectory from an earlier search with another
-    grid; their measured gains are reused and only the uncertainties computed. The trajectory is
+    grid or other records; their measured gains are reused and the rest computed. The trajectory is
     replayed from the same seeds, and checked: the candidates (where saved) and the uncertainties of
     the settings both grids hold must be the earlier ones
-    (ValueError otherwise). ``ensemble`` (an EnsembleField, or None) follows the trajectory's views;
+    (ReplayError otherwise). ``ensemble`` (an EnsembleField, or None) follows the trajectory's views;
     each decision then also holds its ``epistemic`` scores per variant (20,); with ``ablation_cfg``
     (a preset) its ``ablation`` scores, per ablation of that preset (20,); with ``args.true_error``
-    its ``true_error`` per kind of :data:`TRUE_ERRORS` (20,); with ``args.baselines`` its ``baseline``
-    scores per nbv.uncertainty.BASELINE_SCORES (20,); with ``args.features`` its ``features``
-    (20, F) of nbv.scorer.FEATURES. PSNR gains are reused from ``known`` where it has them and
-    measured otherwise."""
+    its ``true_error`` per kind of :data:`TRUE_ERRORS` (20,), a 2D model's ``colour_error`` (20,)
+    too; with ``args.baselines`` its ``baseline`` scores per nbv.uncertainty.BASELINE_SCORES (20,);
+    with ``args.features`` its ``features`` (20, F) of nbv.scorer.FEATURES. PSNR gains are reused from
+    ``known`` where it has them and measured otherwise."""
     cfgs = [replace(base_cfg, **g) for g in grid]
     rng = policy_rng(ep.object_id, init, "tune", args.seed)
     decision_field.reset()
@@ -255,11 +276,11 @@ def tune_episode(ep, init: int, base_field, decision_field, base_cfg, grid: list
         if known is not None:
             saved = known[0][i]
             if saved["step"] != step or ("candidates" in saved and not np.allclose(saved["candidates"], cands)):
-                raise ValueError(f"{ep.object_id} init {init} step {step}: the saved decision is not this one's replay "
+                raise ReplayError(f"{ep.object_id} init {init} step {step}: the saved decision is not this one's replay "
                                  "(other candidates)")
             off = replay_difference([u[j] for j, _ in shared], [saved["uncertainty"][k] for _, k in shared])
             if off > REPLAY_RTOL:
-                raise ValueError(f"{ep.object_id} init {init} step {step}: the saved decision is not this one's replay "
+                raise ReplayError(f"{ep.object_id} init {init} step {step}: the saved decision is not this one's replay "
                                  f"(uncertainties differ by up to {off:.1e} relative, more than {REPLAY_RTOL:g})")
             gains, psnr_gains = saved["gains"], saved.get("psnr_gains")
             if ep.psnr_targets and psnr_gains is None:
@@ -278,6 +299,10 @@ def tune_episode(ep, init: int, base_field, decision_field, base_cfg, grid: list
         if args.true_error:
             errors = [candidate_true_error(ep, decision_field, c, base_cfg) for c in cands]
             out[-1]["true_error"] = {k: [e[k] for e in errors] for k in TRUE_ERRORS}
+            if ep.psnr_targets:
+                pixels = len(ep.psnr_targets) * args.psnr_pixels
+                out[-1]["true_error"]["colour_error"] = [candidate_colour_error(ep, base_field, init, c, pixels)
+                                                         for c in cands]
         if args.features:
             out[-1]["features"] = candidate_features(decision_field, cands, np.array(acquired), base_cfg).tolist()
         if args.baselines:
@@ -479,8 +504,24 @@ def dry_run(job: TuneJob, model, ensemble, todo: list[tuple], saved: int, worker
     return 0
 
 
-SEARCH_DEFAULTS = {"seed": 0, "true_error": False, "feature_names": None, "psnr_targets": None, "baselines": False}
+SEARCH_DEFAULTS = {"seed": 0, "true_error": False, "feature_names": None, "psnr_targets": None, "baselines": False,
+                   "colour_error": False}
 """What an episode file written before a key existed searched with (absent keys otherwise: None)."""
+
+
+def same_trajectory(episode: dict, search_id: dict) -> bool:
+    """Whether a saved episode replays this search's trajectory (same budget, seed and base): its
+    gains can be reused."""
+    return all(episode.get(k, SEARCH_DEFAULTS.get(k)) == search_id[k] for k in ("budget", "seed", "base"))
+
+
+def known_decisions(episode: dict, search_id: dict) -> tuple[list[dict], list[dict]]:
+    """(decisions, grid settings) of a saved episode for :func:`tune_episode`'s ``known``; PSNR gains
+    measured on other targets are dropped (measured again)."""
+    decisions = episode["decisions"]
+    if episode.get("psnr_targets") != search_id["psnr_targets"]:
+        decisions = [{k: v for k, v in d.items() if k != "psnr_gains"} for d in decisions]
+    return decisions, settings(episode["grid"])
 
 
 @command
@@ -512,7 +553,7 @@ def main(argv=None) -> int:
     # grid change the uncertainties too); search_id_saved: as an episode file holds it (lists)
     search_id = {"grid": search, "base": base_name, "budget": args.budget, "seed": args.seed,
                  "ensemble": ensemble_names, "ablations": args.ablations, "true_error": args.true_error,
-                 "baselines": args.baselines,
+                 "colour_error": args.true_error and two_d, "baselines": args.baselines,
                  "feature_names": list(FEATURES) if args.features else None,
                  "psnr_targets": [args.psnr_views, args.psnr_pixels] if two_d else None}
     search_id_saved = json.loads(json.dumps(search_id))
@@ -534,7 +575,9 @@ def main(argv=None) -> int:
             continue
         known = None
         earlier_path = None if args.gains_from is None else args.gains_from / "episodes" / f"{oid}-{init}.json"
-        if earlier_path is not None and not earlier_path.is_file():   # a larger set than the earlier search's: measured
+        if saved is not None and same_trajectory(saved, search_id_saved):   # other records or grid: replayed
+            known = known_decisions(saved, search_id_saved)
+        elif earlier_path is not None and not earlier_path.is_file():   # a larger set than the earlier search's: measured
             not_there.append(f"{oid}-{init}")
         elif earlier_path is not None:
             earlier = read_json(earlier_path, "a saved tune episode")
@@ -543,10 +586,7 @@ def main(argv=None) -> int:
             if earlier.get("base", base_name) != base_name:      # older files say nothing: the replay check decides
                 fail(f"--gains-from {args.gains_from}: {oid}-{init} was searched on base {earlier['base']}, "
                      f"this search's base is {base_name}")
-            if earlier.get("psnr_targets") != search_id_saved["psnr_targets"]:   # other PSNR targets: measured again
-                for d in earlier["decisions"]:
-                    d.pop("psnr_gains", None)
-            known = (earlier["decisions"], settings(earlier["grid"]))
+            known = known_decisions(earlier, search_id_saved)
         todo.append((oid, init, known))
     job = TuneJob(args, base_cfg, grid, ablation_cfg, ensemble_names, two_d)
     if args.dry_run:
@@ -561,10 +601,9 @@ def main(argv=None) -> int:
             saved_of[oid, init] = {**search_id, "decisions": decisions_here}
             write_json_atomic(args.out / "episodes" / f"{oid}-{init}.json", saved_of[oid, init])
             fault_point("item")
-    except ValueError as exc:
-        if args.gains_from is None:
-            raise
-        fail(f"--gains-from {args.gains_from}: {exc}")
+    except ReplayError as exc:
+        fail(f"--gains-from {args.gains_from}: {exc}" if args.gains_from is not None else
+             f"{args.out}: {exc}; searched with another checkpoint or data? Search into a new --out")
     except ClusterError as exc:
         fail(str(exc))
     decisions = [d for pair in pairs for d in saved_of[pair]["decisions"]]

@@ -12,6 +12,9 @@ Per pixel:
   silhouette pixel costs as much as a depth error of the whole cube.
 The view error is the mean combined error over pixels.
 
+A 2D model's colour error of a view (:func:`colour_error`) is the mean squared error of its rendered
+colours against the view's Mitsuba capture at random pixels: the per-view quantity behind PSNR.
+
 With alpha = o at 128 samples (the paper's rendering) a faint haze of occupancy 0.05 already gives
 s close to 1, so the volume-rendered silhouette is biased towards "hit". The error of the
 thresholded reconstruction (what IoU and marching cubes see: a ray hits where o first exceeds 0.5,
@@ -25,6 +28,7 @@ import numpy as np
 import torch
 
 from common.protocol import CUBE_HALF
+from model.inference import render_pixels
 from nbv.uncertainty import UncertaintyConfig, ray_uncertainty
 from render import camera
 from render.volume import composite, sample_points
@@ -67,6 +71,17 @@ def true_geometry(capturer, view: ViewRendering, resolution: int) -> dict[str, n
     g = capturer.cast(view.origins.detach().numpy(), view.directions.detach().numpy(),
                       view.z_per_t.detach().numpy(), (resolution * resolution,))
     return {"mask": g["mask"], "depth": g["depth"]}
+
+
+def colour_error(field_, c2w: np.ndarray, rgb: np.ndarray, pixels: np.ndarray) -> float:
+    """Mean squared error (sRGB in [0, 1]) of a 2D model's colours, conditioned on the views ``field_``
+    holds (a ModelField), at ``pixels`` (P,) (flat indices) of the camera ``c2w`` (4, 4) against the
+    capture ``rgb`` (R, R, 3) uint8 of that camera."""
+    images = np.stack([v["rgb"] for v in field_.views])
+    cameras = np.stack([v["c2w"] for v in field_.views])
+    pred = render_pixels(field_.model, images, cameras, c2w, pixels)
+    true = rgb.reshape(-1, 3)[pixels].astype(np.float64) / 255.0
+    return float(((pred.astype(np.float64) - true) ** 2).mean())
 
 
 def error_images(silhouette: np.ndarray, depth: np.ndarray, mask: np.ndarray, gt_depth: np.ndarray

@@ -175,3 +175,50 @@ def test_tune_with_a_2d_checkpoint_measures_each_candidates_psnr_gain(run2d, sma
                    "--out", str(tmp_path / "scorer.json"))
     assert r.returncode == 0, r.stderr[-3000:]
     assert "PSNR gain (dB) of the pick" in r.stdout
+
+
+def test_tune_records_each_candidates_colour_error_and_replays_its_own_folder(run2d, small_dataset, tmp_path):
+    """A search into a folder whose episodes lack records replays them, the measured gains kept; a
+    2D model's colour error of a candidate is the PSNR path's (a second implementation) error; and
+    eval.scores ranks by it."""
+    from common.hashing import stable_seed
+    from model.checkpoint import load_model
+    from nbv.acquisition import acquire, capture_at, first_position
+    from nbv.episode import Episode, targets_psnr
+    from nbv.fields import ModelField
+    common = ["--data", str(small_dataset), "--checkpoint", str(run2d / "best.pt"), "--split", "all", "--objects", "2",
+              "--budget", "3", "--iou-points", "1000", "--grid", "16", "--psnr-views", "2", "--psnr-pixels", "50",
+              "--search", "lambda_s=0.5,1;lambda_u=4;lambda_t=2;lambda_d=0.5;lam=1", "--features", "--folds", "2",
+              "--out", str(tmp_path / "t")]
+    r = run_module("nbv.tune", *common)
+    assert r.returncode == 0, r.stderr[-3000:]
+    path = sorted((tmp_path / "t" / "episodes").glob("*.json"))[0]
+    episode = json.loads(path.read_text())
+    for d in episode["decisions"]:                    # marked: a replay keeps these, a measurement would not
+        d["gains"] = [g + 1.0 for g in d["gains"]]
+        d["psnr_gains"] = [g + 1.0 for g in d["psnr_gains"]]
+    path.write_text(json.dumps(episode))
+    r = run_module("nbv.tune", *common, "--true-error", "--baselines", "--ablations", "paper-2d")
+    assert r.returncode == 0, r.stderr[-3000:]
+    replayed = json.loads(path.read_text())
+    assert replayed["colour_error"] and replayed["true_error"]
+    for old, new in zip(episode["decisions"], replayed["decisions"], strict=True):
+        assert new["gains"] == old["gains"] and new["psnr_gains"] == old["psnr_gains"]
+        assert new["features"] == old["features"] and len(new["true_error"]["colour_error"]) == 20
+    d = replayed["decisions"][0]
+    model, _ = load_model(run2d / "best.pt")
+    ep = Episode(small_dataset / "objects" / d["object"], 1000, 2, 50)
+    field_ = ModelField(model)
+    acquire(ep, field_, 0, first_position(d["object"], 0, 0))
+    position = np.array(d["candidates"][7])
+    rgb, _, c2w = capture_at(ep, 0, position)
+    rng = np.random.default_rng(stable_seed(d["object"], 0, "colour-error", *np.round(position, 6)))
+    pixels = rng.integers(0, rgb.shape[0] * rgb.shape[1], size=100)
+    expected = targets_psnr([(c2w, pixels, rgb.reshape(-1, 3)[pixels] / 255.0)], field_)   # the cached-features path
+    assert -10 * np.log10(d["true_error"]["colour_error"][7]) == pytest.approx(expected, abs=1e-3)
+    r = run_module("eval.scores", str(tmp_path / "t"))
+    assert r.returncode == 0, r.stderr[-3000:]
+    table = json.loads((tmp_path / "t" / "scores" / "scores.json").read_text())["table"]
+    assert table["true colour error (GT)"]["all"]["spearman_error_colour"]["mean"] > 0.99
+    assert table["random"]["all"]["spearman_error_colour"]["mean"] == 0.0
+    assert "paper-2d against the true colour error" in r.stdout
