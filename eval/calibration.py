@@ -11,14 +11,15 @@ equal-width bins of o_beta, accuracy = share of occupied points in the bin and c
 o_beta in the bin (the paper's choice over ECE because bins are very unevenly filled).
 
 Beside the paper's exponent, :func:`fit_calibration` fits temperature scaling (logit / T, T by the
-likelihood) and isotonic regression (the monotone map of least squared error, scipy), each on
-validation only, per number of input views K or pooled, and :func:`calibration_study` reports
-every method's test ACE per K.
+likelihood), beta calibration (Kull, Silva Filho and Flach 2017: sigmoid(a ln o - b ln(1 - o) + c),
+by the likelihood: a smooth map that may bend each side of 0.5 differently) and isotonic regression
+(the monotone map of least squared error, scipy), each on validation only, per number of input
+views K or pooled, and :func:`calibration_study` reports every method's test ACE per K.
 """
 from __future__ import annotations
 
 import numpy as np
-from scipy.optimize import isotonic_regression, minimize_scalar
+from scipy.optimize import isotonic_regression, minimize, minimize_scalar
 from tqdm import tqdm
 
 from eval.views import view_order
@@ -58,9 +59,9 @@ def beta_table(prob: np.ndarray, label: np.ndarray, betas=BETAS, bins: int = 20)
     return {float(b): average_calibration_error(recalibrate(prob, b), label, bins) for b in betas}
 
 
-CALIBRATIONS = ("raw", "beta", "temperature", "isotonic")
-"""The probability maps :func:`fit_calibration` fits: none, the paper's exponent, temperature scaling
-and isotonic regression."""
+CALIBRATIONS = ("raw", "beta", "temperature", "beta-calibration", "isotonic")
+"""The probability maps :func:`fit_calibration` fits: none, the paper's exponent, temperature scaling,
+beta calibration and isotonic regression."""
 _CLIP = 1e-6
 
 
@@ -80,6 +81,23 @@ def fit_temperature(prob: np.ndarray, label: np.ndarray) -> float:
     return float(np.exp(minimize_scalar(nll, bounds=(-4, 4), method="bounded").x))
 
 
+def _beta_features(prob: np.ndarray) -> np.ndarray:
+    """(M, 3) the inputs of beta calibration: ln o, -ln(1 - o), 1."""
+    p = np.clip(np.asarray(prob, np.float64), _CLIP, 1 - _CLIP)
+    return np.stack([np.log(p), -np.log1p(-p), np.ones_like(p)], 1)
+
+
+def fit_beta_calibration(prob: np.ndarray, label: np.ndarray) -> np.ndarray:
+    """(a, b, c) minimising the negative log-likelihood of sigmoid(a ln o - b ln(1 - o) + c); (1, 1, 0)
+    is the identity."""
+    x, y = _beta_features(prob), np.asarray(label, np.float64)
+
+    def nll_and_gradient(w: np.ndarray) -> tuple[float, np.ndarray]:
+        z = x @ w
+        return float(np.mean(np.logaddexp(0, z) - y * z)), x.T @ (1 / (1 + np.exp(-z)) - y) / len(y)
+    return minimize(nll_and_gradient, np.array([1.0, 1.0, 0.0]), jac=True, method="L-BFGS-B").x
+
+
 def fit_isotonic(prob: np.ndarray, label: np.ndarray):
     """(knots, values): the non-decreasing map of least squared error from prob to label, evaluated
     between knots by linear interpolation (apply with ``np.interp(p, knots, values)``)."""
@@ -92,7 +110,7 @@ def fit_isotonic(prob: np.ndarray, label: np.ndarray):
 
 def fit_calibration(method: str, prob: np.ndarray, label: np.ndarray):
     """``(map, parameter)``: ``map(prob) -> calibrated prob`` fitted on (prob, label) by ``method``
-    (one of :data:`CALIBRATIONS`) and its parameter (beta, T; None otherwise)."""
+    (one of :data:`CALIBRATIONS`) and its parameter (beta, T, (a, b, c); None otherwise)."""
     if method == "raw":
         return (lambda p: np.asarray(p, np.float64)), None
     if method == "beta":
@@ -102,6 +120,9 @@ def fit_calibration(method: str, prob: np.ndarray, label: np.ndarray):
     if method == "temperature":
         t = fit_temperature(prob, label)
         return (lambda p: 1 / (1 + np.exp(-_logit(p) / t))), t
+    if method == "beta-calibration":
+        w = fit_beta_calibration(prob, label)
+        return (lambda p: 1 / (1 + np.exp(-_beta_features(p) @ w))), w.tolist()
     if method == "isotonic":
         knots, values = fit_isotonic(prob, label)
         return (lambda p: np.interp(p, knots, values)), None

@@ -121,8 +121,10 @@ def _calibration_section(c: dict) -> list[str]:
     methods = c.get("methods")
     if methods:
         ks = list(next(iter(methods.values()))["per_k"])
-        parts += ["<p>Test ACE per K, each method fitted on validation at that K (target: 0.03 or below):</p>",
-                  _table(["method", *(f"K={k}" for k in ks)], [[m, *(v["per_k"][k] for k in ks)] for m, v in methods.items()])]
+        rows = [[m, *(v["per_k"][k] for k in ks)] for m, v in methods.items()]
+        rows += [[f"{m}, fitted on all K pooled", *(v["pooled"][k] for k in ks)] for m, v in methods.items() if m != "raw"]
+        parts += ["<p>Test ACE per K, each method fitted on validation at that K, or on all K pooled "
+                  "(target: 0.03 or below at every K):</p>", _table(["method", *(f"K={k}" for k in ks)], rows)]
     return parts
 
 

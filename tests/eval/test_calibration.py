@@ -3,7 +3,13 @@ is monotone and calibrates what it was fitted on, and the per-K study fits on va
 import numpy as np
 import pytest
 
-from eval.calibration import average_calibration_error, fit_calibration, fit_temperature, methods_study
+from eval.calibration import (
+    average_calibration_error,
+    fit_beta_calibration,
+    fit_calibration,
+    fit_temperature,
+    methods_study,
+)
 
 
 def overconfident(n: int, seed: int, temperature: float = 2.0):
@@ -19,7 +25,16 @@ def test_temperature_recovers_the_overconfidence():
     assert fit_temperature(prob, label) == pytest.approx(2.0, rel=0.03)
 
 
-@pytest.mark.parametrize("method", ["beta", "temperature", "isotonic"])
+def test_beta_calibration_recovers_a_known_map():
+    """Labels drawn from sigmoid(a ln o - b ln(1 - o) + c) of uniform o: the fit finds (a, b, c)."""
+    rng = np.random.default_rng(5)
+    prob = rng.uniform(0.001, 0.999, 400_000)
+    truth = np.array([0.6, 1.4, 0.3])
+    label = rng.random(len(prob)) < 1 / (1 + np.exp(-(truth[0] * np.log(prob) - truth[1] * np.log1p(-prob) + truth[2])))
+    assert fit_beta_calibration(prob, label) == pytest.approx(truth, abs=0.03)
+
+
+@pytest.mark.parametrize("method", ["beta", "temperature", "beta-calibration", "isotonic"])
 def test_each_fit_lowers_the_error_on_fresh_data(method):
     prob, label = overconfident(100_000, 1)
     fresh_prob, fresh_label = overconfident(100_000, 2)
@@ -36,7 +51,7 @@ def test_methods_study_per_k_is_fitted_on_validation():
     pt, lt = overconfident(50_000, 4)
     kv, kt = np.arange(50_000) % 2 + 1, np.arange(50_000) % 2 + 1
     study = methods_study((pv, lv, kv), (pt, lt, kt))
-    assert set(study) == {"raw", "beta", "temperature", "isotonic"}
+    assert set(study) == {"raw", "beta", "temperature", "beta-calibration", "isotonic"}
     assert study["raw"]["per_k"]["1"] == pytest.approx(average_calibration_error(pt[kt == 1], lt[kt == 1]))
     assert study["temperature"]["parameter"]["2"] == pytest.approx(fit_temperature(pv[kv == 2], lv[kv == 2]))
     assert all(study["isotonic"]["per_k"][k] < study["raw"]["per_k"][k] for k in ("1", "2"))
