@@ -4,8 +4,8 @@ Reads RESULTS/summary.json, tables.txt and the plots of nbv.run, and RESULTS/ana
 eval.analyse when present; writes RESULTS/report.html (images embedded, readable offline) and
 RESULTS/report.json (the same numbers). Missing analysis is stated on the page, not hidden. The
 page ends with the project's answer at test-split scale, which a short run's analysis rests too
-little on to give: every view score against the true error and the gain (``--answer``: an
-eval.scores folder, by default the shipped reference/uncertainty-3d), and the gradient policy and
+little on to give: every view score against the true error and the gain (``--answer``: eval.scores
+folders, by default the shipped reference/uncertainty-3d and reference/uncertainty-2d), and the gradient policy and
 calibration (``--answer-analysis``: an eval.analyse folder, by default reference/nbv-test-3d/analysis).
 """
 from __future__ import annotations
@@ -38,8 +38,10 @@ ANSWER_PLOTS = [("spearman.png", "Spearman per decision of every score with the 
                 ("regret.png", "Top-1 regret of every score's pick against the best of the 20 candidates, per step")]
 ANSWER_ANALYSIS_PLOTS = [("gradient_cosine.png", dict(ANALYSIS_PLOTS)["gradient_cosine.png"]),
                          ("reliability.png", "Reliability diagrams on test (20 bins) of each calibration, fitted on validation")]
-ANSWER_SCORES_SHOWN = ("spearman_error", "spearman_error_surface", "spearman_gain", "partial_spearman_gain", "regret",
-                       "regret_minus_random", "top5")
+ANSWER_SCORES_SHOWN = ("spearman_error", "spearman_error_surface", "spearman_error_colour", "spearman_gain",
+                       "partial_spearman_gain", "regret", "regret_minus_random", "top5")
+"""The measures of eval.scores shown per score (the colour error's where the decisions have it)."""
+SUPERVISION_OF_GAIN = {"iou": "the 3D checkpoint", "psnr": "the 2D checkpoint"}
 
 
 def _img(path: Path, caption: str) -> str:
@@ -84,15 +86,20 @@ def _answer_section(folder: Path) -> tuple[list[str], dict | None]:
                 f"{html.escape(str(folder))}</code> writes it.</p>"], None
     s = _load(path, "the scores of eval.scores")
     steps = [str(k) for k in s["steps"]]
+    first = next(iter(s["table"].values()))["all"]
+    shown = [m for m in ANSWER_SCORES_SHOWN if m in first]
+    errors = [(m, title) for m, title in (("spearman_error", "the true view error"),
+                                          ("spearman_error_colour", "the true colour error")) if m in first]
     parts = [f"<p>{s['decisions']} decisions ({s['objects']} objects x {s['inits']} first views, steps "
              f"{steps[0]}-{steps[-1]}), {s['candidates_per_decision']} candidates each, every score on the same "
              f"candidates and captures; {html.escape(s['gain'].upper())} gain. From <code>{html.escape(str(folder))}</code>.</p>",
              "<ul>" + "".join(f"<li>{html.escape(line)}</li>" for line in s["answer"]) + "</ul>",
-             _table(["score", *ANSWER_SCORES_SHOWN], [[name, *(format_interval(row["all"][m]) for m in ANSWER_SCORES_SHOWN)]
-                                                     for name, row in s["table"].items()]),
-             "<p>Spearman with the true view error per step:</p>",
-             _table(["score", *(f"step {k}" for k in steps)],
-                    [[name, *(format_interval(row[k]["spearman_error"]) for k in steps)] for name, row in s["table"].items()])]
+             _table(["score", *shown], [[name, *(format_interval(row["all"][m]) for m in shown)]
+                                       for name, row in s["table"].items()])]
+    for measure, title in errors:
+        parts += [f"<p>Spearman with {title} per step:</p>",
+                  _table(["score", *(f"step {k}" for k in steps)],
+                         [[name, *(format_interval(row[k][measure]) for k in steps)] for name, row in s["table"].items()])]
     parts += [_img(folder / name, cap) for name, cap in ANSWER_PLOTS]
     return parts, {k: s[k] for k in ("decisions", "objects", "inits", "steps", "gain", "answer")}
 
@@ -147,7 +154,7 @@ def _gradient_paragraph(g: dict) -> str:
     return f"<p>{html.escape(text)}</p>"
 
 
-def build_report(results: Path, answer: Path | None = None, answer_analysis: Path | None = None) -> tuple[str, dict]:
+def build_report(results: Path, answers: list[Path] = (), answer_analysis: Path | None = None) -> tuple[str, dict]:
     summary_path = results / "summary.json"
     if not summary_path.is_file():
         fail(f"{summary_path}: missing; RESULTS must be a folder written by python -m nbv.run")
@@ -199,10 +206,14 @@ def build_report(results: Path, answer: Path | None = None, answer_analysis: Pat
         if analysis.get("calibration"):
             parts += _calibration_section(analysis["calibration"])
         parts += [_img(results / "analysis" / name, cap) for name, cap in ANALYSIS_PLOTS]
-    if answer is not None:
+    if answers:
         parts.append("<h2>The project's answer at test-split scale</h2>")
-        answer_parts, report["answer"] = _answer_section(answer)
-        parts += answer_parts
+        report["answers"] = []
+        for folder in answers:
+            answer_parts, record = _answer_section(folder)
+            title = SUPERVISION_OF_GAIN.get(record["gain"], record["gain"]) if record else str(folder)
+            parts += [f"<h3>{html.escape(title[0].upper() + title[1:])}</h3>", *answer_parts]
+            report["answers"].append(record)
     if answer_analysis is not None:
         parts.append("<h3>The gradient policy and calibration at scale</h3>")
         analysis_parts, report["answer_analysis"] = _answer_analysis_section(answer_analysis)
@@ -219,9 +230,10 @@ def build_report(results: Path, answer: Path | None = None, answer_analysis: Pat
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="python -m eval.report", description=__doc__.splitlines()[0])
     p.add_argument("results", type=Path, help="an nbv.run output folder")
-    p.add_argument("--answer", type=Path, default=shipped_path("reference/uncertainty-3d"),
-                   help="an eval.scores folder: every view score against the true error and the gain at scale "
-                        "(default: the shipped answer for the 3D checkpoint)")
+    p.add_argument("--answer", type=Path, nargs="+",
+                   default=[shipped_path("reference/uncertainty-3d"), shipped_path("reference/uncertainty-2d")],
+                   help="eval.scores folders: every view score against the true error and the gain at scale "
+                        "(default: the shipped answers for the 3D and the 2D checkpoint)")
     p.add_argument("--answer-analysis", type=Path, default=shipped_path("reference/nbv-test-3d/analysis"),
                    help="an eval.analyse folder: the gradient policy and calibration at scale (default: the shipped one)")
     p.add_argument("--no-answer", action="store_true", help="leave the answers at scale out")
@@ -229,7 +241,7 @@ def main(argv=None) -> int:
     if not args.results.is_dir():
         fail(f"{args.results}: not a folder")
     claim_output_folder(args.results, "RESULTS")
-    page, report = build_report(args.results, *((None, None) if args.no_answer else (args.answer, args.answer_analysis)))
+    page, report = build_report(args.results, *(([], None) if args.no_answer else (args.answer, args.answer_analysis)))
     write_text_atomic(args.results / "report.html", page)
     write_json_atomic(args.results / "report.json", report)
     print(f"report: {(args.results / 'report.html').resolve()}")

@@ -166,9 +166,12 @@ def test_analyse_and_report_end_to_end_and_deterministic(nbv_results, small_data
     page = (nbv_results / "report.html").read_text()
     assert "data:image/png;base64" in page and "Does uncertainty predict error" in page
     assert json.loads((nbv_results / "report.json").read_text())["analysis"]["decisions"]["candidates"] == 20
-    shipped = json.loads((ROOT / "reference" / "uncertainty-3d" / "scores.json").read_text())
-    assert "answer at test-split scale" in page and all(html.escape(line) in page for line in shipped["answer"])
-    assert json.loads((nbv_results / "report.json").read_text())["answer"]["decisions"] == shipped["decisions"]
+    shipped = [json.loads((ROOT / "reference" / name / "scores.json").read_text())
+               for name in ("uncertainty-3d", "uncertainty-2d")]
+    assert "answer at test-split scale" in page and "The 2D checkpoint" in page
+    assert all(html.escape(line) in page for s in shipped for line in s["answer"])
+    answers = json.loads((nbv_results / "report.json").read_text())["answers"]
+    assert [a["decisions"] for a in answers] == [s["decisions"] for s in shipped]
     r = run_module("eval.report", str(nbv_results), "--answer", str(tmp_path / "nothing"))
     assert r.returncode == 0 and "nothing/scores.json: missing" in (nbv_results / "report.html").read_text()
 
