@@ -54,6 +54,33 @@ def average_calibration_error(prob: np.ndarray, label: np.ndarray, bins: int = 2
     return float(np.abs(r["accuracy"][full] - r["confidence"][full]).mean())
 
 
+def ace_of_draws(prob: np.ndarray, label: np.ndarray, objects: np.ndarray, weights: np.ndarray,
+                 bins: int = 20) -> np.ndarray:
+    """(D,) :func:`average_calibration_error` of D draws of whole objects: ``weights`` (D, O) says how
+    often each of the O objects (``objects`` (M,): an index in 0..O-1 per point) is in a draw; each
+    draw's ACE comes from its bins' totals, without copying points."""
+    prob, label = np.asarray(prob, np.float64).ravel(), np.asarray(label, np.float64).ravel()
+    idx = np.clip((prob * bins).astype(int), 0, bins - 1)
+    count, conf, acc = (np.zeros((weights.shape[1], bins)) for _ in range(3))
+    for total, value in ((count, 1.0), (conf, prob), (acc, label)):
+        np.add.at(total, (objects, idx), value)
+    c = weights @ count                                                   # (D, bins)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        gap = np.where(c > 0, np.abs(weights @ acc - weights @ conf) / c, np.nan)
+    return np.nanmean(gap, axis=1)
+
+
+def ace_interval(prob: np.ndarray, label: np.ndarray, objects: np.ndarray, resamples: int = 2000,
+                 seed: int = 0) -> list[float]:
+    """[lo, hi]: the 95 % bootstrap interval of the ACE over objects (``objects`` (M,), an id per
+    point; whole objects drawn with replacement, :func:`ace_of_draws`)."""
+    _, index = np.unique(objects, return_inverse=True)
+    n = int(index.max()) + 1
+    weights = np.random.default_rng(seed).multinomial(n, np.full(n, 1.0 / n), size=resamples).astype(np.float64)
+    ace = ace_of_draws(prob, label, index, weights)
+    return [float(np.percentile(ace, 2.5)), float(np.percentile(ace, 97.5))]
+
+
 def beta_table(prob: np.ndarray, label: np.ndarray, betas=BETAS, bins: int = 20) -> dict[float, float]:
     """ACE after re-calibration with each beta."""
     return {float(b): average_calibration_error(recalibrate(prob, b), label, bins) for b in betas}
@@ -131,10 +158,13 @@ def fit_calibration(method: str, prob: np.ndarray, label: np.ndarray):
 
 def methods_study(val: tuple, test: tuple) -> dict:
     """Every :data:`CALIBRATIONS` fitted on validation for each K alone (``per_k``: its test ACE at
-    that K and its parameter) and on all K pooled (``pooled``: its test ACE at each K), from
-    (prob, label, k) triples; with the test reliability diagram of each per-K fit."""
-    (pv, lv, kv), (pt, lt, kt) = val, test
-    out = {m: {"per_k": {}, "pooled": {}, "parameter": {}} for m in CALIBRATIONS}
+    that K and its parameter) and on all K pooled (``pooled``: its test ACE at each K), from (prob,
+    label, k) triples, the test one with the points' object ids fourth (``per_k_interval`` and
+    ``pooled_interval``: the 95 % interval of each test ACE over test objects, :func:`ace_interval`);
+    with the test reliability diagram of each per-K fit."""
+    (pv, lv, kv), (pt, lt, kt, ot) = val, test
+    out = {m: {"per_k": {}, "pooled": {}, "parameter": {}, "per_k_interval": {}, "pooled_interval": {}}
+           for m in CALIBRATIONS}
     for m in CALIBRATIONS:
         pooled, _ = fit_calibration(m, pv, lv)
         calibrated = np.empty_like(pt, dtype=np.float64)
@@ -143,22 +173,24 @@ def methods_study(val: tuple, test: tuple) -> dict:
             here = kt == k
             calibrated[here] = fit(pt[here])
             out[m]["per_k"][str(k)] = average_calibration_error(calibrated[here], lt[here])
+            out[m]["per_k_interval"][str(k)] = ace_interval(calibrated[here], lt[here], ot[here])
             out[m]["pooled"][str(k)] = average_calibration_error(pooled(pt[here]), lt[here])
+            out[m]["pooled_interval"][str(k)] = ace_interval(pooled(pt[here]), lt[here], ot[here])
             out[m]["parameter"][str(k)] = parameter
         out[m]["reliability"] = {key: v.tolist() for key, v in reliability(calibrated, lt).items()}
     return out
 
 
 def collect(model, data_root, object_ids: list[str], points: int, max_views: int = 5, progress: bool = True
-            ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+            ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Predicted occupancy and exact labels pooled over objects and K = 1..max_views.
 
     Per object: ``points`` uniform points (seeded by id) labelled by the exact inside test of the
     watertight mesh; the input views are eval.recon's seeded view order (K views = the first K).
-    Returns (prob (M,), label (M,) bool, K (M,) int).
+    Returns (prob (M,), label (M,) bool, K (M,) int, object index (M,) int: into ``object_ids``).
     """
-    probs, labels, ks = [], [], []
-    for oid in tqdm(object_ids, desc="calibration", unit="obj", disable=not progress, leave=False):
+    probs, labels, ks, objects = [], [], [], []
+    for index, oid in enumerate(tqdm(object_ids, desc="calibration", unit="obj", disable=not progress, leave=False)):
         d = object_dir(data_root, oid)
         views = load_views(d)
         pts = uniform_points(oid, points)
@@ -169,17 +201,18 @@ def collect(model, data_root, object_ids: list[str], points: int, max_views: int
             probs.append(predict_occupancy(model, views["rgb"][v], views["c2w"][v], pts))
             labels.append(lab)
             ks.append(np.full(len(lab), k))
-    return np.concatenate(probs), np.concatenate(labels), np.concatenate(ks)
+            objects.append(np.full(len(lab), index))
+    return np.concatenate(probs), np.concatenate(labels), np.concatenate(ks), np.concatenate(objects)
 
 
 def calibration_study(model, data_root, val_ids: list[str], test_ids: list[str], points: int,
                       progress: bool = True) -> dict:
     """The paper's appendix study: ACE per beta on validation, the chosen beta, test before/after,
     with the reliability diagrams (bins) of validation and of test before and after."""
-    pv, lv, kv = collect(model, data_root, val_ids, points, progress=progress)
+    pv, lv, kv, _ = collect(model, data_root, val_ids, points, progress=progress)
     table = beta_table(pv, lv)
     beta = min(table, key=table.get)
-    pt, lt, kt = collect(model, data_root, test_ids, points, progress=progress)
+    pt, lt, kt, ot = collect(model, data_root, test_ids, points, progress=progress)
 
     def bins(p, lab):
         return {k: v.tolist() for k, v in reliability(p, lab).items()}
@@ -188,5 +221,5 @@ def calibration_study(model, data_root, val_ids: list[str], test_ids: list[str],
             "test_ace_after": average_calibration_error(recalibrate(pt, beta), lt),
             "reliability": {"val": bins(pv, lv), "test_before": bins(pt, lt),
                             "test_after": bins(recalibrate(pt, beta), lt)},
-            "methods": methods_study((pv, lv, kv), (pt, lt, kt)),
+            "methods": methods_study((pv, lv, kv), (pt, lt, kt, ot)),
             "points_per_object": points, "val_objects": len(val_ids), "test_objects": len(test_ids)}

@@ -128,10 +128,14 @@ def _calibration_section(c: dict) -> list[str]:
     methods = c.get("methods")
     if methods:
         ks = list(next(iter(methods.values()))["per_k"])
-        rows = [[m, *(v["per_k"][k] for k in ks)] for m, v in methods.items()]
-        rows += [[f"{m}, fitted on all K pooled", *(v["pooled"][k] for k in ks)] for m, v in methods.items() if m != "raw"]
-        parts += ["<p>Test ACE per K, each method fitted on validation at that K, or on all K pooled "
-                  "(target: 0.03 or below at every K):</p>", _table(["method", *(f"K={k}" for k in ks)], rows)]
+        def cells(v: dict, fit: str) -> list:
+            spans = v.get(f"{fit}_interval", {})
+            return [f"{v[fit][k]:.3f} [{spans[k][0]:.3f}, {spans[k][1]:.3f}]" if k in spans else v[fit][k] for k in ks]
+        rows = [[m, *cells(v, "per_k")] for m, v in methods.items()]
+        rows += [[f"{m}, fitted on all K pooled", *cells(v, "pooled")] for m, v in methods.items() if m != "raw"]
+        parts += ["<p>Test ACE per K, each method fitted on validation at that K, or on all K pooled, with its 95 % "
+                  "interval over test objects (target: 0.03 or below at every K):</p>",
+                  _table(["method", *(f"K={k}" for k in ks)], rows)]
     return parts
 
 

@@ -4,6 +4,8 @@ import numpy as np
 import pytest
 
 from eval.calibration import (
+    ace_interval,
+    ace_of_draws,
     average_calibration_error,
     fit_beta_calibration,
     fit_calibration,
@@ -50,10 +52,24 @@ def test_methods_study_per_k_is_fitted_on_validation():
     pv, lv = overconfident(50_000, 3)
     pt, lt = overconfident(50_000, 4)
     kv, kt = np.arange(50_000) % 2 + 1, np.arange(50_000) % 2 + 1
-    study = methods_study((pv, lv, kv), (pt, lt, kt))
+    study = methods_study((pv, lv, kv), (pt, lt, kt, np.arange(50_000) % 7))
     assert set(study) == {"raw", "beta", "temperature", "beta-calibration", "isotonic"}
     assert study["raw"]["per_k"]["1"] == pytest.approx(average_calibration_error(pt[kt == 1], lt[kt == 1]))
     assert study["temperature"]["parameter"]["2"] == pytest.approx(fit_temperature(pv[kv == 2], lv[kv == 2]))
     assert all(study["isotonic"]["per_k"][k] < study["raw"]["per_k"][k] for k in ("1", "2"))
     with pytest.raises(ValueError, match="choose from"):
         fit_calibration("platt", pv, lv)
+
+
+def test_ace_of_a_draw_is_the_ace_of_its_points():
+    """A draw of whole objects (object 0 twice, object 2 once, ...) has the ACE of those points
+    concatenated; all objects once is the plain ACE; the interval holds it."""
+    prob, label = overconfident(30_000, 6)
+    objects = np.arange(30_000) % 5
+    weights = np.array([[1, 1, 1, 1, 1], [2, 0, 1, 0, 2]], np.float64)
+    points = np.concatenate([np.flatnonzero(objects == o) for o, w in enumerate(weights[1]) for _ in range(int(w))])
+    ace = ace_of_draws(prob, label, objects, weights)
+    assert ace[0] == pytest.approx(average_calibration_error(prob, label))
+    assert ace[1] == pytest.approx(average_calibration_error(prob[points], label[points]))
+    lo, hi = ace_interval(prob, label, objects)
+    assert lo <= average_calibration_error(prob, label) <= hi
