@@ -277,11 +277,11 @@ def tune_episode(ep, init: int, base_field, decision_field, base_cfg, grid: list
             saved = known[0][i]
             if saved["step"] != step or ("candidates" in saved and not np.allclose(saved["candidates"], cands)):
                 raise ReplayError(f"{ep.object_id} init {init} step {step}: the saved decision is not this one's replay "
-                                 "(other candidates)")
+                                  "(other candidates)")
             off = replay_difference([u[j] for j, _ in shared], [saved["uncertainty"][k] for _, k in shared])
             if off > REPLAY_RTOL:
                 raise ReplayError(f"{ep.object_id} init {init} step {step}: the saved decision is not this one's replay "
-                                 f"(uncertainties differ by up to {off:.1e} relative, more than {REPLAY_RTOL:g})")
+                                  f"(uncertainties differ by up to {off:.1e} relative, more than {REPLAY_RTOL:g})")
             gains, psnr_gains = saved["gains"], saved.get("psnr_gains")
             if ep.psnr_targets and psnr_gains is None:
                 (psnr_gains,) = gains_after_each(ep, decision_field, init, cands, [lambda: ep.psnr(base_field)])
