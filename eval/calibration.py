@@ -37,10 +37,15 @@ def recalibrate(prob: np.ndarray, beta: float) -> np.ndarray:
     return 0.5 + np.sign(prob - 0.5) * np.abs(2 * prob - 1) ** beta / 2
 
 
+def _bin_index(prob: np.ndarray, bins: int) -> np.ndarray:
+    """The equal-width bin of each probability in [0, 1] (1 falls in the last bin)."""
+    return np.clip((prob * bins).astype(int), 0, bins - 1)
+
+
 def reliability(prob: np.ndarray, label: np.ndarray, bins: int = 20) -> dict[str, np.ndarray]:
     """Per-bin ``count``, ``confidence`` (mean prob) and ``accuracy`` (mean label); nan in empty bins."""
     prob, label = np.asarray(prob, np.float64).ravel(), np.asarray(label, np.float64).ravel()
-    idx = np.clip((prob * bins).astype(int), 0, bins - 1)
+    idx = _bin_index(prob, bins)
     count = np.bincount(idx, minlength=bins).astype(np.float64)
     with np.errstate(invalid="ignore", divide="ignore"):
         conf = np.bincount(idx, prob, bins) / count
@@ -60,7 +65,7 @@ def ace_of_draws(prob: np.ndarray, label: np.ndarray, objects: np.ndarray, weigh
     often each of the O objects (``objects`` (M,): an index in 0..O-1 per point) is in a draw; each
     draw's ACE comes from its bins' totals, without copying points."""
     prob, label = np.asarray(prob, np.float64).ravel(), np.asarray(label, np.float64).ravel()
-    idx = np.clip((prob * bins).astype(int), 0, bins - 1)
+    idx = _bin_index(prob, bins)
     count, conf, acc = (np.zeros((weights.shape[1], bins)) for _ in range(3))
     for total, value in ((count, 1.0), (conf, prob), (acc, label)):
         np.add.at(total, (objects, idx), value)
@@ -174,8 +179,9 @@ def methods_study(val: tuple, test: tuple) -> dict:
             calibrated[here] = fit(pt[here])
             out[m]["per_k"][str(k)] = average_calibration_error(calibrated[here], lt[here])
             out[m]["per_k_interval"][str(k)] = ace_interval(calibrated[here], lt[here], ot[here])
-            out[m]["pooled"][str(k)] = average_calibration_error(pooled(pt[here]), lt[here])
-            out[m]["pooled_interval"][str(k)] = ace_interval(pooled(pt[here]), lt[here], ot[here])
+            pooled_here = pooled(pt[here])
+            out[m]["pooled"][str(k)] = average_calibration_error(pooled_here, lt[here])
+            out[m]["pooled_interval"][str(k)] = ace_interval(pooled_here, lt[here], ot[here])
             out[m]["parameter"][str(k)] = parameter
         out[m]["reliability"] = {key: v.tolist() for key, v in reliability(calibrated, lt).items()}
     return out

@@ -5,8 +5,9 @@ eval.analyse when present; writes RESULTS/report.html (images embedded, readable
 RESULTS/report.json (the same numbers). Missing analysis is stated on the page, not hidden. The
 page ends with the project's answer at test-split scale, which a short run's analysis rests too
 little on to give: every view score against the true error and the gain (``--answer``: eval.scores
-folders, by default the shipped reference/uncertainty-3d and reference/uncertainty-2d), and the gradient policy and
-calibration (``--answer-analysis``: an eval.analyse folder, by default reference/nbv-test-3d/analysis).
+folders, by default the shipped reference/uncertainty-3d and reference/uncertainty-2d), and the
+gradient policy and calibration (``--answer-analysis``: an eval.analyse folder, by default
+reference/nbv-test-3d/analysis).
 """
 from __future__ import annotations
 

@@ -56,6 +56,8 @@ gain), the latter with the distance to the acquired views held fixed, the top-1 
 pick, and whether the pick is among the :data:`TOP` best by gain (1 or 0)."""
 COLOUR_MEASURE = "spearman_error_colour"
 """Spearman(score, the view's colour error), measured too on the decisions of a 2D model's search."""
+TRUE_ERRORS = (("spearman_error", "the true view error", "err@"), (COLOUR_MEASURE, "the true colour error", "col@"))
+"""(measure, what it ranks against, column label) of each true error a table may hold."""
 REFERENCE = "true view error (GT)"
 COLOUR_REFERENCE = "true colour error (GT)"
 SHIPPED_SCORERS = {"3d": "checkpoints/view-scorer.json", "2d": "checkpoints/view-scorer-2d.json"}
@@ -219,18 +221,20 @@ def score_table(records_of: dict[str, list[dict]]) -> dict[str, dict]:
     return table
 
 
+def measured_errors(table: dict) -> list[tuple[str, str, str]]:
+    """The :data:`TRUE_ERRORS` the table holds (the colour error only for a 2D model's decisions)."""
+    return [e for e in TRUE_ERRORS if e[0] in table["random"]["all"]]
+
+
 def answer(table: dict, steps: list[int], paper: str) -> list[str]:
     """Plain sentences: the paper's uncertainty (``paper`` and the tuned preset where scored) against
     the true error, the best score's regret against random's, and what the scores know beyond
     keeping views apart."""
     lines = []
-    errors = [("spearman_error", "the true view error")]
-    if COLOUR_MEASURE in table["random"]["all"]:
-        errors.append((COLOUR_MEASURE, "the true colour error"))
     for preset in dict.fromkeys([paper, "tuned-3d"] if paper.endswith("3d") else [paper]):
-        for measure, error in errors:
-            if preset not in table:
-                continue
+        if preset not in table:
+            continue
+        for measure, error, _ in measured_errors(table):
             rho = [table[preset][str(s)][measure] for s in steps]
             met = all(r["mean"] >= 0.5 and r["lo"] > 0 for r in rho)
             lines.append(f"{preset} against {error}, Spearman per step: "
@@ -283,9 +287,7 @@ def write_plots(table: dict, steps: list[int], out: Path, gain_name: str) -> Non
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     names = [n for n in table if n != "random"]
-    panels = [("spearman_error", "Spearman with the true view error")]
-    if COLOUR_MEASURE in table["random"]["all"]:
-        panels.append((COLOUR_MEASURE, "Spearman with the true colour error"))
+    panels = [(m, f"Spearman with {error}") for m, error, _ in measured_errors(table)]
     panels.append(("spearman_gain", f"Spearman with the {gain_name} gain"))
     fig, axes = plt.subplots(1, len(panels), figsize=(6.5 * len(panels), 4.4), sharey=True)
     for ax, (measure, title) in zip(axes, panels, strict=True):
@@ -307,8 +309,7 @@ def write_plots(table: dict, steps: list[int], out: Path, gain_name: str) -> Non
 
 
 def print_table(table: dict, steps: list[int]) -> None:
-    columns = [("err@", "spearman_error")] + ([("col@", COLOUR_MEASURE)] if COLOUR_MEASURE in table["random"]["all"]
-                                              else []) + [("gain@", "spearman_gain")]
+    columns = [(label, m) for m, _, label in measured_errors(table)] + [("gain@", "spearman_gain")]
     cols = "".join(f"{label + str(s):>8}" for label, _ in columns for s in steps)
     print(f"{'score':<30}{cols}{'partial':>9}{'regret':>9}{'top5':>7}")
     for name, row in table.items():
