@@ -6,7 +6,7 @@ rendered with alpha = occupancy over a white background, MSE to the Mitsuba capt
 adds a BCE term of the rendered silhouette to the exact mask; off by default).
 
 Writes RUN/best.pt (best mean validation IoU over K = 1..5; mean PSNR for 2D), RUN/last.pt (resumable: optimizer and
-RNG state), RUN/curve.csv, RUN/tb (TensorBoard) and RUN/train.json (command, dataset checksum).
+RNG state), RUN/curve.csv, RUN/tb (TensorBoard) and RUN/train.json (command, dataset checksum; "stop" says how it ended).
 Under ``torchrun --nproc_per_node N`` it trains with DistributedDataParallel (gloo on CPU, nccl
 on GPUs); each rank draws its own batches, gradients are averaged. ``--device`` (default auto: a GPU
 when torch sees one, ``model.device``) says where the network trains; the batches are drawn on the
@@ -370,13 +370,15 @@ def main(argv=None) -> int:
     writer = None
     if rank == 0:
         writer = SummaryWriter(str(args.out / "tb"))
-        write_text_atomic(args.out / "train.json", json.dumps({
-            "command": "python -m model.train " + " ".join(sys.argv[1:] if argv is None else argv),
-            "world_size": world, "device": describe(device), "profile": args.profile, "supervision": supervision,
-            "dataset": str(args.data if args.sequences is None else args.sequences),
-            "dataset_checksum": manifest["checksum"], "extra_data": extra_info, "train_objects": len(train_objs),
-            "init": init_info,
-            "model_config": config_to_dict(model_cfg), "train_config": config_to_dict(train_cfg)}, indent=1))
+    run_record = {
+        "command": "python -m model.train " + " ".join(sys.argv[1:] if argv is None else argv),
+        "world_size": world, "device": describe(device), "profile": args.profile, "supervision": supervision,
+        "dataset": str(args.data if args.sequences is None else args.sequences),
+        "dataset_checksum": manifest["checksum"], "extra_data": extra_info, "train_objects": len(train_objs),
+        "init": init_info,
+        "model_config": config_to_dict(model_cfg), "train_config": config_to_dict(train_cfg)}
+    if rank == 0:   # (rewritten with "stop" when the run ends: a train.json without it is a run still going or killed)
+        write_text_atomic(args.out / "train.json", json.dumps(run_record, indent=1))
 
     def checkpoint(path, with_state: bool):
         extra = {"supervision": supervision, "profile": args.profile, "step": step, "best": best,
@@ -394,7 +396,7 @@ def main(argv=None) -> int:
     bar = tqdm(total=train_cfg.max_steps, initial=step, desc="train", unit="step", dynamic_ncols=True,
                disable=rank != 0 or args.no_progress)
     start, seen = time.time(), 0
-    stop_reason = "max steps"
+    stop_reason, stop_kind = "max steps", "max_steps"
     ddp.train()
     while step < train_cfg.max_steps:
         k = int(rng.integers(1, train_cfg.max_views + 1))
@@ -455,14 +457,16 @@ def main(argv=None) -> int:
             if world > 1:
                 flags = _from_rank0(flags.tolist())
             if flags[0]:
-                stop_reason = f"early stopping (no improvement in {train_cfg.patience} validations)"
+                stop_reason, stop_kind = f"early stopping (no improvement in {train_cfg.patience} validations)", "early_stopping"
                 break
-            if flags[1]:
-                stop_reason = f"time limit ({train_cfg.max_minutes:g} min)"
+            if flags[1] and step < train_cfg.max_steps:   # (a run that reached its last step ended by it)
+                stop_reason, stop_kind = f"time limit ({train_cfg.max_minutes:g} min)", "time_limit"
                 break
     bar.close()
     if rank == 0:
         writer.close()
+        run_record["stop"] = {"kind": stop_kind, "reason": stop_reason, "step": step, "best": best}
+        write_text_atomic(args.out / "train.json", json.dumps(run_record, indent=1))
         print(f"done: {step} steps, {stop_reason}; best mean val {'PSNR' if two_d else 'IoU'} {best:.4f} -> {best_path}")
     if world > 1:
         dist.barrier()   # no rank tears its connections down while another still uses them

@@ -21,7 +21,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 GROUPS = {
     "Ground truth": ["render.build_abc", "render.build_sequences", "render.verify", "render.check_pose_grad"],
-    "Reconstruction": ["model.train", "eval.recon"],
+    "Reconstruction": ["model.train", "model.recipe", "eval.recon"],
     "Next best view": ["nbv.run", "nbv.merge", "nbv.report", "nbv.view", "nbv.export", "nbv.compare", "nbv.leaderboard",
                        "nbv.tune", "nbv.learn"],
     "Analysis and report": ["eval.analyse", "eval.scores", "eval.report", "eval.view_angles"],
