@@ -2,11 +2,12 @@
 
 Each shipped network (``checkpoints/cpu3d.pt``, ``cpu2d.pt``, ``cpu2d-sequences.pt``) was trained in
 stages, each starting from the best checkpoint of the one before, some on more data than the last.
-A recipe lists those stages with their recorded ``model.train`` arguments, builds the datasets they
-need (``render.build_abc`` / ``render.build_sequences``, skipped where complete), and runs them in
-order, each in its own folder ``OUT/<stage>``. Stopping it anywhere loses at most one validation
-interval: run the same command again and it resumes the stage it was in (``model.train --resume``,
-also after a stage's time limit) and skips the stages that ended (their ``train.json`` says how).
+A recipe lists those stages with their recorded ``model.train`` arguments and runs them in order,
+each in its own folder ``OUT/<stage>``, building each dataset before the first stage that needs it
+(``render.build_abc`` / ``render.build_sequences``, which skip what is complete). Stopping it
+anywhere loses at most one validation interval: run the same command again and it resumes the
+stage it was in (``model.train --resume``, also after a stage's time limit) and skips the stages
+that ended (their ``train.json`` says how).
 
 It ends with ``OUT/<recipe>.pt`` (the last stage's best checkpoint, chosen on validation only) and
 ``OUT/<recipe>.json``: every stage's command, best validation score, wall minutes and datasets
@@ -26,6 +27,7 @@ import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from string import Formatter
 
 from common.cli import claim_output_folder, command, fail, positive_int, shipped_path
 from common.files import reading
@@ -64,6 +66,10 @@ class Recipe:
         """The stage's recorded ``model.train`` arguments with its datasets' folders under ``data_root``."""
         folders = {key: str(data_root / d.folder) for key, d in self.datasets.items()}
         return [arg.format(**folders) for arg in stage.train]
+
+    def datasets_of(self, stage: Stage) -> list[str]:
+        """The keys of the datasets the stage trains on (its ``{name}`` fields)."""
+        return [field for arg in stage.train for _, field, _, _ in Formatter().parse(arg) if field]
 
 
 ABC = Dataset("abc", ("render.build_abc",), 5.5)
@@ -166,22 +172,32 @@ def _stage_args(recipe: Recipe, stage: Stage, out: Path, data_root: Path, thread
     return args
 
 
+def _build(dataset: Dataset, data_root: Path, workers: int | None, built: set[str]) -> None:
+    """Build ``dataset`` under ``data_root`` (its builder skips the complete objects), once per recipe run."""
+    if dataset.folder in built:
+        return
+    build = list(dataset.build)
+    if workers and "--workers" in build:
+        build[build.index("--workers") + 1] = str(workers)
+    _run([*build, "--out", str(data_root / dataset.folder)], f"building {data_root / dataset.folder}")
+    built.add(dataset.folder)
+
+
 def run_recipe(recipe: Recipe, out: Path, data_root: Path, threads: int | None = None, workers: int | None = None,
                start: Path | None = None, progress: bool = True) -> dict:
     """Build the data, run or resume every stage, write OUT/<name>.pt and OUT/<name>.json; returns the record."""
     if recipe.starts_from and start is None:
         run_recipe(RECIPES[recipe.starts_from], out / recipe.starts_from, data_root, threads, workers, None, progress)
     claim_output_folder(out)
-    for d in recipe.datasets.values():
-        build = list(d.build)
-        if workers and "--workers" in build:
-            build[build.index("--workers") + 1] = str(workers)
-        _run([*build, "--out", str(data_root / d.folder)], f"building {data_root / d.folder}")
+    built: set[str] = set()
     minutes_file = out / "minutes.json"
     minutes = json.loads(minutes_file.read_text()) if minutes_file.is_file() else {}
     for stage in recipe.stages:
         folder = out / stage.name
         state = stage_state(folder)
+        if state != "done":   # each dataset is built (or checked complete) before the first stage that needs it
+            for key in recipe.datasets_of(stage):
+                _build(recipe.datasets[key], data_root, workers, built)
         while state != "done":
             args = _stage_args(recipe, stage, out, data_root, threads, start, progress)
             t0 = time.time()

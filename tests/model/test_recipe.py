@@ -92,7 +92,7 @@ def test_recipe_chains_stages_resumes_after_time_limits_and_skips_finished_ones(
     assert record["same_data_as_shipped"] is False   # the small dataset is not the shipped model's data
 
     again, printed = run(tiny_recipe(small_dataset, time_limited=True), out, small_dataset.parent, capfd)
-    assert "model.train" not in printed and again["stages"] == record["stages"]
+    assert "python -m" not in printed and again["stages"] == record["stages"]   # nothing built or trained
 
 
 def test_killed_stage_resumes_from_its_last_checkpoint(small_dataset, tmp_path, capfd, monkeypatch):
