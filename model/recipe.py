@@ -72,7 +72,7 @@ class Recipe:
         return [field for arg in stage.train for _, field, _, _ in Formatter().parse(arg) if field]
 
 
-ABC = Dataset("abc", ("render.build_abc",), 5.5)
+ABC = Dataset("abc", ("render.build_abc",), 6.7)
 ABC_EXTRA = Dataset("abc-extra", ("render.build_abc", "--objects", "800", "--seed", "3", "--workers", "2"), 25,
                     "800 parts of generator seed 3, none in abc; minutes estimated from 1.9 s a part")
 ABC_EXTRA2 = Dataset("abc-extra2", ("render.build_abc", "--objects", "2000", "--seed", "4", "--workers", "2"), 63,
@@ -184,8 +184,9 @@ def _build(dataset: Dataset, data_root: Path, workers: int | None, built: set[st
 
 
 def run_recipe(recipe: Recipe, out: Path, data_root: Path, threads: int | None = None, workers: int | None = None,
-               start: Path | None = None, progress: bool = True) -> dict:
-    """Build the data, run or resume every stage, write OUT/<name>.pt and OUT/<name>.json; returns the record."""
+               start: Path | None = None, progress: bool = True, until: str | None = None) -> dict:
+    """Build the data, run or resume every stage (up to and with ``until``), and once the last one has
+    ended write OUT/<name>.pt and OUT/<name>.json; returns the record of the stages that ended."""
     if recipe.starts_from and start is None:
         run_recipe(RECIPES[recipe.starts_from], out / recipe.starts_from, data_root, threads, workers, None, progress)
     claim_output_folder(out)
@@ -205,7 +206,13 @@ def run_recipe(recipe: Recipe, out: Path, data_root: Path, threads: int | None =
             minutes[stage.name] = minutes.get(stage.name, 0.0) + (time.time() - t0) / 60
             write_json_atomic(minutes_file, minutes)
             state = stage_state(folder)
+        if stage.name == until:
+            break
     record = _record(recipe, out, minutes, start)
+    if len(record["stages"]) < len(recipe.stages):
+        print(table(record))
+        print(f"stopped after stage {until} (--until); the same command without --until goes on from there")
+        return record
     last = out / recipe.stages[-1].name / "best.pt"
     write_bytes_atomic(out / f"{recipe.name}.pt", last.read_bytes())
     write_json_atomic(out / f"{recipe.name}.json", record)
@@ -218,6 +225,8 @@ def _record(recipe: Recipe, out: Path, minutes: dict, start: Path | None) -> dic
     shipped_info = json.loads(shipped.read_text()) if shipped.is_file() else {}
     stages = []
     for s in recipe.stages:
+        if stage_state(out / s.name) != "done":
+            break
         run = json.loads((out / s.name / "train.json").read_text())
         stages.append({"stage": s.name, "command": run["command"], "stop": run["stop"],
                        "best_step": _best_step(out / s.name), "minutes": round(minutes.get(s.name, 0.0), 1),
@@ -266,6 +275,7 @@ def main(argv=None) -> int:
     p.add_argument("--from", dest="start", type=Path, metavar="CKPT",
                    help="for a recipe that starts from another's result: start from CKPT instead of training it "
                         "(e.g. cpu2d-sequences --from checkpoints/cpu2d.pt)")
+    p.add_argument("--until", metavar="STAGE", help="stop after this stage (e.g. 1-scratch: a check of the first)")
     p.add_argument("--list", action="store_true", help="list the recipes and their expected hours")
     p.add_argument("--dry-run", action="store_true", help="print the datasets and stages with their commands; run nothing")
     p.add_argument("--no-progress", action="store_true")
@@ -283,10 +293,13 @@ def main(argv=None) -> int:
             fail(f"--from: recipe {recipe.name} starts from scratch")
         if not args.start.is_file():
             fail(f"--from {args.start}: no such checkpoint")
+    names = [s.name for s in recipe.stages]
+    if args.until is not None and args.until not in names:
+        fail(f"--until {args.until}: recipe {recipe.name} has the stages {', '.join(names)}")
     if args.dry_run:
         print("\n".join(_plan(recipe, out, args.data_root, args.threads, args.start)))
         return 0
-    run_recipe(recipe, out, args.data_root, args.threads, args.workers, args.start, not args.no_progress)
+    run_recipe(recipe, out, args.data_root, args.threads, args.workers, args.start, not args.no_progress, args.until)
     return 0
 
 

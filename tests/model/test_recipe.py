@@ -66,9 +66,9 @@ def tiny_recipe(data: Path, time_limited: bool) -> rc.Recipe:
         rc.Stage("2-second", base + ("--steps", "2", "--lr", "1e-3"), 1, 1, 0.0, 0)))
 
 
-def run(recipe, out, data_root, capfd):
+def run(recipe, out, data_root, capfd, until=None):
     try:
-        record = rc.run_recipe(recipe, out, data_root, threads=1, progress=False)
+        record = rc.run_recipe(recipe, out, data_root, threads=1, progress=False, until=until)
     finally:
         release_all()
     return record, capfd.readouterr().out
@@ -95,6 +95,17 @@ def test_recipe_chains_stages_resumes_after_time_limits_and_skips_finished_ones(
     assert "python -m" not in printed and again["stages"] == record["stages"]   # nothing built or trained
 
 
+def test_until_stops_after_a_stage_and_the_next_run_goes_on(small_dataset, tmp_path, capfd, monkeypatch):
+    monkeypatch.chdir(ROOT)
+    out, recipe = tmp_path / "recipe", tiny_recipe(small_dataset, time_limited=False)
+    record, printed = run(recipe, out, small_dataset.parent, capfd, until="1-first")
+    assert [s["stage"] for s in record["stages"]] == ["1-first"] and "stopped after stage 1-first" in printed
+    assert not (out / "2-second").exists() and not (out / "tiny.pt").exists()
+    record, printed = run(recipe, out, small_dataset.parent, capfd)
+    assert f"--out {out / '1-first'} " not in printed and (out / "tiny.pt").is_file()
+    assert [s["stage"] for s in record["stages"]] == ["1-first", "2-second"]
+
+
 def test_killed_stage_resumes_from_its_last_checkpoint(small_dataset, tmp_path, capfd, monkeypatch):
     monkeypatch.chdir(ROOT)
     out, recipe = tmp_path / "recipe", tiny_recipe(small_dataset, time_limited=False)
@@ -119,3 +130,6 @@ def test_dry_run_writes_nothing_and_from_needs_a_recipe_that_starts_from_another
     assert f"--init {out / 'cpu2d' / 'cpu2d.pt'}" in proc.stdout
     proc = run_module("model.recipe", "cpu3d", "--from", "checkpoints/cpu2d.pt", "--dry-run")
     assert proc.returncode == 2 and proc.stderr.strip() == "error: --from: recipe cpu3d starts from scratch"
+    proc = run_module("model.recipe", "cpu2d", "--until", "9-none", "--dry-run")
+    assert proc.returncode == 2 and proc.stderr.strip() == ("error: --until 9-none: recipe cpu2d has the stages "
+                                                            "1-scratch, 2-decay, 3-extra800")
