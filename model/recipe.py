@@ -48,8 +48,8 @@ class Stage:
     """One ``model.train`` run; ``{name}`` in ``train`` is the folder of the recipe's dataset ``name``."""
     name: str
     train: tuple[str, ...]   # model.train arguments, without --out, --init, --resume, --threads
-    minutes: float           # wall minutes of the recorded run
-    threads: int             # its torch threads
+    minutes: float           # wall minutes: of this recipe's run of it where one was measured, else of the recorded run
+    threads: int             # the torch threads of that run
     recorded_best: float     # its best validation score (mean IoU, or PSNR for 2D)
     recorded_step: int       # the step of that score
 
@@ -89,7 +89,7 @@ RECIPES: dict[str, Recipe] = {r.name: r for r in (
     Recipe("cpu3d", "checkpoints/cpu3d.pt", {"abc": ABC, "extra": ABC_EXTRA, "extra2": ABC_EXTRA2}, (
         # recorded as 4045 steps at a constant rate (stopped by a time limit) and a resumed run that
         # decayed it over steps 4045-6000: one run with the same schedule
-        Stage("1-scratch", _3D + ("--steps", "6000", "--lr-decay", "4045:6000") + _EVERY_500, 105, 2, 0.5303, 6000),
+        Stage("1-scratch", _3D + ("--steps", "6000", "--lr-decay", "4045:6000") + _EVERY_500, 58, 1, 0.5303, 6000),
         Stage("2-longer", _3D + ("--steps", "12000", "--lr-decay", "4000:12000") + _EVERY_500, 49, 2, 0.5739, 12000),
         Stage("3-lower-rate", _3D + ("--lr", "3e-4", "--steps", "10000", "--lr-decay", "2000:10000") + _EVERY_500,
               43, 2, 0.5818, 7000),
@@ -100,7 +100,7 @@ RECIPES: dict[str, Recipe] = {r.name: r for r in (
     )),
     Recipe("cpu2d", "checkpoints/cpu2d.pt", {"abc": ABC, "extra": ABC_EXTRA}, (
         # recorded as a run stopped by its time limit at step 1120 (constant rate: the steps say it all)
-        Stage("1-scratch", _2D + ("--steps", "1120", "--val-every", "250"), 40, 1, 19.868, 1120),
+        Stage("1-scratch", _2D + ("--steps", "1120", "--val-every", "250"), 23, 1, 19.868, 1120),
         Stage("2-decay", _2D + ("--steps", "2800", "--lr-decay", "1400:2800", "--val-every", "250"), 25, 2, 20.777, 2800),
         Stage("3-extra800", _2D + ("--extra-data", "{extra}", "--steps", "6000", "--lr-decay", "2000:6000") + _EVERY_500,
               47, 2, 21.218, 3500),
@@ -115,7 +115,7 @@ RECIPES: dict[str, Recipe] = {r.name: r for r in (
 
 
 def expected_minutes(recipe: Recipe, with_start: bool = True) -> float:
-    """Wall minutes of the recorded stages and dataset builds (and of the recipe it starts from)."""
+    """Expected wall minutes of the stages and dataset builds (and of the recipe it starts from)."""
     own = sum(d.minutes for d in recipe.datasets.values()) + sum(s.minutes for s in recipe.stages)
     return own + (expected_minutes(RECIPES[recipe.starts_from]) if with_start and recipe.starts_from else 0.0)
 
@@ -232,12 +232,12 @@ def _record(recipe: Recipe, out: Path, minutes: dict, start: Path | None) -> dic
                        "best_step": _best_step(out / s.name), "minutes": round(minutes.get(s.name, 0.0), 1),
                        "threads": _threads(run["command"]),
                        "dataset_checksum": run["dataset_checksum"], "extra_data": run["extra_data"],
-                       "recorded": {"best": s.recorded_best, "best_step": s.recorded_step,
-                                    "minutes": s.minutes, "threads": s.threads}})
-    final = stages[-1]
+                       "recorded": {"best": s.recorded_best, "best_step": s.recorded_step},
+                       "expected": {"minutes": s.minutes, "threads": s.threads}})
+    final = stages[-1] if stages else {}
     return {"recipe": recipe.name, "checkpoint": str(out / f"{recipe.name}.pt"), "trains_again": recipe.checkpoint,
             "starts_from": str(start) if start else recipe.starts_from,
-            "same_data_as_shipped": final["dataset_checksum"] == shipped_info.get("dataset_checksum"),
+            "same_data_as_shipped": final.get("dataset_checksum") == shipped_info.get("dataset_checksum"),
             "shipped_dataset_checksum": shipped_info.get("dataset_checksum"), "stages": stages}
 
 
@@ -254,12 +254,13 @@ def _threads(command_line: str) -> int | None:
 
 
 def table(record: dict) -> str:
-    """Each stage's best validation score and minutes here, next to those recorded for the shipped checkpoint."""
-    lines = [f"{'stage':<14} {'best':>8} {'step':>6} {'minutes':>8}   {'recorded':>8} {'step':>6} {'minutes':>8}"]
+    """Each stage's best validation score (and its step) and minutes here, next to the score recorded for
+    the shipped checkpoint and the minutes expected."""
+    lines = [f"{'stage':<14} {'best':>8} {'step':>6} {'minutes':>8}   {'recorded':>8} {'step':>6} {'expected':>8}"]
     for s in record["stages"]:
-        r = s["recorded"]
+        r, e = s["recorded"], s["expected"]
         lines.append(f"{s['stage']:<14} {s['stop']['best']:>8.4f} {s['best_step'] or 0:>6} {s['minutes']:>8.1f}   "
-                     f"{r['best']:>8.4f} {r['best_step']:>6} {r['minutes']:>8.1f}")
+                     f"{r['best']:>8.4f} {r['best_step']:>6} {e['minutes']:>8.1f}")
     return "\n".join(lines)
 
 
@@ -283,7 +284,7 @@ def main(argv=None) -> int:
     if args.list or args.recipe is None:
         for r in RECIPES.values():
             start = f", after recipe {r.starts_from}" if r.starts_from else ""
-            print(f"{r.name:<16} {r.checkpoint:<32} {len(r.stages)} stages{start}, "
+            print(f"{r.name:<16} {r.checkpoint:<32} {len(r.stages)} stage{'s' * (len(r.stages) > 1)}{start}, "
                   f"about {expected_minutes(r) / 60:.1f} h on 2 cores")
         return 0
     recipe = RECIPES[args.recipe]
