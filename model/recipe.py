@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import argparse
 import csv
-import json
 import shlex
 import subprocess
 import sys
@@ -30,7 +29,7 @@ from pathlib import Path
 from string import Formatter
 
 from common.cli import claim_output_folder, command, fail, positive_int, shipped_path
-from common.files import reading
+from common.files import read_json
 from common.io import write_bytes_atomic, write_json_atomic
 
 
@@ -120,15 +119,18 @@ def expected_minutes(recipe: Recipe, with_start: bool = True) -> float:
     return own + (expected_minutes(RECIPES[recipe.starts_from]) if with_start and recipe.starts_from else 0.0)
 
 
+def _stop_kind(folder: Path) -> str | None:
+    """How the run in ``folder`` stopped, as its train.json records (None: still going, or killed)."""
+    stop = read_json(folder / "train.json").get("stop")
+    return stop["kind"] if stop else None
+
+
 def stage_state(folder: Path) -> str:
     """'new' (nothing there), 'done' (train.json records a stop by max steps or early stopping) or
     'unfinished' (killed, or stopped by its time limit: ``--resume`` goes on)."""
-    record = folder / "train.json"
-    if not record.is_file():
+    if not (folder / "train.json").is_file():
         return "new"
-    with reading(record):
-        stop = json.loads(record.read_text()).get("stop")
-    return "done" if stop and stop["kind"] in ("max_steps", "early_stopping") else "unfinished"
+    return "done" if _stop_kind(folder) in ("max_steps", "early_stopping") else "unfinished"
 
 
 def _run(args: list[str], what: str) -> None:
@@ -192,7 +194,7 @@ def run_recipe(recipe: Recipe, out: Path, data_root: Path, threads: int | None =
     claim_output_folder(out)
     built: set[str] = set()
     minutes_file = out / "minutes.json"
-    minutes = json.loads(minutes_file.read_text()) if minutes_file.is_file() else {}
+    minutes = read_json(minutes_file) if minutes_file.is_file() else {}
     for stage in recipe.stages:
         folder = out / stage.name
         state = stage_state(folder)
@@ -206,6 +208,8 @@ def run_recipe(recipe: Recipe, out: Path, data_root: Path, threads: int | None =
             minutes[stage.name] = minutes.get(stage.name, 0.0) + (time.time() - t0) / 60
             write_json_atomic(minutes_file, minutes)
             state = stage_state(folder)
+            if state == "unfinished" and _stop_kind(folder) != "time_limit":   # (else it would loop for ever)
+                fail(f"stage {stage.name}: model.train ended without recording its stop in {folder / 'train.json'}")
         if stage.name == until:
             break
     record = _record(recipe, out, minutes, start)
@@ -222,12 +226,12 @@ def run_recipe(recipe: Recipe, out: Path, data_root: Path, threads: int | None =
 
 def _record(recipe: Recipe, out: Path, minutes: dict, start: Path | None) -> dict:
     shipped = shipped_path(recipe.checkpoint).with_suffix(".json")
-    shipped_info = json.loads(shipped.read_text()) if shipped.is_file() else {}
+    shipped_info = read_json(shipped) if shipped.is_file() else {}
     stages = []
     for s in recipe.stages:
         if stage_state(out / s.name) != "done":
             break
-        run = json.loads((out / s.name / "train.json").read_text())
+        run = read_json(out / s.name / "train.json")
         stages.append({"stage": s.name, "command": run["command"], "stop": run["stop"],
                        "best_step": _best_step(out / s.name), "minutes": round(minutes.get(s.name, 0.0), 1),
                        "threads": _threads(run["command"]),
