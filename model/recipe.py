@@ -29,7 +29,7 @@ from pathlib import Path
 from string import Formatter
 
 from common.cli import claim_output_folder, command, fail, positive_int, shipped_path
-from common.files import read_json
+from common.files import read_json, reading
 from common.io import write_bytes_atomic, write_json_atomic
 
 
@@ -38,8 +38,7 @@ class Dataset:
     """A dataset a recipe trains on: where it goes under ``--data-root`` and the command that builds it."""
     folder: str
     build: tuple[str, ...]   # module and arguments, without --out
-    minutes: float           # wall minutes to build it on the 2-core EPYC (estimated where marked in note)
-    note: str = ""
+    minutes: float           # wall minutes to build it on the 2-core EPYC (estimated where the comment says)
 
 
 @dataclass(frozen=True)
@@ -72,13 +71,13 @@ class Recipe:
 
 
 ABC = Dataset("abc", ("render.build_abc",), 6.7)
-ABC_EXTRA = Dataset("abc-extra", ("render.build_abc", "--objects", "800", "--seed", "3", "--workers", "2"), 25,
-                    "800 parts of generator seed 3, none in abc; minutes estimated from 1.9 s a part")
-ABC_EXTRA2 = Dataset("abc-extra2", ("render.build_abc", "--objects", "2000", "--seed", "4", "--workers", "2"), 63,
-                     "2000 parts of generator seed 4, none in abc or abc-extra; minutes estimated from 1.9 s a part")
+# 800 parts of generator seed 3, none in abc; minutes estimated from 1.9 s a part
+ABC_EXTRA = Dataset("abc-extra", ("render.build_abc", "--objects", "800", "--seed", "3", "--workers", "2"), 25)
+# 2000 parts of generator seed 4, none in abc or abc-extra; minutes estimated from 1.9 s a part
+ABC_EXTRA2 = Dataset("abc-extra2", ("render.build_abc", "--objects", "2000", "--seed", "4", "--workers", "2"), 63)
+# 240 CO3D-like sequences of all 24 families, 1 px of mask-boundary noise
 SEQUENCES = Dataset("sequences", ("render.build_sequences", "--sequences", "240", "--frames", "100",
-                                  "--families", "all", "--mask-noise", "1.0"), 25,
-                    "240 CO3D-like sequences of all 24 families, 1 px of mask-boundary noise")
+                                  "--families", "all", "--mask-noise", "1.0"), 25)
 
 _3D = ("--supervision", "3d", "--profile", "cpu", "--data", "{abc}")
 _2D = ("--supervision", "2d", "--profile", "cpu", "--data", "{abc}")
@@ -247,7 +246,8 @@ def _record(recipe: Recipe, out: Path, minutes: dict, start: Path | None) -> dic
 
 def _best_step(folder: Path) -> int | None:
     """The step of the best validation in the stage's curve.csv."""
-    rows = list(csv.DictReader((folder / "curve.csv").open()))
+    with reading(folder / "curve.csv"), (folder / "curve.csv").open() as f:
+        rows = list(csv.DictReader(f))
     key = "val_psnr_mean" if rows and rows[0].get("val_psnr_mean") else "val_iou_mean"
     return int(max(rows, key=lambda r: float(r[key]))["step"]) if rows else None
 
