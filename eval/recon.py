@@ -37,6 +37,7 @@ from render.shapes import family_list
 from render.visual_hull import visual_hull
 
 METHODS = ("model", "visual_hull")
+CARVED = "model+carve"   # --carve: the network's occupancy set to 0 outside the visual hull of the same masks
 
 
 def parse_args(argv=None):
@@ -54,6 +55,9 @@ def parse_args(argv=None):
     p.add_argument("--psnr-pixels", type=positive_int, default=200, help="2D models: random pixels per target view")
     p.add_argument("--psnr-samples", type=positive_int, default=128, help="2D models: samples per ray")
     p.add_argument("--device", type=device_arg, default="auto", help="where the network runs: " + DEVICE_HELP)
+    p.add_argument("--carve", action="store_true",
+                   help=f"also report '{CARVED}': the network's occupancy set to 0 outside the visual hull of the input "
+                        "views' exact masks (a post-process, reported beside the network's own rows)")
     p.add_argument("--holdout-families", type=family_list, default=(),
                    help="F1,F2,...: also report the split's objects of these families and the others apart (e.g. the "
                         "families a checkpoint never trained on against those it did); recon.csv has each object's family")
@@ -83,10 +87,15 @@ def evaluate_object(model, obj_dir: Path, args) -> tuple[list[dict], dict]:
     rows, meshes = [], {}
     for k in range(1, args.max_views + 1):
         v = order[:k]
-        for method in METHODS:
+        model_occ = model_grid = None
+        for method in METHODS + ((CARVED,) if getattr(args, "carve", False) else ()):
             if method == "model":
-                occ = predict_occupancy(model, views["rgb"][v], views["c2w"][v], pts)
-                occ_grid = predict_occupancy(model, views["rgb"][v], views["c2w"][v], grid)
+                occ = model_occ = predict_occupancy(model, views["rgb"][v], views["c2w"][v], pts, masks=views["mask"][v])
+                occ_grid = model_grid = predict_occupancy(model, views["rgb"][v], views["c2w"][v], grid,
+                                                          masks=views["mask"][v])
+            elif method == CARVED:
+                occ = model_occ * visual_hull(views["mask"][v], views["c2w"][v], pts)
+                occ_grid = model_grid * visual_hull(views["mask"][v], views["c2w"][v], grid)
             else:
                 occ = visual_hull(views["mask"][v], views["c2w"][v], pts)
                 occ_grid = visual_hull(views["mask"][v], views["c2w"][v], grid)
@@ -116,7 +125,7 @@ def _finite_mean(values) -> float:
 
 def summarise(rows: list[dict], max_views: int) -> dict:
     out = {}
-    for method in METHODS:
+    for method in dict.fromkeys(r["method"] for r in rows):
         out[method] = {}
         for k in range(1, max_views + 1):
             sel = [r for r in rows if r["method"] == method and r["k"] == k]
@@ -143,7 +152,7 @@ def family_groups(rows: list[dict], held: tuple[str, ...], max_views: int) -> di
 
 def print_table(summary: dict, max_views: int) -> str:
     lines = [f"{'method':<12}{'K':>3}{'IoU mean':>10}{'IoU worst':>11}{'Chamfer-L1':>12}{'F@1%':>8}{'PSNR':>8}{'n':>5}"]
-    for method in METHODS:
+    for method in _methods_of(summary):
         for k in range(1, max_views + 1):
             s = summary[method][str(k)]
             p = f"{s['psnr_mean']:>8.2f}" if "psnr_mean" in s else f"{'-':>8}"
@@ -154,10 +163,15 @@ def print_table(summary: dict, max_views: int) -> str:
     return text
 
 
+def _methods_of(summary: dict) -> list[str]:
+    """The methods a summary holds, in the order of the rows (the summary's other keys are not methods)."""
+    return [m for m in summary if m in METHODS or m == CARVED]
+
+
 def plot_iou(summary: dict, max_views: int, path: Path) -> None:
     ks = list(range(1, max_views + 1))
     fig, ax = new_axes((4.5, 3.2))
-    for method in METHODS:
+    for method in _methods_of(summary):
         ax.plot(ks, [summary[method][str(k)]["iou_mean"] for k in ks], "o-", label=f"{method} (mean)")
         ax.plot(ks, [summary[method][str(k)]["iou_worst"] for k in ks], "x--", alpha=0.6, label=f"{method} (worst)")
     save_axes(fig, ax, "input views K", "IoU", ks, path)

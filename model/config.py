@@ -24,6 +24,12 @@ class DecoderConfig:
     camera_frequencies: int = 4
     view_frequencies: int = 6      # PE of the point in each camera's frame (0 = off)
     direction_frequencies: int = 4 # colour head: PE of the viewing direction
+    # the views' exact masks as inputs (model.silhouette): per view the mask and signed boundary
+    # distance at the point's projection, over the views the soft and the hard visual hull
+    silhouette_input: bool = False
+    # the point's world-frame PE and the camera code as decoder inputs; False: view-space inputs only
+    # (the point in each view's frame, pixelNeRF), nothing a canonical world frame could teach
+    world_inputs: bool = True
 
 
 @dataclass(frozen=True)
@@ -56,6 +62,9 @@ class TrainConfig:
     rays_per_object: int = 64
     ray_samples: int = 48
     mask_weight: float = 0.0       # optional BCE of the rendered silhouette to the exact mask (off: pure 2D)
+    # each training object and its cameras turned together by a random rotation, so that no
+    # orientation of the training shapes is a prior (the images, and so the labels, do not change)
+    random_rotation: bool = False
 
 
 PROFILES: dict[str, tuple[ModelConfig, TrainConfig]] = {

@@ -65,15 +65,34 @@ def grid_points(flat: np.ndarray, n: int) -> np.ndarray:
     return np.stack([c[ix], c[iy], c[iz]], -1).astype(np.float32)
 
 
+def random_rotation(rng: np.random.Generator) -> np.ndarray:
+    """A (3, 3) float64 rotation drawn uniformly (a normalised Gaussian quaternion)."""
+    w, x, y, z = (q := rng.normal(size=4)) / np.linalg.norm(q)
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+                     [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+                     [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
+
+
+def rotate_cameras(rotation: np.ndarray, c2w: np.ndarray) -> np.ndarray:
+    """(..., 4, 4) camera-to-world turned with the object by a (3, 3) rotation about the origin, float32."""
+    turn = np.eye(4)
+    turn[:3, :3] = rotation
+    return (turn @ c2w).astype(np.float32)
+
+
 def sample_batch(objects: list[ObjectData], rng: np.random.Generator, batch: int, points: int,
-                 surface_fraction: float, views: int) -> dict[str, torch.Tensor]:
+                 surface_fraction: float, views: int, rotate: bool = False) -> dict[str, torch.Tensor]:
     """A batch of ``batch`` objects, each with ``views`` random input views and ``points`` queries.
 
+    ``rotate``: each object turned with its cameras by a random rotation (the query points turn with
+    it; the images and labels are those of the unturned object, which is what the turned scene shows).
+
     Returns:
-        images (B, K, R, R, 3) uint8, c2w (B, K, 4, 4), points (B, N, 3), labels (B, N) float.
+        images (B, K, R, R, 3) uint8, masks (B, K, R, R) bool, c2w (B, K, 4, 4), points (B, N, 3),
+        labels (B, N) float.
     """
     idx = rng.choice(len(objects), size=batch, replace=len(objects) < batch)
-    imgs, cams, pts, labels = [], [], [], []
+    imgs, masks, cams, pts, labels = [], [], [], [], []
     for i in idx:
         o = objects[i]
         v = rng.choice(len(o.c2w), size=views, replace=False)
@@ -83,39 +102,51 @@ def sample_batch(objects: list[ObjectData], rng: np.random.Generator, batch: int
                                o.surface[rng.integers(0, len(o.surface), size=n_surf)] if n_surf else
                                np.zeros(0, dtype=np.int64)])
         imgs.append(o.rgb[v])
+        masks.append(o.mask[v])
         cams.append(o.c2w[v])
         pts.append(grid_points(flat, n))
         labels.append(o.occupancy.reshape(-1)[flat])
-    return {"images": torch.from_numpy(np.stack(imgs)), "c2w": torch.from_numpy(np.stack(cams)),
+        if rotate:
+            turn = random_rotation(rng)
+            cams[-1] = rotate_cameras(turn, cams[-1])
+            pts[-1] = (pts[-1] @ turn.T).astype(np.float32)
+    return {"images": torch.from_numpy(np.stack(imgs)), "masks": torch.from_numpy(np.stack(masks)),
+            "c2w": torch.from_numpy(np.stack(cams)),
             "points": torch.from_numpy(np.stack(pts)), "labels": torch.from_numpy(np.stack(labels)).float()}
 
 
 def sample_ray_batch(objects: list[ObjectData], rng: np.random.Generator, batch: int, rays: int,
-                     views: int) -> dict[str, torch.Tensor]:
+                     views: int, rotate: bool = False) -> dict[str, torch.Tensor]:
     """2D supervision: ``views`` input views, one other target view and ``rays`` random target pixels.
 
+    ``rotate``: as :func:`sample_batch` (all cameras, the target's and its rays included, turn together).
+
     Returns:
-        images (B, K, R, R, 3) uint8, c2w (B, K, 4, 4), target_c2w (B, 4, 4), origins and
+        images (B, K, R, R, 3) uint8, masks (B, K, R, R) bool of the inputs, c2w (B, K, 4, 4),
+        target_c2w (B, 4, 4), origins and
         directions (B, M, 3) of the target pixels' centre rays, colour (B, M, 3) in [0, 1] and
         mask (B, M) float (the exact mask, for the optional mask term).
     """
     idx = rng.choice(len(objects), size=batch, replace=len(objects) < batch)
-    imgs, cams, tcams, origins, dirs, colours, masks = [], [], [], [], [], [], []
+    imgs, in_masks, cams, tcams, origins, dirs, colours, masks = [], [], [], [], [], [], [], []
     for i in idx:
         o = objects[i]
         v = rng.choice(len(o.c2w), size=views + 1, replace=False)
         inputs, target = v[:views], v[views]
         R = o.rgb.shape[1]
         pix = rng.integers(0, R * R, size=rays)
-        ray_o, ray_d, _ = camera_rays(torch.from_numpy(o.c2w[target]), R)
+        c2w = rotate_cameras(random_rotation(rng), o.c2w[v]) if rotate else o.c2w[v]
+        ray_o, ray_d, _ = camera_rays(torch.from_numpy(c2w[views]), R)
         imgs.append(o.rgb[inputs])
-        cams.append(o.c2w[inputs])
-        tcams.append(o.c2w[target])
+        in_masks.append(o.mask[inputs])
+        cams.append(c2w[:views])
+        tcams.append(c2w[views])
         origins.append(ray_o[pix])
         dirs.append(ray_d[pix])
         colours.append(o.rgb[target].reshape(-1, 3)[pix].astype(np.float32) / 255)
         masks.append(o.mask[target].reshape(-1)[pix].astype(np.float32))
-    return {"images": torch.from_numpy(np.stack(imgs)), "c2w": torch.from_numpy(np.stack(cams)),
+    return {"images": torch.from_numpy(np.stack(imgs)), "masks": torch.from_numpy(np.stack(in_masks)),
+            "c2w": torch.from_numpy(np.stack(cams)),
             "target_c2w": torch.from_numpy(np.stack(tcams)), "origins": torch.stack(origins).float(),
             "directions": torch.stack(dirs).float(), "colour": torch.from_numpy(np.stack(colours)),
             "mask": torch.from_numpy(np.stack(masks))}

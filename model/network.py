@@ -10,6 +10,8 @@ from torch import nn
 
 from common.protocol import RADIUS
 from model.config import DecoderConfig, EncoderConfig, ModelConfig
+from model.silhouette import FEATURES as SILHOUETTE_FEATURES
+from model.silhouette import silhouette_features, silhouette_maps
 from render.camera import camera_to_pixels, world_to_camera
 
 
@@ -131,11 +133,14 @@ class OccupancyNetwork(nn.Module):
         point_dim = 3 * (1 + 2 * d.point_frequencies)
         cam_dim = 7 * (1 + 2 * d.camera_frequencies)
         view_dim = 3 * (1 + 2 * d.view_frequencies) if d.view_frequencies else 0
+        if not d.world_inputs and not view_dim:
+            raise ValueError("decoder: world_inputs False needs view_frequencies > 0 (the point's only position input)")
         # The first layer is one linear map of [features, PE(point), PE(camera), visible], split by
         # input so the point term is computed once per point and the camera term once per view.
         self.in_feat = nn.Linear(cfg.encoder.feature_dim, d.hidden)
-        self.in_point = nn.Linear(point_dim, d.hidden, bias=False)
-        self.in_cam = nn.Linear(cam_dim, d.hidden, bias=False)
+        self.in_point = nn.Linear(point_dim, d.hidden, bias=False) if d.world_inputs else None
+        self.in_cam = nn.Linear(cam_dim, d.hidden, bias=False) if d.world_inputs else None
+        self.in_silhouette = nn.Linear(SILHOUETTE_FEATURES, d.hidden, bias=False) if d.silhouette_input else None
         self.in_view = nn.Linear(view_dim, d.hidden, bias=False) if view_dim else None
         self.in_visible = nn.Parameter(torch.zeros(d.hidden))
         self.blocks = nn.Sequential(*[ResnetBlockFC(d.hidden) for _ in range(d.resnet_blocks)])
@@ -148,12 +153,27 @@ class OccupancyNetwork(nn.Module):
                                              nn.Linear(d.hidden, d.hidden), nn.ReLU(inplace=True),
                                              nn.Linear(d.hidden, 3))
 
-    def encode_views(self, images: torch.Tensor) -> list[torch.Tensor]:
-        """(B, K, R, R, 3) uint8 or float images -> stage maps over B*K images (cacheable)."""
+    @property
+    def takes_masks(self) -> bool:
+        """Whether :meth:`encode_views` needs the views' masks (``silhouette_input``)."""
+        return self.cfg.decoder.silhouette_input
+
+    def encode_views(self, images: torch.Tensor, masks: torch.Tensor | None = None) -> list[torch.Tensor]:
+        """(B, K, R, R, 3) uint8 or float images -> stage maps over B*K images (cacheable; concatenating
+        two calls' maps along their first axis gives the maps of all their views).
+
+        ``masks`` (B, K, R, R) bool: the views' exact masks, needed by a model with ``silhouette_input``
+        (whose last map is then the silhouette maps, :func:`model.silhouette.silhouette_maps`), ignored
+        by one without."""
         B, K = images.shape[:2]
         x = images.reshape(B * K, *images.shape[2:]).permute(0, 3, 1, 2)
         x = x.float() / 255 if images.dtype == torch.uint8 else x.float()
-        return self.encoder(x)
+        maps = self.encoder(x)
+        if self.takes_masks:
+            if masks is None:
+                raise ValueError("this model takes the views' masks as inputs (silhouette_input): pass masks")
+            maps.append(silhouette_maps(masks.reshape(B * K, *masks.shape[2:])).to(x.device))
+        return maps
 
     def view_features(self, maps: list[torch.Tensor], c2w: torch.Tensor, points: torch.Tensor) -> torch.Tensor:
         """Per-view hidden features before pooling.
@@ -173,20 +193,26 @@ class OccupancyNetwork(nn.Module):
         # the network knows the view says nothing about them (never sampled from a wrong place).
         visible = (z > 1e-3) & (uv >= 0).all(-1) & (uv <= R).all(-1)
         uv = torch.where(visible[..., None], uv, torch.full_like(uv, -10.0 * R))
+        if self.in_silhouette is not None:
+            maps, sil_map = maps[:-1], maps[-1]
         feats = self.encoder.project(pool_features(maps, uv, R))  # (B*K, N, feature_dim)
         feats = feats * visible[..., None]
         d = self.cfg.decoder
         H = d.hidden
-        x_point = self.in_point(positional_encoding(points, d.point_frequencies))[:, None]       # (B, 1, N, H)
-        x_cam = self.in_cam(positional_encoding(camera_code(c2w), d.camera_frequencies))[:, :, None]  # (B, K, 1, H)
         x = self.in_feat(feats) + visible[..., None].float() * self.in_visible
+        if self.in_silhouette is not None:
+            sil = silhouette_features(pool_features([sil_map], uv, R), visible, B, K)       # (B, K, N, 4)
+            x = x + self.in_silhouette(sil).reshape(B * K, N, H)
         if self.in_view is not None:
             # The point in the view's own frame (depth centred on the sphere radius): what the view
             # sees at the pixel is then a function of where along the ray the point lies.
             p_view = p_cam + torch.tensor([0.0, 0.0, RADIUS], dtype=p_cam.dtype, device=p_cam.device)
             x = x + self.in_view(positional_encoding(p_view, d.view_frequencies))
         x = x.reshape(B, K, N, H)
-        return self.blocks(x + x_point + x_cam)
+        if d.world_inputs:
+            x = x + self.in_point(positional_encoding(points, d.point_frequencies))[:, None]            # (B, 1, N, H)
+            x = x + self.in_cam(positional_encoding(camera_code(c2w), d.camera_frequencies))[:, :, None]  # (B, K, 1, H)
+        return self.blocks(x)
 
     def pool_views(self, view_feats: torch.Tensor) -> torch.Tensor:
         """(B, K, N, hidden) per-view features -> (B, N, hidden): deep-set layers, then max over views."""
@@ -218,6 +244,8 @@ class OccupancyNetwork(nn.Module):
                        positional_encoding(directions, d.direction_frequencies), cam], -1)
         return logits[..., 0], torch.sigmoid(self.colour_head(x))
 
-    def forward(self, images: torch.Tensor, c2w: torch.Tensor, points: torch.Tensor) -> torch.Tensor:
-        """images (B, K, R, R, 3), c2w (B, K, 4, 4), points (B, N, 3) -> occupancy (B, N) in (0, 1)."""
-        return torch.sigmoid(self.occupancy_logits(self.encode_views(images), c2w, points))
+    def forward(self, images: torch.Tensor, c2w: torch.Tensor, points: torch.Tensor,
+                masks: torch.Tensor | None = None) -> torch.Tensor:
+        """images (B, K, R, R, 3), c2w (B, K, 4, 4), points (B, N, 3) [, masks (B, K, R, R)] -> occupancy
+        (B, N) in (0, 1)."""
+        return torch.sigmoid(self.occupancy_logits(self.encode_views(images, masks), c2w, points))

@@ -84,6 +84,14 @@ def parse_args(argv=None):
                    help="2D only: give the 3D checkpoint --init a colour head and train only that head from renderings, "
                         "its occupancy frozen (a 3D model that renders its own guess of a view; recorded as supervision "
                         "'3d+colour')")
+    p.add_argument("--silhouette-input", action="store_true",
+                   help="the views' exact masks as network inputs: per view the mask and signed boundary distance at "
+                        "the point's projection, over the views the soft and hard visual hull (recorded in the checkpoint)")
+    p.add_argument("--view-space", action="store_true",
+                   help="no world-frame inputs (the point's world position, the camera code): the decoder sees only the "
+                        "point in each view's own frame and what the view shows there (pixelNeRF)")
+    p.add_argument("--random-rotation", action="store_true",
+                   help="turn each training object with its cameras by a random rotation, so orientation is no prior")
     p.add_argument("--dry-run", action="store_true",
                    help="write nothing: time a few training steps on the first training objects, then print the steps "
                         "still to run (a --resume goes on from OUT/last.pt) and the hours they will take here")
@@ -108,9 +116,7 @@ def dry_run(args, model_cfg, train_cfg, two_d: bool, device) -> int:
     for k in range(DRY_RUN_STEPS + 1):
         t0 = time.perf_counter()
         views = train_cfg.max_views if k % 2 else 1 + k % train_cfg.max_views   # a spread of K, as training draws
-        batch = (sample_ray_batch(objs, rng, train_cfg.batch_objects, train_cfg.rays_per_object, views) if two_d else
-                 sample_batch(objs, rng, train_cfg.batch_objects, train_cfg.points_per_object, train_cfg.surface_fraction,
-                              views))
+        batch = draw_batch(objs, rng, train_cfg, two_d, views)
         loss = batch_loss(module, to_device(batch, device), two_d, train_cfg)
         opt.zero_grad(set_to_none=True)
         loss.backward()
@@ -130,6 +136,15 @@ def dry_run(args, model_cfg, train_cfg, two_d: bool, device) -> int:
           f"thread(s) on {describe(device)} (validation every {train_cfg.val_every} steps not included): about "
           f"{left * per_step / 3600:.2f} h; this run stops after {hours:.2f} h{limit}; nothing written")
     return 0
+
+
+def draw_batch(objects, rng: np.random.Generator, train_cfg, two_d: bool, views: int) -> dict[str, torch.Tensor]:
+    """One training batch of ``views`` input views per object: target rays (2D) or query points (3D)."""
+    if two_d:
+        return sample_ray_batch(objects, rng, train_cfg.batch_objects, train_cfg.rays_per_object, views,
+                                rotate=train_cfg.random_rotation)
+    return sample_batch(objects, rng, train_cfg.batch_objects, train_cfg.points_per_object, train_cfg.surface_fraction,
+                        views, rotate=train_cfg.random_rotation)
 
 
 def extra_datasets(data: Path, manifest: dict, roots: list[Path]) -> list[dict]:
@@ -195,8 +210,8 @@ class LogitsModule(torch.nn.Module):
         super().__init__()
         self.net = net
 
-    def forward(self, images, c2w, points):
-        return self.net.occupancy_logits(self.net.encode_views(images), c2w, points)
+    def forward(self, images, c2w, points, masks=None):
+        return self.net.occupancy_logits(self.net.encode_views(images, masks), c2w, points)
 
 
 class RenderModule(torch.nn.Module):
@@ -206,8 +221,9 @@ class RenderModule(torch.nn.Module):
         super().__init__()
         self.net, self.samples = net, samples
 
-    def forward(self, images, c2w, origins, directions, target_c2w):
-        out = render_rays(self.net, self.net.encode_views(images), c2w, origins, directions, target_c2w, self.samples)
+    def forward(self, images, c2w, origins, directions, target_c2w, masks=None):
+        out = render_rays(self.net, self.net.encode_views(images, masks), c2w, origins, directions, target_c2w,
+                          self.samples)
         return out["colour"], out["silhouette"]
 
 
@@ -216,9 +232,10 @@ def batch_loss(module: torch.nn.Module, batch: dict, two_d: bool, train_cfg) -> 
     (2D) or the occupancy loss of the query points (3D). ``module``: a :class:`RenderModule` or
     :class:`LogitsModule` (or either in DistributedDataParallel)."""
     if two_d:
-        colour, sil = module(batch["images"], batch["c2w"], batch["origins"], batch["directions"], batch["target_c2w"])
+        colour, sil = module(batch["images"], batch["c2w"], batch["origins"], batch["directions"], batch["target_c2w"],
+                             batch.get("masks"))
         return rendering_loss(colour, sil, batch, train_cfg.mask_weight)
-    logits = module(batch["images"], batch["c2w"], batch["points"])
+    logits = module(batch["images"], batch["c2w"], batch["points"], batch.get("masks"))
     return occupancy_loss(logits, batch["labels"], train_cfg.bce_weight, train_cfg.iou_weight)
 
 
@@ -251,13 +268,13 @@ class Validator:
         model.eval()
         out = {}
         for k in range(1, self.max_views + 1):
-            scores = [iou(predict_occupancy(model, o.rgb[v[:k]], o.c2w[v[:k]], pts) > 0.5, lab)
+            scores = [iou(predict_occupancy(model, o.rgb[v[:k]], o.c2w[v[:k]], pts, masks=o.mask[v[:k]]) > 0.5, lab)
                       for o, v, pts, lab, _, _ in self.items if pts is not None]
             if scores:
                 out[f"iou_k{k}"] = float(np.mean(scores))
             if self.samples:
                 out[f"psnr_k{k}"] = float(np.mean([
-                    psnr(render_pixels(model, o.rgb[v[:k]], o.c2w[v[:k]], o.c2w[t], pix, self.samples),
+                    psnr(render_pixels(model, o.rgb[v[:k]], o.c2w[v[:k]], o.c2w[t], pix, self.samples, masks=o.mask[v[:k]]),
                          o.rgb[t].reshape(-1, 3)[pix] / 255.0) for o, v, _, _, t, pix in self.items]))
         model.train(was_training)
         return out
@@ -298,6 +315,11 @@ def main(argv=None) -> int:
     overrides = {"max_steps": args.steps, "max_minutes": args.max_minutes, "val_every": args.val_every,
                  "patience": args.patience, "lr": args.lr}
     train_cfg = replace(train_cfg, **{k: v for k, v in overrides.items() if v})
+    if args.random_rotation:
+        train_cfg = replace(train_cfg, random_rotation=True)
+    if args.silhouette_input or args.view_space:
+        model_cfg = replace(model_cfg, decoder=replace(model_cfg.decoder, silhouette_input=args.silhouette_input,
+                                                       world_inputs=not args.view_space))
     if args.lr_decay:
         train_cfg = replace(train_cfg, lr_decay_start=args.lr_decay[0], lr_decay_end=args.lr_decay[1])
     if args.sequences is not None and (not two_d or args.extra_data or args.colour_only):
@@ -400,13 +422,9 @@ def main(argv=None) -> int:
     ddp.train()
     while step < train_cfg.max_steps:
         k = int(rng.integers(1, train_cfg.max_views + 1))
-        if two_d:
-            batch = sample_ray_batch(train_objs, rng, train_cfg.batch_objects, train_cfg.rays_per_object, k)
-            units = batch["origins"].shape[0] * batch["origins"].shape[1] * world   # rays
-        else:
-            batch = sample_batch(train_objs, rng, train_cfg.batch_objects, train_cfg.points_per_object,
-                                 train_cfg.surface_fraction, k)
-            units = batch["points"].numel() // 3 * k * world                         # point-view pairs
+        batch = draw_batch(train_objs, rng, train_cfg, two_d, k)
+        units = (batch["origins"].shape[0] * batch["origins"].shape[1] * world if two_d   # rays
+                 else batch["points"].numel() // 3 * k * world)                         # point-view pairs
         loss = batch_loss(ddp, to_device(batch, device), two_d, train_cfg)
         if not torch.isfinite(loss):
             bar.close()

@@ -1,0 +1,100 @@
+"""The ablation table: ``python -m eval.ablation RUNS VARIANT...`` (``scripts/ablation.sh table``).
+
+Reads each variant's ``RUNS/<variant>/eval-<set>/recon.csv`` (``eval.recon --carve`` on the seen test
+split, the held-out families and meshes from outside the generator) and prints, per evaluation set
+and K, the network's mean IoU with its 95 % interval over objects, the carved network's and the
+visual hull's mean, and at the largest K the objects on which the network is below the hull. Writes
+``RUNS/ablation.csv`` (one row per variant, set, method and K) and ``RUNS/ablation.md``.
+"""
+from __future__ import annotations
+
+import argparse
+import csv
+import sys
+from pathlib import Path
+
+from common.cli import command, fail
+from common.files import reading
+from common.io import write_rows_atomic, write_text_atomic
+from common.stats import object_interval
+
+SETS = ("test", "holdout", "outside")
+SET_NAMES = {"test": "(a) seen test split", "holdout": "(b) held-out families", "outside": "(c) outside meshes"}
+METHODS = ("model", "model+carve", "visual_hull")
+
+
+def parse_args(argv=None):
+    p = argparse.ArgumentParser(prog="python -m eval.ablation", description=__doc__.splitlines()[0])
+    p.add_argument("runs", type=Path, help="the ablation's folder (scripts/ablation.sh: runs/ablation)")
+    p.add_argument("variants", nargs="+", help="variant folders under RUNS, in the table's order")
+    return p.parse_args(argv)
+
+
+def variant_rows(runs: Path, variant: str) -> dict[str, list[dict]]:
+    """{set: recon.csv rows} of the sets measured for ``variant`` (sets not measured yet are absent)."""
+    out = {}
+    for name in SETS:
+        path = runs / variant / f"eval-{name}" / "recon.csv"
+        if path.is_file():
+            with reading(path, "an eval.recon table"), open(path, newline="") as f:
+                out[name] = list(csv.DictReader(f))
+    return out
+
+
+def cells(rows: list[dict]) -> list[dict]:
+    """Per method and K: mean IoU with its interval over objects, and (network only) the objects below the hull."""
+    ks = sorted({int(r["k"]) for r in rows})
+    out = []
+    for k in ks:
+        at_k = [r for r in rows if int(r["k"]) == k]
+        iou = {m: {r["object"]: float(r["iou"]) for r in at_k if r["method"] == m} for m in METHODS}
+        for method in METHODS:
+            if not iou[method]:
+                continue
+            cell = object_interval(list(iou[method]), list(iou[method].values()))
+            below = [o for o, v in iou["model"].items() if v < iou["visual_hull"].get(o, -1)] if method == "model" else []
+            out.append({"method": method, "k": k, **cell, "below_hull": len(below)})
+    return out
+
+
+def table(runs: Path, variants: list[str]) -> tuple[list[dict], str]:
+    rows, lines = [], []
+    for name in SETS:
+        measured = {v: variant_rows(runs, v).get(name) for v in variants}
+        measured = {v: r for v, r in measured.items() if r}
+        if not measured:
+            continue
+        n = len({r["object"] for r in next(iter(measured.values()))})
+        lines += [f"{SET_NAMES[name]}, {n} objects: mean IoU [95 % interval over objects]", "",
+                  "| variant | K=1 | K=2 | K=3 | K=4 | K=5 | K=5 carved | K=5 hull | below hull at K=5 |",
+                  "|---|---|---|---|---|---|---|---|---|"]
+        for v, vrows in measured.items():
+            cs = cells(vrows)
+            rows += [{"variant": v, "set": name, **c} for c in cs]
+            net = {c["k"]: c for c in cs if c["method"] == "model"}
+            kmax = max(net)
+            other = {c["method"]: c for c in cs if c["k"] == kmax}
+            lines.append(f"| {v} | " + " | ".join(f"{net[k]['mean']:.3f} [{net[k]['lo']:.3f}, {net[k]['hi']:.3f}]"
+                                                   for k in sorted(net))
+                         + f" | {other['model+carve']['mean']:.3f} | {other['visual_hull']['mean']:.3f}"
+                         + f" | {net[kmax]['below_hull']} of {n} |")
+        lines.append("")
+    return rows, "\n".join(lines)
+
+
+@command
+def main(argv=None) -> int:
+    args = parse_args(argv)
+    if not args.runs.is_dir():
+        fail(f"{args.runs}: no such folder")
+    rows, text = table(args.runs, args.variants)
+    if not rows:
+        fail(f"{args.runs}: no variant of {', '.join(args.variants)} has been measured yet (scripts/ablation.sh evaluate)")
+    print(text)
+    write_rows_atomic(args.runs / "ablation.csv", rows, list(rows[0]))
+    write_text_atomic(args.runs / "ablation.md", text + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

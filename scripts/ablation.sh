@@ -1,0 +1,72 @@
+#!/usr/bin/env bash
+# The generalisation ablation of the 3D model: each lever alone and their combination, trained with
+# the same budget on the same data, then measured on the seen test split, the held-out families and
+# meshes from outside the generator, with the visual hull of the same masks (and the carved network)
+# beside each.
+#
+#   bash scripts/ablation.sh train      # trains or resumes every variant in turn (one thread)
+#   bash scripts/ablation.sh evaluate   # measures every trained variant not measured yet
+#   bash scripts/ablation.sh table      # the table of docs/results.md from the measurements
+#
+# Both loops resume: a variant whose train.json records how it stopped is not trained again, one
+# killed part-way goes on from its last.pt (at most one validation interval lost); an evaluation
+# set whose recon.json exists is not measured again. VARIANTS picks and orders them.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+DATA=${DATA:-data/abc}                    # training data and the seen test split (classic families)
+HOLDOUT=${HOLDOUT:-data/holdout}          # the held-out families (python -m render.build_abc ... --holdout-families)
+OUTSIDE=${OUTSIDE:-data/outside}          # meshes from outside the generator (docs/usage.md, "Test meshes")
+OUT=${OUT:-runs/ablation}
+STEPS=${STEPS:-1500}
+THREADS=${THREADS:-1}
+VARIANTS=${VARIANTS:-"base silhouette all view-space rotation"}
+
+flags_of() {
+  case "$1" in
+    base) echo "" ;;
+    silhouette) echo "--silhouette-input" ;;
+    view-space) echo "--view-space" ;;
+    rotation) echo "--random-rotation" ;;
+    all) echo "--silhouette-input --view-space --random-rotation" ;;
+    *) echo "error: unknown variant $1 (base, silhouette, view-space, rotation, all)" >&2; exit 2 ;;
+  esac
+}
+
+ended() { [ -f "$1/train.json" ] && python -c "import json,sys; sys.exit(0 if 'stop' in json.load(open('$1/train.json')) else 1)"; }
+
+train() {
+  mkdir -p "$OUT"
+  for v in $VARIANTS; do
+    run="$OUT/$v"
+    if ended "$run"; then echo "$v: trained"; continue; fi
+    resume=(); [ -d "$run" ] && resume=(--resume)
+    # shellcheck disable=SC2046
+    python -m model.train --data "$DATA" --supervision 3d --profile cpu --out "$run" $(flags_of "$v") \
+      --steps "$STEPS" --lr-decay "$((STEPS * 3 / 4)):$STEPS" --val-every 500 --patience 12 \
+      --threads "$THREADS" --no-progress "${resume[@]}" >> "$run.log" 2>&1
+    tail -n 1 "$run.log"
+  done
+}
+
+evaluate() {
+  for v in $VARIANTS; do
+    run="$OUT/$v"
+    ended "$run" || { echo "$v: not trained yet"; continue; }
+    for set in test:"$DATA":test holdout:"$HOLDOUT":holdout outside:"$OUTSIDE":all; do
+      IFS=: read -r name data split <<< "$set"
+      dest="$run/eval-$name"
+      [ -f "$dest/recon.json" ] && continue
+      [ -d "$data" ] || { echo "$v: no $data, $name skipped"; continue; }
+      python -m eval.recon --data "$data" --split "$split" --checkpoint "$run/best.pt" --out "$dest" \
+        --mc-resolution 32 --meshes 0 --carve --points 50000 > "$dest.log" 2>&1 || { echo "$v $name failed: $dest.log"; continue; }
+      echo "$v $name: measured"
+    done
+  done
+}
+
+case "${1:-}" in
+  train) train ;;
+  evaluate) evaluate ;;
+  table) python -m eval.ablation "$OUT" $VARIANTS ;;
+  *) echo "usage: bash scripts/ablation.sh train|evaluate|table" >&2; exit 2 ;;
+esac
