@@ -105,7 +105,7 @@ def build_sequence(root: Path, name: str, seed: int, spec, cfg: dict) -> str:
     (tmp / "images").mkdir(parents=True)
     (tmp / "masks").mkdir()
     try:
-        mesh, info = source_mesh(spec)
+        mesh, info, _ = source_mesh(spec)   # (procedural parts: solid as they are)
         category = info["family"]
         with writing(tmp / "mesh.ply"):
             mesh.export(tmp / "mesh.ply", encoding="binary")

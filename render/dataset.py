@@ -34,9 +34,10 @@ from common.hashing import sha256, stable_seed
 from render import camera
 from render.capture import CaptureConfig, Capturer, linear_to_srgb8
 from render.imageio import read_exr, read_png, write_exr, write_png
-from render.meshes import load_mesh, make_watertight, normalise
-from render.occupancy import load_occupancy, occupancy_grid, save_occupancy
+from render.meshes import MeshRejected, check_volume, fit_to_cube, load_mesh, make_watertight, normalise
+from render.occupancy import GRID, load_occupancy, occupancy_grid, save_occupancy
 from render.shapes import FAMILY_SETS, make_part
+from render.winding import agreement, agreement_problem, orient_outward, solid_from_winding, winding_grid
 
 SPLITS = ("train", "val", "test", "holdout")
 """Splits: 80/10/10 % train/val/test by a hash of the id, and "holdout": every object of a family held
@@ -68,16 +69,35 @@ def view_positions(object_id: str, views: int) -> np.ndarray:
     return camera.sphere_positions(views, stable_seed(object_id, "views"))
 
 
-def source_mesh(spec: ObjectSpec):
-    """(normalised watertight trimesh, provenance dict) for a spec; raises MeshRejected."""
-    if spec.path is not None:
-        mesh = load_mesh(Path(spec.path))
-        mesh, repair = make_watertight(mesh, spec.path)
-        info = {"source": spec.path, "repair": repair}
-    else:
+@dataclass
+class WindingSource:
+    """A source mesh made solid by its winding number: the fitted source and its winding numbers on
+    the occupancy grid, kept to measure the solid against (:func:`render.winding.agreement`)."""
+    mesh: object            # trimesh.Trimesh, in the solid's frame
+    winding: np.ndarray     # (GRID, GRID, GRID) float32
+
+
+def source_mesh(spec: ObjectSpec) -> tuple:
+    """(normalised watertight trimesh, provenance dict, WindingSource or None) for a spec; raises
+    MeshRejected.
+
+    A source mesh is tried cheapest first: as it is, after pymeshlab's clean-up, then the closed
+    surface of its winding number > 1/2 on the occupancy grid (open, multi-body, non-manifold or
+    badly wound meshes), which is already in the normalised frame."""
+    if spec.path is None:
         mesh, family = make_part(int(spec.seed), families=spec.families)
         info = {"source": "procedural", "family": family, "seed": int(spec.seed), "repair": "as-is"}
-    return normalise(mesh, spec.path or spec.object_id), info
+        return normalise(mesh, spec.object_id), info, None
+    mesh = load_mesh(Path(spec.path))
+    closed = make_watertight(mesh)
+    if closed is not None:
+        return normalise(closed[0], spec.path), {"source": spec.path, "repair": closed[1]}, None
+    fitted = fit_to_cube(orient_outward(mesh))
+    winding = winding_grid(fitted, GRID)
+    solid = solid_from_winding(winding)
+    if solid is None:
+        raise MeshRejected(f"{spec.path}: an open sheet with no inside (its winding number reaches 0.75 nowhere)")
+    return check_volume(solid, spec.path), {"source": spec.path, "repair": "winding-number"}, WindingSource(fitted, winding)
 
 
 def write_frame(folder: Path, name: str, rgb: np.ndarray, mask: np.ndarray, depth: np.ndarray,
@@ -137,10 +157,16 @@ def build_object(spec: ObjectSpec, root: Path, views: int, cfg: CaptureConfig) -
     Raises MeshRejected for unusable input (nothing is left behind).
     """
     with staged_object(root, spec.object_id) as tmp:
-        mesh, info = source_mesh(spec)
+        mesh, info, winding = source_mesh(spec)
         with writing(tmp / "mesh.ply"):
             mesh.export(tmp / "mesh.ply", encoding="binary")
         cap = Capturer(str(tmp / "mesh.ply"), cfg)
+        occupancy = occupancy_grid(cap.scene)    # (before rendering: a solid too far from its source ends here)
+        if winding is not None:
+            info["agreement"] = agreement(occupancy, winding.winding, winding.mesh, stable_seed(spec.object_id, "surface"))
+            problem = agreement_problem(info["agreement"])
+            if problem:
+                raise MeshRejected(f"{spec.path}: {problem}")
         positions = view_positions(spec.object_id, views)
         c2ws = camera.look_at(torch.as_tensor(positions)).numpy()
         geo = cap.geometry(c2ws)
@@ -150,7 +176,7 @@ def build_object(spec: ObjectSpec, root: Path, views: int, cfg: CaptureConfig) -
             frames.append(write_frame(tmp, f"{i:03d}", rgb, geo["mask"][i], geo["depth"][i], geo["normal"][i], c2w))
             fault_point("work")
         write_transforms(tmp, cfg.resolution, frames)
-        save_occupancy(tmp / "occupancy.npz", occupancy_grid(cap.scene))
+        save_occupancy(tmp / "occupancy.npz", occupancy)
         del cap
         files = sorted(p for p in tmp.rglob("*") if p.is_file())
         meta = {"id": spec.object_id, "split": split_of(spec.object_id, info.get("family"), spec.holdout_families), **info,

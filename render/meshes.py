@@ -1,7 +1,9 @@
-"""Loading real meshes, repairing them into watertight manifolds (pymeshlab), normalising.
+"""Loading real meshes, closing them into watertight manifolds (pymeshlab), normalising.
 
-A mesh that cannot be used raises :class:`MeshRejected` with a one-line reason; the dataset
-builder logs it and goes on.
+The cheap paths are here: a mesh that is a solid as it is, or after pymeshlab's clean-up. Whatever
+they cannot close becomes a solid through its winding number (``render.winding``, chosen by
+``render.dataset.source_mesh``). A mesh that cannot be used raises :class:`MeshRejected` with a
+one-line reason; the dataset builder logs it and goes on.
 """
 from __future__ import annotations
 
@@ -14,7 +16,7 @@ import trimesh
 from common.files import FileError
 from common.protocol import CUBE_HALF
 
-MESH_SUFFIXES = (".obj", ".stl", ".ply", ".off")
+MESH_SUFFIXES = (".obj", ".stl", ".ply", ".off", ".glb", ".gltf")   # (a glTF scene's meshes are merged)
 # Largest half-extent after normalisation: slightly inside the cube so no surface lies exactly on
 # the cube faces (where ray samples and the occupancy grid are clipped).
 FIT_HALF = CUBE_HALF * 0.98
@@ -105,44 +107,68 @@ def _clean(mesh: trimesh.Trimesh) -> trimesh.Trimesh:
     return _from_meshlab(ms)
 
 
-def _remesh(mesh: trimesh.Trimesh, cell_fraction: float = 0.006) -> trimesh.Trimesh:
-    """Fallback: uniform resampling of an offset surface (marching cubes), watertight by design."""
-    import pymeshlab  # pymeshlab is slow to import: loaded only when used
-    ms = _to_meshlab(mesh)
-    ms.generate_resampled_uniform_mesh(cellsize=pymeshlab.PercentageValue(cell_fraction * 100),
-                                       offset=pymeshlab.PercentageValue(0.3), mergeclosevert=True,
-                                       multisample=True)
-    ms.meshing_remove_unreferenced_vertices()
-    ms.meshing_re_orient_faces_coherently()
-    return _from_meshlab(ms)
+CHECK_GRID = 32   # the coarse grid (over a mesh's bounds) on which the cheap paths are checked
 
 
-def make_watertight(mesh: trimesh.Trimesh, name: str = "mesh") -> tuple[trimesh.Trimesh, str]:
-    """Return (watertight solid, how it was obtained: 'as-is', 'cleaned' or 'remeshed')."""
+def _check_points(mesh: trimesh.Trimesh, n: int = CHECK_GRID) -> np.ndarray:
+    """(n^3, 3) points of a grid over the mesh's bounding box."""
+    axes = [np.linspace(lo, hi, n) for lo, hi in zip(*mesh.bounds, strict=True)]
+    return np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3)
+
+
+def _bodies_overlap(mesh: trimesh.Trimesh) -> bool:
+    """Whether two closed bodies of ``mesh`` share volume: somewhere on a coarse grid over its bounds the
+    winding number reaches 2. Their parity inside would be even there (a hole where both are), so the
+    winding number's union is the solid. (A cavity, a body wound inwards inside another, never reaches 2.)"""
+    from render.winding import winding_numbers
+    return bool((winding_numbers(mesh, _check_points(mesh)) > 1.5).any())
+
+
+def _keeps_the_inside(cleaned: trimesh.Trimesh, source: trimesh.Trimesh) -> bool:
+    """Whether clean-up closed the source around its own inside: on a coarse grid, the cleaned solid
+    and the source's winding number > 1/2 agree to IoU MIN_AGREEMENT_IOU. Closing holes can also
+    close what has no inside (the rim of an open sheet, filled) or fill through-holes of a part."""
+    from render.winding import INSIDE, MIN_AGREEMENT_IOU, orient_outward, winding_numbers
+    pts = _check_points(source)
+    a = np.abs(winding_numbers(orient_outward(source), pts)) > INSIDE
+    b = winding_numbers(cleaned, pts) > INSIDE
+    union = (a | b).sum()
+    return bool(union) and (a & b).sum() / union >= MIN_AGREEMENT_IOU
+
+
+def _is_one_solid(mesh: trimesh.Trimesh) -> bool:
+    """A solid whose bodies (if several) do not intersect."""
+    return _is_solid(mesh) and (mesh.body_count == 1 or not _bodies_overlap(mesh))
+
+
+def make_watertight(mesh: trimesh.Trimesh) -> tuple[trimesh.Trimesh, str] | None:
+    """(watertight solid, how it was obtained: 'as-is' or 'cleaned'), or None when neither closes it
+    or its bodies intersect (then its winding number makes it solid: ``render.winding``)."""
     if _is_solid(mesh):
-        return mesh, "as-is"
+        return (mesh, "as-is") if _is_one_solid(mesh) else None
     try:
         cleaned = _clean(mesh)
-        if _is_solid(cleaned):
-            return cleaned, "cleaned"
-    except Exception:  # pymeshlab filters raise on pathological input; try the fallback
-        pass
-    try:
-        remeshed = _remesh(mesh)
-    except Exception as exc:
-        raise MeshRejected(f"{name}: cannot be made watertight ({type(exc).__name__})") from None
-    if not _is_solid(remeshed):
-        raise MeshRejected(f"{name}: not watertight after clean-up and remeshing")
-    return remeshed, "remeshed"
+    except Exception:  # pymeshlab filters raise on pathological input: the winding number handles it
+        return None
+    return (cleaned, "cleaned") if _is_one_solid(cleaned) and _keeps_the_inside(cleaned, mesh) else None
+
+
+def fit_to_cube(mesh: trimesh.Trimesh) -> trimesh.Trimesh:
+    """A copy centred on its bounding box, its largest extent scaled to fit the cube (2 * FIT_HALF)."""
+    lo, hi = mesh.bounds
+    out = mesh.copy()
+    out.apply_translation(-(lo + hi) / 2)
+    out.apply_scale(2 * FIT_HALF / float((hi - lo).max()))
+    return out
+
+
+def check_volume(solid: trimesh.Trimesh, name: str = "mesh") -> trimesh.Trimesh:
+    """``solid`` itself; MeshRejected when it encloses (almost) no volume: a flat or degenerate one."""
+    if solid.volume < MIN_VOLUME_FRACTION * (2 * CUBE_HALF) ** 3:
+        raise MeshRejected(f"{name}: zero volume (a flat or degenerate solid)")
+    return solid
 
 
 def normalise(mesh: trimesh.Trimesh, name: str = "mesh") -> trimesh.Trimesh:
     """Centre the bounding box at the origin and scale the largest extent to fit the cube."""
-    lo, hi = mesh.bounds
-    scale = 2 * FIT_HALF / float((hi - lo).max())
-    out = mesh.copy()
-    out.apply_translation(-(lo + hi) / 2)
-    out.apply_scale(scale)
-    if out.volume < MIN_VOLUME_FRACTION * (2 * CUBE_HALF) ** 3:
-        raise MeshRejected(f"{name}: zero volume (a flat or degenerate solid)")
-    return out
+    return check_volume(fit_to_cube(mesh), name)
