@@ -22,10 +22,10 @@ def open_checkpoint_and_split(checkpoint: Path, data: Path, split: str, limit: i
     return (*open_checkpoint(checkpoint), *open_split(data, split, limit))
 
 
-def open_sequences(root: Path, split: str, limit: int | None):
-    """(the recorded sequences of the split (first ``limit``), their checksum), one-line errors."""
+def open_sequences(root: Path, split: str, limit: int | None, fmt: str = "auto"):
+    """(the recorded sequences of the split (first ``limit``) read as ``fmt``, their checksum), one-line errors."""
     try:
-        refs = sequences_of_split(root, split, limit)
+        refs = sequences_of_split(root, split, limit, fmt)
         return refs, sequences_checksum(refs)
     except (FileNotFoundError, ValueError) as exc:
         fail(str(exc))

@@ -285,7 +285,8 @@ class EpisodeRunner:
         self.base = ModelField(model) if spec is None else make_field(spec)
         self.decision_field = self.base if run.direct else CachedField(self.base, run.grid, band_resolution=run.band_grid)
         self.current: Episode | None = None
-        self.sequences = {r.name: r for r in find_sequences(run.sequences)} if run.sequences is not None else {}
+        self.sequences = ({r.name: r for r in find_sequences(run.sequences, run.sequence_format)}
+                          if run.sequences is not None else {})
 
     def __call__(self, task: tuple[str, int, str]) -> list[dict]:
         oid, init, policy = task

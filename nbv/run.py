@@ -55,6 +55,7 @@ from nbv.user_field import FieldError, make_field, parse_field
 from nbv.user_policy import UserPolicyError, is_user_spec, parse_user_policy
 from nbv.view3d import episode_figure
 from render.dataset import SPLITS, object_dir
+from render.sequences import FORMATS as SEQUENCE_FORMATS
 
 DEFAULT = RunConfig()
 """The flags' defaults are the RunConfig's."""
@@ -75,6 +76,9 @@ def parse_args(argv=None):
                    help="recorded posed sequences instead of --data: a CO3D v2 root (or category) or transforms.json "
                         "folders (python -m render.build_sequences); the views are the frames, 10 held out for PSNR; "
                         "needs a 2D checkpoint")
+    p.add_argument("--sequence-format", choices=("auto", *SEQUENCE_FORMATS), default="auto",
+                   help="read --sequences as this layout (default auto: CO3D where there is any, else each capture "
+                        "folder's transforms.json, COLMAP sparse model or Blender transforms_train.json)")
     p.add_argument("--policies", default=None,
                    help=f"comma-separated: {', '.join(POLICIES)}, or a policy of your own as [NAME=]FILE.py:FUNCTION "
                         "or [NAME=]MODULE:FUNCTION (nbv.user_policy; examples/policies.py); default "
@@ -199,7 +203,7 @@ def main(argv=None) -> int:
         if state.get("supervision", "3d") != "2d":
             fail(f"--sequences: the metric is PSNR, which needs a 2D checkpoint (colour head); {run.checkpoint} is 3D "
                  "(shipped: checkpoints/cpu2d-sequences.pt)")
-        refs, checksum = open_sequences(run.sequences, run.split, run.objects)
+        refs, checksum = open_sequences(run.sequences, run.split, run.objects, run.sequence_format)
         ids, manifest = [r.name for r in refs], {"checksum": checksum}
         run = replace(run, sequence_resolution=int(model.cfg.resolution))
     elif run.field_spec is None:

@@ -74,6 +74,7 @@ class RunConfig:
     psnr_pixels: int = 200
     sequences: Path | None = None        # recorded sequences (render.sequences): the frame-pool protocol
     sequence_resolution: int = 128       # their frames' side after normalising (the model's input size)
+    sequence_format: str = "auto"        # which layout --sequences is read as (render.sequences.FORMATS, or auto)
     candidates: int | None = None        # candidate's (and fvs's, the oracle's) pool: 20 on the sphere, 10 on a pool
     acquire: Any = None                  # nbv.acquisition.AcquisitionSpec of --acquire
     seed: int = 0
@@ -132,6 +133,8 @@ class RunConfig:
         if self.sequences is not None:    # (sphere runs record none of these: their configs stay as they were)
             record.update(data=None, sequences=str(self.sequences), sequence_resolution=self.sequence_resolution,
                           iou_points=None, psnr_views=None, psnr_pixels=self.psnr_pixels)
+            if self.sequence_format != "auto":   # (a forced layout only: configs read as found stay as they were)
+                record["sequence_format"] = self.sequence_format
         if self.candidates is not None or self.sequences is not None:
             record["candidates"] = self.pool_size
         if self.acquire is not None:

@@ -33,7 +33,7 @@ from common.faults import fault_point
 from common.files import read_json, writing
 from common.hashing import stable_seed
 from common.io import write_json_atomic, write_text_atomic
-from render import camera
+from render import blender_format, camera, colmap_format
 from render.build_abc import families_arg, procedural_spec
 from render.camera_path import RingPathConfig, ring_path
 from render.capture import CaptureConfig, Capturer, linear_to_srgb8
@@ -43,6 +43,7 @@ from render.meshes import MeshRejected
 from render.shapes import FAMILY_SETS
 
 FORMAT = "co3d-like sequences v1"
+LAYOUTS = ("co3d", "colmap", "blender")
 CROP_HEIGHT = 0.85         # the landscape frame keeps this share of the rendered square's rows
 JPEG_QUALITY = 95
 
@@ -59,6 +60,10 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--seed", type=int, default=0, help="seed of the parts and the camera paths")
     p.add_argument("--families", type=families_arg, default="classic",
                    help="part families: 'classic', 'all' or a comma-separated list (the category of a sequence)")
+    p.add_argument("--format", choices=LAYOUTS, default="co3d",
+                   help="the layout written: co3d (CO3D v2 annotations, and a transforms.json per sequence), colmap "
+                        "(images/, masks/ and a text model in sparse/0) or blender (transforms_train/val/test.json, "
+                        "RGBA PNGs whose alpha is the mask)")
     p.add_argument("--no-progress", action="store_true")
     args = p.parse_args(argv)
     if not 16 <= args.resolution <= 2048:
@@ -74,7 +79,7 @@ def build_config(args) -> dict:
     families = args.families if isinstance(args.families, str) else list(args.families)
     return {"format": FORMAT, "frames": args.frames, "resolution": args.resolution, "spp": args.spp,
             "mask_noise": args.mask_noise, "seed": args.seed, "families": families, "holdout_families": [],
-            "crop_height": CROP_HEIGHT, "integrator": "direct"}
+            "crop_height": CROP_HEIGHT, "integrator": "direct", **({"layout": args.format} if args.format != "co3d" else {})}
 
 
 def world_frame(seed: int) -> np.ndarray:
@@ -120,7 +125,8 @@ def build_sequence(root: Path, name: str, seed: int, spec, cfg: dict) -> str:
         f = camera.focal_length(R)
         intr = {"fl_x": f, "fl_y": f, "cx": R / 2, "cy": R / 2 - top, "w": R, "h": h}
         masks = cap.geometry(c2w_part)["mask"]
-        frames, tf_frames = [], []
+        layout = cfg.get("layout", "co3d")
+        frames, tf_frames, written = [], [], []
         for i, (c2w_p, c2w_w) in enumerate(zip(c2w_part, c2w_world, strict=True)):
             rgb = linear_to_srgb8(cap.rgb(c2w_p, stable_seed(seed, "rgb", i)))[top:top + h]
             mask = noisy_mask(masks[i][top:top + h], cfg["mask_noise"], stable_seed(seed, "mask", i))
@@ -129,6 +135,7 @@ def build_sequence(root: Path, name: str, seed: int, spec, cfg: dict) -> str:
                 Image.fromarray(rgb).save(tmp / f"images/{stem}.jpg", quality=JPEG_QUALITY)
             with writing(tmp / f"masks/{stem}.png"):
                 Image.fromarray(mask).save(tmp / f"masks/{stem}.png")
+            written.append((stem, c2w_w))
             rel = f"{category}/{name}"
             frames.append({"sequence_name": name, "frame_number": i, "frame_timestamp": i / 30.0,
                            "image": {"path": f"{rel}/images/{stem}.jpg", "size": [h, R]},
@@ -140,8 +147,11 @@ def build_sequence(root: Path, name: str, seed: int, spec, cfg: dict) -> str:
                               "transform_matrix": c2w_w.tolist()})
             fault_point("work")
         del cap
-        write_json_atomic(tmp / "transforms.json", {"camera_model": "OPENCV", **intr, "k1": 0.0, "k2": 0.0,
-                                                     "p1": 0.0, "p2": 0.0, "frames": tf_frames})
+        if layout == "co3d":
+            write_json_atomic(tmp / "transforms.json", {"camera_model": "OPENCV", **intr, "k1": 0.0, "k2": 0.0,
+                                                         "p1": 0.0, "p2": 0.0, "frames": tf_frames})
+        else:
+            write_layout(tmp, layout, written, intr, top)
         sequence = {"sequence_name": name, "category": category, "video": None, "point_cloud": None,
                     "viewpoint_quality_score": 1.0}
         write_json_atomic(tmp / "annotations.json", {"frames": frames, "sequence": sequence})
@@ -155,6 +165,30 @@ def build_sequence(root: Path, name: str, seed: int, spec, cfg: dict) -> str:
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
+
+
+def write_layout(folder: Path, layout: str, written: list[tuple[str, np.ndarray]], intr: dict, top: int) -> None:
+    """A sequence's frames (``images/STEM.jpg`` and ``masks/STEM.png`` in ``folder``, with their OpenGL
+    camera-to-world) in the ``layout`` colmap (a text model in sparse/0 beside them) or blender (RGBA
+    PNGs, the JPEG's pixels and the mask as alpha, padded back to the rendered square so that the
+    principal point is the centre as ``camera_angle_x`` says; the JPEGs and masks are removed)."""
+    if layout == "colmap":
+        colmap_format.write_model(folder / "sparse" / "0", [colmap_format.ColmapImage(f"{stem}.jpg", c2w, intr)
+                                                            for stem, c2w in written])
+        return
+    side, frames = intr["w"], []
+    for stem, c2w in written:
+        with Image.open(folder / f"images/{stem}.jpg") as im:
+            rgb = np.asarray(im.convert("RGB"))
+        with Image.open(folder / f"masks/{stem}.png") as im:
+            alpha = np.asarray(im.convert("L"))
+        full_rgb, full_alpha = np.full((side, side, 3), 255, np.uint8), np.zeros((side, side), np.uint8)
+        full_rgb[top:top + rgb.shape[0]], full_alpha[top:top + rgb.shape[0]] = rgb, alpha
+        frames.append((stem, full_rgb, full_alpha, c2w))
+        (folder / f"images/{stem}.jpg").unlink()
+    shutil.rmtree(folder / "masks")
+    tenth = len(frames) // 10
+    blender_format.write_frames(folder, frames, 2 * float(np.arctan(side / (2 * intr["fl_x"]))), splits=(tenth, tenth))
 
 
 def write_category_annotations(root: Path, category: str) -> None:
@@ -198,7 +232,8 @@ def main(argv=None) -> None:
             rejected.append(f"{name}: {exc}")
             continue
         done[name] = category
-        write_category_annotations(args.out, category)
+        if args.format == "co3d":
+            write_category_annotations(args.out, category)
         write_json_atomic(config_path, {"format": FORMAT, "config": cfg,
                                         "sequences": {n: c for n, c in sorted(done.items())}})
         fault_point("item")

@@ -135,6 +135,28 @@ def project_points(points: torch.Tensor, c2w: torch.Tensor, resolution: int,
     return camera_to_pixels(world_to_camera(points, c2w), resolution, fov_deg)
 
 
+# OpenGL camera frame (+x right, +y up, looking down -z) <-> OpenCV / COLMAP's (+x right, +y down, +z forward)
+GL_TO_CV = np.diag([1.0, -1.0, -1.0])
+
+
+def opengl_from_opencv(rotation: np.ndarray, translation: np.ndarray) -> np.ndarray:
+    """(4, 4) float64 OpenGL camera-to-world of an OpenCV world-to-camera pose (COLMAP's
+    ``X_cam = R X_world + t``; R (3, 3), t (3,))."""
+    rot, t = np.asarray(rotation, np.float64), np.asarray(translation, np.float64)
+    c2w = np.eye(4)
+    c2w[:3, :3] = rot.T @ GL_TO_CV
+    c2w[:3, 3] = -rot.T @ t
+    return c2w
+
+
+def opencv_from_opengl(c2w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Inverse of :func:`opengl_from_opencv`: (R (3, 3), t (3,)) float64 of an OpenGL camera-to-world
+    whose rotation part is a rotation."""
+    c2w = np.asarray(c2w, np.float64)
+    rot = GL_TO_CV @ c2w[:3, :3].T
+    return rot, -rot @ c2w[:3, 3]
+
+
 def opengl_to_mitsuba(c2w: np.ndarray) -> np.ndarray:
     """Mitsuba's sensor frame looks down +z with +x to the image's left: flip x and z."""
     return c2w @ np.diag([-1.0, 1.0, -1.0, 1.0])

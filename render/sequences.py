@@ -1,5 +1,6 @@
-"""Recorded, posed image sequences (CO3D v2, or nerfstudio / instant-ngp ``transforms.json``), read
-into the project's one camera convention and normalised the way the paper prepares CO3D.
+"""Recorded, posed image sequences (CO3D v2, nerfstudio / instant-ngp ``transforms.json``, COLMAP
+sparse models, Blender / NeRF-synthetic split files), read into the project's one camera convention
+and normalised the way the paper prepares CO3D.
 
 Reading gives :class:`RawFrame` records (a frame's files, its OpenGL camera-to-world in the
 recording's world frame and its pixel intrinsics). :func:`load_sequence` then normalises a sequence:
@@ -31,13 +32,14 @@ from PIL import Image
 from common.files import FileError, read_json, reading
 from common.hashing import sha256
 from common.protocol import FOV_DEG
-from render import camera
+from render import blender_format, camera, colmap_format
 from render.co3d_format import opengl_from_viewpoint, read_jgz
 from render.dataset import split_of
 from render.meshes import FIT_HALF
 from render.visual_hull import hull_agreement
 
-FORMATS = ("co3d", "transforms")
+FORMATS = ("co3d", "transforms", "colmap", "blender")
+MASK_FOLDER = "masks"     # COLMAP captures: masks/ beside images/ (nerfstudio's convention)
 MASK_THRESHOLD = 0.5      # CO3D masks are P(foreground) * 255
 HULL_AGREEMENT = 0.75     # a point is in the hull when this share of all views see it in their mask
 BACKGROUND = 255          # the project's white background (Mitsuba's constant white environment)
@@ -48,12 +50,14 @@ class RawFrame:
     """One recorded frame as the files describe it.
 
     c2w: (4, 4) float64 OpenGL camera-to-world in the recording's world frame; intrinsics: fl_x,
-    fl_y, cx, cy (pixels, pixel centres at +0.5), w, h."""
+    fl_y, cx, cy (pixels, pixel centres at +0.5), w, h. ``mask`` None: the image's alpha channel is
+    the mask. ``origin``: the file the frame was listed in, where a sequence pools several."""
     frame_number: int
     image: Path
-    mask: Path
+    mask: Path | None
     c2w: np.ndarray
     intrinsics: dict
+    origin: str = ""
 
 
 @dataclass(frozen=True)
@@ -92,11 +96,13 @@ class Sequence:
 
 def find_sequences(root: Path, fmt: str = "auto") -> list[SequenceRef]:
     """The sequences under ``root``, sorted by (category, name): CO3D category folders (``root`` a
-    CO3D dataset root or one category) or ``transforms.json`` folders (``root`` itself, or up to
-    two levels below). ``fmt``: "co3d", "transforms" or "auto" (CO3D where both are present)."""
+    CO3D dataset root or one category), or capture folders (``root`` itself, or up to two levels below)
+    holding a ``transforms.json``, a COLMAP model (``sparse/0`` or ``sparse``) or Blender split files
+    (``transforms_train.json`` ...). ``fmt``: one of FORMATS, or "auto": CO3D where there is any, else
+    each capture folder in the first of transforms.json, COLMAP and Blender that it holds."""
     root = Path(root)
     if fmt not in (*FORMATS, "auto"):
-        raise ValueError(f"format {fmt!r}: expected auto, {' or '.join(FORMATS)}")
+        raise ValueError(f"format {fmt!r}: expected auto, {', '.join(FORMATS)}")
     if not root.is_dir():
         raise FileError(f"{root}: no such folder of sequences")
     refs = []
@@ -104,20 +110,38 @@ def find_sequences(root: Path, fmt: str = "auto") -> list[SequenceRef]:
         for ann in sorted([root / "frame_annotations.jgz", *root.glob("*/frame_annotations.jgz")]):
             if ann.is_file():
                 refs += [SequenceRef(ann.parent.name, n, "co3d", ann) for n in sorted(frames_by_sequence(ann))]
-    if fmt == "transforms" or (fmt == "auto" and not refs):
-        for tf in sorted([root / "transforms.json", *root.glob("*/transforms.json"), *root.glob("*/*/transforms.json")]):
-            if tf.is_file():
-                refs.append(SequenceRef(tf.parent.parent.name if tf.parent != root else "", tf.parent.name,
-                                        "transforms", tf))
+    if fmt != "co3d" and not refs:
+        for folder in [root, *sorted(p for p in root.glob("*") if p.is_dir()),
+                       *sorted(p for p in root.glob("*/*") if p.is_dir())]:
+            found = _capture_in(folder, fmt)
+            if found:
+                kind, source = found
+                refs.append(SequenceRef(folder.parent.name if folder != root else "", folder.name, kind, source))
     if not refs:
-        raise FileError(f"{root}: no sequences (no frame_annotations.jgz of CO3D, no transforms.json)")
+        wanted = "any" if fmt == "auto" else fmt
+        raise FileError(f"{root}: no sequences of {wanted} format (no frame_annotations.jgz of CO3D, transforms.json, "
+                        "COLMAP sparse model or Blender transforms_train.json)")
     return sorted(refs, key=lambda r: (r.category, r.name))
 
 
-def sequences_of_split(root: Path, split: str, limit: int | None = None) -> list[SequenceRef]:
-    """The sequences of ``split`` (train / val / test, or "all") under ``root``, the first ``limit``;
-    FileError when there are none or two share a name (a name is the sequence's id in results)."""
-    refs = find_sequences(root)
+def _capture_in(folder: Path, fmt: str) -> tuple[str, Path] | None:
+    """(format, the file that identifies the capture) of the capture ``folder`` holds, or None."""
+    if fmt in ("transforms", "auto") and (folder / "transforms.json").is_file():
+        return "transforms", folder / "transforms.json"
+    if fmt in ("colmap", "auto"):
+        model = colmap_format.model_folder(folder)
+        if model is not None:
+            return "colmap", colmap_format.model_file(model)
+    if fmt in ("blender", "auto") and blender_format.is_blender_folder(folder):
+        return "blender", next(folder / n for n in blender_format.SPLIT_FILES if (folder / n).is_file())
+    return None
+
+
+def sequences_of_split(root: Path, split: str, limit: int | None = None, fmt: str = "auto") -> list[SequenceRef]:
+    """The sequences of ``split`` (train / val / test, or "all") under ``root`` read as ``fmt``
+    (:func:`find_sequences`), the first ``limit``; FileError when there are none or two share a name
+    (a name is the sequence's id in results)."""
+    refs = find_sequences(root, fmt)
     names = [r.name for r in refs]
     twice = sorted({n for n in names if names.count(n) > 1})
     if twice:
@@ -158,7 +182,44 @@ def _frames_by_sequence(path: str, mtime_ns: int, size: int) -> dict[str, list[d
 
 def raw_frames(ref: SequenceRef) -> list[RawFrame]:
     """The frames of a sequence in frame order, as its files give them."""
-    return _co3d_frames(ref) if ref.format == "co3d" else _transforms_frames(ref)
+    readers = {"co3d": _co3d_frames, "transforms": _transforms_frames, "colmap": _colmap_frames,
+               "blender": _blender_frames}
+    return readers[ref.format](ref)
+
+
+def _colmap_frames(ref: SequenceRef) -> list[RawFrame]:
+    """A COLMAP model's registered images in name order; images under ``images/`` of the capture folder
+    and masks under ``masks/`` (the image's name, its stem with .png, or its name with .png added)."""
+    model = ref.source.parent
+    folder = model.parent.parent if model.name != "sparse" else model.parent
+    out = []
+    for i, im in enumerate(colmap_format.read_model(model)):
+        image = folder / "images" / im.name
+        if not image.is_file():
+            raise FileError(f"{image}: listed in {ref.source} but missing")
+        out.append(RawFrame(i, image, _colmap_mask(folder, im.name), im.c2w, im.intrinsics))
+    return out
+
+
+def _colmap_mask(folder: Path, name: str) -> Path:
+    """The mask of image ``name``: masks/NAME, masks/STEM.png or masks/NAME.png, the first that exists."""
+    stem = Path(name).with_suffix(".png")
+    cands = [folder / MASK_FOLDER / name, folder / MASK_FOLDER / stem, folder / MASK_FOLDER / f"{name}.png"]
+    for cand in cands:
+        if cand.is_file():
+            return cand
+    raise FileError(f"{folder / 'images' / name}: no mask ({', '.join(str(c.relative_to(folder)) for c in cands)})")
+
+
+def _blender_frames(ref: SequenceRef) -> list[RawFrame]:
+    """The three split files' frames pooled in file order; intrinsics from ``camera_angle_x`` and the
+    image's size, masks from the alpha channel unless a frame names one."""
+    out = []
+    for i, f in enumerate(blender_format.read_frames(ref.source.parent)):
+        where = f"{ref.source.parent / f.split_file}: frame {i} ({f.image.name})"
+        out.append(RawFrame(i, f.image, f.mask, f.c2w,
+                            _transforms_intrinsics({"camera_angle_x": f.camera_angle_x}, where, f.image), f.split_file))
+    return out
 
 
 def _co3d_frames(ref: SequenceRef) -> list[RawFrame]:
@@ -196,15 +257,14 @@ def _transforms_frames(ref: SequenceRef) -> list[RawFrame]:
         where = f"{ref.source}: frame {i} ({f.get('file_path', 'no file_path')})"
         if "file_path" not in f:
             raise FileError(f"{where}: no file_path")
-        if "mask_path" not in f:
-            raise FileError(f"{where}: no mask (mask_path)")
         if "transform_matrix" not in f:
             raise FileError(f"{where}: no camera pose (transform_matrix)")
         c2w = np.asarray(f["transform_matrix"], dtype=np.float64)
         if c2w.shape != (4, 4) or not np.isfinite(c2w).all():
             raise FileError(f"{where}: transform_matrix is not a finite 4x4 matrix")
         image = folder / f["file_path"]
-        out.append(RawFrame(i, image, folder / f["mask_path"], c2w, _transforms_intrinsics({**data, **f}, where, image)))
+        mask = folder / f["mask_path"] if "mask_path" in f else None     # (None: the image's alpha)
+        out.append(RawFrame(i, image, mask, c2w, _transforms_intrinsics({**data, **f}, where, image)))
     return out
 
 
@@ -227,9 +287,17 @@ def _transforms_intrinsics(d: dict, where: str, image: Path) -> dict:
 
 def read_frame(frame: RawFrame) -> tuple[np.ndarray, np.ndarray]:
     """(rgb (H, W, 3) uint8, mask (H, W) bool) of a frame's files; FileError naming a missing,
-    unreadable, mis-sized or empty one."""
+    unreadable, mis-sized or empty one. A frame without a mask file takes its image's alpha channel."""
     with reading(frame.image, "an image"), Image.open(frame.image) as im:
         rgb = np.asarray(im.convert("RGB"))
+        alpha = (np.asarray(im.convert("RGBA").getchannel("A"), dtype=np.float32) / 255.0
+                 if frame.mask is None and _has_alpha(im) else None)
+    if frame.mask is None:
+        if alpha is None:
+            raise FileError(f"{frame.image}: no mask (no mask_path, and the image has no alpha channel)")
+        if not (alpha > MASK_THRESHOLD).any():
+            raise FileError(f"{frame.image}: empty alpha channel (no foreground pixel to use as the mask)")
+        return rgb, alpha > MASK_THRESHOLD
     with reading(frame.mask, "a mask image"), Image.open(frame.mask) as im:
         prob = np.asarray(im.convert("L"), dtype=np.float32) / 255.0
     if prob.shape != rgb.shape[:2]:
@@ -239,6 +307,10 @@ def read_frame(frame: RawFrame) -> tuple[np.ndarray, np.ndarray]:
     if not mask.any():
         raise FileError(f"{frame.mask}: empty mask (no foreground pixel)")
     return rgb, mask
+
+
+def _has_alpha(im: Image.Image) -> bool:
+    return im.mode in ("RGBA", "LA", "PA") or (im.mode == "P" and "transparency" in im.info)
 
 
 def to_project_camera(rgb: np.ndarray, mask: np.ndarray, k: dict, resolution: int, supersample: int = 2
@@ -301,7 +373,7 @@ def load_sequence(ref: SequenceRef, resolution: int = 128) -> Sequence:
     for f in frames:
         rgb, mask = to_project_camera(*read_frame(f), f.intrinsics, resolution)
         if not mask.any():
-            raise FileError(f"{f.mask}: the mask's object lies outside the camera's 60 degree view")
+            raise FileError(f"{f.mask or f.image}: the mask's object lies outside the camera's 60 degree view")
         rgbs.append(rgb)
         masks.append(mask)
     c2w = np.stack([f.c2w for f in frames])
