@@ -40,7 +40,7 @@ from model.cli import open_checkpoint_and_split
 from model.device import device_arg, resolve_or_fail
 from nbv.decisions import CANDIDATE_FIELDS, summarise_decisions
 from nbv.episode import default_threads
-from nbv.run_folder import read_episodes
+from nbv.run_folder import read_complete_episodes
 from nbv.uncertainty import load_preset
 from render.dataset import object_ids
 
@@ -78,7 +78,7 @@ def read_run(results: Path) -> tuple[dict, list[dict]]:
         cfg = json.loads(cfg_path.read_text())
     except json.JSONDecodeError as exc:
         fail(f"{cfg_path}: not valid JSON ({exc.msg})")
-    return cfg, read_episodes(ep_path, int(cfg["budget"]))
+    return cfg, read_complete_episodes(ep_path, int(cfg["budget"]))   # (another command's file: read, never rewritten)
 
 
 def episodes_of(rows: list[dict], policy: str, limit: int) -> list[tuple[str, int, list[dict]]]:
@@ -126,6 +126,8 @@ def write_csv(path: Path, rows: list[dict], fields: list[str]) -> None:
 @command
 def main(argv=None) -> int:
     args = parse_args(argv)
+    if not args.dry_run:   # claimed before anything is read: never while nbv.run writes the folder
+        claim_output_folder(args.results, "RESULTS")
     run_cfg, rows = read_run(args.results)
     data = args.data or Path(run_cfg["data"])
     if run_cfg.get("field") and args.checkpoint is None:
@@ -158,7 +160,6 @@ def main(argv=None) -> int:
             connect(args.ray, args.workers * settings.threads)
         except ClusterError as exc:
             fail(str(exc))
-    claim_output_folder(args.results, "RESULTS")   # the run's folder: not while nbv.run writes it
     (out / "episodes").mkdir(parents=True, exist_ok=True)
     if args.ray is not None:
         def compute(todo):

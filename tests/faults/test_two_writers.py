@@ -47,3 +47,30 @@ def test_a_second_build_is_refused_but_shards_build_side_by_side(tmp_path):
     assert leftovers(out) == []
     r = run_module("render.verify", out)
     assert r.returncode == 0 and "2 objects, 2 ok, 0 damaged" in r.stdout, r.stdout
+
+
+def test_an_analysis_started_while_a_run_writes_leaves_its_rows_alone(small_dataset, tiny_checkpoint, tmp_path):
+    """eval.analyse on a folder nbv.run is writing, caught with a write torn half-way (a partial last
+    line): it is refused in one line before it reads anything, the file is not touched (an analysis that
+    rewrote it clean would leave the writer appending to a file no longer in the folder), and every row
+    of the run survives."""
+    import os
+    out = tmp_path / "r"
+    args = run_args(small_dataset, tiny_checkpoint)
+    first = stopped("nbv.run", *args, "--out", out, fault="item:2", folder=out)
+    path = out / "episodes.csv"
+    try:
+        whole = path.stat().st_size
+        with open(path, "a") as f:
+            f.write("part00000,0,ran")                     # what a write in flight shows a reader
+        before = (path.stat().st_ino, path.read_bytes())
+        line = one_line_error(run_module("eval.analyse", str(out), "--episodes", "1"))
+        assert f"pid {first.pid}" in line and "another process is writing" in line
+        assert (path.stat().st_ino, path.read_bytes()) == before
+        os.truncate(path, whole)                           # the write completes (here: the torn bytes go)
+    finally:
+        first.send_signal(signal.SIGCONT)
+        _, err = first.communicate(timeout=300)
+    assert first.returncode == 0, err[-2000:]
+    rows = read_csv(path)
+    assert len({(r["object"], r["init"], r["policy"], r["step"]) for r in rows}) == len(rows) == 2 * 3 * 3
