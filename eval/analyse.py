@@ -38,6 +38,7 @@ from eval.plots import analysis_plots
 from eval.replays import GRADIENT_FIELDS, Replayer, ReplaySettings
 from model.cli import open_checkpoint_and_split
 from model.device import device_arg, resolve_or_fail
+from nbv.config_file import read_run_config
 from nbv.decisions import CANDIDATE_FIELDS, summarise_decisions
 from nbv.episode import default_threads
 from nbv.run_folder import read_complete_episodes
@@ -74,10 +75,7 @@ def read_run(results: Path) -> tuple[dict, list[dict]]:
     for path in (cfg_path, ep_path):
         if not path.is_file():
             fail(f"{path}: missing; RESULTS must be a folder written by python -m nbv.run")
-    try:
-        cfg = json.loads(cfg_path.read_text())
-    except json.JSONDecodeError as exc:
-        fail(f"{cfg_path}: not valid JSON ({exc.msg})")
+    cfg = read_run_config(results)
     return cfg, read_complete_episodes(ep_path, int(cfg["budget"]))   # (another command's file: read, never rewritten)
 
 

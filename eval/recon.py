@@ -55,13 +55,18 @@ def parse_args(argv=None):
     p.add_argument("--psnr-pixels", type=positive_int, default=200, help="2D models: random pixels per target view")
     p.add_argument("--psnr-samples", type=positive_int, default=128, help="2D models: samples per ray")
     p.add_argument("--device", type=device_arg, default="auto", help="where the network runs: " + DEVICE_HELP)
+    p.add_argument("--iou-only", action="store_true",
+                   help="IoU alone: no marching cubes, Chamfer distance or F-score (about 5x faster; --meshes 0)")
     p.add_argument("--carve", action="store_true",
                    help=f"also report '{CARVED}': the network's occupancy set to 0 outside the visual hull of the input "
                         "views' exact masks (a post-process, reported beside the network's own rows)")
     p.add_argument("--holdout-families", type=family_list, default=(),
                    help="F1,F2,...: also report the split's objects of these families and the others apart (e.g. the "
                         "families a checkpoint never trained on against those it did); recon.csv has each object's family")
-    return p.parse_args(argv)
+    args = p.parse_args(argv)
+    if args.iou_only:
+        args.meshes = 0   # (no meshes are made)
+    return args
 
 
 def evaluate_object(model, obj_dir: Path, args) -> tuple[list[dict], dict]:
@@ -79,7 +84,8 @@ def evaluate_object(model, obj_dir: Path, args) -> tuple[list[dict], dict]:
     gt_mesh = trimesh.load(obj_dir / "mesh.ply", force="mesh")
     pts = uniform_points(oid, args.points)
     labels = points_inside(Capturer(str(obj_dir / "mesh.ply")).scene, pts)
-    grid = grid_points_np(args.mc_resolution)
+    surfaces = not getattr(args, "iou_only", False)
+    grid = grid_points_np(args.mc_resolution) if surfaces else None
     order = view_order(oid, len(views["c2w"]))
     two_d = model.cfg.colour_head
     targets = psnr_targets(oid, order, args.max_views, args.psnr_views, args.psnr_pixels,
@@ -88,21 +94,24 @@ def evaluate_object(model, obj_dir: Path, args) -> tuple[list[dict], dict]:
     for k in range(1, args.max_views + 1):
         v = order[:k]
         model_occ = model_grid = None
+        hull = visual_hull(views["mask"][v], views["c2w"][v], pts)
         for method in METHODS + ((CARVED,) if getattr(args, "carve", False) else ()):
             if method == "model":
                 occ = model_occ = predict_occupancy(model, views["rgb"][v], views["c2w"][v], pts, masks=views["mask"][v])
-                occ_grid = model_grid = predict_occupancy(model, views["rgb"][v], views["c2w"][v], grid,
-                                                          masks=views["mask"][v])
+                occ_grid = model_grid = (predict_occupancy(model, views["rgb"][v], views["c2w"][v], grid,
+                                                           masks=views["mask"][v]) if surfaces else None)
             elif method == CARVED:
-                occ = model_occ * visual_hull(views["mask"][v], views["c2w"][v], pts)
-                occ_grid = model_grid * visual_hull(views["mask"][v], views["c2w"][v], grid)
+                occ = model_occ * hull
+                occ_grid = model_grid * visual_hull(views["mask"][v], views["c2w"][v], grid) if surfaces else None
             else:
-                occ = visual_hull(views["mask"][v], views["c2w"][v], pts)
-                occ_grid = visual_hull(views["mask"][v], views["c2w"][v], grid)
-            mesh = occupancy_to_mesh(occ_grid.reshape((args.mc_resolution,) * 3))
-            meshes[(method, k)] = mesh
-            row = {"object": oid, "method": method, "k": k, "iou": iou(occ > 0.5, labels),
-                   **surface_distances(mesh, gt_mesh)}
+                occ = hull
+                occ_grid = visual_hull(views["mask"][v], views["c2w"][v], grid) if surfaces else None
+            row = {"object": oid, "method": method, "k": k, "iou": iou(occ > 0.5, labels)}
+            if surfaces:
+                mesh = meshes[(method, k)] = occupancy_to_mesh(occ_grid.reshape((args.mc_resolution,) * 3))
+                row.update(surface_distances(mesh, gt_mesh))
+            else:
+                row.update(chamfer_l1=float("nan"), fscore=float("nan"))
             if two_d:
                 row["psnr"] = object_psnr(model, views, v, targets, args.psnr_samples) if method == "model" else float("nan")
             rows.append(row)

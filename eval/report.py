@@ -22,6 +22,7 @@ from common.cli import claim_output_folder, command, fail, shipped_path
 from common.files import reading
 from common.io import write_json_atomic, write_text_atomic
 from common.stats import format_interval, too_few_note
+from nbv.config_file import read_run_config
 from nbv.view3d import colour_toggle, panel
 
 RUN_PLOTS = [("iou_vs_views.png", "Mean IoU against views acquired"),
@@ -164,7 +165,7 @@ def build_report(results: Path, answers: list[Path] = (), answer_analysis: Path 
     if not summary_path.is_file():
         fail(f"{summary_path}: missing; RESULTS must be a folder written by python -m nbv.run")
     summary = _load(summary_path, "the run summary")
-    config = _load(results / "config.json", "the run config") if (results / "config.json").is_file() else {}
+    config = read_run_config(results, missing_ok=True)
     analysis_path = results / "analysis" / "analysis.json"
     analysis = _load(analysis_path, "the analysis") if analysis_path.is_file() else None
     parts = [f"<h1>Next-best-view report: {html.escape(str(results))}</h1>",

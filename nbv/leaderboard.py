@@ -26,7 +26,6 @@ from __future__ import annotations
 
 import argparse
 import csv
-import json
 import shutil
 import sys
 from dataclasses import dataclass
@@ -36,6 +35,7 @@ import numpy as np
 
 from common.cli import command, fail, shipped_path
 from common.lock import LOCK_NAME, claim_folder, folder_moved, release_folder
+from nbv.config_file import read_run_config
 from nbv.figures import plot
 from nbv.run_folder import load_rows
 from nbv.summary import summarise_rows
@@ -90,10 +90,7 @@ def load_run(run: Path, chosen: dict[str, str]) -> tuple[Entry, list[dict]]:
     (policy renamed to its label, ``source`` added)."""
     if not (run / "episodes.csv").is_file():
         fail(f"{run}: no episodes.csv (not an nbv.run folder)")
-    try:
-        config = json.loads((run / "config.json").read_text()) if (run / "config.json").is_file() else {}
-    except ValueError as exc:
-        fail(f"{run / 'config.json'}: not JSON ({exc})")
+    config = read_run_config(run, missing_ok=True)
     rows = load_rows(run)
     if not rows:
         fail(f"{run / 'episodes.csv'}: no episodes yet")

@@ -16,10 +16,10 @@ import sys
 from pathlib import Path
 
 from common.cli import claim_output_folder, command, fail
-from common.files import read_json
 from common.io import write_json_atomic, write_rows_atomic, write_text_atomic
+from nbv.config_file import read_run_config
 from nbv.episode import CANDIDATE_FIELDS, CANDIDATES_FILE, FIELDS
-from nbv.run_config import LEGACY_RUN, RESUME_KEYS
+from nbv.run_config import RESUME_KEYS
 from nbv.run_folder import candidate_rows, read_complete_episodes
 from nbv.summary import summarise_run
 from render.dataset import object_ids
@@ -36,7 +36,7 @@ def read_shard(folder: Path) -> tuple[dict, dict[tuple, list[dict]]]:
     """(config.json, {(object, init, policy): its rows}) of one shard's complete episodes (read only)."""
     if not (folder / "config.json").is_file() or not (folder / "episodes.csv").is_file():
         fail(f"{folder}: not an nbv.run folder (no config.json or episodes.csv)")
-    config = read_json(folder / "config.json", "an nbv.run config.json")
+    config = read_run_config(folder)
     episodes: dict[tuple, list[dict]] = {}
     for row in read_complete_episodes(folder / "episodes.csv", int(config["budget"])):
         episodes.setdefault(_episode(row), []).append(row)
@@ -57,7 +57,7 @@ def merge(shards: list[Path]) -> tuple[dict, list[dict], dict, list[dict]]:
     for folder in shards:
         config, found = read_shard(folder)
         if configs:
-            old, new = {**LEGACY_RUN, **configs[0]}, {**LEGACY_RUN, **config}   # (older runs leave some keys out)
+            old, new = configs[0], config   # (both upgraded: older runs' missing keys filled in)
             differ = [k for k in SAME_KEYS if old.get(k) != new.get(k)]
             if differ:
                 fail(f"{folder}: another run than {shards[0]} (different {', '.join(differ)}); shards of one run only")

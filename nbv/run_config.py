@@ -14,8 +14,10 @@ from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any
 
-from common.cli import fail, positive_int
+from common.cli import positive_int
+from common.files import FileError
 from common.lock import claim_folder, folder_moved, holds, release_folder
+from nbv.config_file import CONFIG_FORMAT, upgrade_config
 from nbv.policies import CANDIDATES, CandidateConfig, GradientConfig, OracleConfig, PolicySettings
 from nbv.user_policy import UserPolicyError, check_same_code
 from nbv.user_policy import record as record_user_policies
@@ -35,10 +37,10 @@ RESUME_KEYS = ("dataset_checksum", "checkpoint_sha256", "field", "device", "pres
                "candidates", "acquire")
 """The config.json keys whose values change the episodes: a folder is resumed only when they match."""
 
-LEGACY_RUN = {"field": None, "device": "cpu", "band_grid": None, "oracle_points": 20000, "iou_margin": 0.5,
-              "oracle_screen": 0.5, "oracle_finalists": None}
-"""What config.json files of older runs leave out: they ran the exact oracle, banded the IoU on the
-decision grid and ran the model on the CPU."""
+
+
+class RunFolderError(FileError):
+    """An --out folder that holds another run than this one; ``str()`` is the one-line reason."""
 
 
 @dataclass(frozen=True)
@@ -149,7 +151,7 @@ class RunConfig:
         policies of one's own after this run."""
         path = self.out / "config.json"
         check_same_run(path, record, self.move_other_run)
-        record = {**record, "policies": policies_so_far(path, list(self.policies))}
+        record = {"format": CONFIG_FORMAT, **record, "policies": policies_so_far(path, list(self.policies))}
         user_policies = user_policies_so_far(path, list(self.user_policies.values()))
         if user_policies:
             record["user_policies"] = user_policies
@@ -159,21 +161,27 @@ class RunConfig:
         return record
 
 
+def _earlier_config(path: Path) -> dict:
+    """The folder's config.json, upgraded (nbv.config_file); {} when there is none or it was never
+    written whole (nothing to protect). A newer format is a ConfigFormatError."""
+    try:
+        return upgrade_config(json.loads(path.read_text()), path) if path.is_file() else {}
+    except json.JSONDecodeError:
+        return {}
+
+
 def check_same_run(path: Path, new: dict, move_aside: bool = False) -> None:
     """A folder is resumed only by the same run: settings that change results must match. With
-    ``move_aside`` a folder of another run is renamed (OUT.old, OUT.old-2, ...) and OUT started afresh."""
-    if not path.is_file():
+    ``move_aside`` a folder of another run is renamed (OUT.old, OUT.old-2, ...) and OUT started afresh.
+    Raises RunFolderError (one line) for another run's folder without ``move_aside``."""
+    old = _earlier_config(path)
+    if not old:
         return
-    try:
-        old = json.loads(path.read_text())
-    except json.JSONDecodeError:
-        return  # never written whole; nothing to protect
-    old = {**LEGACY_RUN, **old}
     new_json = json.loads(json.dumps(new, default=str))
     differ = [k for k in RESUME_KEYS if old.get(k) != new_json.get(k)]
     if differ and not move_aside:
-        fail(f"{path.parent}: holds a run with different {', '.join(differ)}; use a new --out folder "
-             f"(or --move-other-run)")
+        raise RunFolderError(f"{path.parent}: holds a run with different {', '.join(differ)}; use a new --out folder "
+                             f"(or --move-other-run)")
     if differ:
         out = path.parent
         aside, k = out.with_name(out.name + ".old"), 1
@@ -192,38 +200,29 @@ def check_same_run(path: Path, new: dict, move_aside: bool = False) -> None:
 
 def policy_scorers_so_far(path: Path, scorers: dict) -> dict:
     """config.json's ``policy_scorers`` ({policy: scorer digest}) after this run: those of earlier runs
-    into the folder, then the new ones; exits if a policy ran there with another scorer."""
-    try:
-        old = json.loads(path.read_text()).get("policy_scorers") or {} if path.is_file() else {}
-    except json.JSONDecodeError:
-        old = {}
+    into the folder, then the new ones; RunFolderError if a policy ran there with another scorer."""
+    old = _earlier_config(path).get("policy_scorers") or {}
     for policy, digest in scorers.items():
         if old.get(policy) not in (None, digest):
-            fail(f"{path.parent}: {policy} ran there with another scorer ({old[policy]}, now {digest}); "
-                 "use a new --out folder")
+            raise RunFolderError(f"{path.parent}: {policy} ran there with another scorer ({old[policy]}, now {digest}); "
+                                 "use a new --out folder")
     return {**old, **scorers}
 
 
 def policies_so_far(path: Path, policies: list[str]) -> list[str]:
     """The folder's policies after this run: those of earlier runs into it, then the new ones."""
-    try:
-        old = json.loads(path.read_text()).get("policies", []) if path.is_file() else []
-    except json.JSONDecodeError:
-        old = []
+    old = _earlier_config(path).get("policies", [])
     return list(dict.fromkeys([*old, *policies]))
 
 
 def user_policies_so_far(path: Path, policies: list) -> dict:
     """config.json's record of the policies of one's own (nbv.user_policy.record) after this run: those of
-    earlier runs into the folder, then the new ones; exits if one of ``policies`` ran there with other code."""
-    try:
-        old = json.loads(path.read_text()).get("user_policies") or {} if path.is_file() else {}
-    except json.JSONDecodeError:
-        old = {}
+    earlier runs into the folder, then the new ones; RunFolderError if one of ``policies`` ran there with other code."""
+    old = _earlier_config(path).get("user_policies") or {}
     try:
         check_same_code(old, policies, path.parent)
     except UserPolicyError as exc:
-        fail(str(exc))
+        raise RunFolderError(str(exc)) from None
     return {**old, **record_user_policies(policies)}
 
 

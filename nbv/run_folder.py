@@ -9,9 +9,11 @@ from pathlib import Path
 
 import numpy as np
 
-from common.cli import fail, shipped_path
+from common.cli import shipped_path
+from common.files import FileError
 from common.io import write_rows_atomic
 from model.checkpoint import CheckpointError, load_model
+from nbv.config_file import read_run_config
 from nbv.episode import CANDIDATE_FIELDS, CANDIDATES_FILE, FIELDS, base_field_factory
 from nbv.user_field import FieldError, field_spec_of, make_field
 
@@ -80,30 +82,31 @@ def candidate_rows(results: Path, episodes: list[dict]) -> list[dict]:
 
 
 def run_config(results: Path) -> dict:
-    """An nbv.run folder's config.json ({} when it is missing or unreadable)."""
+    """An nbv.run folder's config.json, upgraded (nbv.config_file; {} when it is missing or unreadable)."""
     try:
-        return json.loads((results / "config.json").read_text())
-    except (OSError, ValueError):
+        return read_run_config(results)
+    except FileError:
         return {}
 
 
 def run_field_factory(results: Path, config: dict, checkpoint: Path | None):
     """A function making fresh base fields of the run: the network of ``checkpoint``, else of the
-    checkpoint the run's ``config`` names, or the run's ``--field`` (nbv.user_field); one-line errors."""
+    checkpoint the run's ``config`` names, or the run's ``--field`` (nbv.user_field); FileError (one line,
+    which a command prints) when there is none or it cannot be loaded."""
     if config.get("field") and checkpoint is None:
         spec = field_spec_of(config["field"])
         try:
             make_field(spec)   # fails here, in one line, rather than inside the drawing
         except FieldError as exc:
-            fail(str(exc))
+            raise FileError(str(exc)) from None
         return base_field_factory(None, spec)
     ckpt = checkpoint or (shipped_path(config["checkpoint"]) if config.get("checkpoint") else None)
     if ckpt is None:
-        fail(f"{results}: no readable config.json naming the checkpoint; pass --checkpoint")
+        raise FileError(f"{results}: no readable config.json naming the checkpoint; pass --checkpoint")
     try:
         return base_field_factory(load_model(ckpt)[0], None)
     except CheckpointError as exc:
-        fail(str(exc))
+        raise FileError(str(exc)) from None
 
 
 def load_rows(out: Path) -> list[dict]:

@@ -15,6 +15,7 @@ import numpy as np
 
 from common.io import write_text_atomic
 from common.stats import paired_bootstrap, per_object_wins, share_fell
+from nbv.config_file import read_run_config
 from nbv.figures import plot
 from nbv.run_folder import load_rows
 
@@ -57,7 +58,7 @@ def object_families(out: Path) -> dict[str, str]:
     """{object id: family} from the manifest of the dataset the run used (config.json's ``data``),
     empty when the run or the dataset does not say (real meshes have no family)."""
     try:
-        data = Path(json.loads((out / "config.json").read_text())["data"])
+        data = Path(read_run_config(out)["data"])
         objects = json.loads((data / "manifest.json").read_text())["objects"]
         return {k: v.get("family", "") for k, v in objects.items()}
     except (OSError, KeyError, ValueError, TypeError):

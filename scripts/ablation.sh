@@ -58,7 +58,7 @@ evaluate() {
       [ -f "$dest/recon.json" ] && continue
       [ -d "$data" ] || { echo "$v: no $data, $name skipped"; continue; }
       python -m eval.recon --data "$data" --split "$split" --checkpoint "$run/best.pt" --out "$dest" \
-        --mc-resolution 32 --meshes 0 --carve --points 50000 > "$dest.log" 2>&1 || { echo "$v $name failed: $dest.log"; continue; }
+        --iou-only --meshes 0 --carve --points 50000 > "$dest.log" 2>&1 || { echo "$v $name failed: $dest.log"; continue; }
       echo "$v $name: measured"
     done
   done
