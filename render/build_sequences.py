@@ -4,7 +4,9 @@ CO3D cannot be downloaded here, so this renders what a CO3D video of a CAD part 
 hand-held camera on a ring around the top of the object (:mod:`render.camera_path`), about 100
 frames, written in CO3D v2's layout (``CATEGORY/frame_annotations.jgz``,
 ``CATEGORY/sequence_annotations.jgz``, ``CATEGORY/SEQUENCE/images/*.jpg`` and ``masks/*.png``, the
-cameras in PyTorch3D's NDC convention), and a ``transforms.json`` per sequence beside. The category
+cameras in PyTorch3D's NDC convention), and a ``transforms.json`` per sequence beside; ``--format
+colmap`` or ``blender`` writes the same sequences as COLMAP models or Blender / NeRF-synthetic folders
+instead (``render.colmap_format``, ``render.blender_format``), to try those readers. The category
 is the part's family. Each sequence lives in a world frame of its own (a random rotation, scale and
 shift of the part's), so a reader has to find the object from the cameras and masks, as with real
 recordings; ``ground_truth.json`` records that frame and ``mesh.ply`` the part, for tests only.

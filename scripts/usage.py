@@ -21,13 +21,13 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 GROUPS = {
     "Ground truth": ["render.build_abc", "render.build_sequences", "render.verify", "render.check_pose_grad"],
-    "Reconstruction": ["model.train", "model.recipe", "eval.recon"],
+    "Reconstruction": ["model.train", "model.recipe", "eval.recon", "eval.ablation"],
     "Next best view": ["nbv.run", "nbv.merge", "nbv.report", "nbv.view", "nbv.export", "nbv.compare", "nbv.leaderboard",
                        "nbv.tune", "nbv.learn"],
     "Analysis and report": ["eval.analyse", "eval.scores", "eval.report", "eval.view_angles"],
     "Benchmarks": ["benchmarks.ground_truth", "benchmarks.training", "benchmarks.decision", "benchmarks.iou",
                    "benchmarks.oracle", "benchmarks.psnr", "benchmarks.pool", "benchmarks.features", "benchmarks.tune",
-                   "benchmarks.cluster", "benchmarks.report"],
+                   "benchmarks.cluster", "benchmarks.solids", "benchmarks.report"],
 }
 
 HEADER = """# Command reference
