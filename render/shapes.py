@@ -419,6 +419,36 @@ def gear_on_shaft(rng: np.random.Generator) -> Manifold:
     return gear + shaft + key
 
 
+def _primitive(rng: np.random.Generator, scale: float) -> Manifold:
+    """A box, cylinder, sphere or torus of random size (about ``scale``), turned and placed at random."""
+    kind = int(rng.integers(4))
+    a, b, c = rng.uniform(0.25, 1.0, size=3) * scale
+    if kind == 0:
+        prim = Manifold.cube([a, b, c], True)
+    elif kind == 1:
+        prim = Manifold.cylinder(a, b / 2, b / 2, SEGMENTS, True)
+    elif kind == 2:
+        prim = Manifold.sphere(a / 2, SEGMENTS)
+    else:   # a torus: a circle of radius r swept round at radius R > r
+        r = min(b, a) / 6
+        prim = Manifold.revolve(CrossSection.circle(r, 24).translate([a / 2, 0.0]), SEGMENTS)
+    angles = rng.uniform(0.0, 360.0, size=3).tolist()
+    return prim.rotate(angles).translate((rng.uniform(-0.5, 0.5, size=3) * scale).tolist())
+
+
+def random_csg(rng: np.random.Generator) -> Manifold:
+    """A generic solid, of no family's look: the union of 2-5 random primitives (boxes, cylinders,
+    spheres, tori) minus 0-2 others; the largest piece if the difference splits it."""
+    scale = 0.5
+    solid = _union([_primitive(rng, scale) for _ in range(int(rng.integers(2, 6)))])
+    for _ in range(int(rng.integers(0, 3))):
+        cut = solid - _primitive(rng, scale * 0.6)
+        if cut.volume() > 0.3 * solid.volume():   # (a cut that takes most of it away is skipped)
+            solid = cut
+    pieces = solid.decompose()
+    return max(pieces, key=lambda m: m.volume()) if len(pieces) > 1 else solid
+
+
 CLASSIC = (plate_with_holes, slotted_plate, l_bracket, flange, stepped_shaft, ribbed_housing, spur_gear,
            pipe_tee, u_channel, pillow_block, hex_nut)
 """The families of the default dataset (``build_abc --families classic``): the shipped checkpoints'."""
@@ -427,9 +457,13 @@ WIDER = (revolved_knob, deep_cup, bent_tube, twisted_bar, lofted_duct, shelled_e
          hole_pattern_block, heat_sink, t_slot_profile, bolt_and_washer, clamp_jaw, gear_on_shaft)
 """The families added for shape diversity (``--families all`` builds both sets)."""
 
-FAMILIES: dict[str, Callable[[np.random.Generator], Manifold]] = {f.__name__: f for f in CLASSIC + WIDER}
+GENERIC = (random_csg,)
+"""Solids of no family (``--families broad`` adds them to all 24): what no single family's look dominates."""
 
-FAMILY_SETS = {"classic": tuple(f.__name__ for f in CLASSIC), "all": tuple(sorted(FAMILIES))}
+FAMILIES: dict[str, Callable[[np.random.Generator], Manifold]] = {f.__name__: f for f in CLASSIC + WIDER + GENERIC}
+
+FAMILY_SETS = {"classic": tuple(f.__name__ for f in CLASSIC), "all": tuple(sorted(f.__name__ for f in CLASSIC + WIDER)),
+               "broad": tuple(sorted(f.__name__ for f in CLASSIC + WIDER + GENERIC))}
 
 
 def family_list(text: str) -> tuple[str, ...]:
@@ -438,7 +472,7 @@ def family_list(text: str) -> tuple[str, ...]:
     unknown = [n for n in names if n not in FAMILIES]
     if unknown or not names:
         raise ArgumentTypeError(f"unknown family {', '.join(unknown) or repr(text)}; "
-                                         f"the families: {', '.join(FAMILY_SETS['all'])}")
+                                         f"the families: {', '.join(FAMILY_SETS['broad'])}")
     return names
 
 

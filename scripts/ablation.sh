@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # The generalisation ablation of the 3D model: each lever alone and their combination, trained with
-# the same budget on the same data, then measured on the seen test split, the held-out families and
+# the same budget (steps and batch) on the same data (the broad variants: on as many parts of every
+# family but the five held out, and random solids), then measured on the seen test split, the held-out families and
 # meshes from outside the generator, with the visual hull of the same masks (and the carved network)
 # beside each.
 #
@@ -14,6 +15,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 DATA=${DATA:-data/abc}                    # training data and the seen test split (classic families)
+BROAD=${BROAD:-data/broad}                # the broad variants' training data: --families broad, the five held out
 HOLDOUT=${HOLDOUT:-data/holdout}          # the held-out families (python -m render.build_abc ... --holdout-families)
 OUTSIDE=${OUTSIDE:-data/outside}          # meshes from outside the generator (docs/usage.md, "Test meshes")
 OUT=${OUT:-runs/ablation}
@@ -27,10 +29,13 @@ flags_of() {
     silhouette) echo "--silhouette-input" ;;
     view-space) echo "--view-space" ;;
     rotation) echo "--random-rotation" ;;
-    all) echo "--silhouette-input --view-space --random-rotation" ;;
-    *) echo "error: unknown variant $1 (base, silhouette, view-space, rotation, all)" >&2; exit 2 ;;
+    all|all-broad) echo "--silhouette-input --view-space --random-rotation" ;;
+    broad) echo "" ;;
+    *) echo "error: unknown variant $1 (base, silhouette, view-space, rotation, all, broad, all-broad)" >&2; exit 2 ;;
   esac
 }
+
+data_of() { case "$1" in *broad) echo "$BROAD" ;; *) echo "$DATA" ;; esac; }
 
 ended() { [ -f "$1/train.json" ] && python -c "import json,sys; sys.exit(0 if 'stop' in json.load(open('$1/train.json')) else 1)"; }
 
@@ -41,7 +46,7 @@ train() {
     if ended "$run"; then echo "$v: trained"; continue; fi
     resume=(); [ -d "$run" ] && resume=(--resume)
     # shellcheck disable=SC2046
-    python -m model.train --data "$DATA" --supervision 3d --profile cpu --out "$run" $(flags_of "$v") \
+    python -m model.train --data "$(data_of "$v")" --supervision 3d --profile cpu --out "$run" $(flags_of "$v") \
       --steps "$STEPS" --lr-decay "$((STEPS * 3 / 4)):$STEPS" --val-every 500 --patience 12 \
       --threads "$THREADS" --no-progress "${resume[@]}" >> "$run.log" 2>&1
     tail -n 1 "$run.log"
