@@ -55,8 +55,9 @@ DEFAULT_OBJECTS = 200
 def parse_args(argv=None) -> argparse.Namespace:
     p = argparse.ArgumentParser(prog="python -m render.build_abc", description=__doc__.splitlines()[0])
     p.add_argument("--out", type=Path, required=True, help="dataset folder (created; re-runs resume)")
-    p.add_argument("--source", type=Path, help="folder of real meshes (.obj/.stl/.ply/.off/.glb/.gltf, ABC chunks, objects/<id>.obj): each is used as it "
-                        "is, after pymeshlab's clean-up, or as the solid of its winding number (render.winding), the "
+    p.add_argument("--source", type=Path,
+                   help="folder of real meshes (.obj/.stl/.ply/.off/.glb/.gltf, ABC chunks, objects/<id>.obj): each is "
+                        "used as it is, after pymeshlab's clean-up, or as the solid of its winding number (render.winding), the "
                         "first that holds; meta.json records which and how far the solid is from its source")
     p.add_argument("--objects", type=positive_int,
                    help=f"number of objects (default {DEFAULT_OBJECTS} procedural, all source meshes)")
