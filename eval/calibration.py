@@ -204,7 +204,7 @@ def collect(model, data_root, object_ids: list[str], points: int, max_views: int
         order = view_order(oid, len(views["c2w"]))
         for k in range(1, max_views + 1):
             v = order[:k]
-            probs.append(predict_occupancy(model, views["rgb"][v], views["c2w"][v], pts))
+            probs.append(predict_occupancy(model, views["rgb"][v], views["c2w"][v], pts, masks=views["mask"][v]))
             labels.append(lab)
             ks.append(np.full(len(lab), k))
             objects.append(np.full(len(lab), index))

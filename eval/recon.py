@@ -120,7 +120,8 @@ def evaluate_object(model, obj_dir: Path, args) -> tuple[list[dict], dict]:
 
 def object_psnr(model, views: dict, inputs: np.ndarray, targets, samples: int) -> float:
     """PSNR (dB) over all target pixels of one object, pooled (one MSE)."""
-    pred = [render_pixels(model, views["rgb"][inputs], views["c2w"][inputs], views["c2w"][t], pix, samples)
+    pred = [render_pixels(model, views["rgb"][inputs], views["c2w"][inputs], views["c2w"][t], pix, samples,
+                          masks=views["mask"][inputs])
             for t, pix in targets]
     gt = [views["rgb"][t].reshape(-1, 3)[pix] / 255.0 for t, pix in targets]
     return psnr(np.concatenate(pred), np.concatenate(gt))
@@ -216,7 +217,7 @@ def render_grid(model, obj_dirs: list[Path], args, path: Path) -> None:
         tiles = [views["rgb"][t]]
         for k in ks:
             img = render_pixels(model, views["rgb"][order[:k]], views["c2w"][order[:k]], views["c2w"][t], None,
-                                args.psnr_samples)
+                                args.psnr_samples, masks=views["mask"][order[:k]])
             tiles.append(np.round(np.clip(img, 0, 1) * 255).astype(np.uint8).reshape(R, R, 3))
         rows.append(np.concatenate(tiles, 1))
     write_png(path, np.concatenate(rows, 0))

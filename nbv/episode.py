@@ -120,7 +120,8 @@ def targets_psnr(targets: list[tuple], field_, reuse: bool = True) -> float | st
     else:
         rgb = np.stack([v["rgb"] for v in field_.views])
         c2w = np.stack([v["c2w"] for v in field_.views])
-        pred = [render_pixels(field_.model, rgb, c2w, t, pix) for t, pix, _ in targets]
+        masks = np.stack([v["mask"] for v in field_.views])
+        pred = [render_pixels(field_.model, rgb, c2w, t, pix, masks=masks) for t, pix, _ in targets]
     return round(psnr(np.concatenate(pred), np.concatenate([g for _, _, g in targets])), 4)
 
 

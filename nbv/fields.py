@@ -109,7 +109,8 @@ class ModelField(Field):
     def add_view(self, rgb, mask, c2w) -> None:
         super().add_view(rgb, mask, c2w)
         with torch.no_grad():
-            self._maps.append(self.model.encode_views(torch.as_tensor(rgb, device=self.device)[None, None]))
+            self._maps.append(self.model.encode_views(torch.as_tensor(rgb, device=self.device)[None, None],
+                                                      torch.as_tensor(np.asarray(mask) > 0.5)[None, None]))
 
     def pop_view(self) -> None:
         super().pop_view()

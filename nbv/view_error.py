@@ -79,7 +79,8 @@ def colour_error(field_, c2w: np.ndarray, rgb: np.ndarray, pixels: np.ndarray) -
     capture ``rgb`` (R, R, 3) uint8 of that camera."""
     images = np.stack([v["rgb"] for v in field_.views])
     cameras = np.stack([v["c2w"] for v in field_.views])
-    pred = render_pixels(field_.model, images, cameras, c2w, pixels)
+    masks = np.stack([v["mask"] for v in field_.views])
+    pred = render_pixels(field_.model, images, cameras, c2w, pixels, masks=masks)
     true = rgb.reshape(-1, 3)[pixels].astype(np.float64) / 255.0
     return float(((pred.astype(np.float64) - true) ** 2).mean())
 

@@ -219,3 +219,31 @@ def test_ensemble_field_is_the_mean_of_members_that_share_the_views():
     assert ens.views == [] and a.views == [] and b.views == []
     with pytest.raises(ValueError, match="no members"):
         EnsembleField([])
+
+
+def test_a_model_field_gives_a_silhouette_model_its_masks():
+    """A network that takes the views' masks (model.silhouette) answers the same through ModelField
+    (per-view maps kept as views arrive) as through model.inference with the masks given at once."""
+    from dataclasses import replace as _replace
+
+    from model.config import PROFILES
+    from model.inference import predict_occupancy
+    from model.network import OccupancyNetwork
+    from nbv.fields import ModelField
+    from render.camera import look_at, sphere_positions
+    cfg, _ = PROFILES["tiny"]
+    torch.manual_seed(0)
+    net = OccupancyNetwork(_replace(cfg, resolution=32, decoder=_replace(cfg.decoder, silhouette_input=True))).eval()
+    rng = np.random.default_rng(0)
+    rgb = rng.integers(0, 255, (3, 32, 32, 3), dtype=np.uint8)
+    masks = np.zeros((3, 32, 32), bool)
+    masks[:, 8:24, 6:20] = True
+    c2w = np.stack([look_at(torch.as_tensor(p)).numpy() for p in sphere_positions(3, 2)]).astype(np.float32)
+    pts = rng.uniform(-0.4, 0.4, (500, 3)).astype(np.float32)
+    field = ModelField(net)
+    for i in range(3):
+        field.add_view(rgb[i], masks[i], c2w[i])
+    via_field = field.occupancy(torch.as_tensor(pts)).numpy()
+    np.testing.assert_allclose(via_field, predict_occupancy(net, rgb, c2w, pts, masks=masks), atol=1e-6)
+    other = predict_occupancy(net, rgb, c2w, pts, masks=np.ones_like(masks))
+    assert np.abs(via_field - other).max() > 1e-4      # the masks are what it was given
