@@ -38,11 +38,20 @@ def test_candidate_antipodal_keeps_away_from_acquired_views_and_their_antipodes(
 
 
 def test_gradient_policy_climbs_uncertainty():
-    field = SoftBoxField()
+    """With small steps each Adam step lowers the paper's objective (so the gradient's sign and the
+    projection are right) and the view kept is more uncertain than the start; a policy that stepped
+    uphill, or kept the start, fails it. (At the default rate of 0.5 the steps jump about the sphere.)"""
+    import torch
+
+    from nbv.policies import gradient_objective
     acquired = np.array([[0.0, 0.0, 0.8]])
-    d = gradient_policy(field, acquired, np.random.default_rng(3), CFG, GradientConfig(steps=5))
-    assert np.isclose(np.linalg.norm(d.position), 0.8)
-    assert d.uncertainty >= d.candidate_uncertainty[0]  # best seen >= the start
+    for seed in (3, 4, 5):
+        d = gradient_policy(SoftBoxField(), acquired, np.random.default_rng(seed), CFG, GradientConfig(steps=3, lr=0.03))
+        assert np.allclose(np.linalg.norm(d.candidates, axis=1), 0.8)
+        losses = [float(gradient_objective(SoftBoxField(), torch.as_tensor(p), torch.as_tensor(acquired), CFG, 16)[0])
+                  for p in d.candidates]
+        assert all(b < a for a, b in zip(losses, losses[1:], strict=False)), losses
+        assert d.uncertainty > d.candidate_uncertainty[0] + 0.005
 
 
 def test_oracle_screening_scores_only_the_finalists_and_keeps_the_best_of_them():
