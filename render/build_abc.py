@@ -119,11 +119,30 @@ def object_specs(args, config: dict):
         n = args.objects or DEFAULT_OBJECTS
         return [procedural_spec(f"part{i:05d}", config) for i in range(n)]
     files = find_source_meshes(args.source)
-    specs = [ObjectSpec(object_id_for(f, args.source), path=str(f.resolve())) for f in files]
+    provenance = source_provenance(args.source)
+    specs = [ObjectSpec(object_id_for(f, args.source), path=str(f.resolve()),
+                        provenance=tuple(sorted(provenance.get(f.relative_to(args.source).as_posix(), {}).items())))
+             for f in files]
     ids = [s.object_id for s in specs]
     if len(set(ids)) != len(ids):
         fail(f"--source {args.source}: two files map to the same object id")
     return specs[: args.objects] if args.objects else specs
+
+
+SOURCES_FILE = "sources.json"
+"""In a --source folder: {"relative/path.obj": {"origin": ..., "licence": ..., ...}}, recorded per object."""
+
+
+def source_provenance(source: Path) -> dict[str, dict[str, str]]:
+    """The --source folder's SOURCES_FILE (where each mesh came from, its licence), {} without one;
+    ValueError (one line) for one that is not such a JSON object."""
+    path = source / SOURCES_FILE
+    if not path.is_file():
+        return {}
+    data = read_json(path, f"a {SOURCES_FILE} of mesh origins")
+    if not isinstance(data, dict) or not all(isinstance(v, dict) for v in data.values()):
+        raise ValueError(f"{path}: expected {{\"file\": {{\"origin\": ..., \"licence\": ...}}}}")
+    return {k: {str(a): str(b) for a, b in v.items()} for k, v in data.items()}
 
 
 def build_config(args) -> dict:
@@ -169,7 +188,8 @@ def write_manifest(root: Path, config: dict) -> dict:
     for meta_path in sorted((root / "objects").glob("*/meta.json")):
         meta = read_json(meta_path)
         objects[meta["id"]] = {"split": meta["split"], "source": meta["source"], "family": meta.get("family"),
-                               "repair": meta["repair"], "checksum": object_checksum(meta)}
+                               "repair": meta["repair"], "checksum": object_checksum(meta),
+                               **{k: meta[k] for k in ("agreement", "provenance") if k in meta}}
     rejects = {p.stem: p.read_text().strip() for p in sorted((root / ".rejects").glob("*.txt"))}
     write_text_atomic(root / "rejects.log", "".join(f"{k}\t{v}\n" for k, v in sorted(rejects.items())))
     counts = {s: sum(o["split"] == s for o in objects.values()) for s in SPLITS}

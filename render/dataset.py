@@ -53,6 +53,7 @@ class ObjectSpec:
     path: str | None = None
     families: tuple[str, ...] = FAMILY_SETS["classic"]
     holdout_families: tuple[str, ...] = ()
+    provenance: tuple[tuple[str, str], ...] = ()   # a source mesh's (key, value) pairs: origin, licence, ...
 
 
 def split_of(object_id: str, family: str | None = None, holdout_families: tuple[str, ...] = ()) -> str:
@@ -90,14 +91,16 @@ def source_mesh(spec: ObjectSpec) -> tuple:
         return normalise(mesh, spec.object_id), info, None
     mesh = load_mesh(Path(spec.path))
     closed = make_watertight(mesh)
+    given = {"provenance": dict(spec.provenance)} if spec.provenance else {}
     if closed is not None:
-        return normalise(closed[0], spec.path), {"source": spec.path, "repair": closed[1]}, None
+        return normalise(closed[0], spec.path), {"source": spec.path, **given, "repair": closed[1]}, None
     fitted = fit_to_cube(orient_outward(mesh))
     winding = winding_grid(fitted, GRID)
     solid = solid_from_winding(winding)
     if solid is None:
         raise MeshRejected(f"{spec.path}: an open sheet with no inside (its winding number reaches 0.75 nowhere)")
-    return check_volume(solid, spec.path), {"source": spec.path, "repair": "winding-number"}, WindingSource(fitted, winding)
+    info = {"source": spec.path, **given, "repair": "winding-number"}
+    return check_volume(solid, spec.path), info, WindingSource(fitted, winding)
 
 
 def write_frame(folder: Path, name: str, rgb: np.ndarray, mask: np.ndarray, depth: np.ndarray,

@@ -49,9 +49,14 @@ def test_run_and_resume_after_kill(small_dataset, tiny_checkpoint, tmp_path):
             break
         time.sleep(0.1)
     proc.send_signal(signal.SIGKILL)
-    proc.wait()
+    assert proc.wait() == -signal.SIGKILL, "the run ended before it was killed"
+    from nbv.run_folder import read_complete_episodes
+    done_then = read_complete_episodes(killed / "episodes.csv", max(int(x["step"]) for x in rows))
+    assert 9 <= len(done_then) < len(rows), "the kill must fall part-way through the run"
     r = run_module("nbv.run", *args, "--out", str(killed))
     assert r.returncode == 0, r.stderr[-3000:]
+    already = len({(x["object"], x["init"], x["policy"]) for x in done_then})
+    assert f"({already} already done)" in r.stdout, r.stdout[-500:]
     def key(row):
         return row["object"], row["init"], row["policy"], int(row["step"])
     assert sorted(map(key, read_csv(killed / "episodes.csv"))) == sorted(map(key, rows))

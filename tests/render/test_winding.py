@@ -77,6 +77,7 @@ def broken_build(tmp_path_factory):
     trimesh.util.concatenate([a, b]).export(src / "two_bodies.obj")      # no boolean: they intersect
     intact["two_bodies"] = a.union(b)
     _sheet().export(src / "sheet.obj")
+    (src / "sources.json").write_text(json.dumps({"open.obj": {"origin": "tests/render/test_winding.py", "licence": "CC0"}}))
     out = src.parent / "out"
     proc = run_module("render.build_abc", "--out", str(out), "--source", str(src), "--views", "2",
                       "--resolution", "32", "--spp", "2")
@@ -104,6 +105,9 @@ def test_broken_meshes_become_their_solid(broken_build, name, path):
         assert meta["agreement"]["iou"] >= 0.9 and meta["agreement"]["surface_share"] >= 0.5
     manifest = json.loads((out / "manifest.json").read_text())
     assert manifest["objects"][name]["repair"] == meta["repair"]
+    # where a mesh came from, as the source folder's sources.json says, is kept with it
+    expected = {"origin": "tests/render/test_winding.py", "licence": "CC0"} if name == "open" else None
+    assert meta.get("provenance") == expected == manifest["objects"][name].get("provenance")
 
 
 def test_an_open_sheet_is_rejected_in_one_line(broken_build):
