@@ -4,6 +4,8 @@ import json
 import pytest
 from conftest import ROOT
 
+from nbv.run_config import RunFolderError
+
 
 def test_another_run_is_moved_aside_only_when_asked(tmp_path, capsys):
     from nbv.run_config import RESUME_KEYS, check_same_run
@@ -12,7 +14,7 @@ def test_another_run_is_moved_aside_only_when_asked(tmp_path, capsys):
     out.mkdir()
     (out / "config.json").write_text(json.dumps(run | {"grid": 99}))
     (out / "episodes.csv").write_text("old rows\n")
-    with pytest.raises(SystemExit):
+    with pytest.raises(RunFolderError, match="holds a run with different grid"):
         check_same_run(out / "config.json", run)
     assert (out / "episodes.csv").is_file()                               # untouched without the flag
     for k in (1, 2):
@@ -40,9 +42,8 @@ def test_resume_check_reads_old_configs_and_refuses_other_oracle_points(tmp_path
     cfg = tmp_path / "config.json"
     cfg.write_text(json.dumps({k: v for k, v in new.items() if k != "oracle_points"}))  # before it was recorded
     check_same_run(cfg, new)                                       # the old default: same run
-    with pytest.raises(SystemExit):
+    with pytest.raises(RunFolderError, match="oracle_points"):
         check_same_run(cfg, new | {"oracle_points": 5000})
-    assert "oracle_points" in capsys.readouterr().err
 
 
 def test_resume_check_takes_old_configs_for_the_exact_oracle(tmp_path, capsys):
@@ -52,9 +53,8 @@ def test_resume_check_takes_old_configs_for_the_exact_oracle(tmp_path, capsys):
     # as written before the oracle screen existed
     cfg.write_text(json.dumps({k: v for k, v in exact.items() if k not in ("oracle_screen", "oracle_finalists")}))
     check_same_run(cfg, exact)
-    with pytest.raises(SystemExit):
+    with pytest.raises(RunFolderError, match="oracle_screen"):
         check_same_run(cfg, exact | {"oracle_screen": 0.3, "oracle_finalists": 2})
-    assert "oracle_screen" in capsys.readouterr().err
 
 
 def test_the_flags_defaults_are_the_run_configs():
@@ -76,6 +76,5 @@ def test_config_json_records_the_scorer_of_candidate_plus_scorer_and_refuses_ano
     assert record["policy_scorers"] == {"candidate+scorer": scorer.digest()} and record["scorer"] is None
     (tmp_path / "config.json").write_text(json.dumps(run.resume_record(record)))
     other = dict(record, policy_scorers={"candidate+scorer": "0123456789abcdef"})
-    with pytest.raises(SystemExit):
+    with pytest.raises(RunFolderError, match="candidate\\+scorer ran there with another scorer"):
         run.resume_record(other)
-    assert "candidate+scorer ran there with another scorer" in capsys.readouterr().err
