@@ -1,6 +1,7 @@
 """benchmarks/: one-line errors for bad input."""
 import json
 
+import numpy as np
 import pytest
 
 
@@ -24,3 +25,23 @@ def test_benchmarks_bad_input_one_line(small_dataset, tiny_checkpoint, tmp_path,
     for args, needle in cases:
         r = run_in_process(module, args)
         assert r.returncode == 2 and needle in r.stderr and len(r.stderr.strip().splitlines()) == 1, (args, r.stderr[-2000:])
+
+
+def test_solids_benchmark_smoke(tmp_path):
+    """benchmarks.solids at a tiny size: its table's columns, and each ratio the quotient of the two
+    timings printed beside it (measured in the same run, not a constant)."""
+    import trimesh
+    from conftest import run_in_process
+    box = trimesh.creation.box([1.0, 0.6, 0.4])
+    box.export(tmp_path / "box.obj")
+    holey = trimesh.creation.icosphere(3)
+    holey.update_faces(np.arange(len(holey.faces)) != 0)
+    holey.export(tmp_path / "holey.stl")
+    r = run_in_process("benchmarks.solids", ["--source", str(tmp_path), "--parts", "2"])
+    assert r.returncode == 0, r.stderr[-2000:]
+    lines = r.stdout.strip().splitlines()
+    assert lines[0].split() == ["meshes", "n", "earlier", "s/mesh", "checked", "s/mesh", "ratio"]
+    rows = {line[:34].strip(): line[34:].split() for line in lines[1:] if line.startswith("accepted")}
+    assert rows["accepted either way"][0] == "4" and rows["accepted cleaned"][0] == "1"
+    for _n, earlier, checked, ratio in rows.values():
+        assert float(earlier) > 0 and float(ratio) == pytest.approx(float(checked) / float(earlier), rel=0.02, abs=0.01)
