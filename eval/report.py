@@ -23,6 +23,7 @@ from common.files import reading
 from common.io import write_json_atomic, write_text_atomic
 from common.stats import format_interval, too_few_note
 from nbv.config_file import read_run_config
+from nbv.summary import summary_tables
 from nbv.view3d import colour_toggle, panel
 
 RUN_PLOTS = [("iou_vs_views.png", "Mean IoU against views acquired"),
@@ -64,12 +65,35 @@ def _episode_panel(results: Path) -> str:
     return panel(fig)
 
 
-def _table(header: list[str], rows: list[list]) -> str:
+def _policy_tables(summary: dict) -> list[str]:
+    """The run's tables (nbv.summary.summary_tables, the cells of tables.txt) as sortable HTML tables;
+    the notes as paragraphs."""
+    policies = list(summary["policies"])
+    steps = max(int(k) for k in summary["policies"][policies[0]] if k.isdigit())
+    parts = []
+    for title, header, rows in summary_tables(summary, policies, steps):
+        parts.append(f"<h3>{html.escape(title)}</h3>" if header else f"<p>{html.escape(title)}</p>")
+        if header:
+            parts.append(_table([h.strip() for h in header], [[c.strip() for c in r] for r in rows], sortable=True))
+    return parts
+
+
+SORT_SCRIPT = ("<script>document.querySelectorAll('table.sortable th').forEach((th,i)=>th.onclick=()=>{"
+               "const t=th.closest('table'),rows=[...t.querySelectorAll('tr')].slice(1),"
+               "key=r=>{const v=r.children[i].textContent,n=parseFloat(v.replace(/^[^-+0-9.]*/,''));return isNaN(n)?v:n},"
+               "up=th.dataset.up!=='1';th.dataset.up=up?'1':'0';"
+               "rows.sort((a,b)=>{const x=key(a),y=key(b);return (x>y?1:x<y?-1:0)*(up?1:-1)});"
+               "rows.forEach(r=>t.appendChild(r))})</script>")
+"""Click a column's header to sort the table's rows by it (numbers by value), again to reverse."""
+
+
+def _table(header: list[str], rows: list[list], sortable: bool = False) -> str:
     def cell(v):
         return f"{v:.4f}" if isinstance(v, float) else html.escape(str(v))
     head = "".join(f"<th>{html.escape(h)}</th>" for h in header)
     body = "".join("<tr>" + "".join(f"<td>{cell(v)}</td>" for v in r) + "</tr>" for r in rows)
-    return f"<table><tr>{head}</tr>{body}</table>"
+    cls = " class='sortable'" if sortable else ""
+    return f"<table{cls}><tr>{head}</tr>{body}</table>"
 
 
 def _load(path: Path, what: str):
@@ -172,7 +196,7 @@ def build_report(results: Path, answers: list[Path] = (), answer_analysis: Path 
              f"<p>{summary['objects']} objects x {summary['inits']} initialisations; checkpoint "
              f"{html.escape(str(config.get('checkpoint', '?')))}, split {html.escape(str(config.get('split', '?')))}, "
              f"preset {html.escape(str(config.get('preset', '?')))}.</p>",
-             "<h2>Policies</h2>", f"<pre>{html.escape(summary['tables'])}</pre>"]
+             "<h2>Policies</h2>", *_policy_tables(summary)]
     if "candidate_gap_closed" in summary:
         parts.append("<p>Share of the random-to-oracle gap closed by candidate: " + ", ".join(
             f"step {k}: {100 * v:.0f}%" for k, v in summary["candidate_gap_closed"].items()) + "</p>")
@@ -226,9 +250,9 @@ def build_report(results: Path, answers: list[Path] = (), answer_analysis: Path 
         parts += analysis_parts
     style = ("body{font-family:sans-serif;max-width:1100px;margin:2em auto}img{max-width:100%}"
              "table{border-collapse:collapse}td,th{border:1px solid #ccc;padding:3px 6px;font-size:90%}"
-             ".missing{color:#a00}pre{background:#f6f6f6;padding:8px}")
+             ".missing{color:#a00}pre{background:#f6f6f6;padding:8px}table.sortable th{cursor:pointer}")
     page = (f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>NBV report</title><style>{style}</style>"
-            f"</head><body>{''.join(parts)}</body></html>")
+            f"</head><body>{''.join(parts)}{SORT_SCRIPT}</body></html>")
     return page, report
 
 

@@ -153,42 +153,52 @@ def policy_width(policies) -> int:
     return max(11, max(len(p) for p in policies) + 1)
 
 
-def format_tables(summary: dict, policies: list[str], steps: int) -> str:
+def summary_tables(summary: dict, policies: list[str], steps: int) -> list[tuple[str, list[str], list[list[str]]]]:
+    """The summary's tables as (title, header cells, rows of cells), each cell formatted and padded as
+    tables.txt shows it (:func:`format_tables` joins them; the HTML report strips them); a note is a
+    title with no header."""
     w = policy_width(policies)
-    head = f"{'policy':<{w}}" + "".join(f"{'step ' + str(s):>10}" for s in range(1, steps + 1))
+    head = [f"{'policy':<{w}}", *(f"{'step ' + str(s):>10}" for s in range(1, steps + 1))]
     out = []
     if summary.get("objects_left_out"):
-        out.append(f"({len(summary['objects_left_out'])} objects left out: not every policy finished them)")
+        out.append((f"({len(summary['objects_left_out'])} objects left out: not every policy finished them)", [], []))
     for m in summary.get("metrics", ["iou"]):
         name = m.upper() if m == "psnr" else "IoU"
         for key, title in ((f"{m}_mean", f"mean {name}"), (f"{m}_worst", f"{name}: worst case over inits (mean over objects)"),
                            (f"{m}_std", f"{name}: std over inits (mean over objects)")):
-            out += [f"\n{title} ({summary['objects']} objects x {summary['inits']} inits)", head]
-            for p in policies:
-                out.append(f"{p:<{w}}" + "".join(f"{summary['policies'][p][str(s)][key]:>10.4f}" for s in range(1, steps + 1)))
+            out.append((f"{title} ({summary['objects']} objects x {summary['inits']} inits)", head,
+                        [[f"{p:<{w}}", *(f"{summary['policies'][p][str(s)][key]:>10.4f}" for s in range(1, steps + 1))]
+                         for p in policies]))
         vs = summary.get("vs_random" if m == "iou" else f"vs_random_{m}")
         if vs:
-            out += [f"\n{name} difference to random, mean [paired bootstrap 95% interval over objects]",
-                    f"{'policy':<{w}}" + "".join(f"{'step ' + str(s):>26}" for s in range(2, steps + 1))]
-            for p, d in vs.items():
-                out.append(f"{p:<{w}}" + "".join(
-                    f"{d[str(s)]['diff_mean']:>+9.4f} [{d[str(s)]['ci_low']:+.4f},{d[str(s)]['ci_high']:+.4f}]"
-                    for s in range(2, steps + 1)))
-            out += ["\nobjects on which the policy beats random over its inits: wins/objects, median per-object "
-                    "difference (two-sided sign test p)", f"{'policy':<{w}}" + "".join(
-                        f"{'step ' + str(s):>26}" for s in range(2, steps + 1))]
-            for p, d in vs.items():
-                out.append(f"{p:<{w}}" + "".join(
-                    f"{d[str(s)]['wins']:>3}/{d[str(s)]['objects']:<3}{d[str(s)]['median']:+.4f} (p {d[str(s)]['sign_p']:.3f})"
-                    for s in range(2, steps + 1)))
-        out += [f"\nshare of episodes whose {name} fell with the view acquired at this step",
-                f"{'policy':<{w}}" + "".join(f"{'step ' + str(s):>10}" for s in range(2, steps + 1))]
-        for p in policies:
-            out.append(f"{p:<{w}}" + "".join(f"{summary['policies'][p][str(s)][f'{m}_fell']:>10.1%}"
-                                            for s in range(2, steps + 1)))
+            wide = [f"{'policy':<{w}}", *(f"{'step ' + str(s):>26}" for s in range(2, steps + 1))]
+            def interval(c: dict) -> str:
+                return f"{c['diff_mean']:>+9.4f} [{c['ci_low']:+.4f},{c['ci_high']:+.4f}]"
+            out.append((f"{name} difference to random, mean [paired bootstrap 95% interval over objects]", wide,
+                        [[f"{p:<{w}}", *(interval(d[str(s)]) for s in range(2, steps + 1))] for p, d in vs.items()]))
+            out.append(("objects on which the policy beats random over its inits: wins/objects, median per-object "
+                        "difference (two-sided sign test p)", wide,
+                        [[f"{p:<{w}}", *(f"{d[str(s)]['wins']:>3}/{d[str(s)]['objects']:<3}{d[str(s)]['median']:+.4f} "
+                                         f"(p {d[str(s)]['sign_p']:.3f})" for s in range(2, steps + 1))]
+                         for p, d in vs.items()]))
+        out.append((f"share of episodes whose {name} fell with the view acquired at this step",
+                    [f"{'policy':<{w}}", *(f"{'step ' + str(s):>10}" for s in range(2, steps + 1))],
+                    [[f"{p:<{w}}", *(f"{summary['policies'][p][str(s)][f'{m}_fell']:>10.1%}" for s in range(2, steps + 1))]
+                     for p in policies]))
     if "candidate_gap_closed" in summary:
-        out.append("\nshare of the random-to-oracle gap closed by candidate: " +
-                   ", ".join(f"step {k}: {v:.0%}" for k, v in summary["candidate_gap_closed"].items()))
-    out.append("\nseconds per decision: " + ", ".join(
-        f"{p} {summary['policies'][p]['seconds_per_decision']:.2f}" for p in policies))
-    return "\n".join(out)
+        out.append(("share of the random-to-oracle gap closed by candidate: " +
+                    ", ".join(f"step {k}: {v:.0%}" for k, v in summary["candidate_gap_closed"].items()), [], []))
+    out.append(("seconds per decision: " + ", ".join(
+        f"{p} {summary['policies'][p]['seconds_per_decision']:.2f}" for p in policies), [], []))
+    return out
+
+
+def format_tables(summary: dict, policies: list[str], steps: int) -> str:
+    """tables.txt: :func:`summary_tables` as aligned text."""
+    lines = []
+    for i, (title, header, rows) in enumerate(summary_tables(summary, policies, steps)):
+        left_out_note = i == 0 and title.startswith("(")
+        lines.append(title if left_out_note else "\n" + title)
+        if header:
+            lines += ["".join(header), *("".join(r) for r in rows)]
+    return "\n".join(lines)

@@ -67,3 +67,23 @@ def test_report_cli_rewrites_the_summary_and_per_object_table(tmp_path):
     assert {x["object"]: x["family"] for x in rows} == {"a": "fam_a", "b": "fam_b", "c": "fam_c"}
     r = run_module("nbv.report", str(tmp_path / "missing"))
     assert r.returncode != 0 and "episodes.csv" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_tables_rebuild_every_reference_runs_tables_text():
+    """summary_tables (which the HTML report shows as tables) joined as text is, to the byte, the
+    tables text every reference run's summary.json recorded when it was made."""
+    import json
+
+    from conftest import ROOT
+
+    from nbv.summary import format_tables, summary_tables
+    runs = sorted((ROOT / "reference").glob("*/summary.json"))
+    assert len(runs) >= 5
+    for path in runs:
+        s = json.loads(path.read_text())
+        policies = list(s["policies"])
+        steps = max(int(k) for k in s["policies"][policies[0]] if k.isdigit())
+        assert format_tables(s, policies, steps) == s["tables"], path
+        tables = [t for t in summary_tables(s, policies, steps) if t[1]]
+        assert all(len(r) == len(h) for _, h, rows in tables for r in rows)
+        assert [r[0].strip() for r in tables[0][2]] == policies
