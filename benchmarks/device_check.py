@@ -1,7 +1,7 @@
 """The GPU check, prepared here, run on a machine with a GPU.
 
 The tools' ``--device`` paths (``model.device``) are tested on PyTorch's meta device on the CPU
-(``tests/test_device.py``); this script is the real check, on a GPU, in one short run:
+(``tests/model/test_device.py``); this script is the real check, on a GPU, in one short run:
 
 1. parity: the shipped checkpoints on the CPU and on the GPU, same inputs: the 3D model's occupancy
    at the GT grid's points (largest |difference|, labels that flip, IoU both ways) and the 2D model's

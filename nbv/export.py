@@ -59,7 +59,7 @@ def _selection(text: str | None, flag: str, known: list, cast=str) -> list | Non
 
 def export_episode(ep, init: int, rows: list[dict], dest: Path, make_field=None, mesh_resolution: int = 32) -> None:
     """Write one episode's acquired views (and, with ``make_field``, a function making fresh base fields
-    of the run (nbv.report.run_field_factory), its reconstructions) into ``dest``.
+    of the run (nbv.run_folder.run_field_factory), its reconstructions) into ``dest``.
 
     Args:
         ep: the object's ``nbv.run.Episode`` (capturer and capture cache); rows: the episode's

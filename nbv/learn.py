@@ -280,7 +280,7 @@ def fit_cross_validated(data: dict, features: list[str], folds: int, objective: 
 
 def per_object_diffs(a: np.ndarray, b: np.ndarray, objects: np.ndarray) -> np.ndarray:
     """(O, max decisions per object) a - b of each object's decisions, nan-padded: the (objects,
-    inits) layout nbv.report.paired_bootstrap resamples by object. a, b, objects (D,)."""
+    inits) layout common.stats.paired_bootstrap resamples by object. a, b, objects (D,)."""
     ids = sorted(set(objects))
     rows = [(a - b)[objects == o] for o in ids]
     out = np.full((len(ids), max(len(r) for r in rows)), np.nan)

@@ -242,7 +242,7 @@ def occluded_share(occ: torch.Tensor) -> float:
 
 def occupancy_moments(grid: np.ndarray) -> np.ndarray:
     """(3, 3) second moments about the centroid of an (n, n, n) grid over the cube ([ix, iy, iz] order,
-    :func:`nbv.fields.grid_points`), each corner weighted by its value (a bool grid: the occupied
+    :func:`common.grid.grid_points`), each corner weighted by its value (a bool grid: the occupied
     ones); the identity for an empty grid (no direction preferred). In units of the cube's half side."""
     n = grid.shape[0]
     w = np.asarray(grid, np.float64).reshape(-1)

@@ -1,7 +1,7 @@
 """Print the camera-pose gradient check: ``python -m render.check_pose_grad --mesh MESH.ply``.
 
 Mitsuba AD gradients of two losses on two renderings against central finite differences, at
-three poses (the table behind the test in tests/test_pose_grad.py).
+three poses (the table behind the test in tests/render/test_pose_grad.py).
 """
 from __future__ import annotations
 
