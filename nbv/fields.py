@@ -70,9 +70,10 @@ def _zero_outside_cube(flat: torch.Tensor, occ: torch.Tensor) -> torch.Tensor:
     return torch.where((flat.abs() <= CUBE_HALF).all(-1), occ, torch.zeros_like(occ))
 
 
-def _sample_grid(volume: torch.Tensor, points: torch.Tensor) -> torch.Tensor:
+def sample_grid(volume: torch.Tensor, points: torch.Tensor) -> torch.Tensor:
     """Trilinear lookup of an (n, n, n) grid indexed [ix, iy, iz] over the cube at (N, 3) points:
-    (N,); of a (C, n, n, n) grid of C channels: (N, C). 0 outside the cube."""
+    (N,); of a (C, n, n, n) grid of C channels: (N, C). Beyond the cube it fades to 0 within one cell
+    (zero padding); :meth:`Field.occupancy` sets it to 0 there."""
     channels = volume.dim() == 4
     vol = (volume if channels else volume[None]).permute(0, 3, 2, 1)[None]   # (1, C, D=z, H=y, W=x)
     g = (points / CUBE_HALF)[None, None, None]                      # align_corners=True: grid ends at +-0.4
@@ -232,17 +233,6 @@ class VisualHullField(Field):
         return torch.as_tensor(visual_hull(masks, c2w, points.detach().numpy()))
 
 
-class GridField(Field):
-    """A fixed occupancy grid over the cube, trilinearly interpolated (the oracle: the GT grid)."""
-
-    def __init__(self, grid: np.ndarray):
-        super().__init__()
-        self.grid = torch.as_tensor(np.asarray(grid, np.float32))
-
-    def _occupancy(self, points: torch.Tensor) -> torch.Tensor:
-        return _sample_grid(self.grid, points)
-
-
 class CachedField(Field):
     """Fast path: evaluate a field once per decision on a G^3 grid over the cube, then answer every
     ray sample by trilinear interpolation (differentiable with respect to the points).
@@ -326,7 +316,7 @@ class CachedField(Field):
 
     def _occupancy(self, points: torch.Tensor) -> torch.Tensor:
         self.reads[self.resolution] += 1
-        return _sample_grid(self.grid(), points)
+        return sample_grid(self.grid(), points)
 
     def _band(self, flat: torch.Tensor, margin: float) -> tuple[torch.Tensor, torch.Tensor]:
         """(N,) bools for (N, 3) points: sure inside by the band grid, and to be asked (the band)."""

@@ -24,7 +24,7 @@ import torch
 
 from common.grid import grid_points
 from common.protocol import CUBE_HALF
-from nbv.fields import CachedField, ModelField, _sample_grid
+from nbv.fields import CachedField, ModelField, sample_grid
 from render import camera
 from render.volume import composite, sample_points
 
@@ -133,7 +133,7 @@ class ImaginedViews(GridChange):
         sel = (flat.abs() <= CUBE_HALF).all(-1).nonzero()[:, 0]
         dirs = d[pix][:, None].expand(M, S, 3).reshape(-1, 3)
         dev = self.field.device   # the model's; the grid's features and the rays are on the CPU
-        logits, rgb = self.model.occupancy_and_colour_of_pooled(_sample_grid(self.volume, flat[sel])[None].to(dev),
+        logits, rgb = self.model.occupancy_and_colour_of_pooled(sample_grid(self.volume, flat[sel])[None].to(dev),
                                                                 flat[sel][None].to(dev), dirs[sel][None].to(dev),
                                                                 c2w[None].to(dev))
         occ, colour = torch.zeros(M * S), torch.zeros(M * S, 3)

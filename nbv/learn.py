@@ -302,11 +302,6 @@ def require_features(names, data: dict, where, hint: str = "") -> None:
         fail(f"{where}: the decisions lack features {', '.join(missing)} (recorded before they existed){hint}")
 
 
-def learned_picks(weights: np.ndarray, design: Design, data: dict) -> np.ndarray:
-    """(D,) the IoU gain of the candidate a scorer (weights over design.columns) picks in each decision."""
-    return pick_gains(scores_of(weights, design_of(data["x"], design)), data["gains"])
-
-
 def pick_table(scores: dict[str, np.ndarray], values: np.ndarray, steps: np.ndarray) -> tuple[dict, dict]:
     """Per pick its (D,) values (D, N) and their mean, all steps and per step: the first scored pick
     of ``scores`` ({name: (D, N) scores}), random, the oracle by ``values``, the other scored picks."""

@@ -7,7 +7,7 @@ import torch
 from conftest import CFG
 from fakes import SlabField, SoftBoxField, SoftSphereField
 
-from nbv.fields import CachedField, GridField
+from nbv.fields import CachedField, sample_grid
 from nbv.policies import (
     admissible_positions,
     candidate_policy,
@@ -187,12 +187,17 @@ def test_uncertainty_gradient_matches_finite_differences(field):
     assert (p.grad - fd).norm() / fd.norm() <= 0.05, (p.grad, fd)
 
 
-def test_oracle_grid_field_is_certain_where_gt_is_known():
-    grid = np.zeros((32, 32, 32), np.float32)
-    grid[8:24, 8:24, 8:24] = 1
-    f = GridField(grid)
-    pts = torch.tensor([[0.0, 0.0, 0.0], [0.39, 0.39, 0.39], [0.5, 0, 0]])
-    assert torch.allclose(f.occupancy(pts), torch.tensor([1.0, 0.0, 0.0]))
+def test_grid_lookup_by_hand():
+    """sample_grid: corners at +-0.4 (align_corners), trilinear between them, fading to 0 within one cell
+    outside the cube (Field.occupancy zeroes it there); a (C, n, n, n) grid gives (N, C). Values worked
+    out by hand on a 3-point grid (nodes at -0.4, 0, 0.4): (0.2, 0.1, 0) is half way in x and a quarter
+    of the way in y from the one node that is 1, so 0.5 * 0.75."""
+    grid = torch.zeros((3, 3, 3))
+    grid[2, 1, 1] = 1.0                                    # the node (0.4, 0, 0)
+    pts = torch.tensor([[0.4, 0.0, 0.0], [0.2, 0.0, 0.0], [0.2, 0.1, 0.0], [0.0, 0.0, 0.0], [0.5, 0.0, 0.0]])
+    assert torch.allclose(sample_grid(grid, pts), torch.tensor([1.0, 0.5, 0.375, 0.0, 0.75]))
+    two = torch.stack([grid, 2 * grid])
+    assert torch.allclose(sample_grid(two, pts[:2]), torch.tensor([[1.0, 2.0], [0.5, 1.0]]))
 
 
 def test_ensemble_field_is_the_mean_of_members_that_share_the_views():

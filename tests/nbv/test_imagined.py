@@ -12,7 +12,7 @@ from common.grid import grid_points
 from model.config import PROFILES
 from model.inference import predict_occupancy, render_pixels
 from model.network import OccupancyNetwork
-from nbv.fields import CachedField, ModelField, _sample_grid
+from nbv.fields import CachedField, ModelField, sample_grid
 from nbv.imagined import IMAGINED_FEATURES, ImaginedViews, supports_imagined
 from nbv.scorer import FEATURES, IMAGINED, LearnedScorer, candidate_features
 from nbv.uncertainty import PRESETS
@@ -43,12 +43,12 @@ def test_names_match_the_scorer_columns():
 def test_multi_channel_grid_lookup_is_the_scalar_lookup_per_channel():
     g = torch.rand(3, 5, 5, 5)
     pts = (torch.rand(40, 3) * 2 - 1) * 0.4
-    both = _sample_grid(g, pts)
+    both = sample_grid(g, pts)
     assert both.shape == (40, 3)
     for c in range(3):
-        assert torch.allclose(both[:, c], _sample_grid(g[c], pts), atol=1e-6)
+        assert torch.allclose(both[:, c], sample_grid(g[c], pts), atol=1e-6)
     corners = grid_points(5)
-    assert torch.allclose(_sample_grid(g, corners), g.reshape(3, -1).t(), atol=1e-6)   # [ix, iy, iz] order
+    assert torch.allclose(sample_grid(g, corners), g.reshape(3, -1).t(), atol=1e-6)   # [ix, iy, iz] order
 
 
 @pytest.mark.parametrize("views", [1, 2])
