@@ -283,7 +283,7 @@ class EpisodeRunner:
     def __init__(self, run: RunConfig, cfg: UncertaintyConfig, two_d: bool, model):
         self.run, self.cfg, self.two_d = run, cfg, two_d
         spec = run.field_spec
-        self.base = ModelField(model) if spec is None else make_field(spec)
+        self.base = ModelField(model, carve=run.carve) if spec is None else make_field(spec)
         self.decision_field = self.base if run.direct else CachedField(self.base, run.grid, band_resolution=run.band_grid)
         self.current: Episode | None = None
         self.sequences = ({r.name: r for r in find_sequences(run.sequences, run.sequence_format)}
@@ -359,9 +359,10 @@ def _row(ep, init, policy, step, iou, seconds, pos, u, cand_u, psnr, candidates)
             "uncertainty": u, "candidate_uncertainty": json.dumps([round(float(v), 6) for v in cand_u]), "psnr": psnr}
 
 
-def base_field_factory(model, spec):
-    """A function making fresh base fields: the model's, or those of a --field (nbv.user_field.FieldSpec)."""
-    return (lambda: ModelField(model)) if spec is None else (lambda: make_field(spec))
+def base_field_factory(model, spec, carve: bool = False):
+    """A function making fresh base fields: the model's (``carve``: inside the masks' visual hull only),
+    or those of a --field (nbv.user_field.FieldSpec)."""
+    return (lambda: ModelField(model, carve=carve)) if spec is None else (lambda: make_field(spec))
 
 
 def record_episode(episodes_path: Path, rows: list[dict]) -> None:

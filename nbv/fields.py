@@ -94,9 +94,11 @@ class ModelField(Field):
     the CPU nothing is copied.
     """
 
-    def __init__(self, model, chunk: int | None = None):
+    def __init__(self, model, chunk: int | None = None, carve: bool = False):
+        """``carve``: the network's occupancy set to 0 outside the visual hull of the acquired views'
+        exact masks (a post-process: ``nbv.run --carve``)."""
         super().__init__()
-        self.model, self.chunk = model.eval(), chunk or POINT_CHUNK
+        self.model, self.chunk, self.carve = model.eval(), chunk or POINT_CHUNK, carve
         self.device = module_device(model)
         self._maps: list[list[torch.Tensor]] = []
         # key -> (points (N, 3), [(N, H) features per view], [(N,) bool: which rows are computed, per view])
@@ -172,7 +174,8 @@ class ModelField(Field):
         if points.requires_grad:
             return Field.occupancy_fixed(self, key, points, index)
         flat = points.reshape(-1, 3).float()
-        occ = self.pooled_fixed(key, flat, index, occupancy=True)
+        occ = self._carved(flat if index is None else flat[index.reshape(-1).long()],
+                           self.pooled_fixed(key, flat, index, occupancy=True))
         if index is None:
             return _zero_outside_cube(flat, occ).to(points.dtype).reshape(points.shape[:-1])
         return _zero_outside_cube(flat[index.reshape(-1).long()], occ).to(points.dtype)
@@ -205,6 +208,7 @@ class ModelField(Field):
                 logits, rgb = self.model.occupancy_and_colour_of_pooled(h, flat[sel][None].to(dev), dirs[sel][None].to(dev),
                                                                         target[None].to(dev))
                 occ[sel], colour[sel] = torch.sigmoid(logits[0]).to(occ.device), rgb[0].to(occ.device)
+            occ = self._carved(flat, occ)
             return composite(occ.reshape(1, P, S), colour.reshape(1, P, S, 3))["colour"][0].numpy()
 
     def _occupancy(self, points: torch.Tensor) -> torch.Tensor:
@@ -216,7 +220,16 @@ class ModelField(Field):
         with torch.set_grad_enabled(points.requires_grad):
             out = [torch.sigmoid(self.model.occupancy_logits(maps, c2w, on[i:i + self.chunk][None]))[0]
                    for i in range(0, len(on), self.chunk)]
-        return torch.cat(out).to(points.device)
+        return self._carved(points, torch.cat(out).to(points.device))
+
+    def _carved(self, points: torch.Tensor, occ: torch.Tensor) -> torch.Tensor:
+        """``occ`` (N,) at ``points`` (N, 3), times the visual hull of the views' masks when ``carve``."""
+        if not self.carve:
+            return occ
+        masks = np.stack([v["mask"] for v in self.views])
+        c2w = np.stack([v["c2w"] for v in self.views])
+        hull = visual_hull(masks, c2w, points.detach().cpu().numpy())
+        return occ * torch.as_tensor(hull, dtype=occ.dtype, device=occ.device)
 
 
 def _copy_fixed(fixed: dict) -> dict:

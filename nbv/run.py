@@ -79,6 +79,9 @@ def parse_args(argv=None):
     p.add_argument("--sequence-format", choices=("auto", *SEQUENCE_FORMATS), default="auto",
                    help="read --sequences as this layout (default auto: CO3D where there is any, else each capture "
                         "folder's transforms.json, COLMAP sparse model or Blender transforms_train.json)")
+    p.add_argument("--carve", action="store_true",
+                   help="set the network's occupancy to 0 outside the visual hull of the acquired views' exact masks "
+                        "(a post-process of --field model, recorded in config.json; compare it with a run without)")
     p.add_argument("--policies", default=None,
                    help=f"comma-separated: {', '.join(POLICIES)}, or a policy of your own as [NAME=]FILE.py:FUNCTION "
                         "or [NAME=]MODULE:FUNCTION (nbv.user_policy; examples/policies.py); default "
@@ -170,6 +173,8 @@ def parse_args(argv=None):
         args.field_spec = parse_field(args.field)
     except FieldError as exc:
         p.error(str(exc))
+    if args.carve and args.field_spec is not None:
+        p.error(f"--carve: carves the network (--field model); --field {args.field} can carve in its own factory")
     if args.sequences is not None:
         if "gradient" in args.policy_list:
             p.error(f"--policies gradient: {GRADIENT_NEEDS_POSES}")
@@ -277,7 +282,7 @@ def main(argv=None) -> int:
     bar.close()
     summary = summarise_run(run.out, run.budget)
     if run.sequences is None:    # (the figures show the objects' meshes, which recorded sequences lack)
-        fresh_field, meshes = base_field_factory(model, run.field_spec), {}
+        fresh_field, meshes = base_field_factory(model, run.field_spec, run.carve), {}
         try:
             chosen_views_grid(run.out, run.data, fresh_field, mesh_resolution=run.grid, meshes=meshes)
             figure = episode_figure(run.out, run.data, fresh_field, mesh_resolution=run.grid, meshes=meshes)

@@ -34,7 +34,7 @@ SHIPPED_SCORERS = {"3d": "checkpoints/view-scorer.json", "2d": "checkpoints/view
 RESUME_KEYS = ("dataset_checksum", "checkpoint_sha256", "field", "device", "preset", "uncertainty", "scorer", "grid",
                "band_grid", "direct", "iou_points", "iou_margin", "oracle_points", "oracle_screen", "oracle_finalists",
                "seed", "gradient_steps", "psnr_views", "psnr_pixels", "budget", "sequences", "sequence_resolution",
-               "candidates", "acquire")
+               "candidates", "acquire", "carve")
 """The config.json keys whose values change the episodes: a folder is resumed only when they match."""
 
 
@@ -77,6 +77,7 @@ class RunConfig:
     sequences: Path | None = None        # recorded sequences (render.sequences): the frame-pool protocol
     sequence_resolution: int = 128       # their frames' side after normalising (the model's input size)
     sequence_format: str = "auto"        # which layout --sequences is read as (render.sequences.FORMATS, or auto)
+    carve: bool = False                  # the model's occupancy 0 outside the acquired masks' visual hull
     candidates: int | None = None        # candidate's (and fvs's, the oracle's) pool: 20 on the sphere, 10 on a pool
     acquire: Any = None                  # nbv.acquisition.AcquisitionSpec of --acquire
     seed: int = 0
@@ -130,6 +131,8 @@ class RunConfig:
             "oracle_points": self.oracle_points, **self.oracle_screening(), "seed": self.seed,
             "supervision": "2d" if two_d else "3d", "gradient_steps": self.gradient_steps,
             "psnr_views": self.psnr_views if two_d else 0}
+        if self.carve:   # (only carved runs record it: the others' configs stay as they were)
+            record["carve"] = True
         if self.field_spec is not None:   # (runs of the model record no "field": their configs stay as they were)
             record["field"] = self.field_spec.record()
         if self.sequences is not None:    # (sphere runs record none of these: their configs stay as they were)

@@ -104,7 +104,7 @@ def run_field_factory(results: Path, config: dict, checkpoint: Path | None):
     if ckpt is None:
         raise FileError(f"{results}: no readable config.json naming the checkpoint; pass --checkpoint")
     try:
-        return base_field_factory(load_model(ckpt)[0], None)
+        return base_field_factory(load_model(ckpt)[0], None, bool(config.get("carve")))
     except CheckpointError as exc:
         raise FileError(str(exc)) from None
 

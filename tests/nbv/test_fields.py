@@ -252,3 +252,33 @@ def test_a_model_field_gives_a_silhouette_model_its_masks():
     np.testing.assert_allclose(via_field, predict_occupancy(net, rgb, c2w, pts, masks=masks), atol=1e-6)
     other = predict_occupancy(net, rgb, c2w, pts, masks=np.ones_like(masks))
     assert np.abs(via_field - other).max() > 1e-4      # the masks are what it was given
+
+
+def test_a_carved_model_field_is_the_network_times_the_visual_hull():
+    """ModelField(carve=True): the network's answer where the masks' visual hull has the point, 0 elsewhere,
+    on both paths (fresh points and a recurring point set)."""
+    from model.config import PROFILES
+    from model.network import OccupancyNetwork
+    from nbv.fields import ModelField
+    from render.camera import look_at, sphere_positions
+    from render.visual_hull import visual_hull
+    cfg, _ = PROFILES["tiny"]
+    torch.manual_seed(0)
+    from dataclasses import replace as _replace
+    net = OccupancyNetwork(_replace(cfg, resolution=32)).eval()
+    rng = np.random.default_rng(1)
+    rgb = rng.integers(0, 255, (2, 32, 32, 3), dtype=np.uint8)
+    masks = np.zeros((2, 32, 32), bool)
+    masks[:, 10:22, 9:23] = True
+    c2w = np.stack([look_at(torch.as_tensor(p)).numpy() for p in sphere_positions(2, 4)]).astype(np.float32)
+    pts = torch.as_tensor(rng.uniform(-0.4, 0.4, (800, 3)), dtype=torch.float32)
+    plain, carved = ModelField(net), ModelField(net, carve=True)
+    for f in (plain, carved):
+        for i in range(2):
+            f.add_view(rgb[i], masks[i], c2w[i])
+    hull = torch.as_tensor(visual_hull(masks, c2w, pts.numpy()))
+    assert 0 < hull.sum() < len(hull)
+    expected = plain.occupancy(pts) * hull
+    assert torch.allclose(carved.occupancy(pts), expected, atol=1e-6)
+    assert torch.allclose(carved.occupancy_fixed("iou", pts), expected, atol=1e-6)
+    assert (plain.occupancy(pts)[hull == 0] > 0).all()                 # what the carving removed
