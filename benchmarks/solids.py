@@ -7,7 +7,9 @@ meshes that the cheap paths accept, per mesh, against the cheap paths without th
 way: ``_is_solid`` as it is, else after ``_clean``), both timed in this run on the same meshes:
 the procedural parts (``--parts``, exported as files the way a user's would be) and the meshes of
 ``--source`` that the cheap paths accept. Meshes only the winding number makes solid are listed
-apart with their time (the earlier way rejected them or made a hollow offset shell of them).
+apart (the earlier way rejected them or made a hollow offset shell of them). The build ratio puts
+each mean beside the rest of a build (``--builds`` meshes built whole, the solid step timed apart):
+(rest + checked) / (rest + earlier), what a dataset build of such meshes costs more per mesh.
 """
 from __future__ import annotations
 
@@ -33,13 +35,31 @@ def earlier_way(mesh) -> str | None:
         return None
 
 
-def timed(fn, mesh, repeats: int) -> tuple[float, object]:
+def timed(fn, path: Path, repeats: int) -> tuple[float, object]:
+    """The fastest of ``repeats`` timings of ``fn`` on a freshly loaded copy of the mesh each time
+    (trimesh caches what it computes on a mesh: a second call on the same one would be free)."""
     best, out = float("inf"), None
     for _ in range(repeats):
+        mesh = load_mesh(path)
         t0 = time.perf_counter()
         out = fn(mesh)
         best = min(best, time.perf_counter() - t0)
     return best, out
+
+
+def rest_of_build(paths: list[Path], n: int) -> float:
+    """Mean seconds per object of everything a build does after the solid (25 views at 128 px, 16 spp,
+    and the occupancy grid), over the first ``n`` meshes: a build with the solid step timed apart."""
+    from render.capture import CaptureConfig
+    from render.dataset import ObjectSpec, build_object
+    seconds = []
+    with tempfile.TemporaryDirectory() as root:
+        for k, path in enumerate(paths[:n]):
+            t0 = time.perf_counter()
+            build_object(ObjectSpec(f"m{k}", path=str(path)), Path(root), 25, CaptureConfig())
+            total = time.perf_counter() - t0
+            seconds.append(total - timed(make_watertight, path, 1)[0])
+    return float(np.mean(seconds))
 
 
 @command
@@ -48,6 +68,8 @@ def main(argv=None) -> int:
     p.add_argument("--source", type=Path, help="a folder of meshes (e.g. data/test-meshes, docs/usage.md)")
     p.add_argument("--parts", type=int, default=160, help="procedural parts of every family, exported as OBJ")
     p.add_argument("--repeats", type=positive_int, default=1, help="timings per mesh (the fastest is kept)")
+    p.add_argument("--builds", type=int, default=3,
+                   help="meshes also built whole (25 views), to put the solid step's seconds beside a build's")
     args = p.parse_args(argv)
     with tempfile.TemporaryDirectory() as tmp:
         families = FAMILY_SETS["all"]
@@ -59,27 +81,32 @@ def main(argv=None) -> int:
         if args.source is not None:
             paths += find_source_meshes(args.source)
         rows, winding_only = [], []
+        usable = []
         for path in paths:
             try:
-                mesh = load_mesh(path)
+                load_mesh(path)
             except Exception:
                 continue
-            t_old, old = timed(earlier_way, mesh, args.repeats)
-            t_new, new = timed(make_watertight, mesh, args.repeats)
+            t_old, old = timed(earlier_way, path, args.repeats)
+            t_new, new = timed(make_watertight, path, args.repeats)
             if old is not None and new is not None:
                 rows.append((path.name, old, t_old, t_new))
+                usable.append(path)
             elif new is None:
                 winding_only.append((path.name, old))
+        rest = rest_of_build(usable, args.builds) if args.builds > 0 else float("nan")
     if not rows:
         print("no mesh accepted by the cheap paths")
         return 1
     old_s, new_s = np.array([r[2] for r in rows]), np.array([r[3] for r in rows])
-    print(f"{'meshes':<34}{'n':>5}{'earlier s/mesh':>16}{'checked s/mesh':>16}{'ratio':>8}")
+    print(f"{'meshes':<34}{'n':>5}{'earlier s/mesh':>16}{'checked s/mesh':>16}{'ratio':>8}{'build ratio':>13}")
     for path in ("as-is", "cleaned", None):
         sel = [i for i, r in enumerate(rows) if path is None or r[1] == path]
         if sel:
             a, b = old_s[sel].mean(), new_s[sel].mean()
-            print(f"{'accepted ' + (path or 'either way'):<34}{len(sel):>5}{a:>16.4f}{b:>16.4f}{b / a:>8.2f}")
+            print(f"{'accepted ' + (path or 'either way'):<34}{len(sel):>5}{a:>16.4f}{b:>16.4f}{b / a:>8.2f}"
+                  f"{(rest + b) / (rest + a):>13.2f}")
+    print(f"the rest of a build (25 views, 128 px, 16 spp, occupancy): {rest:.2f} s per object, mean of {args.builds}")
     print(f"{'to the winding number instead':<34}{len(winding_only):>5}  "
           + ", ".join(f"{n} (earlier {o or 'rejected or remeshed'})" for n, o in winding_only[:8]))
     return 0

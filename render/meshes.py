@@ -107,21 +107,32 @@ def _clean(mesh: trimesh.Trimesh) -> trimesh.Trimesh:
     return _from_meshlab(ms)
 
 
-CHECK_GRID = 32   # the coarse grid (over a mesh's bounds) on which the cheap paths are checked
+CHECK_GRID = 16   # the coarse grid on which the cheap paths are checked
+PAIR_GRID = 10    # points a side in the box two bodies' bounding boxes share
+MAX_PAIRS = 45    # beyond this many pairs of bodies, one grid over the whole mesh
 
 
-def _check_points(mesh: trimesh.Trimesh, n: int = CHECK_GRID) -> np.ndarray:
-    """(n^3, 3) points of a grid over the mesh's bounding box."""
-    axes = [np.linspace(lo, hi, n) for lo, hi in zip(*mesh.bounds, strict=True)]
+def _grid_over(lo: np.ndarray, hi: np.ndarray, n: int) -> np.ndarray:
+    """(n^3, 3) points of a grid over the box [lo, hi]."""
+    axes = [np.linspace(a, b, n) for a, b in zip(lo, hi, strict=True)]
     return np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3)
 
 
 def _bodies_overlap(mesh: trimesh.Trimesh) -> bool:
-    """Whether two closed bodies of ``mesh`` share volume: somewhere on a coarse grid over its bounds the
-    winding number reaches 2. Their parity inside would be even there (a hole where both are), so the
-    winding number's union is the solid. (A cavity, a body wound inwards inside another, never reaches 2.)"""
+    """Whether two closed bodies of ``mesh`` share volume: the winding number reaches 2 somewhere in the
+    box their bounding boxes share (a few bodies: each pair whose boxes meet), or on a grid over the
+    whole mesh (many). Their parity inside would be even there (a hole where both are), so the winding
+    number's union is the solid. (A cavity, a body wound inwards inside another, never reaches 2.)"""
     from render.winding import winding_numbers
-    return bool((winding_numbers(mesh, _check_points(mesh)) > 1.5).any())
+    boxes = [b.bounds for b in mesh.split(only_watertight=False)]
+    pairs = [(i, j) for i in range(len(boxes)) for j in range(i + 1, len(boxes))]
+    if len(pairs) > MAX_PAIRS:
+        return bool((winding_numbers(mesh, _grid_over(*mesh.bounds, CHECK_GRID)) > 1.5).any())
+    for i, j in pairs:
+        lo, hi = np.maximum(boxes[i][0], boxes[j][0]), np.minimum(boxes[i][1], boxes[j][1])
+        if (hi > lo).all() and (winding_numbers(mesh, _grid_over(lo, hi, PAIR_GRID)) > 1.5).any():
+            return True
+    return False
 
 
 def _keeps_the_inside(cleaned: trimesh.Trimesh, source: trimesh.Trimesh) -> bool:
@@ -129,8 +140,9 @@ def _keeps_the_inside(cleaned: trimesh.Trimesh, source: trimesh.Trimesh) -> bool
     and the source's winding number > 1/2 agree to IoU MIN_AGREEMENT_IOU. Closing holes can also
     close what has no inside (the rim of an open sheet, filled) or fill through-holes of a part."""
     from render.winding import INSIDE, MIN_AGREEMENT_IOU, orient_outward, winding_numbers
-    pts = _check_points(source)
-    a = np.abs(winding_numbers(orient_outward(source), pts)) > INSIDE
+    pts = _grid_over(*source.bounds, CHECK_GRID)
+    wound = source if source.is_winding_consistent else orient_outward(source)
+    a = np.abs(winding_numbers(wound, pts)) > INSIDE
     b = winding_numbers(cleaned, pts) > INSIDE
     union = (a | b).sum()
     return bool(union) and (a & b).sum() / union >= MIN_AGREEMENT_IOU

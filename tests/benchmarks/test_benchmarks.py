@@ -37,11 +37,11 @@ def test_solids_benchmark_smoke(tmp_path):
     holey = trimesh.creation.icosphere(3)
     holey.update_faces(np.arange(len(holey.faces)) != 0)
     holey.export(tmp_path / "holey.stl")
-    r = run_in_process("benchmarks.solids", ["--source", str(tmp_path), "--parts", "2"])
+    r = run_in_process("benchmarks.solids", ["--source", str(tmp_path), "--parts", "2", "--builds", "0"])
     assert r.returncode == 0, r.stderr[-2000:]
     lines = r.stdout.strip().splitlines()
-    assert lines[0].split() == ["meshes", "n", "earlier", "s/mesh", "checked", "s/mesh", "ratio"]
+    assert lines[0].split() == ["meshes", "n", "earlier", "s/mesh", "checked", "s/mesh", "ratio", "build", "ratio"]
     rows = {line[:34].strip(): line[34:].split() for line in lines[1:] if line.startswith("accepted")}
     assert rows["accepted either way"][0] == "4" and rows["accepted cleaned"][0] == "1"
-    for _n, earlier, checked, ratio in rows.values():
+    for _n, earlier, checked, ratio, _build in rows.values():
         assert float(earlier) > 0 and float(ratio) == pytest.approx(float(checked) / float(earlier), rel=0.02, abs=0.01)
