@@ -27,7 +27,7 @@ GROUPS = {
     "Analysis and report": ["eval.analyse", "eval.scores", "eval.report", "eval.view_angles"],
     "Benchmarks": ["benchmarks.ground_truth", "benchmarks.training", "benchmarks.decision", "benchmarks.iou",
                    "benchmarks.oracle", "benchmarks.psnr", "benchmarks.pool", "benchmarks.features", "benchmarks.tune",
-                   "benchmarks.cluster", "benchmarks.solids", "benchmarks.report"],
+                   "benchmarks.cluster", "benchmarks.solids", "benchmarks.formats", "benchmarks.report"],
 }
 
 HEADER = """# Command reference

@@ -45,3 +45,18 @@ def test_solids_benchmark_smoke(tmp_path):
     assert rows["accepted either way"][0] == "4" and rows["accepted cleaned"][0] == "1"
     for _n, earlier, checked, ratio, _build in rows.values():
         assert float(earlier) > 0 and float(ratio) == pytest.approx(float(checked) / float(earlier), rel=0.02, abs=0.01)
+
+
+def test_formats_benchmark_smoke():
+    """benchmarks.formats at 11 frames: a row per layout, each ratio its seconds over CO3D's."""
+    from conftest import run_in_process
+    r = run_in_process("benchmarks.formats", ["--frames", "11", "--repeats", "1"])
+    assert r.returncode == 0, r.stderr[-2000:]
+    lines = r.stdout.strip().splitlines()
+    start = next(i for i, line in enumerate(lines) if line.startswith("layout"))
+    rows = {line[:18].strip(): line[18:].split() for line in lines[start + 1:]}
+    assert list(rows) == ["co3d", "transforms.json", "colmap (text)", "colmap (binary)", "blender"]
+    base = float(rows["co3d"][1])
+    assert rows["co3d"][2] == "1.00"
+    for frames, seconds, ratio in rows.values():
+        assert frames == "11" and float(ratio) == pytest.approx(float(seconds) / base, abs=0.011)
