@@ -108,7 +108,7 @@ def main(argv=None) -> int:
                   f"{(rest + b) / (rest + a):>13.2f}")
     print(f"the rest of a build (25 views, 128 px, 16 spp, occupancy): {rest:.2f} s per object, mean of {args.builds}")
     print(f"{'to the winding number instead':<34}{len(winding_only):>5}  "
-          + ", ".join(f"{n} (earlier {o or 'rejected or remeshed'})" for n, o in winding_only[:8]))
+          + ", ".join(f"{n} (earlier {o or 'rejected or remeshed'})" for n, o in winding_only))
     return 0
 
 
