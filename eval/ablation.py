@@ -13,10 +13,12 @@ import csv
 import sys
 from pathlib import Path
 
+import numpy as np
+
 from common.cli import command, fail
 from common.files import reading
 from common.io import write_rows_atomic, write_text_atomic
-from common.stats import object_interval
+from common.stats import object_interval, paired_bootstrap
 
 SETS = ("test", "holdout", "outside")
 SET_NAMES = {"test": "(a) seen test split", "holdout": "(b) held-out families", "outside": "(c) outside meshes"}
@@ -57,7 +59,22 @@ def cells(rows: list[dict]) -> list[dict]:
     return out
 
 
+def paired_to(rows: list[dict], reference: list[dict], k: int) -> dict | None:
+    """The network's IoU at K = ``k`` minus the reference variant's, object by object: mean and 95 %
+    bootstrap interval over the objects both measured (None when they share none)."""
+    def at_k(rs):
+        return {r["object"]: float(r["iou"]) for r in rs if r["method"] == "model" and int(r["k"]) == k}
+    mine, theirs = at_k(rows), at_k(reference)
+    shared = sorted(set(mine) & set(theirs))
+    if not shared:
+        return None
+    mean, lo, hi = paired_bootstrap(np.array([[mine[o] - theirs[o]] for o in shared]))
+    return {"mean": mean, "lo": lo, "hi": hi, "n": len(shared)}
+
+
 def table(runs: Path, variants: list[str]) -> tuple[list[dict], str]:
+    """(rows of ablation.csv, the markdown tables); the first variant is the reference of the paired
+    differences."""
     rows, lines = [], []
     for name in SETS:
         measured = {v: variant_rows(runs, v).get(name) for v in variants}
@@ -65,17 +82,24 @@ def table(runs: Path, variants: list[str]) -> tuple[list[dict], str]:
         if not measured:
             continue
         n = len({r["object"] for r in next(iter(measured.values()))})
+        reference = variants[0]
         lines += [f"{SET_NAMES[name]}, {n} objects: mean IoU [95 % interval over objects]", "",
-                  "| variant | K=1 | K=2 | K=3 | K=4 | K=5 | K=5 carved | K=5 hull | below hull at K=5 |",
-                  "|---|---|---|---|---|---|---|---|---|"]
+                  f"| variant | K=1 | K=2 | K=3 | K=4 | K=5 | K=5 - {reference}, paired | K=5 carved | K=5 hull "
+                  "| below hull at K=5 |",
+                  "|---|---|---|---|---|---|---|---|---|---|"]
         for v, vrows in measured.items():
             cs = cells(vrows)
             rows += [{"variant": v, "set": name, **c} for c in cs]
             net = {c["k"]: c for c in cs if c["method"] == "model"}
             kmax = max(net)
             other = {c["method"]: c for c in cs if c["k"] == kmax}
+            diff = paired_to(vrows, measured[reference], kmax) if reference in measured and v != reference else None
+            if diff is not None:
+                rows.append({"variant": v, "set": name, "method": f"model - {reference}", "k": kmax, **diff,
+                             "below_hull": ""})
             lines.append(f"| {v} | " + " | ".join(f"{net[k]['mean']:.3f} [{net[k]['lo']:.3f}, {net[k]['hi']:.3f}]"
                                                    for k in sorted(net))
+                         + (f" | {diff['mean']:+.3f} [{diff['lo']:+.3f}, {diff['hi']:+.3f}]" if diff else " | -")
                          + f" | {other['model+carve']['mean']:.3f} | {other['visual_hull']['mean']:.3f}"
                          + f" | {net[kmax]['below_hull']} of {n} |")
         lines.append("")
