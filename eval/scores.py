@@ -44,7 +44,7 @@ from common.io import write_bytes_atomic, write_json_atomic, write_rows_atomic
 from common.plotting import new_axes, save_figure
 from common.stats import format_interval, object_interval
 from nbv.decisions import spearman
-from nbv.scorer import FEATURES, ScorerError, load_scorer
+from nbv.scorer import FEATURES, SHIPPED_SCORERS, ScorerError, load_scorer
 from nbv.tune import grid_index, settings
 from nbv.uncertainty import PRESETS
 
@@ -60,7 +60,6 @@ TRUE_ERRORS = (("spearman_error", "the true view error", "err@"), (COLOUR_MEASUR
 """(measure, what it ranks against, column label) of each true error a table may hold."""
 REFERENCE = "true view error (GT)"
 COLOUR_REFERENCE = "true colour error (GT)"
-SHIPPED_SCORERS = {"3d": "checkpoints/view-scorer.json", "2d": "checkpoints/view-scorer-2d.json"}
 
 
 def parse_args(argv=None):

@@ -46,9 +46,9 @@ from nbv.episode import EpisodeRunner, base_field_factory, default_threads, run_
 from nbv.figures import chosen_views_grid
 from nbv.plugin import PluginError
 from nbv.policies import CANDIDATES, GRADIENT_NEEDS_POSES, POLICIES
-from nbv.run_config import POOL_CANDIDATES, SCORED, SHIPPED_SCORERS, RunConfig, add_psnr_args
+from nbv.run_config import POOL_CANDIDATES, SCORED, RunConfig, add_psnr_args
 from nbv.run_folder import read_complete_episodes, read_episodes
-from nbv.scorer import ScorerError, load_scorer
+from nbv.scorer import SHIPPED_SCORERS, ScorerError, load_scorer
 from nbv.summary import summarise_run
 from nbv.uncertainty import resolve_preset
 from nbv.user_field import FieldError, make_field, parse_field

@@ -28,8 +28,6 @@ POOL_CANDIDATES = 10
 SCORED = "candidate+scorer"
 """The built-in policy that ranks candidate's pool by a learned view scorer."""
 
-SHIPPED_SCORERS = {"3d": "checkpoints/view-scorer.json", "2d": "checkpoints/view-scorer-2d.json"}
-"""The scorer of candidate+scorer when --scorer is not given, by the checkpoint's supervision."""
 
 RESUME_KEYS = ("dataset_checksum", "checkpoint_sha256", "field", "device", "preset", "uncertainty", "scorer", "grid",
                "band_grid", "direct", "iou_points", "iou_margin", "oracle_points", "oracle_screen", "oracle_finalists",

@@ -22,7 +22,7 @@ import torch
 
 from common.grid import grid_points
 from common.protocol import CUBE_HALF, RADIUS
-from nbv.imagined import ImaginedViews, supports_imagined
+from nbv.imagined import IMAGINED_FEATURES, ImaginedViews, supports_imagined
 from nbv.uncertainty import (
     PRESETS,
     inside_cube,
@@ -36,10 +36,13 @@ from render.camera import project_points
 from render.visual_hull import visual_hull
 from render.volume import transmittance
 
+SHIPPED_SCORERS = {"3d": "checkpoints/view-scorer.json", "2d": "checkpoints/view-scorer-2d.json"}
+"""The shipped view scorer of each supervision: candidate+scorer's when --scorer is not given."""
+
 FEATURES = ("u_tuned", "u_paper", "u_sil", "u_depth", "silhouette", "boundary", "surface", "haze", "hull",
             "hull_excess", "hull_gap", "min_dist", "mean_dist", "min_antipode_dist", "elevation",
             "u_q90", "hull_depth", "outline", "depth_edges", "unseen", "seen_once", "photo_spread",
-            "imagined_change", "imagined_flips", "pred_occluded", "pred_var_along")
+            *IMAGINED_FEATURES, "pred_occluded", "pred_var_along")
 """Per candidate view (means over its rays unless said): ``u_tuned``, ``u_paper``: the view
 uncertainty of presets tuned-3d and paper-3d; ``u_sil``: silhouette uncertainty (lambda_s = 2);
 ``u_depth``: tuned-3d's depth uncertainty; ``silhouette``: s = 1 - T; ``boundary``: share of rays
