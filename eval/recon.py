@@ -84,7 +84,7 @@ def evaluate_object(model, obj_dir: Path, args) -> tuple[list[dict], dict]:
     gt_mesh = trimesh.load(obj_dir / "mesh.ply", force="mesh")
     pts = uniform_points(oid, args.points)
     labels = points_inside(Capturer(str(obj_dir / "mesh.ply")).scene, pts)
-    surfaces = not getattr(args, "iou_only", False)
+    surfaces = not args.iou_only
     grid = grid_points_np(args.mc_resolution) if surfaces else None
     order = view_order(oid, len(views["c2w"]))
     two_d = model.cfg.colour_head
@@ -95,7 +95,7 @@ def evaluate_object(model, obj_dir: Path, args) -> tuple[list[dict], dict]:
         v = order[:k]
         model_occ = model_grid = None
         hull = visual_hull(views["mask"][v], views["c2w"][v], pts)
-        for method in METHODS + ((CARVED,) if getattr(args, "carve", False) else ()):
+        for method in METHODS + ((CARVED,) if args.carve else ()):
             if method == "model":
                 occ = model_occ = predict_occupancy(model, views["rgb"][v], views["c2w"][v], pts, masks=views["mask"][v])
                 occ_grid = model_grid = (predict_occupancy(model, views["rgb"][v], views["c2w"][v], grid,

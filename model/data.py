@@ -18,6 +18,7 @@ from render.camera import camera_rays
 from render.dataset import load_object_occupancy, load_views, object_dir, object_ids, read_manifest
 from render.occupancy import grid_coords
 from render.sequences import load_sequence, sequences_of_split
+from render.shapes import random_rotation
 
 
 @dataclass
@@ -63,14 +64,6 @@ def grid_points(flat: np.ndarray, n: int) -> np.ndarray:
     c = grid_coords(n)
     ix, iy, iz = np.unravel_index(flat, (n, n, n))
     return np.stack([c[ix], c[iy], c[iz]], -1).astype(np.float32)
-
-
-def random_rotation(rng: np.random.Generator) -> np.ndarray:
-    """A (3, 3) float64 rotation drawn uniformly (a normalised Gaussian quaternion)."""
-    w, x, y, z = (q := rng.normal(size=4)) / np.linalg.norm(q)
-    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-                     [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-                     [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
 
 
 def rotate_cameras(rotation: np.ndarray, c2w: np.ndarray) -> np.ndarray:

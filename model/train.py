@@ -290,22 +290,40 @@ def setup_distributed(device: torch.device) -> tuple[int, int]:
     return (dist.get_rank(), world) if world > 1 else (0, 1)
 
 
-@command
-def main(argv=None) -> int:
-    args = parse_args(argv)
-    two_d = args.supervision == "2d"
+def check_flags(args, two_d: bool) -> None:
+    """Exit in one line on flags that do not go together (before anything is read or written)."""
     if args.mask_loss is not None and not two_d:
         fail("--mask-loss: only with --supervision 2d")
     if args.colour_only and not (two_d and (args.init or args.resume)):
         fail("--colour-only: needs --supervision 2d and --init CKPT (a 3D checkpoint whose occupancy stays frozen)")
     if args.colour_only and args.mask_loss is not None:
         fail("--colour-only: --mask-loss would train nothing (the occupancy is frozen)")
-    device = resolve_or_fail(args.device)
-    if args.device.startswith("cuda:") and int(os.environ.get("WORLD_SIZE", "1")) > 1:
-        fail(f"--device {args.device}: under torchrun each process takes its LOCAL_RANK's GPU; pass --device cuda")
-    rank, world = setup_distributed(device)
-    if args.threads:
-        torch.set_num_threads(args.threads)
+    if args.sequences is not None and (not two_d or args.extra_data or args.colour_only):
+        fail("--sequences: trains the 2D model from recorded frames (--supervision 2d, no --extra-data or --colour-only)")
+
+
+def training_objects(args, manifest: dict, val_objects: int, rank: int) -> tuple[list, list, list[dict]]:
+    """(training objects, validation objects (rank 0 only), the --extra-data records for train.json),
+    from --data and --extra-data or from --sequences; exits in one line on a bad dataset."""
+    progress = rank == 0 and not args.no_progress
+    try:
+        if args.sequences is not None:
+            train = load_sequence_split(args.sequences, "train", args.train_objects, progress=progress)
+            val = load_sequence_split(args.sequences, args.val_split, val_objects, False) if rank == 0 else []
+            return train, val, []
+        train = load_split(args.data, "train", args.train_objects, progress=progress)
+        extra_info = extra_datasets(args.data, manifest, args.extra_data)
+        for root in args.extra_data:
+            train += load_split(root, "all", progress=progress)
+        val = load_split(args.data, args.val_split, val_objects, progress=False) if rank == 0 else []
+        return train, val, extra_info
+    except (FileNotFoundError, ValueError) as exc:
+        fail(str(exc))
+
+
+def configs_of(args, two_d: bool):
+    """(ModelConfig, TrainConfig) of the profile with the flags' changes: the 2D head and its settings,
+    the overridden schedule, the generalisation switches."""
     model_cfg, train_cfg = PROFILES[args.profile]
     if two_d:
         model_cfg = replace(model_cfg, colour_head=True)
@@ -322,8 +340,21 @@ def main(argv=None) -> int:
                                                        world_inputs=not args.view_space))
     if args.lr_decay:
         train_cfg = replace(train_cfg, lr_decay_start=args.lr_decay[0], lr_decay_end=args.lr_decay[1])
-    if args.sequences is not None and (not two_d or args.extra_data or args.colour_only):
-        fail("--sequences: trains the 2D model from recorded frames (--supervision 2d, no --extra-data or --colour-only)")
+    return model_cfg, train_cfg
+
+
+@command
+def main(argv=None) -> int:
+    args = parse_args(argv)
+    two_d = args.supervision == "2d"
+    check_flags(args, two_d)
+    device = resolve_or_fail(args.device)
+    if args.device.startswith("cuda:") and int(os.environ.get("WORLD_SIZE", "1")) > 1:
+        fail(f"--device {args.device}: under torchrun each process takes its LOCAL_RANK's GPU; pass --device cuda")
+    rank, world = setup_distributed(device)
+    if args.threads:
+        torch.set_num_threads(args.threads)
+    model_cfg, train_cfg = configs_of(args, two_d)
     try:   # before --out is created: a wrong --data leaves nothing behind
         manifest = (read_manifest(args.data) if args.sequences is None else
                     {"checksum": sequences_checksum(sequences_of_split(args.sequences, "all"))})
@@ -339,20 +370,7 @@ def main(argv=None) -> int:
         return dry_run(args, model_cfg, train_cfg, two_d, device)
     if rank == 0:
         claim_output_folder(args.out, "--out")
-    try:
-        progress = rank == 0 and not args.no_progress
-        if args.sequences is not None:
-            train_objs = load_sequence_split(args.sequences, "train", args.train_objects, progress=progress)
-            extra_info = []
-            val_objs = load_sequence_split(args.sequences, args.val_split, train_cfg.val_objects, False) if rank == 0 else []
-        else:
-            train_objs = load_split(args.data, "train", args.train_objects, progress=progress)
-            extra_info = extra_datasets(args.data, manifest, args.extra_data)
-            for root in args.extra_data:
-                train_objs += load_split(root, "all", progress=progress)
-            val_objs = load_split(args.data, args.val_split, train_cfg.val_objects, progress=False) if rank == 0 else []
-    except (FileNotFoundError, ValueError) as exc:
-        fail(str(exc))
+    train_objs, val_objs, extra_info = training_objects(args, manifest, train_cfg.val_objects, rank)
     model_cfg = replace(model_cfg, resolution=int(train_objs[0].rgb.shape[1]))
 
     torch.manual_seed(args.seed)

@@ -6,10 +6,11 @@ import pytest
 import torch
 
 from model.config import PROFILES
-from model.data import ObjectData, random_rotation, rotate_cameras, sample_batch, surface_cells
+from model.data import ObjectData, rotate_cameras, sample_batch, surface_cells
 from model.network import OccupancyNetwork
 from model.silhouette import SDF_SCALE_PX, silhouette_features, silhouette_maps
 from render.camera import look_at, project_points, sphere_positions
+from render.shapes import random_rotation
 from render.visual_hull import visual_hull
 
 R = 32
