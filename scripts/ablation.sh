@@ -11,7 +11,8 @@
 #
 # Both loops resume: a variant whose train.json records how it stopped is not trained again, one
 # killed part-way goes on from its last.pt (at most one validation interval lost); an evaluation
-# set whose recon.json exists is not measured again. VARIANTS picks and orders them.
+# set whose recon.json exists is not measured again. VARIANTS picks and orders them; the variant
+# "shipped" (evaluate and table only) is checkpoints/cpu3d.pt measured on the same objects.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 DATA=${DATA:-data/abc}                    # training data and the seen test split (classic families)
@@ -56,7 +57,11 @@ train() {
 evaluate() {
   for v in $VARIANTS; do
     run="$OUT/$v"
-    ended "$run" || { echo "$v: not trained yet"; continue; }
+    if [ "$v" = shipped ]; then      # the shipped checkpoint on the same objects, for scale (not trained here)
+      mkdir -p "$run" && ln -sfn "$(pwd)/checkpoints/cpu3d.pt" "$run/best.pt"
+    else
+      ended "$run" || { echo "$v: not trained yet"; continue; }
+    fi
     for set in test:"$DATA":test holdout:"$HOLDOUT":holdout outside:"$OUTSIDE":all; do
       IFS=: read -r name data split <<< "$set"
       dest="$run/eval-$name"
