@@ -59,11 +59,15 @@ class Recipe:
     datasets: dict[str, Dataset]
     stages: tuple[Stage, ...]
     starts_from: str | None = None   # a recipe whose result is the first stage's --init
+    # model.train flags added to every stage: the recipe trains a candidate successor of ``checkpoint`` on
+    # its schedule and data (its stages' recorded scores are then those of ``checkpoint``, for comparison)
+    levers: tuple[str, ...] = ()
 
     def train_args(self, stage: Stage, data_root: Path) -> list[str]:
-        """The stage's recorded ``model.train`` arguments with its datasets' folders under ``data_root``."""
+        """The stage's recorded ``model.train`` arguments with its datasets' folders under ``data_root``
+        (and the recipe's levers)."""
         folders = {key: str(data_root / d.folder) for key, d in self.datasets.items()}
-        return [arg.format(**folders) for arg in stage.train]
+        return [arg.format(**folders) for arg in stage.train] + list(self.levers)
 
     def datasets_of(self, stage: Stage) -> list[str]:
         """The keys of the datasets the stage trains on (its ``{name}`` fields)."""
@@ -83,8 +87,7 @@ _3D = ("--supervision", "3d", "--profile", "cpu", "--data", "{abc}")
 _2D = ("--supervision", "2d", "--profile", "cpu", "--data", "{abc}")
 _EVERY_500 = ("--val-every", "500", "--patience", "12")
 
-RECIPES: dict[str, Recipe] = {r.name: r for r in (
-    Recipe("cpu3d", "checkpoints/cpu3d.pt", {"abc": ABC, "extra": ABC_EXTRA, "extra2": ABC_EXTRA2}, (
+_CPU3D = Recipe("cpu3d", "checkpoints/cpu3d.pt", {"abc": ABC, "extra": ABC_EXTRA, "extra2": ABC_EXTRA2}, (
         # recorded as 4045 steps at a constant rate (stopped by a time limit) and a resumed run that
         # decayed it over steps 4045-6000: one run with the same schedule
         Stage("1-scratch", _3D + ("--steps", "6000", "--lr-decay", "4045:6000") + _EVERY_500, 58, 1, 0.5303, 6000),
@@ -95,7 +98,15 @@ RECIPES: dict[str, Recipe] = {r.name: r for r in (
                                    "--lr-decay", "3000:14000") + _EVERY_500, 57, 2, 0.6262, 14000),
         Stage("5-extra2800", _3D + ("--extra-data", "{extra}", "--extra-data", "{extra2}", "--lr", "5e-4",
                                     "--steps", "10000", "--lr-decay", "2000:10000") + _EVERY_500, 46, 2, 0.6415, 9500),
-    )),
+))
+
+RECIPES: dict[str, Recipe] = {r.name: r for r in (
+    _CPU3D,
+    # the generalisation levers (docs/results.md, "Generalisation levers") on cpu3d's schedule and data, so
+    # that the comparison with the shipped checkpoint is one of design alone; each step costs about what
+    # a step of cpu3d does (1,500 steps: 30 min at one thread for both, beside other work)
+    Recipe("cpu3d-general", "checkpoints/cpu3d.pt", _CPU3D.datasets, _CPU3D.stages,
+           levers=("--silhouette-input", "--view-space", "--random-rotation")),
     Recipe("cpu2d", "checkpoints/cpu2d.pt", {"abc": ABC, "extra": ABC_EXTRA}, (
         # recorded as a run stopped by its time limit at step 1120 (constant rate: the steps say it all)
         Stage("1-scratch", _2D + ("--steps", "1120", "--val-every", "250"), 23, 1, 19.868, 1120),
@@ -141,7 +152,8 @@ def _run(args: list[str], what: str) -> None:
 
 
 def _plan(recipe: Recipe, out: Path, data_root: Path, threads: int | None, start: Path | None) -> list[str]:
-    lines = [f"recipe {recipe.name} -> {out / (recipe.name + '.pt')} (trains again {recipe.checkpoint}); "
+    what = f"a candidate successor of {recipe.checkpoint}" if recipe.levers else f"trains again {recipe.checkpoint}"
+    lines = [f"recipe {recipe.name} -> {out / (recipe.name + '.pt')} ({what}); "
              f"expected {expected_minutes(recipe, start is None) / 60:.1f} h on 2 cores"]
     if recipe.starts_from:
         lines.append(f"  starts from: {start}" if start else
@@ -288,6 +300,7 @@ def main(argv=None) -> int:
     if args.list or args.recipe is None:
         for r in RECIPES.values():
             start = f", after recipe {r.starts_from}" if r.starts_from else ""
+            start += f", {' '.join(r.levers)}" if r.levers else ""
             print(f"{r.name:<16} {r.checkpoint:<32} {len(r.stages)} stage{'s' * (len(r.stages) > 1)}{start}, "
                   f"about {expected_minutes(r) / 60:.1f} h on 2 cores")
         return 0

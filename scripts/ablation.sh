@@ -12,7 +12,11 @@
 # Both loops resume: a variant whose train.json records how it stopped is not trained again, one
 # killed part-way goes on from its last.pt (at most one validation interval lost); an evaluation
 # set whose recon.json exists is not measured again. VARIANTS picks and orders them; the variant
-# "shipped" (evaluate and table only) is checkpoints/cpu3d.pt measured on the same objects.
+# "shipped" (evaluate and table only) is checkpoints/cpu3d.pt measured on the same objects, "general"
+# the result of `python -m model.recipe cpu3d-general` (GENERAL; the levers through the full recipe).
+# The 2D model's variants (2d-base, 2d-levers: the silhouette input and the random rotation) train
+# with STEPS2D steps (the cpu2d recipe's first stage) and are measured with their PSNR as well;
+# "shipped-2d" is checkpoints/cpu2d.pt.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 DATA=${DATA:-data/abc}                    # training data and the seen test split (classic families)
@@ -21,6 +25,8 @@ HOLDOUT=${HOLDOUT:-data/holdout}          # the held-out families (python -m ren
 OUTSIDE=${OUTSIDE:-data/outside}          # meshes from outside the generator (docs/usage.md, "Test meshes")
 OUT=${OUT:-runs/ablation}
 STEPS=${STEPS:-1500}
+STEPS2D=${STEPS2D:-1120}
+GENERAL=${GENERAL:-runs/recipe-cpu3d-general/cpu3d-general.pt}
 THREADS=${THREADS:-1}
 VARIANTS=${VARIANTS:-"base silhouette all view-space rotation"}
 
@@ -31,10 +37,14 @@ flags_of() {
     view-space) echo "--view-space" ;;
     rotation) echo "--random-rotation" ;;
     all|all-broad) echo "--silhouette-input --view-space --random-rotation" ;;
-    broad) echo "" ;;
-    *) echo "error: unknown variant $1 (base, silhouette, view-space, rotation, all, broad, all-broad)" >&2; exit 2 ;;
+    broad|2d-base) echo "" ;;
+    2d-levers) echo "--silhouette-input --random-rotation" ;;
+    *) echo "error: unknown variant $1 (base, silhouette, view-space, rotation, all, broad, all-broad, 2d-base, 2d-levers)" >&2; exit 2 ;;
   esac
 }
+
+supervision_of() { case "$1" in 2d-*) echo 2d ;; *) echo 3d ;; esac; }
+steps_of() { case "$1" in 2d-*) echo "$STEPS2D" ;; *) echo "$STEPS" ;; esac; }
 
 data_of() { case "$1" in *broad) echo "$BROAD" ;; *) echo "$DATA" ;; esac; }
 
@@ -46,9 +56,10 @@ train() {
     run="$OUT/$v"
     if ended "$run"; then echo "$v: trained"; continue; fi
     resume=(); [ -d "$run" ] && resume=(--resume)
+    steps=$(steps_of "$v")
     # shellcheck disable=SC2046
-    python -m model.train --data "$(data_of "$v")" --supervision 3d --profile cpu --out "$run" $(flags_of "$v") \
-      --steps "$STEPS" --lr-decay "$((STEPS * 3 / 4)):$STEPS" --val-every 500 --patience 12 \
+    python -m model.train --data "$(data_of "$v")" --supervision "$(supervision_of "$v")" --profile cpu --out "$run" \
+      $(flags_of "$v") --steps "$steps" --lr-decay "$((steps * 3 / 4)):$steps" --val-every "$((steps / 3))" --patience 12 \
       --threads "$THREADS" --no-progress "${resume[@]}" >> "$run.log" 2>&1
     tail -n 1 "$run.log"
   done
@@ -57,8 +68,11 @@ train() {
 evaluate() {
   for v in $VARIANTS; do
     run="$OUT/$v"
-    if [ "$v" = shipped ]; then      # the shipped checkpoint on the same objects, for scale (not trained here)
-      mkdir -p "$run" && ln -sfn "$(pwd)/checkpoints/cpu3d.pt" "$run/best.pt"
+    if [ "$v" = shipped ] || [ "$v" = shipped-2d ]; then   # a shipped checkpoint on the same objects (not trained here)
+      mkdir -p "$run" && ln -sfn "$(pwd)/checkpoints/$([ "$v" = shipped ] && echo cpu3d || echo cpu2d).pt" "$run/best.pt"
+    elif [ "$v" = general ]; then
+      [ -f "$GENERAL" ] || { echo "general: no $GENERAL yet (python -m model.recipe cpu3d-general)"; continue; }
+      mkdir -p "$run" && ln -sfn "$(realpath "$GENERAL")" "$run/best.pt"
     else
       ended "$run" || { echo "$v: not trained yet"; continue; }
     fi
@@ -67,8 +81,9 @@ evaluate() {
       dest="$run/eval-$name"
       [ -f "$dest/recon.json" ] && continue
       [ -d "$data" ] || { echo "$v: no $data, $name skipped"; continue; }
+      only=(--iou-only); case "$v" in *2d*) only=() ;; esac   # the 2D variants: PSNR as well
       python -m eval.recon --data "$data" --split "$split" --checkpoint "$run/best.pt" --out "$dest" \
-        --iou-only --meshes 0 --carve --points 50000 > "$dest.log" 2>&1 || { echo "$v $name failed: $dest.log"; continue; }
+        "${only[@]}" --meshes 0 --carve --points 50000 > "$dest.log" 2>&1 || { echo "$v $name failed: $dest.log"; continue; }
       echo "$v $name: measured"
     done
   done

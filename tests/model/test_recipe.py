@@ -20,7 +20,7 @@ def recorded_command(text: str) -> list[str]:
     return shlex.split(text.split(" (")[0])[3:]
 
 
-@pytest.mark.parametrize("name", sorted(rc.RECIPES))
+@pytest.mark.parametrize("name", sorted(n for n, r in rc.RECIPES.items() if not r.levers))
 def test_last_stage_is_the_shipped_checkpoints_recorded_run(name):
     """The recipe's last stage has the arguments, the best score and the best step that the shipped
     checkpoint's record names; its --steps is the last validated step of the shipped curve (a run
@@ -36,6 +36,18 @@ def test_last_stage_is_the_shipped_checkpoints_recorded_run(name):
     score = record.get("best_mean_val_iou", record.get("best_mean_val_psnr"))
     assert (last.recorded_best, last.recorded_step) == (pytest.approx(score, abs=5e-4), record["step"])
     assert record["recipe"].startswith(f"python -m model.recipe {name} ")
+
+
+def test_a_levers_recipe_is_its_checkpoints_schedule_with_the_levers_added_to_every_stage():
+    general = rc.RECIPES["cpu3d-general"]
+    shipped = next(r for r in rc.RECIPES.values() if r.checkpoint == general.checkpoint and not r.levers)
+    assert general.datasets == shipped.datasets
+    for ours, theirs in zip(general.stages, shipped.stages, strict=True):
+        args = parse_args(general.train_args(ours, Path("data")) + ["--out", "x"])
+        plain = parse_args(shipped.train_args(theirs, Path("data")) + ["--out", "x"])
+        assert {k: getattr(args, k) for k in COMPARED + ("steps",)} == {k: getattr(plain, k) for k in COMPARED + ("steps",)}
+        assert (args.silhouette_input, args.view_space, args.random_rotation) == (True, True, True)
+        assert not (plain.silhouette_input or plain.view_space or plain.random_rotation)
 
 
 @pytest.mark.parametrize("name", ["cpu3d", "cpu2d"])
