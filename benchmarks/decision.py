@@ -23,9 +23,9 @@ import torch
 from benchmarks.inputs import model_and_objects
 from common.cli import command, peak_memory_mib, shipped_path
 from common.hashing import stable_seed
-from nbv.fields import CachedField, ModelField
-from nbv.policies import candidate_policy
-from nbv.uncertainty import PRESETS
+from nbv.fields.builtin import CachedField, ModelField
+from nbv.policies.builtin import candidate_policy
+from nbv.scoring.uncertainty import PRESETS
 from render.dataset import load_views, object_dir
 
 

@@ -6,7 +6,7 @@ The tools' ``--device`` paths (``model.device``) are tested on PyTorch's meta de
 1. parity: the shipped checkpoints on the CPU and on the GPU, same inputs: the 3D model's occupancy
    at the GT grid's points (largest |difference|, labels that flip, IoU both ways) and the 2D model's
    colours at target pixels (largest |difference|, PSNR both ways), K = 1..5 views;
-   and nbv's field (``nbv.fields.ModelField``, what ``nbv.run --device`` uses) on both: its 32³ grid,
+   and nbv's field (``nbv.fields.builtin.ModelField``, what ``nbv.run --device`` uses) on both: its 32³ grid,
    kept-feature queries of a point subset and (2D) pixels, K = 1..3 dataset views (nbv.run itself
    needs Mitsuba for its captures, which the device machine lacks);
 2. ``model.train --device DEV`` (3D and 2D, tiny profile, a few steps) through the real command line,
@@ -54,7 +54,7 @@ from model.data import grid_points, load_split
 from model.device import describe, resolve_device
 from model.inference import iou, predict_occupancy, render_pixels
 from model.render2d import psnr
-from nbv.fields import CachedField, ModelField
+from nbv.fields.builtin import CachedField, ModelField
 
 ROOT = Path(__file__).resolve().parents[1]
 PREPARED = ROOT / ".device"

@@ -3,7 +3,7 @@
 
 Replays the start of E episodes (test objects, dataset views added one at a time, as benchmarks.decision)
 and times, per decision (20 candidates, 32x32 rays, 128 samples, the fast grid), the candidate
-features of ``nbv.scorer.FEATURES`` without the costly ones (what a scorer that weights none of
+features of ``nbv.scoring.scorer.FEATURES`` without the costly ones (what a scorer that weights none of
 them computes), with the traced visibility features, and (a model with a colour head) with the
 imagined-view features instead; checks that the other features are the same every way.
 """
@@ -19,11 +19,11 @@ import torch
 from benchmarks.inputs import model_and_objects
 from common.cli import command, peak_memory_mib, shipped_path
 from common.hashing import stable_seed
-from nbv.fields import CachedField, ModelField
-from nbv.imagined import supports_imagined
-from nbv.policies import admissible_positions
-from nbv.scorer import FEATURES, IMAGINED, VISIBILITY_FEATURES, candidate_features
-from nbv.uncertainty import PRESETS
+from nbv.fields.builtin import CachedField, ModelField
+from nbv.policies.builtin import admissible_positions
+from nbv.scoring.imagined import supports_imagined
+from nbv.scoring.scorer import FEATURES, IMAGINED, VISIBILITY_FEATURES, candidate_features
+from nbv.scoring.uncertainty import PRESETS
 from render.dataset import load_views, object_dir
 
 

@@ -25,8 +25,8 @@ import torch
 from benchmarks.inputs import model_and_objects
 from common.cli import command, margin_list, peak_memory_mib, shipped_path
 from model.inference import iou
-from nbv.episode import Episode
-from nbv.fields import CachedField, ModelField
+from nbv.episodes.episode import Episode
+from nbv.fields.builtin import CachedField, ModelField
 from render.dataset import load_views, object_dir
 
 

@@ -42,11 +42,11 @@ from common.cli import (
     positive_int_list,
     shipped_path,
 )
-from nbv.acquisition import acquire, capture_all, capture_at, first_position
-from nbv.episode import Episode, iou_after_each, oracle_band_screen, policy_rng, set_threads
-from nbv.fields import CachedField, ModelField
-from nbv.policies import CANDIDATES, OracleConfig, OracleHooks, admissible_positions, oracle_policy
-from nbv.run_config import RunConfig
+from nbv.episodes.acquisition import acquire, capture_all, capture_at, first_position
+from nbv.episodes.episode import Episode, iou_after_each, oracle_band_screen, policy_rng, set_threads
+from nbv.episodes.run_config import RunConfig
+from nbv.fields.builtin import CachedField, ModelField
+from nbv.policies.builtin import CANDIDATES, OracleConfig, OracleHooks, admissible_positions, oracle_policy
 from render.camera import sphere_positions
 from render.dataset import object_dir
 

@@ -21,10 +21,10 @@ import torch
 
 from common.cli import command, fail, peak_memory_mib, shipped_path
 from model.checkpoint import load_model
-from nbv.acquisition import FramePool
-from nbv.fields import CachedField, ModelField
-from nbv.policies import CandidateConfig, builtin_policy, candidate_policy, decide
-from nbv.uncertainty import PRESETS
+from nbv.episodes.acquisition import FramePool
+from nbv.fields.builtin import CachedField, ModelField
+from nbv.policies.builtin import CandidateConfig, builtin_policy, candidate_policy, decide
+from nbv.scoring.uncertainty import PRESETS
 from render.sequences import find_sequences, load_sequence
 
 POLICIES = ("candidate", "fvs", "random", "even", "odd")

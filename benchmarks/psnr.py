@@ -25,9 +25,9 @@ import torch
 from benchmarks.inputs import model_and_objects
 from common.cli import command, fail, peak_memory_mib, positive_int_list, shipped_path
 from common.hashing import stable_seed
-from nbv.episode import Episode
-from nbv.fields import ModelField
-from nbv.run_config import add_psnr_args
+from nbv.episodes.episode import Episode
+from nbv.episodes.run_config import add_psnr_args
+from nbv.fields.builtin import ModelField
 from render.camera import sphere_positions
 from render.dataset import load_views, object_dir
 

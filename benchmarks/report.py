@@ -15,7 +15,7 @@ import sys
 from pathlib import Path
 
 from common.cli import command
-from nbv.leaderboard import build
+from nbv.results.leaderboard import build
 
 TABLES = (("3d", "iou", "Shipped 3D checkpoint (`checkpoints/cpu3d.pt`), IoU"),
           ("2d", "psnr", "Shipped 2D checkpoint (`checkpoints/cpu2d.pt`), PSNR (dB)"),

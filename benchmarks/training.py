@@ -24,7 +24,7 @@ from model.config import PROFILES, TRAIN_2D
 from model.device import describe, device_arg, resolve_or_fail, synchronize
 from model.network import OccupancyNetwork
 from model.train import RenderModule, occupancy_loss, rendering_loss
-from nbv.fields import ModelField
+from nbv.fields.builtin import ModelField
 from render import camera
 
 

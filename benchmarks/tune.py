@@ -7,7 +7,7 @@
 * ``per setting, kept memory``: the same with freed memory kept for reuse (common.cli.keep_freed_memory,
   which every tool now applies);
 * ``term cache``: nbv.tune.grid_uncertainties, every term computed once per distinct exponent
-  (nbv.uncertainty.TermCache), kept memory.
+  (nbv.scoring.uncertainty.TermCache), kept memory.
 
 Each runs in a child process (the malloc setting is per process) on the same seeded occupancies
 (M = 32 x 32 rays, S = 128 samples, float64, as the candidate policy renders them). Prints seconds,
@@ -29,8 +29,8 @@ import json, resource, sys, time
 from dataclasses import replace
 import common.cli
 import torch
-from nbv.tune import GRID, grid_uncertainties, settings
-from nbv.uncertainty import PRESETS, view_uncertainty
+from nbv.scoring.grid_search import GRID, grid_uncertainties, settings
+from nbv.scoring.uncertainty import PRESETS, view_uncertainty
 torch.set_num_threads({threads})
 g = torch.Generator().manual_seed(0)
 occ = [torch.rand(1024, 128, dtype=torch.float64, generator=g) for _ in range({candidates})]

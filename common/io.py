@@ -74,7 +74,7 @@ def write_rows_atomic(path: Path, rows: list[dict], fields: list[str]) -> None:
 def append_rows(path: Path, rows: list[dict], fields: list[str]) -> None:
     """Append ``rows`` to the CSV ``path`` (the header ``fields`` first when it is new) in one write,
     flushed and synced. A crash can leave only a torn last line, which the readers of such files drop
-    (:func:`nbv.run_folder.read_episodes`): a group of rows (an episode) counts whole or not at all."""
+    (:func:`nbv.results.run_folder.read_episodes`): a group of rows (an episode) counts whole or not at all."""
     text = csv_text(rows, fields, header=not Path(path).exists())
     with writing(path), open(path, "a", newline="") as f:
         half = len(text) // 2

@@ -9,6 +9,7 @@ import math
 import warnings
 
 import numpy as np
+from scipy.stats import spearmanr
 
 BOOTSTRAP = 2000
 
@@ -89,3 +90,23 @@ error above 0.09, the size of the effects being measured."""
 def too_few_note(n: int, what: str = "decisions") -> str:
     """'' when ``n`` is enough, else a short warning to print next to a number resting on ``n``."""
     return "" if n >= TOO_FEW_DECISIONS else f"only {n} {what}: too few to mean anything (need {TOO_FEW_DECISIONS}+)"
+
+
+def spearman(a, b) -> float:
+    """Spearman rank correlation; nan when either side is constant or has fewer than 3 values."""
+    a, b = np.asarray(a, np.float64), np.asarray(b, np.float64)
+    ok = np.isfinite(a) & np.isfinite(b)
+    a, b = a[ok], b[ok]
+    if len(a) < 3 or np.ptp(a) == 0 or np.ptp(b) == 0:
+        return float("nan")
+    return float(spearmanr(a, b).statistic)
+
+
+def finite_mean(values, axis: int | None = None):
+    """Mean over ``axis`` of the finite entries; nan (without numpy's warning) where there are none,
+    e.g. the Spearman correlations of decisions whose candidates all scored the same."""
+    a = np.asarray(values, np.float64)
+    ok = np.isfinite(a)
+    total, count = np.where(ok, a, 0.0).sum(axis), ok.sum(axis)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return total / count

@@ -38,11 +38,11 @@ from eval.plots import analysis_plots
 from eval.replays import GRADIENT_FIELDS, Replayer, ReplaySettings
 from model.cli import open_checkpoint_and_split
 from model.device import device_arg, resolve_or_fail
-from nbv.config_file import read_run_config
-from nbv.decisions import CANDIDATE_FIELDS, summarise_decisions
-from nbv.episode import default_threads
-from nbv.run_folder import read_complete_episodes
-from nbv.uncertainty import load_preset
+from nbv.episodes.config_file import read_run_config
+from nbv.episodes.decisions import CANDIDATE_FIELDS, summarise_decisions
+from nbv.episodes.episode import default_threads
+from nbv.results.run_folder import read_complete_episodes
+from nbv.scoring.uncertainty import load_preset
 from render.dataset import object_ids
 
 ANSWER_AT_SCALE = "reference/uncertainty-3d/scores.json"

@@ -1,7 +1,7 @@
 """Gradient of the true view error with respect to camera position: Mitsuba AD for the ground
 truth, PyTorch for the prediction.
 
-A differentiable surrogate of the combined view error of :mod:`nbv.view_error`:
+A differentiable surrogate of the combined view error of :mod:`nbv.scoring.view_error`:
 
     E(p) = mean_pixels (s(p) - S(p))^2 + mean_pixels (s(p) z(p) - D(p))^2 / CUBE_SIZE^2
 
@@ -16,8 +16,8 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from nbv.policies import position_uncertainty
-from nbv.view_error import CUBE_SIZE, render_prediction
+from nbv.policies.builtin import position_uncertainty
+from nbv.scoring.view_error import CUBE_SIZE, render_prediction
 from render.pose_grad import PoseRenderer, weighted_sum
 
 

@@ -4,7 +4,7 @@ A :class:`Replayer` holds what every replay needs (the network, its fields, the 
 its Mitsuba scenes) and is built once per process: this one, or a Ray actor's (common.cluster), so
 that a replay is the same computation wherever it runs. An item is ``(kind, object, init, rows,
 keep_images)``: ``kind`` "candidate" (every candidate of every decision: its uncertainty, true view
-error and measured IoU gain, nbv.decisions) or "gradient" (every iterate of the gradient policy:
+error and measured IoU gain, nbv.episodes.decisions) or "gradient" (every iterate of the gradient policy:
 the ascent directions of the predicted uncertainty and of the true error).
 """
 from __future__ import annotations
@@ -17,12 +17,12 @@ import numpy as np
 from eval.error_gradients import TrueErrorGradient, cosine, tangent, uncertainty_gradient
 from model.checkpoint import load_model
 from model.device import resolve_device
-from nbv.acquisition import acquire, first_position
-from nbv.decisions import replay_episode
-from nbv.episode import Episode, iou_after_each, policy_rng, set_threads
-from nbv.fields import CachedField, ModelField
-from nbv.policies import GradientConfig, PolicySettings, builtin_policy, decide
-from nbv.uncertainty import load_preset
+from nbv.episodes.acquisition import acquire, first_position
+from nbv.episodes.decisions import replay_episode
+from nbv.episodes.episode import Episode, iou_after_each, policy_rng, set_threads
+from nbv.fields.builtin import CachedField, ModelField
+from nbv.policies.builtin import GradientConfig, PolicySettings, builtin_policy, decide
+from nbv.scoring.uncertainty import load_preset
 from render.dataset import object_dir
 
 GRADIENT_FIELDS = ["object", "init", "step", "iterate", "x", "y", "z", "uncertainty", "true_error",

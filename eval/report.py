@@ -22,9 +22,9 @@ from common.cli import claim_output_folder, command, fail, shipped_path
 from common.files import reading
 from common.io import write_json_atomic, write_text_atomic
 from common.stats import format_interval, too_few_note
-from nbv.config_file import read_run_config
-from nbv.summary import summary_tables
-from nbv.view3d import colour_toggle, panel
+from nbv.episodes.config_file import read_run_config
+from nbv.results.summary import summary_tables
+from nbv.results.view3d import colour_toggle, panel
 
 RUN_PLOTS = [("iou_vs_views.png", "Mean IoU against views acquired"),
              ("improvement_over_random.png", "IoU minus random, paired bootstrap 95% interval"),
@@ -66,7 +66,7 @@ def _episode_panel(results: Path) -> str:
 
 
 def _policy_tables(summary: dict) -> list[str]:
-    """The run's tables (nbv.summary.summary_tables, the cells of tables.txt) as sortable HTML tables;
+    """The run's tables (nbv.results.summary.summary_tables, the cells of tables.txt) as sortable HTML tables;
     the notes as paragraphs."""
     policies = list(summary["policies"])
     steps = max(int(k) for k in summary["policies"][policies[0]] if k.isdigit())

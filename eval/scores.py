@@ -10,7 +10,7 @@ the decisions are the ones ``nbv.tune`` already caches per episode (resumable).
 The scores, side by side on the very same decisions (:func:`decision_scores`): the paper's view
 uncertainty under the presets on the search's grid (``paper-3d``, ``tuned-3d``), each of the
 paper's ablations of ``PRESET``, occupancy entropy along the rays and the occlusion-aware visible
-entropy (nbv.uncertainty.BASELINE_SCORES), the visual hull's excess over the predicted surface, the
+entropy (nbv.scoring.uncertainty.BASELINE_SCORES), the visual hull's excess over the predicted surface, the
 learned scorer (``--scorer``), the distance to the nearest acquired view (what farthest view
 sampling maximises) and random; and, as a reference, the true view error itself (it ranks the
 true error perfectly; its gain measures say how much knowing the error would tell of the gain).
@@ -42,11 +42,10 @@ from common.cli import claim_output_folder, command, fail, shipped_path
 from common.files import read_json
 from common.io import write_bytes_atomic, write_json_atomic, write_rows_atomic
 from common.plotting import new_axes, save_figure
-from common.stats import format_interval, object_interval
-from nbv.decisions import spearman
-from nbv.scorer import FEATURES, SHIPPED_SCORERS, ScorerError, load_scorer
-from nbv.tune import grid_index, settings
-from nbv.uncertainty import PRESETS
+from common.stats import format_interval, object_interval, spearman
+from nbv.scoring.grid_search import grid_index, settings
+from nbv.scoring.scorer import FEATURES, SHIPPED_SCORERS, ScorerError, load_scorer
+from nbv.scoring.uncertainty import PRESETS
 
 TOP = 5
 DISTANCE = "min_dist"   # the feature farthest view sampling maximises, held fixed by the partial Spearman

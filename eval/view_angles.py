@@ -20,8 +20,8 @@ import numpy as np
 from common.cli import command, fail
 from common.plotting import save_figure
 from common.protocol import RADIUS
-from nbv.policies import MIN_SQ_DIST
-from nbv.summary import policy_width
+from nbv.policies.builtin import MIN_SQ_DIST
+from nbv.results.summary import policy_width
 
 CAP_DEG = float(np.degrees(2 * np.arcsin(np.sqrt(MIN_SQ_DIST) / (2 * RADIUS))))  # chord -> angle
 BANDS = np.arange(0, 181, 20)

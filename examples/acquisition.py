@@ -1,4 +1,4 @@
-"""A capture of one's own for nbv.run (nbv.acquisition.UserAcquisition): a turntable.
+"""A capture of one's own for nbv.run (nbv.episodes.acquisition.UserAcquisition): a turntable.
 
     python -m nbv.run --acquire examples/acquisition.py:turntable --policies candidate,random,even \
         --objects 2 --inits 2 --out results/turntable

@@ -1,4 +1,4 @@
-"""A reconstruction of one's own for nbv.run (nbv.user_field):
+"""A reconstruction of one's own for nbv.run (nbv.fields.user):
 
     python -m nbv.run --field examples/fields.py:soft_hull --policies candidate,random,even,oracle \
         --objects 2 --inits 2 --out results/soft-hull

@@ -1,4 +1,4 @@
-"""Next-best-view policies of one's own, to run beside the built-in ones (nbv.user_policy):
+"""Next-best-view policies of one's own, to run beside the built-in ones (nbv.policies.user):
 
     python -m nbv.run --policies candidate,random,examples/policies.py:max_entropy,examples/policies.py:opposite \
         --objects 2 --inits 2 --out results/my-policies
@@ -9,14 +9,14 @@ planners): the entropy the view would see, each sample weighted by the chance th
 coverage-based planners such as SCONE and MACARONS, here read off the predicted occupancy).
 
 Each is called once per decision as ``policy(field, acquired, rng, cfg)`` and answers a camera position
-(or an nbv.policies.Decision): see nbv/user_policy.py for what the arguments hold.
+(or an nbv.policies.builtin.Decision): see nbv/policies/user.py for what the arguments hold.
 """
 import numpy as np
 import torch
 
 from nbv.policies import CANDIDATES, Decision, admissible_positions
-from nbv.scorer import surface_visibility
-from nbv.uncertainty import rays_from_position, sample_points
+from nbv.scoring.scorer import surface_visibility
+from nbv.scoring.uncertainty import rays_from_position, sample_points
 from render.camera import FAR, NEAR
 
 
@@ -49,7 +49,7 @@ def coverage_gain(field, acquired, rng, cfg, rays: int = 32, samples: int = 128)
     """Of the candidate policy's pool (20 admissible random views), the one that would see the most surface no
     acquired view sees: the share of its rays x rays rays whose predicted surface point is hidden from every
     acquired camera (or outside its image). Surface and visibility as the view scorer's ``unseen`` feature
-    (nbv.scorer.surface_visibility: the sample in front of where the ray's opacity passes 0.5, traced to each
+    (nbv.scoring.scorer.surface_visibility: the sample in front of where the ray's opacity passes 0.5, traced to each
     acquired camera through the predicted occupancy)."""
     step = (FAR - NEAR) / (samples - 1)
 

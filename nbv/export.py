@@ -29,11 +29,11 @@ from tqdm import tqdm
 from common.cli import claim_output_folder, command, fail, positive_int
 from common.files import read_json
 from common.grid import occupancy_to_mesh
-from nbv.acquisition import capture_at
-from nbv.episode import Episode
-from nbv.fields import CachedField
-from nbv.figures import row_position
-from nbv.run_folder import load_rows, run_config, run_field_factory
+from nbv.episodes.acquisition import capture_at
+from nbv.episodes.episode import Episode
+from nbv.fields.builtin import CachedField
+from nbv.results.figures import row_position
+from nbv.results.run_folder import load_rows, run_config, run_field_factory
 from render import camera
 from render.dataset import object_dir, write_frame, write_transforms
 
@@ -59,7 +59,7 @@ def _selection(text: str | None, flag: str, known: list, cast=str) -> list | Non
 
 def export_episode(ep, init: int, rows: list[dict], dest: Path, make_field=None, mesh_resolution: int = 32) -> None:
     """Write one episode's acquired views (and, with ``make_field``, a function making fresh base fields
-    of the run (nbv.run_folder.run_field_factory), its reconstructions) into ``dest``.
+    of the run (nbv.results.run_folder.run_field_factory), its reconstructions) into ``dest``.
 
     Args:
         ep: the object's ``nbv.run.Episode`` (capturer and capture cache); rows: the episode's

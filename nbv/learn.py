@@ -1,4 +1,4 @@
-"""Fit the learned view scorer (nbv.scorer) to measured IoU gains: ``python -m nbv.learn``.
+"""Fit the learned view scorer (nbv.scoring.scorer) to measured IoU gains: ``python -m nbv.learn``.
 
 The training data are nbv.tune's one-step decisions searched with ``--features``: at every decision
 of random trajectories, 20 admissible candidates, each one's view features and its true IoU gain
@@ -42,7 +42,7 @@ from common.cli import command, fail
 from common.files import read_json
 from common.io import write_json_atomic
 from common.stats import paired_bootstrap
-from nbv.scorer import FEATURES, TRANSFORMS, Design, LearnedScorer, ScorerError, load_scorer, standardise
+from nbv.scoring.scorer import FEATURES, TRANSFORMS, Design, LearnedScorer, ScorerError, load_scorer, standardise
 
 TARGETS = ("iou", "psnr", "both")
 ALPHAS = {"ridge": (0.01, 0.1, 1.0, 10.0, 100.0, 1000.0), "listwise": (0.001, 0.01, 0.1, 1.0)}

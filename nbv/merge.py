@@ -17,11 +17,11 @@ from pathlib import Path
 
 from common.cli import claim_output_folder, command, fail
 from common.io import write_json_atomic, write_rows_atomic, write_text_atomic
-from nbv.config_file import read_run_config
-from nbv.episode import CANDIDATE_FIELDS, CANDIDATES_FILE, FIELDS
-from nbv.run_config import RESUME_KEYS
-from nbv.run_folder import candidate_rows, read_complete_episodes
-from nbv.summary import summarise_run
+from nbv.episodes.config_file import read_run_config
+from nbv.episodes.episode import CANDIDATE_FIELDS, CANDIDATES_FILE, FIELDS
+from nbv.episodes.run_config import RESUME_KEYS
+from nbv.results.run_folder import candidate_rows, read_complete_episodes
+from nbv.results.summary import summarise_run
 from render.dataset import object_ids
 
 SAME_KEYS = (*RESUME_KEYS, "data", "split", "inits", "supervision")

@@ -5,9 +5,9 @@ import argparse
 from pathlib import Path
 
 from common.cli import claim_output_folder, command, fail
-from nbv.figures import chosen_views_grid
-from nbv.run_folder import load_rows, run_config, run_field_factory
-from nbv.summary import summarise_run
+from nbv.results.figures import chosen_views_grid
+from nbv.results.run_folder import load_rows, run_config, run_field_factory
+from nbv.results.summary import summarise_run
 
 
 @command

@@ -5,13 +5,13 @@ first view and acquires views up to the budget; every acquisition is a new Mitsu
 chosen pose (RGB + exact mask), the reconstruction is updated and its IoU measured (uniform points
 seeded per object, labels from the exact inside test of the GT mesh). Finished episodes are
 appended to episodes.csv atomically, so a re-run after a kill skips them. ``--policies`` also takes
-policies of one's own, ``[NAME=]FILE.py:FUNCTION`` (nbv.user_policy); ``--field`` replaces the network
-by the visual hull or a reconstruction of one's own (nbv.user_field); ``--acquire`` the Mitsuba
-captures by a capture of one's own (nbv.acquisition.UserAcquisition).
+policies of one's own, ``[NAME=]FILE.py:FUNCTION`` (nbv.policies.user); ``--field`` replaces the network
+by the visual hull or a reconstruction of one's own (nbv.fields.user); ``--acquire`` the Mitsuba
+captures by a capture of one's own (nbv.episodes.acquisition.UserAcquisition).
 
 ``--sequences DIR`` runs the paper's CO3D protocol on recorded, posed sequences (CO3D v2 or
 transforms.json; ``python -m render.build_sequences`` makes CO3D-like ones): the views are picked
-from each sequence's frames (nbv.acquisition.FramePool), 10 evenly spaced frames are held out, and
+from each sequence's frames (nbv.episodes.acquisition.FramePool), 10 evenly spaced frames are held out, and
 the metric is the 2D model's PSNR on them after each view.
 """
 from __future__ import annotations
@@ -39,21 +39,21 @@ from common.cli import (
 from common.cluster import ClusterError, connect
 from common.hashing import sha256
 from common.io import write_text_atomic
+from common.plugin import PluginError
 from model.cli import open_checkpoint, open_checkpoint_and_split, open_sequences, open_split
 from model.device import describe, device_arg, resolve_or_fail
-from nbv.acquisition import AcquisitionError, UserAcquisition, parse_acquisition
-from nbv.episode import EpisodeRunner, base_field_factory, default_threads, run_tasks, set_threads
-from nbv.figures import chosen_views_grid
-from nbv.plugin import PluginError
-from nbv.policies import CANDIDATES, GRADIENT_NEEDS_POSES, POLICIES
-from nbv.run_config import POOL_CANDIDATES, SCORED, RunConfig, add_psnr_args
-from nbv.run_folder import read_complete_episodes, read_episodes
-from nbv.scorer import SHIPPED_SCORERS, ScorerError, load_scorer
-from nbv.summary import summarise_run
-from nbv.uncertainty import resolve_preset
-from nbv.user_field import FieldError, make_field, parse_field
-from nbv.user_policy import UserPolicyError, is_user_spec, parse_user_policy
-from nbv.view3d import episode_figure
+from nbv.episodes.acquisition import AcquisitionError, UserAcquisition, parse_acquisition
+from nbv.episodes.episode import EpisodeRunner, base_field_factory, default_threads, run_tasks, set_threads
+from nbv.episodes.run_config import POOL_CANDIDATES, SCORED, RunConfig, add_psnr_args
+from nbv.fields.user import FieldError, make_field, parse_field
+from nbv.policies.builtin import CANDIDATES, GRADIENT_NEEDS_POSES, POLICIES
+from nbv.policies.user import UserPolicyError, is_user_spec, parse_user_policy
+from nbv.results.figures import chosen_views_grid
+from nbv.results.run_folder import read_complete_episodes, read_episodes
+from nbv.results.summary import summarise_run
+from nbv.results.view3d import episode_figure
+from nbv.scoring.scorer import SHIPPED_SCORERS, ScorerError, load_scorer
+from nbv.scoring.uncertainty import resolve_preset
 from render.dataset import SPLITS, object_dir
 from render.sequences import FORMATS as SEQUENCE_FORMATS
 
@@ -84,7 +84,7 @@ def parse_args(argv=None):
                         "(a post-process of --field model, recorded in config.json; compare it with a run without)")
     p.add_argument("--policies", default=None,
                    help=f"comma-separated: {', '.join(POLICIES)}, or a policy of your own as [NAME=]FILE.py:FUNCTION "
-                        "or [NAME=]MODULE:FUNCTION (nbv.user_policy; examples/policies.py); default "
+                        "or [NAME=]MODULE:FUNCTION (nbv.policies.user; examples/policies.py); default "
                         f"{','.join(DEFAULT.policies)}, and {','.join(POOL_POLICIES)} on --sequences")
     p.add_argument("--candidates", type=positive_int, default=None,
                    help=f"candidates per decision of candidate, fvs and the oracle (default {CANDIDATES}, "
@@ -92,7 +92,7 @@ def parse_args(argv=None):
     p.add_argument("--acquire", default=None, metavar="FILE.py:FACTORY",
                    help="capture views with code of your own instead of Mitsuba (a robot arm, a turntable): "
                         "FACTORY(object_id, object_dir, init, seed) returns an object with capture(position) "
-                        "(nbv.acquisition.UserAcquisition; examples/acquisition.py)")
+                        "(nbv.episodes.acquisition.UserAcquisition; examples/acquisition.py)")
     p.add_argument("--inits", type=positive_int, default=DEFAULT.inits, help="first views (initialisations) per object")
     p.add_argument("--budget", type=positive_int, default=DEFAULT.budget, help="views per episode, the first one included")
     p.add_argument("--out", type=Path, default=DEFAULT.out,
@@ -114,7 +114,7 @@ def parse_args(argv=None):
     p.add_argument("--field", default=DEFAULT.field,
                    help="the reconstruction the policies drive: model (the default: --checkpoint's network), visual-hull "
                         "(space carving of the exact masks, no checkpoint) or one of your own, FILE.py:FACTORY or "
-                        "MODULE:FACTORY returning an nbv.fields.Field (nbv.user_field; examples/fields.py)")
+                        "MODULE:FACTORY returning an nbv.fields.builtin.Field (nbv.fields.user; examples/fields.py)")
     p.add_argument("--scorer", type=Path, default=None,
                    help="a learned view scorer (python -m nbv.learn): candidate and candidate+scorer rank views by it "
                         "instead of the preset's uncertainty (default: candidate ranks by the uncertainty, candidate+scorer "

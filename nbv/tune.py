@@ -13,26 +13,26 @@ candidate it would pick; the random pick (mean gain) and the oracle pick (max ga
 uncertainties (the replayed trajectories are checked against the earlier search).
 
 ``--ensemble`` adds checkpoints that acquire the same views: at every decision the epistemic
-scores of the ensemble (--checkpoint and these; nbv.uncertainty.EPISTEMIC_VARIANTS, e.g. the
+scores of the ensemble (--checkpoint and these; nbv.scoring.uncertainty.EPISTEMIC_VARIANTS, e.g. the
 members' disagreement along the rays) are recorded beside the grid's and scored the same way, on
 the same gains (those of --checkpoint's reconstruction).
 
-``--ablations PRESET`` scores the paper's ablations of that preset (nbv.uncertainty.ABLATIONS:
+``--ablations PRESET`` scores the paper's ablations of that preset (nbv.scoring.uncertainty.ABLATIONS:
 no silhouette term, no depth term, the standard transmittance, no rate-of-change correction) and
 the full preset on the same decisions.
 
-``--true-error`` records every candidate's true view error (nbv.view_error: the prediction's
+``--true-error`` records every candidate's true view error (nbv.scoring.view_error: the prediction's
 silhouette and depth against Mitsuba's exact ones on the same rays; uses GT) and scores picking
 the largest one: how much any uncertainty that predicted the view error perfectly would gain. With
-a 2D checkpoint it records each candidate's colour error too (``colour_error``, nbv.view_error: the
+a 2D checkpoint it records each candidate's colour error too (``colour_error``, nbv.scoring.view_error: the
 rendered colours' mean squared error against the candidate's capture, at --psnr-views x
 --psnr-pixels random pixels of that view): the per-view error behind PSNR.
 
 ``--baselines`` records every candidate's classical view scores (occupancy entropy along the
-rays and the occlusion-aware visible entropy, nbv.uncertainty.baseline_view_scores) and scores
+rays and the occlusion-aware visible entropy, nbv.scoring.uncertainty.baseline_view_scores) and scores
 picking the largest of each, as for the ablations.
 
-``--features`` records every candidate's view features (nbv.scorer.FEATURES, from the same
+``--features`` records every candidate's view features (nbv.scoring.scorer.FEATURES, from the same
 cached occupancy and the acquired masks): the training and test data of ``python -m nbv.learn``.
 
 With a 2D checkpoint every candidate's PSNR gain is measured too (``psnr_gains``, dB: nbv.run's PSNR,
@@ -57,7 +57,6 @@ held-out estimate), OUT/preset.json (usable as
 from __future__ import annotations
 
 import argparse
-import itertools
 import json
 import sys
 import time
@@ -77,18 +76,33 @@ from common.hashing import stable_seed
 from common.io import write_json_atomic
 from model.checkpoint import CheckpointError, load_model
 from model.cli import open_checkpoint_and_split
-from nbv.acquisition import acquire, capture_at, first_position
-from nbv.decisions import evaluate_candidate, finite_mean, spearman
-from nbv.episode import Episode, default_threads, measured_after_each, policy_rng, set_threads
-from nbv.fields import CachedField, EnsembleField, ModelField
-from nbv.policies import admissible_positions
-from nbv.run_config import add_psnr_args
-from nbv.scorer import FEATURES, candidate_features
-from nbv.uncertainty import (
+from nbv.episodes.acquisition import acquire, capture_at, first_position
+from nbv.episodes.decisions import evaluate_candidate
+from nbv.episodes.episode import Episode, default_threads, measured_after_each, policy_rng, set_threads
+from nbv.episodes.run_config import add_psnr_args
+from nbv.fields.builtin import CachedField, EnsembleField, ModelField
+from nbv.policies.builtin import admissible_positions
+from nbv.scoring.grid_search import (
+    REPLAY_RTOL,
+    ReplayError,
+    error_chain,
+    grid_index,
+    grid_uncertainties,
+    held_out,
+    named_presets,
+    parse_search,
+    per_selection,
+    psnr_bounds,
+    replay_difference,
+    score,
+    settings,
+    variant_table,
+)
+from nbv.scoring.scorer import FEATURES, candidate_features
+from nbv.scoring.uncertainty import (
     BASELINE_SCORES,
     EPISTEMIC_VARIANTS,
     PRESETS,
-    TermCache,
     UncertaintyConfig,
     ablations,
     baseline_view_scores,
@@ -97,31 +111,9 @@ from nbv.uncertainty import (
     rays_from_position,
     resolve_preset,
     sample_points,
-    view_uncertainty,
 )
-from nbv.view_error import colour_error
+from nbv.scoring.view_error import colour_error
 from render.dataset import SPLITS, object_dir
-
-GRID = {"lambda_s": (0.5, 1.0, 2.0, 4.0), "lambda_u": (1.0, 2.0, 4.0, 6.0), "lambda_t": (2.0, 4.0, 8.0),
-        "lambda_d": (0.2, 0.5, 2.0, 10.0), "lam": (0.0, 1.0)}
-
-
-def parse_search(spec: str | None) -> dict:
-    """The grid: GRID with the keys ``spec`` names replaced, e.g. ``"lambda_s=4,8,16;lambda_u=0.5,1"``.
-    Raises ValueError with a one-line reason."""
-    grid = {k: tuple(v) for k, v in GRID.items()}
-    for part in filter(None, (x.strip() for x in (spec or "").split(";"))):
-        key, _, values = part.partition("=")
-        key = key.strip()
-        if key not in GRID:
-            raise ValueError(f"--search: unknown key {key!r}; choose from {', '.join(GRID)}")
-        try:
-            grid[key] = tuple(float(v) for v in values.split(","))
-        except ValueError:
-            raise ValueError(f"--search {part!r}: values must be comma-separated numbers") from None
-        if any(v < 0 or v != v for v in grid[key]) or len(set(grid[key])) != len(grid[key]):
-            raise ValueError(f"--search {part!r}: values must be distinct and >= 0")
-    return grid
 
 
 def parse_args(argv=None):
@@ -150,9 +142,10 @@ def parse_args(argv=None):
     p.add_argument("--true-error", action="store_true",
                    help="record each candidate's true view error (uses GT) and score picking the largest")
     p.add_argument("--features", action="store_true",
-                   help="record each candidate's view features (nbv.scorer.FEATURES): training data of python -m nbv.learn")
+                   help="record each candidate's view features (nbv.scoring.scorer.FEATURES): training data of "
+                        "python -m nbv.learn")
     p.add_argument("--baselines", action="store_true",
-                   help="record each candidate's classical view scores (nbv.uncertainty.BASELINE_SCORES: occupancy "
+                   help="record each candidate's classical view scores (nbv.scoring.uncertainty.BASELINE_SCORES: occupancy "
                         "entropy along the rays, occlusion-aware visible entropy) and score them like the ablations")
     p.add_argument("--folds", type=positive_int, default=5,
                    help="object folds for the held-out estimate of the tuned gain (1: none)")
@@ -161,17 +154,6 @@ def parse_args(argv=None):
                          "time the first episode still to search, then print the episodes left and the hours they "
                          "will take here and per worker")
     return p.parse_args(argv)
-
-
-def settings(grid: dict | None = None) -> list[dict]:
-    grid = GRID if grid is None else grid
-    keys = list(grid)
-    return [dict(zip(keys, values, strict=False)) for values in itertools.product(*(grid[k] for k in keys))]
-
-
-def grid_index(grid: list[dict], cfg) -> int | None:
-    """Index of the grid setting whose values ``cfg`` holds, None when it lies off the grid."""
-    return next((i for i, g in enumerate(grid) if all(getattr(cfg, k) == v for k, v in g.items())), None)
 
 
 def candidate_samples(field_, positions, cfg, per_member: bool = False) -> tuple[list[torch.Tensor], torch.Tensor]:
@@ -186,38 +168,9 @@ def candidate_samples(field_, positions, cfg, per_member: bool = False) -> tuple
     return out, t
 
 
-class ReplayError(ValueError):
-    """A saved decision that the replay of its trajectory does not reproduce."""
-
-
-REPLAY_RTOL = 1e-4
-"""How far a replayed decision's uncertainties may lie from the saved ones, relative. A replay repeats
-the same float32 computation, but not always bit for bit (one CI run under CPU contention failed an
-exact-to-1e-6 check); another trajectory, checkpoint or base differs by orders of magnitude more."""
-
-
-def grid_uncertainties(occ: list[torch.Tensor], t: torch.Tensor, cfgs: list) -> list[list[float]]:
-    """(G, N) view uncertainties of N candidates (occupancy (M, S) each along their rays, t (S,)) under
-    G settings: each candidate's terms are computed once per distinct exponent (nbv.uncertainty.TermCache),
-    the same numbers as one view_uncertainty per setting and candidate."""
-    per_candidate = []
-    for o in occ:
-        cache = TermCache()
-        per_candidate.append([float(view_uncertainty(o, t, cfg, cache)) for cfg in cfgs])
-    return [list(row) for row in zip(*per_candidate, strict=False)]
-
-
-def replay_difference(now: list[list[float]], saved: list[list[float]]) -> float:
-    """Largest relative difference |now - saved| / |saved| over the settings both grids hold (0 if none)."""
-    if not now:
-        return 0.0
-    a, b = np.asarray(now, np.float64), np.asarray(saved, np.float64)
-    return float((np.abs(a - b) / np.maximum(np.abs(b), 1e-30)).max())
-
-
 TRUE_ERRORS = ("view_error", "silhouette_error", "depth_error", "view_error_surface", "silhouette_error_surface",
                "depth_error_surface")
-"""nbv.decisions' true view errors of a candidate: of the volume-rendered prediction and of its
+"""nbv.episodes.decisions' true view errors of a candidate: of the volume-rendered prediction and of its
 thresholded surface (what IoU sees); the depth errors are NaN where no ray hits in both."""
 
 
@@ -228,7 +181,7 @@ def candidate_true_error(ep, field_, position, cfg) -> dict[str, float]:
 
 
 def candidate_colour_error(ep, field_, init: int, position, pixels: int) -> float:
-    """nbv.view_error.colour_error of the view at ``position`` (3,) against its capture, at ``pixels``
+    """nbv.scoring.view_error.colour_error of the view at ``position`` (3,) against its capture, at ``pixels``
     random pixels (seeded by object, init and pose), for a 2D model's ``field_`` (a ModelField)."""
     rgb, _, c2w = capture_at(ep, init, position)
     rng = np.random.default_rng(stable_seed(ep.object_id, init, "colour-error", *np.round(position, 6)))
@@ -255,8 +208,8 @@ def tune_episode(ep, init: int, base_field, decision_field, base_cfg, grid: list
     each decision then also holds its ``epistemic`` scores per variant (20,); with ``ablation_cfg``
     (a preset) its ``ablation`` scores, per ablation of that preset (20,); with ``args.true_error``
     its ``true_error`` per kind of :data:`TRUE_ERRORS` (20,), a 2D model's ``colour_error`` (20,)
-    too; with ``args.baselines`` its ``baseline`` scores per nbv.uncertainty.BASELINE_SCORES (20,);
-    with ``args.features`` its ``features`` (20, F) of nbv.scorer.FEATURES. PSNR gains are reused from
+    too; with ``args.baselines`` its ``baseline`` scores per nbv.scoring.uncertainty.BASELINE_SCORES (20,);
+    with ``args.features`` its ``features`` (20, F) of nbv.scoring.scorer.FEATURES. PSNR gains are reused from
     ``known`` where it has them and measured otherwise."""
     cfgs = [replace(base_cfg, **g) for g in grid]
     rng = policy_rng(ep.object_id, init, "tune", args.seed)
@@ -318,113 +271,6 @@ def tune_episode(ep, init: int, base_field, decision_field, base_cfg, grid: list
         acquired.append(pick)
         fault_point("work")
     return out
-
-
-def score(decisions: list[dict], n_settings: int) -> dict:
-    gains = np.array([d["gains"] for d in decisions])                  # (D, 20)
-    u = np.array([d["uncertainty"] for d in decisions])                # (D, G, 20)
-    picks = np.where(np.isnan(u), -np.inf, u).argmax(-1)               # (D, G); NaN (no score) never picked
-    chosen = np.take_along_axis(gains[:, None, :].repeat(n_settings, 1), picks[..., None], -1)[..., 0]
-    return {"setting_gain": chosen.mean(0).tolist(), "random_gain": float(gains.mean()),
-            "oracle_gain": float(gains.max(-1).mean()), "decisions": int(len(decisions))}
-
-
-def psnr_bounds(decisions: list[dict]) -> dict | None:
-    """Mean PSNR gain (dB) of the random pick, of the best candidate by PSNR and of the best by IoU
-    (decisions of a 2D model); None when a decision lacks PSNR gains."""
-    if not decisions or any("psnr_gains" not in d for d in decisions):
-        return None
-    psnr = np.array([d["psnr_gains"] for d in decisions])                # (D, 20)
-    by_iou = np.argmax(np.array([d["gains"] for d in decisions]), -1)
-    return {"random_gain": float(psnr.mean()), "oracle_gain": float(psnr.max(-1).mean()),
-            "iou_oracle_gain": float(np.take_along_axis(psnr, by_iou[:, None], -1).mean())}
-
-
-def held_out(decisions: list[dict], n_settings: int, folds: int) -> dict:
-    """How much of the tuned gain carries over to objects the search did not see: the objects are
-    dealt into ``folds`` groups (sorted ids, round robin); for each group the best setting on the
-    other groups picks that group's views. Returns the held-out mean gain of those picks over all
-    decisions, random's and the oracle's on the same decisions, and the setting chosen per fold.
-    With fewer than 2 objects there is nothing to hold out: None."""
-    objects = sorted({d["object"] for d in decisions})
-    folds = min(folds, len(objects))
-    if folds < 2:
-        return None
-    fold_of = {o: i % folds for i, o in enumerate(objects)}
-    chosen_gains, chosen = [], []
-    for f in range(folds):
-        inside = [d for d in decisions if fold_of[d["object"]] != f]
-        outside = [d for d in decisions if fold_of[d["object"]] == f]
-        pick = int(np.argmax(score(inside, n_settings)["setting_gain"]))
-        chosen.append(pick)
-        chosen_gains += [score(outside, n_settings)["setting_gain"][pick]] * len(outside)
-    s = score(decisions, n_settings)
-    return {"folds": folds, "held_out_gain": float(np.mean(chosen_gains)), "random_gain": s["random_gain"],
-            "oracle_gain": s["oracle_gain"], "chosen_per_fold": chosen}
-
-
-def named_presets(grid: list[dict], base_cfg, setting_gain: list[float]) -> dict:
-    """The gain of every named preset that lies on the grid (one lambda_d for all selections, the
-    other fields equal to the base's)."""
-    out = {}
-    for name, cfg in PRESETS.items():
-        if isinstance(cfg.lambda_d, (tuple, list)):
-            continue
-        if replace(cfg, **{k: getattr(base_cfg, k) for k in GRID}) != base_cfg:
-            continue
-        index = grid_index(grid, cfg)
-        if index is not None:
-            out[name] = setting_gain[index]
-    return out
-
-
-def per_selection(decisions: list[dict], grid: list[dict], chosen: int) -> list[dict]:
-    """Per step: the bounds, the chosen setting's gain and the best setting's at that step alone, and
-    how well view uncertainty ranks the candidates by IoU gain (Spearman per decision, averaged):
-    the chosen setting's and the best any setting reaches at that step."""
-    rows = []
-    for step in sorted({d["step"] for d in decisions}):
-        ds = [d for d in decisions if d["step"] == step]
-        s = score(ds, len(grid))
-        rho = finite_mean([[spearman(d["uncertainty"][g], d["gains"]) for d in ds] for g in range(len(grid))], 1)
-        rows.append({"step": step, "decisions": len(ds), "random_gain": s["random_gain"], "oracle_gain": s["oracle_gain"],
-                     "chosen_gain": s["setting_gain"][chosen], "best_gain_here": max(s["setting_gain"]),
-                     "chosen_spearman": float(rho[chosen]),
-                     "best_spearman_here": float(np.nanmax(rho)) if np.isfinite(rho).any() else float("nan")})
-    return rows
-
-
-def variant_table(decisions: list[dict], key: str) -> dict | None:
-    """Per variant of the decisions' ``key`` scores ("epistemic" with --ensemble, "ablation" with
-    --ablations): the mean IoU gain of its pick and, per step, that gain and its Spearman with the
-    gains (as :func:`per_selection`). None when a decision lacks them."""
-    if not decisions or any(key not in d for d in decisions):
-        return None
-    out = {}
-    for variant in decisions[0][key]:
-        as_setting = [{**d, "uncertainty": [d[key][variant]]} for d in decisions]
-        out[variant] = {"gain": score(as_setting, 1)["setting_gain"][0],
-                        "per_selection": [{"step": r["step"], "gain": r["chosen_gain"], "spearman": r["chosen_spearman"]}
-                                          for r in per_selection(as_setting, [{}], 0)]}
-    return out
-
-
-def error_chain(decisions: list[dict], grid: list[dict], settings_: dict[str, int]) -> list[dict] | None:
-    """Why a ranking by uncertainty gains what it gains (decisions searched with --true-error): per
-    step, the mean Spearman per decision of each named setting's uncertainty (``settings_``: name ->
-    grid index) with the true view error, and of the true view error with the IoU gain. None without."""
-    if not decisions or any("true_error" not in d for d in decisions):
-        return None
-    rows = []
-    for step in sorted({d["step"] for d in decisions}):
-        ds = [d for d in decisions if d["step"] == step]
-        error_vs_gain = [spearman(d["true_error"]["view_error"], d["gains"]) for d in ds]
-        row = {"step": step, "error_vs_gain": float(finite_mean(error_vs_gain))}
-        for name, index in settings_.items():
-            vs_error = [spearman(d["uncertainty"][index], d["true_error"]["view_error"]) for d in ds]
-            row[f"{name}_vs_error"] = float(finite_mean(vs_error))
-        rows.append(row)
-    return rows
 
 
 def print_variant_table(table: dict, steps: list[int]) -> None:

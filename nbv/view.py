@@ -2,7 +2,7 @@
 
 Writes one self-contained HTML page (plotly.js embedded, opens offline): every policy's episode of
 the (object, init) with the ground truth, the reconstruction after each step, the acquired cameras,
-the candidates coloured by the policy's score, and the gradient policy's iterates (nbv.view3d).
+the candidates coloured by the policy's score, and the gradient policy's iterates (nbv.results.view3d).
 Needs the run's dataset and checkpoint (from its config.json, or --data and --checkpoint).
 """
 from __future__ import annotations
@@ -12,8 +12,8 @@ from pathlib import Path
 
 from common.cli import claim_output_folder, command, fail
 from common.io import write_text_atomic
-from nbv.run_folder import load_rows, run_config, run_field_factory
-from nbv.view3d import episode_figure, page
+from nbv.results.run_folder import load_rows, run_config, run_field_factory
+from nbv.results.view3d import episode_figure, page
 
 
 @command

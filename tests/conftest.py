@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 
 import common.cli  # noqa: F401  (its import keeps freed memory for reuse, as in every tool: keep_freed_memory)
-from nbv.uncertainty import PRESETS
+from nbv.scoring.uncertainty import PRESETS
 
 ROOT = Path(__file__).resolve().parents[1]
 SMALL_BUILD = ["--objects", "3", "--views", "6", "--resolution", "64", "--spp", "4"]

@@ -2,7 +2,7 @@
 IoU can be computed by hand."""
 import torch
 
-from nbv.fields import Field
+from nbv.fields.builtin import Field
 
 
 class SoftBoxField(Field):

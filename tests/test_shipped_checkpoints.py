@@ -38,7 +38,7 @@ def test_shipped_checkpoint_matches_its_record(name, supervision, score):
 def test_shipped_view_scorers_load_and_record_how_they_were_fitted(name):
     import numpy as np
 
-    from nbv.scorer import FEATURES, load_scorer
+    from nbv.scoring.scorer import FEATURES, load_scorer
     scorer = load_scorer(ROOT / "checkpoints" / f"{name}.json")
     assert scorer.features == FEATURES and np.isfinite(scorer.weights).all() and np.abs(scorer.weights).max() > 0
     info = scorer.info
@@ -51,7 +51,7 @@ def test_shipped_view_scorers_load_and_record_how_they_were_fitted(name):
 def test_scorer_digests_are_the_ones_their_test_split_runs_recorded(scorer, run):
     """nbv.run records the scorer's digest (a resumed run must match it): the shipped scorers hash to
     what their reference test-split runs recorded, whatever features were added after them."""
-    from nbv.scorer import load_scorer
+    from nbv.scoring.scorer import load_scorer
     config = json.loads((ROOT / "reference" / run / "config.json").read_text())
     assert load_scorer(ROOT / scorer).digest() == config["scorer"]
 
@@ -64,7 +64,7 @@ def test_view_scorers_refit_from_their_committed_decisions(path):
     import numpy as np
 
     from nbv.learn import fit_at, load_decisions
-    from nbv.scorer import load_scorer
+    from nbv.scoring.scorer import load_scorer
     scorer = load_scorer(ROOT / path)
     sources = [ROOT / s for s in scorer.info["train"].split(",")]
     assert all(s.suffix == ".npz" and s.is_file() for s in sources), sources

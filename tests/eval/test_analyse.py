@@ -10,11 +10,11 @@ import pytest
 import torch
 from conftest import ROOT, assert_same_decisions, run_module
 
+from common.stats import finite_mean, spearman
 from eval.calibration import average_calibration_error, beta_table, recalibrate
-from nbv.decisions import finite_mean, spearman
-from nbv.fields import Field
-from nbv.uncertainty import PRESETS
-from nbv.view_error import ause, error_images, render_prediction, sparsification, true_geometry, view_error
+from nbv.fields.builtin import Field
+from nbv.scoring.uncertainty import PRESETS
+from nbv.scoring.view_error import ause, error_images, render_prediction, sparsification, true_geometry, view_error
 from render import camera
 
 CFG = replace(PRESETS["paper-3d"], resolution=24, samples=128)

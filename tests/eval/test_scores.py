@@ -61,8 +61,8 @@ def test_scores_cli_on_a_small_search(small_dataset, tiny_checkpoint, tmp_path):
             "distance to acquired (fvs)", "random", "true view error (GT)"} <= set(table)
     episodes = [json.loads(p.read_text()) for p in sorted((tmp_path / "full" / "episodes").glob("*.json"))]
     decisions = [d for e in episodes for d in e["decisions"]]
-    from nbv.tune import grid_index, settings
-    from nbv.uncertainty import PRESETS
+    from nbv.scoring.grid_search import grid_index, settings
+    from nbv.scoring.uncertainty import PRESETS
     column = grid_index(settings(episodes[0]["grid"]), PRESETS["paper-3d"])
     regret = [max(d["gains"]) - d["gains"][int(np.argmax(d["uncertainty"][column]))] for d in decisions]
     assert np.isclose(table["paper-3d"]["all"]["regret"]["mean"],

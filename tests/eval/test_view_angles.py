@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from eval.view_angles import CAP_DEG, band_table, main, picks, summarise
-from nbv.episode import FIELDS
+from nbv.episodes.episode import FIELDS
 
 
 def _write(path, episodes):

@@ -61,7 +61,7 @@ def test_render_pixels_fixed_matches_render_pixels_as_views_come_and_go():
     what model.inference.render_pixels renders from scratch, after acquisitions, an undo, a new view
     and a reset, for two targets (two cache keys) and a target whose pixels change under one key."""
     from model.inference import render_pixels
-    from nbv.fields import ModelField
+    from nbv.fields.builtin import ModelField
     from render.camera import look_at, sphere_positions
     torch.manual_seed(1)
     model = OccupancyNetwork(TINY2D).eval()
@@ -140,9 +140,9 @@ def test_tune_with_a_2d_checkpoint_measures_each_candidates_psnr_gain(run2d, sma
     """Every decision holds the 20 candidates' PSNR gains; one of them, recomputed on a fresh field
     (first view, then the candidate), is the same; a replay with --gains-from reuses them."""
     from model.checkpoint import load_model
-    from nbv.acquisition import acquire, first_position
-    from nbv.episode import Episode
-    from nbv.fields import ModelField
+    from nbv.episodes.acquisition import acquire, first_position
+    from nbv.episodes.episode import Episode
+    from nbv.fields.builtin import ModelField
     common = ["--data", str(small_dataset), "--checkpoint", str(run2d / "best.pt"), "--split", "all", "--objects", "2",
               "--budget", "2", "--iou-points", "1000", "--grid", "16", "--psnr-views", "2", "--psnr-pixels", "50",
               "--search", "lambda_s=0.5;lambda_u=1;lambda_t=4;lambda_d=0.5;lam=0", "--features", "--folds", "2"]
@@ -152,7 +152,7 @@ def test_tune_with_a_2d_checkpoint_measures_each_candidates_psnr_gain(run2d, sma
     episodes = sorted((tmp_path / "t" / "episodes").glob("*.json"))
     d = json.loads(episodes[0].read_text())["decisions"][0]
     assert len(d["psnr_gains"]) == 20 and np.isfinite(d["psnr_gains"]).all() and np.ptp(d["psnr_gains"]) > 0
-    from nbv.scorer import FEATURES
+    from nbv.scoring.scorer import FEATURES
     x = np.array(d["features"])                                          # a 2D model imagines views: all finite
     assert np.isfinite(x).all() and np.ptp(x[:, FEATURES.index("imagined_change")]) > 0
     model, _ = load_model(run2d / "best.pt")
@@ -183,9 +183,9 @@ def test_tune_records_each_candidates_colour_error_and_replays_its_own_folder(ru
     eval.scores ranks by it."""
     from common.hashing import stable_seed
     from model.checkpoint import load_model
-    from nbv.acquisition import acquire, capture_at, first_position
-    from nbv.episode import Episode, targets_psnr
-    from nbv.fields import ModelField
+    from nbv.episodes.acquisition import acquire, capture_at, first_position
+    from nbv.episodes.episode import Episode, targets_psnr
+    from nbv.fields.builtin import ModelField
     common = ["--data", str(small_dataset), "--checkpoint", str(run2d / "best.pt"), "--split", "all", "--objects", "2",
               "--budget", "3", "--iou-points", "1000", "--grid", "16", "--psnr-views", "2", "--psnr-pixels", "50",
               "--search", "lambda_s=0.5,1;lambda_u=4;lambda_t=2;lambda_d=0.5;lam=1", "--features", "--folds", "2",

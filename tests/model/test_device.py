@@ -128,7 +128,7 @@ def test_the_nbv_field_runs_the_network_where_the_model_is(objects):
     views are encoded there and every query gets as far as copying its answer back to the CPU (the
     one step a meta tensor cannot do: it has no data). A point set, camera or index left on the CPU
     would have failed earlier, with a device mismatch."""
-    from nbv.fields import CachedField, ModelField
+    from nbv.fields.builtin import CachedField, ModelField
     o = objects[0]
     net = OccupancyNetwork(replace(PROFILES["tiny"][0], resolution=int(o.rgb.shape[1]), colour_head=True)).to(META)
     field_ = ModelField(net)

@@ -1,4 +1,4 @@
-"""nbv.acquisition: the one acquisition interface (sphere, frame pool, one's own), the pool
+"""nbv.episodes.acquisition: the one acquisition interface (sphere, frame pool, one's own), the pool
 policies, farthest view sampling, and nbv.run on recorded sequences and with --acquire."""
 import hashlib
 import json
@@ -9,8 +9,8 @@ import torch
 from conftest import CFG, ROOT, RUN, read_csv, run_module
 from fakes import SoftBoxField
 
-from nbv.acquisition import FramePool, held_out_frames
-from nbv.policies import (
+from nbv.episodes.acquisition import FramePool, held_out_frames
+from nbv.policies.builtin import (
     CandidateConfig,
     OracleConfig,
     OracleHooks,
@@ -21,7 +21,7 @@ from nbv.policies import (
     gradient_policy,
     oracle_policy,
 )
-from nbv.run_folder import read_candidates
+from nbv.results.run_folder import read_candidates
 from render import camera
 
 

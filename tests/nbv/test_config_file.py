@@ -1,10 +1,10 @@
-"""nbv.config_file: the one reader of a run's config.json, its format number and its upgrade."""
+"""nbv.episodes.config_file: the one reader of a run's config.json, its format number and its upgrade."""
 import json
 
 import pytest
 
 from common.files import FileError
-from nbv.config_file import CONFIG_FORMAT, LEGACY_RUN, ConfigFormatError, read_run_config, upgrade_config
+from nbv.episodes.config_file import CONFIG_FORMAT, LEGACY_RUN, ConfigFormatError, read_run_config, upgrade_config
 
 
 def test_a_format_1_file_is_upgraded_with_what_older_runs_ran():

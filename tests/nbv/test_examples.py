@@ -4,7 +4,7 @@ import numpy as np
 import torch
 from conftest import load_examples
 
-from nbv.uncertainty import rays_from_position
+from nbv.scoring.uncertainty import rays_from_position
 
 
 def test_example_visible_entropy_by_hand():

@@ -16,8 +16,8 @@ def test_export_writes_the_views_the_episodes_acquired(small_dataset, tiny_check
     import trimesh
 
     from model.checkpoint import load_model
-    from nbv.episode import Episode
-    from nbv.fields import ModelField
+    from nbv.episodes.episode import Episode
+    from nbv.fields.builtin import ModelField
     from render import camera
     from render.dataset import load_views
     out, exp = tmp_path / "run", tmp_path / "export"

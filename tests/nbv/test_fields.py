@@ -1,4 +1,4 @@
-"""nbv.fields: the fast path against the direct path, the banded IoU, the feature caches,
+"""nbv.fields.builtin: the fast path against the direct path, the banded IoU, the feature caches,
 snapshots, gradients, the GT and ensemble fields."""
 
 import numpy as np
@@ -7,8 +7,8 @@ import torch
 from conftest import CFG
 from fakes import SlabField, SoftBoxField, SoftSphereField
 
-from nbv.fields import CachedField, sample_grid
-from nbv.policies import (
+from nbv.fields.builtin import CachedField, sample_grid
+from nbv.policies.builtin import (
     admissible_positions,
     candidate_policy,
     position_uncertainty,
@@ -72,7 +72,7 @@ def test_a_coarser_band_grid_bands_without_building_the_decision_grid(tiny_check
     """band_resolution: occupied()/band() answer as a field of that resolution does, the decision
     grid as one of the decision resolution does (bitwise), each built only when it is asked, both
     stale after a view change and both carried by snapshot/restore."""
-    from nbv.fields import ModelField
+    from nbv.fields.builtin import ModelField
     model, pts, views = _model_points_views(tiny_checkpoint, seed=7, n_points=1200, n_views=2)
     two = CachedField(ModelField(model, chunk=500), resolution=12, band_resolution=6)
     coarse, fine = (CachedField(ModelField(model, chunk=500), resolution=n) for n in (6, 12))
@@ -101,7 +101,7 @@ def test_a_coarser_band_grid_bands_without_building_the_decision_grid(tiny_check
 def test_model_field_feature_cache_matches_direct_queries(tiny_checkpoint):
     """occupancy_fixed reuses per-view features across acquisitions and undos: same answers."""
     from model.checkpoint import load_model
-    from nbv.fields import ModelField
+    from nbv.fields.builtin import ModelField
     from render import camera
     model, _ = load_model(tiny_checkpoint)
     field = ModelField(model, chunk=700)          # several chunks, a ragged last one
@@ -141,7 +141,7 @@ def test_model_field_feature_cache_matches_direct_queries(tiny_checkpoint):
 def test_snapshot_restore_gives_the_answers_of_a_fresh_field(tiny_checkpoint):
     """Every policy of an (object, init) starts from one snapshot after the first view: restoring it
     (twice, with lazily filled features and views added in between) answers like computing afresh."""
-    from nbv.fields import ModelField
+    from nbv.fields.builtin import ModelField
     model, pts, views = _model_points_views(tiny_checkpoint, seed=5, n_points=1500, n_views=3)
     field = CachedField(ModelField(model, chunk=400), resolution=8)
     field.add_view(*views[0])
@@ -201,7 +201,7 @@ def test_grid_lookup_by_hand():
 
 
 def test_ensemble_field_is_the_mean_of_members_that_share_the_views():
-    from nbv.fields import EnsembleField
+    from nbv.fields.builtin import EnsembleField
     a, b = SoftBoxField(width=0.03), SoftBoxField(width=0.06)
     ens = EnsembleField([a, CachedField(b, resolution=16)])
     pts = torch.as_tensor(np.random.default_rng(0).uniform(-0.45, 0.45, (500, 3)), dtype=torch.float32)
@@ -234,7 +234,7 @@ def test_a_model_field_gives_a_silhouette_model_its_masks():
     from model.config import PROFILES
     from model.inference import predict_occupancy
     from model.network import OccupancyNetwork
-    from nbv.fields import ModelField
+    from nbv.fields.builtin import ModelField
     from render.camera import look_at, sphere_positions
     cfg, _ = PROFILES["tiny"]
     torch.manual_seed(0)
@@ -259,7 +259,7 @@ def test_a_carved_model_field_is_the_network_times_the_visual_hull():
     on both paths (fresh points and a recurring point set)."""
     from model.config import PROFILES
     from model.network import OccupancyNetwork
-    from nbv.fields import ModelField
+    from nbv.fields.builtin import ModelField
     from render.camera import look_at, sphere_positions
     from render.visual_hull import visual_hull
     cfg, _ = PROFILES["tiny"]

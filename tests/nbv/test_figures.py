@@ -1,4 +1,4 @@
-"""nbv.figures: chosen_views.png rebuilds the runs' reconstructions."""
+"""nbv.results.figures: chosen_views.png rebuilds the runs' reconstructions."""
 
 import numpy as np
 from conftest import read_csv, run_module
@@ -11,9 +11,9 @@ def test_chosen_views_figure_rebuilds_the_runs_reconstructions(small_dataset, ti
     from PIL import Image
 
     from model.checkpoint import load_model
-    from nbv.acquisition import acquire
-    from nbv.episode import Episode
-    from nbv.fields import ModelField
+    from nbv.episodes.acquisition import acquire
+    from nbv.episodes.episode import Episode
+    from nbv.fields.builtin import ModelField
     out = tmp_path / "run"
     r = run_module("nbv.run", "--data", str(small_dataset), "--checkpoint", str(tiny_checkpoint), "--split", "all",
                    "--objects", "1", "--inits", "1", "--budget", "3", "--iou-points", "3000", "--grid", "16",

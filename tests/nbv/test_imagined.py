@@ -1,4 +1,4 @@
-"""Imagined views (nbv.imagined): the change measured against an uncached second computation, the
+"""Imagined views (nbv.scoring.imagined): the change measured against an uncached second computation, the
 cheap render against the exact one, the field left as it was, and who may use the features."""
 import json
 from dataclasses import replace
@@ -12,10 +12,10 @@ from common.grid import grid_points
 from model.config import PROFILES
 from model.inference import predict_occupancy, render_pixels
 from model.network import OccupancyNetwork
-from nbv.fields import CachedField, ModelField, sample_grid
-from nbv.imagined import IMAGINED_FEATURES, ImaginedViews, supports_imagined
-from nbv.scorer import FEATURES, IMAGINED, LearnedScorer, candidate_features
-from nbv.uncertainty import PRESETS
+from nbv.fields.builtin import CachedField, ModelField, sample_grid
+from nbv.scoring.imagined import IMAGINED_FEATURES, ImaginedViews, supports_imagined
+from nbv.scoring.scorer import FEATURES, IMAGINED, LearnedScorer, candidate_features
+from nbv.scoring.uncertainty import PRESETS
 from render.camera import look_at, sphere_positions
 
 TINY2D = replace(PROFILES["tiny"][0], resolution=32, colour_head=True)

@@ -86,7 +86,7 @@ def test_leaderboard_pairs_a_rebuild_on_another_cpu(tmp_path):
 
 
 def test_leaderboard_names_what_each_run_drove():
-    from nbv.leaderboard import provenance
+    from nbv.results.leaderboard import provenance
     assert provenance({"field": {"field": "visual-hull", "target": None}, "preset": "paper-3d"}) == \
         "field visual-hull, preset paper-3d"
     assert provenance({"field": {"field": "mine", "target": "/x/f.py", "function": "ball"}}) == "field mine (/x/f.py:ball)"
@@ -94,7 +94,7 @@ def test_leaderboard_names_what_each_run_drove():
                        "scorer_file": "s.json", "scorer": "ff"}) == \
         "network c.pt (0123456789ab), preset tuned-3d, scorer s.json (ff)"
     assert provenance({}) == "no config.json"
-    from nbv.leaderboard import (
+    from nbv.results.leaderboard import (
         reconstruction,  # runs from before --device recorded None: the CPU
     )
     assert reconstruction({"checkpoint_sha256": "x", "device": None}) == reconstruction({"checkpoint_sha256": "x",

@@ -1,10 +1,10 @@
-"""nbv.policies: admissible views, the candidate, gradient and oracle policies."""
+"""nbv.policies.builtin: admissible views, the candidate, gradient and oracle policies."""
 
 import numpy as np
 from conftest import CFG
 from fakes import SoftBoxField
 
-from nbv.policies import (
+from nbv.policies.builtin import (
     GradientConfig,
     admissible_positions,
     builtin_policy,
@@ -43,7 +43,7 @@ def test_gradient_policy_climbs_uncertainty():
     uphill, or kept the start, fails it. (At the default rate of 0.5 the steps jump about the sphere.)"""
     import torch
 
-    from nbv.policies import gradient_objective
+    from nbv.policies.builtin import gradient_objective
     acquired = np.array([[0.0, 0.0, 0.8]])
     for seed in (3, 4, 5):
         d = gradient_policy(SoftBoxField(), acquired, np.random.default_rng(seed), CFG, GradientConfig(steps=3, lr=0.03))
@@ -55,7 +55,7 @@ def test_gradient_policy_climbs_uncertainty():
 
 
 def test_oracle_screening_scores_only_the_finalists_and_keeps_the_best_of_them():
-    from nbv.policies import OracleConfig, OracleHooks, admissible_positions, oracle_policy
+    from nbv.policies.builtin import OracleConfig, OracleHooks, admissible_positions, oracle_policy
     def truth(pos):                                   # the "true IoU" of a view
         return float(pos[0] + 2 * pos[1])
 

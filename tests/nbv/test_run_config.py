@@ -1,14 +1,14 @@
-"""nbv.run_config: what config.json records and the resume checks."""
+"""nbv.episodes.run_config: what config.json records and the resume checks."""
 import json
 
 import pytest
 from conftest import ROOT
 
-from nbv.run_config import RunFolderError
+from nbv.episodes.run_config import RunFolderError
 
 
 def test_another_run_is_moved_aside_only_when_asked(tmp_path, capsys):
-    from nbv.run_config import RESUME_KEYS, check_same_run
+    from nbv.episodes.run_config import RESUME_KEYS, check_same_run
     run = {k: 1 for k in RESUME_KEYS}
     out = tmp_path / "o"
     out.mkdir()
@@ -29,7 +29,7 @@ def test_another_run_is_moved_aside_only_when_asked(tmp_path, capsys):
 
 
 def test_config_lists_the_policies_of_every_run_into_a_folder(tmp_path):
-    from nbv.run_config import policies_so_far
+    from nbv.episodes.run_config import policies_so_far
     cfg = tmp_path / "config.json"
     assert policies_so_far(cfg, ["candidate", "random"]) == ["candidate", "random"]
     cfg.write_text(json.dumps({"policies": ["candidate", "random"]}))
@@ -37,7 +37,7 @@ def test_config_lists_the_policies_of_every_run_into_a_folder(tmp_path):
 
 
 def test_resume_check_reads_old_configs_and_refuses_other_oracle_points(tmp_path, capsys):
-    from nbv.run_config import RESUME_KEYS, check_same_run
+    from nbv.episodes.run_config import RESUME_KEYS, check_same_run
     new = {k: 1 for k in RESUME_KEYS} | {"oracle_points": 20000}
     cfg = tmp_path / "config.json"
     cfg.write_text(json.dumps({k: v for k, v in new.items() if k != "oracle_points"}))  # before it was recorded
@@ -47,7 +47,7 @@ def test_resume_check_reads_old_configs_and_refuses_other_oracle_points(tmp_path
 
 
 def test_resume_check_takes_old_configs_for_the_exact_oracle(tmp_path, capsys):
-    from nbv.run_config import RESUME_KEYS, check_same_run
+    from nbv.episodes.run_config import RESUME_KEYS, check_same_run
     exact = {k: 1 for k in RESUME_KEYS} | {"oracle_screen": 0.5, "oracle_finalists": None}
     cfg = tmp_path / "config.json"
     # as written before the oracle screen existed
@@ -59,16 +59,16 @@ def test_resume_check_takes_old_configs_for_the_exact_oracle(tmp_path, capsys):
 
 def test_the_flags_defaults_are_the_run_configs():
     """nbv.run's flags take their defaults from RunConfig, so the library and the command line agree."""
+    from nbv.episodes.run_config import RunConfig
     from nbv.run import parse_args
-    from nbv.run_config import RunConfig
     parsed = RunConfig.from_namespace(parse_args([]))
     assert parsed == RunConfig(checkpoint=parsed.checkpoint)          # the checkpoint is found from any directory
     assert parsed.checkpoint.name == RunConfig().checkpoint.name
 
 
 def test_config_json_records_the_scorer_of_candidate_plus_scorer_and_refuses_another(tmp_path, capsys):
-    from nbv.run_config import RunConfig
-    from nbv.scorer import load_scorer
+    from nbv.episodes.run_config import RunConfig
+    from nbv.scoring.scorer import load_scorer
     scorer = load_scorer(ROOT / "checkpoints" / "view-scorer.json")
     run = RunConfig(out=tmp_path, policies=("candidate", "candidate+scorer"), policy_scorer=scorer)
     record = run.record(dataset_checksum="x", checkpoint_sha256="y", device="cpu", device_name="cpu", preset="paper-3d",

@@ -17,8 +17,8 @@ from nbv.learn import (
     pick_gains,
     scores_of,
 )
-from nbv.policies import CandidateConfig, candidate_policy
-from nbv.scorer import (
+from nbv.policies.builtin import CandidateConfig, candidate_policy
+from nbv.scoring.scorer import (
     BASE_FEATURES,
     FEATURES,
     IMAGINED,
@@ -34,7 +34,7 @@ from nbv.scorer import (
     standardise,
     view_features,
 )
-from nbv.uncertainty import PRESETS, ray_uncertainty, view_uncertainty
+from nbv.scoring.uncertainty import PRESETS, ray_uncertainty, view_uncertainty
 
 
 def _two_rays():
@@ -104,8 +104,8 @@ def test_pred_var_along_comes_from_the_decision_grid():
     without one from its occupancy on the same grid's points: the same numbers; a box thin in z
     gives the camera above it the least spread."""
     from common.grid import grid_points
-    from nbv.fields import CachedField
-    from nbv.scorer import candidate_features
+    from nbv.fields.builtin import CachedField
+    from nbv.scoring.scorer import candidate_features
     cfg = replace(PRESETS["tuned-3d"], resolution=8, samples=32)
     cands, acquired = np.array([[0.8, 0, 0], [0, 0.8, 0], [0, 0, 0.8]]), np.zeros((0, 3))
     cached = CachedField(SoftBoxField(), 32)
@@ -143,7 +143,7 @@ def test_visibility_features_of_a_ball():
     point of the candidate, one opposite sees none, one at +y about a third (the half facing it,
     less the perspective); two cameras at the same place with images of 0 and 255 see every point
     twice, with colour std 0.5. No views, or no occupancy to trace: nothing seen, or NaN."""
-    from nbv.uncertainty import rays_from_position, sample_points
+    from nbv.scoring.uncertainty import rays_from_position, sample_points
     from render import camera
     def ball(x):
         return (x.norm(dim=-1) < 0.2).to(x.dtype)
@@ -279,7 +279,7 @@ def test_candidate_policy_with_a_scorer_of_u_tuned_picks_what_tuned_3d_picks():
 def test_visibility_features_are_traced_only_for_a_scorer_that_uses_them():
     """A scorer without weight on them gets the other features unchanged and NaN for the traced
     ones, and scores as with them; one that uses them gets them; a NaN it uses is an error."""
-    from nbv.scorer import VISIBILITY_FEATURES, candidate_features
+    from nbv.scoring.scorer import VISIBILITY_FEATURES, candidate_features
     from render import camera
     cfg = replace(PRESETS["tuned-3d"], resolution=16, samples=128)
     field_ = SoftBoxField(width=0.01)                   # sharp: its tails add up to no haze beside it

@@ -1,4 +1,4 @@
-"""nbv.summary and nbv.report: tables over the objects every policy finished, wins and falls by hand, the report CLI."""
+"""nbv.results.summary and nbv.report: tables over the objects every policy finished, wins and falls by hand, the report CLI."""
 import csv
 import json
 
@@ -8,8 +8,8 @@ from conftest import run_module
 
 
 def test_summary_compares_policies_on_the_objects_all_of_them_finished(tmp_path):
-    from nbv.episode import FIELDS
-    from nbv.summary import summarise_run
+    from nbv.episodes.episode import FIELDS
+    from nbv.results.summary import summarise_run
     with (tmp_path / "episodes.csv").open("w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=FIELDS)
         w.writeheader()
@@ -40,7 +40,7 @@ def test_per_object_wins_sign_test_and_fell_by_hand(tmp_path):
 
 
 def test_report_cli_rewrites_the_summary_and_per_object_table(tmp_path):
-    from nbv.episode import FIELDS
+    from nbv.episodes.episode import FIELDS
     with (tmp_path / "episodes.csv").open("w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=FIELDS)
         w.writeheader()
@@ -76,7 +76,7 @@ def test_tables_rebuild_every_reference_runs_tables_text():
 
     from conftest import ROOT
 
-    from nbv.summary import format_tables, summary_tables
+    from nbv.results.summary import format_tables, summary_tables
     runs = sorted((ROOT / "reference").glob("*/summary.json"))
     assert len(runs) >= 5
     for path in runs:

@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 from conftest import run_module
 
-from nbv.uncertainty import PRESETS
+from nbv.scoring.uncertainty import PRESETS
 
 
 def test_tune_score_picks_by_uncertainty():
-    from nbv.tune import score
+    from nbv.scoring.grid_search import score
     decisions = [{"gains": [0.1, 0.5, 0.0], "uncertainty": [[1, 2, 0], [3, 0, 0]]},
                  {"gains": [0.2, 0.0, 0.4], "uncertainty": [[0, 0, 1], [0, 5, 0]]}]
     s = score(decisions, 2)
@@ -19,7 +19,7 @@ def test_tune_score_picks_by_uncertainty():
 
 
 def test_tune_per_selection_table_by_hand():
-    from nbv.tune import per_selection
+    from nbv.scoring.grid_search import per_selection
     decisions = [{"step": 2, "gains": [0.1, 0.5, 0.0], "uncertainty": [[1, 2, 0], [3, 0, 1]]},   # rho +1, -0.5
                  {"step": 3, "gains": [0.2, 0.0, 0.4], "uncertainty": [[0, 1, 2], [0, 5, 1]]}]   # rho +0.5, -0.5
     two, three = per_selection(decisions, [{}, {}], chosen=1)
@@ -36,7 +36,7 @@ def test_tune_per_selection_table_by_hand():
 
 
 def test_tune_held_out_picks_each_fold_by_the_other_folds():
-    from nbv.tune import held_out
+    from nbv.scoring.grid_search import held_out
     # setting 0 wins on objects a and c, setting 1 on b; three objects -> three folds of one object each
     decisions = [{"object": "a", "gains": [0.1, 0.5], "uncertainty": [[0, 1], [1, 0]]},   # s0 -> 0.5, s1 -> 0.1
                  {"object": "b", "gains": [0.2, 0.0], "uncertainty": [[0, 1], [1, 0]]},   # s0 -> 0.0, s1 -> 0.2
@@ -52,7 +52,7 @@ def test_tune_held_out_picks_each_fold_by_the_other_folds():
 
 
 def test_tune_cli_writes_a_usable_preset(small_dataset, tiny_checkpoint, tmp_path):
-    from nbv.uncertainty import load_preset
+    from nbv.scoring.uncertainty import load_preset
     args = ["--data", str(small_dataset), "--checkpoint", str(tiny_checkpoint), "--split", "all",
             "--objects", "1", "--budget", "2", "--iou-points", "1000", "--grid", "16", "--out", str(tmp_path / "t")]
     r = run_module("nbv.tune", *args)
@@ -78,7 +78,7 @@ def test_tune_cli_writes_a_usable_preset(small_dataset, tiny_checkpoint, tmp_pat
 
 
 def test_tune_ensemble_of_one_checkpoint_twice_has_no_disagreement(small_dataset, tiny_checkpoint, tmp_path):
-    from nbv.tune import parse_search, settings
+    from nbv.scoring.grid_search import parse_search, settings
     search = "lambda_s=2;lambda_u=2;lambda_t=4;lambda_d=0.5;lam=1"             # paper-3d alone
     common = ["--data", str(small_dataset), "--checkpoint", str(tiny_checkpoint), "--split", "all", "--objects", "1",
               "--budget", "3", "--iou-points", "1000", "--grid", "16", "--search", search]
@@ -138,7 +138,7 @@ def test_tune_scores_the_papers_ablations_and_the_true_error(small_dataset, tiny
     decisions = json.loads(episode.read_text())["decisions"]
     by_hand = np.mean([d["gains"][int(np.argmax(d["true_error"]["view_error_surface"]))] for d in decisions])
     assert np.isclose(result["true_error"]["view_error_surface"]["gain"], by_hand)
-    from nbv.decisions import spearman
+    from common.stats import spearman
     chain = {r["step"]: r for r in result["error_chain"]}
     assert sorted(chain) == [2, 3] and set(chain[2]) == {"step", "error_vs_gain", "best_vs_error", "tuned-3d_vs_error"}
     d2 = next(d for d in decisions if d["step"] == 2)
@@ -150,7 +150,7 @@ def test_tune_scores_the_papers_ablations_and_the_true_error(small_dataset, tiny
 
 
 def test_replay_difference_is_relative_over_the_shared_settings():
-    from nbv.tune import REPLAY_RTOL, replay_difference
+    from nbv.scoring.grid_search import REPLAY_RTOL, replay_difference
     saved = [[1e-3, 2e-3], [0.5, 0.25]]
     assert replay_difference([], []) == 0.0
     assert replay_difference(saved, saved) == 0.0
@@ -161,7 +161,7 @@ def test_replay_difference_is_relative_over_the_shared_settings():
 
 
 def test_tune_widened_grid_reuses_the_measured_gains(small_dataset, tiny_checkpoint, tmp_path):
-    from nbv.tune import REPLAY_RTOL, parse_search, settings
+    from nbv.scoring.grid_search import REPLAY_RTOL, parse_search, settings
     common = ["--data", str(small_dataset), "--checkpoint", str(tiny_checkpoint), "--split", "all",
               "--objects", "1", "--budget", "3", "--iou-points", "1000", "--grid", "16"]
     assert run_module("nbv.tune", *common, "--out", str(tmp_path / "a")).returncode == 0

@@ -5,7 +5,7 @@ from dataclasses import replace
 import pytest
 import torch
 
-from nbv import uncertainty as U
+from nbv.scoring import uncertainty as U
 
 OCC = torch.tensor([[0.1, 0.6, 0.9, 0.3]], dtype=torch.float64)
 T = torch.tensor([0.1, 0.2, 0.3, 0.4], dtype=torch.float64)
@@ -159,7 +159,7 @@ def test_tools_keep_freed_memory_so_the_terms_stop_page_faulting():
 def test_term_cache_gives_the_uncached_numbers_for_every_setting():
     """A grid search's shared terms (TermCache) against one uncached evaluation per setting: equal to
     the last bit, over exponents, lam and every switch of the ablations and the authors' t^2 weight."""
-    from nbv.tune import GRID, grid_uncertainties, settings
+    from nbv.scoring.grid_search import GRID, grid_uncertainties, settings
     g = torch.Generator().manual_seed(3)
     occ = [torch.rand(64, 32, dtype=torch.float64, generator=g) ** 3 for _ in range(3)]
     t = torch.linspace(0.4, 1.2, 32, dtype=torch.float64)

@@ -1,4 +1,4 @@
-"""nbv.user_field: the benchmark on the visual hull and on a field of one's own."""
+"""nbv.fields.user: the benchmark on the visual hull and on a field of one's own."""
 import json
 
 import pytest
@@ -7,7 +7,7 @@ from conftest import RUN, read_csv, run_module
 OWN_FIELDS = """
 import torch
 
-from nbv.fields import Field
+from nbv.fields.builtin import Field
 
 
 class Ball(Field):
@@ -33,9 +33,9 @@ def test_run_drives_a_field_other_than_the_network(small_dataset, tmp_path):
     ball: the same at every step; the visual hull: rebuilt from the views re-captured at the recorded
     poses), and the report redraws the run's views with its field."""
     from model.inference import iou
-    from nbv.acquisition import capture_at
-    from nbv.episode import Episode
-    from nbv.fields import VisualHullField
+    from nbv.episodes.acquisition import capture_at
+    from nbv.episodes.episode import Episode
+    from nbv.fields.builtin import VisualHullField
     own = tmp_path / "own.py"
     own.write_text(OWN_FIELDS)
     common = ["--data", str(small_dataset), "--checkpoint", str(tmp_path / "none.pt"), *RUN, "--iou-margin", "0.5"]
@@ -75,7 +75,7 @@ def test_run_drives_a_field_other_than_the_network(small_dataset, tmp_path):
 @pytest.mark.parametrize("field, needle", [
     ("bogus", "choose model or visual-hull"),
     ("OWN:nothere", "has no function 'nothere'"),
-    ("OWN:not_a_field", "not_a_field() returned a int, not an nbv.fields.Field"),
+    ("OWN:not_a_field", "not_a_field() returned a int, not an nbv.fields.builtin.Field"),
     ("visual-hull --direct --policies gradient", "the gradient policy needs the occupancy's gradient"),
 ])
 def test_run_bad_field_one_line(small_dataset, tmp_path, field, needle):

@@ -1,4 +1,4 @@
-"""nbv.user_policy: policies of one's own beside the built-in ones, and their one-line errors."""
+"""nbv.policies.user: policies of one's own beside the built-in ones, and their one-line errors."""
 import json
 
 import numpy as np
@@ -40,7 +40,7 @@ def test_policies_of_ones_own_run_beside_the_built_in_ones(small_dataset, tiny_c
     positions and its episode's seeded stream; its answer, moved onto the sphere, is the view acquired
     (an antipode policy's poses alternate exactly; a seeded one's first answer is the episode stream's
     first normal draw); the first view is shared; examples/policies.py runs; a re-run repeats it all."""
-    from nbv.episode import policy_rng
+    from nbv.episodes.episode import policy_rng
     mine = tmp_path / "mine.py"
     mine.write_text(OWN_POLICIES)
     example = ROOT / "examples" / "policies.py"

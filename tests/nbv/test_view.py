@@ -1,4 +1,4 @@
-"""nbv.view / nbv.view3d: the 3D view of an episode from a run folder, for new folders and for
+"""nbv.view / nbv.results.view3d: the 3D view of an episode from a run folder, for new folders and for
 folders written before candidates.csv existed."""
 import json
 

@@ -1,7 +1,7 @@
 """The settings of one ``nbv.run``: a frozen :class:`RunConfig`, what config.json records of it, and
 the checks that let a folder be resumed only by the same run.
 
-The episode library (:mod:`nbv.episode`) reads its settings from a RunConfig, never from argparse;
+The episode library (:mod:`nbv.episodes.episode`) reads its settings from a RunConfig, never from argparse;
 ``nbv.run`` builds one from its flags (:meth:`RunConfig.from_namespace`).
 """
 from __future__ import annotations
@@ -17,10 +17,10 @@ from typing import Any
 from common.cli import positive_int
 from common.files import FileError
 from common.lock import claim_folder, folder_moved, holds, release_folder
-from nbv.config_file import CONFIG_FORMAT, upgrade_config
-from nbv.policies import CANDIDATES, CandidateConfig, GradientConfig, OracleConfig, PolicySettings
-from nbv.user_policy import UserPolicyError, check_same_code
-from nbv.user_policy import record as record_user_policies
+from nbv.episodes.config_file import CONFIG_FORMAT, upgrade_config
+from nbv.policies.builtin import CANDIDATES, CandidateConfig, GradientConfig, OracleConfig, PolicySettings
+from nbv.policies.user import UserPolicyError, check_same_code
+from nbv.policies.user import record as record_user_policies
 
 POOL_CANDIDATES = 10
 """candidate's pool on recorded frames: the paper's CO3D setting."""
@@ -77,12 +77,12 @@ class RunConfig:
     sequence_format: str = "auto"        # which layout --sequences is read as (render.sequences.FORMATS, or auto)
     carve: bool = False                  # the model's occupancy 0 outside the acquired masks' visual hull
     candidates: int | None = None        # candidate's (and fvs's, the oracle's) pool: 20 on the sphere, 10 on a pool
-    acquire: Any = None                  # nbv.acquisition.AcquisitionSpec of --acquire
+    acquire: Any = None                  # nbv.episodes.acquisition.AcquisitionSpec of --acquire
     seed: int = 0
     move_other_run: bool = False
-    user_policies: dict = dataclasses.field(default_factory=dict)   # {name: nbv.user_policy.UserPolicy}
-    field_spec: Any = None                               # nbv.user_field.FieldSpec, None for the model
-    view_scorer: Any = None                              # nbv.scorer.LearnedScorer of --scorer
+    user_policies: dict = dataclasses.field(default_factory=dict)   # {name: nbv.policies.user.UserPolicy}
+    field_spec: Any = None                               # nbv.fields.user.FieldSpec, None for the model
+    view_scorer: Any = None                              # nbv.scoring.scorer.LearnedScorer of --scorer
     policy_scorer: Any = None                            # the LearnedScorer of candidate+scorer
 
     @classmethod
@@ -163,7 +163,7 @@ class RunConfig:
 
 
 def _earlier_config(path: Path) -> dict:
-    """The folder's config.json, upgraded (nbv.config_file); {} when there is none or it was never
+    """The folder's config.json, upgraded (nbv.episodes.config_file); {} when there is none or it was never
     written whole (nothing to protect). A newer format is a ConfigFormatError."""
     try:
         return upgrade_config(json.loads(path.read_text()), path) if path.is_file() else {}
@@ -217,7 +217,7 @@ def policies_so_far(path: Path, policies: list[str]) -> list[str]:
 
 
 def user_policies_so_far(path: Path, policies: list) -> dict:
-    """config.json's record of the policies of one's own (nbv.user_policy.record) after this run: those of
+    """config.json's record of the policies of one's own (nbv.policies.user.record) after this run: those of
     earlier runs into the folder, then the new ones; RunFolderError if one of ``policies`` ran there with other code."""
     old = _earlier_config(path).get("user_policies") or {}
     try:

@@ -22,8 +22,8 @@ import torch
 
 from common.grid import grid_points
 from common.protocol import CUBE_HALF, RADIUS
-from nbv.imagined import IMAGINED_FEATURES, ImaginedViews, supports_imagined
-from nbv.uncertainty import (
+from nbv.scoring.imagined import IMAGINED_FEATURES, ImaginedViews, supports_imagined
+from nbv.scoring.uncertainty import (
     PRESETS,
     inside_cube,
     ray_uncertainty,
@@ -70,7 +70,7 @@ colours at the projections of a surface point seen by two or more, their std ove
 (mean over channels, in [0, 1]; 0 for the other rays): photo-inconsistency, where the predicted
 surface or its appearance is wrong (specular highlights, a misplaced depth). For a model with a
 colour head (NaN otherwise), what the candidate's view as the model itself imagines it would change
-in the predicted occupancy if it were acquired (:mod:`nbv.imagined`):
+in the predicted occupancy if it were acquired (:mod:`nbv.scoring.imagined`):
 ``imagined_change`` (the mean |change| over the decision grid) and ``imagined_flips`` (the share of
 grid points that cross 0.5). ``pred_occluded``, the share of the predicted
 material along the view's rays that lies behind predicted material, sum of o (1 - T) over sum of o
@@ -89,7 +89,7 @@ VISIBILITY_FEATURES = FEATURES[19:22]
 """The features of :func:`visibility_features` (traced to the acquired cameras: the costly ones)."""
 
 IMAGINED = FEATURES[22:24]
-"""The features of :mod:`nbv.imagined` (a render and a grid band per candidate)."""
+"""The features of :mod:`nbv.scoring.imagined` (a render and a grid band per candidate)."""
 
 
 def view_features(points: torch.Tensor, occ: torch.Tensor, t: torch.Tensor, position, acquired: np.ndarray,
@@ -103,7 +103,7 @@ def view_features(points: torch.Tensor, occ: torch.Tensor, t: torch.Tensor, posi
         views: the field's acquired views (``mask`` (R, R) bool, ``c2w`` (4, 4) and ``rgb`` (R, R, 3)
         uint8 each), for the hull and :func:`visibility_features`;
         occupancy: the field's (N, 3) -> (N,) occupancy, for the visibility features (NaN without it);
-        imagined: the :data:`IMAGINED` features of the view (nbv.imagined; NaN without them);
+        imagined: the :data:`IMAGINED` features of the view (nbv.scoring.imagined; NaN without them);
         moments: (3, 3) :func:`occupancy_moments` of the field, for ``pred_var_along`` (NaN without them).
     Returns:
         (F,) float64.
@@ -265,7 +265,7 @@ def spread_along(moments: np.ndarray, positions: np.ndarray) -> np.ndarray:
 
 
 def field_moments(field_, resolution: int = 32) -> np.ndarray:
-    """:func:`occupancy_moments` of a field: its decision grid when it keeps one (nbv.fields.CachedField),
+    """:func:`occupancy_moments` of a field: its decision grid when it keeps one (nbv.fields.builtin.CachedField),
     else its occupancy at a ``resolution``^3 grid of the cube."""
     with torch.no_grad():
         grid = field_.grid() if hasattr(field_, "grid") else \
@@ -437,7 +437,7 @@ def candidate_features(field_, positions: np.ndarray, acquired: np.ndarray, cfg,
     along the rays of ``cfg`` (resolution, samples). ``visibility=False``: the features of
     :func:`visibility_features` are NaN, not traced (for a scorer that does not use them);
     ``imagined=False`` likewise for :data:`IMAGINED` (NaN also where the field cannot imagine views:
-    :func:`nbv.imagined.supports_imagined`)."""
+    :func:`nbv.scoring.imagined.supports_imagined`)."""
     out = []
     moments = field_moments(field_)
     with torch.no_grad():

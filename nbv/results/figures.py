@@ -10,10 +10,10 @@ import torch
 from common.grid import occupancy_to_mesh
 from common.io import write_text_atomic
 from common.plotting import new_axes, save_axes, save_figure
-from nbv.acquisition import capture_at
-from nbv.episode import Episode
-from nbv.fields import CachedField
-from nbv.run_folder import load_rows
+from nbv.episodes.acquisition import capture_at
+from nbv.episodes.episode import Episode
+from nbv.fields.builtin import CachedField
+from nbv.results.run_folder import load_rows
 from render import camera
 from render.capture import linear_to_srgb8, mesh_image
 from render.dataset import object_dir
@@ -73,7 +73,7 @@ def chosen_views_grid(out: Path, data: Path, make_field, rows: list[dict] | None
     """chosen_views.png: for the first object and init, each policy's acquired views (columns =
     steps), re-captured with Mitsuba at the recorded poses with the run's capture seeds, and under
     each view the reconstruction after that step by a fresh field of ``make_field()``
-    (nbv.episode.base_field_factory: marching cubes of its occupancy on a ``mesh_resolution``^3
+    (nbv.episodes.episode.base_field_factory: marching cubes of its occupancy on a ``mesh_resolution``^3
     grid, nbv.run's decision grid, rendered from the overview camera) with the step's recorded IoU;
     the first column shows the ground-truth mesh from the same camera. ``meshes``: the reconstruction
     cache of :func:`replayed_steps`, to share with another figure of the same episodes.

@@ -7,7 +7,7 @@ the reconstruction much is one the model expects to learn from. It ranks a 2D mo
 by their true IoU gain far better than the uncertainty (measured on nbv.tune decisions).
 
 Made cheap for a scorer feature: per decision, the pooled decoder features of the grid are
-computed once (from the per-view features :class:`nbv.fields.ModelField` keeps anyway) and a
+computed once (from the per-view features :class:`nbv.fields.builtin.ModelField` keeps anyway) and a
 candidate's rays are rendered through their trilinear interpolation (colour head and occupancy
 head on the interpolated features), at a coarse ``resolution`` with ``samples`` per ray, then
 upsampled to the capture size; the change is measured only in the grid's uncertain band (points
@@ -24,7 +24,7 @@ import torch
 
 from common.grid import grid_points
 from common.protocol import CUBE_HALF
-from nbv.fields import CachedField, ModelField, sample_grid
+from nbv.fields.builtin import CachedField, ModelField, sample_grid
 from render import camera
 from render.volume import composite, sample_points
 

@@ -7,9 +7,9 @@ not be a built-in policy's name. The function is called once per decision:
 
     def my_policy(field, acquired, rng, cfg):
         ...
-        return position          # (3,) camera position, or an nbv.policies.Decision
+        return position          # (3,) camera position, or an nbv.policies.builtin.Decision
 
-* ``field``: the reconstruction after the views acquired so far (nbv.fields.Field):
+* ``field``: the reconstruction after the views acquired so far (nbv.fields.builtin.Field):
   ``field.occupancy(points)`` maps (N, 3) float32 points to (N,) occupancy probabilities, 0 outside
   the cube [-0.4, 0.4]^3 that holds the object (on nbv.run's fast-path grid, as the built-in
   policies see it);
@@ -17,8 +17,8 @@ not be a built-in policy's name. The function is called once per decision:
   of the (object, init);
 * ``rng``: a numpy Generator seeded for this (object, init, policy) episode: use it, not global
   randomness, and a re-run repeats the episode;
-* ``cfg``: the run's nbv.uncertainty.UncertaintyConfig for this step (what ``candidate`` scores with:
-  ``nbv.policies.position_uncertainty(field, torch.as_tensor(p), cfg)``).
+* ``cfg``: the run's nbv.scoring.uncertainty.UncertaintyConfig for this step (what ``candidate`` scores with:
+  ``nbv.policies.builtin.position_uncertainty(field, torch.as_tensor(p), cfg)``).
 
 The position is moved radially onto the camera sphere (radius 0.8, looking at the origin, z up) and
 acquired as a new Mitsuba capture, as every policy's is; a ``Decision`` may also carry the candidates it
@@ -35,9 +35,9 @@ from pathlib import Path
 
 import numpy as np
 
+from common.plugin import PluginError, load_function, split_target
 from common.protocol import RADIUS
-from nbv.plugin import PluginError, load_function, split_target
-from nbv.policies import Decision, Policy
+from nbv.policies.builtin import Decision, Policy
 
 NAME = re.compile(r"[A-Za-z][A-Za-z0-9_-]*")
 
@@ -81,12 +81,12 @@ def parse_user_policy(spec: str, builtin: tuple[str, ...]) -> UserPolicy:
 
 
 def as_policy(policy: UserPolicy) -> Policy:
-    """``policy`` with the one signature every policy has (nbv.policies.Policy)."""
+    """``policy`` with the one signature every policy has (nbv.policies.builtin.Policy)."""
     return partial(user_decision, policy)
 
 
 def user_decision(policy: UserPolicy, field_, acquired: np.ndarray, rng, cfg) -> Decision:
-    """One decision of ``policy``: its function's answer as an nbv.policies.Decision on the camera
+    """One decision of ``policy``: its function's answer as an nbv.policies.builtin.Decision on the camera
     sphere. A policy that raises, or answers something that is not a finite non-zero (3,) position,
     is a UserPolicyError naming it."""
     try:

@@ -29,7 +29,7 @@ import torch
 
 from common.protocol import CUBE_HALF
 from model.inference import render_pixels
-from nbv.uncertainty import UncertaintyConfig, ray_uncertainty
+from nbv.scoring.uncertainty import UncertaintyConfig, ray_uncertainty
 from render import camera
 from render.volume import composite, sample_points
 

@@ -13,9 +13,9 @@ from common.cli import shipped_path
 from common.files import FileError
 from common.io import write_rows_atomic
 from model.checkpoint import CheckpointError, load_model
-from nbv.config_file import read_run_config
-from nbv.episode import CANDIDATE_FIELDS, CANDIDATES_FILE, FIELDS, base_field_factory
-from nbv.user_field import FieldError, field_spec_of, make_field
+from nbv.episodes.config_file import read_run_config
+from nbv.episodes.episode import CANDIDATE_FIELDS, CANDIDATES_FILE, FIELDS, base_field_factory
+from nbv.fields.user import FieldError, field_spec_of, make_field
 
 
 def read_episodes(path: Path, budget: int) -> list[dict]:
@@ -82,7 +82,7 @@ def candidate_rows(results: Path, episodes: list[dict]) -> list[dict]:
 
 
 def run_config(results: Path) -> dict:
-    """An nbv.run folder's config.json, upgraded (nbv.config_file; {} when it is missing or unreadable)."""
+    """An nbv.run folder's config.json, upgraded (nbv.episodes.config_file; {} when it is missing or unreadable)."""
     try:
         return read_run_config(results)
     except FileError:
@@ -91,7 +91,7 @@ def run_config(results: Path) -> dict:
 
 def run_field_factory(results: Path, config: dict, checkpoint: Path | None):
     """A function making fresh base fields of the run: the network of ``checkpoint``, else of the
-    checkpoint the run's ``config`` names, or the run's ``--field`` (nbv.user_field); FileError (one line,
+    checkpoint the run's ``config`` names, or the run's ``--field`` (nbv.fields.user); FileError (one line,
     which a command prints) when there is none or it cannot be loaded."""
     if config.get("field") and checkpoint is None:
         spec = field_spec_of(config["field"])

@@ -1,6 +1,6 @@
 """Code of one's own that nbv.run calls: ``TARGET:FUNCTION``, TARGET a Python file or a module.
 
-Shared by the policies (nbv.user_policy) and the reconstructions (nbv.user_field) one can plug in.
+Shared by the policies (nbv.policies.user) and the reconstructions (nbv.fields.user) one can plug in.
 """
 from __future__ import annotations
 

@@ -15,9 +15,9 @@ import numpy as np
 
 from common.io import write_text_atomic
 from common.stats import paired_bootstrap, per_object_wins, share_fell
-from nbv.config_file import read_run_config
-from nbv.figures import plot
-from nbv.run_folder import load_rows
+from nbv.episodes.config_file import read_run_config
+from nbv.results.figures import plot
+from nbv.results.run_folder import load_rows
 
 
 def metrics_of(rows: list[dict]) -> list[str]:

@@ -2,7 +2,7 @@
 
 A policy picks among the views its acquisition offers (``views``, see :class:`ViewOffer`): on the
 camera sphere (:data:`SPHERE`, the default) any position, drawn as below; on a recorded frame pool
-(nbv.acquisition.FramePool) the frames not yet acquired. The gradient policy needs poses on demand
+(nbv.episodes.acquisition.FramePool) the frames not yet acquired. The gradient policy needs poses on demand
 and is refused where the views are only picked.
 
 Positions are camera positions on the sphere of radius 0.8 (look-at origin, z up). Distances
@@ -29,9 +29,9 @@ import numpy as np
 import torch
 
 from common.protocol import RADIUS
-from nbv.fields import Field
-from nbv.scorer import candidate_features
-from nbv.uncertainty import (
+from nbv.fields.builtin import Field
+from nbv.scoring.scorer import candidate_features
+from nbv.scoring.uncertainty import (
     UncertaintyConfig,
     rays_from_position,
     sample_points,
@@ -57,7 +57,7 @@ class ViewOffer:
     """The views on offer to a policy; this one is the camera sphere, where any position can be
     captured (``on_demand``). ``offer`` draws ``n`` admissible candidates, ``dense`` the many positions
     ``even`` and ``odd`` search for the farthest one, ``camera`` the camera-to-world of a position
-    (None: the look-at camera of the sphere). nbv.acquisition.FramePool offers recorded frames."""
+    (None: the look-at camera of the sphere). nbv.episodes.acquisition.FramePool offers recorded frames."""
     on_demand = True
 
     def offer(self, rng: np.random.Generator, acquired: np.ndarray, n: int) -> np.ndarray:
@@ -87,7 +87,7 @@ Policy = Callable[[Field, np.ndarray, np.random.Generator, UncertaintyConfig], D
 @dataclass(frozen=True)
 class CandidateConfig:
     """``candidate``: the best of ``candidates`` admissible random views by the uncertainty, or by
-    ``scorer`` (an nbv.scorer.LearnedScorer) when one is given; ``avoid_antipodes``: the antipodes of
+    ``scorer`` (an nbv.scoring.scorer.LearnedScorer) when one is given; ``avoid_antipodes``: the antipodes of
     the acquired views count as acquired."""
     candidates: int = CANDIDATES
     avoid_antipodes: bool = False
@@ -313,7 +313,7 @@ BUILTIN: dict[str, Callable[[PolicySettings, OracleHooks | None, ViewOffer], Pol
     "oracle": _oracle,
 }
 """The built-in policies by name: each entry makes the policy from the run's settings, the episode's
-ground-truth hooks (the oracle's) and the views on offer. Policies of one's own: nbv.user_policy."""
+ground-truth hooks (the oracle's) and the views on offer. Policies of one's own: nbv.policies.user."""
 
 POLICIES = tuple(BUILTIN)
 

@@ -1,6 +1,6 @@
 """How an episode acquires views: one interface, three kinds.
 
-An acquisition is what nbv.policies.ViewOffer says a policy may pick from (``offer``, ``dense``,
+An acquisition is what nbv.policies.builtin.ViewOffer says a policy may pick from (``offer``, ``dense``,
 ``camera``, ``on_demand``), plus ``first()``, the position of the episode's first view, shared by
 every policy of an (object, init), and ``capture(position) -> (rgb, mask, c2w)``: rgb (R, R, 3)
 uint8, mask (R, R) bool, c2w (4, 4) float32 OpenGL camera-to-world in the project's convention.
@@ -19,8 +19,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from common.hashing import stable_seed
-from nbv.plugin import PluginError, load_function, split_target
-from nbv.policies import ViewOffer
+from common.plugin import PluginError, load_function, split_target
+from nbv.policies.builtin import ViewOffer
 from render.camera import sphere_positions
 
 TEST_FRAMES = 10   # held out per sequence as the PSNR targets (the paper's CO3D protocol)
@@ -32,7 +32,7 @@ def first_position(object_id: str, init: int, seed: int) -> np.ndarray:
 
 
 def capture_at(ep, init: int, position, spp: int = 0):
-    """The Mitsuba capture of ``position`` in an episode of ``init`` (``ep``: an nbv.episode.Episode;
+    """The Mitsuba capture of ``position`` in an episode of ``init`` (``ep``: an nbv.episodes.episode.Episode;
     seeded by object, init and pose; ``spp`` samples per pixel, 0: the dataset's)."""
     return ep.capture(position, stable_seed(ep.object_id, init, "capture", *np.round(position, 6)), spp)
 
@@ -49,7 +49,7 @@ def acquire(ep, field_, init: int, position, spp: int = 0) -> None:
 
 
 class SphereAcquisition(ViewOffer):
-    """Mitsuba captures of an nbv.episode.Episode's object anywhere on the camera sphere."""
+    """Mitsuba captures of an nbv.episodes.episode.Episode's object anywhere on the camera sphere."""
 
     def __init__(self, ep, init: int, seed: int):
         self.ep, self.init, self.seed = ep, init, seed

@@ -21,9 +21,9 @@ from pathlib import Path
 import numpy as np
 
 from common.protocol import FOV_DEG
-from nbv.episode import Episode
-from nbv.figures import replayed_steps
-from nbv.run_folder import load_rows, read_candidates
+from nbv.episodes.episode import Episode
+from nbv.results.figures import replayed_steps
+from nbv.results.run_folder import load_rows, read_candidates
 from render.dataset import object_dir
 
 FRUSTUM_DEPTH = 0.12          # how far a drawn camera's frustum reaches
@@ -64,8 +64,8 @@ def measured_gains(results: Path, object_id: str, init: int) -> dict[int, tuple[
 def episode_figure(results: Path, data: Path, make_field, object_id: str | None = None, init: int | None = None,
                    mesh_resolution: int = 32, meshes: dict | None = None):
     """The plotly Figure of (object, init) (default: the run's first) of the run folder ``results``,
-    reconstructions by fresh fields of ``make_field()`` (nbv.run_folder.run_field_factory);
-    ``meshes``: nbv.figures.replayed_steps's cache, shared with chosen_views.png."""
+    reconstructions by fresh fields of ``make_field()`` (nbv.results.run_folder.run_field_factory);
+    ``meshes``: nbv.results.figures.replayed_steps's cache, shared with chosen_views.png."""
     import plotly.graph_objects as go  # plotly is slow to import: loaded only when used
     rows = load_rows(results)
     object_id = object_id or rows[0]["object"]

@@ -26,9 +26,11 @@ from model.checkpoint import load_model
 from model.device import resolve_device
 from model.inference import iou, render_pixels
 from model.render2d import psnr
-from nbv.acquisition import FramePool, SphereAcquisition, UserAcquisition, acquire, held_out_frames
-from nbv.fields import CachedField, ModelField
-from nbv.policies import (
+from nbv.episodes.acquisition import FramePool, SphereAcquisition, UserAcquisition, acquire, held_out_frames
+from nbv.episodes.run_config import RunConfig
+from nbv.fields.builtin import CachedField, ModelField
+from nbv.fields.user import make_field
+from nbv.policies.builtin import (
     SPHERE,
     OracleHooks,
     Policy,
@@ -38,10 +40,8 @@ from nbv.policies import (
     decide,
     seed_name,
 )
-from nbv.run_config import RunConfig
-from nbv.uncertainty import UncertaintyConfig
-from nbv.user_field import make_field
-from nbv.user_policy import as_policy
+from nbv.policies.user import as_policy
+from nbv.scoring.uncertainty import UncertaintyConfig
 from render import camera
 from render.backend import mitsuba
 from render.capture import Capturer, linear_to_srgb8
@@ -127,7 +127,7 @@ def targets_psnr(targets: list[tuple], field_, reuse: bool = True) -> float | st
 
 class PoolEpisode:
     """A recorded sequence (render.sequences.Sequence) as an episode's object: its frames are the
-    acquisition (nbv.acquisition.FramePool, one per init) and its 10 held-out frames the PSNR
+    acquisition (nbv.episodes.acquisition.FramePool, one per init) and its 10 held-out frames the PSNR
     targets (``psnr_pixels`` seeded pixels of each). There is no volumetric ground truth: the IoU is
     not measured, and the oracle maximises the PSNR."""
 
@@ -206,8 +206,8 @@ def oracle_band_screen(ep: Episode, grid_field, base_field, init: int, n_points:
 
 def make_policy(name: str, settings: PolicySettings, hooks: OracleHooks | None = None, user=None,
                 views: ViewOffer = SPHERE) -> Policy:
-    """The policy ``name`` of a run picking among ``views``: a built-in one (nbv.policies.BUILTIN)
-    or, with ``user`` (an nbv.user_policy.UserPolicy), a policy of one's own; both have the one
+    """The policy ``name`` of a run picking among ``views``: a built-in one (nbv.policies.builtin.BUILTIN)
+    or, with ``user`` (an nbv.policies.user.UserPolicy), a policy of one's own; both have the one
     signature of Policy."""
     return as_policy(user) if user is not None else builtin_policy(name, settings, hooks, views)
 
@@ -216,7 +216,7 @@ def run_episode(ep: Episode, init: int, policy: str, base_field, decision_field,
                 run: RunConfig, views=None) -> list[dict]:
     """The rows (steps 1..budget) of ``policy`` from the first view of (object, init) to the budget:
     each step a decision on ``decision_field`` (the base field, or its fast-path grid), a capture
-    of the chosen view through ``views`` (an nbv.acquisition acquisition; default: Mitsuba on the
+    of the chosen view through ``views`` (an nbv.episodes.acquisition acquisition; default: Mitsuba on the
     object's camera sphere), and the IoU (and PSNR for a 2D model) of ``base_field`` after it."""
     views = SphereAcquisition(ep, init, run.seed) if views is None else views
     rng = policy_rng(ep.object_id, init, seed_name(policy), run.seed)
@@ -361,7 +361,7 @@ def _row(ep, init, policy, step, iou, seconds, pos, u, cand_u, psnr, candidates)
 
 def base_field_factory(model, spec, carve: bool = False):
     """A function making fresh base fields: the model's (``carve``: inside the masks' visual hull only),
-    or those of a --field (nbv.user_field.FieldSpec)."""
+    or those of a --field (nbv.fields.user.FieldSpec)."""
     return (lambda: ModelField(model, carve=carve)) if spec is None else (lambda: make_field(spec))
 
 

@@ -12,38 +12,18 @@ import math
 
 import numpy as np
 import torch
-from scipy import stats
 
 from common.faults import fault_point
-from nbv.acquisition import acquire, first_position
-from nbv.episode import iou_after_each, policy_rng
-from nbv.policies import builtin_policy, decide
-from nbv.view_error import ause, error_images, render_prediction, true_geometry, view_error
+from common.stats import spearman
+from nbv.episodes.acquisition import acquire, first_position
+from nbv.episodes.episode import iou_after_each, policy_rng
+from nbv.policies.builtin import builtin_policy, decide
+from nbv.scoring.view_error import ause, error_images, render_prediction, true_geometry, view_error
 
 CANDIDATE_FIELDS = ["object", "init", "step", "candidate", "x", "y", "z", "chosen", "uncertainty",
                     "recorded_uncertainty", "view_error", "silhouette_error", "depth_error", "view_error_surface",
                     "silhouette_error_surface", "depth_error_surface", "iou_before",
                     "iou_after", "iou_gain", "ause_uncertainty", "ause_random", "ause_oracle"]
-
-
-def spearman(a, b) -> float:
-    """Spearman rank correlation; nan when either side is constant or has fewer than 3 values."""
-    a, b = np.asarray(a, np.float64), np.asarray(b, np.float64)
-    ok = np.isfinite(a) & np.isfinite(b)
-    a, b = a[ok], b[ok]
-    if len(a) < 3 or np.ptp(a) == 0 or np.ptp(b) == 0:
-        return float("nan")
-    return float(stats.spearmanr(a, b).statistic)
-
-
-def finite_mean(values, axis: int | None = None):
-    """Mean over ``axis`` of the finite entries; nan (without numpy's warning) where there are none,
-    e.g. the Spearman correlations of decisions whose candidates all scored the same."""
-    a = np.asarray(values, np.float64)
-    ok = np.isfinite(a)
-    total, count = np.where(ok, a, 0.0).sum(axis), ok.sum(axis)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        return total / count
 
 
 def evaluate_candidate(ep, field_, position, cfg, resolution: int) -> tuple[dict, dict]:

@@ -323,7 +323,7 @@ class CachedField(Field):
 
     def grid_key(self, resolution: int | None = None) -> str:
         """The recurring point set (:meth:`Field.occupancy_fixed`) of a grid's corners: the decision
-        grid's is "cached-grid" (its kept per-view features are shared by nbv.imagined)."""
+        grid's is "cached-grid" (its kept per-view features are shared by nbv.scoring.imagined)."""
         n = resolution or self.resolution
         return "cached-grid" if n == self.resolution else f"band-grid-{n}"
 

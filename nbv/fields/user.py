@@ -1,10 +1,10 @@
 """Which reconstruction nbv.run drives: ``--field model|visual-hull|FILE.py:FACTORY|MODULE:FACTORY``.
 
-* ``model`` (the default): the occupancy network of ``--checkpoint`` (nbv.fields.ModelField);
-* ``visual-hull``: the visual hull of the exact masks acquired so far (nbv.fields.VisualHullField), the
+* ``model`` (the default): the occupancy network of ``--checkpoint`` (nbv.fields.builtin.ModelField);
+* ``visual-hull``: the visual hull of the exact masks acquired so far (nbv.fields.builtin.VisualHullField), the
   classical space-carving reconstruction, with no network and no checkpoint;
 * ``FILE.py:FACTORY`` / ``MODULE:FACTORY``: a reconstruction of one's own. ``FACTORY()`` (no arguments,
-  called once per process) returns an nbv.fields.Field: its ``add_view(rgb, mask, c2w)`` receives each
+  called once per process) returns an nbv.fields.builtin.Field: its ``add_view(rgb, mask, c2w)`` receives each
   acquired capture (rgb (R, R, 3) uint8, exact mask (R, R) bool, c2w (4, 4) OpenGL camera-to-world, the
   camera at distance 0.8 looking at the origin), ``pop_view()`` forgets the latest (the oracle tries its
   candidates that way), ``reset()`` starts an episode, ``snapshot()``/``restore()`` keep the shared first
@@ -21,8 +21,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from nbv.fields import Field, VisualHullField
-from nbv.plugin import PluginError, load_function, split_target
+from common.plugin import PluginError, load_function, split_target
+from nbv.fields.builtin import Field, VisualHullField
 
 BUILT_IN = ("model", "visual-hull")
 
@@ -66,7 +66,7 @@ def field_spec_of(record: dict) -> FieldSpec:
 
 
 def make_field(spec: FieldSpec):
-    """A fresh nbv.fields.Field of ``spec``; FieldError when the factory fails or returns something else."""
+    """A fresh nbv.fields.builtin.Field of ``spec``; FieldError when the factory fails or returns something else."""
     if spec.target is None:
         return VisualHullField()
     label = f"--field {spec.name!r}"
@@ -78,5 +78,5 @@ def make_field(spec: FieldSpec):
     except Exception as exc:   # the user's factory: one line naming it
         raise FieldError(f"{label}: {spec.function}() failed: {type(exc).__name__}: {exc}") from None
     if not isinstance(field_, Field):
-        raise FieldError(f"{label}: {spec.function}() returned a {type(field_).__name__}, not an nbv.fields.Field")
+        raise FieldError(f"{label}: {spec.function}() returned a {type(field_).__name__}, not an nbv.fields.builtin.Field")
     return field_
