@@ -7,7 +7,7 @@
 projection, to the power SHARPNESS. Its surface (occupancy > 0.5: a share above 0.84) is the visual hull's
 up to 6 views, so its IoU is the hull's; what differs is what the uncertainty renderer sees: graded values
 that say how many views carved a point, where the hull has only 0 and 1. A Field keeps the acquired views
-in ``self.views`` (dicts of ``rgb``, ``mask``, ``c2w``); a subclass need only answer ``_occupancy``.
+in ``self.views`` (dicts of ``rgb``, ``mask``, ``c2w``); a subclass need only answer ``predict``.
 """
 import numpy as np
 import torch
@@ -19,7 +19,7 @@ SHARPNESS = 4.0
 
 
 class SoftHull(Field):
-    def _occupancy(self, points: torch.Tensor) -> torch.Tensor:      # (N, 3) -> (N,)
+    def predict(self, points: torch.Tensor) -> torch.Tensor:      # (N, 3) -> (N,)
         pts = points.detach().numpy()
         inside = [visual_hull(v["mask"][None], v["c2w"][None], pts) for v in self.views]   # per view, (N,) in {0, 1}
         return torch.as_tensor(np.mean(inside, 0) ** SHARPNESS, dtype=torch.float32)

@@ -12,7 +12,7 @@ class SoftBoxField(Field):
         super().__init__()
         self.half, self.width = torch.tensor(half), width
 
-    def _occupancy(self, points):
+    def predict(self, points):
         d = (points.abs() - self.half.to(points.dtype)).max(dim=-1).values
         return torch.sigmoid(-d / self.width)
 
@@ -24,10 +24,10 @@ class SlabField(Field):
         super().__init__()
         self.x0, self.half = x0, half
 
-    def _occupancy(self, points):
+    def predict(self, points):
         return torch.sigmoid((self.half - (points[:, 0] - self.x0).abs()) / 0.0005)
 
 
 class SoftSphereField(Field):
-    def _occupancy(self, points):
+    def predict(self, points):
         return torch.sigmoid((0.25 - points.norm(dim=-1)) / 0.03)

@@ -22,7 +22,7 @@ from render.volume import composite, sample_points
 
 
 class Field:
-    """Base class. Subclasses implement :meth:`_occupancy`; views arrive through :meth:`add_view`."""
+    """Base class. Subclasses implement :meth:`predict`; views arrive through :meth:`add_view`."""
 
     def __init__(self):
         self.views: list[dict] = []
@@ -50,7 +50,7 @@ class Field:
     def occupancy(self, points: torch.Tensor) -> torch.Tensor:
         """(..., 3) points -> (...) probabilities in [0, 1]; 0 outside the cube (protocol)."""
         flat = points.reshape(-1, 3)
-        return _zero_outside_cube(flat, self._occupancy(flat)).to(points.dtype).reshape(points.shape[:-1])
+        return _zero_outside_cube(flat, self.predict(flat)).to(points.dtype).reshape(points.shape[:-1])
 
     def occupancy_fixed(self, key: str, points: torch.Tensor, index: torch.Tensor | None = None) -> torch.Tensor:
         """:meth:`occupancy` of a point set that recurs while views arrive (the fast-path grid, the IoU
@@ -61,7 +61,16 @@ class Field:
             return self.occupancy(points)
         return self.occupancy(points.reshape(-1, 3)[index])
 
-    def _occupancy(self, points: torch.Tensor) -> torch.Tensor:  # (N, 3) -> (N,)
+    def predict(self, points: torch.Tensor) -> torch.Tensor:
+        """The extension point: (N, 3) float32 points in the cube -> (N,) occupancy probabilities, from
+        the views in ``self.views``. (A subclass written against the older name ``_occupancy`` still
+        works: that method is called.)"""
+        if type(self)._occupancy is not Field._occupancy:
+            return self._occupancy(points)
+        raise NotImplementedError(f"{type(self).__name__} answers no occupancy: implement predict(points)")
+
+    def _occupancy(self, points: torch.Tensor) -> torch.Tensor:
+        """The older name of :meth:`predict`, kept so that fields written against it keep working."""
         raise NotImplementedError
 
 
@@ -211,7 +220,7 @@ class ModelField(Field):
             occ = self._carved(flat, occ)
             return composite(occ.reshape(1, P, S), colour.reshape(1, P, S, 3))["colour"][0].numpy()
 
-    def _occupancy(self, points: torch.Tensor) -> torch.Tensor:
+    def predict(self, points: torch.Tensor) -> torch.Tensor:
         if not self.views:
             raise RuntimeError("ModelField: no view acquired yet")
         maps = [torch.cat([m[s] for m in self._maps], 0) for s in range(len(self._maps[0]))]
@@ -240,7 +249,7 @@ def _copy_fixed(fixed: dict) -> dict:
 class VisualHullField(Field):
     """Visual hull of the exact masks acquired so far (1 inside every view that sees the point)."""
 
-    def _occupancy(self, points: torch.Tensor) -> torch.Tensor:
+    def predict(self, points: torch.Tensor) -> torch.Tensor:
         masks = np.stack([v["mask"] for v in self.views])
         c2w = np.stack([v["c2w"] for v in self.views])
         return torch.as_tensor(visual_hull(masks, c2w, points.detach().numpy()))
@@ -327,7 +336,7 @@ class CachedField(Field):
         n = resolution or self.resolution
         return "cached-grid" if n == self.resolution else f"band-grid-{n}"
 
-    def _occupancy(self, points: torch.Tensor) -> torch.Tensor:
+    def predict(self, points: torch.Tensor) -> torch.Tensor:
         self.reads[self.resolution] += 1
         return sample_grid(self.grid(), points)
 
@@ -416,5 +425,5 @@ class EnsembleField(Field):
         """(..., 3) points -> (E, ...) every member's occupancy (0 outside the cube)."""
         return torch.stack([m.occupancy(points) for m in self.members])
 
-    def _occupancy(self, points: torch.Tensor) -> torch.Tensor:
+    def predict(self, points: torch.Tensor) -> torch.Tensor:
         return self.member_occupancy(points).mean(0)

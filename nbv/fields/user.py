@@ -4,14 +4,14 @@
 * ``visual-hull``: the visual hull of the exact masks acquired so far (nbv.fields.builtin.VisualHullField), the
   classical space-carving reconstruction, with no network and no checkpoint;
 * ``FILE.py:FACTORY`` / ``MODULE:FACTORY``: a reconstruction of one's own. ``FACTORY()`` (no arguments,
-  called once per process) returns an nbv.fields.builtin.Field: its ``add_view(rgb, mask, c2w)`` receives each
+  called once per process) returns an nbv.fields.Field: its ``add_view(rgb, mask, c2w)`` receives each
   acquired capture (rgb (R, R, 3) uint8, exact mask (R, R) bool, c2w (4, 4) OpenGL camera-to-world, the
   camera at distance 0.8 looking at the origin), ``pop_view()`` forgets the latest (the oracle tries its
   candidates that way), ``reset()`` starts an episode, ``snapshot()``/``restore()`` keep the shared first
-  view's state, and ``_occupancy(points)`` maps (N, 3) float32 points to (N,) occupancy
+  view's state, and ``predict(points)`` maps (N, 3) float32 points to (N,) occupancy
   probabilities given the views so far (the object lies in the cube [-0.4, 0.4]^3; the base class sets
   the answer to 0 outside it, so only points inside matter); the base class keeps the views (``self.views``) and implements the
-  rest, so a subclass that only overrides ``_occupancy`` works. ``examples/fields.py`` has one.
+  rest, so a subclass that only overrides ``predict`` works (or ``_occupancy``, its older name). ``examples/fields.py`` has one.
 
 Every policy, the uncertainty renderer, the oracle and the IoU then work on that field as they do on the
 model (the fast-path grid samples it). A field of one's own is recorded in config.json with the sha256 of

@@ -27,7 +27,7 @@ class BallField(Field):
         super().__init__()
         self.radius, self.width = radius, width
 
-    def _occupancy(self, points):
+    def predict(self, points):
         d = self.radius - points.norm(dim=-1)
         return torch.sigmoid(d / self.width) if self.width else (d > 0).to(points.dtype)
 

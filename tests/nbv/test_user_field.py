@@ -7,7 +7,7 @@ from conftest import RUN, read_csv, run_module
 OWN_FIELDS = """
 import torch
 
-from nbv.fields.builtin import Field
+from nbv.fields import Field
 
 
 class Ball(Field):
@@ -85,3 +85,25 @@ def test_run_bad_field_one_line(small_dataset, tmp_path, field, needle):
                    *field.replace("OWN", str(own)).split(), "--out", str(tmp_path / "o"))
     assert r.returncode == 2 and needle in r.stderr and "Traceback" not in r.stderr, r.stderr[-2000:]
     assert not (tmp_path / "o").exists()
+
+
+def test_a_field_answers_through_predict_or_its_older_name_and_refuses_neither():
+    """``predict`` is the extension point; a field written against ``_occupancy`` answers the same
+    through ``occupancy`` (with the cube protocol: 0 outside), and one with neither says so."""
+    import torch
+
+    from nbv.fields import Field
+
+    class New(Field):
+        def predict(self, points):
+            return torch.full(points.shape[:1], 0.75)
+
+    class Old(Field):
+        def _occupancy(self, points):
+            return torch.full(points.shape[:1], 0.75)
+
+    points = torch.tensor([[0.0, 0.0, 0.0], [0.39, -0.2, 0.1], [0.5, 0.0, 0.0]])
+    for field in (New(), Old()):
+        assert field.occupancy(points).tolist() == [0.75, 0.75, 0.0]
+    with pytest.raises(NotImplementedError, match="implement predict"):
+        Field().occupancy(points)
