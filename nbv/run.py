@@ -42,12 +42,11 @@ from common.io import write_text_atomic
 from common.plugin import PluginError
 from model.cli import open_checkpoint, open_checkpoint_and_split, open_sequences, open_split
 from model.device import describe, device_arg, resolve_or_fail
-from nbv.episodes.acquisition import AcquisitionError, UserAcquisition, parse_acquisition
+from nbv.episodes.acquisition import AcquisitionError, UserAcquisition
 from nbv.episodes.episode import EpisodeRunner, base_field_factory, default_threads, run_tasks, set_threads
-from nbv.episodes.run_config import POOL_CANDIDATES, SCORED, RunConfig, add_psnr_args
-from nbv.fields.user import FieldError, make_field, parse_field
+from nbv.episodes.run_config import POOL_CANDIDATES, POOL_POLICIES, SCORED, RunConfig, RunConfigError, add_psnr_args
+from nbv.fields.user import FieldError, make_field
 from nbv.policies.builtin import CANDIDATES, GRADIENT_NEEDS_POSES, POLICIES
-from nbv.policies.user import UserPolicyError, is_user_spec, parse_user_policy
 from nbv.results.figures import chosen_views_grid
 from nbv.results.run_folder import read_complete_episodes, read_episodes
 from nbv.results.summary import summarise_run
@@ -59,11 +58,8 @@ from render.sequences import FORMATS as SEQUENCE_FORMATS
 
 DEFAULT = RunConfig()
 """The flags' defaults are the RunConfig's."""
-POOL_POLICIES = ("candidate", "fvs", "random", "even", "odd", "oracle")
-"""The policies of the CO3D protocol (the paper's table, with farthest view sampling beside)."""
 POOL_PRESET = "paper-co3d"
 """candidate's uncertainty on recorded frames: the paper's CO3D setting, silhouette only, lambda_s 0.5."""
-MAX_BUDGET = 40  # the candidate pool (20 of 1000 draws, spaced) stays meaningful well below this
 
 
 def parse_args(argv=None):
@@ -148,48 +144,10 @@ def parse_args(argv=None):
     p.add_argument("--move-other-run", action="store_true",
                    help="when --out holds a run with other settings, rename it to OUT.old (never deleted) and start afresh")
     args = p.parse_args(argv)
-    if args.policies is None:
-        args.policies = ",".join(POOL_POLICIES if args.sequences is not None else DEFAULT.policies)
-    args.policy_list, args.user_policies = [], {}
-    for spec in (s.strip() for s in args.policies.split(",")):
-        if spec and not is_user_spec(spec):
-            args.policy_list.append(spec)
-        elif spec:
-            try:
-                user = parse_user_policy(spec, POLICIES)
-            except UserPolicyError as exc:
-                p.error(f"--policies: {exc}")
-            args.user_policies[user.name] = user
-            args.policy_list.append(user.name)
-    unknown = [s for s in args.policy_list if s not in POLICIES and s not in args.user_policies]
-    if unknown or not args.policy_list:
-        p.error(f"--policies: unknown {', '.join(unknown) or '(empty)'}; choose from {', '.join(POLICIES)} "
-                f"or give one of your own as [NAME=]FILE.py:FUNCTION")
-    if len(set(args.policy_list)) != len(args.policy_list):
-        p.error(f"--policies: {', '.join(sorted({n for n in args.policy_list if args.policy_list.count(n) > 1}))} given twice")
-    if args.budget > MAX_BUDGET:
-        p.error(f"--budget {args.budget}: at most {MAX_BUDGET} (20 candidates spaced apart among 1000 draws)")
     try:
-        args.field_spec = parse_field(args.field)
-    except FieldError as exc:
+        args.run = RunConfig.from_namespace(args)
+    except RunConfigError as exc:
         p.error(str(exc))
-    if args.carve and args.field_spec is not None:
-        p.error(f"--carve: carves the network (--field model); --field {args.field} can carve in its own factory")
-    if args.sequences is not None:
-        if "gradient" in args.policy_list:
-            p.error(f"--policies gradient: {GRADIENT_NEEDS_POSES}")
-        if args.field_spec is not None or args.acquire:
-            p.error("--sequences: the views are the recorded frames and the reconstruction the 2D model; "
-                    "--field and --acquire are for --data")
-    args.acquire_spec = None
-    if args.acquire is not None:
-        try:
-            args.acquire_spec = parse_acquisition(args.acquire)
-        except AcquisitionError as exc:
-            p.error(str(exc))
-    if args.field_spec is not None and args.direct and "gradient" in args.policy_list:
-        p.error(f"--direct: the gradient policy needs the occupancy's gradient, which --field {args.field} need not have; "
-                "drop --direct (the fast-path grid interpolates it differentiably)")
     return args
 
 
@@ -202,7 +160,7 @@ def main(argv=None) -> int:
             view_scorer = load_scorer(args.scorer)
         except ScorerError as exc:
             fail(f"--scorer {exc}")
-    run = RunConfig.from_namespace(args, view_scorer=view_scorer, acquire=args.acquire_spec)
+    run = replace(args.run, view_scorer=view_scorer)
     if run.sequences is not None:
         model, state = open_checkpoint(run.checkpoint)
         if state.get("supervision", "3d") != "2d":

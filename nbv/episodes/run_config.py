@@ -17,9 +17,19 @@ from typing import Any
 from common.cli import positive_int
 from common.files import FileError
 from common.lock import claim_folder, folder_moved, holds, release_folder
+from nbv.episodes.acquisition import AcquisitionError, parse_acquisition
 from nbv.episodes.config_file import CONFIG_FORMAT, upgrade_config
-from nbv.policies.builtin import CANDIDATES, CandidateConfig, GradientConfig, OracleConfig, PolicySettings
-from nbv.policies.user import UserPolicyError, check_same_code
+from nbv.fields.user import FieldError, parse_field
+from nbv.policies.builtin import (
+    CANDIDATES,
+    GRADIENT_NEEDS_POSES,
+    POLICIES,
+    CandidateConfig,
+    GradientConfig,
+    OracleConfig,
+    PolicySettings,
+)
+from nbv.policies.user import UserPolicyError, check_same_code, is_user_spec, parse_user_policy
 from nbv.policies.user import record as record_user_policies
 
 POOL_CANDIDATES = 10
@@ -27,6 +37,38 @@ POOL_CANDIDATES = 10
 
 SCORED = "candidate+scorer"
 """The built-in policy that ranks candidate's pool by a learned view scorer."""
+
+POOL_POLICIES = ("candidate", "fvs", "random", "even", "odd", "oracle")
+"""The policies of the CO3D protocol (the paper's table, with farthest view sampling beside)."""
+
+MAX_BUDGET = 40  # the candidate pool (20 of 1000 draws, spaced) stays meaningful well below this
+
+
+class RunConfigError(ValueError):
+    """Flags that do not make a run; ``str()`` is the one-line reason, naming the flag."""
+
+
+def parse_policies(spec: str) -> tuple[list[str], dict]:
+    """``--policies``: the policy names in order and the policies of one's own among them,
+    ``{name: UserPolicy}``; RunConfigError for an unknown or repeated one."""
+    names, user = [], {}
+    for part in (s.strip() for s in spec.split(",")):
+        if part and not is_user_spec(part):
+            names.append(part)
+        elif part:
+            try:
+                own = parse_user_policy(part, POLICIES)
+            except UserPolicyError as exc:
+                raise RunConfigError(f"--policies: {exc}") from None
+            user[own.name] = own
+            names.append(own.name)
+    unknown = [n for n in names if n not in POLICIES and n not in user]
+    if unknown or not names:
+        raise RunConfigError(f"--policies: unknown {', '.join(unknown) or '(empty)'}; choose from {', '.join(POLICIES)} "
+                             f"or give one of your own as [NAME=]FILE.py:FUNCTION")
+    if len(set(names)) != len(names):
+        raise RunConfigError(f"--policies: {', '.join(sorted({n for n in names if names.count(n) > 1}))} given twice")
+    return names, user
 
 
 RESUME_KEYS = ("dataset_checksum", "checkpoint_sha256", "field", "device", "preset", "uncertainty", "scorer", "grid",
@@ -87,10 +129,39 @@ class RunConfig:
 
     @classmethod
     def from_namespace(cls, ns: argparse.Namespace, **resolved) -> RunConfig:
-        """The RunConfig of parsed flags (``policy_list`` gives the policies), with ``resolved`` parts."""
+        """The RunConfig of ``nbv.run``'s parsed flags, with ``resolved`` parts: ``--policies``
+        (None: the protocol's own), ``--field`` and ``--acquire`` parsed, and every combination
+        checked (:meth:`check`). RunConfigError names the flag at fault."""
         values = {f.name: getattr(ns, f.name) for f in fields(cls) if hasattr(ns, f.name)}
-        values["policies"] = tuple(ns.policy_list)
-        return cls(**{**values, **resolved})
+        spec = ns.policies or ",".join(POOL_POLICIES if ns.sequences is not None else cls.policies)
+        values["policies"], values["user_policies"] = parse_policies(spec)
+        try:
+            values["field_spec"] = parse_field(ns.field)
+            values["acquire"] = parse_acquisition(ns.acquire) if ns.acquire is not None else None
+        except (FieldError, AcquisitionError) as exc:
+            raise RunConfigError(str(exc)) from None
+        values["policies"] = tuple(values["policies"])
+        run = cls(**{**values, **resolved})
+        run.check()
+        return run
+
+    def check(self) -> None:
+        """RunConfigError when the settings do not make a run together (what needs no file opened)."""
+        if self.budget > MAX_BUDGET:
+            raise RunConfigError(f"--budget {self.budget}: at most {MAX_BUDGET} (20 candidates spaced apart among 1000 draws)")
+        if self.carve and self.field_spec is not None:
+            raise RunConfigError(f"--carve: carves the network (--field model); --field {self.field} can carve in its "
+                                 "own factory")
+        if self.sequences is not None:
+            if "gradient" in self.policies:
+                raise RunConfigError(f"--policies gradient: {GRADIENT_NEEDS_POSES}")
+            if self.field_spec is not None or self.acquire is not None:
+                raise RunConfigError("--sequences: the views are the recorded frames and the reconstruction the 2D "
+                                     "model; --field and --acquire are for --data")
+        if self.field_spec is not None and self.direct and "gradient" in self.policies:
+            raise RunConfigError(f"--direct: the gradient policy needs the occupancy's gradient, which --field "
+                                 f"{self.field} need not have; drop --direct (the fast-path grid interpolates it "
+                                 "differentiably)")
 
     def oracle_screening(self) -> dict:
         """How the oracle screens, as config.json records it: one spelling for "no screening" (the

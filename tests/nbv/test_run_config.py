@@ -1,5 +1,7 @@
 """nbv.episodes.run_config: what config.json records and the resume checks."""
+import argparse
 import json
+from pathlib import Path
 
 import pytest
 from conftest import ROOT
@@ -61,9 +63,30 @@ def test_the_flags_defaults_are_the_run_configs():
     """nbv.run's flags take their defaults from RunConfig, so the library and the command line agree."""
     from nbv.episodes.run_config import RunConfig
     from nbv.run import parse_args
-    parsed = RunConfig.from_namespace(parse_args([]))
+    parsed = parse_args([]).run
     assert parsed == RunConfig(checkpoint=parsed.checkpoint)          # the checkpoint is found from any directory
     assert parsed.checkpoint.name == RunConfig().checkpoint.name
+
+
+@pytest.mark.parametrize("flags, message", [
+    ({"policies": "candidate,nope"}, "--policies: unknown nope"),
+    ({"policies": "random,random"}, "--policies: random given twice"),
+    ({"budget": 41}, "--budget 41: at most 40"),
+    ({"field": "visual-hull", "carve": True}, "--carve: carves the network"),
+    ({"sequences": Path("seq"), "policies": "gradient,random"}, "--policies gradient"),
+    ({"sequences": Path("seq"), "field": "visual-hull"}, "--sequences: the views are the recorded frames"),
+    ({"field": "visual-hull", "direct": True, "policies": "gradient"}, "--direct: the gradient policy"),
+])
+def test_flags_that_do_not_make_a_run_raise_a_typed_error_naming_the_flag(flags, message):
+    """The library raises RunConfigError (the command line turns it into its usage error); the same
+    flags without the fault make a run."""
+    from nbv.episodes.run_config import RunConfig, RunConfigError
+    from nbv.run import parse_args
+    defaults = vars(parse_args([]))
+    with pytest.raises(RunConfigError, match=message):
+        RunConfig.from_namespace(argparse.Namespace(**(defaults | flags)))
+    fine = {k: v for k, v in flags.items() if k == "sequences"}
+    assert RunConfig.from_namespace(argparse.Namespace(**(defaults | fine))).budget == RunConfig().budget
 
 
 def test_config_json_records_the_scorer_of_candidate_plus_scorer_and_refuses_another(tmp_path, capsys):
