@@ -23,7 +23,7 @@ from common.files import reading
 from common.io import write_json_atomic, write_text_atomic
 from common.stats import format_interval, too_few_note
 from nbv.episodes.config_file import read_run_config
-from nbv.results.summary import summary_tables
+from nbv.results.summary import SUMMARY, summary_tables
 from nbv.results.view3d import colour_toggle, panel
 
 RUN_PLOTS = [("iou_vs_views.png", "Mean IoU against views acquired"),
@@ -188,7 +188,7 @@ def build_report(results: Path, answers: list[Path] = (), answer_analysis: Path 
     summary_path = results / "summary.json"
     if not summary_path.is_file():
         fail(f"{summary_path}: missing; RESULTS must be a folder written by python -m nbv.run")
-    summary = _load(summary_path, "the run summary")
+    summary = SUMMARY.read(_load(summary_path, "the run summary"), summary_path)
     config = read_run_config(results, missing_ok=True)
     analysis_path = results / "analysis" / "analysis.json"
     analysis = _load(analysis_path, "the analysis") if analysis_path.is_file() else None

@@ -16,6 +16,7 @@ import sys
 from pathlib import Path
 
 from common.cli import claim_output_folder, command, fail
+from common.formats import FileFormat
 from common.io import write_json_atomic, write_rows_atomic, write_text_atomic
 from nbv.episodes.config_file import read_run_config
 from nbv.episodes.episode import CANDIDATE_FIELDS, CANDIDATES_FILE, FIELDS
@@ -26,6 +27,10 @@ from render.dataset import object_ids
 
 SAME_KEYS = (*RESUME_KEYS, "data", "split", "inits", "supervision")
 """config.json keys every shard of one run must agree on."""
+
+
+MERGE_REPORT = FileFormat("an nbv.merge report", 1, writer="nbv.merge")
+"""OUT/merge.json: the shards merged, their episodes, and the episodes missing or given twice."""
 
 
 def _episode(row: dict) -> tuple[str, int, str]:
@@ -115,7 +120,7 @@ def main(argv=None) -> int:
     write_text_atomic(args.out / "config.json", json.dumps(merged, indent=1, default=str))
     write_rows_atomic(args.out / CANDIDATES_FILE, candidates, CANDIDATE_FIELDS)
     write_rows_atomic(args.out / "episodes.csv", rows, FIELDS)
-    write_json_atomic(args.out / "merge.json", report)
+    write_json_atomic(args.out / "merge.json", MERGE_REPORT.stamp(report))
     print(summarise_run(args.out, int(merged["budget"]))["tables"])
     print(f"merged {report['episodes']} episodes of {len(args.shards)} shards into {args.out}")
     for what in ("duplicates", "missing_episodes", "missing_objects"):

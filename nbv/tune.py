@@ -72,6 +72,7 @@ from common.cli import add_cluster_job_args, claim_output_folder, command, fail,
 from common.cluster import ClusterError, connect, ray_map
 from common.faults import fault_point
 from common.files import read_json
+from common.formats import FileFormat
 from common.hashing import stable_seed
 from common.io import write_json_atomic
 from model.checkpoint import CheckpointError, load_model
@@ -350,15 +351,23 @@ def dry_run(job: TuneJob, model, ensemble, todo: list[tuple], saved: int, worker
     return 0
 
 
-SEARCH_DEFAULTS = {"seed": 0, "true_error": False, "feature_names": None, "psnr_targets": None, "baselines": False,
-                   "colour_error": False}
-"""What an episode file written before a key existed searched with (absent keys otherwise: None)."""
+SEARCH_DEFAULTS = {"seed": 0, "base": None, "true_error": False, "feature_names": None, "psnr_targets": None,
+                   "baselines": False, "colour_error": False}
+"""What an episode file of format 1 (written before a key existed) searched with; its base is not
+known (None: the replay check decides whether its gains can be reused)."""
+
+
+TUNE_EPISODE = FileFormat("a saved nbv.tune episode", 2, lambda episode, found: {**SEARCH_DEFAULTS, **episode},
+                          "nbv.tune")
+"""OUT/episodes/OBJECT-INIT.json: the search's settings and its decisions (format 1: keys missing)."""
+TUNE_RESULT = FileFormat("an nbv.tune result", 1, writer="nbv.tune")
+"""OUT/tune.json: every setting's score, the bounds, the best and the named presets' scores."""
 
 
 def same_trajectory(episode: dict, search_id: dict) -> bool:
     """Whether a saved episode replays this search's trajectory (same budget, seed and base): its
     gains can be reused."""
-    return all(episode.get(k, SEARCH_DEFAULTS.get(k)) == search_id[k] for k in ("budget", "seed", "base"))
+    return all(episode.get(k) == search_id[k] for k in ("budget", "seed", "base"))
 
 
 def known_decisions(episode: dict, search_id: dict) -> tuple[list[dict], list[dict]]:
@@ -415,7 +424,7 @@ def main(argv=None) -> int:
     saved_of, todo, not_there = {}, [], []
     for oid, init in pairs:
         path = args.out / "episodes" / f"{oid}-{init}.json"
-        saved = read_json(path, "a saved tune episode") if path.is_file() else None
+        saved = TUNE_EPISODE.read(read_json(path, "a saved tune episode"), path) if path.is_file() else None
         if saved is not None and all(saved.get(k, SEARCH_DEFAULTS.get(k)) == v for k, v in search_id_saved.items()):
             saved_of[oid, init] = saved
             continue
@@ -426,10 +435,10 @@ def main(argv=None) -> int:
         elif earlier_path is not None and not earlier_path.is_file():   # a larger set than the earlier search's: measured
             not_there.append(f"{oid}-{init}")
         elif earlier_path is not None:
-            earlier = read_json(earlier_path, "a saved tune episode")
-            if (earlier.get("budget"), earlier.get("seed", 0)) != (args.budget, args.seed):
+            earlier = TUNE_EPISODE.read(read_json(earlier_path, "a saved tune episode"), earlier_path)
+            if (earlier.get("budget"), earlier["seed"]) != (args.budget, args.seed):
                 fail(f"--gains-from {args.gains_from}: {oid}-{init} was searched with another --budget or --seed")
-            if earlier.get("base", base_name) != base_name:      # older files say nothing: the replay check decides
+            if earlier["base"] not in (None, base_name):      # format 1 says nothing: the replay check decides
                 fail(f"--gains-from {args.gains_from}: {oid}-{init} was searched on base {earlier['base']}, "
                      f"this search's base is {base_name}")
             known = known_decisions(earlier, search_id_saved)
@@ -445,7 +454,7 @@ def main(argv=None) -> int:
     try:
         for (oid, init, _), decisions_here in tqdm(finished, total=len(todo), desc="tune episodes", unit="ep"):
             saved_of[oid, init] = {**search_id, "decisions": decisions_here}
-            write_json_atomic(args.out / "episodes" / f"{oid}-{init}.json", saved_of[oid, init])
+            write_json_atomic(args.out / "episodes" / f"{oid}-{init}.json", TUNE_EPISODE.stamp(saved_of[oid, init]))
             fault_point("item")
     except ReplayError as exc:
         fail(f"--gains-from {args.gains_from}: {exc}" if args.gains_from is not None else
@@ -474,7 +483,7 @@ def main(argv=None) -> int:
               "psnr": psnr_bounds(decisions)}
     chain_settings = {"best": int(order[0]), **{name: grid_index(grid, PRESETS[name]) for name in result["named"]}}
     result["error_chain"] = error_chain(decisions, grid, chain_settings)
-    write_json_atomic(args.out / "tune.json", result)
+    write_json_atomic(args.out / "tune.json", TUNE_RESULT.stamp(result))
     write_json_atomic(args.out / "preset.json", {"base": base_name, "values": best})
     base_text = "not on this grid" if result["base_gain"] is None else format(result["base_gain"], "+.4f")
     if not_there:

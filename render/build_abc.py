@@ -34,6 +34,7 @@ from common.io import write_json_atomic, write_text_atomic
 from common.lock import folder_mutex
 from render.capture import CaptureConfig
 from render.dataset import (
+    MANIFEST,
     SPLITS,
     ObjectSpec,
     build_object,
@@ -194,7 +195,7 @@ def write_manifest(root: Path, config: dict) -> dict:
     write_text_atomic(root / "rejects.log", "".join(f"{k}\t{v}\n" for k, v in sorted(rejects.items())))
     counts = {s: sum(o["split"] == s for o in objects.values()) for s in SPLITS}
     digest = hashlib.sha256(json.dumps({k: v["checksum"] for k, v in objects.items()}, sort_keys=True).encode())
-    manifest = {"format": 1, "config": config, "versions": _versions(),
+    manifest = {"format": MANIFEST.current, "config": config, "versions": _versions(),
                 "counts": {"objects": len(objects), "rejected": len(rejects), **counts},
                 "checksum": digest.hexdigest(), "objects": objects}
     write_json_atomic(root / "manifest.json", manifest, sort_keys=True)

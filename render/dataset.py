@@ -30,6 +30,7 @@ import torch
 
 from common.faults import fault_point
 from common.files import FileError, read_json, reading, writing
+from common.formats import FileFormat
 from common.hashing import sha256, stable_seed
 from render import camera
 from render.capture import CaptureConfig, Capturer, linear_to_srgb8
@@ -224,13 +225,18 @@ def object_checksum(meta: dict) -> str:
 
 # ----------------------------------------------------------------------------- reading
 
+MANIFEST = FileFormat("a dataset manifest", 1, writer="render.build_abc")
+"""manifest.json of a dataset: its config, the versions that built it, its checksum and its objects
+(render.build_abc is its only writer)."""
+
+
 def read_manifest(root: Path) -> dict:
     """A dataset's manifest.json; a ``FileError`` naming the folder or the file when it is not one."""
     path = Path(root) / "manifest.json"
     if not path.is_file():
         raise FileError(f"{root}: no manifest.json (build it with python -m render.build_abc --out {root})")
-    manifest = read_json(path, "a dataset manifest")
-    if not isinstance(manifest, dict) or not isinstance(manifest.get("objects"), dict):
+    manifest = MANIFEST.read(read_json(path, "a dataset manifest"), path)
+    if not isinstance(manifest.get("objects"), dict):
         raise FileError(f"{path}: not a dataset manifest (no objects)")
     return manifest
 

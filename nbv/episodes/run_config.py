@@ -18,7 +18,7 @@ from common.cli import positive_int
 from common.files import FileError
 from common.lock import claim_folder, folder_moved, holds, release_folder
 from nbv.episodes.acquisition import AcquisitionError, parse_acquisition
-from nbv.episodes.config_file import CONFIG_FORMAT, upgrade_config
+from nbv.episodes.config_file import CONFIG, upgrade_config
 from nbv.fields.user import FieldError, parse_field
 from nbv.policies.builtin import (
     CANDIDATES,
@@ -223,7 +223,7 @@ class RunConfig:
         policies of one's own after this run."""
         path = self.out / "config.json"
         check_same_run(path, record, self.move_other_run)
-        record = {"format": CONFIG_FORMAT, **record, "policies": policies_so_far(path, list(self.policies))}
+        record = CONFIG.stamp({**record, "policies": policies_so_far(path, list(self.policies))})
         user_policies = user_policies_so_far(path, list(self.user_policies.values()))
         if user_policies:
             record["user_policies"] = user_policies
@@ -235,7 +235,7 @@ class RunConfig:
 
 def _earlier_config(path: Path) -> dict:
     """The folder's config.json, upgraded (nbv.episodes.config_file); {} when there is none or it was never
-    written whole (nothing to protect). A newer format is a ConfigFormatError."""
+    written whole (nothing to protect). A newer format is a FormatError."""
     try:
         return upgrade_config(json.loads(path.read_text()), path) if path.is_file() else {}
     except json.JSONDecodeError:

@@ -13,12 +13,15 @@ from pathlib import Path
 
 import numpy as np
 
+from common.formats import FileFormat
 from common.io import write_text_atomic
 from common.stats import paired_bootstrap, per_object_wins, share_fell
 from nbv.episodes.config_file import read_run_config
 from nbv.results.figures import plot
 from nbv.results.run_folder import load_rows
 
+SUMMARY = FileFormat("an nbv.run summary.json", 1, writer="nbv.run")
+"""summary.json: the tables of a run folder (eval.report reads it back)."""
 
 def metrics_of(rows: list[dict]) -> list[str]:
     """``iou`` (unless the run had no volumetric ground truth: recorded sequences), and ``psnr`` when
@@ -99,7 +102,7 @@ def summarise_run(out: Path, budget: int | None = None) -> dict:
     summary, arrays, objects = summarise_rows(rows, left_out)
     policies, steps = list(summary["policies"]), max(int(r["step"]) for r in rows)
     write_per_object(out, arrays, objects)
-    write_text_atomic(out / "summary.json", json.dumps(summary, indent=1))
+    write_text_atomic(out / "summary.json", json.dumps(SUMMARY.stamp(summary), indent=1))
     write_text_atomic(out / "tables.txt", summary["tables"] + "\n")
     plot(out, summary, policies, steps)
     return summary

@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from common.formats import FileFormat, FormatError
 from common.grid import grid_points
 from common.protocol import CUBE_HALF, RADIUS
 from nbv.scoring.imagined import IMAGINED_FEATURES, ImaginedViews, supports_imagined
@@ -351,6 +352,11 @@ class ScorerError(ValueError):
     """A scorer file that cannot be used; the message names it."""
 
 
+SCORER = FileFormat("a view scorer", 1, writer="nbv.learn")
+"""A learned scorer's JSON: its features' weights, the design (default: standardised features, no
+pairs; written only when it is another) and how it was fitted."""
+
+
 @dataclass
 class LearnedScorer:
     """A linear ranking of candidates: score = design.matrix(features) @ weights."""
@@ -389,7 +395,7 @@ class LearnedScorer:
                "weights": [float(w) for w in self.weights[:n]]}
         if self.design != Design():
             out.update(self.design.to_json(), pair_weights=[float(w) for w in self.weights[n:]])
-        return {**out, "info": self.info}
+        return SCORER.stamp({**out, "info": self.info})
 
     def digest(self) -> str:
         """A short hash of the design and weights (what a run must match to resume); a scorer of
@@ -414,6 +420,10 @@ def load_scorer(path: Path) -> LearnedScorer:
         raise ScorerError(f"{path}: not a scorer file ({exc})") from None
     if not isinstance(data, dict) or data.get("kind") != "nbv-linear-view-scorer":
         raise ScorerError(f"{path}: not a scorer file (written by python -m nbv.learn)")
+    try:
+        data = SCORER.read(data, path)
+    except FormatError as exc:
+        raise ScorerError(str(exc)) from None
     names, weights = tuple(data.get("features", ())), data.get("weights", ())
     unknown = set(names) - set(FEATURES)
     if unknown or len(names) != len(weights) or not names:

@@ -4,7 +4,8 @@ import json
 import pytest
 
 from common.files import FileError
-from nbv.episodes.config_file import CONFIG_FORMAT, LEGACY_RUN, ConfigFormatError, read_run_config, upgrade_config
+from common.formats import FormatError
+from nbv.episodes.config_file import CONFIG_FORMAT, LEGACY_RUN, read_run_config, upgrade_config
 
 
 def test_a_format_1_file_is_upgraded_with_what_older_runs_ran():
@@ -20,10 +21,10 @@ def test_a_format_1_file_is_upgraded_with_what_older_runs_ran():
 
 def test_newer_or_broken_files_are_refused_in_one_line(tmp_path):
     (tmp_path / "config.json").write_text(json.dumps({"format": CONFIG_FORMAT + 1}))
-    with pytest.raises(ConfigFormatError, match=f"config.json: config format {CONFIG_FORMAT + 1} is newer"):
+    with pytest.raises(FormatError, match=f"config.json: format {CONFIG_FORMAT + 1} is newer"):
         read_run_config(tmp_path)
     (tmp_path / "config.json").write_text("[1, 2]")
-    with pytest.raises(ConfigFormatError, match="not an nbv.run config"):
+    with pytest.raises(FormatError, match="not an nbv.run config"):
         read_run_config(tmp_path)
     (tmp_path / "config.json").write_text("{ torn")
     with pytest.raises(FileError, match="config.json: not valid JSON"):
