@@ -20,7 +20,7 @@ import numpy as np
 
 from common.hashing import stable_seed
 from common.plugin import PluginError, load_function, split_target
-from nbv.policies.builtin import ViewOffer
+from nbv.policies.builtin import ViewOffer, admissible
 from render.camera import sphere_positions
 
 TEST_FRAMES = 10   # held out per sequence as the PSNR targets (the paper's CO3D protocol)
@@ -80,8 +80,8 @@ class FramePool(ViewOffer):
 
     ``rgb`` (N, R, R, 3) uint8, ``mask`` (N, R, R) bool, ``c2w`` (N, 4, 4): the frames in order (as
     render.sequences.Sequence has them); a frame is named by its camera centre. The pool policies:
-    ``offer`` draws candidates uniformly from the frames left (no distance bound: the frames are
-    where they are), ``dense`` is every frame left, so ``even`` takes the frame farthest from the
+    ``offer`` draws candidates uniformly from the admissible frames left (the sphere's distance bound
+    to the acquired cameras), ``dense`` is every frame left, so ``even`` takes the frame farthest from the
     acquired views and ``odd`` the second of two such picks; ``random`` a uniform frame left."""
 
     on_demand = False
@@ -112,7 +112,11 @@ class FramePool(ViewOffer):
         return self.positions[self.pool[int(rng.integers(len(self.pool)))]]
 
     def offer(self, rng: np.random.Generator, acquired: np.ndarray, n: int) -> np.ndarray:
+        """(n, 3) frames drawn uniformly from those left that are admissible as on the sphere: at squared
+        distance > MIN_SQ_DIST (in the normalised frame) from every acquired camera, the bound lowered
+        until n frames pass (nbv.policies.builtin.admissible)."""
         left = self.left(acquired)
+        left = left[admissible(self.positions[left], acquired, n)]
         return self.positions[np.sort(rng.choice(left, size=min(n, len(left)), replace=False))]
 
     def dense(self, rng: np.random.Generator, acquired: np.ndarray) -> np.ndarray:

@@ -121,20 +121,24 @@ class OracleHooks:
     prefetch: Callable[[np.ndarray], None] | None = None
 
 
+def admissible(points: np.ndarray, acquired: np.ndarray, n: int, min_sq_dist: float = MIN_SQ_DIST) -> np.ndarray:
+    """(P,) bool: which of the (P, 3) ``points`` lie at squared distance > bound from every one of the
+    (K, 3) ``acquired``; the bound starts at ``min_sq_dist`` and is lowered by 0.1 until at least
+    min(n, P) points pass (so a crowded sphere or a small pool still offers n views)."""
+    if not len(acquired):
+        return np.ones(len(points), dtype=bool)
+    d2 = ((points[:, None] - acquired[None]) ** 2).sum(-1).min(1)
+    bound = min_sq_dist
+    while (d2 > bound).sum() < min(n, len(points)):
+        bound -= 0.1
+    return d2 > bound
+
+
 def admissible_positions(rng: np.random.Generator, acquired: np.ndarray, n: int,
                          min_sq_dist: float = MIN_SQ_DIST) -> np.ndarray:
-    """(n, 3) random sphere positions at squared distance > bound from every acquired one."""
+    """(n, 3) random sphere positions at squared distance > bound from every acquired one (:func:`admissible`)."""
     pts = sphere_positions(DRAWS, int(rng.integers(2 ** 62)))
-    bound = min_sq_dist
-    while True:
-        if len(acquired):
-            d2 = ((pts[:, None] - acquired[None]) ** 2).sum(-1).min(1)
-            keep = pts[d2 > bound]
-        else:
-            keep = pts
-        if len(keep) >= n:
-            return keep[:n]
-        bound -= 0.1
+    return pts[admissible(pts, acquired, n, min_sq_dist)][:n]
 
 
 def position_uncertainty(field_: Field, position: torch.Tensor, cfg: UncertaintyConfig,

@@ -69,6 +69,30 @@ def test_frame_pool_holds_out_ten_evenly_spaced_frames_and_offers_the_rest():
         pool.index([0.1, 0.2, 0.3])
 
 
+
+def test_a_pool_offers_only_frames_at_the_spheres_distance_from_the_acquired_ones():
+    """On the ring (radius 0.8), squared distance > MIN_SQ_DIST = 0.7 means more than 63 degrees from
+    every acquired frame: from frames 1 and 2 (15 and 30 degrees) the admissible frames left are
+    7, 9, 11, 12, 14, 16, 17 and 19 (75 to 285 degrees), and every draw of 5 comes from them. Asked
+    for more than pass, the bound is lowered until enough do, as on the sphere."""
+    from nbv.policies.builtin import MIN_SQ_DIST
+    pool = ring_pool()
+    acquired = pool.positions[[1, 2]]
+    angle = {i: np.degrees(min(np.arccos(np.clip(pool.positions[i] @ a / 0.64, -1, 1)) for a in acquired))
+             for i in pool.left(acquired)}
+    far = {i for i, deg in angle.items() if 2 * 0.64 * (1 - np.cos(np.radians(deg))) > MIN_SQ_DIST}
+    assert far == {7, 9, 11, 12, 14, 16, 17, 19}
+    rng = np.random.default_rng(3)
+    seen = set()
+    for _ in range(30):
+        offered = {pool.index(p) for p in pool.offer(rng, acquired, 5)}
+        assert len(offered) == 5 and offered <= far
+        seen |= offered
+    assert seen == far                                                   # uniform over them: every one comes up
+    ten = {pool.index(p) for p in pool.offer(rng, acquired, 10)}
+    assert len(ten) == 10 and far <= ten                                 # the bound lowered: the nearest next
+    assert all(angle[i] > 40 for i in ten - far)
+
 def test_pool_policies_on_a_known_pool():
     """From frame 1 (15 degrees) of the ring: even takes the frame left farthest from it (13, at 195
     degrees, is held out, so 12 or 14, equally far: 12 comes first); odd skips that pick and takes the
