@@ -41,7 +41,7 @@ from model.device import device_arg, resolve_or_fail
 from nbv.episodes.config_file import read_run_config
 from nbv.episodes.decisions import CANDIDATE_FIELDS, summarise_decisions
 from nbv.episodes.episode import default_threads
-from nbv.results.run_folder import read_complete_episodes
+from nbv.results.run_folder import read_episodes
 from nbv.scoring.uncertainty import load_preset
 from render.dataset import object_ids
 
@@ -76,7 +76,7 @@ def read_run(results: Path) -> tuple[dict, list[dict]]:
         if not path.is_file():
             fail(f"{path}: missing; RESULTS must be a folder written by python -m nbv.run")
     cfg = read_run_config(results)
-    return cfg, read_complete_episodes(ep_path, int(cfg["budget"]))   # (another command's file: read, never rewritten)
+    return cfg, read_episodes(ep_path, int(cfg["budget"]))   # (another command's file: read, never rewritten)
 
 
 def episodes_of(rows: list[dict], policy: str, limit: int) -> list[tuple[str, int, list[dict]]]:

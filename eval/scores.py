@@ -43,7 +43,7 @@ from common.files import read_json
 from common.io import write_bytes_atomic, write_json_atomic, write_rows_atomic
 from common.plotting import new_axes, save_figure
 from common.stats import format_interval, object_interval, spearman
-from nbv.scoring.grid_search import grid_index, settings
+from nbv.scoring.grid_search import TUNE_EPISODE, grid_index, settings
 from nbv.scoring.scorer import FEATURES, SHIPPED_SCORERS, ScorerError, load_scorer
 from nbv.scoring.uncertainty import PRESETS
 
@@ -79,7 +79,7 @@ PACKED = "decisions.json.gz"
 the folder can be scored again (``python -m eval.scores SCORES_FOLDER``) without the search."""
 
 
-def read_episodes(source: Path) -> list[dict]:
+def read_tune_episodes(source: Path) -> list[dict]:
     """The search's episode files: SOURCE/episodes/*.json of an nbv.tune folder, or SOURCE/decisions.json.gz
     of a scores folder. Exits with a one-line error naming SOURCE otherwise."""
     packed = source / PACKED
@@ -92,7 +92,7 @@ def read_episodes(source: Path) -> list[dict]:
     files = sorted((source / "episodes").glob("*.json")) if (source / "episodes").is_dir() else []
     if not files:
         fail(f"{source}: no episodes/*.json and no {PACKED} (not an nbv.tune or eval.scores folder, or nothing searched)")
-    return [{**read_json(path, "a saved tune episode"), "file": path.name} for path in files]
+    return [{**TUNE_EPISODE.read(read_json(path, "a saved tune episode"), path), "file": path.name} for path in files]
 
 
 def read_decisions(episodes: list[dict], source: Path) -> list[dict]:
@@ -319,7 +319,7 @@ def print_table(table: dict, steps: list[int]) -> None:
 @command
 def main(argv=None) -> int:
     args = parse_args(argv)
-    episodes = read_episodes(args.tune)
+    episodes = read_tune_episodes(args.tune)
     decisions = read_decisions(episodes, args.tune)
     two_d = all("psnr_gains" in d for d in decisions)
     kind = args.gain or ("psnr" if two_d else "iou")

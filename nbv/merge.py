@@ -21,7 +21,7 @@ from common.io import write_json_atomic, write_rows_atomic, write_text_atomic
 from nbv.episodes.config_file import read_run_config
 from nbv.episodes.episode import CANDIDATE_FIELDS, CANDIDATES_FILE, FIELDS
 from nbv.episodes.run_config import RESUME_KEYS
-from nbv.results.run_folder import candidate_rows, read_complete_episodes
+from nbv.results.run_folder import candidate_rows, read_episodes
 from nbv.results.summary import summarise_run
 from render.dataset import object_ids
 
@@ -43,7 +43,7 @@ def read_shard(folder: Path) -> tuple[dict, dict[tuple, list[dict]]]:
         fail(f"{folder}: not an nbv.run folder (no config.json or episodes.csv)")
     config = read_run_config(folder)
     episodes: dict[tuple, list[dict]] = {}
-    for row in read_complete_episodes(folder / "episodes.csv", int(config["budget"])):
+    for row in read_episodes(folder / "episodes.csv", int(config["budget"])):
         episodes.setdefault(_episode(row), []).append(row)
     return config, episodes
 

@@ -48,7 +48,7 @@ from nbv.episodes.run_config import POOL_CANDIDATES, POOL_POLICIES, SCORED, RunC
 from nbv.fields.user import FieldError, make_field
 from nbv.policies.builtin import CANDIDATES, GRADIENT_NEEDS_POSES, POLICIES
 from nbv.results.figures import chosen_views_grid
-from nbv.results.run_folder import read_complete_episodes, read_episodes
+from nbv.results.run_folder import read_episodes, repair_episodes
 from nbv.results.summary import summarise_run
 from nbv.results.view3d import episode_figure
 from nbv.scoring.scorer import SHIPPED_SCORERS, ScorerError, load_scorer
@@ -224,7 +224,7 @@ def main(argv=None) -> int:
                         uncertainty=dict(vars(cfg)), two_d=two_d)
     record = run.resume_record(record)
     try:
-        done = {(r["object"], int(r["init"]), r["policy"]) for r in read_episodes(episodes_path, run.budget)}
+        done = {(r["object"], int(r["init"]), r["policy"]) for r in repair_episodes(episodes_path, run.budget)}
     except ValueError as exc:
         fail(str(exc))
     todo = [(oid, i, p) for oid in ids for i in range(run.inits) for p in run.policies if (oid, i, p) not in done]
@@ -255,7 +255,7 @@ def main(argv=None) -> int:
 def dry_run(run: RunConfig, cfg, two_d: bool, model, ids: list[str]) -> int:
     """``--dry-run``: the episodes still to run (those in --out's episodes.csv are done), one of each policy
     timed on the first object, and the cost: hours on this machine with --workers, and per worker core."""
-    done = {(r["object"], int(r["init"]), r["policy"]) for r in read_complete_episodes(run.out / "episodes.csv", run.budget)}
+    done = {(r["object"], int(r["init"]), r["policy"]) for r in read_episodes(run.out / "episodes.csv", run.budget)}
     todo = [(oid, i, p) for oid in ids for i in range(run.inits) for p in run.policies if (oid, i, p) not in done]
     if not todo:
         print(f"{run.out}: nothing to run ({len(done)} episodes done)")

@@ -85,6 +85,8 @@ from nbv.fields.builtin import CachedField, EnsembleField, ModelField
 from nbv.policies.builtin import admissible_positions
 from nbv.scoring.grid_search import (
     REPLAY_RTOL,
+    SEARCH_DEFAULTS,
+    TUNE_EPISODE,
     ReplayError,
     error_chain,
     grid_index,
@@ -109,9 +111,8 @@ from nbv.scoring.uncertainty import (
     baseline_view_scores,
     epistemic_view_scores,
     load_preset,
-    rays_from_position,
     resolve_preset,
-    sample_points,
+    view_samples,
 )
 from nbv.scoring.view_error import colour_error
 from render.dataset import SPLITS, object_dir
@@ -160,13 +161,10 @@ def parse_args(argv=None):
 def candidate_samples(field_, positions, cfg, per_member: bool = False) -> tuple[list[torch.Tensor], torch.Tensor]:
     """Occupancy along every candidate's rays, (M, S) each, and the sample distances t (S,).
     ``per_member``: every member's of an EnsembleField, (E, M, S) each."""
-    out = []
     with torch.no_grad():
-        for pos in positions:
-            o, d = rays_from_position(torch.as_tensor(pos, dtype=torch.float64), cfg.resolution)
-            pts, t = sample_points(o, d, cfg.samples)
-            out.append((field_.member_occupancy(pts) if per_member else field_.occupancy(pts)).to(t.dtype))
-    return out, t
+        views = [view_samples(field_, pos, cfg, occupancy=field_.member_occupancy if per_member else None)
+                 for pos in positions]
+    return [v.occupancy for v in views], views[-1].t
 
 
 TRUE_ERRORS = ("view_error", "silhouette_error", "depth_error", "view_error_surface", "silhouette_error_surface",
@@ -351,15 +349,6 @@ def dry_run(job: TuneJob, model, ensemble, todo: list[tuple], saved: int, worker
     return 0
 
 
-SEARCH_DEFAULTS = {"seed": 0, "base": None, "true_error": False, "feature_names": None, "psnr_targets": None,
-                   "baselines": False, "colour_error": False}
-"""What an episode file of format 1 (written before a key existed) searched with; its base is not
-known (None: the replay check decides whether its gains can be reused)."""
-
-
-TUNE_EPISODE = FileFormat("a saved nbv.tune episode", 2, lambda episode, found: {**SEARCH_DEFAULTS, **episode},
-                          "nbv.tune")
-"""OUT/episodes/OBJECT-INIT.json: the search's settings and its decisions (format 1: keys missing)."""
 TUNE_RESULT = FileFormat("an nbv.tune result", 1, writer="nbv.tune")
 """OUT/tune.json: every setting's score, the bounds, the best and the named presets' scores."""
 

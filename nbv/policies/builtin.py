@@ -33,11 +33,10 @@ from nbv.fields.builtin import Field
 from nbv.scoring.scorer import candidate_features
 from nbv.scoring.uncertainty import (
     UncertaintyConfig,
-    rays_from_position,
-    sample_points,
+    view_samples,
     view_uncertainty,
 )
-from render.camera import camera_rays, project_to_sphere, sphere_positions
+from render.camera import project_to_sphere, sphere_positions
 
 DRAWS = 1000
 CANDIDATES = 20  # the pool of a candidate or oracle decision
@@ -145,13 +144,8 @@ def position_uncertainty(field_: Field, position: torch.Tensor, cfg: Uncertainty
                          resolution: int | None = None, c2w: np.ndarray | None = None) -> torch.Tensor:
     """Scalar view uncertainty of the camera at ``position`` (differentiable when the field is): the
     look-at camera there, or the camera ``c2w`` (4, 4) of a recorded frame."""
-    if c2w is None:
-        o, d = rays_from_position(position, resolution or cfg.resolution)
-    else:
-        o, d, _ = camera_rays(torch.as_tensor(c2w, dtype=torch.float64), resolution or cfg.resolution)
-    pts, t = sample_points(o, d, cfg.samples)
-    occ = field_.occupancy(pts)
-    return view_uncertainty(occ.to(t.dtype), t, cfg)
+    v = view_samples(field_, position, cfg, resolution, c2w)
+    return view_uncertainty(v.occupancy, v.t, cfg)
 
 
 def with_antipodes(acquired: np.ndarray) -> np.ndarray:

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from common.cli import shipped_path
-from common.files import FileError
+from common.files import FileError, reading
 from common.io import write_rows_atomic
 from model.checkpoint import CheckpointError, load_model
 from nbv.episodes.config_file import read_run_config
@@ -18,31 +18,40 @@ from nbv.episodes.episode import CANDIDATE_FIELDS, CANDIDATES_FILE, FIELDS, base
 from nbv.fields.user import FieldError, field_spec_of, make_field
 
 
-def read_episodes(path: Path, budget: int) -> list[dict]:
-    """Rows of complete episodes only (a torn last write is dropped); the file is rewritten clean."""
+def read_episodes(path: Path, budget: int | None = None) -> list[dict]:
+    """The rows of the complete episodes of an episodes.csv (steps 1..``budget`` of an (object, init,
+    policy)); a torn last line and unfinished episodes are left out, and the file is never changed
+    (it may be another command's, still being written). ``budget`` None: the folder's config.json
+    budget, or without one the largest step in the file. A file of other columns is a FileError."""
+    rows, _ = _complete_episodes(path, budget)
+    return rows
+
+
+def repair_episodes(path: Path, budget: int) -> list[dict]:
+    """:func:`read_episodes`, then the file rewritten without the torn line and unfinished episodes it
+    held. Only for the writer of the folder (nbv.run, holding its claim), before it appends."""
     complete, clean = _complete_episodes(path, budget)
     if not clean:
         write_rows_atomic(path, complete, FIELDS)
     return complete
 
 
-def read_complete_episodes(path: Path, budget: int) -> list[dict]:
-    """Rows of complete episodes only, the file left as it is (another job's folder)."""
-    return _complete_episodes(path, budget)[0]
-
-
-def _complete_episodes(path: Path, budget: int) -> tuple[list[dict], bool]:
+def _complete_episodes(path: Path, budget: int | None) -> tuple[list[dict], bool]:
     """(rows of the complete episodes of ``path``, whether the file holds nothing else)."""
     if not path.is_file():
         return [], True
-    text = path.read_text()
+    with reading(path, "an nbv.run episodes.csv"):
+        text = path.read_text()
     header = text.split("\n", 1)[0].strip()
     if header != ",".join(FIELDS):
-        raise ValueError(f"{path}: written by another version of nbv.run (columns differ); use a new --out folder")
+        raise FileError(f"{path}: written by another version of nbv.run (columns differ); use a new --out folder")
     torn = not text.endswith("\n")  # a write cut short: its last line is incomplete
     if torn:
         text = text[: text.rfind("\n") + 1]
     rows = [r for r in csv.DictReader(io.StringIO(text, newline="")) if r.get("psnr") is not None and r["step"]]
+    if budget is None:
+        budget = int(read_run_config(path.parent, missing_ok=True).get("budget") or
+                     max((int(r["step"]) for r in rows), default=0))
     groups: dict[tuple, list[dict]] = {}
     for r in rows:
         groups.setdefault((r["object"], r["init"], r["policy"]), []).append(r)
@@ -110,5 +119,5 @@ def run_field_factory(results: Path, config: dict, checkpoint: Path | None):
 
 
 def load_rows(out: Path) -> list[dict]:
-    with open(out / "episodes.csv", newline="") as f:
-        return list(csv.DictReader(f))
+    """The complete episodes of the run folder ``out`` (:func:`read_episodes` of its episodes.csv)."""
+    return read_episodes(out / "episodes.csv")

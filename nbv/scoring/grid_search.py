@@ -14,6 +14,7 @@ from dataclasses import replace
 import numpy as np
 import torch
 
+from common.formats import FileFormat
 from common.stats import finite_mean, spearman
 from nbv.scoring.uncertainty import PRESETS, TermCache, view_uncertainty
 
@@ -184,3 +185,14 @@ def error_chain(decisions: list[dict], grid: list[dict], settings_: dict[str, in
             row[f"{name}_vs_error"] = float(finite_mean(vs_error))
         rows.append(row)
     return rows
+
+
+SEARCH_DEFAULTS = {"seed": 0, "base": None, "true_error": False, "feature_names": None, "psnr_targets": None,
+                   "baselines": False, "colour_error": False}
+"""What an episode file of format 1 (written before a key existed) searched with; its base is not
+known (None: the replay check decides whether its gains can be reused)."""
+
+
+TUNE_EPISODE = FileFormat("a saved nbv.tune episode", 2, lambda episode, found: {**SEARCH_DEFAULTS, **episode},
+                          "nbv.tune")
+"""OUT/episodes/OBJECT-INIT.json: the search's settings and its decisions (format 1: keys missing)."""

@@ -28,9 +28,8 @@ from nbv.scoring.uncertainty import (
     PRESETS,
     inside_cube,
     ray_uncertainty,
-    rays_from_position,
-    sample_points,
     silhouette_uncertainty,
+    view_samples,
     view_uncertainty,
 )
 from render.camera import project_points
@@ -40,10 +39,19 @@ from render.volume import transmittance
 SHIPPED_SCORERS = {"3d": "checkpoints/view-scorer.json", "2d": "checkpoints/view-scorer-2d.json"}
 """The shipped view scorer of each supervision: candidate+scorer's when --scorer is not given."""
 
-FEATURES = ("u_tuned", "u_paper", "u_sil", "u_depth", "silhouette", "boundary", "surface", "haze", "hull",
-            "hull_excess", "hull_gap", "min_dist", "mean_dist", "min_antipode_dist", "elevation",
-            "u_q90", "hull_depth", "outline", "depth_edges", "unseen", "seen_once", "photo_spread",
-            *IMAGINED_FEATURES, "pred_occluded", "pred_var_along")
+BASE_FEATURES = ("u_tuned", "u_paper", "u_sil", "u_depth", "silhouette", "boundary", "surface", "haze", "hull",
+                 "hull_excess", "hull_gap", "min_dist", "mean_dist", "min_antipode_dist", "elevation")
+"""The geometric features every decision file holds (files written before the others hold only these)."""
+RAY_GRID_FEATURES = ("u_q90", "hull_depth", "outline", "depth_edges")
+"""From the view's own ray grid: the uncertainty's tail, the hull's depth, the outline, the depth edges."""
+VISIBILITY_FEATURES = ("unseen", "seen_once", "photo_spread")
+"""The features of :func:`visibility_features` (traced to the acquired cameras: the costly ones)."""
+IMAGINED = IMAGINED_FEATURES
+"""The features of :mod:`nbv.scoring.imagined` (a render and a grid band per candidate)."""
+SHAPE_FEATURES = ("pred_occluded", "pred_var_along")
+"""From the predicted part's shape: its occluded material and its spread along the view."""
+
+FEATURES = (*BASE_FEATURES, *RAY_GRID_FEATURES, *VISIBILITY_FEATURES, *IMAGINED, *SHAPE_FEATURES)
 """Per candidate view (means over its rays unless said): ``u_tuned``, ``u_paper``: the view
 uncertainty of presets tuned-3d and paper-3d; ``u_sil``: silhouette uncertainty (lambda_s = 2);
 ``u_depth``: tuned-3d's depth uncertainty; ``silhouette``: s = 1 - T; ``boundary``: share of rays
@@ -83,14 +91,6 @@ occupancy about its centroid (:func:`occupancy_moments`, :func:`spread_along`; s
 the part's thinnest direction, where plates, flanges and gears have their holes and profiles).
 NaN where the field has no grid to take it from."""
 
-BASE_FEATURES = FEATURES[:15]
-"""The first fifteen features: the geometric ones every decision file holds (older files hold only these)."""
-
-VISIBILITY_FEATURES = FEATURES[19:22]
-"""The features of :func:`visibility_features` (traced to the acquired cameras: the costly ones)."""
-
-IMAGINED = FEATURES[22:24]
-"""The features of :mod:`nbv.scoring.imagined` (a render and a grid band per candidate)."""
 
 
 def view_features(points: torch.Tensor, occ: torch.Tensor, t: torch.Tensor, position, acquired: np.ndarray,
@@ -453,9 +453,8 @@ def candidate_features(field_, positions: np.ndarray, acquired: np.ndarray, cfg,
     with torch.no_grad():
         imagine = ImaginedViews(field_) if imagined and supports_imagined(field_) else None
         for pos in positions:
-            o, d = rays_from_position(torch.as_tensor(pos, dtype=torch.float64), cfg.resolution)
-            pts, t = sample_points(o, d, cfg.samples)
-            occ = field_.occupancy(pts).to(t.dtype)
-            out.append(view_features(pts, occ, t, pos, acquired, field_.views, field_.occupancy if visibility else None,
+            v = view_samples(field_, pos, cfg)
+            out.append(view_features(v.points, v.occupancy, v.t, pos, acquired, field_.views,
+                                     field_.occupancy if visibility else None,
                                      None if imagine is None else imagine.features(pos), moments))
     return np.array(out)

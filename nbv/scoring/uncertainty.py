@@ -90,6 +90,35 @@ def rays_from_position(position: torch.Tensor, resolution: int) -> tuple[torch.T
     return o, d
 
 
+@dataclass
+class ViewSamples:
+    """A camera's rays, the samples along them and a field's occupancy there (M rays, S samples)."""
+    origins: torch.Tensor      # (M, 3)
+    directions: torch.Tensor   # (M, 3) unit
+    z_per_t: torch.Tensor      # (M,) camera depth per unit of ray distance
+    points: torch.Tensor       # (M, S, 3)
+    t: torch.Tensor            # (S,) sample distances along every ray
+    occupancy: torch.Tensor    # (M, S) in t's dtype (or (E, M, S): every member's of an ensemble)
+
+
+def view_samples(field_, position, cfg: UncertaintyConfig, resolution: int | None = None, c2w=None,
+                 occupancy=None) -> ViewSamples:
+    """The field's occupancy along the rays of the look-at camera at ``position`` (3,), or of the
+    camera ``c2w`` (4, 4) of a recorded frame: ``resolution``² rays (default ``cfg.resolution``) of
+    ``cfg.samples`` samples. Differentiable in a tensor ``position`` when the field is.
+    ``occupancy``: what answers the points instead of ``field_.occupancy`` (e.g. an ensemble's
+    ``member_occupancy``). The one path from a camera to the occupancy its uncertainty is made of."""
+    if c2w is None:
+        position = position if torch.is_tensor(position) else torch.as_tensor(position, dtype=torch.float64)
+        c2w = camera.look_at(position)
+    else:
+        c2w = torch.as_tensor(c2w, dtype=torch.float64)
+    o, d, z_per_t = camera.camera_rays(c2w, resolution or cfg.resolution)
+    pts, t = sample_points(o, d, cfg.samples)
+    occ = (occupancy or field_.occupancy)(pts).to(t.dtype)
+    return ViewSamples(o, d, z_per_t, pts, t, occ)
+
+
 def inside_cube(points: torch.Tensor) -> torch.Tensor:
     """(..., 3) -> (...) bool: samples outside the cube have occupancy 0 by protocol."""
     return (points.abs() <= CUBE_HALF).all(-1)

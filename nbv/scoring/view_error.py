@@ -29,9 +29,8 @@ import torch
 
 from common.protocol import CUBE_HALF
 from model.inference import render_pixels
-from nbv.scoring.uncertainty import UncertaintyConfig, ray_uncertainty
-from render import camera
-from render.volume import composite, sample_points
+from nbv.scoring.uncertainty import UncertaintyConfig, ray_uncertainty, view_samples
+from render.volume import composite
 
 CUBE_SIZE = 2 * CUBE_HALF
 
@@ -51,11 +50,8 @@ class ViewRendering:
 
 def render_prediction(field_, position, cfg: UncertaintyConfig, resolution: int | None = None) -> ViewRendering:
     """Volume-render the field from the look-at camera at ``position`` (3,): differentiable in it."""
-    position = torch.as_tensor(position, dtype=torch.float64)
-    c2w = camera.look_at(position)
-    o, d, z_per_t = camera.camera_rays(c2w, resolution or cfg.resolution)
-    pts, t = sample_points(o, d, cfg.samples)
-    occ = field_.occupancy(pts).to(t.dtype)                            # (M, S)
+    v = view_samples(field_, torch.as_tensor(position, dtype=torch.float64), cfg, resolution)
+    o, d, z_per_t, t, occ = v.origins, v.directions, v.z_per_t, v.t, v.occupancy      # occ (M, S)
     terms = ray_uncertainty(occ, t, cfg)
     rendered = composite(occ, t=t)
     s, depth_t = rendered["silhouette"], rendered["depth"]

@@ -36,8 +36,20 @@ def model():
     return OccupancyNetwork(TINY2D).eval()
 
 
-def test_names_match_the_scorer_columns():
-    assert IMAGINED == IMAGINED_FEATURES and FEATURES[22:24] == IMAGINED
+def test_the_scorers_imagined_columns_hold_what_the_imagined_views_compute(model):
+    """candidate_features puts each candidate's ImaginedViews.features under the columns of their
+    names (and only there: the other columns do not change with the imagined ones switched off)."""
+    field_ = _field(model, 2)
+    cands = sphere_positions(2, 7)
+    acquired = np.array([v["c2w"][:3, 3] for v in field_.views])
+    cfg = replace(PRESETS["tuned-3d"], resolution=8, samples=32)
+    x = candidate_features(field_, cands, acquired, cfg)
+    for row, pos in zip(x, cands, strict=True):
+        imagined = ImaginedViews(field_).features(pos)
+        assert set(imagined) == set(IMAGINED)
+        for name, value in imagined.items():
+            assert row[FEATURES.index(name)] == pytest.approx(value, rel=1e-6, abs=1e-9)
+        assert any(v != 0 for v in imagined.values())                    # a case that can tell columns apart
 
 
 def test_multi_channel_grid_lookup_is_the_scalar_lookup_per_channel():

@@ -50,8 +50,8 @@ def test_run_and_resume_after_kill(small_dataset, tiny_checkpoint, tmp_path):
         time.sleep(0.1)
     proc.send_signal(signal.SIGKILL)
     assert proc.wait() == -signal.SIGKILL, "the run ended before it was killed"
-    from nbv.results.run_folder import read_complete_episodes
-    done_then = read_complete_episodes(killed / "episodes.csv", max(int(x["step"]) for x in rows))
+    from nbv.results.run_folder import read_episodes
+    done_then = read_episodes(killed / "episodes.csv", max(int(x["step"]) for x in rows))
     assert 9 <= len(done_then) < len(rows), "the kill must fall part-way through the run"
     r = run_module("nbv.run", *args, "--out", str(killed))
     assert r.returncode == 0, r.stderr[-3000:]
