@@ -11,6 +11,7 @@ from pathlib import Path
 
 from common.files import read_json
 from common.formats import FileFormat
+from nbv.scoring.uncertainty import renamed_fields
 
 CONFIG_NAME = "config.json"
 
@@ -21,11 +22,16 @@ decision grid and ran the model on the CPU."""
 
 
 def _upgrade(config: dict, found: int) -> dict:
-    """Format 1 (no ``format`` key, some keys missing) -> 2 (every key written)."""
-    return {**LEGACY_RUN, **config}
+    """Format 1 (no ``format`` key, some keys missing) -> 2 (every key written) -> 3 (the gradient
+    policy's weights in ``uncertainty`` named distance_weight and sphere_weight, not lambda_D, lambda_S)."""
+    if found < 2:
+        config = {**LEGACY_RUN, **config}
+    if found < 3 and isinstance(config.get("uncertainty"), dict):
+        config = {**config, "uncertainty": renamed_fields(config["uncertainty"])}
+    return config
 
 
-CONFIG = FileFormat("an nbv.run config", 2, _upgrade, "nbv.run")
+CONFIG = FileFormat("an nbv.run config", 3, _upgrade, "nbv.run")
 CONFIG_FORMAT = CONFIG.current
 
 

@@ -174,11 +174,12 @@ def candidate_policy(field_, acquired, rng, cfg: UncertaintyConfig, config: Cand
 def gradient_objective(field_: Field, x: torch.Tensor, acquired: torch.Tensor, cfg: UncertaintyConfig,
                        resolution: int) -> tuple[torch.Tensor, torch.Tensor]:
     """The gradient policy's loss at the camera position ``x`` (3,) and the view uncertainty u there:
-    loss = -u - lambda_D * (distance to the nearest of the (K, 3) ``acquired``) + lambda_S * |‖x‖ - radius|
+    loss = -u - distance_weight * (distance to the nearest of the (K, 3) ``acquired``)
+    + sphere_weight * |‖x‖ - radius|
     (the paper's objective: uncertain, far from the acquired views, on the sphere)."""
     u = position_uncertainty(field_, x, cfg, resolution)
     dist = (x[None] - acquired).norm(dim=-1).min() if len(acquired) else torch.zeros((), dtype=x.dtype)
-    return -u - cfg.lambda_D * dist + cfg.lambda_S * (x.norm() - RADIUS).abs(), u
+    return -u - cfg.distance_weight * dist + cfg.sphere_weight * (x.norm() - RADIUS).abs(), u
 
 
 def gradient_policy(field_, acquired, rng, cfg: UncertaintyConfig, config: GradientConfig = GradientConfig(),

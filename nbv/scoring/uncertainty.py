@@ -26,8 +26,8 @@ class UncertaintyConfig:
     lambda_t: float = 4.0          # uncertainty-transmittance exponent
     lambda_d: float | tuple = 0.5  # rate-of-change exponent (a tuple: one value per selection)
     lam: float = 1.0               # lambda: keeps depth uncertainty where silhouette uncertainty is 0
-    lambda_D: float = 0.05         # gradient policy: distance-to-acquired weight
-    lambda_S: float = 4.0          # gradient policy: search-space (sphere) penalty weight
+    distance_weight: float = 0.05  # gradient policy: weight of the distance to the acquired views (the paper's lambda_D)
+    sphere_weight: float = 4.0     # gradient policy: weight of the penalty off the sphere (the paper's lambda_S)
     use_silhouette: bool = True
     use_depth: bool = True
     uncertainty_transmittance: bool = True   # False: the standard transmittance T
@@ -49,10 +49,10 @@ class UncertaintyConfig:
 
 PRESETS: dict[str, UncertaintyConfig] = {
     "paper-3d": UncertaintyConfig(),
-    "code-3d": UncertaintyConfig(lambda_u=6.0, lambda_D=0.01, depth_weight_t2=True),
+    "code-3d": UncertaintyConfig(lambda_u=6.0, distance_weight=0.01, depth_weight_t2=True),
     "paper-2d": UncertaintyConfig(lambda_s=0.5, lambda_u=4.0, lambda_d=(10.0, 2.0, 0.5, 0.2), lam=0.0),
     # the authors' configs/ABC_2D_NBV.yml: pow_uncert 1, sil_pow 0.5, dir_dir [10, 2, .5, .2], dist_reg 0.01
-    "code-2d": UncertaintyConfig(lambda_s=0.5, lambda_u=1.0, lambda_d=(10.0, 2.0, 0.5, 0.2), lambda_D=0.01, lam=0.0,
+    "code-2d": UncertaintyConfig(lambda_s=0.5, lambda_u=1.0, lambda_d=(10.0, 2.0, 0.5, 0.2), distance_weight=0.01, lam=0.0,
                                  depth_weight_t2=True),
     # the best of python -m nbv.tune's grid on validation objects, confirmed for several CPU checkpoints
     # on 60 fresh parts (first of 384, and of 120 on a widened grid); on the test split it beats random at
@@ -276,6 +276,15 @@ def epistemic_view_scores(members: torch.Tensor, t: torch.Tensor, cfg: Uncertain
     return out
 
 
+RENAMED = {"lambda_D": "distance_weight", "lambda_S": "sphere_weight"}
+"""The older names of UncertaintyConfig fields (they differed from lambda_d and lambda_s only by case)."""
+
+
+def renamed_fields(values: dict) -> dict:
+    """``values`` (UncertaintyConfig fields by name) with the older names of :data:`RENAMED` replaced."""
+    return {RENAMED.get(k, k): v for k, v in values.items()}
+
+
 def load_preset(name_or_path: str) -> UncertaintyConfig:
     """A named preset, or a JSON file written by ``python -m nbv.tune`` ({"base": preset, "values": {...}}),
     either followed by ``:ABLATION`` (one of :data:`ABLATIONS`, e.g. ``tuned-3d:no-depth``) for
@@ -296,7 +305,7 @@ def load_preset(name_or_path: str) -> UncertaintyConfig:
         data = json.loads(path.read_text())
         base = PRESETS[data.get("base", "paper-3d")]
         names = {f.name for f in fields(UncertaintyConfig)}
-        values = data["values"]
+        values = renamed_fields(data["values"])
         bad = set(values) - names
         if bad:
             raise ValueError(f"unknown fields {sorted(bad)}")

@@ -33,3 +33,15 @@ def test_newer_or_broken_files_are_refused_in_one_line(tmp_path):
     assert read_run_config(tmp_path, missing_ok=True) == {}
     with pytest.raises(FileError, match="config.json: missing"):
         read_run_config(tmp_path)
+
+
+def test_format_2_configs_and_presets_name_the_gradient_weights_as_they_are_named_now(tmp_path):
+    """A config.json of format 2 (lambda_D, lambda_S in its uncertainty) reads with the fields'
+    names of today, so a folder written then resumes; a preset file with the old names loads."""
+    from nbv.scoring.uncertainty import PRESETS, load_preset
+    old = {"format": 2, "budget": 5, "uncertainty": {"lambda_s": 2.0, "lambda_D": 0.01, "lambda_S": 4.0}}
+    assert upgrade_config(old)["uncertainty"] == {"lambda_s": 2.0, "distance_weight": 0.01, "sphere_weight": 4.0}
+    preset = tmp_path / "old.json"
+    preset.write_text(json.dumps({"base": "paper-3d", "values": {"lambda_D": 0.2, "lambda_u": 3.0}}))
+    cfg = load_preset(str(preset))
+    assert (cfg.distance_weight, cfg.lambda_u, cfg.lambda_s) == (0.2, 3.0, PRESETS["paper-3d"].lambda_s)

@@ -84,10 +84,9 @@ def test_code_presets_are_the_authors_released_configurations():
     """configs/ABC_3D_NBV.yml and ABC_2D_NBV.yml of the authors' code: dist_reg 0.01, norm_reg 4,
     pow_uncert 6 / 1, sil_pow 2 / 0.5, pow_acc 4, dir_dir 0.5 / [10, 2, .5, .2], uncert_lam 1 / 0."""
     c3, c2 = U.PRESETS["code-3d"], U.PRESETS["code-2d"]
-    assert (c3.lambda_D, c3.lambda_S, c3.lambda_u, c3.lambda_s, c3.lambda_t, c3.lambda_d, c3.lam) == (0.01, 4.0, 6.0, 2.0, 4.0,
-                                                                                                      0.5, 1.0)
-    assert (c2.lambda_D, c2.lambda_S, c2.lambda_u, c2.lambda_s, c2.lambda_t, c2.lambda_d, c2.lam) == (
-        0.01, 4.0, 1.0, 0.5, 4.0, (10.0, 2.0, 0.5, 0.2), 0.0)
+    fields = ("distance_weight", "sphere_weight", "lambda_u", "lambda_s", "lambda_t", "lambda_d", "lam")
+    assert tuple(getattr(c3, f) for f in fields) == (0.01, 4.0, 6.0, 2.0, 4.0, 0.5, 1.0)
+    assert tuple(getattr(c2, f) for f in fields) == (0.01, 4.0, 1.0, 0.5, 4.0, (10.0, 2.0, 0.5, 0.2), 0.0)
 
 
 def test_confident_rays_have_low_uncertainty():
