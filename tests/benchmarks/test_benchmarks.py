@@ -60,3 +60,65 @@ def test_formats_benchmark_smoke():
     assert rows["co3d"][2] == "1.00"
     for frames, seconds, ratio in rows.values():
         assert frames == "11" and float(ratio) == pytest.approx(float(seconds) / base, abs=0.011)
+
+
+def _decimals(text: str) -> int:
+    return len(text.split(".")[1]) if "." in text else 0
+
+
+def _quotient_fits(ratio: str, num: str, den: str) -> bool:
+    """Whether the printed ``ratio`` ("1.6x") is num / den of the two printed measurements, allowing
+    for each one's rounding to the digits it was printed with."""
+    r, a, b = float(ratio.rstrip("x")), float(num), float(den)
+    ea, eb, er = (0.5 * 10 ** -_decimals(t) for t in (num, den, ratio.rstrip("x")))
+    lo, hi = (a - ea) / (b + eb), (a + ea) / max(b - eb, 1e-12)
+    return lo - er <= r <= hi + er and a > 0 and b > 0
+
+
+@pytest.fixture(scope="module")
+def test_split(small_dataset, tmp_path_factory):
+    """The small dataset with two of its objects as the test split (the benchmarks measure on it)."""
+    out = tmp_path_factory.mktemp("bench") / "data"
+    out.mkdir()
+    (out / "objects").symlink_to(small_dataset / "objects")
+    manifest = json.loads((small_dataset / "manifest.json").read_text())
+    manifest["objects"] = {k: {**v, "split": "test"} for k, v in list(manifest["objects"].items())[:2]}
+    (out / "manifest.json").write_text(json.dumps(manifest))
+    return out
+
+
+@pytest.mark.parametrize("module, args, header, ratios", [
+    # (the ratio column, its numerator's, its denominator's) in the table's rows
+    ("benchmarks.decision", ["--skip-direct"], ["object", "K", "fast", "s", "regrid"], [(5, 3, 2)]),
+    ("benchmarks.features", [], ["object", "K", "without", "s", "+visibility"], [(4, 3, 2)]),
+    ("benchmarks.psnr", ["--inputs", "1", "--candidates", "2", "--psnr-views", "2", "--psnr-pixels", "50"],
+     ["K", "reuse", "s", "direct", "s"], [(3, 2, 1)]),
+])
+def test_nbv_benchmarks_smoke(test_split, tiny_checkpoint, tmp_path, module, args, header, ratios):
+    """Each benchmark at a tiny size: its table's columns, and each ratio the quotient of the two
+    timings measured in the same run and printed beside it."""
+    from conftest import run_in_process
+    checkpoint = tiny_checkpoint
+    if module == "benchmarks.psnr":   # a 2D model: the PSNR of rendered colour
+        from dataclasses import replace
+
+        import torch
+
+        from model.checkpoint import save_checkpoint
+        from model.config import PROFILES
+        from model.network import OccupancyNetwork
+        torch.manual_seed(0)
+        checkpoint = tmp_path / "tiny2d.pt"
+        save_checkpoint(checkpoint, OccupancyNetwork(replace(PROFILES["tiny"][0], resolution=64, colour_head=True)),
+                        supervision="2d", step=0)
+    steps = [] if module == "benchmarks.psnr" else ["--budget", "2", "--grid", "16"]
+    r = run_in_process(module, ["--data", str(test_split), "--checkpoint", str(checkpoint), "--episodes", "1",
+                                *steps, *args])
+    assert r.returncode == 0, r.stderr[-2000:]
+    lines = r.stdout.strip().splitlines()
+    start = next(i for i, line in enumerate(lines) if line.split()[:len(header)] == header)
+    rows = [line.split() for line in lines[start + 1:] if line.split() and line.split()[0].startswith(("part", "1"))]
+    assert rows, r.stdout
+    for row in rows:
+        for ratio, num, den in ratios:
+            assert _quotient_fits(row[ratio], row[num], row[den]), (row, ratio)
