@@ -283,7 +283,8 @@ def table(record: dict) -> str:
 @command
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="python -m model.recipe", description=__doc__.splitlines()[0])
-    p.add_argument("recipe", nargs="?", choices=sorted(RECIPES), help="the shipped checkpoint to train again")
+    p.add_argument("recipe", nargs="?", choices=sorted(RECIPES),
+                   help="the shipped checkpoint to train again (cpu3d-general: a candidate successor of cpu3d)")
     p.add_argument("--out", type=Path, help="the recipe's folder (default runs/recipe-NAME; re-runs resume)")
     p.add_argument("--data-root", type=Path, default=Path("data"),
                    help="where the datasets are built, or found when complete (default data)")

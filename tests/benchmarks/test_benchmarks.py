@@ -56,10 +56,9 @@ def test_formats_benchmark_smoke():
     start = next(i for i, line in enumerate(lines) if line.startswith("layout"))
     rows = {line[:18].strip(): line[18:].split() for line in lines[start + 1:]}
     assert list(rows) == ["co3d", "transforms.json", "colmap (text)", "colmap (binary)", "blender"]
-    base = float(rows["co3d"][1])
     assert rows["co3d"][2] == "1.00"
     for frames, seconds, ratio in rows.values():
-        assert frames == "11" and float(ratio) == pytest.approx(float(seconds) / base, abs=0.011)
+        assert frames == "11" and _quotient_fits(ratio, seconds, rows["co3d"][1])
 
 
 def _decimals(text: str) -> int:
