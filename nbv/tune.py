@@ -60,7 +60,7 @@ import argparse
 import json
 import sys
 import time
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, fields, replace
 from functools import partial
 from pathlib import Path
 
@@ -195,78 +195,172 @@ def gains_after_each(ep, field_, init: int, positions, measures) -> list[list[fl
     return [[a[i] - b for a in after] for i, b in enumerate(before)]
 
 
-def tune_episode(ep, init: int, base_field, decision_field, base_cfg, grid: list[dict], args,
-                 known: tuple[list[dict], list[dict]] | None = None, ensemble=None, ablation_cfg=None) -> list[dict]:
-    """Decisions of one random trajectory: the candidates (20, 3), their IoU gains (20,) (for a 2D
-    model also their ``psnr_gains`` (20,), dB) and every setting's uncertainties (G, 20).
-    ``known``: (decisions, settings) of the same trajectory from an earlier search with another
-    grid or other records; their measured gains are reused and the rest computed. The trajectory is
-    replayed from the same seeds, and checked: the candidates (where saved) and the uncertainties of
-    the settings both grids hold must be the earlier ones
-    (ReplayError otherwise). ``ensemble`` (an EnsembleField, or None) follows the trajectory's views;
-    each decision then also holds its ``epistemic`` scores per variant (20,); with ``ablation_cfg``
-    (a preset) its ``ablation`` scores, per ablation of that preset (20,); with ``args.true_error``
-    its ``true_error`` per kind of :data:`TRUE_ERRORS` (20,), a 2D model's ``colour_error`` (20,)
-    too; with ``args.baselines`` its ``baseline`` scores per nbv.scoring.uncertainty.BASELINE_SCORES (20,);
-    with ``args.features`` its ``features`` (20, F) of nbv.scoring.scorer.FEATURES. PSNR gains are reused from
-    ``known`` where it has them and measured otherwise."""
-    cfgs = [replace(base_cfg, **g) for g in grid]
-    rng = policy_rng(ep.object_id, init, "tune", args.seed)
-    decision_field.reset()
-    first = first_position(ep.object_id, init, args.seed)
-    acquire(ep, decision_field, init, first)
+@dataclass(frozen=True)
+class TuneConfig:
+    """The settings every episode of a search runs with (nbv.tune's flags of them)."""
+    data: Path
+    checkpoint: Path
+    grid: int = 32                       # the fast-path grid's resolution
+    budget: int = 4
+    seed: int = 0
+    iou_points: int = 20000
+    psnr_views: int = 5
+    psnr_pixels: int = 200
+    threads: int | None = None
+    workers: int = 1
+    ray: str | None = None
+
+    @classmethod
+    def from_namespace(cls, ns: argparse.Namespace) -> TuneConfig:
+        return cls(**{f.name: getattr(ns, f.name) for f in fields(cls)})
+
+
+@dataclass
+class Candidates:
+    """One decision of a search's trajectory, as the recorders see it: the candidate positions
+    (N, 3), the decision field's occupancy along each one's rays ((M, S) each, distances t (S,)),
+    and what was acquired before it."""
+    ep: Episode
+    init: int
+    step: int
+    positions: np.ndarray
+    occupancy: list[torch.Tensor]
+    t: torch.Tensor
+    acquired: np.ndarray
+    decision_field: CachedField
+    base_field: ModelField
+    base_cfg: UncertaintyConfig
+
+
+class AblationScores:
+    """``ablation``: per ablation of a preset (--ablations), its view uncertainty of each candidate."""
+    def __init__(self, preset: UncertaintyConfig):
+        self.preset = preset
+
+    def __call__(self, c: Candidates) -> dict:
+        variants = ablations(self.preset.for_selection(c.step - 1))
+        return {"ablation": dict(zip(variants, grid_uncertainties(c.occupancy, c.t, list(variants.values())),
+                                     strict=False))}
+
+
+class TrueErrors:
+    """``true_error``: each kind of :data:`TRUE_ERRORS` of each candidate (--true-error; uses GT), and for
+    a 2D model its ``colour_error`` at ``psnr_pixels`` per target view."""
+    def __init__(self, psnr_pixels: int):
+        self.psnr_pixels = psnr_pixels
+
+    def __call__(self, c: Candidates) -> dict:
+        errors = [candidate_true_error(c.ep, c.decision_field, p, c.base_cfg) for p in c.positions]
+        out = {k: [e[k] for e in errors] for k in TRUE_ERRORS}
+        if c.ep.psnr_targets:
+            pixels = len(c.ep.psnr_targets) * self.psnr_pixels
+            out["colour_error"] = [candidate_colour_error(c.ep, c.base_field, c.init, p, pixels) for p in c.positions]
+        return {"true_error": out}
+
+
+def view_features_of(c: Candidates) -> dict:
+    """``features``: each candidate's nbv.scoring.scorer.FEATURES (--features)."""
+    return {"features": candidate_features(c.decision_field, c.positions, c.acquired, c.base_cfg).tolist()}
+
+
+def baseline_scores_of(c: Candidates) -> dict:
+    """``baseline``: each candidate's nbv.scoring.uncertainty.BASELINE_SCORES (--baselines)."""
+    scores = [baseline_view_scores(o) for o in c.occupancy]
+    return {"baseline": {k: [s[k] for s in scores] for k in BASELINE_SCORES}}
+
+
+class EpistemicScores:
+    """``epistemic``: the ensemble's scores of each candidate per EPISTEMIC_VARIANTS (--ensemble). The
+    ensemble follows the trajectory's views (:meth:`acquire`)."""
+    def __init__(self, ensemble: EnsembleField):
+        self.ensemble = ensemble
+
+    def acquire(self, ep, init: int, position, first: bool = False) -> None:
+        if first:
+            self.ensemble.reset()
+        acquire(ep, self.ensemble, init, position)
+
+    def __call__(self, c: Candidates) -> dict:
+        members = candidate_samples(self.ensemble, c.positions, c.base_cfg, True)[0]
+        scores = [epistemic_view_scores(m, c.t, c.base_cfg) for m in members]
+        return {"epistemic": {k: [s[k] for s in scores] for k in EPISTEMIC_VARIANTS}}
+
+
+def recorders_of(args: argparse.Namespace, ablation_cfg: UncertaintyConfig | None, ensemble) -> list:
+    """What each decision records besides the gains and the grid's uncertainties, from the flags."""
+    out = []
+    if ablation_cfg is not None:
+        out.append(AblationScores(ablation_cfg))
+    if args.true_error:
+        out.append(TrueErrors(args.psnr_pixels))
+    if args.features:
+        out.append(view_features_of)
+    if args.baselines:
+        out.append(baseline_scores_of)
     if ensemble is not None:
-        ensemble.reset()
-        acquire(ep, ensemble, init, first)
+        out.append(EpistemicScores(ensemble))
+    return out
+
+
+def _reused_gains(known, i: int, step: int, cands, u, shared, ep, init: int, base_field, decision_field):
+    """The IoU (and PSNR) gains of decision ``i`` of a replayed trajectory, from ``known``; ReplayError
+    when the replay is not that decision (other candidates, or uncertainties off by more than
+    REPLAY_RTOL). PSNR gains it lacks are measured."""
+    saved = known[0][i]
+    if saved["step"] != step or ("candidates" in saved and not np.allclose(saved["candidates"], cands)):
+        raise ReplayError(f"{ep.object_id} init {init} step {step}: the saved decision is not this one's replay "
+                          "(other candidates)")
+    off = replay_difference([u[j] for j, _ in shared], [saved["uncertainty"][k] for _, k in shared])
+    if off > REPLAY_RTOL:
+        raise ReplayError(f"{ep.object_id} init {init} step {step}: the saved decision is not this one's replay "
+                          f"(uncertainties differ by up to {off:.1e} relative, more than {REPLAY_RTOL:g})")
+    gains, psnr_gains = saved["gains"], saved.get("psnr_gains")
+    if ep.psnr_targets and psnr_gains is None:
+        (psnr_gains,) = gains_after_each(ep, decision_field, init, cands, [lambda: ep.psnr(base_field)])
+    return gains, psnr_gains
+
+
+def tune_episode(ep, init: int, base_field, decision_field, base_cfg, grid: list[dict], cfg: TuneConfig,
+                 recorders: list = (), known: tuple[list[dict], list[dict]] | None = None) -> list[dict]:
+    """Decisions of one random trajectory: the candidates (20, 3), their IoU gains (20,) (for a 2D
+    model also their ``psnr_gains`` (20,), dB), every setting's uncertainties (G, 20), and what each
+    of ``recorders`` (:func:`recorders_of`: callables of :class:`Candidates` returning the keys they
+    add) records. ``known``: (decisions, settings) of the same trajectory from an earlier search
+    with another grid or other records; their measured gains are reused and the rest computed. The
+    trajectory is replayed from the same seeds, and checked: the candidates (where saved) and the
+    uncertainties of the settings both grids hold must be the earlier ones (ReplayError otherwise)."""
+    cfgs = [replace(base_cfg, **g) for g in grid]
+    followers = [r for r in recorders if hasattr(r, "acquire")]   # (an ensemble follows the views)
+    rng = policy_rng(ep.object_id, init, "tune", cfg.seed)
+    decision_field.reset()
+    first = first_position(ep.object_id, init, cfg.seed)
+    acquire(ep, decision_field, init, first)
+    for r in followers:
+        r.acquire(ep, init, first, first=True)
     acquired, out = [first], []
-    if known is not None:                                      # (this grid's index, the earlier grid's) of common settings
-        shared = [(j, known[1].index(g)) for j, g in enumerate(grid) if g in known[1]]
-    for i, step in enumerate(range(2, args.budget + 1)):
+    shared = [(j, known[1].index(g)) for j, g in enumerate(grid) if g in known[1]] if known is not None else []
+    for i, step in enumerate(range(2, cfg.budget + 1)):
         cands = admissible_positions(rng, np.array(acquired), 20)
         occ, t = candidate_samples(decision_field, cands, base_cfg)
         u = grid_uncertainties(occ, t, cfgs)
         if known is not None:
-            saved = known[0][i]
-            if saved["step"] != step or ("candidates" in saved and not np.allclose(saved["candidates"], cands)):
-                raise ReplayError(f"{ep.object_id} init {init} step {step}: the saved decision is not this one's replay "
-                                  "(other candidates)")
-            off = replay_difference([u[j] for j, _ in shared], [saved["uncertainty"][k] for _, k in shared])
-            if off > REPLAY_RTOL:
-                raise ReplayError(f"{ep.object_id} init {init} step {step}: the saved decision is not this one's replay "
-                                  f"(uncertainties differ by up to {off:.1e} relative, more than {REPLAY_RTOL:g})")
-            gains, psnr_gains = saved["gains"], saved.get("psnr_gains")
-            if ep.psnr_targets and psnr_gains is None:
-                (psnr_gains,) = gains_after_each(ep, decision_field, init, cands, [lambda: ep.psnr(base_field)])
+            gains, psnr_gains = _reused_gains(known, i, step, cands, u, shared, ep, init, base_field, decision_field)
         else:
-            measures = [lambda: ep.iou(base_field, args.iou_points)] + ([lambda: ep.psnr(base_field)] if ep.psnr_targets else [])
+            measures = [lambda: ep.iou(base_field, cfg.iou_points)] + ([lambda: ep.psnr(base_field)] if ep.psnr_targets else [])
             gains, *psnr = gains_after_each(ep, decision_field, init, cands, measures)
             psnr_gains = psnr[0] if psnr else None
-        out.append({"object": ep.object_id, "init": init, "step": step, "candidates": np.asarray(cands).tolist(),
-                    "gains": gains, "uncertainty": u})
+        decision = {"object": ep.object_id, "init": init, "step": step, "candidates": np.asarray(cands).tolist(),
+                    "gains": gains, "uncertainty": u}
         if psnr_gains is not None:
-            out[-1]["psnr_gains"] = psnr_gains
-        if ablation_cfg is not None:
-            variants = ablations(ablation_cfg.for_selection(step - 1))
-            out[-1]["ablation"] = dict(zip(variants, grid_uncertainties(occ, t, list(variants.values())), strict=False))
-        if args.true_error:
-            errors = [candidate_true_error(ep, decision_field, c, base_cfg) for c in cands]
-            out[-1]["true_error"] = {k: [e[k] for e in errors] for k in TRUE_ERRORS}
-            if ep.psnr_targets:
-                pixels = len(ep.psnr_targets) * args.psnr_pixels
-                out[-1]["true_error"]["colour_error"] = [candidate_colour_error(ep, base_field, init, c, pixels)
-                                                         for c in cands]
-        if args.features:
-            out[-1]["features"] = candidate_features(decision_field, cands, np.array(acquired), base_cfg).tolist()
-        if args.baselines:
-            scores = [baseline_view_scores(o) for o in occ]
-            out[-1]["baseline"] = {k: [s[k] for s in scores] for k in BASELINE_SCORES}
-        if ensemble is not None:
-            scores = [epistemic_view_scores(m, t, base_cfg) for m in candidate_samples(ensemble, cands, base_cfg, True)[0]]
-            out[-1]["epistemic"] = {k: [s[k] for s in scores] for k in EPISTEMIC_VARIANTS}
+            decision["psnr_gains"] = psnr_gains
+        here = Candidates(ep, init, step, cands, occ, t, np.array(acquired), decision_field, base_field, base_cfg)
+        for record in recorders:
+            decision.update(record(here))
+        out.append(decision)
         pick = cands[int(rng.integers(len(cands)))]            # the trajectory goes on at random
         acquire(ep, decision_field, init, pick)
-        if ensemble is not None:
-            acquire(ep, ensemble, init, pick)
+        for r in followers:
+            r.acquire(ep, init, pick)
         acquired.append(pick)
         fault_point("work")
     return out
@@ -300,44 +394,46 @@ def open_ensemble(model, paths: list[str] | None, resolution: int):
 
 @dataclass(frozen=True)
 class TuneJob:
-    """What every episode of a search needs besides the network: the flags (``args``), the base
-    preset, the grid, the ablations' preset, the ensemble's checkpoints, 2D or not, threads."""
-    args: argparse.Namespace
+    """What every episode of a search needs besides the network: its settings, the base preset, the
+    grid, the ablations' preset, the ensemble's checkpoints, the records asked for, 2D or not."""
+    cfg: TuneConfig
     base_cfg: UncertaintyConfig
     grid: list[dict]
     ablation_cfg: UncertaintyConfig | None
     ensemble_names: list[str] | None
+    records: argparse.Namespace   # true_error, features, baselines, psnr_pixels (recorders_of)
     two_d: bool
 
     @property
     def threads(self) -> int:
-        return self.args.threads or default_threads(self.args.workers if self.args.ray else 1)
+        return self.cfg.threads or default_threads(self.cfg.workers if self.cfg.ray else 1)
 
 
 class TuneWorker:
-    """``worker((object, init, known)) -> decisions`` (tune_episode), with the network, its fields and
-    the ensemble built once per process: this one's (``model``, ``ensemble`` given) or a Ray actor's."""
+    """``worker((object, init, known)) -> decisions`` (tune_episode), with the network, its fields, the
+    ensemble and the recorders built once per process: this one's (``model``, ``ensemble`` given) or a
+    Ray actor's."""
 
     def __init__(self, job: TuneJob, model=None, ensemble=None):
         set_threads(job.threads)
         if model is None:
-            model = load_model(job.args.checkpoint)[0]
-            ensemble = open_ensemble(model, job.ensemble_names, job.args.grid)
-        self.job, self.base, self.ensemble = job, ModelField(model), ensemble
-        self.field = CachedField(self.base, job.args.grid)
+            model = load_model(job.cfg.checkpoint)[0]
+            ensemble = open_ensemble(model, job.ensemble_names, job.cfg.grid)
+        self.job, self.base = job, ModelField(model)
+        self.field = CachedField(self.base, job.cfg.grid)
+        self.recorders = recorders_of(job.records, job.ablation_cfg, ensemble)
 
     def __call__(self, item) -> list[dict]:
         oid, init, known = item
-        a = self.job.args
-        ep = Episode(object_dir(a.data, oid), a.iou_points, a.psnr_views if self.job.two_d else 0, a.psnr_pixels)
-        return tune_episode(ep, init, self.base, self.field, self.job.base_cfg, self.job.grid, a, known,
-                            self.ensemble, self.job.ablation_cfg)
+        c = self.job.cfg
+        ep = Episode(object_dir(c.data, oid), c.iou_points, c.psnr_views if self.job.two_d else 0, c.psnr_pixels)
+        return tune_episode(ep, init, self.base, self.field, self.job.base_cfg, self.job.grid, c, self.recorders, known)
 
 
-def dry_run(job: TuneJob, model, ensemble, todo: list[tuple], saved: int, workers: int) -> int:
+def dry_run(job: TuneJob, model, ensemble, todo: list[tuple], saved: int, workers: int, out: Path) -> int:
     """``--dry-run``: the episodes still to search, the first one timed; the hours here and per worker."""
     if not todo:
-        print(f"{job.args.out}: nothing to search ({saved} episodes saved)")
+        print(f"{out}: nothing to search ({saved} episodes saved)")
         return 0
     start = time.perf_counter()
     decisions = len(TuneWorker(job, model, ensemble)(todo[0]))
@@ -368,10 +464,27 @@ def known_decisions(episode: dict, search_id: dict) -> tuple[list[dict], list[di
     return decisions, settings(episode["grid"])
 
 
-@command
-def main(argv=None) -> int:
-    args = parse_args(argv)
-    model, state, ids, manifest = open_checkpoint_and_split(args.checkpoint, args.data, args.split, args.objects)
+@dataclass
+class Search:
+    """A search opened from the flags: the network, the objects, the base preset and the grid, the
+    ensemble and the ablations' preset, and ``search_id``: what a saved episode must have been
+    searched with to be reused (the base's fields outside the grid change the uncertainties too)."""
+    model: object
+    ids: list[str]
+    two_d: bool
+    base_name: str
+    base_cfg: UncertaintyConfig
+    search: dict
+    grid: list[dict]
+    ensemble_names: list[str] | None
+    ensemble: object
+    ablation_cfg: UncertaintyConfig | None
+    search_id: dict
+
+
+def open_search(args) -> Search:
+    """The search of the flags; one-line exits for what cannot be opened (before anything is written)."""
+    model, state, ids, _ = open_checkpoint_and_split(args.checkpoint, args.data, args.split, args.objects)
     two_d = state.get("supervision", "3d") == "2d"   # a 3d+colour checkpoint is judged as 3D (IoU gains)
     try:
         base_name, base_cfg = resolve_preset(args.base, state)
@@ -400,16 +513,14 @@ def main(argv=None) -> int:
                  "colour_error": args.true_error and two_d, "baselines": args.baselines,
                  "feature_names": list(FEATURES) if args.features else None,
                  "psnr_targets": [args.psnr_views, args.psnr_pixels] if two_d else None}
-    search_id_saved = json.loads(json.dumps(search_id))
-    if args.ray is not None and not args.dry_run:   # before --out is claimed: a cluster that is not there leaves nothing
-        try:
-            connect(args.ray, args.workers * (args.threads or default_threads(args.workers)))
-        except ClusterError as exc:
-            fail(str(exc))
-    if not args.dry_run:   # (a dry run writes nothing)
-        claim_output_folder(args.out, "--out")
-        (args.out / "episodes").mkdir(parents=True, exist_ok=True)
-    pairs = [(o, i) for o in ids for i in range(args.inits)]
+    return Search(model, ids, two_d, base_name, base_cfg, search, grid, ensemble_names, ensemble, ablation_cfg, search_id)
+
+
+def plan_episodes(args, s: Search) -> tuple[list[tuple], dict, list[tuple], list[str]]:
+    """(every (object, init), the saved episodes this search reuses as they are, the work items
+    (object, init, known decisions or None), the episodes --gains-from lacks)."""
+    search_id_saved = json.loads(json.dumps(s.search_id))   # as an episode file holds it (lists)
+    pairs = [(o, i) for o in s.ids for i in range(args.inits)]
     saved_of, todo, not_there = {}, [], []
     for oid, init in pairs:
         path = args.out / "episodes" / f"{oid}-{init}.json"
@@ -427,22 +538,24 @@ def main(argv=None) -> int:
             earlier = TUNE_EPISODE.read(read_json(earlier_path, "a saved tune episode"), earlier_path)
             if (earlier.get("budget"), earlier["seed"]) != (args.budget, args.seed):
                 fail(f"--gains-from {args.gains_from}: {oid}-{init} was searched with another --budget or --seed")
-            if earlier["base"] not in (None, base_name):      # format 1 says nothing: the replay check decides
+            if earlier["base"] not in (None, s.base_name):      # format 1 says nothing: the replay check decides
                 fail(f"--gains-from {args.gains_from}: {oid}-{init} was searched on base {earlier['base']}, "
-                     f"this search's base is {base_name}")
+                     f"this search's base is {s.base_name}")
             known = known_decisions(earlier, search_id_saved)
         todo.append((oid, init, known))
-    job = TuneJob(args, base_cfg, grid, ablation_cfg, ensemble_names, two_d)
-    if args.dry_run:
-        return dry_run(job, model, ensemble, todo, len(saved_of), args.workers)
+    return pairs, saved_of, todo, not_there
+
+
+def run_episodes(args, job: TuneJob, s: Search, todo: list[tuple], saved_of: dict) -> None:
+    """Search the work items (here or on Ray), each episode written as it finishes."""
     if args.ray is not None:
         finished = ray_map(partial(TuneWorker, job), todo, args.workers, job.threads)
     else:
-        worker = TuneWorker(job, model, ensemble)
+        worker = TuneWorker(job, s.model, s.ensemble)
         finished = ((item, worker(item)) for item in todo)
     try:
         for (oid, init, _), decisions_here in tqdm(finished, total=len(todo), desc="tune episodes", unit="ep"):
-            saved_of[oid, init] = {**search_id, "decisions": decisions_here}
+            saved_of[oid, init] = {**s.search_id, "decisions": decisions_here}
             write_json_atomic(args.out / "episodes" / f"{oid}-{init}.json", TUNE_EPISODE.stamp(saved_of[oid, init]))
             fault_point("item")
     except ReplayError as exc:
@@ -450,20 +563,25 @@ def main(argv=None) -> int:
              f"{args.out}: {exc}; searched with another checkpoint or data? Search into a new --out")
     except ClusterError as exc:
         fail(str(exc))
-    decisions = [d for pair in pairs for d in saved_of[pair]["decisions"]]
-    s = score(decisions, len(grid))
-    order = np.argsort(s["setting_gain"])[::-1]
+
+
+def tune_result(args, s: Search, decisions: list[dict], not_there: list[str]) -> tuple[dict, dict]:
+    """(tune.json's record of the decisions, the grid settings of its error chain by name)."""
+    grid, base_cfg, base_name, search, ids = s.grid, s.base_cfg, s.base_name, s.search, s.ids
+    ensemble_names = s.ensemble_names
+    sc = score(decisions, len(grid))
+    order = np.argsort(sc["setting_gain"])[::-1]
     best = grid[int(order[0])]
-    table = [{**grid[int(i)], "mean_gain": s["setting_gain"][int(i)]} for i in order]
+    table = [{**grid[int(i)], "mean_gain": sc["setting_gain"][int(i)]} for i in order]
     base_index = grid_index(grid, base_cfg)
     result = {"base": base_name, "checkpoint": str(args.checkpoint), "split": args.split, "objects": len(ids),
               "inits": args.inits, "grid": search, "gains_from": None if args.gains_from is None else str(args.gains_from),
               "measured_not_in_gains_from": not_there,
-              "decisions": s["decisions"], "random_gain": s["random_gain"],
-              "oracle_gain": s["oracle_gain"], "best": best, "best_gain": table[0]["mean_gain"],
-              "base_gain": s["setting_gain"][base_index] if base_index is not None else None,
-              "named": {name: {"gain": g, "rank": 1 + int(sum(x > g for x in s["setting_gain"]))}
-                        for name, g in named_presets(grid, base_cfg, s["setting_gain"]).items()},
+              "decisions": sc["decisions"], "random_gain": sc["random_gain"],
+              "oracle_gain": sc["oracle_gain"], "best": best, "best_gain": table[0]["mean_gain"],
+              "base_gain": sc["setting_gain"][base_index] if base_index is not None else None,
+              "named": {name: {"gain": g, "rank": 1 + int(sum(x > g for x in sc["setting_gain"]))}
+                        for name, g in named_presets(grid, base_cfg, sc["setting_gain"]).items()},
               "held_out": held_out(decisions, len(grid), args.folds),
               "per_selection": per_selection(decisions, grid, int(order[0])), "table": table,
               "ensemble": ensemble_names, "epistemic": variant_table(decisions, "epistemic"),
@@ -472,14 +590,45 @@ def main(argv=None) -> int:
               "psnr": psnr_bounds(decisions)}
     chain_settings = {"best": int(order[0]), **{name: grid_index(grid, PRESETS[name]) for name in result["named"]}}
     result["error_chain"] = error_chain(decisions, grid, chain_settings)
+    return result, chain_settings
+
+
+@command
+def main(argv=None) -> int:
+    args = parse_args(argv)
+    s = open_search(args)
+    if args.ray is not None and not args.dry_run:   # before --out is claimed: a cluster that is not there leaves nothing
+        try:
+            connect(args.ray, args.workers * (args.threads or default_threads(args.workers)))
+        except ClusterError as exc:
+            fail(str(exc))
+    if not args.dry_run:   # (a dry run writes nothing)
+        claim_output_folder(args.out, "--out")
+        (args.out / "episodes").mkdir(parents=True, exist_ok=True)
+    pairs, saved_of, todo, not_there = plan_episodes(args, s)
+    records = argparse.Namespace(**{k: getattr(args, k) for k in ("true_error", "features", "baselines", "psnr_pixels")})
+    job = TuneJob(TuneConfig.from_namespace(args), s.base_cfg, s.grid, s.ablation_cfg, s.ensemble_names,
+                  records, s.two_d)
+    if args.dry_run:
+        return dry_run(job, s.model, s.ensemble, todo, len(saved_of), args.workers, args.out)
+    run_episodes(args, job, s, todo, saved_of)
+    result, chain_settings = tune_result(args, s, [d for pair in pairs for d in saved_of[pair]["decisions"]], not_there)
     write_json_atomic(args.out / "tune.json", TUNE_RESULT.stamp(result))
-    write_json_atomic(args.out / "preset.json", {"base": base_name, "values": best})
+    write_json_atomic(args.out / "preset.json", {"base": s.base_name, "values": result["best"]})
+    print_result(args, s, result, chain_settings, not_there)
+    return 0
+
+
+def print_result(args, s: Search, result: dict, chain_settings: dict, not_there: list[str]) -> None:
+    """The search's summary on the terminal: the bounds, the best settings, the named presets, the
+    held-out gain, the per-step table and the variants' tables."""
+    base_name, search, ensemble_names, grid, table, sc = s.base_name, s.search, s.ensemble_names, s.grid, result["table"], result
     base_text = "not on this grid" if result["base_gain"] is None else format(result["base_gain"], "+.4f")
     if not_there:
         print(f"--gains-from {args.gains_from}: {len(not_there)} episodes not there, measured ({', '.join(not_there[:3])}"
               f"{', ...' if len(not_there) > 3 else ''})")
-    print(f"{s['decisions']} decisions; mean IoU gain of the pick: random {s['random_gain']:+.4f}, "
-          f"oracle {s['oracle_gain']:+.4f}, {base_name} {base_text}")
+    print(f"{sc['decisions']} decisions; mean IoU gain of the pick: random {sc['random_gain']:+.4f}, "
+          f"oracle {sc['oracle_gain']:+.4f}, {base_name} {base_text}")
     if result["psnr"] is not None:
         print(f"mean PSNR gain of the pick (dB): random {result['psnr']['random_gain']:+.3f}, "
               f"oracle by PSNR {result['psnr']['oracle_gain']:+.3f}, oracle by IoU {result['psnr']['iou_oracle_gain']:+.3f}")
@@ -512,7 +661,6 @@ def main(argv=None) -> int:
         for r in result["error_chain"]:
             print(f"{r['step']:>5}" + "".join(f"{r[n + '_vs_error']:>+22.3f}" for n in names) + f"{r['error_vs_gain']:>+13.3f}")
     print(f"preset: {args.out / 'preset.json'} (nbv.run --preset {args.out / 'preset.json'})")
-    return 0
 
 
 if __name__ == "__main__":
