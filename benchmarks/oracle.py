@@ -88,8 +88,7 @@ def spin_table(args, captures: int = 12, points: int = 5000) -> int:
     return 0
 
 
-@command
-def main(argv=None) -> int:
+def parse_args(argv=None):
     p = argparse.ArgumentParser(prog="python -m benchmarks.oracle", description=__doc__.splitlines()[0])
     p.add_argument("--data", type=Path, default=Path("data/abc"))
     p.add_argument("--checkpoint", type=Path, default=shipped_path("checkpoints/cpu3d.pt"))
@@ -105,20 +104,83 @@ def main(argv=None) -> int:
                    help="resolution of the grid that bands the screen (default: nbv.run's --band-grid)")
     p.add_argument("--spin", action="store_true",
                    help="instead: the network's time right after a Mitsuba render vs after an idle pause")
-    args = p.parse_args(argv)
-    if args.spin:
-        return spin_table(args)
+    return p.parse_args(argv)
 
 
-    defaults = RunConfig()
+def candidate_scores(ep, field, base, init: int, cands: np.ndarray, args, defaults: RunConfig) -> dict:
+    """Every screen's and the full score of each candidate of one decision, and what each cost per
+    candidate: the point-subset screens, the band screens at each margin, the band screen on captures
+    of fewer samples per pixel, the full IoU on --oracle-points, and the capture."""
+    P, n_cand = args.oracle_points, len(cands)
+    screen = {S: np.zeros(n_cand) for S in args.screens}
+    full, t_capture, t_screen, t_full = np.zeros(n_cand), 0.0, dict.fromkeys(args.screens, 0.0), 0.0
+    band = {m: np.zeros(n_cand) for m in args.bands}
+    t_band = dict.fromkeys(args.bands, 0.0)
+    for k, c in enumerate(cands):
+        t0 = time.perf_counter()
+        acquire(ep, field, init, c)
+        t_capture += time.perf_counter() - t0
+        for S in args.screens:
+            t0 = time.perf_counter()
+            screen[S][k] = ep.iou(base, S)
+            t_screen[S] += time.perf_counter() - t0
+        t0 = time.perf_counter()
+        full[k] = ep.iou(base, P)
+        t_full += time.perf_counter() - t0
+        field.pop_view()
+    field.grid(field.band_resolution)  # as after nbv.run's IoU measurement: the band grid of the current views
+    for m in args.bands:
+        screen_fn = oracle_band_screen(ep, field, base, init, P, m)
+        for k, c in enumerate(cands):  # captures kept from above: this times the screen itself
+            t0 = time.perf_counter()
+            band[m][k] = screen_fn(c)
+            t_band[m] += time.perf_counter() - t0
+    low = {spp: np.zeros(n_cand) for spp in args.screen_spp}
+    t_low_capture, t_low = dict.fromkeys(args.screen_spp, 0.0), dict.fromkeys(args.screen_spp, 0.0)
+    for spp in args.screen_spp:
+        t0 = time.perf_counter()
+        capture_all(ep, init, cands, spp)       # rendered first, as nbv.run's prefetch does
+        t_low_capture[spp] = time.perf_counter() - t0
+        screen_fn = oracle_band_screen(ep, field, base, init, P, defaults.oracle_screen, spp)
+        for k, c in enumerate(cands):
+            t0 = time.perf_counter()
+            low[spp][k] = screen_fn(c)
+            t_low[spp] += time.perf_counter() - t0
+    return {"band": band, "band_s": {m: t / n_cand for m, t in t_band.items()}, "screen": screen,
+            "low": low, "low_s": {spp: t / n_cand for spp, t in t_low.items()},
+            "low_capture": {spp: t / n_cand for spp, t in t_low_capture.items()},
+            "screen_s": {S: t / n_cand for S, t in t_screen.items()}, "full": full,
+            "capture": t_capture / n_cand, "full_s": t_full / n_cand}
+
+
+def timed_oracle(ep, field, base, init: int, acquired: list, rng, state, points: int, defaults: RunConfig,
+                 screened: bool, prefetch: bool = True) -> tuple[float, np.ndarray]:
+    """(seconds, chosen position) of the oracle policy as nbv.run calls it, from the rng ``state`` of
+    the decision (the same candidates), its captures not kept yet."""
+    ep._captures.clear()
+    field.grid(field.band_resolution)
+    rng.bit_generator.state = state
+
+    def score(pos):
+        return iou_after_each(ep, field, base, init, [pos], points)[0]
+    screen_fn = oracle_band_screen(ep, field, base, init, points, defaults.oracle_screen) if screened else None
+    t0 = time.perf_counter()
+    hooks = OracleHooks(score, screen_fn, (lambda positions: capture_all(ep, init, positions)) if prefetch else None)
+    d = oracle_policy(field, np.array(acquired), rng, None, hooks, OracleConfig(finalists=defaults.oracle_finalists))
+    return time.perf_counter() - t0, d.position
+
+
+def measure(args, defaults: RunConfig) -> list[dict]:
+    """Per decision of the oracle's episodes (--episodes test objects): the candidates' scores and
+    timings (:func:`candidate_scores`) and the real calls' seconds: exact, nbv.run's default, and the
+    default without prefetching the captures. The exact call must choose the best-scored view."""
     set_threads(torch.get_num_threads())
     model, ids = model_and_objects(args.checkpoint, args.data)
-    P, n_cand = args.oracle_points, CANDIDATES
-    decisions = []  # per decision: screen scores {S: (20,)}, full (20,), times
+    decisions = []
     bar = tqdm(total=args.episodes * (args.budget - 1), desc="decisions", unit="dec", dynamic_ncols=True)
     for e in range(args.episodes):
         oid, init = ids[e % len(ids)], e // len(ids)
-        ep = Episode(object_dir(args.data, oid), P)
+        ep = Episode(object_dir(args.data, oid), args.oracle_points)
         base = ModelField(model)
         field = CachedField(base, defaults.grid, band_resolution=args.band_grid or defaults.band_grid)  # nbv.run's
         acquired = [first_position(oid, init, 0)]
@@ -126,74 +188,28 @@ def main(argv=None) -> int:
         rng = policy_rng(oid, init, "oracle", 0)
         for _ in range(2, args.budget + 1):
             state = rng.bit_generator.state
-            cands = admissible_positions(rng, np.array(acquired), n_cand)
-            screen = {S: np.zeros(n_cand) for S in args.screens}
-            full, t_capture, t_screen, t_full = np.zeros(n_cand), 0.0, dict.fromkeys(args.screens, 0.0), 0.0
-            band = {m: np.zeros(n_cand) for m in args.bands}
-            t_band = dict.fromkeys(args.bands, 0.0)
-            for k, c in enumerate(cands):
-                t0 = time.perf_counter()
-                acquire(ep, field, init, c)
-                t_capture += time.perf_counter() - t0
-                for S in args.screens:
-                    t0 = time.perf_counter()
-                    screen[S][k] = ep.iou(base, S)
-                    t_screen[S] += time.perf_counter() - t0
-                t0 = time.perf_counter()
-                full[k] = ep.iou(base, P)
-                t_full += time.perf_counter() - t0
-                field.pop_view()
-            field.grid(field.band_resolution)  # as after nbv.run's IoU measurement: the band grid of the current views
-            for m in args.bands:
-                screen_fn = oracle_band_screen(ep, field, base, init, P, m)
-                for k, c in enumerate(cands):  # captures kept from above: this times the screen itself
-                    t0 = time.perf_counter()
-                    band[m][k] = screen_fn(c)
-                    t_band[m] += time.perf_counter() - t0
-            low = {spp: np.zeros(n_cand) for spp in args.screen_spp}
-            t_low_capture, t_low = dict.fromkeys(args.screen_spp, 0.0), dict.fromkeys(args.screen_spp, 0.0)
-            for spp in args.screen_spp:
-                t0 = time.perf_counter()
-                capture_all(ep, init, cands, spp)       # rendered first, as nbv.run's prefetch does
-                t_low_capture[spp] = time.perf_counter() - t0
-                screen_fn = oracle_band_screen(ep, field, base, init, P, defaults.oracle_screen, spp)
-                for k, c in enumerate(cands):
-                    t0 = time.perf_counter()
-                    low[spp][k] = screen_fn(c)
-                    t_low[spp] += time.perf_counter() - t0
-
-            def timed_call(screened: bool, prefetch: bool = True, ep=ep, field=field, base=base, init=init, rng=rng,
-                           state=state, acquired=acquired):   # the policy as nbv.run calls it, captures not kept yet
-                ep._captures.clear()
-                field.grid(field.band_resolution)
-                rng.bit_generator.state = state
-
-                def score(pos):
-                    return iou_after_each(ep, field, base, init, [pos], P)[0]
-                screen_fn = oracle_band_screen(ep, field, base, init, P, defaults.oracle_screen) if screened else None
-                t0 = time.perf_counter()
-                hooks = OracleHooks(score, screen_fn, (lambda positions: capture_all(ep, init, positions)) if prefetch else None)
-                d = oracle_policy(field, np.array(acquired), rng, None, hooks, OracleConfig(finalists=defaults.oracle_finalists))
-                return time.perf_counter() - t0, d.position
-
-            t_exact, pos_exact = timed_call(False, prefetch=False)   # no screen, no prefetch
-            t_default, pos_default = timed_call(True)
-            t_no_prefetch, _ = timed_call(True, prefetch=False)
-            best = int(np.argmax(full))
+            cands = admissible_positions(rng, np.array(acquired), CANDIDATES)
+            d = candidate_scores(ep, field, base, init, cands, args, defaults)
+            call = (ep, field, base, init, acquired, rng, state, args.oracle_points, defaults)
+            t_exact, pos_exact = timed_oracle(*call, screened=False, prefetch=False)   # no screen, no prefetch
+            t_default, pos_default = timed_oracle(*call, screened=True)
+            t_no_prefetch, _ = timed_oracle(*call, screened=True, prefetch=False)
+            best = int(np.argmax(d["full"]))
             if not np.allclose(pos_exact, cands[best]):
                 raise RuntimeError("the timed exact oracle chose another view than the scored one")
-            decisions.append({"band": band, "band_s": {m: t / n_cand for m, t in t_band.items()}, "screen": screen,
-                              "low": low, "low_s": {spp: t / n_cand for spp, t in t_low.items()},
-                              "low_capture": {spp: t / n_cand for spp, t in t_low_capture.items()},
-                              "screen_s": {S: t / n_cand for S, t in t_screen.items()}, "full": full,
-                              "capture": t_capture / n_cand, "full_s": t_full / n_cand, "exact_s": t_exact,
-                              "default_s": t_default, "no_prefetch_s": t_no_prefetch,
+            decisions.append({**d, "exact_s": t_exact, "default_s": t_default, "no_prefetch_s": t_no_prefetch,
                               "default_agrees": bool(np.allclose(pos_default, cands[best]))})
             acquired.append(cands[best])
             acquire(ep, field, init, cands[best])
             bar.update(1)
     bar.close()
+    return decisions
 
+
+def report(args, decisions: list[dict], defaults: RunConfig) -> None:
+    """The table: per screen and finalist count, how often the oracle keeps its view, the IoU it
+    loses, and its model seconds against the exact oracle's; then the real calls' seconds."""
+    P, n_cand = args.oracle_points, CANDIDATES
     n = len(decisions)
     cap = np.mean([d["capture"] for d in decisions])
     t_full = np.mean([d["full_s"] for d in decisions])
@@ -229,8 +245,16 @@ def main(argv=None) -> int:
     print(f"the default without rendering the 20 captures first: "
           f"{np.mean([d['no_prefetch_s'] for d in decisions]):.2f} s per decision")
     print(f"peak memory (max RSS): {peak_memory_mib():.0f} MiB")
-    return 0
 
+
+@command
+def main(argv=None) -> int:
+    args = parse_args(argv)
+    if args.spin:
+        return spin_table(args)
+    defaults = RunConfig()
+    report(args, measure(args, defaults), defaults)
+    return 0
 
 if __name__ == "__main__":
     raise SystemExit(main())
