@@ -155,13 +155,22 @@ def test_tune_with_a_2d_checkpoint_measures_each_candidates_psnr_gain(run2d, sma
     from nbv.scoring.scorer import FEATURES
     x = np.array(d["features"])                                          # a 2D model imagines views: all finite
     assert np.isfinite(x).all() and np.ptp(x[:, FEATURES.index("imagined_change")]) > 0
+    # the gain recomputed the direct way: the captures' colours rendered at the target pixels with
+    # every view's features computed afresh (not the search's cached path), PSNR = -10 log10(MSE)
+    from model.inference import render_pixels
     model, _ = load_model(run2d / "best.pt")
     ep = Episode(small_dataset / "objects" / d["object"], 1000, 2, 50)
     field_ = ModelField(model)
+
+    def direct_psnr():
+        rgb, c2w, masks = (np.stack([v[k] for v in field_.views]) for k in ("rgb", "c2w", "mask"))
+        pred = np.concatenate([render_pixels(model, rgb, c2w, t, pix, masks=masks) for t, pix, _ in ep.psnr_targets])
+        true = np.concatenate([g for _, _, g in ep.psnr_targets])
+        return -10 * np.log10(np.mean((pred.astype(np.float64) - true) ** 2))
     acquire(ep, field_, 0, first_position(d["object"], 0, 0))
-    before = ep.psnr(field_)
+    before = direct_psnr()
     acquire(ep, field_, 0, np.array(d["candidates"][7]))
-    assert ep.psnr(field_) - before == pytest.approx(d["psnr_gains"][7], abs=1e-3)   # PSNRs are rounded to 1e-4
+    assert direct_psnr() - before == pytest.approx(d["psnr_gains"][7], abs=1e-3)   # PSNRs are rounded to 1e-4
     r = run_module("nbv.tune", *common, "--gains-from", str(tmp_path / "t"), "--out", str(tmp_path / "again"))
     assert r.returncode == 0, r.stderr[-3000:]
     again = json.loads((tmp_path / "again" / "episodes" / episodes[0].name).read_text())["decisions"][0]

@@ -59,8 +59,11 @@ def test_view_features_by_hand():
     assert f["hull_gap"] == pytest.approx(0.1 / 0.8)                 # ray 1: surface one sample behind the hull
     assert f["min_dist"] == pytest.approx(math.sqrt(2)) and f["mean_dist"] == pytest.approx(math.sqrt(2))
     assert f["min_antipode_dist"] == pytest.approx(math.sqrt(2)) and f["elevation"] == 0.0
-    assert f["u_tuned"] == pytest.approx(float(view_uncertainty(occ, t, PRESETS["tuned-3d"])))
-    assert f["u_paper"] == pytest.approx(float(view_uncertainty(occ, t, PRESETS["paper-3d"])))
+    # the uncertainty columns are view_uncertainty's (hand-checked in test_uncertainty.py) under their
+    # presets: the two differ on these rays, so columns wired to the wrong preset fail here
+    tuned, paper = (float(view_uncertainty(occ, t, PRESETS[n])) for n in ("tuned-3d", "paper-3d"))
+    assert abs(tuned - paper) > 1e-3
+    assert (f["u_tuned"], f["u_paper"]) == (pytest.approx(tuned), pytest.approx(paper))
     u = ray_uncertainty(occ, t, PRESETS["tuned-3d"])["u"]
     assert f["u_q90"] == pytest.approx(float(u.min() + 0.9 * (u.max() - u.min())))   # two rays: interpolated
     assert f["hull_depth"] == pytest.approx(4 * 0.1 / 0.8)           # every sample of both rays in the cube
@@ -111,8 +114,8 @@ def test_pred_var_along_comes_from_the_decision_grid():
     cached = CachedField(SoftBoxField(), 32)
     j = FEATURES.index("pred_var_along")
     with_grid = candidate_features(cached, cands, acquired, cfg, visibility=False)[:, j]
-    by_hand = spread_along(occupancy_moments(SoftBoxField().occupancy(grid_points(32)).reshape(32, 32, 32).numpy()), cands)
-    assert np.allclose(with_grid, by_hand, rtol=1e-12)
+    of_field = spread_along(occupancy_moments(SoftBoxField().occupancy(grid_points(32)).reshape(32, 32, 32).numpy()), cands)
+    assert np.allclose(with_grid, of_field, rtol=1e-12)
     direct = candidate_features(SoftBoxField(), cands, acquired, cfg, visibility=False)[:, j]
     assert np.allclose(direct, with_grid, rtol=1e-12)
     assert with_grid[2] < with_grid[1] < with_grid[0]      # half sides 0.1 (z) < 0.15 (y) < 0.25 (x)
