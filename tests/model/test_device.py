@@ -19,7 +19,7 @@ from conftest import run_module
 
 from model.config import PROFILES, TRAIN_2D
 from model.data import load_split, sample_batch, sample_ray_batch
-from model.device import DeviceError, describe, device_arg, resolve_device, to_device
+from model.device import DeviceError, device_arg, resolve_device, to_device
 from model.inference import occupancy_probabilities, rendered_colours
 from model.network import OccupancyNetwork
 from model.train import LogitsModule, RenderModule, batch_loss
@@ -68,7 +68,11 @@ def test_training_records_its_device(small_dataset, tmp_path):
     r = run_module("model.train", "--data", str(small_dataset), "--out", str(tmp_path / "run"), "--profile", "tiny",
                    "--steps", "2", "--val-split", "all", "--no-progress", "--threads", "1")
     assert r.returncode == 0, r.stderr
-    assert json.loads((tmp_path / "run" / "train.json").read_text())["device"] == describe(resolve_device("auto"))
+    recorded = json.loads((tmp_path / "run" / "train.json").read_text())["device"]
+    if torch.cuda.is_available():          # "cuda:0 (NVIDIA ...)": the GPU auto picks, by its name
+        assert recorded == f"cuda:0 ({torch.cuda.get_device_name(0)})"
+    else:                                  # the CPU wheel of these machines
+        assert recorded == "cpu"
 
 
 @pytest.fixture(scope="module")
