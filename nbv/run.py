@@ -161,24 +161,7 @@ def main(argv=None) -> int:
         except ScorerError as exc:
             fail(f"--scorer {exc}")
     run = replace(args.run, view_scorer=view_scorer)
-    if run.sequences is not None:
-        model, state = open_checkpoint(run.checkpoint)
-        if state.get("supervision", "3d") != "2d":
-            fail(f"--sequences: the metric is PSNR, which needs a 2D checkpoint (colour head); {run.checkpoint} is 3D "
-                 "(shipped: checkpoints/cpu2d-sequences.pt)")
-        refs, checksum = open_sequences(run.sequences, run.split, run.objects, run.sequence_format)
-        ids, manifest = [r.name for r in refs], {"checksum": checksum}
-        run = replace(run, sequence_resolution=int(model.cfg.resolution))
-    elif run.field_spec is None:
-        model, state, ids, manifest = open_checkpoint_and_split(run.checkpoint, run.data, run.split, run.objects)
-    else:   # a field that is not the network: no checkpoint is opened
-        model, state, (ids, manifest) = None, {}, open_split(run.data, run.split, run.objects)
-        try:
-            make_field(run.field_spec)   # a factory that fails does so before anything is written
-        except FieldError as exc:
-            fail(str(exc))
-        if run.device.startswith("cuda"):
-            fail(f"--device {run.device}: only the model (--field model) runs on a GPU; --field {run.field} runs on the CPU")
+    run, model, state, ids, manifest = open_inputs(run)
     if run.acquire is not None:   # a factory that fails does so before anything is written
         try:
             views = UserAcquisition(run.acquire, ids[0], object_dir(run.data, ids[0]), 0, run.seed)
@@ -250,6 +233,32 @@ def main(argv=None) -> int:
     print(summary["tables"])
     print(f"{len(todo)} episodes in {time.time() - start:.0f} s ({len(done)} already done); results in {run.out}")
     return 0
+
+
+def open_inputs(run: RunConfig) -> tuple[RunConfig, object, dict, list[str], dict]:
+    """(the run with what its inputs fix, the network or None, its checkpoint state, the object ids,
+    the dataset's manifest) of the run's inputs: recorded sequences and a 2D checkpoint, a dataset and
+    the checkpoint, or a dataset and a field of one's own (no checkpoint opened). One-line exits for
+    inputs that cannot be used, before anything is written."""
+    if run.sequences is not None:
+        model, state = open_checkpoint(run.checkpoint)
+        if state.get("supervision", "3d") != "2d":
+            fail(f"--sequences: the metric is PSNR, which needs a 2D checkpoint (colour head); {run.checkpoint} is 3D "
+                 "(shipped: checkpoints/cpu2d-sequences.pt)")
+        refs, checksum = open_sequences(run.sequences, run.split, run.objects, run.sequence_format)
+        ids, manifest = [r.name for r in refs], {"checksum": checksum}
+        run = replace(run, sequence_resolution=int(model.cfg.resolution))
+    elif run.field_spec is None:
+        model, state, ids, manifest = open_checkpoint_and_split(run.checkpoint, run.data, run.split, run.objects)
+    else:   # a field that is not the network: no checkpoint is opened
+        model, state, (ids, manifest) = None, {}, open_split(run.data, run.split, run.objects)
+        try:
+            make_field(run.field_spec)   # a factory that fails does so before anything is written
+        except FieldError as exc:
+            fail(str(exc))
+        if run.device.startswith("cuda"):
+            fail(f"--device {run.device}: only the model (--field model) runs on a GPU; --field {run.field} runs on the CPU")
+    return run, model, state, ids, manifest
 
 
 def dry_run(run: RunConfig, cfg, two_d: bool, model, ids: list[str]) -> int:
