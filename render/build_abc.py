@@ -29,7 +29,6 @@ from common.cli import add_ray_arg, claim_output_folder, command, fail, positive
 from common.cluster import ClusterError, connect, ray_map, stateless
 from common.faults import fault_point
 from common.files import read_json
-from common.hashing import stable_seed
 from common.io import write_json_atomic, write_text_atomic
 from common.lock import folder_mutex
 from render.capture import CaptureConfig
@@ -44,11 +43,12 @@ from render.dataset import (
     object_problems,
     pack_object,
     place_object,
+    procedural_spec,
     read_manifest,
     with_legacy_defaults,
 )
 from render.meshes import MeshRejected, find_source_meshes, object_id_for
-from render.shapes import FAMILY_SETS, family_list
+from render.shapes import FAMILY_SETS, families_arg, family_list
 
 DEFAULT_OBJECTS = 200
 
@@ -99,19 +99,6 @@ def parse_args(argv=None) -> argparse.Namespace:
     if args.views > 1000:
         p.error(f"--views {args.views}: expected 1..1000")
     return args
-
-
-def families_arg(text: str) -> str | tuple[str, ...]:
-    """'classic', 'all' or a comma-separated list of family names."""
-    return text if text in FAMILY_SETS else family_list(text)
-
-
-def procedural_spec(object_id: str, config: dict) -> ObjectSpec:
-    """The spec of procedural part ``partNNNNN`` of a dataset built with the build ``config``."""
-    families = config["families"]
-    return ObjectSpec(object_id, seed=stable_seed("part", config["seed"], int(object_id[4:])),
-                      families=FAMILY_SETS[families] if isinstance(families, str) else tuple(families),
-                      holdout_families=tuple(config["holdout_families"]))
 
 
 def object_specs(args, config: dict):

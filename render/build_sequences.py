@@ -36,13 +36,12 @@ from common.files import read_json, writing
 from common.hashing import stable_seed
 from common.io import write_json_atomic, write_text_atomic
 from render import blender_format, camera, colmap_format
-from render.build_abc import families_arg, procedural_spec
 from render.camera_path import RingPathConfig, ring_path
 from render.capture import CaptureConfig, Capturer, linear_to_srgb8
 from render.co3d_format import viewpoint_from_opengl, write_jgz
-from render.dataset import source_mesh
+from render.dataset import procedural_spec, source_mesh
 from render.meshes import MeshRejected
-from render.shapes import FAMILY_SETS
+from render.shapes import FAMILY_SETS, families_arg
 
 FORMAT = "co3d-like sequences v1"
 LAYOUTS = ("co3d", "colmap", "blender")

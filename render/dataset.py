@@ -361,3 +361,11 @@ def capture_config_of(root: Path) -> CaptureConfig:
 
 def config_dict(cfg: CaptureConfig) -> dict:
     return asdict(cfg)
+
+
+def procedural_spec(object_id: str, config: dict) -> ObjectSpec:
+    """The spec of procedural part ``partNNNNN`` of a dataset built with the build ``config``."""
+    families = config["families"]
+    return ObjectSpec(object_id, seed=stable_seed("part", config["seed"], int(object_id[4:])),
+                      families=FAMILY_SETS[families] if isinstance(families, str) else tuple(families),
+                      holdout_families=tuple(config["holdout_families"]))

@@ -496,3 +496,8 @@ def make_part(seed: int, family: str | None = None, families: tuple[str, ...] = 
     faces = np.asarray(mesh.tri_verts, dtype=np.int64)
     verts = verts @ random_rotation(rng).T
     return trimesh.Trimesh(verts, faces, process=True), name
+
+
+def families_arg(text: str) -> str | tuple[str, ...]:
+    """'classic', 'all' or a comma-separated list of family names."""
+    return text if text in FAMILY_SETS else family_list(text)
