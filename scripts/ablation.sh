@@ -15,8 +15,8 @@
 # "shipped" (evaluate and table only) is checkpoints/cpu3d.pt measured on the same objects, "general"
 # the result of `python -m model.recipe cpu3d-general` (GENERAL; the levers through the full recipe).
 # The 2D model's variants (2d-base, 2d-levers: the silhouette input and the random rotation) train
-# with STEPS2D steps (the cpu2d recipe's first stage) and are measured with their PSNR as well;
-# "shipped-2d" is checkpoints/cpu2d.pt.
+# with STEPS2D steps (the cpu2d recipe's first stage) and are measured with their PSNR as well, on
+# SETS2D with EVAL2D's flags; "shipped-2d" is checkpoints/cpu2d.pt.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 DATA=${DATA:-data/abc}                    # training data and the seen test split (classic families)
@@ -26,6 +26,8 @@ OUTSIDE=${OUTSIDE:-data/outside}          # meshes from outside the generator (d
 OUT=${OUT:-runs/ablation}
 STEPS=${STEPS:-1500}
 STEPS2D=${STEPS2D:-1120}
+SETS2D=${SETS2D:-holdout}                 # the sets the 2D variants are measured on (PSNR costs: 2 min per object in full)
+EVAL2D=${EVAL2D:-"--objects 20 --psnr-views 5 --points 20000"}   # and how
 GENERAL=${GENERAL:-runs/recipe-cpu3d-general/cpu3d-general.pt}
 THREADS=${THREADS:-1}
 VARIANTS=${VARIANTS:-"base silhouette all view-space rotation"}
@@ -78,12 +80,15 @@ evaluate() {
     fi
     for set in test:"$DATA":test holdout:"$HOLDOUT":holdout outside:"$OUTSIDE":all; do
       IFS=: read -r name data split <<< "$set"
+      case "$v" in *2d*) [[ " $SETS2D " == *" $name "* ]] || continue ;; esac
       dest="$run/eval-$name"
       [ -f "$dest/recon.json" ] && continue
       [ -d "$data" ] || { echo "$v: no $data, $name skipped"; continue; }
-      only=(--iou-only); case "$v" in *2d*) only=() ;; esac   # the 2D variants: PSNR as well
+      how=(--iou-only --points 50000)
+      # shellcheck disable=SC2206
+      case "$v" in *2d*) how=($EVAL2D) ;; esac   # the 2D variants: PSNR as well
       python -m eval.recon --data "$data" --split "$split" --checkpoint "$run/best.pt" --out "$dest" \
-        "${only[@]}" --meshes 0 --carve --points 50000 > "$dest.log" 2>&1 || { echo "$v $name failed: $dest.log"; continue; }
+        "${how[@]}" --meshes 0 --carve > "$dest.log" 2>&1 || { echo "$v $name failed: $dest.log"; continue; }
       echo "$v $name: measured"
     done
   done
