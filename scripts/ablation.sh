@@ -26,8 +26,8 @@ OUTSIDE=${OUTSIDE:-data/outside}          # meshes from outside the generator (d
 OUT=${OUT:-runs/ablation}
 STEPS=${STEPS:-1500}
 STEPS2D=${STEPS2D:-1120}
-SETS2D=${SETS2D:-holdout}                 # the sets the 2D variants are measured on (PSNR costs: 2 min per object in full)
-EVAL2D=${EVAL2D:-"--objects 20 --psnr-views 5 --psnr-pixels 50 --psnr-samples 64 --points 20000"}   # and how
+SETS2D=${SETS2D:-holdout}                 # the sets the 2D variants are measured on (their PSNR costs)
+EVAL2D=${EVAL2D:-"--objects 20 --psnr-views 5"}   # and their PSNR on how many
 GENERAL=${GENERAL:-runs/recipe-cpu3d-general/cpu3d-general.pt}
 THREADS=${THREADS:-1}
 VARIANTS=${VARIANTS:-"base silhouette all view-space rotation"}
@@ -84,11 +84,11 @@ evaluate() {
       dest="$run/eval-$name"
       [ -f "$dest/recon.json" ] && continue
       [ -d "$data" ] || { echo "$v: no $data, $name skipped"; continue; }
-      how=(--iou-only --points 50000)
+      how=()
       # shellcheck disable=SC2206
-      case "$v" in *2d*) how=($EVAL2D) ;; esac   # the 2D variants: PSNR as well
+      case "$v" in *2d*) how=($EVAL2D) ;; esac   # (the 2D variants' rows hold their PSNR too)
       python -m eval.recon --data "$data" --split "$split" --checkpoint "$run/best.pt" --out "$dest" \
-        "${how[@]}" --meshes 0 --carve > "$dest.log" 2>&1 || { echo "$v $name failed: $dest.log"; continue; }
+        --iou-only --meshes 0 --carve --points 50000 "${how[@]}" > "$dest.log" 2>&1 || { echo "$v $name failed: $dest.log"; continue; }
       echo "$v $name: measured"
     done
   done
