@@ -22,33 +22,44 @@ def read_episodes(path: Path, budget: int | None = None) -> list[dict]:
     """The rows of the complete episodes of an episodes.csv (steps 1..``budget`` of an (object, init,
     policy)); a torn last line and unfinished episodes are left out, and the file is never changed
     (it may be another command's, still being written). ``budget`` None: the folder's config.json
-    budget, or without one the largest step in the file. A file of other columns is a FileError."""
+    budget, or without one the largest step in the file. A file without the columns that name an
+    episode and its IoU is a FileError."""
     rows, _ = _complete_episodes(path, budget)
     return rows
 
 
 def repair_episodes(path: Path, budget: int) -> list[dict]:
     """:func:`read_episodes`, then the file rewritten without the torn line and unfinished episodes it
-    held. Only for the writer of the folder (nbv.run, holding its claim), before it appends."""
-    complete, clean = _complete_episodes(path, budget)
+    held. Only for the writer of the folder (nbv.run, holding its claim), before it appends: the file
+    must have nbv.run's columns exactly (FileError otherwise)."""
+    complete, clean = _complete_episodes(path, budget, exact=True)
     if not clean:
         write_rows_atomic(path, complete, FIELDS)
     return complete
 
 
-def _complete_episodes(path: Path, budget: int | None) -> tuple[list[dict], bool]:
-    """(rows of the complete episodes of ``path``, whether the file holds nothing else)."""
+EPISODE_COLUMNS = ("object", "init", "policy", "step", "iou")
+"""What a reader needs of an episodes.csv row (nbv.run writes FIELDS; other tools may write fewer)."""
+
+
+def _complete_episodes(path: Path, budget: int | None, exact: bool = False) -> tuple[list[dict], bool]:
+    """(rows of the complete episodes of ``path``, whether the file holds nothing else); ``exact``:
+    the header must be nbv.run's FIELDS, else it must hold EPISODE_COLUMNS."""
     if not path.is_file():
         return [], True
     with reading(path, "an nbv.run episodes.csv"):
         text = path.read_text()
     header = text.split("\n", 1)[0].strip()
-    if header != ",".join(FIELDS):
+    columns = header.split(",")
+    if exact and columns != FIELDS:
         raise FileError(f"{path}: written by another version of nbv.run (columns differ); use a new --out folder")
+    missing = [c for c in EPISODE_COLUMNS if c not in columns]
+    if missing:
+        raise FileError(f"{path}: not an nbv.run episodes.csv (no {', '.join(missing)} column)")
     torn = not text.endswith("\n")  # a write cut short: its last line is incomplete
     if torn:
         text = text[: text.rfind("\n") + 1]
-    rows = [r for r in csv.DictReader(io.StringIO(text, newline="")) if r.get("psnr") is not None and r["step"]]
+    rows = [r for r in csv.DictReader(io.StringIO(text, newline="")) if r.get(columns[-1]) is not None and r["step"]]
     if budget is None:
         budget = int(read_run_config(path.parent, missing_ok=True).get("budget") or
                      max((int(r["step"]) for r in rows), default=0))
