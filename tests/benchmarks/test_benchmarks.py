@@ -70,8 +70,9 @@ def _quotient_fits(ratio: str, num: str, den: str) -> bool:
     for each one's rounding to the digits it was printed with."""
     r, a, b = float(ratio.rstrip("x")), float(num), float(den)
     ea, eb, er = (0.5 * 10 ** -_decimals(t) for t in (num, den, ratio.rstrip("x")))
-    lo, hi = (a - ea) / (b + eb), (a + ea) / max(b - eb, 1e-12)
-    return lo - er <= r <= hi + er and a > 0 and b > 0
+    lo = max(a - ea, 0.0) / (b + eb)
+    hi = (a + ea) / (b - eb) if b - eb > 0 else float("inf")     # (a timing printed as 0.00 bounds nothing above)
+    return lo - er <= r <= hi + er and r > 0
 
 
 @pytest.fixture(scope="module")
@@ -121,3 +122,23 @@ def test_nbv_benchmarks_smoke(test_split, tiny_checkpoint, tmp_path, module, arg
     for row in rows:
         for ratio, num, den in ratios:
             assert _quotient_fits(row[ratio], row[num], row[den]), (row, ratio)
+
+
+def test_ground_truth_and_tune_benchmarks_smoke():
+    """benchmarks.ground_truth (one object, two views) and benchmarks.tune (two candidates, four
+    settings): their tables, each speed-up the quotient of the two timings it compares."""
+    from conftest import run_in_process
+    r = run_in_process("benchmarks.ground_truth", ["--objects", "1", "--views", "2", "--resolution", "32", "--spp", "2"])
+    assert r.returncode == 0, r.stderr[-2000:]
+    lines = r.stdout.strip().splitlines()
+    start = next(i for i, line in enumerate(lines) if line.split()[:3] == ["object", "views/s", "(path)"])
+    row = lines[start + 1].split()
+    assert len(row) == 10 and _quotient_fits(row[8], row[7], row[6])          # contains s / occupancy s
+    r = run_in_process("benchmarks.tune", ["--candidates", "2", "--settings", "4", "--threads", "1"])
+    assert r.returncode == 0, r.stderr[-2000:]
+    rows = [[c.strip() for c in line.strip("|").split("|")] for line in r.stdout.splitlines() if line.startswith("| ")]
+    assert rows[0] == ["way", "seconds", "kernel seconds", "minor page faults", "speed-up", "values"]
+    naive = rows[1]
+    assert naive[4] == "1.0x" and len(rows) == 4
+    for row in rows[2:]:
+        assert _quotient_fits(row[4], naive[1], row[1]) and row[5] == "equal", row
