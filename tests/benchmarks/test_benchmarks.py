@@ -142,3 +142,22 @@ def test_ground_truth_and_tune_benchmarks_smoke():
     assert naive[4] == "1.0x" and len(rows) == 4
     for row in rows[2:]:
         assert _quotient_fits(row[4], naive[1], row[1]) and row[5] == "equal", row
+
+
+def test_oracle_benchmark_smoke(test_split, tiny_checkpoint):
+    """benchmarks.oracle on one decision: a row per screen and finalist count, each 'vs exact' the
+    exact oracle's model seconds over the row's, and the exact oracle choosing the best-scored view."""
+    from conftest import run_in_process
+    r = run_in_process("benchmarks.oracle", ["--data", str(test_split), "--checkpoint", str(tiny_checkpoint),
+                                             "--episodes", "1", "--budget", "2", "--oracle-points", "1000",
+                                             "--screens", "200", "--finalists", "1,2", "--bands", "0.3",
+                                             "--screen-spp", "2"])
+    assert r.returncode == 0, r.stderr[-2000:]
+    lines = r.stdout.splitlines()
+    start = next(i for i, line in enumerate(lines) if line.split()[:3] == ["screen", "S", "finalists"])
+    rows = [line.split() for line in lines[start + 1:start + 8]]
+    assert [row[0] for row in rows] == ["(exact)", "200", "200", "band", "band", "band", "band"]
+    exact = rows[0][-2]
+    for row in rows:
+        assert _quotient_fits(row[-1], exact, row[-2]), row
+    assert "same view in" in r.stdout and "real calls: exact oracle" in r.stdout
