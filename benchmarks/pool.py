@@ -36,7 +36,10 @@ def first_sequence(root: Path | None, tmp: Path):
         from render.build_sequences import main as build
         root = tmp / "sequences"
         build(["--out", str(root), "--sequences", "1", "--frames", "100", "--no-progress"])
-    return load_sequence(find_sequences(root)[0])
+    found = find_sequences(root)
+    if not found:
+        fail(f"--sequences {root}: no recorded sequence there")
+    return load_sequence(found[0])
 
 
 @command
@@ -52,7 +55,13 @@ def main(argv=None) -> int:
         fail(str(exc))
     with tempfile.TemporaryDirectory() as tmp:
         seq = first_sequence(args.sequences, Path(tmp))
-    pool = FramePool(seq.ref.name, seq.rgb, seq.mask, seq.c2w)
+    try:
+        pool = FramePool(seq.ref.name, seq.rgb, seq.mask, seq.c2w)
+    except ValueError as exc:   # (too few frames to hold out the test views)
+        fail(f"{seq.ref.source}: {exc}")
+    if len(pool.pool) < 5:
+        fail(f"{seq.ref.source}: {len(seq.c2w)} frames leave {len(pool.pool)} to pick from after the {len(pool.test)} "
+             "held out; the benchmark picks 5")
     cfg = PRESETS["paper-co3d"]
     field_ = CachedField(ModelField(model), args.grid)
     rng = np.random.default_rng(0)

@@ -20,6 +20,7 @@ import torch
 
 from common.cluster import connect, ray_map
 from common.faults import fault_point
+from common.files import FileError
 from common.hashing import stable_seed
 from common.io import append_rows
 from model.checkpoint import load_model
@@ -294,13 +295,23 @@ class EpisodeRunner:
         a = self.run
         if self.current is None or self.current.object_id != oid:
             if a.sequences is not None:
-                self.current = PoolEpisode(load_sequence(self.sequences[oid], a.sequence_resolution), a.psnr_pixels)
+                ref = self.sequences[oid]
+                try:
+                    self.current = PoolEpisode(load_sequence(ref, a.sequence_resolution), a.psnr_pixels)
+                except FileError:
+                    raise
+                except ValueError as exc:   # (a sequence too short to hold out its test frames)
+                    raise FileError(f"{ref.source}: {exc}") from None
             else:
                 self.current = Episode(object_dir(a.data, oid), a.iou_points, a.psnr_views if self.two_d else 0,
                                        a.psnr_pixels)
         ep = self.current
         if isinstance(ep, PoolEpisode):
             views = ep.pool(init, a.seed)
+            if len(views.pool) < a.budget:   # (else a policy would find no frame left to pick)
+                raise FileError(f"{self.sequences[oid].source}: {len(ep.sequence.c2w)} frames leave {len(views.pool)} "
+                                f"to pick from after the {len(ep.psnr_targets)} held out; --budget {a.budget} needs "
+                                f"{a.budget} (a longer sequence, or a smaller --budget)")
         elif a.acquire is not None:
             views = UserAcquisition(a.acquire, oid, object_dir(a.data, oid), init, a.seed)
         else:

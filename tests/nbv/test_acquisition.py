@@ -168,6 +168,7 @@ def test_run_on_recorded_sequences(sequences, tmp_path):
 @pytest.mark.parametrize("extra, needle", [
     (["--policies", "candidate,gradient"], "--policies gradient: the gradient policy moves the camera anywhere"),
     (["--checkpoint", "TINY3D"], "needs a 2D checkpoint"),
+    (["--budget", "7"], "16 frames leave 6 to pick from after the 10 held out; --budget 7 needs 7"),
 ])
 def test_run_on_sequences_refuses_in_one_line(sequences, tiny_checkpoint, tmp_path, extra, needle):
     args = [a.replace("TINY3D", str(tiny_checkpoint)) for a in extra]
