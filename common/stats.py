@@ -47,9 +47,11 @@ def object_interval(objects, values) -> dict:
     return {"mean": mean, "lo": lo, "hi": hi, "n": int(np.isfinite(values).sum())}
 
 
-def format_interval(cell: dict, digits: int = 3) -> str:
-    """``+m [+lo, +hi]`` of an :func:`object_interval` cell, signed, to ``digits`` decimals."""
-    return f"{cell['mean']:+.{digits}f} [{cell['lo']:+.{digits}f}, {cell['hi']:+.{digits}f}]"
+def format_interval(cell: dict, digits: int = 3, signed: bool = True) -> str:
+    """``+m [+lo, +hi]`` of an :func:`object_interval` cell to ``digits`` decimals (``signed``: with
+    the sign of positive values too)."""
+    sign = "+" if signed else ""
+    return f"{cell['mean']:{sign}.{digits}f} [{cell['lo']:{sign}.{digits}f}, {cell['hi']:{sign}.{digits}f}]"
 
 
 def sign_test(wins: int, n: int) -> float:

@@ -19,7 +19,7 @@ import numpy as np
 from common.cli import command, fail
 from common.files import reading
 from common.io import write_rows_atomic, write_text_atomic
-from common.stats import object_interval, paired_bootstrap
+from common.stats import format_interval, object_interval, paired_bootstrap
 
 SETS = ("test", "holdout", "outside")
 SET_NAMES = {"test": "(a) seen test split", "holdout": "(b) held-out families", "outside": "(c) outside meshes"}
@@ -88,10 +88,6 @@ def psnr_cells(rows: list[dict]) -> dict[int, dict]:
     return out
 
 
-def _interval(c: dict, digits: int, sign: str = "") -> str:
-    return f"{c['mean']:{sign}.{digits}f} [{c['lo']:{sign}.{digits}f}, {c['hi']:{sign}.{digits}f}]"
-
-
 def iou_section(name: str, measured: dict[str, list[dict]], rows: list[dict]) -> list[str]:
     """The markdown table of one evaluation set's IoU (appending its ablation.csv rows to ``rows``);
     the first variant is the reference of the paired differences."""
@@ -111,8 +107,8 @@ def iou_section(name: str, measured: dict[str, list[dict]], rows: list[dict]) ->
         if diff is not None:
             rows.append({"variant": v, "set": name, "method": f"model - {reference}", "k": kmax, **diff,
                          "below_hull": ""})
-        lines.append(f"| {v} | " + " | ".join(_interval(net[k], 3) for k in sorted(net))
-                     + (f" | {_interval(diff, 3, '+')}" if diff else " | -")
+        lines.append(f"| {v} | " + " | ".join(format_interval(net[k], 3, signed=False) for k in sorted(net))
+                     + (f" | {format_interval(diff, 3)}" if diff else " | -")
                      + f" | {other['model+carve']['mean']:.3f} | {other['visual_hull']['mean']:.3f}"
                      + f" | {net[kmax]['below_hull']} of {n} |")
     return lines + [""]
@@ -133,8 +129,8 @@ def psnr_section(name: str, measured: dict[str, list[dict]], rows: list[dict]) -
         if diff is not None:
             rows.append({"variant": v, "set": name, "method": f"model psnr - {reference}", "k": kmax, **diff,
                          "below_hull": ""})
-        lines.append(f"| {v} | " + " | ".join(_interval(net[k], 2) for k in sorted(net))
-                     + (f" | {_interval(diff, 2, '+')} |" if diff else " | - |"))
+        lines.append(f"| {v} | " + " | ".join(format_interval(net[k], 2, signed=False) for k in sorted(net))
+                     + (f" | {format_interval(diff, 2)} |" if diff else " | - |"))
     return lines + [""]
 
 

@@ -85,7 +85,6 @@ from nbv.fields.builtin import CachedField, EnsembleField, ModelField
 from nbv.policies.builtin import admissible_positions
 from nbv.scoring.grid_search import (
     REPLAY_RTOL,
-    SEARCH_DEFAULTS,
     TUNE_EPISODE,
     ReplayError,
     error_chain,
@@ -209,6 +208,9 @@ class TuneConfig:
     threads: int | None = None
     workers: int = 1
     ray: str | None = None
+    true_error: bool = False             # the records each decision holds besides the gains (recorders_of)
+    features: bool = False
+    baselines: bool = False
 
     @classmethod
     def from_namespace(cls, ns: argparse.Namespace) -> TuneConfig:
@@ -286,16 +288,16 @@ class EpistemicScores:
         return {"epistemic": {k: [s[k] for s in scores] for k in EPISTEMIC_VARIANTS}}
 
 
-def recorders_of(args: argparse.Namespace, ablation_cfg: UncertaintyConfig | None, ensemble) -> list:
-    """What each decision records besides the gains and the grid's uncertainties, from the flags."""
+def recorders_of(cfg: TuneConfig, ablation_cfg: UncertaintyConfig | None, ensemble) -> list:
+    """What each decision records besides the gains and the grid's uncertainties."""
     out = []
     if ablation_cfg is not None:
         out.append(AblationScores(ablation_cfg))
-    if args.true_error:
-        out.append(TrueErrors(args.psnr_pixels))
-    if args.features:
+    if cfg.true_error:
+        out.append(TrueErrors(cfg.psnr_pixels))
+    if cfg.features:
         out.append(view_features_of)
-    if args.baselines:
+    if cfg.baselines:
         out.append(baseline_scores_of)
     if ensemble is not None:
         out.append(EpistemicScores(ensemble))
@@ -395,13 +397,12 @@ def open_ensemble(model, paths: list[str] | None, resolution: int):
 @dataclass(frozen=True)
 class TuneJob:
     """What every episode of a search needs besides the network: its settings, the base preset, the
-    grid, the ablations' preset, the ensemble's checkpoints, the records asked for, 2D or not."""
+    grid, the ablations' preset, the ensemble's checkpoints, 2D or not."""
     cfg: TuneConfig
     base_cfg: UncertaintyConfig
     grid: list[dict]
     ablation_cfg: UncertaintyConfig | None
     ensemble_names: list[str] | None
-    records: argparse.Namespace   # true_error, features, baselines, psnr_pixels (recorders_of)
     two_d: bool
 
     @property
@@ -421,7 +422,7 @@ class TuneWorker:
             ensemble = open_ensemble(model, job.ensemble_names, job.cfg.grid)
         self.job, self.base = job, ModelField(model)
         self.field = CachedField(self.base, job.cfg.grid)
-        self.recorders = recorders_of(job.records, job.ablation_cfg, ensemble)
+        self.recorders = recorders_of(job.cfg, job.ablation_cfg, ensemble)
 
     def __call__(self, item) -> list[dict]:
         oid, init, known = item
@@ -525,7 +526,7 @@ def plan_episodes(args, s: Search) -> tuple[list[tuple], dict, list[tuple], list
     for oid, init in pairs:
         path = args.out / "episodes" / f"{oid}-{init}.json"
         saved = TUNE_EPISODE.read(read_json(path, "a saved tune episode"), path) if path.is_file() else None
-        if saved is not None and all(saved.get(k, SEARCH_DEFAULTS.get(k)) == v for k, v in search_id_saved.items()):
+        if saved is not None and all(saved.get(k) == v for k, v in search_id_saved.items()):   # (defaults: upgraded)
             saved_of[oid, init] = saved
             continue
         known = None
@@ -606,9 +607,7 @@ def main(argv=None) -> int:
         claim_output_folder(args.out, "--out")
         (args.out / "episodes").mkdir(parents=True, exist_ok=True)
     pairs, saved_of, todo, not_there = plan_episodes(args, s)
-    records = argparse.Namespace(**{k: getattr(args, k) for k in ("true_error", "features", "baselines", "psnr_pixels")})
-    job = TuneJob(TuneConfig.from_namespace(args), s.base_cfg, s.grid, s.ablation_cfg, s.ensemble_names,
-                  records, s.two_d)
+    job = TuneJob(TuneConfig.from_namespace(args), s.base_cfg, s.grid, s.ablation_cfg, s.ensemble_names, s.two_d)
     if args.dry_run:
         return dry_run(job, s.model, s.ensemble, todo, len(saved_of), args.workers, args.out)
     run_episodes(args, job, s, todo, saved_of)

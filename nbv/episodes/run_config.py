@@ -134,13 +134,13 @@ class RunConfig:
         checked (:meth:`check`). RunConfigError names the flag at fault."""
         values = {f.name: getattr(ns, f.name) for f in fields(cls) if hasattr(ns, f.name)}
         spec = ns.policies or ",".join(POOL_POLICIES if ns.sequences is not None else cls.policies)
-        values["policies"], values["user_policies"] = parse_policies(spec)
+        names, values["user_policies"] = parse_policies(spec)
+        values["policies"] = tuple(names)
         try:
             values["field_spec"] = parse_field(ns.field)
             values["acquire"] = parse_acquisition(ns.acquire) if ns.acquire is not None else None
         except (FieldError, AcquisitionError) as exc:
             raise RunConfigError(str(exc)) from None
-        values["policies"] = tuple(values["policies"])
         run = cls(**{**values, **resolved})
         run.check()
         return run
