@@ -343,19 +343,52 @@ def configs_of(args, two_d: bool):
     return model_cfg, train_cfg
 
 
-@command
-def main(argv=None) -> int:
-    args = parse_args(argv)
-    two_d = args.supervision == "2d"
-    check_flags(args, two_d)
+def _clock(start: float, train_cfg, world: int) -> tuple[float, bool]:
+    """(minutes since ``start``, whether the run is past its time limit by rank 0's clock: ranks that
+    disagreed would enter the collectives of a validation apart)."""
+    minutes = (time.time() - start) / 60
+    out_of_time = minutes > train_cfg.max_minutes
+    if world > 1:
+        out_of_time = bool(_from_rank0([out_of_time])[0])
+    return minutes, out_of_time
+
+
+def _stop_after_validation(stale: int, out_of_time: bool, step: int, train_cfg, world: int) -> tuple[str, str] | None:
+    """(reason, kind) when the run stops after this validation, by rank 0's decision: early stopping,
+    or the time limit (a run that reached its last step ended by that instead); None to go on."""
+    flags = torch.tensor([stale >= train_cfg.patience, out_of_time], dtype=torch.int32)
+    if world > 1:
+        flags = _from_rank0(flags.tolist())
+    if flags[0]:
+        return f"early stopping (no improvement in {train_cfg.patience} validations)", "early_stopping"
+    if flags[1] and step < train_cfg.max_steps:
+        return f"time limit ({train_cfg.max_minutes:g} min)", "time_limit"
+    return None
+
+
+def _devices(args) -> tuple:
+    """(this process's device, its rank, the world size), the torch threads set: one process, or one
+    of torchrun's, each on its LOCAL_RANK's GPU."""
     device = resolve_or_fail(args.device)
     if args.device.startswith("cuda:") and int(os.environ.get("WORLD_SIZE", "1")) > 1:
         fail(f"--device {args.device}: under torchrun each process takes its LOCAL_RANK's GPU; pass --device cuda")
     rank, world = setup_distributed(device)
     if args.threads:
         torch.set_num_threads(args.threads)
-    model_cfg, train_cfg = configs_of(args, two_d)
-    try:   # before --out is created: a wrong --data leaves nothing behind
+    return device, rank, world
+
+
+def _end_distributed(world: int) -> None:
+    if world > 1:
+        dist.barrier()   # no rank tears its connections down while another still uses them
+        dist.destroy_process_group()
+
+
+def _open_inputs(args, rank: int) -> tuple[dict, dict | None]:
+    """(the dataset's manifest, or the sequences' checksum; the --init checkpoint's state), read before
+    --out is created, so a wrong --data or --init leaves nothing behind. A --resume of a run stopped
+    before its first checkpoint starts again (``args.resume`` turned off, with a note)."""
+    try:
         manifest = (read_manifest(args.data) if args.sequences is None else
                     {"checksum": sequences_checksum(sequences_of_split(args.sequences, "all"))})
     except (FileNotFoundError, ValueError) as exc:
@@ -366,13 +399,12 @@ def main(argv=None) -> int:
                   "starting from step 0", file=sys.stderr)
         args.resume = False
     init_state = _read_init(args.init, args.supervision, args.colour_only) if args.init and not args.resume else None
-    if args.dry_run:   # before --out is created: a dry run writes nothing
-        return dry_run(args, model_cfg, train_cfg, two_d, device)
-    if rank == 0:
-        claim_output_folder(args.out, "--out")
-    train_objs, val_objs, extra_info = training_objects(args, manifest, train_cfg.val_objects, rank)
-    model_cfg = replace(model_cfg, resolution=int(train_objs[0].rgb.shape[1]))
+    return manifest, init_state
 
+
+def _build_model(args, model_cfg, train_cfg, init_state: dict | None, device) -> tuple:
+    """(the network on ``device``, its Adam optimizer, the --init record): seeded, loaded from --init
+    (or, resumed, the record of the run's own start), only the colour head trainable with --colour-only."""
     torch.manual_seed(args.seed)
     model = OccupancyNetwork(model_cfg)
     init_info = (_load_init(model, args.init, init_state, args.colour_only) if init_state is not None
@@ -381,42 +413,90 @@ def main(argv=None) -> int:
     if args.colour_only:
         for name, param in model.named_parameters():
             param.requires_grad_(name.startswith("colour_head."))
-    supervision = "3d+colour" if args.colour_only else args.supervision
     opt = torch.optim.Adam([q for q in model.parameters() if q.requires_grad], lr=train_cfg.lr)
+    return model, opt, init_info
+
+
+def _resume(last_path: Path, model, opt, rng, rank: int, supervision: str, n_train: int) -> tuple:
+    """Load the run's last.pt into ``model``, ``opt`` and the random streams; (step, best, stale,
+    history, smoothed loss) to go on from. One-line exits for a last.pt of another run."""
+    try:
+        state = read_checkpoint(last_path)
+    except CheckpointError as exc:
+        fail(f"--resume: {exc}")
+    if state.get("supervision", "3d") != supervision:
+        fail(f"--resume: {last_path} is a {state.get('supervision', '3d')} run, these arguments give {supervision}")
+    if state.get("train_objects", n_train) != n_train:   # older last.pt files lack the count
+        fail(f"--resume: {last_path} was trained on {state['train_objects']} objects, these arguments give "
+             f"{n_train}; pass the same --data, --extra-data and --train-objects")
+    model.load_state_dict(state["state_dict"])
+    opt.load_state_dict(state["optimizer"])
+    rng.bit_generator.state = json.loads(state["rng"])[rank]
+    torch.set_rng_state(state["torch_rng"])
+    # (older last.pt files lack loss_ema: the smoothing starts again)
+    return state["step"], state["best"], state["stale"], json.loads(state["history"]), state.get("loss_ema")
+
+
+def _optimizer_step(opt, loss: torch.Tensor, lr: float) -> float:
+    """One Adam step on ``loss`` at learning rate ``lr`` (returned)."""
+    opt.zero_grad(set_to_none=True)
+    loss.backward()
+    for group in opt.param_groups:
+        group["lr"] = lr
+    opt.step()
+    return lr
+
+
+def _validation(validator, model, writer, step: int, loss_ema: float, lr: float, minutes: float,
+                two_d: bool) -> tuple[dict, float]:
+    """(the curve's entry of a validation at ``step``, the score the best checkpoint is chosen on: PSNR
+    for 2D models, what they are trained for, IoU for 3D ones); logged to TensorBoard and the terminal."""
+    scores = validator(model)
+    ious = [v for kk, v in scores.items() if kk.startswith("iou")]
+    mean_iou = float(np.mean(ious)) if ious else float("nan")
+    entry = {"step": step, "loss": loss_ema, "lr": lr, "val_iou_mean": mean_iou}
+    if two_d:
+        entry["val_psnr_mean"] = float(np.mean([v for kk, v in scores.items() if kk.startswith("psnr")]))
+    entry.update({f"val_{kk}": v for kk, v in scores.items()}, minutes=minutes)
+    for kk, v in scores.items():
+        writer.add_scalar(f"val/{kk}", v, step)
+    tqdm.write(f"step {step}: loss {loss_ema:.4f}, val " + " ".join(f"{kk}={v:.3f}" for kk, v in scores.items()))
+    return entry, (entry["val_psnr_mean"] if two_d else mean_iou)
+
+
+@command
+def main(argv=None) -> int:
+    args = parse_args(argv)
+    two_d = args.supervision == "2d"
+    check_flags(args, two_d)
+    device, rank, world = _devices(args)
+    model_cfg, train_cfg = configs_of(args, two_d)
+    manifest, init_state = _open_inputs(args, rank)
+    if args.dry_run:   # before --out is created: a dry run writes nothing
+        return dry_run(args, model_cfg, train_cfg, two_d, device)
+    if rank == 0:
+        claim_output_folder(args.out, "--out")
+    train_objs, val_objs, extra_info = training_objects(args, manifest, train_cfg.val_objects, rank)
+    model_cfg = replace(model_cfg, resolution=int(train_objs[0].rgb.shape[1]))
+
+    model, opt, init_info = _build_model(args, model_cfg, train_cfg, init_state, device)
+    supervision = "3d+colour" if args.colour_only else args.supervision
     rng = np.random.default_rng(stable_seed("train", args.seed, rank))
-    step, best, stale, history, loss_ema = 0, -1.0, 0, [], None
     last_path, best_path = args.out / "last.pt", args.out / "best.pt"
-    if args.resume:
-        try:
-            state = read_checkpoint(last_path)
-        except CheckpointError as exc:
-            fail(f"--resume: {exc}")
-        if state.get("supervision", "3d") != supervision:
-            fail(f"--resume: {last_path} is a {state.get('supervision', '3d')} run, these arguments give {supervision}")
-        if state.get("train_objects", len(train_objs)) != len(train_objs):   # older last.pt files lack the count
-            fail(f"--resume: {last_path} was trained on {state['train_objects']} objects, these arguments give "
-                 f"{len(train_objs)}; pass the same --data, --extra-data and --train-objects")
-        model.load_state_dict(state["state_dict"])
-        opt.load_state_dict(state["optimizer"])
-        rng.bit_generator.state = json.loads(state["rng"])[rank]
-        torch.set_rng_state(state["torch_rng"])
-        step, best, stale, history = state["step"], state["best"], state["stale"], json.loads(state["history"])
-        loss_ema = state.get("loss_ema")   # (older last.pt files lack it: the smoothing starts again)
+    step, best, stale, history, loss_ema = (_resume(last_path, model, opt, rng, rank, supervision, len(train_objs))
+                                            if args.resume else (0, -1.0, 0, [], None))
     ddp = RenderModule(model, train_cfg.ray_samples) if two_d else LogitsModule(model)
     if world > 1:
         ddp = torch.nn.parallel.DistributedDataParallel(ddp, device_ids=[device.index] if device.type == "cuda" else None)
     validator = (Validator(val_objs, train_cfg.val_points, train_cfg.max_views,
                            samples=train_cfg.ray_samples if two_d else None, pixels=200) if rank == 0 else None)
-    writer = None
-    if rank == 0:
-        writer = SummaryWriter(str(args.out / "tb"))
+    writer = SummaryWriter(str(args.out / "tb")) if rank == 0 else None
     run_record = {
         "command": "python -m model.train " + " ".join(sys.argv[1:] if argv is None else argv),
         "world_size": world, "device": describe(device), "profile": args.profile, "supervision": supervision,
         "dataset": str(args.data if args.sequences is None else args.sequences),
         "dataset_checksum": manifest["checksum"], "extra_data": extra_info, "train_objects": len(train_objs),
-        "init": init_info,
-        "model_config": config_to_dict(model_cfg), "train_config": config_to_dict(train_cfg)}
+        "init": init_info, "model_config": config_to_dict(model_cfg), "train_config": config_to_dict(train_cfg)}
     if rank == 0:   # (rewritten with "stop" when the run ends: a train.json without it is a run still going or killed)
         write_text_atomic(args.out / "train.json", json.dumps(run_record, indent=1))
 
@@ -447,12 +527,7 @@ def main(argv=None) -> int:
         if not torch.isfinite(loss):
             bar.close()
             fail(f"loss became {loss.item()} at step {step}; stopped, {last_path} keeps the last good state", code=3)
-        opt.zero_grad(set_to_none=True)
-        loss.backward()
-        lr = learning_rate(train_cfg, step)
-        for group in opt.param_groups:
-            group["lr"] = lr
-        opt.step()
+        lr = _optimizer_step(opt, loss, learning_rate(train_cfg, step))
         step += 1
         fault_point("work")
         seen += units
@@ -462,25 +537,11 @@ def main(argv=None) -> int:
         if writer:
             writer.add_scalar("train/loss", loss.item(), step)
             writer.add_scalar("train/lr", lr, step)
-        minutes = (time.time() - start) / 60
-        out_of_time = minutes > train_cfg.max_minutes
-        if world > 1:   # rank 0's clock decides: ranks that disagreed would enter the collectives below apart
-            out_of_time = bool(_from_rank0([out_of_time])[0])
+        minutes, out_of_time = _clock(start, train_cfg, world)
         if step % train_cfg.val_every == 0 or step == train_cfg.max_steps or out_of_time:
             if rank == 0:
-                scores = validator(model)
-                ious = [v for kk, v in scores.items() if kk.startswith("iou")]
-                mean_iou = float(np.mean(ious)) if ious else float("nan")
-                entry = {"step": step, "loss": loss_ema, "lr": lr, "val_iou_mean": mean_iou}
-                if two_d:
-                    entry["val_psnr_mean"] = float(np.mean([v for kk, v in scores.items() if kk.startswith("psnr")]))
-                entry.update({f"val_{kk}": v for kk, v in scores.items()}, minutes=minutes)
+                entry, mean = _validation(validator, model, writer, step, loss_ema, lr, minutes, two_d)
                 history.append(entry)
-                # 2D models are selected on PSNR (what they are trained for), 3D ones on IoU
-                mean = entry["val_psnr_mean"] if two_d else mean_iou
-                for kk, v in scores.items():
-                    writer.add_scalar(f"val/{kk}", v, step)
-                tqdm.write(f"step {step}: loss {loss_ema:.4f}, val " + " ".join(f"{kk}={v:.3f}" for kk, v in scores.items()))
                 if mean > best:
                     best, stale = mean, 0
                     checkpoint(best_path, with_state=False)
@@ -489,14 +550,9 @@ def main(argv=None) -> int:
                 _write_curve(args.out / "curve.csv", history)
             checkpoint(last_path, with_state=True)
             fault_point("item")
-            flags = torch.tensor([stale >= train_cfg.patience, out_of_time], dtype=torch.int32)
-            if world > 1:
-                flags = _from_rank0(flags.tolist())
-            if flags[0]:
-                stop_reason, stop_kind = f"early stopping (no improvement in {train_cfg.patience} validations)", "early_stopping"
-                break
-            if flags[1] and step < train_cfg.max_steps:   # (a run that reached its last step ended by it)
-                stop_reason, stop_kind = f"time limit ({train_cfg.max_minutes:g} min)", "time_limit"
+            stop = _stop_after_validation(stale, out_of_time, step, train_cfg, world)
+            if stop is not None:
+                stop_reason, stop_kind = stop
                 break
     bar.close()
     if rank == 0:
@@ -504,9 +560,7 @@ def main(argv=None) -> int:
         run_record["stop"] = {"kind": stop_kind, "reason": stop_reason, "step": step, "best": best}
         write_text_atomic(args.out / "train.json", json.dumps(run_record, indent=1))
         print(f"done: {step} steps, {stop_reason}; best mean val {'PSNR' if two_d else 'IoU'} {best:.4f} -> {best_path}")
-    if world > 1:
-        dist.barrier()   # no rank tears its connections down while another still uses them
-        dist.destroy_process_group()
+    _end_distributed(world)
     return 0
 
 
