@@ -31,6 +31,7 @@ from string import Formatter
 from common.cli import claim_output_folder, command, fail, positive_int, shipped_path
 from common.files import read_json, reading
 from common.io import write_bytes_atomic, write_json_atomic
+from model.records import read_train_record
 
 
 @dataclass(frozen=True)
@@ -131,7 +132,7 @@ def expected_minutes(recipe: Recipe, with_start: bool = True) -> float:
 
 def _stop_kind(folder: Path) -> str | None:
     """How the run in ``folder`` stopped, as its train.json records (None: still going, or killed)."""
-    stop = read_json(folder / "train.json").get("stop")
+    stop = read_train_record(folder).get("stop")
     return stop["kind"] if stop else None
 
 
@@ -242,7 +243,7 @@ def _record(recipe: Recipe, out: Path, minutes: dict, start: Path | None) -> dic
     for s in recipe.stages:
         if stage_state(out / s.name) != "done":
             break
-        run = read_json(out / s.name / "train.json")
+        run = read_train_record(out / s.name)
         stages.append({"stage": s.name, "command": run["command"], "stop": run["stop"],
                        "best_step": _best_step(out / s.name), "minutes": round(minutes.get(s.name, 0.0), 1),
                        "threads": _threads(run["command"]),

@@ -27,21 +27,22 @@ from pathlib import Path
 import numpy as np
 import torch
 import torch.distributed as dist
-import torch.nn.functional as F
 from torch.utils.tensorboard import SummaryWriter
 from tqdm import tqdm
 
 from common.cli import claim_output_folder, command, fail, positive_float, positive_int
 from common.faults import fault_point
+from common.files import FileError
 from common.hashing import sha256, stable_seed
-from common.io import write_text_atomic
 from model.checkpoint import CheckpointError, read_checkpoint, save_checkpoint
 from model.config import PROFILES, TRAIN_2D, config_to_dict
 from model.data import grid_points, load_sequence_split, load_split, sample_batch, sample_ray_batch
 from model.device import DEVICE_HELP, describe, device_arg, resolve_or_fail, to_device
 from model.inference import iou, predict_occupancy, render_pixels
+from model.losses import LogitsModule, RenderModule, batch_loss
 from model.network import OccupancyNetwork
-from model.render2d import psnr, render_rays
+from model.records import read_train_record, write_train_record
+from model.render2d import psnr
 from render.dataset import read_manifest
 from render.sequences import sequences_checksum, sequences_of_split
 
@@ -189,61 +190,6 @@ def learning_rate(cfg, step: int) -> float:
         return cfg.lr
     x = min(1.0, (step - cfg.lr_decay_start) / (cfg.lr_decay_end - cfg.lr_decay_start))
     return cfg.lr * (cfg.lr_final + (1 - cfg.lr_final) * 0.5 * (1 + math.cos(math.pi * x)))
-
-
-def soft_iou_loss(prob: torch.Tensor, label: torch.Tensor) -> torch.Tensor:
-    """1 - soft IoU per object, averaged. prob, label: (B, N)."""
-    inter = (prob * label).sum(-1)
-    union = (prob + label - prob * label).sum(-1).clamp_min(1e-6)
-    return (1 - inter / union).mean()
-
-
-def occupancy_loss(logits: torch.Tensor, labels: torch.Tensor, bce_weight: float, iou_weight: float) -> torch.Tensor:
-    return (bce_weight * F.binary_cross_entropy_with_logits(logits, labels)
-            + iou_weight * soft_iou_loss(torch.sigmoid(logits), labels))
-
-
-class LogitsModule(torch.nn.Module):
-    """forward() = occupancy logits, so DistributedDataParallel hooks the training computation."""
-
-    def __init__(self, net: OccupancyNetwork):
-        super().__init__()
-        self.net = net
-
-    def forward(self, images, c2w, points, masks=None):
-        return self.net.occupancy_logits(self.net.encode_views(images, masks), c2w, points)
-
-
-class RenderModule(torch.nn.Module):
-    """forward() = rendered colour and silhouette of target rays (2D supervision), for DDP."""
-
-    def __init__(self, net: OccupancyNetwork, samples: int):
-        super().__init__()
-        self.net, self.samples = net, samples
-
-    def forward(self, images, c2w, origins, directions, target_c2w, masks=None):
-        out = render_rays(self.net, self.net.encode_views(images, masks), c2w, origins, directions, target_c2w,
-                          self.samples)
-        return out["colour"], out["silhouette"]
-
-
-def batch_loss(module: torch.nn.Module, batch: dict, two_d: bool, train_cfg) -> torch.Tensor:
-    """The training loss of one batch (on the module's device): the rendering loss of the target rays
-    (2D) or the occupancy loss of the query points (3D). ``module``: a :class:`RenderModule` or
-    :class:`LogitsModule` (or either in DistributedDataParallel)."""
-    if two_d:
-        colour, sil = module(batch["images"], batch["c2w"], batch["origins"], batch["directions"], batch["target_c2w"],
-                             batch.get("masks"))
-        return rendering_loss(colour, sil, batch, train_cfg.mask_weight)
-    logits = module(batch["images"], batch["c2w"], batch["points"], batch.get("masks"))
-    return occupancy_loss(logits, batch["labels"], train_cfg.bce_weight, train_cfg.iou_weight)
-
-
-def rendering_loss(colour, silhouette, batch, mask_weight: float) -> torch.Tensor:
-    loss = F.mse_loss(colour, batch["colour"])
-    if mask_weight:
-        loss = loss + mask_weight * F.binary_cross_entropy(silhouette.clamp(1e-6, 1 - 1e-6), batch["mask"])
-    return loss
 
 
 class Validator:
@@ -498,7 +444,7 @@ def main(argv=None) -> int:
         "dataset_checksum": manifest["checksum"], "extra_data": extra_info, "train_objects": len(train_objs),
         "init": init_info, "model_config": config_to_dict(model_cfg), "train_config": config_to_dict(train_cfg)}
     if rank == 0:   # (rewritten with "stop" when the run ends: a train.json without it is a run still going or killed)
-        write_text_atomic(args.out / "train.json", json.dumps(run_record, indent=1))
+        write_train_record(args.out, run_record)
 
     def checkpoint(path, with_state: bool):
         extra = {"supervision": supervision, "profile": args.profile, "step": step, "best": best,
@@ -558,7 +504,7 @@ def main(argv=None) -> int:
     if rank == 0:
         writer.close()
         run_record["stop"] = {"kind": stop_kind, "reason": stop_reason, "step": step, "best": best}
-        write_text_atomic(args.out / "train.json", json.dumps(run_record, indent=1))
+        write_train_record(args.out, run_record)
         print(f"done: {step} steps, {stop_reason}; best mean val {'PSNR' if two_d else 'IoU'} {best:.4f} -> {best_path}")
     _end_distributed(world)
     return 0
@@ -604,8 +550,8 @@ def _load_init(model: OccupancyNetwork, path: Path, state: dict, colour_only: bo
 def _recorded_init(out: Path) -> dict | None:
     """The --init record of the run being resumed (a resumed run keeps where it started from)."""
     try:
-        return json.loads((out / "train.json").read_text()).get("init")
-    except (OSError, ValueError):
+        return read_train_record(out).get("init")
+    except FileError:
         return None
 
 

@@ -13,12 +13,14 @@ from pathlib import Path
 
 import numpy as np
 
+from common.files import FileError
 from common.formats import FileFormat
 from common.io import write_text_atomic
 from common.stats import paired_bootstrap, per_object_wins, share_fell
 from nbv.episodes.config_file import read_run_config
 from nbv.results.figures import plot
 from nbv.results.run_folder import load_rows
+from render.dataset import read_manifest
 
 SUMMARY = FileFormat("an nbv.run summary.json", 1, writer="nbv.run")
 """summary.json: the tables of a run folder (eval.report reads it back)."""
@@ -62,9 +64,9 @@ def object_families(out: Path) -> dict[str, str]:
     empty when the run or the dataset does not say (real meshes have no family)."""
     try:
         data = Path(read_run_config(out)["data"])
-        objects = json.loads((data / "manifest.json").read_text())["objects"]
+        objects = read_manifest(data)["objects"]
         return {k: v.get("family", "") for k, v in objects.items()}
-    except (OSError, KeyError, ValueError, TypeError):
+    except (FileError, OSError, KeyError, ValueError, TypeError):
         return {}
 
 

@@ -21,8 +21,8 @@ from model.config import PROFILES, TRAIN_2D
 from model.data import load_split, sample_batch, sample_ray_batch
 from model.device import DeviceError, device_arg, resolve_device, to_device
 from model.inference import occupancy_probabilities, rendered_colours
+from model.losses import LogitsModule, RenderModule, batch_loss
 from model.network import OccupancyNetwork
-from model.train import LogitsModule, RenderModule, batch_loss
 
 META = torch.device("meta")
 

@@ -23,8 +23,8 @@ from model.checkpoint import (
 from model.config import PROFILES
 from model.data import grid_points, load_split, sample_batch
 from model.inference import iou, predict_occupancy
+from model.losses import occupancy_loss
 from model.network import OccupancyNetwork, rotation_to_quaternion
-from model.train import occupancy_loss
 from render import camera
 
 TINY = replace(PROFILES["tiny"][0], resolution=64)

@@ -7,8 +7,10 @@ from pathlib import Path
 import pytest
 from conftest import SMALL_BUILD, run_module
 
+from common.files import FileError
 from common.lock import release_all
 from model import recipe as rc
+from model.records import write_train_record
 from model.train import parse_args
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -96,7 +98,7 @@ def test_recipe_chains_stages_resumes_after_time_limits_and_skips_finished_ones(
     curve = (out / "1-first" / "curve.csv").read_text().splitlines()
     assert [int(line.split(",")[0]) for line in curve[1:]] == [1, 2, 3]   # one validation per run, none lost
     second = json.loads((out / "2-second" / "train.json").read_text())
-    assert second["init"]["checkpoint"] == str(out / "1-first" / "best.pt")
+    assert second["format"] == 1 and second["init"]["checkpoint"] == str(out / "1-first" / "best.pt")
     assert "--lr 1e-3" in second["command"] and "--threads 1" in second["command"]
     assert (out / "tiny.pt").read_bytes() == (out / "2-second" / "best.pt").read_bytes()
     assert [s["stop"]["kind"] for s in record["stages"]] == ["max_steps", "max_steps"]
@@ -145,3 +147,19 @@ def test_dry_run_writes_nothing_and_from_needs_a_recipe_that_starts_from_another
     proc = run_module("model.recipe", "cpu2d", "--until", "9-none", "--dry-run")
     assert proc.returncode == 2 and proc.stderr.strip() == ("error: --until 9-none: recipe cpu2d has the stages "
                                                             "1-scratch, 2-decay, 3-extra800")
+
+
+def test_a_train_record_without_a_format_reads_as_format_1_and_a_newer_one_is_refused(tmp_path):
+    """Stages trained before train.json carried a format number still count as done; a record of a
+    format this code does not know stops the recipe in one line naming the file."""
+    done = {"command": "python -m model.train", "stop": {"kind": "max_steps", "reason": "max steps", "step": 3}}
+    (tmp_path / "stamped").mkdir()
+    write_train_record(tmp_path / "stamped", done)
+    assert json.loads((tmp_path / "stamped" / "train.json").read_text())["format"] == 1
+    for name, record in [("unstamped", done), ("going", {"command": "x"}), ("newer", {**done, "format": 2})]:
+        (tmp_path / name).mkdir()
+        (tmp_path / name / "train.json").write_text(json.dumps(record))
+    assert [rc.stage_state(tmp_path / n) for n in ("stamped", "unstamped", "going", "missing")] == [
+        "done", "done", "unfinished", "new"]
+    with pytest.raises(FileError, match=r"newer/train.json: format 2 is newer than this model.train reads \(1\)"):
+        rc.stage_state(tmp_path / "newer")
