@@ -13,14 +13,9 @@ import tempfile
 import time
 from pathlib import Path
 
+from benchmarks.inputs import generate_sequence
 from common.cli import command, positive_int
 from render.sequences import find_sequences, load_sequence
-
-
-def build(root: Path, layout: str, frames: int) -> None:
-    from render.build_sequences import main as build_sequences
-    build_sequences(["--out", str(root), "--sequences", "1", "--frames", str(frames), "--format", layout,
-                     "--no-progress"])
 
 
 def load_seconds(root: Path, fmt: str, repeats: int) -> float:
@@ -42,7 +37,7 @@ def main(argv=None) -> int:
     with tempfile.TemporaryDirectory() as tmp:
         roots = {layout: Path(tmp) / layout for layout in ("co3d", "colmap", "blender")}
         for layout, root in roots.items():
-            build(root, layout, args.frames)
+            generate_sequence(root, args.frames, layout)
         import pycolmap
         model = next(roots["colmap"].glob("*/*/sparse/0"))
         binary = Path(tmp) / "colmap-binary"

@@ -19,7 +19,8 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from common.cli import command, fail, peak_memory_mib, shipped_path
+from benchmarks.inputs import generate_sequence
+from common.cli import command, fail, peak_memory_mib, positive_int, shipped_path
 from model.checkpoint import load_model
 from nbv.episodes.acquisition import FramePool
 from nbv.fields.builtin import CachedField, ModelField
@@ -30,12 +31,11 @@ from render.sequences import find_sequences, load_sequence
 POLICIES = ("candidate", "fvs", "random", "even", "odd")
 
 
-def first_sequence(root: Path | None, tmp: Path):
-    """The first sequence of ``root``, or of a CO3D-like one generated into ``tmp`` (100 frames)."""
+def first_sequence(root: Path | None, tmp: Path, frames: int = 100):
+    """The first sequence of ``root``, or of a CO3D-like one of ``frames`` frames generated into ``tmp``."""
     if root is None:
-        from render.build_sequences import main as build
         root = tmp / "sequences"
-        build(["--out", str(root), "--sequences", "1", "--frames", "100", "--no-progress"])
+        generate_sequence(root, frames)
     found = find_sequences(root)
     if not found:
         fail(f"--sequences {root}: no recorded sequence there")
@@ -45,7 +45,8 @@ def first_sequence(root: Path | None, tmp: Path):
 @command
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="python -m benchmarks.pool")
-    p.add_argument("--sequences", type=Path, help="recorded sequences (default: one generated, 100 frames)")
+    p.add_argument("--sequences", type=Path, help="recorded sequences (default: one generated, of --frames frames)")
+    p.add_argument("--frames", type=positive_int, default=100, help="the generated sequence's frames (the protocol's 100)")
     p.add_argument("--checkpoint", type=Path, default=shipped_path("checkpoints/cpu2d.pt"))
     p.add_argument("--grid", type=int, default=32)
     args = p.parse_args(argv)
@@ -54,7 +55,7 @@ def main(argv=None) -> int:
     except (FileNotFoundError, ValueError) as exc:
         fail(str(exc))
     with tempfile.TemporaryDirectory() as tmp:
-        seq = first_sequence(args.sequences, Path(tmp))
+        seq = first_sequence(args.sequences, Path(tmp), args.frames)
     try:
         pool = FramePool(seq.ref.name, seq.rgb, seq.mask, seq.c2w)
     except ValueError as exc:   # (too few frames to hold out the test views)

@@ -17,13 +17,14 @@ import time
 from dataclasses import replace
 from functools import partial
 
+import numpy as np
 import torch
 
 from common.cli import command, fail, peak_memory_mib, positive_int_list
 from model.config import PROFILES, TRAIN_2D
 from model.device import describe, device_arg, resolve_or_fail, synchronize
+from model.losses import RenderModule, occupancy_loss, rendering_loss
 from model.network import OccupancyNetwork
-from model.train import RenderModule, occupancy_loss, rendering_loss
 from nbv.fields.builtin import ModelField
 from render import camera
 
@@ -93,13 +94,14 @@ def _print_iou_chunks(chunks: list[int], n_points: int, views: int = 5) -> None:
     model = OccupancyNetwork(mcfg).eval()
     R = mcfg.resolution
     images = torch.randint(0, 256, (views, R, R, 3), dtype=torch.uint8).numpy()
+    masks = np.ones((views, R, R), dtype=bool)          # (the fields take each view's mask with it)
     c2w = camera.look_at(torch.tensor(camera.sphere_positions(views, 1), dtype=torch.float32)).numpy()
     points = torch.rand(n_points, 3) * 0.8 - 0.4
     results = {}
     for chunk in chunks:
         field, seconds = ModelField(model, chunk=chunk), []
         for k in range(views):
-            field.add_view(images[k], None, c2w[k])
+            field.add_view(images[k], masks[k], c2w[k])
             t0 = time.perf_counter()
             out = field.occupancy_fixed("iou", points)
             seconds.append(time.perf_counter() - t0)

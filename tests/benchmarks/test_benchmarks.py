@@ -94,23 +94,11 @@ def test_split(small_dataset, tmp_path_factory):
     ("benchmarks.psnr", ["--inputs", "1", "--candidates", "2", "--psnr-views", "2", "--psnr-pixels", "50"],
      ["K", "reuse", "s", "direct", "s"], [(3, 2, 1)]),
 ])
-def test_nbv_benchmarks_smoke(test_split, tiny_checkpoint, tmp_path, module, args, header, ratios):
+def test_nbv_benchmarks_smoke(test_split, tiny_checkpoint, tiny_2d_checkpoint, module, args, header, ratios):
     """Each benchmark at a tiny size: its table's columns, and each ratio the quotient of the two
     timings measured in the same run and printed beside it."""
     from conftest import run_in_process
-    checkpoint = tiny_checkpoint
-    if module == "benchmarks.psnr":   # a 2D model: the PSNR of rendered colour
-        from dataclasses import replace
-
-        import torch
-
-        from model.checkpoint import save_checkpoint
-        from model.config import PROFILES
-        from model.network import OccupancyNetwork
-        torch.manual_seed(0)
-        checkpoint = tmp_path / "tiny2d.pt"
-        save_checkpoint(checkpoint, OccupancyNetwork(replace(PROFILES["tiny"][0], resolution=64, colour_head=True)),
-                        supervision="2d", step=0)
+    checkpoint = tiny_2d_checkpoint if module == "benchmarks.psnr" else tiny_checkpoint   # PSNR: a 2D model
     steps = [] if module == "benchmarks.psnr" else ["--budget", "2", "--grid", "16"]
     r = run_in_process(module, ["--data", str(test_split), "--checkpoint", str(checkpoint), "--episodes", "1",
                                 *steps, *args])
@@ -161,3 +149,77 @@ def test_oracle_benchmark_smoke(test_split, tiny_checkpoint):
     for row in rows:
         assert _quotient_fits(row[-1], exact, row[-2]), row
     assert "same view in" in r.stdout and "real calls: exact oracle" in r.stdout
+
+
+def test_iou_benchmark_smoke(test_split, tiny_checkpoint):
+    """benchmarks.iou on one object at K = 1..2: a row per margin, each 'vs exact' the exact IoU's
+    seconds over the banded ones printed beside it, and the banded IoU within the printed bound."""
+    from conftest import run_in_process
+    r = run_in_process("benchmarks.iou", ["--data", str(test_split), "--checkpoint", str(tiny_checkpoint),
+                                          "--episodes", "1", "--budget", "2", "--grid", "16", "--points", "20000",
+                                          "--margins", "0.1,0.3"])
+    assert r.returncode == 0, r.stderr[-2000:]
+    lines = r.stdout.splitlines()
+    exact = next(line for line in lines if line.startswith("IoU on 20000 points")).split("exact ")[1].split()[0]
+    start = next(i for i, line in enumerate(lines) if line.split()[:2] == ["margin", "asked"])
+    rows = [line.split() for line in lines[start + 1:start + 3]]
+    for margin, (m, asked, differ_max, differ_all, d_iou, banded, with_grid, vs_exact, vs_with_grid) in zip(
+            ("0.10", "0.30"), rows, strict=True):
+        assert m == margin and 0 <= float(asked.rstrip("%")) <= 100 and int(differ_max) <= int(differ_all)
+        assert 0 <= float(d_iou) <= 1
+        assert _quotient_fits(vs_exact, exact, banded) and _quotient_fits(vs_with_grid, exact, with_grid)
+    assert float(rows[1][1].rstrip("%")) >= float(rows[0][1].rstrip("%"))   # a wider margin asks the network more
+
+
+def test_pool_benchmark_smoke(tiny_2d_checkpoint):
+    """benchmarks.pool on a generated sequence of 30 frames: a row per policy, and the printed speed-up
+    of candidate's 10 candidates the quotient of the two rows it compares."""
+    from conftest import run_in_process
+    r = run_in_process("benchmarks.pool", ["--frames", "30", "--checkpoint", str(tiny_2d_checkpoint),
+                                           "--grid", "16"])
+    assert r.returncode == 0, r.stderr[-2000:]
+    lines = r.stdout.splitlines()
+    start = next(i for i, line in enumerate(lines) if line.split() == ["policy", "s/decision", "max", "s"])
+    rows = {line[:24].strip(): line[24:].split() for line in lines[start + 1:start + 8]}
+    assert list(rows) == ["candidate", "fvs", "random", "even", "odd", "candidate, grid built", "candidate, every frame"]
+    assert all(float(mean) <= float(peak) for mean, peak in rows.values())
+    ratio = next(line for line in lines if line.startswith("candidate's 10 candidates")).split(": ")[1].split()[0]
+    assert _quotient_fits(ratio, rows["candidate, every frame"][0], rows["candidate, grid built"][0])
+
+
+def test_training_benchmark_smoke():
+    """benchmarks.training at the tiny profile with the 2D row and two IoU chunk sizes: its tables,
+    each chunk's speed-up the first chunk's total seconds over its own, and every chunk size giving
+    the same occupancy."""
+    from conftest import run_in_process
+    r = run_in_process("benchmarks.training", ["--profiles", "tiny", "--repeats", "1", "--two-d",
+                                               "--iou-chunks", "500,4000", "--iou-points", "4000"])
+    assert r.returncode == 0, r.stderr[-2000:]
+    lines = r.stdout.splitlines()
+    start = next(i for i, line in enumerate(lines) if line.startswith("profile"))
+    name, params, train, queries, peak = lines[start + 1].split()
+    assert name == "tiny" and all(float(v.replace(",", "")) > 0 for v in (params, train, queries, peak))
+    start = next(i for i, line in enumerate(lines) if line.split()[:2] == ["chunk", "K=1"])
+    chunks = [line.split() for line in lines[start + 1:start + 3]]
+    assert [row[0] for row in chunks] == ["500", "4000"] and chunks[0][7] == "1.00x"
+    assert _quotient_fits(chunks[1][7], chunks[0][6], chunks[1][6]) and float(chunks[1][8]) < 1e-4
+    two_d = lines[next(i for i, line in enumerate(lines) if line.startswith("2D supervision")) + 1].split()
+    assert two_d[0] == "tiny" and float(two_d[3].replace(",", "")) > 0
+
+
+def test_cluster_benchmark_smoke(small_dataset, tiny_checkpoint):
+    """benchmarks.cluster on one episode: both runs' rows identical, and the ratio Ray's wall seconds
+    over one process's, as printed beside it."""
+    pytest.importorskip("ray", reason="Ray is not installed: pip install -e .[ray]")
+    from conftest import run_in_process
+    r = run_in_process("benchmarks.cluster", ["--objects", "1", "--inits", "1", "--threads", "1",
+                                              "--data", str(small_dataset), "--checkpoint", str(tiny_checkpoint),
+                                              "--split", "all", "--budget", "2", "--policies", "random",
+                                              "--iou-points", "1000", "--grid", "16"])
+    assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
+    lines = r.stdout.splitlines()
+    assert "1 episodes" in lines[0]
+    start = next(i for i, line in enumerate(lines) if line.split() == ["how", "wall", "s", "s/episode", "ratio"])
+    local, on_ray = (lines[start + i][34:].split() for i in (1, 2))
+    assert local[2] == "1.000" and _quotient_fits(on_ray[2], on_ray[0], local[0])
+    assert "rows identical" in lines[start + 3]
