@@ -83,9 +83,8 @@ def small_dataset(tmp_path_factory) -> Path:
     return out
 
 
-@pytest.fixture(scope="session")
-def tiny_checkpoint(tmp_path_factory) -> Path:
-    """An untrained tiny 3D model at 64 px (the pipeline's plumbing, not its quality)."""
+def _untrained_tiny(path: Path, supervision: str) -> Path:
+    """An untrained tiny-profile model at 64 px saved at ``path``: 3D, or 2D with a colour head."""
     from dataclasses import replace
 
     import torch
@@ -94,10 +93,21 @@ def tiny_checkpoint(tmp_path_factory) -> Path:
     from model.config import PROFILES
     from model.network import OccupancyNetwork
     torch.manual_seed(0)
-    model = OccupancyNetwork(replace(PROFILES["tiny"][0], resolution=64))
-    path = tmp_path_factory.mktemp("ckpt") / "tiny.pt"
-    save_checkpoint(path, model, supervision="3d", step=0)
+    model = OccupancyNetwork(replace(PROFILES["tiny"][0], resolution=64, colour_head=supervision == "2d"))
+    save_checkpoint(path, model, supervision=supervision, step=0)
     return path
+
+
+@pytest.fixture(scope="session")
+def tiny_checkpoint(tmp_path_factory) -> Path:
+    """An untrained tiny 3D model at 64 px (the pipeline's plumbing, not its quality)."""
+    return _untrained_tiny(tmp_path_factory.mktemp("ckpt") / "tiny.pt", "3d")
+
+
+@pytest.fixture(scope="session")
+def tiny_2d_checkpoint(tmp_path_factory) -> Path:
+    """An untrained tiny 2D model at 64 px (a colour head: PSNR of rendered colour; plumbing, not quality)."""
+    return _untrained_tiny(tmp_path_factory.mktemp("ckpt2d") / "tiny2d.pt", "2d")
 
 
 @pytest.fixture(scope="session")

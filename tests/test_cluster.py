@@ -24,14 +24,25 @@ def _rows(path, drop=("seconds",)):
     return sorted(rows, key=lambda r: tuple(r.values()))
 
 
-def test_ray_gives_the_rows_of_one_worker(cluster, small_dataset, tiny_checkpoint, tmp_path):
-    args = ["--data", str(small_dataset), "--checkpoint", str(tiny_checkpoint), *RUN, "--policies",
+def _run_args(small_dataset, tiny_checkpoint) -> list[str]:
+    return ["--data", str(small_dataset), "--checkpoint", str(tiny_checkpoint), *RUN, "--policies",
             "candidate,gradient", "--threads", "1"]
-    r = run_module("nbv.run", *args, "--out", str(tmp_path / "local"))
+
+
+@pytest.fixture(scope="module")
+def local_run(small_dataset, tiny_checkpoint, tmp_path_factory):
+    """The nbv.run of the tests below in one process (read only: a test that writes into it copies it)."""
+    out = tmp_path_factory.mktemp("local") / "run"
+    r = run_module("nbv.run", *_run_args(small_dataset, tiny_checkpoint), "--out", str(out))
     assert r.returncode == 0, r.stderr[-2000:]
+    return out
+
+
+def test_ray_gives_the_rows_of_one_worker(cluster, small_dataset, tiny_checkpoint, local_run, tmp_path):
+    args = _run_args(small_dataset, tiny_checkpoint)
     r = run_module("nbv.run", *args, "--ray", "auto", "--workers", "2", "--out", str(tmp_path / "ray"))
     assert r.returncode == 0, r.stderr[-2000:]
-    assert _rows(tmp_path / "ray" / "episodes.csv") == _rows(tmp_path / "local" / "episodes.csv")
+    assert _rows(tmp_path / "ray" / "episodes.csv") == _rows(local_run / "episodes.csv")
     assert len(_rows(tmp_path / "ray" / "episodes.csv")) == 2 * 2 * 2 * 3
     again = run_module("nbv.run", *args, "--ray", "auto", "--workers", "2", "--out", str(tmp_path / "ray"))
     assert again.returncode == 0 and "0 episodes in" in again.stdout            # resumed: nothing left to run
@@ -62,13 +73,10 @@ def test_tune_on_ray_gives_the_same_scores(cluster, small_dataset, tiny_checkpoi
     assert on_ray["table"] == local["table"] and on_ray["oracle_gain"] == local["oracle_gain"]
 
 
-def test_analyse_on_ray_gives_the_same_decisions(cluster, small_dataset, tiny_checkpoint, tmp_path):
-    run = tmp_path / "run"
-    r = run_module("nbv.run", "--data", str(small_dataset), "--checkpoint", str(tiny_checkpoint), *RUN,
-                   "--policies", "candidate,gradient", "--threads", "1", "--out", str(run))
-    assert r.returncode == 0, r.stderr[-2000:]
-    copy = tmp_path / "copy"
-    shutil.copytree(run, copy)
+def test_analyse_on_ray_gives_the_same_decisions(cluster, local_run, tmp_path):
+    run, copy = tmp_path / "run", tmp_path / "copy"
+    shutil.copytree(local_run, run)
+    shutil.copytree(local_run, copy)
     args = ["--episodes", "2", "--gradient-episodes", "1", "--iou-points", "1000", "--skip-calibration", "--threads", "1"]
     r = run_module("eval.analyse", str(run), *args)
     assert r.returncode == 0, r.stderr[-2000:]

@@ -133,15 +133,16 @@ def sequences(tmp_path_factory):
     return out
 
 
-POOL_RUN = ["--checkpoint", str(ROOT / "checkpoints" / "cpu2d.pt"), "--split", "all", "--objects", "1", "--inits", "2",
+POOL_RUN = ["--split", "all", "--objects", "1", "--inits", "2",
             "--budget", "3", "--candidates", "3", "--psnr-pixels", "40", "--threads", "2"]
 
 
-def test_run_on_recorded_sequences(sequences, tmp_path):
+def test_run_on_recorded_sequences(sequences, tiny_2d_checkpoint, tmp_path):
     """nbv.run --sequences: the CO3D protocol's policies pick frames of the pool (never a held-out one,
     never one twice), share the first frame, and are measured by PSNR only; fvs ranks candidate's pool."""
     from render.sequences import find_sequences, load_sequence
-    r = run_module("nbv.run", "--sequences", str(sequences), *POOL_RUN, "--out", str(tmp_path / "pool"))
+    r = run_module("nbv.run", "--sequences", str(sequences), "--checkpoint", str(tiny_2d_checkpoint), *POOL_RUN,
+                   "--out", str(tmp_path / "pool"))
     assert r.returncode == 0, r.stderr[-3000:]
     rows = read_csv(tmp_path / "pool" / "episodes.csv")
     assert {x["policy"] for x in rows} == {"candidate", "fvs", "random", "even", "odd", "oracle"}
@@ -170,9 +171,10 @@ def test_run_on_recorded_sequences(sequences, tmp_path):
     (["--checkpoint", "TINY3D"], "needs a 2D checkpoint"),
     (["--budget", "7"], "16 frames leave 6 to pick from after the 10 held out; --budget 7 needs 7"),
 ])
-def test_run_on_sequences_refuses_in_one_line(sequences, tiny_checkpoint, tmp_path, extra, needle):
+def test_run_on_sequences_refuses_in_one_line(sequences, tiny_checkpoint, tiny_2d_checkpoint, tmp_path, extra, needle):
     args = [a.replace("TINY3D", str(tiny_checkpoint)) for a in extra]
-    r = run_module("nbv.run", "--sequences", str(sequences), *POOL_RUN, *args, "--out", str(tmp_path / "x"))
+    r = run_module("nbv.run", "--sequences", str(sequences), "--checkpoint", str(tiny_2d_checkpoint), *POOL_RUN, *args,
+                   "--out", str(tmp_path / "x"))
     assert r.returncode == 2 and "Traceback" not in r.stderr and needle in r.stderr.strip().splitlines()[-1]
 
 
