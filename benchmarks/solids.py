@@ -104,7 +104,7 @@ def main(argv=None) -> int:
         sel = [i for i, r in enumerate(rows) if path is None or r[1] == path]
         if sel:
             a, b = old_s[sel].mean(), new_s[sel].mean()
-            print(f"{'accepted ' + (path or 'either way'):<34}{len(sel):>5}{a:>16.4f}{b:>16.4f}{b / a:>8.2f}"
+            print(f"{'accepted ' + (path or 'either way'):<34}{len(sel):>5}{a:>#16.3g}{b:>#16.3g}{b / a:>8.2f}"
                   f"{(rest + b) / (rest + a):>13.2f}")
     print(f"the rest of a build (25 views, 128 px, 16 spp, occupancy): {rest:.2f} s per object, mean of {args.builds}")
     print(f"{'to the winding number instead':<34}{len(winding_only):>5}  "
