@@ -13,7 +13,10 @@
 # killed part-way goes on from its last.pt (at most one validation interval lost); an evaluation
 # set whose recon.json exists is not measured again. VARIANTS picks and orders them; the variant
 # "shipped" (evaluate and table only) is checkpoints/cpu3d.pt measured on the same objects, "general"
-# the result of `python -m model.recipe cpu3d-general` (GENERAL; the levers through the full recipe).
+# the result of `python -m model.recipe cpu3d-general` (GENERAL; the levers through the full recipe),
+# "stage1" and "stage1-general" the first stage of the cpu3d and cpu3d-general recipes (`python -m
+# model.recipe NAME --until 1-scratch --out RECIPES/recipe-NAME`: the same 6,000 steps with and
+# without the levers).
 # The 2D model's variants (2d-base, 2d-levers: the silhouette input and the random rotation) train
 # with STEPS2D steps (the cpu2d recipe's first stage) and are measured with their PSNR as well, on
 # SETS2D with EVAL2D's flags; "shipped-2d" is checkpoints/cpu2d.pt.
@@ -29,6 +32,7 @@ STEPS2D=${STEPS2D:-1120}
 SETS2D=${SETS2D:-holdout}                 # the sets the 2D variants are measured on (their PSNR costs)
 EVAL2D=${EVAL2D:-"--objects 20 --psnr-views 5"}   # and their PSNR on how many
 GENERAL=${GENERAL:-runs/recipe-cpu3d-general/cpu3d-general.pt}
+RECIPES=${RECIPES:-runs}                  # where the recipes' folders recipe-NAME are (the stage1 variants)
 THREADS=${THREADS:-1}
 VARIANTS=${VARIANTS:-"base silhouette all view-space rotation"}
 
@@ -72,6 +76,10 @@ evaluate() {
     run="$OUT/$v"
     if [ "$v" = shipped ] || [ "$v" = shipped-2d ]; then   # a shipped checkpoint on the same objects (not trained here)
       mkdir -p "$run" && ln -sfn "$(pwd)/checkpoints/$([ "$v" = shipped ] && echo cpu3d || echo cpu2d).pt" "$run/best.pt"
+    elif [ "$v" = stage1 ] || [ "$v" = stage1-general ]; then
+      ckpt="$RECIPES/recipe-$([ "$v" = stage1 ] && echo cpu3d || echo cpu3d-general)/1-scratch/best.pt"
+      ended "$(dirname "$ckpt")" || { echo "$v: $ckpt not trained yet (python -m model.recipe ... --until 1-scratch)"; continue; }
+      mkdir -p "$run" && ln -sfn "$(realpath "$ckpt")" "$run/best.pt"
     elif [ "$v" = general ]; then
       [ -f "$GENERAL" ] || { echo "general: no $GENERAL yet (python -m model.recipe cpu3d-general)"; continue; }
       mkdir -p "$run" && ln -sfn "$(realpath "$GENERAL")" "$run/best.pt"
